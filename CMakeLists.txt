@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.22)
+project(deform VERSION 0.1.0 DESCRIPTION "Shape-preserving 2-D deformation service" LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DEFORM_BUILD_TESTS "Build the test suite" ON)
+option(DEFORM_USE_CHOLMOD "Use SuiteSparse CHOLMOD's fill-reducing ordering when found" ON)
+
+find_package(Eigen3 3.4 REQUIRED CONFIG)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Threads REQUIRED)
+
+if(DEFORM_USE_CHOLMOD)
+  find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+  find_library(CHOLMOD_LIBRARY cholmod)
+  find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig)
+  if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY AND SUITESPARSECONFIG_LIBRARY)
+    add_library(deform_cholmod INTERFACE)
+    target_include_directories(deform_cholmod INTERFACE ${CHOLMOD_INCLUDE_DIR})
+    target_link_libraries(deform_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+    target_compile_definitions(deform_cholmod INTERFACE DEFORM_HAVE_CHOLMOD=1)
+    message(STATUS "CHOLMOD: ${CHOLMOD_LIBRARY}")
+  else()
+    message(STATUS "CHOLMOD not found: using Eigen's AMD ordering")
+  endif()
+endif()
+
+# Warnings for the project's own targets.
+add_library(deform_warnings INTERFACE)
+target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-sign-compare)
+
+add_subdirectory(core)
+
+if(DEFORM_BUILD_TESTS)
+  enable_testing()
+  find_package(Catch2 2.13 REQUIRED CONFIG)
+  include(Catch)
+  add_subdirectory(tests)
+endif()

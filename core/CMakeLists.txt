@@ -1,0 +1,16 @@
+# Geometry and numerics: no HTTP, JSON or logging.
+add_library(deform_core STATIC
+  arap.cpp
+  cotangent.cpp
+  mesh.cpp
+  mesh_io.cpp
+  pins.cpp
+  shapes.cpp
+  spd_solver.cpp
+)
+target_include_directories(deform_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(deform_core PUBLIC cxx_std_17)
+target_link_libraries(deform_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE OpenMP::OpenMP_CXX deform_warnings $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
+set_target_properties(deform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -1,0 +1,655 @@
+#include "core/arap.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SparseCore>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "core/cotangent.h"
+#include "core/errors.h"
+#include "core/spd_solver.h"
+
+namespace deform {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+/// Parallel loops pay off only past a few thousand cells.
+constexpr int kParallelThreshold = 4096;
+
+/// How a vertex's position is decided in a solve.
+enum class Role : char { Free, Pinned, Held, Translated };
+
+/// Best-fit rotation of a cell as (cos, sin).
+struct Rotation {
+  double c = 1, s = 0;
+};
+
+/// The rotation maximising Σ w uᵀ R v, from a = Σ w v·u and b = Σ w v×u.
+inline Rotation fitRotation(double a, double b) {
+  const double norm = std::sqrt(a * a + b * b);
+  if (!(norm > 0)) return {};
+  return {a / norm, b / norm};
+}
+
+/// One triangle of the elements energy: corners, half-cotangent weights and
+/// rest edge vectors (edge k runs from corner k+1 to corner k+2), packed for
+/// the local step.
+struct Cell {
+  int v[3];
+  double w[3];
+  double ex[3], ey[3];
+};
+
+/// Anderson acceleration of x ← G(x) over a window of m previous iterates,
+/// with the Gram matrix of the residual differences kept up to date
+/// incrementally: O(m·n) per step.
+class Anderson {
+ public:
+  Anderson(Eigen::Index n, int window) : n_(n), m_(std::max(1, window)) {
+    dG_.resize(n, m_);
+    dF_.resize(n, m_);
+    gram_.setZero(m_, m_);
+  }
+
+  /// Takes g = G(x) and f = g − x; returns the next iterate.
+  Eigen::VectorXd step(const Eigen::VectorXd& g, const Eigen::VectorXd& f) {
+    if (hasPrevious_) {
+      const int slot = next_;
+      dG_.col(slot) = g - gPrev_;
+      dF_.col(slot) = f - fPrev_;
+      next_ = (next_ + 1) % m_;
+      count_ = std::min(count_ + 1, m_);
+      for (int j = 0; j < m_; ++j)
+        if (j == slot || isUsed(j)) gram_(slot, j) = gram_(j, slot) = dF_.col(slot).dot(dF_.col(j));
+    }
+    gPrev_ = g;
+    fPrev_ = f;
+    hasPrevious_ = true;
+    if (count_ == 0) return g;
+    // θ = argmin ‖f − ΔF θ‖ over the used columns, lightly regularised.
+    Eigen::MatrixXd A(count_, count_);
+    Eigen::VectorXd rhs(count_);
+    std::vector<int> cols;
+    for (int j = 0; j < m_; ++j)
+      if (isUsed(j)) cols.push_back(j);
+    for (int a = 0; a < count_; ++a) {
+      rhs[a] = dF_.col(cols[a]).dot(f);
+      for (int b = 0; b < count_; ++b) A(a, b) = gram_(cols[a], cols[b]);
+    }
+    const double scale = A.diagonal().maxCoeff();
+    if (!(scale > 0)) return g;
+    A.diagonal().array() += 1e-10 * scale;
+    const Eigen::VectorXd theta = A.ldlt().solve(rhs);
+    if (!theta.allFinite()) return g;
+    Eigen::VectorXd x = g;
+    for (int a = 0; a < count_; ++a) x -= theta[a] * dG_.col(cols[a]);
+    return x;
+  }
+
+ private:
+  bool isUsed(int j) const {
+    // The used slots are the `count_` most recently written ones.
+    const int age = (next_ - 1 - j + 2 * m_) % m_;
+    return age < count_;
+  }
+
+  Eigen::Index n_;
+  int m_;
+  int count_ = 0, next_ = 0;
+  bool hasPrevious_ = false;
+  Eigen::MatrixXd dG_, dF_, gram_;
+  Eigen::VectorXd gPrev_, fPrev_;
+};
+
+}  // namespace
+
+struct ArapDeformer::Impl {
+  int nv = 0;
+  std::vector<Role> role;
+  std::vector<int> freeIndex;   // #V, −1 unless free
+  std::vector<int> freeVertex;  // free index → vertex
+  std::vector<int> anchorPin;   // #V: for Translated vertices, the pin index they follow
+  std::vector<int> pinOfVertex; // #V, −1 unless pinned
+
+  // Elements energy: the triangles of solved components, their half-cotangent
+  // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
+  // corner the vector A with b_i = Σ_corners R_t A.
+  std::vector<int> cellTriangles;
+  std::vector<Cell> cells;
+  // Vertex → (cell triangle, corner) incidences for free vertices, compressed.
+  std::vector<int> cornerStart;                 // #free+1
+  std::vector<int> cornerCell;                  // cell triangle index
+  std::vector<Eigen::Vector2d> cornerVector;    // A for that corner
+
+  // Spokes energy: the cotangent Laplacian's off-diagonal, by row (symmetric).
+  std::vector<int> spokeVertices;  // vertices of solved components
+  Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
+
+  // Global step.
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Lfk;  // free rows, all columns (free ones zeroed)
+  std::unique_ptr<SpdSolver> solver;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Lff;  // full symmetric free block
+
+  void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
+             Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
+
+  const Mesh2* rest = nullptr;
+
+  /// Positions of the non-free vertices for the given pin targets.
+  void placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+    for (int v = 0; v < nv; ++v) {
+      switch (role[v]) {
+        case Role::Pinned: X.row(v) = targets.row(pinOfVertex[v]); break;
+        case Role::Held: X.row(v) = rest->vertices.row(v); break;
+        case Role::Translated: {
+          const int p = anchorPin[v];
+          X.row(v) = rest->vertices.row(v) + targets.row(p) - rest->vertices.row(pinVertex(p));
+          break;
+        }
+        case Role::Free: break;
+      }
+    }
+  }
+  std::vector<int> pins;
+  int pinVertex(int p) const { return pins[p]; }
+
+  /// Local step: best-fit rotation per cell for pose X; returns the energy.
+  double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
+    double energy = 0;
+    if (type == ArapEnergy::Elements) {
+      const int nc = static_cast<int>(cells.size());
+      R.resize(nc);
+      const double* x = X.col(0).data();
+      const double* y = X.col(1).data();
+#pragma omp parallel for schedule(static) reduction(+ : energy) if (nc > kParallelThreshold)
+      for (int c = 0; c < nc; ++c) {
+        const Cell& cell = cells[c];
+        double ux[3], uy[3], a = 0, b = 0;
+        for (int k = 0; k < 3; ++k) {
+          const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
+          ux[k] = x[j] - x[i];
+          uy[k] = y[j] - y[i];
+          a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
+          b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
+        }
+        const Rotation r = fitRotation(a, b);
+        R[c] = r;
+        double e = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double dx = ux[k] - (r.c * cell.ex[k] - r.s * cell.ey[k]);
+          const double dy = uy[k] - (r.s * cell.ex[k] + r.c * cell.ey[k]);
+          e += cell.w[k] * (dx * dx + dy * dy);
+        }
+        energy += e;
+      }
+    } else {
+      R.assign(nv, Rotation{});
+      const int ns = static_cast<int>(spokeVertices.size());
+      const auto& P = rest->vertices;
+#pragma omp parallel for schedule(static) reduction(+ : energy) if (ns > kParallelThreshold)
+      for (int s = 0; s < ns; ++s) {
+        const int i = spokeVertices[s];
+        double a = 0, b = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
+          a += it.value() * v.dot(u);
+          b += it.value() * (v.x() * u.y() - v.y() * u.x());
+        }
+        const Rotation r = fitRotation(a, b);
+        R[i] = r;
+        double e = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
+          const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()), u.y() - (r.s * v.x() + r.c * v.y()));
+          e += it.value() * d.squaredNorm();
+        }
+        energy += e;
+      }
+    }
+    return energy;
+  }
+
+  /// Global step: free positions minimising the energy for rotations R,
+  /// given bKnown = L_fk X_known. Returns #free×2.
+  Eigen::MatrixX2d global(ArapEnergy type, const std::vector<Rotation>& R,
+                          const Eigen::MatrixX2d& bKnown) const {
+    Eigen::MatrixX2d rhs = rightHandSide(type, R, bKnown);
+    solver->solveInPlace(rhs);
+    return rhs;
+  }
+
+  /// b_f(R) − L_fk X_known: the global step solves L_ff x_f = this.
+  Eigen::MatrixX2d rightHandSide(ArapEnergy type, const std::vector<Rotation>& R,
+                                 const Eigen::MatrixX2d& bKnown) const {
+    const int nf = static_cast<int>(freeVertex.size());
+    Eigen::MatrixX2d rhs(nf, 2);
+    if (type == ArapEnergy::Elements) {
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+      for (int f = 0; f < nf; ++f) {
+        double x = 0, y = 0;
+        for (int p = cornerStart[f]; p < cornerStart[f + 1]; ++p) {
+          const Rotation& r = R[cornerCell[p]];
+          const Eigen::Vector2d& A = cornerVector[p];
+          x += r.c * A.x() - r.s * A.y();
+          y += r.s * A.x() + r.c * A.y();
+        }
+        rhs(f, 0) = x - bKnown(f, 0);
+        rhs(f, 1) = y - bKnown(f, 1);
+      }
+    } else {
+      const auto& P = rest->vertices;
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+      for (int f = 0; f < nf; ++f) {
+        const int i = freeVertex[f];
+        double x = 0, y = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const double c = 0.5 * it.value() * (R[i].c + R[j].c);
+          const double s = 0.5 * it.value() * (R[i].s + R[j].s);
+          const double vx = P(i, 0) - P(j, 0), vy = P(i, 1) - P(j, 1);
+          x += c * vx - s * vy;
+          y += s * vx + c * vy;
+        }
+        rhs(f, 0) = x - bKnown(f, 0);
+        rhs(f, 1) = y - bKnown(f, 1);
+      }
+    }
+    return rhs;
+  }
+
+  /// Cold-start pose: each solved component moved by the rigid motion that
+  /// best fits its pins (Procrustes), so a rigid drag is reproduced at once.
+  void rigidGuess(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+    const int components = static_cast<int>(componentPins.size());
+    for (int c = 0; c < components; ++c) {
+      const std::vector<int>& ps = componentPins[c];
+      if (ps.size() < 2) continue;
+      Eigen::Vector2d restMean = Eigen::Vector2d::Zero(), targetMean = Eigen::Vector2d::Zero();
+      for (int p : ps) {
+        restMean += rest->vertices.row(pins[p]).transpose();
+        targetMean += targets.row(p).transpose();
+      }
+      restMean /= static_cast<double>(ps.size());
+      targetMean /= static_cast<double>(ps.size());
+      double a = 0, b = 0;
+      for (int p : ps) {
+        const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - restMean;
+        const Eigen::Vector2d u = targets.row(p).transpose() - targetMean;
+        a += v.dot(u);
+        b += v.x() * u.y() - v.y() * u.x();
+      }
+      const Rotation r = fitRotation(a, b);
+      for (int v : componentFree[c]) {
+        const Eigen::Vector2d d = rest->vertices.row(v).transpose() - restMean;
+        X(v, 0) = targetMean.x() + r.c * d.x() - r.s * d.y();
+        X(v, 1) = targetMean.y() + r.s * d.x() + r.c * d.y();
+      }
+    }
+  }
+  std::vector<std::vector<int>> componentPins;  // pin indices per component
+  std::vector<std::vector<int>> componentFree;  // free vertices per component
+
+  void scatterFree(const Eigen::MatrixX2d& xf, Eigen::MatrixX2d& X) const {
+    for (size_t f = 0; f < freeVertex.size(); ++f) X.row(freeVertex[f]) = xf.row(f);
+  }
+  Eigen::MatrixX2d gatherFree(const Eigen::MatrixX2d& X) const {
+    Eigen::MatrixX2d xf(freeVertex.size(), 2);
+    for (size_t f = 0; f < freeVertex.size(); ++f) xf.row(f) = X.row(freeVertex[f]);
+    return xf;
+  }
+
+};
+
+ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
+    : rest_(std::move(rest)), pins_(std::move(pins)) {
+  const auto start = Clock::now();
+  const MeshReport report = validateMesh(rest_);
+  auto impl = std::make_unique<Impl>();
+  Impl& s = *impl;
+  s.rest = &rest_;
+  s.pins = pins_;
+  s.nv = rest_.vertexCount();
+  const int nv = s.nv;
+
+  s.pinOfVertex.assign(nv, -1);
+  for (size_t p = 0; p < pins_.size(); ++p) {
+    const int v = pins_[p];
+    const std::string at = std::to_string(p);
+    if (v < 0 || v >= nv) throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
+    if (s.pinOfVertex[v] >= 0) throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
+    s.pinOfVertex[v] = static_cast<int>(p);
+  }
+
+  // Roles by component: no pin → held at rest; one pin → translated; more → solved.
+  std::vector<int> pinsInComponent(report.componentCount, 0), firstPin(report.componentCount, -1);
+  for (size_t p = 0; p < pins_.size(); ++p) {
+    const int c = report.vertexComponent[pins_[p]];
+    if (c < 0) continue;
+    if (pinsInComponent[c]++ == 0) firstPin[c] = static_cast<int>(p);
+  }
+  s.role.assign(nv, Role::Held);
+  s.anchorPin.assign(nv, -1);
+  s.freeIndex.assign(nv, -1);
+  for (int v = 0; v < nv; ++v) {
+    const int c = report.vertexComponent[v];
+    if (s.pinOfVertex[v] >= 0) {
+      s.role[v] = Role::Pinned;
+    } else if (c >= 0 && pinsInComponent[c] == 1) {
+      s.role[v] = Role::Translated;
+      s.anchorPin[v] = firstPin[c];
+    } else if (c >= 0 && pinsInComponent[c] >= 2) {
+      s.role[v] = Role::Free;
+      s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
+      s.freeVertex.push_back(v);
+    }
+  }
+  s.componentPins.assign(report.componentCount, {});
+  s.componentFree.assign(report.componentCount, {});
+  for (size_t p = 0; p < pins_.size(); ++p) {
+    const int c = report.vertexComponent[pins_[p]];
+    if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
+  }
+  for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
+  const auto solved = [&](int v) {
+    const int c = report.vertexComponent[v];
+    return c >= 0 && pinsInComponent[c] >= 2;
+  };
+
+  // Elements cells.
+  const auto& F = rest_.triangles;
+  const auto& P = rest_.vertices;
+  const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
+  for (int t = 0; t < rest_.triangleCount(); ++t)
+    if (solved(F(t, 0))) s.cellTriangles.push_back(t);
+  const int nc = static_cast<int>(s.cellTriangles.size());
+  s.cells.resize(nc);
+  const int nf = static_cast<int>(s.freeVertex.size());
+  s.cornerStart.assign(nf + 1, 0);
+  for (int c = 0; c < nc; ++c) {
+    const int t = s.cellTriangles[c];
+    Cell& cell = s.cells[c];
+    for (int k = 0; k < 3; ++k) {
+      cell.v[k] = F(t, k);
+      cell.w[k] = halfCot(t, k);
+      cell.ex[k] = P(F(t, (k + 2) % 3), 0) - P(F(t, (k + 1) % 3), 0);
+      cell.ey[k] = P(F(t, (k + 2) % 3), 1) - P(F(t, (k + 1) % 3), 1);
+      const int f = s.freeIndex[F(t, k)];
+      if (f >= 0) ++s.cornerStart[f + 1];
+    }
+  }
+  for (int f = 0; f < nf; ++f) s.cornerStart[f + 1] += s.cornerStart[f];
+  s.cornerCell.resize(s.cornerStart[nf]);
+  s.cornerVector.resize(s.cornerStart[nf]);
+  {
+    std::vector<int> fill(s.cornerStart.begin(), s.cornerStart.end() - 1);
+    for (int c = 0; c < nc; ++c) {
+      const int t = s.cellTriangles[c];
+      // Edge k (corner k+1 → k+2) adds +w R v to its head and −w R v to its tail.
+      Eigen::Vector2d A[3] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+      for (int k = 0; k < 3; ++k) {
+        const Cell& cell = s.cells[c];
+        const Eigen::Vector2d wv = cell.w[k] * Eigen::Vector2d(cell.ex[k], cell.ey[k]);
+        A[(k + 2) % 3] += wv;
+        A[(k + 1) % 3] -= wv;
+      }
+      for (int k = 0; k < 3; ++k) {
+        const int f = s.freeIndex[F(t, k)];
+        if (f < 0) continue;
+        s.cornerCell[fill[f]] = c;
+        s.cornerVector[fill[f]] = A[k];
+        ++fill[f];
+      }
+    }
+  }
+
+  // Laplacian, spokes and the global system.
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
+  {
+    std::vector<Eigen::Triplet<double>> w, ff, fk;
+    for (int col = 0; col < L.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it) {
+        const int i = static_cast<int>(it.row()), j = col;
+        if (i != j) w.emplace_back(i, j, -it.value());
+        const int fi = s.freeIndex[i];
+        if (fi < 0) continue;
+        const int fj = s.freeIndex[j];
+        if (fj >= 0) {
+          if (fj <= fi) ff.emplace_back(fi, fj, it.value());
+        } else {
+          fk.emplace_back(fi, j, it.value());
+        }
+      }
+    s.W.resize(nv, nv);
+    s.W.setFromTriplets(w.begin(), w.end());
+    Eigen::SparseMatrix<double> Lff(nf, nf);
+    Lff.setFromTriplets(ff.begin(), ff.end());
+    s.Lfk.resize(nf, nv);
+    s.Lfk.setFromTriplets(fk.begin(), fk.end());
+    s.solver = std::make_unique<SpdSolver>(Lff);
+    s.Lff = Lff.selfadjointView<Eigen::Lower>();
+  }
+  for (int v = 0; v < nv; ++v)
+    if (solved(v)) s.spokeVertices.push_back(v);
+
+  impl_ = std::move(impl);
+  precomputeMs_ = msSince(start);
+}
+
+ArapDeformer::~ArapDeformer() = default;
+
+int ArapDeformer::freeCount() const { return static_cast<int>(impl_->freeVertex.size()); }
+
+std::string ArapDeformer::solverName() const { return impl_->solver->ordering() + "+ldlt"; }
+
+double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type) const {
+  if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
+    throw InvalidInput("the pose needs one finite position per vertex", "pose");
+  std::vector<Rotation> R;
+  return impl_->local(pose, type, R);
+}
+
+void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
+                               const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
+                               std::vector<Rotation>& R, double& E, ArapResult& result) const {
+  using Vector = Eigen::VectorXd;
+  const int nf = static_cast<int>(freeVertex.size());
+  const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
+  const auto asVector = [n](const Eigen::MatrixX2d& m) { return Vector(Eigen::Map<const Vector>(m.data(), n)); };
+  const auto asMatrix = [nf](const Vector& v) { return Eigen::MatrixX2d(Eigen::Map<const Eigen::MatrixX2d>(v.data(), nf, 2)); };
+  // ∇E = 2 (L_ff x_f − rhs(R(x))), by the envelope theorem over the rotations.
+  const auto gradient = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot) {
+    return asVector(2.0 * (Lff * x - rightHandSide(type, rot, bKnown)));
+  };
+  constexpr double kArmijo = 1e-4;
+  constexpr int kMaxHalvings = 8;
+  const size_t history = static_cast<size_t>(std::max(1, options.history));
+  std::vector<Vector> S, Y;
+  std::vector<double> rho;
+  Eigen::MatrixX2d xf = gatherFree(X);
+  Vector g = gradient(xf, R);
+  std::vector<Rotation> trialR;
+  Eigen::MatrixX2d trialX = X;
+  for (int k = 0; k < options.maxIterations && E > 0; ++k) {
+    auto t0 = Clock::now();
+    // Two-loop recursion with H0 = (2 L_ff)⁻¹: with no history this is
+    // exactly the local/global step.
+    Vector q = g;
+    std::vector<double> alpha(S.size());
+    for (int i = static_cast<int>(S.size()) - 1; i >= 0; --i) {
+      alpha[i] = rho[i] * S[i].dot(q);
+      q -= alpha[i] * Y[i];
+    }
+    Eigen::MatrixX2d half = 0.5 * asMatrix(q);
+    solver->solveInPlace(half);
+    Vector direction = asVector(half);
+    for (size_t i = 0; i < S.size(); ++i) direction += S[i] * (alpha[i] - rho[i] * Y[i].dot(direction));
+    direction = -direction;
+    const double slope = g.dot(direction);
+    result.timing.global += msSince(t0);
+
+    t0 = Clock::now();
+    Eigen::MatrixX2d trial;
+    double trialE = INFINITY;
+    bool accepted = false;
+    double step = 1.0;
+    for (int halving = 0; slope < 0 && halving < kMaxHalvings; ++halving, step *= 0.5) {
+      trial = xf + step * asMatrix(direction);
+      scatterFree(trial, trialX);
+      trialE = local(trialX, type, trialR);
+      if (trialE <= E + kArmijo * step * slope) {
+        accepted = true;
+        break;
+      }
+      ++result.rejectedAccelerations;
+    }
+    if (!accepted) {
+      // Fall back to the plain step, which cannot raise the energy, and start
+      // the curvature history afresh.
+      S.clear();
+      Y.clear();
+      rho.clear();
+      trial = global(type, R, bKnown);
+      scatterFree(trial, trialX);
+      trialE = local(trialX, type, trialR);
+    }
+    result.timing.local += msSince(t0);
+    if (trialE > E) {
+      // Rounding at convergence: keep the current pose so the energy stays monotone.
+      result.converged = true;
+      break;
+    }
+    const Vector gNew = gradient(trial, trialR);
+    Vector s = asVector(trial) - asVector(xf);
+    Vector y = gNew - g;
+    const double sy = s.dot(y);
+    if (sy > 1e-16 * s.squaredNorm()) {
+      if (S.size() == history) {
+        S.erase(S.begin());
+        Y.erase(Y.begin());
+        rho.erase(rho.begin());
+      }
+      S.push_back(std::move(s));
+      Y.push_back(std::move(y));
+      rho.push_back(1.0 / sy);
+    }
+    xf = std::move(trial);
+    X = trialX;
+    g = gNew;
+    std::swap(R, trialR);
+    const double decrease = E - trialE;
+    E = trialE;
+    result.energy.push_back(E);
+    ++result.iterations;
+    if (decrease <= options.tolerance * (E + decrease)) {
+      result.converged = true;
+      break;
+    }
+  }
+  if (E <= 0) result.converged = true;
+}
+
+ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
+                               const Eigen::MatrixX2d* warmStart) const {
+  const auto start = Clock::now();
+  const Impl& s = *impl_;
+  if (targets.rows() != static_cast<Eigen::Index>(pins_.size()))
+    throw InvalidInput("expected " + std::to_string(pins_.size()) + " targets (one per pin), got " +
+                           std::to_string(targets.rows()),
+                       "targets");
+  for (Eigen::Index p = 0; p < targets.rows(); ++p)
+    if (!targets.row(p).allFinite()) throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
+  if (options.maxIterations < 0) throw InvalidInput("the iteration count must be ≥ 0", "iterations");
+  if (!(options.tolerance >= 0)) throw InvalidInput("the tolerance must be ≥ 0", "tolerance");
+  if (warmStart && (warmStart->rows() != s.nv || !warmStart->allFinite()))
+    throw InvalidInput("the warm start needs one finite position per vertex", "warmStart");
+
+  ArapResult result;
+  Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
+  if (!warmStart) s.rigidGuess(targets, X);
+  s.placeKnown(targets, X);
+  // Contribution of the known vertices to the free rows: fixed for this solve.
+  const Eigen::MatrixX2d bKnown = s.Lfk * X;
+  const int nf = static_cast<int>(s.freeVertex.size());
+
+  const ArapEnergy type = options.energy;
+  std::vector<Rotation> R, trialR;
+  auto t0 = Clock::now();
+  double E = s.local(X, type, R);
+  result.timing.local += msSince(t0);
+  result.initialEnergy = E;
+  // Below this the pose is rigid to rounding error.
+  const double negligible = 1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));
+
+  if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
+    s.lbfgs(type, options, bKnown, X, R, E, result);
+    result.vertices = std::move(X);
+    result.timing.total = msSince(start);
+    return result;
+  }
+  const bool accelerate = options.acceleration == ArapAcceleration::Anderson;
+  Anderson anderson(2 * static_cast<Eigen::Index>(nf), options.history);
+  Eigen::MatrixX2d xf = s.gatherFree(X);
+  Eigen::MatrixX2d previous = X;
+  for (int k = 0; k < options.maxIterations && nf > 0; ++k) {
+    if (E <= negligible) {
+      result.converged = true;
+      break;
+    }
+    t0 = Clock::now();
+    const Eigen::MatrixX2d g = s.global(type, R, bKnown);
+    result.timing.global += msSince(t0);
+    previous = X;
+    double trialE = INFINITY;
+    t0 = Clock::now();
+    if (accelerate) {
+      const Eigen::Map<const Eigen::VectorXd> gv(g.data(), g.size());
+      const Eigen::Map<const Eigen::VectorXd> xv(xf.data(), xf.size());
+      const Eigen::VectorXd next = anderson.step(gv, gv - xv);
+      Eigen::MatrixX2d candidate = Eigen::Map<const Eigen::MatrixX2d>(next.data(), nf, 2);
+      s.scatterFree(candidate, X);
+      trialE = s.local(X, type, trialR);
+      if (trialE <= E) {
+        xf = std::move(candidate);
+      } else {
+        // The history is kept: it still describes the iteration well, and
+        // dropping it was measured to slow convergence on the bench bar.
+        ++result.rejectedAccelerations;
+      }
+    }
+    if (!(trialE <= E)) {
+      // The plain step: never raises the energy (up to rounding).
+      xf = g;
+      s.scatterFree(xf, X);
+      trialE = s.local(X, type, trialR);
+    }
+    result.timing.local += msSince(t0);
+    if (trialE > E) {
+      // Rounding at convergence: keep the previous pose so the energy stays monotone.
+      X = previous;
+      result.converged = true;
+      break;
+    }
+    std::swap(R, trialR);
+    const double decrease = E - trialE;
+    E = trialE;
+    result.energy.push_back(E);
+    ++result.iterations;
+    if (decrease <= options.tolerance * (E + decrease)) {
+      result.converged = true;
+      break;
+    }
+  }
+  if (nf == 0) result.converged = true;
+  result.vertices = std::move(X);
+  result.timing.total = msSince(start);
+  return result;
+}
+
+}  // namespace deform

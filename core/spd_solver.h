@@ -1,0 +1,40 @@
+#pragma once
+/// Sparse symmetric positive-definite solver: factor once, solve many times.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <memory>
+#include <string>
+
+namespace deform {
+
+/// LDLᵀ factorization of a sparse SPD matrix with a fill-reducing ordering
+/// (CHOLMOD's choice of AMD or METIS when SuiteSparse is available, Eigen's
+/// AMD otherwise). `solve` is const and thread-safe; it solves all columns of
+/// the right-hand side in one sweep over the factor.
+class SpdSolver {
+ public:
+  /// @param A  n×n symmetric positive-definite (only the lower triangle is read)
+  /// @throws NumericalFailure if A is not numerically positive definite
+  explicit SpdSolver(const Eigen::SparseMatrix<double>& A);
+  ~SpdSolver();
+  SpdSolver(const SpdSolver&) = delete;
+  SpdSolver& operator=(const SpdSolver&) = delete;
+
+  /// Solves A X = B for an n×k B.
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
+  /// Solves in place for an n×2 right-hand side (the ARAP hot path).
+  void solveInPlace(Eigen::MatrixX2d& B) const;
+
+  int size() const;
+  /// Non-zeros of the factor L (fill), a measure of solve cost.
+  long factorNonZeros() const;
+  /// "cholmod-amd", "cholmod-metis", "eigen-amd", ...
+  std::string ordering() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace deform

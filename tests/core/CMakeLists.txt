@@ -1,0 +1,11 @@
+add_executable(core_tests
+  arap_test.cpp
+  mesh_test.cpp
+  mesh_io_test.cpp
+  pins_test.cpp
+  spd_solver_test.cpp
+  test_support.cpp
+)
+target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)
+catch_discover_tests(core_tests TEST_PREFIX "core: ")
+target_compile_definitions(core_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -1,0 +1,27 @@
+#pragma once
+/// Shared fixtures for the core tests.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "core/mesh.h"
+
+namespace deform::test {
+
+/// The benchmark bar problem: left column held at rest, right column rotated
+/// 90° counter-clockwise about (0, 0.5).
+struct BarProblem {
+  Mesh2 mesh;
+  std::vector<int> pins;
+  Eigen::MatrixX2d targets;
+};
+BarProblem barProblem(int ny);
+
+/// p rotated by `angle` radians about `centre`, then translated by `shift`.
+Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& p, double angle, const Eigen::Vector2d& centre,
+                             const Eigen::Vector2d& shift);
+
+/// Number of triangles of `mesh` whose signed area in `pose` is ≤ 0.
+int invertedTriangles(const Mesh2& mesh, const Eigen::MatrixX2d& pose);
+
+}  // namespace deform::test
