@@ -1,6 +1,7 @@
 #include "core/arap.h"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <Eigen/SparseCore>
 #include <chrono>
 #include <cmath>
@@ -293,6 +294,40 @@ struct ArapDeformer::Impl {
       }
     }
   }
+  /// Candidate starting poses for a cold start, besides the rigid fit: for
+  /// each of the largest groups of mesh-adjacent pins, the global step with
+  /// every cell turned by that group's best-fit rotation (the pose the shape
+  /// would take if it all turned like that part of it). The lowest-energy
+  /// candidate wins. Costs one solve and one local step per group.
+  void bestGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, const Eigen::MatrixX2d& bKnown,
+                 Eigen::MatrixX2d& X, double& E, std::vector<Rotation>& R) const {
+    std::vector<Rotation> trialR;
+    Eigen::MatrixX2d trial = X;
+    for (const std::vector<int>& group : pinGroups) {
+      Eigen::Vector2d restMean = Eigen::Vector2d::Zero(), targetMean = Eigen::Vector2d::Zero();
+      for (int p : group) {
+        restMean += rest->vertices.row(pins[p]).transpose();
+        targetMean += targets.row(p).transpose();
+      }
+      double a = 0, b = 0;
+      for (int p : group) {
+        const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - restMean / group.size();
+        const Eigen::Vector2d u = targets.row(p).transpose() - targetMean / group.size();
+        a += v.dot(u);
+        b += v.x() * u.y() - v.y() * u.x();
+      }
+      const Rotation r = fitRotation(a, b);
+      const std::vector<Rotation> uniform(type == ArapEnergy::Elements ? cells.size() : nv, r);
+      scatterFree(global(type, uniform, bKnown), trial);
+      const double trialE = local(trial, type, trialR);
+      if (trialE < E) {
+        E = trialE;
+        X = trial;
+        std::swap(R, trialR);
+      }
+    }
+  }
+  std::vector<std::vector<int>> pinGroups;      // largest groups of mesh-adjacent pins
   std::vector<std::vector<int>> componentPins;  // pin indices per component
   std::vector<std::vector<int>> componentFree;  // free vertices per component
 
@@ -437,6 +472,34 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   }
   for (int v = 0; v < nv; ++v)
     if (solved(v)) s.spokeVertices.push_back(v);
+
+  // Groups of pins joined by mesh edges, largest first; isolated pins carry no
+  // rotation of their own.
+  {
+    constexpr size_t kMaxGroups = 4;
+    std::vector<char> seen(pins_.size(), 0);
+    for (size_t p = 0; p < pins_.size(); ++p) {
+      if (seen[p] || !solved(pins_[p])) continue;
+      std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
+      seen[p] = 1;
+      while (!stack.empty()) {
+        const int q = stack.back();
+        stack.pop_back();
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(s.W, pins_[q]); it; ++it) {
+          const int o = s.pinOfVertex[it.col()];
+          if (o >= 0 && !seen[o]) {
+            seen[o] = 1;
+            group.push_back(o);
+            stack.push_back(o);
+          }
+        }
+      }
+      if (group.size() >= 2) s.pinGroups.push_back(std::move(group));
+    }
+    std::sort(s.pinGroups.begin(), s.pinGroups.end(),
+              [](const auto& a, const auto& b) { return a.size() > b.size(); });
+    if (s.pinGroups.size() > kMaxGroups) s.pinGroups.resize(kMaxGroups);
+  }
 
   impl_ = std::move(impl);
   precomputeMs_ = msSince(start);
@@ -583,6 +646,11 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   auto t0 = Clock::now();
   double E = s.local(X, type, R);
   result.timing.local += msSince(t0);
+  if (!warmStart && nf > 0) {
+    t0 = Clock::now();
+    s.bestGuess(type, targets, bKnown, X, E, R);
+    result.timing.initialGuess = msSince(t0);
+  }
   result.initialEnergy = E;
   // Below this the pose is rigid to rounding error.
   const double negligible = 1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));

@@ -52,6 +52,8 @@ struct ArapSolveOptions {
 
 /// Wall time spent in the parts of a solve, in milliseconds.
 struct ArapTiming {
+  /// Choosing the starting pose of a cold start (no warm start given).
+  double initialGuess = 0;
   double local = 0;
   double global = 0;
   double total = 0;
@@ -96,8 +98,10 @@ class ArapDeformer {
   /// @param targets    #P×2 target positions, in pin order
   /// @param options    iteration limits, energy, acceleration
   /// @param warmStart  #V×2 starting pose (e.g. the previous result); when
-  ///                   null, the rest pose with each solved component moved
-  ///                   by the rigid motion that best fits its pins
+  ///                   null, the lowest-energy of a few cheap candidates:
+  ///                   the rest pose moved by the rigid motion that best fits
+  ///                   the pins, and one global step per large group of
+  ///                   adjacent pins with every cell turned like that group
   /// @throws InvalidInput ("targets", "targets/i": wrong size or not finite;
   ///         "warmStart": wrong size or not finite)
   ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options = {},
