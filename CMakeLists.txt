@@ -10,6 +10,7 @@ option(DEFORM_BUILD_TESTS "Build the test suite" ON)
 option(DEFORM_USE_CHOLMOD "Use SuiteSparse CHOLMOD's fill-reducing ordering when found" ON)
 
 find_package(Eigen3 3.4 REQUIRED CONFIG)
+find_package(nlohmann_json 3.11 REQUIRED CONFIG)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(Threads REQUIRED)
 
@@ -33,6 +34,7 @@ add_library(deform_warnings INTERFACE)
 target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-sign-compare)
 
 add_subdirectory(core)
+add_subdirectory(proto)
 
 if(DEFORM_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,372 @@
+#include "proto/codec.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+
+#include "core/errors.h"
+#include "core/mesh_io.h"
+#include "proto/errors.h"
+
+namespace deform::proto {
+namespace {
+
+std::string at(const std::string& pointer, std::size_t index) {
+  return pointer + "/" + std::to_string(index);
+}
+
+std::string member(const std::string& pointer, const char* key) { return pointer + "/" + key; }
+
+const Json& requireArray(const Json& value, const std::string& pointer) {
+  if (!value.is_array()) throw invalidField(pointer, "must be an array");
+  return value;
+}
+
+void requireObject(const Json& value, const std::string& pointer, const char* what) {
+  if (!value.is_object()) throw invalidField(pointer, std::string(what) + " must be a JSON object");
+}
+
+/// A finite coordinate. Pointers are only built on failure: this runs per vertex.
+double coordinate(const Json& value, const std::string& pointer, std::size_t row, int column) {
+  if (!value.is_number()) throw invalidField(at(at(pointer, row), column), "must be a number");
+  const double number = value.get<double>();
+  if (!std::isfinite(number))
+    throw invalidGeometry(at(at(pointer, row), column), "coordinates must be finite");
+  return number;
+}
+
+/// The value as an int, or nothing when it is an integer outside the int range.
+/// The caller has checked is_number_integer().
+std::optional<int> asInt(const Json& value) {
+  if (value.is_number_unsigned()) {
+    const auto n = value.get<std::uint64_t>();
+    if (n > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) return std::nullopt;
+    return static_cast<int>(n);
+  }
+  const auto n = value.get<std::int64_t>();
+  if (n < std::numeric_limits<int>::min() || n > std::numeric_limits<int>::max())
+    return std::nullopt;
+  return static_cast<int>(n);
+}
+
+const Json* find(const Json& object, const char* key) {
+  const auto it = object.find(key);
+  return it == object.end() ? nullptr : &*it;
+}
+
+const Json& require(const Json& object, const char* key, const std::string& pointer) {
+  const Json* value = find(object, key);
+  if (!value) throw invalidField(member(pointer, key), std::string("\"") + key + "\" is required");
+  return *value;
+}
+
+std::string quotedList(const std::vector<std::string>& names) {
+  std::string list;
+  for (const auto& name : names) list += (list.empty() ? "\"" : ", \"") + name + "\"";
+  return list;
+}
+
+/// A string field that must be one of `choices`; returns the index of the choice.
+std::size_t choice(const Json& value, const std::string& pointer,
+                   const std::vector<std::string>& choices) {
+  if (value.is_string()) {
+    const auto& text = value.get_ref<const std::string&>();
+    for (std::size_t i = 0; i < choices.size(); ++i)
+      if (text == choices[i]) return i;
+  }
+  throw invalidField(pointer, "must be one of " + quotedList(choices));
+}
+
+Mesh2 readMeshText(const Json& value, MeshSource source) {
+  const char* key = source == MeshSource::Obj ? "obj" : "off";
+  const std::string pointer = std::string("/") + key;
+  if (!value.is_string()) throw invalidField(pointer, "must be a string holding the file text");
+  try {
+    const auto& text = value.get_ref<const std::string&>();
+    return source == MeshSource::Obj ? readObj(text) : readOff(text);
+  } catch (const InvalidInput& e) {
+    throw meshError(e, source);
+  }
+}
+
+/// Applies the optional deform parameters of `params` (a JSON body, or the
+/// query string turned into an object) to `request`.
+void applyDeformParameters(const Json& params, DeformRequest& request) {
+  const Json& method = require(params, "method", "");
+  if (!method.is_string()) throw invalidField("/method", "must be a string");
+  request.method = method.get<std::string>();
+  bool known = false;
+  for (const auto& name : kSupportedMethods) known = known || name == request.method;
+  if (!known)
+    throw invalidField("/method", "unknown method \"" + request.method +
+                                      "\"; supported: " + quotedList(kSupportedMethods));
+  if (const Json* iterations = find(params, "iterations")) {
+    const std::optional<int> count =
+        iterations->is_number_integer() ? asInt(*iterations) : std::nullopt;
+    if (!count || *count < 0 || *count > kMaxIterations)
+      throw invalidField("/iterations",
+                         "must be an integer in [0, " + std::to_string(kMaxIterations) + "]");
+    request.options.maxIterations = *count;
+  }
+  if (const Json* tolerance = find(params, "tolerance")) {
+    if (!tolerance->is_number() || !std::isfinite(tolerance->get<double>()) ||
+        tolerance->get<double>() < 0)
+      throw invalidField("/tolerance", "must be a finite number >= 0");
+    request.options.tolerance = tolerance->get<double>();
+  }
+  if (const Json* energy = find(params, "energy_type"))
+    request.options.energy = choice(*energy, "/energy_type", {"elements", "spokes"}) == 0
+                                 ? ArapEnergy::Elements
+                                 : ArapEnergy::Spokes;
+  if (const Json* acceleration = find(params, "acceleration")) {
+    static const ArapAcceleration kinds[] = {ArapAcceleration::Lbfgs, ArapAcceleration::Anderson,
+                                             ArapAcceleration::None};
+    request.options.acceleration =
+        kinds[choice(*acceleration, "/acceleration", {"lbfgs", "anderson", "none"})];
+  }
+}
+
+/// The query string as a JSON object: numbers where the text is a JSON
+/// number, strings otherwise, so the JSON checks apply unchanged.
+Json queryObject(const QueryParams& query) {
+  Json object = Json::object();
+  for (const auto& [key, text] : query) {
+    if (object.contains(key)) continue;  // the first occurrence wins
+    Json number = Json::parse(text, nullptr, /*allow_exceptions=*/false);
+    object[key] = number.is_number() ? std::move(number) : Json(text);
+  }
+  return object;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- parsing
+
+Eigen::MatrixX2d parseVertices(const Json& value, const std::string& pointer) {
+  requireArray(value, pointer);
+  Eigen::MatrixX2d vertices(static_cast<Eigen::Index>(value.size()), 2);
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    const Json& row = value[i];
+    if (!row.is_array() || row.size() != 2)
+      throw invalidField(at(pointer, i), "must be an array [x, y]");
+    vertices(static_cast<Eigen::Index>(i), 0) = coordinate(row[0], pointer, i, 0);
+    vertices(static_cast<Eigen::Index>(i), 1) = coordinate(row[1], pointer, i, 1);
+  }
+  return vertices;
+}
+
+Eigen::MatrixX3i parseTriangles(const Json& value, const std::string& pointer) {
+  requireArray(value, pointer);
+  Eigen::MatrixX3i triangles(static_cast<Eigen::Index>(value.size()), 3);
+  for (std::size_t t = 0; t < value.size(); ++t) {
+    const Json& row = value[t];
+    if (!row.is_array() || row.size() != 3)
+      throw invalidField(at(pointer, t), "must be an array [i, j, k]");
+    for (int k = 0; k < 3; ++k) {
+      const Json& index = row[static_cast<std::size_t>(k)];
+      if (!index.is_number_integer())
+        throw invalidField(at(at(pointer, t), k), "must be an integer");
+      const std::optional<int> vertex = asInt(index);
+      if (!vertex) throw invalidGeometry(at(pointer, t), "vertex index out of range");
+      triangles(static_cast<Eigen::Index>(t), k) = *vertex;
+    }
+  }
+  return triangles;
+}
+
+CreateShapeRequest parseCreateShapeRequest(const Json& body) {
+  requireObject(body, "", "the body");
+  CreateShapeRequest request;
+
+  int sources = 0;
+  for (const char* key : {"mesh", "obj", "off"}) {
+    if (!find(body, key)) continue;
+    if (++sources > 1)
+      throw invalidField(std::string("/") + key, "give only one of \"mesh\", \"obj\" or \"off\"");
+  }
+  if (sources == 0) throw invalidField("/mesh", "give one of \"mesh\", \"obj\" or \"off\"");
+
+  if (const Json* mesh = find(body, "mesh")) {
+    requireObject(*mesh, "/mesh", "\"mesh\"");
+    request.mesh.vertices = parseVertices(require(*mesh, "vertices", "/mesh"), "/mesh/vertices");
+    request.mesh.triangles =
+        parseTriangles(require(*mesh, "triangles", "/mesh"), "/mesh/triangles");
+    request.source = MeshSource::Json;
+  } else if (const Json* obj = find(body, "obj")) {
+    request.source = MeshSource::Obj;
+    request.mesh = readMeshText(*obj, MeshSource::Obj);
+  } else {
+    request.source = MeshSource::Off;
+    request.mesh = readMeshText(body.at("off"), MeshSource::Off);
+  }
+
+  request.name = kDefaultShapeName;
+  if (const Json* name = find(body, "name")) {
+    if (!name->is_string()) throw invalidField("/name", "must be a string");
+    request.name = name->get<std::string>();
+    if (request.name.size() > kMaxShapeNameBytes)
+      throw invalidField("/name",
+                         "must be at most " + std::to_string(kMaxShapeNameBytes) + " bytes long");
+  }
+  return request;
+}
+
+ApiError meshError(const InvalidInput& error, MeshSource source) {
+  switch (source) {
+    case MeshSource::Json:
+      return invalidGeometry(pointerUnder("/mesh", error.location()), error.what());
+    case MeshSource::Obj:
+    case MeshSource::Off: {
+      const std::string message = error.location().empty()
+                                      ? error.what()
+                                      : error.location() + ": " + std::string(error.what());
+      return invalidGeometry(source == MeshSource::Obj ? "/obj" : "/off", message);
+    }
+  }
+  return invalidGeometry("/mesh", error.what());
+}
+
+std::vector<PinSpec> parsePinsRequest(const Json& body) {
+  requireObject(body, "", "the body");
+  const Json& pins = requireArray(require(body, "pins", ""), "/pins");
+  std::vector<PinSpec> specs(pins.size());
+  for (std::size_t i = 0; i < pins.size(); ++i) {
+    const std::string pointer = at("/pins", i);
+    const Json& entry = pins[i];
+    requireObject(entry, pointer, "a pin");
+    const Json* vertex = find(entry, "vertex");
+    const Json* point = find(entry, "point");
+    if ((vertex == nullptr) == (point == nullptr))
+      throw invalidField(pointer, "a pin has exactly one of \"vertex\" or \"point\"");
+    if (vertex) {
+      if (!vertex->is_number_integer())
+        throw invalidField(member(pointer, "vertex"), "must be an integer");
+      specs[i].vertex = asInt(*vertex);
+      if (!specs[i].vertex)
+        throw invalidGeometry(member(pointer, "vertex"), "vertex index out of range");
+    } else {
+      const std::string pointPointer = member(pointer, "point");
+      if (!point->is_array() || point->size() != 2)
+        throw invalidField(pointPointer, "must be an array [x, y]");
+      Eigen::Vector2d p;
+      for (int k = 0; k < 2; ++k) {
+        const Json& c = (*point)[static_cast<std::size_t>(k)];
+        if (!c.is_number()) throw invalidField(at(pointPointer, k), "must be a number");
+        p[k] = c.get<double>();
+        if (!std::isfinite(p[k]))
+          throw invalidGeometry(at(pointPointer, k), "coordinates must be finite");
+      }
+      specs[i].point = p;
+    }
+  }
+  return specs;
+}
+
+DeformRequest parseDeformRequest(const Json& body) {
+  requireObject(body, "", "the body");
+  DeformRequest request;
+  applyDeformParameters(body, request);
+  request.targets = parseVertices(require(body, "targets", ""), "/targets");
+  return request;
+}
+
+DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query) {
+  DeformRequest request;
+  const Json params = queryObject(query);
+  applyDeformParameters(params, request);
+  std::optional<std::string> dtype;
+  if (const auto it = query.find("dtype"); it != query.end()) dtype = it->second;
+  request.targets = decodeVertices(body, parseDtype(dtype), "/targets");
+  return request;
+}
+
+// ---------------------------------------------------------- serializing
+
+Json verticesJson(const Eigen::MatrixX2d& vertices) {
+  Json array = Json::array();
+  auto& rows = array.get_ref<Json::array_t&>();
+  rows.reserve(static_cast<std::size_t>(vertices.rows()));
+  for (Eigen::Index i = 0; i < vertices.rows(); ++i)
+    rows.push_back(Json::array({vertices(i, 0), vertices(i, 1)}));
+  return array;
+}
+
+Json trianglesJson(const Eigen::MatrixX3i& triangles) {
+  Json array = Json::array();
+  auto& rows = array.get_ref<Json::array_t&>();
+  rows.reserve(static_cast<std::size_t>(triangles.rows()));
+  for (Eigen::Index t = 0; t < triangles.rows(); ++t)
+    rows.push_back(Json::array({triangles(t, 0), triangles(t, 1), triangles(t, 2)}));
+  return array;
+}
+
+Json meshJson(const Mesh2& mesh) {
+  return {{"vertices", verticesJson(mesh.vertices)}, {"triangles", trianglesJson(mesh.triangles)}};
+}
+
+Json healthResponse(std::size_t sessions, const std::string& version) {
+  return {{"status", "ok"}, {"sessions", sessions}, {"version", version}};
+}
+
+Json shapeSummary(const ShapeInfo& shape) {
+  return {{"id", shape.id},
+          {"name", shape.name},
+          {"vertex_count", shape.mesh.vertexCount()},
+          {"triangle_count", shape.mesh.triangleCount()},
+          {"components", shape.report.componentCount}};
+}
+
+Json createShapeResponse(const ShapeInfo& shape) {
+  Json response = shapeSummary(shape);
+  response["flipped_components"] = shape.report.flippedComponents;
+  response["unreferenced_vertices"] = shape.report.unreferencedVertices;
+  return response;
+}
+
+Json shapeListResponse(std::vector<Json> summaries) {
+  return {{"shapes", Json(std::move(summaries))}};
+}
+
+Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins) {
+  Json array = Json::array();
+  for (int v : pins)
+    array.push_back({{"vertex", v}, {"rest", {mesh.vertices(v, 0), mesh.vertices(v, 1)}}});
+  return array;
+}
+
+Json shapeResponse(const ShapeInfo& shape, const std::vector<int>& pins,
+                   const Eigen::MatrixX2d& pose) {
+  return {{"id", shape.id},
+          {"name", shape.name},
+          {"mesh", meshJson(shape.mesh)},
+          {"components", shape.report.componentCount},
+          {"pins", pinsJson(shape.mesh, pins)},
+          {"pose", verticesJson(pose)}};
+}
+
+Json pinsResponse(const Mesh2& mesh, const std::vector<int>& pins, const ArapDeformer* deformer) {
+  Json solver = {{"free_vertices", deformer ? deformer->freeCount() : 0},
+                 {"precompute_ms", deformer ? deformer->precomputeMs() : 0.0},
+                 {"backend", deformer ? deformer->solverName() : std::string("none")}};
+  return {{"pins", pinsJson(mesh, pins)}, {"solver", std::move(solver)}};
+}
+
+double finalEnergy(const ArapResult& result) {
+  return result.energy.empty() ? result.initialEnergy : result.energy.back();
+}
+
+Json deformResponse(const ArapResult& result, double totalMs) {
+  return {{"vertices", verticesJson(result.vertices)},
+          {"energy", result.energy},
+          {"iterations", result.iterations},
+          {"converged", result.converged},
+          {"timing_ms",
+           {{"solve", result.timing.total},
+            {"local", result.timing.local},
+            {"global", result.timing.global},
+            {"initial_guess", result.timing.initialGuess},
+            {"total", totalMs}}}};
+}
+
+}  // namespace deform::proto

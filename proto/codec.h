@@ -1,0 +1,174 @@
+#pragma once
+/// JSON ↔ core types for every request and response of the API.
+///
+/// Parsers check types and shapes and name the offending value with a JSON
+/// pointer ("/targets/3/1"); what is left to the core (index ranges, mesh
+/// validity, pins inside the shape) comes back from it as InvalidInput with a
+/// location that the caller puts under the right prefix with `locatedUnder`
+/// (errors.h) or, for a request's mesh, `meshError`. Unknown fields are ignored.
+///
+/// Wire forms:
+///   vertices   [[x, y], ...]         numbers, finite
+///   triangles  [[i, j, k], ...]      integers (ranges checked by the core)
+///   pins       [{"vertex": i} | {"point": [x, y]}, ...]
+
+#include <Eigen/Core>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/arap.h"
+#include "core/mesh.h"
+#include "core/pins.h"
+#include "proto/binary.h"
+#include "proto/errors.h"
+#include "proto/json_text.h"
+
+namespace deform::proto {
+
+/// Query parameters as the HTTP layer passes them (name → value).
+using QueryParams = std::multimap<std::string, std::string>;
+
+// ---------------------------------------------------------------- parsing
+
+/// Parses `[[x, y], ...]`.
+/// @param value    the array
+/// @param pointer  its JSON pointer, for errors ("/mesh/vertices")
+/// @return #V×2 positions
+/// @throws ApiError 400 invalid_field naming the element on a non-array, an
+///         inner array not of length 2 or a non-number; 422 invalid_geometry on
+///         a non-finite number
+Eigen::MatrixX2d parseVertices(const Json& value, const std::string& pointer);
+
+/// Parses `[[i, j, k], ...]`.
+/// @return #F×3 indices (not range-checked, except that they must fit an int)
+/// @throws ApiError 400 invalid_field naming the element on a non-integer or a
+///         wrong length; 422 invalid_geometry "<pointer>/t" on an index
+///         outside the int range
+Eigen::MatrixX3i parseTriangles(const Json& value, const std::string& pointer);
+
+/// Where a request's mesh came from.
+enum class MeshSource { Json, Obj, Off };
+
+/// `POST /v1/shapes`: exactly one of "mesh", "obj" or "off", and an optional "name".
+struct CreateShapeRequest {
+  std::string name;
+  /// Not yet validated.
+  Mesh2 mesh;
+  MeshSource source = MeshSource::Json;
+};
+
+/// Name given to a shape created without one.
+inline constexpr const char* kDefaultShapeName = "untitled";
+/// Longest accepted shape name, in bytes.
+inline constexpr std::size_t kMaxShapeNameBytes = 200;
+
+/// @throws ApiError 400 (not an object, none or several of mesh/obj/off, wrong
+///         types, a name that is not a string or longer than
+///         kMaxShapeNameBytes); 422 invalid_geometry "/obj" or "/off" on
+///         unreadable file text
+CreateShapeRequest parseCreateShapeRequest(const Json& body);
+
+/// Puts an error from validating a request's mesh under the right pointer:
+/// "/mesh/triangles/12" for a JSON mesh; for file text, "/obj" or "/off" with
+/// the element named in the message (file text has no inner pointers).
+ApiError meshError(const InvalidInput& error, MeshSource source);
+
+/// `PUT /v1/shapes/{id}/pins`.
+/// @return #P pins, in request order (an empty list clears the pins)
+/// @throws ApiError 400 naming "/pins/i" for an entry with neither or both of
+///         vertex and point, or "/pins/i/vertex" / "/pins/i/point/k" for a
+///         wrong type; 422 invalid_geometry for a non-finite point or a
+///         vertex index outside the int range
+std::vector<PinSpec> parsePinsRequest(const Json& body);
+
+/// Deformation methods the service offers.
+inline const std::vector<std::string> kSupportedMethods = {"arap"};
+
+/// `POST /v1/shapes/{id}/deform`.
+struct DeformRequest {
+  std::string method;
+  /// #P×2 target positions, in pin order.
+  Eigen::MatrixX2d targets;
+  ArapSolveOptions options;
+};
+
+/// Largest accepted `iterations`.
+inline constexpr int kMaxIterations = 10000;
+
+/// Parses the JSON form `{"method", "targets", "iterations", "tolerance",
+/// "energy_type", "acceleration"}`; method and targets are required, the
+/// rest default to 10 iterations, tolerance 1e-6, energy "elements" and the
+/// core's default acceleration (ArapSolveOptions). Accelerations: "lbfgs",
+/// "anderson", "none".
+/// @throws ApiError 400 invalid_field ("/method": missing or not in
+///         kSupportedMethods, the message listing them; "/targets";
+///         "/iterations": not an integer in [0, kMaxIterations];
+///         "/tolerance": not a finite number ≥ 0; "/energy_type",
+///         "/acceleration": not one of the names)
+DeformRequest parseDeformRequest(const Json& body);
+
+/// Parses the binary form: targets as a vertex block (dtype from the `dtype`
+/// parameter), the other parameters from the query string under the same
+/// names as the JSON fields (and errors naming them the same way,
+/// "/iterations").
+/// @throws as parseDeformRequest and decodeVertices
+DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query);
+
+// ---------------------------------------------------------- serializing
+
+/// `[[x, y], ...]`.
+Json verticesJson(const Eigen::MatrixX2d& vertices);
+/// `[[i, j, k], ...]`.
+Json trianglesJson(const Eigen::MatrixX3i& triangles);
+/// `{"vertices": ..., "triangles": ...}`.
+Json meshJson(const Mesh2& mesh);
+
+/// What the responses say about a shape; refers to the caller's data.
+struct ShapeInfo {
+  const std::string& id;
+  const std::string& name;
+  const Mesh2& mesh;
+  const MeshReport& report;
+};
+
+/// `GET /healthz`: {"status": "ok", "sessions": n, "version": "..."}.
+Json healthResponse(std::size_t sessions, const std::string& version);
+
+/// `POST /v1/shapes` 201: {"id", "name", "vertex_count", "triangle_count",
+/// "components", "flipped_components", "unreferenced_vertices"}.
+Json createShapeResponse(const ShapeInfo& shape);
+
+/// One entry of `GET /v1/shapes`: {"id", "name", "vertex_count", "triangle_count", "components"}.
+Json shapeSummary(const ShapeInfo& shape);
+
+/// `GET /v1/shapes`: {"shapes": [summaries]}.
+Json shapeListResponse(std::vector<Json> summaries);
+
+/// `[{"vertex": i, "rest": [x, y]}, ...]`.
+Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins);
+
+/// `GET /v1/shapes/{id}`: {"id", "name", "mesh", "components", "pins", "pose"}.
+/// @param pose  #V×2 current pose
+Json shapeResponse(const ShapeInfo& shape, const std::vector<int>& pins,
+                   const Eigen::MatrixX2d& pose);
+
+/// `PUT /v1/shapes/{id}/pins`: {"pins": [...], "solver": {"free_vertices",
+/// "precompute_ms", "backend"}}.
+/// @param deformer  the new deformer, or null when the pins were cleared
+///                  (then free_vertices 0, precompute_ms 0, backend "none")
+Json pinsResponse(const Mesh2& mesh, const std::vector<int>& pins, const ArapDeformer* deformer);
+
+/// Final energy of a solve: the last iteration's, or the starting pose's when
+/// no iteration ran.
+double finalEnergy(const ArapResult& result);
+
+/// `POST /v1/shapes/{id}/deform`: {"vertices", "energy", "iterations",
+/// "converged", "timing_ms": {"solve", "local", "global", "initial_guess", "total"}}.
+/// "solve", "local", "global" and "initial_guess" are the core's timings
+/// (ArapTiming; "solve" is its total).
+/// @param totalMs  wall time of the whole request up to serialization
+Json deformResponse(const ArapResult& result, double totalMs);
+
+}  // namespace deform::proto

@@ -1,0 +1,96 @@
+#pragma once
+/// The one error shape of the API and the mapping of every exception to it.
+///
+/// Every failure travels as
+///
+///   {"error": {"code": "invalid_field", "message": "...", "field": "/mesh/vertices/2/0"}}
+///
+/// where `field` is a JSON pointer into the request (RFC 6901): "" for the
+/// body as a whole (malformed JSON), "/mesh/triangles/12" for one element.
+/// Query parameters are addressed as members ("/iterations"), and a binary
+/// vertex block by the member it stands for ("/targets"). `field` is absent
+/// when no single input is to blame.
+///
+/// Codes and statuses:
+///   malformed_json          400  the body is not JSON
+///   invalid_field           400  a field is missing, of the wrong type or out of range
+///   not_found               404  unknown session id or path
+///   method_not_allowed      405  known path, wrong method
+///   pins_not_set            409  deform before pins are set
+///   payload_too_large       413  body or mesh over the configured limits
+///   unsupported_media_type  415  Content-Type the endpoint does not take
+///   invalid_geometry        422  valid JSON that is geometrically unusable
+///   numerical_failure       422  a solver failed on input that passed validation
+///   internal                500  anything unforeseen (a bug, out of memory)
+
+#include <exception>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "core/errors.h"
+
+namespace deform::proto {
+
+/// An error with its HTTP status, code and field pointer.
+struct ApiError : std::runtime_error {
+  ApiError(int status, std::string code, const std::string& message,
+           std::optional<std::string> field = std::nullopt)
+      : std::runtime_error(message),
+        status(status),
+        code(std::move(code)),
+        field(std::move(field)) {}
+
+  int status;
+  std::string code;
+  /// JSON pointer of the offending input ("" is the whole body); none when
+  /// no input is to blame.
+  std::optional<std::string> field;
+};
+
+/// 400 invalid_field at `field`.
+ApiError invalidField(const std::string& field, const std::string& message);
+/// 422 invalid_geometry at `field`.
+ApiError invalidGeometry(const std::string& field, const std::string& message);
+/// 404 not_found.
+ApiError notFound(const std::string& message);
+
+/// Turns a core location ("triangles/12") into a JSON pointer under `prefix`
+/// ("/mesh" → "/mesh/triangles/12"). An empty location gives `prefix` itself.
+std::string pointerUnder(const std::string& prefix, const std::string& location);
+
+/// Runs `f`; an InvalidInput it throws comes out as 422 invalid_geometry with
+/// its location put under `prefix` ("/pins" + "0/point" → "/pins/0/point").
+template <class F>
+decltype(auto) locatedUnder(const std::string& prefix, F&& f) {
+  try {
+    return f();
+  } catch (const InvalidInput& e) {
+    throw invalidGeometry(pointerUnder(prefix, e.location()), e.what());
+  }
+}
+
+/// nlohmann's exception message without its "[json.exception.parse_error.101] " tag.
+std::string withoutJsonTag(const std::string& what);
+
+/// `{"error": {"code", "message", "field"}}`; `field` is omitted when none.
+nlohmann::json errorBody(const std::string& code, const std::string& message,
+                         const std::optional<std::string>& field = std::nullopt);
+
+/// An error ready to send.
+struct ErrorReply {
+  int status;
+  nlohmann::json body;
+};
+
+/// Maps any exception to its reply:
+///   ApiError                   → its own status, code and field
+///   deform::InvalidInput       → 422 invalid_geometry, field "/" + location()
+///                                (none when the location is empty)
+///   deform::NumericalFailure   → 422 numerical_failure
+///   nlohmann::json exceptions  → 400 malformed_json
+///   anything else              → 500 internal
+ErrorReply describeError(std::exception_ptr error) noexcept;
+
+}  // namespace deform::proto

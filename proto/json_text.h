@@ -1,0 +1,25 @@
+#pragma once
+/// JSON text: parsing request bodies, with the location of what went wrong,
+/// and serializing responses.
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <string_view>
+
+namespace deform::proto {
+
+using Json = nlohmann::json;
+
+/// Parses a JSON document. O(size of text).
+/// @throws ApiError 400 malformed_json (field "", the whole body; the message
+///         gives line and column) when the text is not JSON, or 422 invalid_geometry
+///         naming the value (e.g. "/targets/3/1") when a number overflows a
+///         double (1e999): JSON has no infinities, so such a number can only
+///         mean a non-finite coordinate.
+Json parseJson(std::string_view text);
+
+/// Serializes a document for the wire (compact); invalid UTF-8 is replaced,
+/// never thrown on.
+std::string dumpJson(const Json& value);
+
+}  // namespace deform::proto
