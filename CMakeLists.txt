@@ -11,8 +11,12 @@ option(DEFORM_USE_CHOLMOD "Use SuiteSparse CHOLMOD's fill-reducing ordering when
 
 find_package(Eigen3 3.4 REQUIRED CONFIG)
 find_package(nlohmann_json 3.11 REQUIRED CONFIG)
+find_package(spdlog 1.10 REQUIRED CONFIG)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+# cpp-httplib ships no CMake config; its .pc carries the defines matching the .so.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib>=0.11)
 
 if(DEFORM_USE_CHOLMOD)
   find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
@@ -35,6 +39,7 @@ target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-s
 
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(server)
 
 if(DEFORM_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,21 @@
+# Sessions, routes, the store and the HTTP front; everything but main() is in
+# deform_server_lib so that tests link it.
+add_library(deform_server_lib STATIC
+  app.cpp
+  config.cpp
+  http.cpp
+  session_file.cpp
+  session_store.cpp
+  static_files.cpp
+)
+target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(deform_server_lib PUBLIC cxx_std_17)
+target_link_libraries(deform_server_lib
+  PUBLIC deform_core deform_proto Threads::Threads
+  PRIVATE PkgConfig::HTTPLIB spdlog::spdlog deform_warnings)
+target_compile_definitions(deform_server_lib PRIVATE
+  DEFORM_VERSION="${PROJECT_VERSION}"
+  DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
+
+add_executable(deform-server main.cpp)
+target_link_libraries(deform-server PRIVATE deform_server_lib spdlog::spdlog deform_warnings)

@@ -1,0 +1,124 @@
+#include "server/config.h"
+
+#include <algorithm>
+#include <charconv>
+#include <iterator>
+#include <map>
+
+namespace deform::server {
+namespace {
+
+struct Setting {
+  const char* flag;
+  const char* variable;
+  const char* valueName;
+  const char* description;
+};
+
+const Setting kSettings[] = {
+    {"--host", "DEFORM_HOST", "ADDRESS", "address to listen on"},
+    {"--port", "DEFORM_PORT", "PORT", "port to listen on (0 picks a free one)"},
+    {"--data-dir", "DEFORM_DATA_DIR", "DIR", "where sessions are stored"},
+    {"--threads", "DEFORM_THREADS", "N", "request worker threads"},
+    {"--web-dir", "DEFORM_WEB_DIR", "DIR", "directory of the web page served at /"},
+    {"--max-body-mb", "DEFORM_MAX_BODY_MB", "MIB", "largest accepted request body, MiB"},
+};
+
+long long parseInteger(const std::string& text, const std::string& name, long long low,
+                       long long high) {
+  long long value = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, error] = std::from_chars(text.data(), end, value);
+  if (text.empty() || error != std::errc() || ptr != end)
+    throw ConfigError(name + ": \"" + text + "\" is not an integer");
+  if (value < low || value > high)
+    throw ConfigError(name + ": " + text + " is outside [" + std::to_string(low) + ", " +
+                      std::to_string(high) + "]");
+  return value;
+}
+
+void apply(ServerConfig& config, const std::string& flag, const std::string& name,
+           const std::string& value) {
+  if (flag == "--host") {
+    if (value.empty()) throw ConfigError(name + ": the host is empty");
+    config.host = value;
+  } else if (flag == "--port") {
+    config.port = static_cast<int>(parseInteger(value, name, 0, 65535));
+  } else if (flag == "--data-dir") {
+    if (value.empty()) throw ConfigError(name + ": the directory is empty");
+    config.dataDir = value;
+  } else if (flag == "--threads") {
+    config.threads = static_cast<int>(parseInteger(value, name, 1, 256));
+  } else if (flag == "--web-dir") {
+    if (value.empty()) throw ConfigError(name + ": the directory is empty");
+    config.webDir = value;
+  } else if (flag == "--max-body-mb") {
+    config.maxBodyMb = static_cast<std::size_t>(parseInteger(value, name, 1, 16384));
+  }
+}
+
+std::string defaultValue(const ServerConfig& defaults, const std::string& flag) {
+  if (flag == "--host") return defaults.host;
+  if (flag == "--port") return std::to_string(defaults.port);
+  if (flag == "--data-dir") return defaults.dataDir.string();
+  if (flag == "--threads") return std::to_string(defaults.threads);
+  if (flag == "--web-dir") return defaults.webDir.string();
+  return std::to_string(defaults.maxBodyMb);
+}
+
+}  // namespace
+
+std::filesystem::path ServerConfig::defaultWebDir() { return DEFORM_DEFAULT_WEB_DIR; }
+
+ConfigResult parseConfig(const std::vector<std::string>& args,
+                         const std::function<const char*(const char*)>& getenv) {
+  ConfigResult result;
+  std::map<std::string, std::string> flags;  // flag → value, the last occurrence wins
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (arg == "--help" || arg == "-h") {
+      result.help = true;
+      continue;
+    }
+    const std::size_t equals = arg.find('=');
+    const std::string flag = arg.substr(0, equals);
+    const bool known = std::any_of(std::begin(kSettings), std::end(kSettings),
+                                   [&](const Setting& s) { return flag == s.flag; });
+    if (!known) throw ConfigError("unknown option " + arg + " (see --help)");
+    if (equals != std::string::npos)
+      flags[flag] = arg.substr(equals + 1);
+    else if (i + 1 < args.size())
+      flags[flag] = args[++i];
+    else
+      throw ConfigError(flag + " needs a value");
+  }
+
+  // A variable is only read (and checked) when its flag is absent.
+  for (const Setting& setting : kSettings) {
+    if (const auto it = flags.find(setting.flag); it != flags.end())
+      apply(result.config, setting.flag, setting.flag, it->second);
+    else if (const char* value = getenv(setting.variable))
+      apply(result.config, setting.flag, setting.variable, value);
+  }
+  return result;
+}
+
+std::string helpText() {
+  const ServerConfig defaults;
+  std::string text =
+      "Usage: deform-server [OPTIONS]\n"
+      "\n"
+      "Serves shape-preserving 2-D deformation over HTTP. Each option may also be\n"
+      "set by its environment variable; the flag wins.\n"
+      "\n";
+  for (const Setting& setting : kSettings) {
+    std::string left = std::string("  ") + setting.flag + " " + setting.valueName;
+    left.resize(std::max<std::size_t>(left.size() + 1, 26), ' ');
+    text += left + setting.description + " [" + setting.variable +
+            ", default: " + defaultValue(defaults, setting.flag) + "]\n";
+  }
+  text += "  --help                  print this text\n";
+  return text;
+}
+
+}  // namespace deform::server

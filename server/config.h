@@ -1,0 +1,52 @@
+#pragma once
+/// Command-line and environment configuration of deform-server.
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace deform::server {
+
+struct ServerConfig {
+  std::string host = "127.0.0.1";
+  int port = 8080;
+  std::filesystem::path dataDir = "./data";
+  int threads = 8;
+  /// The web page's directory; by default the source tree's web/ folder.
+  std::filesystem::path webDir = defaultWebDir();
+  /// Request body limit, MiB.
+  std::size_t maxBodyMb = 256;
+
+  static std::filesystem::path defaultWebDir();
+};
+
+/// A bad flag or value; main prints it and exits with status 2.
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// What the command line asks for.
+struct ConfigResult {
+  ServerConfig config;
+  /// --help was given: print helpText() and exit 0.
+  bool help = false;
+};
+
+/// Reads the configuration: each setting from its flag (`--port 9000` or
+/// `--port=9000`), else its environment variable (DEFORM_PORT), else the
+/// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
+/// --max-body-mb, --help.
+/// @param args    the arguments after the program name
+/// @param getenv  environment lookup (returns null when unset)
+/// @throws ConfigError on an unknown flag, a missing or malformed value, or a
+///         value out of range (port 0–65535, threads 1–256, max body 1–16384 MiB)
+ConfigResult parseConfig(const std::vector<std::string>& args,
+                         const std::function<const char*(const char*)>& getenv);
+
+/// Usage text listing every flag, its variable and its default.
+std::string helpText();
+
+}  // namespace deform::server

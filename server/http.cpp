@@ -1,0 +1,280 @@
+#include "server/http.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <stdexcept>
+#include <thread>
+
+#include "proto/errors.h"
+#include "proto/json_text.h"
+
+// Last: cpp-httplib pulls in <resolv.h>, whose `_res` macro breaks Eigen
+// headers included after it.
+#include <httplib.h>
+
+namespace deform::server {
+
+bool CaseInsensitiveLess::operator()(const std::string& a, const std::string& b) const {
+  return std::lexicographical_compare(a.begin(), a.end(), b.begin(), b.end(), [](char x, char y) {
+    return std::tolower(static_cast<unsigned char>(x)) <
+           std::tolower(static_cast<unsigned char>(y));
+  });
+}
+
+std::string Request::header(const std::string& name) const {
+  const auto it = headers.find(name);
+  return it == headers.end() ? std::string() : it->second;
+}
+
+std::optional<std::string> Request::queryParam(const std::string& name) const {
+  const auto it = query.find(name);
+  if (it == query.end()) return std::nullopt;
+  return it->second;
+}
+
+std::string Request::pathParam(const std::string& name) const {
+  const auto it = pathParams.find(name);
+  return it == pathParams.end() ? std::string() : it->second;
+}
+
+Response jsonResponse(int status, std::string body) {
+  Response response;
+  response.status = status;
+  response.contentType = "application/json";
+  response.body = std::move(body);
+  return response;
+}
+
+Response errorResponse(std::exception_ptr error) {
+  proto::ErrorReply reply = proto::describeError(error);
+  if (reply.status >= 500) spdlog::error("internal error: {}", proto::dumpJson(reply.body));
+  return jsonResponse(reply.status,
+                      reply.body.is_null() ? std::string() : proto::dumpJson(reply.body));
+}
+
+// ------------------------------------------------------------------ Router
+
+namespace {
+
+/// "/v1/shapes/abc" → {"v1", "shapes", "abc"}; "/" → {""}. Empty segments
+/// are kept, so "/v1/shapes/" does not match "/v1/shapes".
+std::vector<std::string> splitPath(const std::string& path) {
+  std::vector<std::string> segments;
+  std::size_t begin = path.empty() || path.front() != '/' ? 0 : 1;
+  while (true) {
+    const std::size_t end = path.find('/', begin);
+    segments.push_back(
+        path.substr(begin, end == std::string::npos ? std::string::npos : end - begin));
+    if (end == std::string::npos) break;
+    begin = end + 1;
+  }
+  return segments;
+}
+
+bool isParameter(const std::string& segment) {
+  return segment.size() > 2 && segment.front() == '{' && segment.back() == '}';
+}
+
+bool matchRoute(const std::vector<std::string>& pattern, const std::vector<std::string>& path,
+                std::map<std::string, std::string>& params) {
+  if (pattern.size() != path.size()) return false;
+  for (std::size_t i = 0; i < pattern.size(); ++i) {
+    if (isParameter(pattern[i])) {
+      if (path[i].empty()) return false;
+      params[pattern[i].substr(1, pattern[i].size() - 2)] = path[i];
+    } else if (pattern[i] != path[i]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+void Router::add(std::string method, const std::string& pattern, Handler handler) {
+  routes_.push_back({std::move(method), splitPath(pattern), std::move(handler)});
+}
+
+void Router::setFallback(Handler handler) { fallback_ = std::move(handler); }
+
+Response Router::handle(Request request) const {
+  try {
+    const std::vector<std::string> segments = splitPath(request.path);
+    const std::string method = request.method == "HEAD" ? "GET" : request.method;
+    std::string allowed;
+    for (const Route& route : routes_) {
+      std::map<std::string, std::string> params;
+      if (!matchRoute(route.segments, segments, params)) continue;
+      if (route.method == method) {
+        request.pathParams = std::move(params);
+        return route.handler(request);
+      }
+      if (allowed.find(route.method) == std::string::npos)
+        allowed += (allowed.empty() ? "" : ", ") + route.method;
+    }
+    if (!allowed.empty()) {
+      Response response = errorResponse(std::make_exception_ptr(proto::ApiError(
+          405, "method_not_allowed",
+          request.method + " is not allowed on " + request.path + "; allowed: " + allowed)));
+      response.headers.emplace_back("Allow", allowed);
+      return response;
+    }
+    if (fallback_ && method == "GET") return fallback_(request);
+    throw proto::notFound("no such path: " + request.path);
+  } catch (...) {
+    return errorResponse(std::current_exception());
+  }
+}
+
+// -------------------------------------------------------------- HttpServer
+
+namespace {
+
+// Start of the request being processed on this worker thread: httplib runs a
+// request from routing to logging on one thread, and offers no other place to
+// keep per-request state.
+thread_local std::optional<std::chrono::steady_clock::time_point> requestStart;
+
+Request fromHttplib(httplib::Request& in) {
+  Request request;
+  request.method = in.method;
+  request.path = in.path;
+  request.query.insert(in.params.begin(), in.params.end());
+  for (const auto& [name, value] : in.headers) request.headers.emplace(name, value);
+  // The body can be hundreds of MiB; httplib does not read it after the handler.
+  request.body = std::move(in.body);
+  return request;
+}
+
+void toHttplib(Response&& out, httplib::Response& res) {
+  res.status = out.status;
+  for (auto& [name, value] : out.headers) res.set_header(name, value);
+  if (!out.contentType.empty()) res.set_header("Content-Type", out.contentType);
+  res.body = std::move(out.body);
+}
+
+const char* errorCodeFor(int status) {
+  switch (status) {
+    case 413:
+      return "payload_too_large";
+    case 404:
+      return "not_found";
+    case 405:
+      return "method_not_allowed";
+    case 415:
+      return "unsupported_media_type";
+    default:
+      return status >= 500 ? "internal" : "invalid_field";
+  }
+}
+
+}  // namespace
+
+struct HttpServer::Impl {
+  httplib::Server server;
+  std::thread thread;
+  std::atomic<bool> listenReturned{false};
+};
+
+HttpServer::HttpServer(const Router& router, HttpServerOptions options)
+    : impl_(std::make_unique<Impl>()), options_(std::move(options)) {
+  httplib::Server& server = impl_->server;
+  const int threads = std::max(1, options_.threads);
+  server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  server.set_payload_max_length(options_.maxBodyBytes);
+  server.set_keep_alive_timeout(options_.keepAlive.count());
+
+  server.set_pre_routing_handler([](const httplib::Request& req, httplib::Response&) {
+    requestStart = std::chrono::steady_clock::now();
+    // A request with neither Content-Length nor Transfer-Encoding has no body
+    // (RFC 9112 §6.3), but httplib 0.11 reads a POST/PUT/PATCH body until the
+    // connection closes, stalling `curl -X POST` for the read timeout. Saying
+    // so explicitly makes it read nothing.
+    if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
+      const_cast<httplib::Request&>(req).set_header("Content-Length", "0");
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+
+  const auto dispatch = [&router](const httplib::Request& req, httplib::Response& res) {
+    try {
+      // httplib owns a non-const Request and hands it out as const only by
+      // convention; taking its body avoids copying large uploads.
+      toHttplib(router.handle(fromHttplib(const_cast<httplib::Request&>(req))), res);
+    } catch (...) {
+      toHttplib(errorResponse(std::current_exception()), res);
+    }
+  };
+  server.Get(".*", dispatch);
+  server.Post(".*", dispatch);
+  server.Put(".*", dispatch);
+  server.Patch(".*", dispatch);
+  server.Delete(".*", dispatch);
+  server.Options(".*", dispatch);
+
+  // Errors httplib produces itself (413 past the body limit, 400 on a broken
+  // request line) arrive here with an empty body; ours already have one.
+  // Wrapped explicitly: a lambda returning HandlerResponse also converts to the
+  // void-returning overload.
+  server.set_error_handler(
+      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
+        if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+        const std::string message =
+            res.status == 413
+                ? "the request body exceeds the size limit"
+                : "the request could not be processed (HTTP " + std::to_string(res.status) + ")";
+        res.body = proto::dumpJson(proto::errorBody(errorCodeFor(res.status), message));
+        res.set_header("Content-Type", "application/json");
+        return httplib::Server::HandlerResponse::Handled;
+      }));
+  server.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr error) {
+        toHttplib(errorResponse(error), res);
+      });
+
+  server.set_logger([](const httplib::Request& req, const httplib::Response& res) {
+    double ms = 0;
+    if (requestStart) {
+      ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
+                                                     *requestStart)
+               .count();
+      requestStart.reset();
+    }
+    spdlog::info("{} {} {} {:.1f} ms", req.method, req.path, res.status, ms);
+  });
+}
+
+HttpServer::~HttpServer() { stop(); }
+
+void HttpServer::start() {
+  httplib::Server& server = impl_->server;
+  if (options_.port == 0) {
+    port_ = server.bind_to_any_port(options_.host);
+  } else {
+    port_ = server.bind_to_port(options_.host, options_.port) ? options_.port : -1;
+  }
+  if (port_ < 0)
+    throw std::runtime_error("cannot listen on " + options_.host + ":" +
+                             std::to_string(options_.port));
+  impl_->thread = std::thread([this] {
+    impl_->server.listen_after_bind();
+    impl_->listenReturned = true;
+  });
+  // httplib 0.11 has no wait_until_ready().
+  while (!server.is_running() && !impl_->listenReturned)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (!server.is_running()) {
+    impl_->thread.join();
+    throw std::runtime_error("the HTTP server failed to start");
+  }
+}
+
+void HttpServer::stop() {
+  if (!impl_->thread.joinable()) return;
+  impl_->server.stop();
+  impl_->thread.join();
+}
+
+}  // namespace deform::server

@@ -1,0 +1,121 @@
+#pragma once
+/// HTTP behind a small interface: handlers are plain functions of plain
+/// structs, testable without sockets. Only http.cpp includes cpp-httplib.
+
+#include <chrono>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace deform::server {
+
+/// Orders header names case-insensitively.
+struct CaseInsensitiveLess {
+  bool operator()(const std::string& a, const std::string& b) const;
+};
+
+struct Request {
+  std::string method;  // "GET", "POST", ...
+  std::string path;    // decoded, without the query string
+  /// Values of the `{name}` segments of the matched route.
+  std::map<std::string, std::string> pathParams;
+  std::multimap<std::string, std::string> query;
+  std::map<std::string, std::string, CaseInsensitiveLess> headers;
+  std::string body;
+
+  /// The header's value, or "" when absent.
+  std::string header(const std::string& name) const;
+  /// The first value of a query parameter.
+  std::optional<std::string> queryParam(const std::string& name) const;
+  /// The value of a path parameter; "" when the route has none of that name.
+  std::string pathParam(const std::string& name) const;
+};
+
+struct Response {
+  int status = 200;
+  std::string contentType;
+  std::string body;
+  /// Extra headers (Location, X-...).
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+/// A JSON response with `body` already serialized.
+Response jsonResponse(int status, std::string body);
+/// The error shape for any exception (see proto/errors.h).
+Response errorResponse(std::exception_ptr error);
+
+using Handler = std::function<Response(const Request&)>;
+
+/// Dispatches requests by method and path pattern.
+///
+/// Patterns are literal segments and `{name}` segments matching one
+/// non-empty segment ("/v1/shapes/{id}/pins"). An unknown path gets 404, a
+/// known path with another method 405 (with an Allow header), both in the
+/// error shape; HEAD is served by the GET handler. Exceptions from handlers
+/// become error responses (proto::describeError), so `handle` never throws.
+class Router {
+ public:
+  void add(std::string method, const std::string& pattern, Handler handler);
+  /// Called for GET/HEAD requests that match no route (static files); it may
+  /// throw proto::ApiError 404.
+  void setFallback(Handler handler);
+
+  Response handle(Request request) const;
+
+ private:
+  struct Route {
+    std::string method;
+    std::vector<std::string> segments;
+    Handler handler;
+  };
+  std::vector<Route> routes_;
+  Handler fallback_;
+};
+
+struct HttpServerOptions {
+  std::string host = "127.0.0.1";
+  /// 0 picks a free port; see HttpServer::port().
+  int port = 8080;
+  /// Worker threads; requests beyond them queue.
+  int threads = 8;
+  /// Bodies larger than this get 413.
+  std::size_t maxBodyBytes = std::size_t{256} << 20;
+  /// How long an idle keep-alive connection stays open. stop() waits for
+  /// open connections, so this bounds the shutdown time.
+  std::chrono::seconds keepAlive{2};
+};
+
+/// A listening HTTP server that passes every request to a Router and logs one
+/// line per request (method, path, status, milliseconds) through spdlog.
+/// RAII: the destructor stops and joins.
+class HttpServer {
+ public:
+  /// @param router  must outlive the server
+  HttpServer(const Router& router, HttpServerOptions options);
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  /// Binds and starts serving on a background thread; returns once the server
+  /// accepts connections.
+  /// @throws std::runtime_error if the address cannot be bound
+  void start();
+  /// Stops accepting, waits for requests in flight and joins. Idempotent.
+  void stop();
+
+  /// The bound port (after start()).
+  int port() const { return port_; }
+  const std::string& host() const { return options_.host; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  HttpServerOptions options_;
+  int port_ = 0;
+};
+
+}  // namespace deform::server

@@ -1,0 +1,64 @@
+// deform-server: the shape-deformation HTTP service.
+#include <pthread.h>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+
+#include "server/app.h"
+#include "server/config.h"
+#include "server/http.h"
+
+int main(int argc, char** argv) {
+  using namespace deform::server;
+  ConfigResult parsed;
+  try {
+    parsed =
+        parseConfig({argv + 1, argv + argc}, [](const char* name) { return std::getenv(name); });
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "deform-server: %s\n", e.what());
+    return 2;
+  }
+  if (parsed.help) {
+    std::fputs(helpText().c_str(), stdout);
+    return 0;
+  }
+  const ServerConfig& config = parsed.config;
+
+  // Blocked in every thread (the workers inherit the mask); main takes them
+  // with sigwait and shuts down in order.
+  sigset_t stopSignals;
+  sigemptyset(&stopSignals);
+  sigaddset(&stopSignals, SIGINT);
+  sigaddset(&stopSignals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stopSignals, nullptr);
+
+  try {
+    AppOptions appOptions;
+    appOptions.dataDir = config.dataDir;
+    appOptions.webDir = config.webDir;
+    App app(appOptions);
+
+    HttpServerOptions httpOptions;
+    httpOptions.host = config.host;
+    httpOptions.port = config.port;
+    httpOptions.threads = config.threads;
+    httpOptions.maxBodyBytes = config.maxBodyMb << 20;
+    HttpServer server(app.router(), httpOptions);
+    server.start();
+    std::printf("deform-server listening on http://%s:%d/\n", config.host.c_str(), server.port());
+    std::printf("sample shape: %s (GET /v1/shapes/%s)\n", app.sampleShapeId().c_str(),
+                app.sampleShapeId().c_str());
+    std::fflush(stdout);
+
+    int signal = 0;
+    sigwait(&stopSignals, &signal);
+    spdlog::info("signal {}: stopping", signal);
+    server.stop();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "deform-server: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,178 @@
+#pragma once
+/// Shape sessions and the table and on-disk store that hold them.
+
+#include <Eigen/Core>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/arap.h"
+#include "core/mesh.h"
+
+namespace deform::server {
+
+/// One shape being manipulated: an immutable validated mesh, plus pins,
+/// their deformer and the current pose behind a per-session mutex.
+///
+/// Thread safety: every member function may be called concurrently. The lock
+/// is never held during a factorization or a solve, so a slow deform does not
+/// block reading the session, and a pin update is seen whole or not at all.
+class Session {
+ public:
+  /// @param mesh    validated rest mesh, #V vertices
+  /// @param report  its validation report
+  Session(std::string id, std::string name, Mesh2 mesh, MeshReport report);
+
+  const std::string& id() const { return id_; }
+  const std::string& name() const { return name_; }
+  const Mesh2& mesh() const { return mesh_; }
+  const MeshReport& report() const { return report_; }
+
+  /// A consistent snapshot of the mutable parts.
+  struct State {
+    /// #P pinned vertex indices, in the order the client gave them.
+    std::vector<int> pins;
+    /// Precomputation for `pins`; null when there are no pins, or when the
+    /// pins were restored from disk and no deform has run yet.
+    std::shared_ptr<const ArapDeformer> deformer;
+    /// #V×2 current pose (the rest positions until the first deform).
+    std::shared_ptr<const Eigen::MatrixX2d> pose;
+    /// Whether `pose` came from a deform (and is then the next warm start).
+    bool poseFromDeform = false;
+    /// Incremented by every change.
+    std::uint64_t version = 0;
+  };
+  /// O(#P) copy under the lock.
+  State state() const;
+
+  /// Replaces the pin set. The new deformer (the factorization, the expensive
+  /// part) is built before the lock is taken; pins and deformer are then
+  /// swapped together. The pose is kept.
+  /// @param pins  distinct vertex indices (resolved by resolvePins); empty clears
+  /// @return the new deformer, null for an empty pin set
+  /// @throws InvalidInput ("i": a bad pin) or NumericalFailure from the deformer
+  std::shared_ptr<const ArapDeformer> setPins(std::vector<int> pins);
+
+  /// Deforms from the current pose: the pins' deformer and the pose are
+  /// snapshotted under the lock, solved outside it, and the result stored as
+  /// the new pose. The pose is the warm start only if it came from a deform.
+  /// @param targets  #P×2 target positions, in pin order
+  /// @throws proto::ApiError 409 pins_not_set when there are no pins;
+  ///         InvalidInput ("targets": wrong count, "targets/i": not finite)
+  ArapResult deform(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options);
+
+  /// Restores the state read from disk; the deformer is rebuilt by the first
+  /// deform (see SessionStore).
+  /// @param pose  #V×2
+  void restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform);
+
+ private:
+  friend class SessionStore;
+
+  /// The deformer for the pins of `generation`, building it if no one has.
+  std::shared_ptr<const ArapDeformer> rebuildDeformer(std::uint64_t generation,
+                                                      const std::vector<int>& pins);
+
+  const std::string id_;
+  const std::string name_;
+  const Mesh2 mesh_;
+  const MeshReport report_;
+
+  mutable std::mutex mutex_;  // guards the members below
+  std::vector<int> pins_;
+  std::shared_ptr<const ArapDeformer> deformer_;
+  std::shared_ptr<const Eigen::MatrixX2d> pose_;
+  bool poseFromDeform_ = false;
+  std::uint64_t version_ = 1;
+  /// Incremented by every pin change; tells a lazy rebuild whether its pins
+  /// are still current.
+  std::uint64_t pinGeneration_ = 0;
+
+  /// Serializes lazy rebuilds, so concurrent first deforms factor once.
+  std::mutex rebuildMutex_;
+
+  /// Serializes writes of this session's file; guards `removed_`.
+  std::mutex fileMutex_;
+  bool removed_ = false;
+  /// Version last written to disk.
+  std::atomic<std::uint64_t> savedVersion_{0};
+};
+
+struct SessionStoreOptions {
+  /// Root of the store; sessions live in <dataDir>/shapes/<id>.json. Empty:
+  /// keep sessions in memory only.
+  std::filesystem::path dataDir;
+  /// How often changed sessions are written back.
+  std::chrono::milliseconds flushInterval{1000};
+};
+
+/// The table of sessions, and their on-disk copies.
+///
+/// Creating a session writes its file before returning. Pin changes and
+/// deforms only mark the session changed: a background thread writes changed
+/// sessions about once per `flushInterval`, and the destructor writes the
+/// rest, so no request waits for the disk on the drag path. Files are written
+/// atomically (temporary file + rename).
+///
+/// On construction every stored session is loaded (files that do not parse or
+/// validate are skipped with a warning). Deformers of restored pins are
+/// rebuilt lazily by the first deform, which keeps start-up time independent
+/// of how many factorizations the store holds.
+class SessionStore {
+ public:
+  /// @throws std::filesystem::filesystem_error when the data directory cannot be created
+  explicit SessionStore(SessionStoreOptions options);
+  /// Stops the flusher and writes every changed session.
+  ~SessionStore();
+  SessionStore(const SessionStore&) = delete;
+  SessionStore& operator=(const SessionStore&) = delete;
+
+  /// Adds a session with a new id (128 random bits as 32 hex digits) and
+  /// writes its file.
+  /// @param mesh  validated mesh with its report
+  /// @throws std::runtime_error when the file cannot be written
+  std::shared_ptr<Session> create(std::string name, Mesh2 mesh, MeshReport report);
+
+  /// The session, or null.
+  std::shared_ptr<Session> find(const std::string& id) const;
+  /// The session.
+  /// @throws proto::ApiError 404 not_found
+  std::shared_ptr<Session> get(const std::string& id) const;
+  /// Removes the session and its file; false when there was none.
+  bool remove(const std::string& id);
+  /// All sessions, ordered by name then id.
+  std::vector<std::shared_ptr<Session>> list() const;
+  std::size_t size() const;
+
+  /// Writes every changed session now.
+  void flush();
+
+ private:
+  void load();
+  void save(Session& session);
+  std::filesystem::path fileOf(const std::string& id) const;
+  std::string newId();
+  void flusherLoop();
+
+  SessionStoreOptions options_;
+
+  mutable std::mutex mutex_;  // guards sessions_ and random_
+  std::map<std::string, std::shared_ptr<Session>> sessions_;
+  std::random_device random_;
+
+  std::mutex flusherMutex_;
+  std::condition_variable flusherWake_;
+  bool stopping_ = false;
+  std::thread flusher_;
+};
+
+}  // namespace deform::server

@@ -1,0 +1,289 @@
+// The wire format without HTTP: JSON and binary parsing with field pointers,
+// serializers, the error mapping and the embedded documents.
+#include "proto/codec.h"
+
+#include <catch2/catch.hpp>
+#include <cstring>
+#include <limits>
+
+#include "core/errors.h"
+#include "core/shapes.h"
+#include "proto/binary.h"
+#include "proto/documents.h"
+#include "proto/errors.h"
+
+using namespace deform;
+using namespace deform::proto;
+
+namespace {
+
+/// Runs f, which must throw ApiError; returns it.
+template <class F>
+ApiError apiErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const ApiError& e) {
+    return e;
+  }
+  FAIL("no ApiError thrown");
+  return ApiError(0, "", "");
+}
+
+std::string fieldOf(const ApiError& e) { return e.field.value_or("<none>"); }
+
+}  // namespace
+
+TEST_CASE("parseJson names the overflowing number and the position of a syntax error", "[proto]") {
+  const ApiError overflow =
+      apiErrorOf([] { parseJson(R"({"targets": [[0, 0], [1, 2], [3, 4], [5, 1e999]]})"); });
+  CHECK(overflow.status == 422);
+  CHECK(fieldOf(overflow) == "/targets/3/1");
+
+  const ApiError nested = apiErrorOf([] { parseJson(R"({"a/b": {"c~": -1e400}})"); });
+  CHECK(fieldOf(nested) == "/a~1b/c~0");
+
+  const ApiError syntax = apiErrorOf([] { parseJson("{\"mesh\": \n [1, }"); });
+  CHECK(syntax.status == 400);
+  CHECK(syntax.code == "malformed_json");
+  CHECK(fieldOf(syntax) == "");
+  CHECK(std::string(syntax.what()).find("line 2") != std::string::npos);
+
+  const Json parsed = parseJson(R"({"a": [1, 2.5, "x", null, true, {"b": []}]})");
+  CHECK(parsed == Json::parse(R"({"a": [1, 2.5, "x", null, true, {"b": []}]})"));
+}
+
+TEST_CASE("Vertices and triangles are parsed with pointers to bad elements", "[proto]") {
+  const Eigen::MatrixX2d V = parseVertices(Json::parse("[[0, 1], [2.5, -3]]"), "/v");
+  CHECK(V.rows() == 2);
+  CHECK(V(1, 0) == 2.5);
+  CHECK(V(1, 1) == -3);
+  CHECK(fieldOf(apiErrorOf([] { parseVertices(Json::parse("{}"), "/v"); })) == "/v");
+  CHECK(fieldOf(apiErrorOf([] { parseVertices(Json::parse("[[0, 1], [2]]"), "/v"); })) == "/v/1");
+  CHECK(fieldOf(apiErrorOf([] { parseVertices(Json::parse("[[0, true]]"), "/v"); })) == "/v/0/1");
+
+  const Eigen::MatrixX3i F = parseTriangles(Json::parse("[[0, 1, 2], [2, 1, 3]]"), "/t");
+  CHECK(F(1, 2) == 3);
+  CHECK(fieldOf(apiErrorOf([] { parseTriangles(Json::parse("[[0, 1, 2.0]]"), "/t"); })) ==
+        "/t/0/2");
+  CHECK(fieldOf(apiErrorOf([] { parseTriangles(Json::parse("[[0, 1]]"), "/t"); })) == "/t/0");
+  const ApiError huge =
+      apiErrorOf([] { parseTriangles(Json::parse("[[0, 1, 2], [0, 1, 9999999999]]"), "/t"); });
+  CHECK(huge.status == 422);
+  CHECK(fieldOf(huge) == "/t/1");
+}
+
+TEST_CASE("Create requests take exactly one of mesh, obj and off", "[proto]") {
+  const CreateShapeRequest mesh = parseCreateShapeRequest(Json::parse(
+      R"({"mesh": {"vertices": [[0,0],[1,0],[0,1]], "triangles": [[0,1,2]]}, "extra": 1})"));
+  CHECK(mesh.source == MeshSource::Json);
+  CHECK(mesh.name == kDefaultShapeName);
+  CHECK(mesh.mesh.vertexCount() == 3);
+
+  const CreateShapeRequest obj = parseCreateShapeRequest(
+      Json::parse(R"({"obj": "v 0 0\nv 1 0\nv 0 1\nf 1 2 3\n", "name": "t"})"));
+  CHECK(obj.source == MeshSource::Obj);
+  CHECK(obj.name == "t");
+  CHECK(obj.mesh.triangleCount() == 1);
+
+  CHECK(fieldOf(apiErrorOf(
+            [] { parseCreateShapeRequest(Json::parse(R"({"obj": "", "off": ""})")); })) == "/off");
+  CHECK(fieldOf(apiErrorOf([] {
+          parseCreateShapeRequest(Json::parse(R"({"mesh": {"vertices": []}})"));
+        })) == "/mesh/triangles");
+  CHECK(fieldOf(apiErrorOf([] { parseCreateShapeRequest(Json::parse(R"({"obj": 3})")); })) ==
+        "/obj");
+  CHECK(fieldOf(apiErrorOf([] {
+          parseCreateShapeRequest(
+              Json::parse(R"({"obj": "v 0 0\nv 1 0\nv 0 1\nf 1 2 3\n", "name": 7})"));
+        })) == "/name");
+}
+
+TEST_CASE("Mesh validation errors land under the request's mesh", "[proto]") {
+  const InvalidInput error("degenerate triangle", "triangles/4");
+  CHECK(fieldOf(meshError(error, MeshSource::Json)) == "/mesh/triangles/4");
+  const ApiError text = meshError(error, MeshSource::Off);
+  CHECK(fieldOf(text) == "/off");
+  CHECK(std::string(text.what()).find("triangles/4") != std::string::npos);
+}
+
+TEST_CASE("Pin requests take a vertex or a point per pin", "[proto]") {
+  const auto pins =
+      parsePinsRequest(Json::parse(R"({"pins": [{"vertex": 3}, {"point": [1.5, 2]}]})"));
+  REQUIRE(pins.size() == 2);
+  CHECK(pins[0].vertex == 3);
+  CHECK_FALSE(pins[0].point);
+  CHECK(*pins[1].point == Eigen::Vector2d(1.5, 2));
+  CHECK(parsePinsRequest(Json::parse(R"({"pins": []})")).empty());
+  CHECK(fieldOf(apiErrorOf([] { parsePinsRequest(Json::parse(R"({"pins": [{}]})")); })) ==
+        "/pins/0");
+  CHECK(fieldOf(apiErrorOf([] {
+          parsePinsRequest(Json::parse(R"({"pins": [{"vertex": 1}, {"point": [1, "2"]}]})"));
+        })) == "/pins/1/point/1");
+  CHECK(fieldOf(apiErrorOf([] { parsePinsRequest(Json::parse(R"({"pin": []})")); })) == "/pins");
+}
+
+TEST_CASE("Deform requests have defaults and checked parameters", "[proto]") {
+  const DeformRequest defaults =
+      parseDeformRequest(Json::parse(R"({"method": "arap", "targets": [[0, 0]]})"));
+  CHECK(defaults.method == "arap");
+  CHECK(defaults.targets.rows() == 1);
+  CHECK(defaults.options.maxIterations == 10);
+  CHECK(defaults.options.tolerance == 1e-6);
+  CHECK(defaults.options.energy == ArapEnergy::Elements);
+  CHECK(defaults.options.acceleration == ArapSolveOptions{}.acceleration);
+
+  const DeformRequest full = parseDeformRequest(Json::parse(
+      R"({"method": "arap", "targets": [], "iterations": 0, "tolerance": 0,
+          "energy_type": "spokes", "acceleration": "none"})"));
+  CHECK(full.options.maxIterations == 0);
+  CHECK(full.options.tolerance == 0);
+  CHECK(full.options.energy == ArapEnergy::Spokes);
+  CHECK(full.options.acceleration == ArapAcceleration::None);
+
+  const auto field = [](const char* text) {
+    return fieldOf(apiErrorOf([&] { parseDeformRequest(Json::parse(text)); }));
+  };
+  CHECK(field(R"({"targets": []})") == "/method");
+  CHECK(field(R"({"method": "mls", "targets": []})") == "/method");
+  CHECK(field(R"({"method": "arap"})") == "/targets");
+  CHECK(field(R"({"method": "arap", "targets": [], "iterations": 10001})") == "/iterations");
+  CHECK(field(R"({"method": "arap", "targets": [], "iterations": 2.5})") == "/iterations");
+  CHECK(field(R"({"method": "arap", "targets": [], "tolerance": -1})") == "/tolerance");
+  CHECK(field(R"({"method": "arap", "targets": [], "energy_type": "edges"})") == "/energy_type");
+  CHECK(field(R"({"method": "arap", "targets": [], "acceleration": 1})") == "/acceleration");
+}
+
+TEST_CASE("Binary deform requests read their parameters from the query", "[proto][binary]") {
+  Eigen::MatrixX2d targets(2, 2);
+  targets << 1, 2, 3, 4;
+  const QueryParams query = {{"method", "arap"},
+                             {"iterations", "25"},
+                             {"tolerance", "0.5"},
+                             {"energy_type", "spokes"},
+                             {"dtype", "float32"}};
+  const DeformRequest request =
+      parseBinaryDeformRequest(encodeVertices(targets, Dtype::Float32), query);
+  CHECK(request.targets == targets);
+  CHECK(request.options.maxIterations == 25);
+  CHECK(request.options.tolerance == 0.5);
+  CHECK(request.options.energy == ArapEnergy::Spokes);
+
+  const std::string block = encodeVertices(targets, Dtype::Float64);
+  CHECK(fieldOf(apiErrorOf([&] {
+          parseBinaryDeformRequest(block, {{"method", "arap"}, {"iterations", "ten"}});
+        })) == "/iterations");
+  CHECK(fieldOf(apiErrorOf([&] { parseBinaryDeformRequest(block, {}); })) == "/method");
+}
+
+TEST_CASE("Vertex blocks are little-endian, row-major and round-trip", "[proto][binary]") {
+  Eigen::MatrixX2d V(2, 2);
+  V << 0, 0, 1.5, 1;
+  // The example of the OpenAPI document: (0, 0) and (1.5, 1) as float32.
+  const unsigned char expected[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0xc0, 0x3f, 0, 0, 0x80, 0x3f};
+  const std::string block = encodeVertices(V, Dtype::Float32);
+  REQUIRE(block.size() == sizeof expected);
+  CHECK(std::memcmp(block.data(), expected, sizeof expected) == 0);
+
+  Eigen::MatrixX2d W(3, 2);
+  W << 0.1, -1e300, 3.0, std::numeric_limits<double>::denorm_min(), -0.0, 7;
+  CHECK(decodeVertices(encodeVertices(W, Dtype::Float64), Dtype::Float64, "/t") == W);
+  CHECK(decodeVertices("", Dtype::Float64, "/t").rows() == 0);
+
+  const ApiError size =
+      apiErrorOf([] { decodeVertices(std::string(12, '\0'), Dtype::Float64, "/t"); });
+  CHECK(size.status == 400);
+  CHECK(fieldOf(size) == "/t");
+  Eigen::MatrixX2d bad = W;
+  bad(2, 0) = std::numeric_limits<double>::quiet_NaN();
+  const ApiError nan = apiErrorOf(
+      [&] { decodeVertices(encodeVertices(bad, Dtype::Float64), Dtype::Float64, "/t"); });
+  CHECK(nan.status == 422);
+  CHECK(fieldOf(nan) == "/t/2/0");
+  CHECK(parseDtype(std::nullopt) == Dtype::Float64);
+  CHECK(fieldOf(apiErrorOf([] { parseDtype(std::string("int8")); })) == "/dtype");
+}
+
+TEST_CASE("Responses are serialized with the contract's field names", "[proto]") {
+  Mesh2 mesh = makeGrid(3, 2, 0, 0, 2, 1);
+  MeshReport report = validateMesh(mesh);
+  const std::string id = "0123456789abcdef0123456789abcdef", name = "grid";
+  const ShapeInfo info{id, name, mesh, report};
+
+  const Json created = createShapeResponse(info);
+  CHECK(created["id"] == id);
+  CHECK(created["vertex_count"] == 6);
+  CHECK(created["triangle_count"] == 4);
+  CHECK(created["components"] == 1);
+  CHECK(created["flipped_components"] == Json::array());
+  CHECK(created["unreferenced_vertices"] == Json::array());
+
+  const Json shape = shapeResponse(info, {5}, mesh.vertices);
+  CHECK(shape["pins"] == Json::parse(R"([{"vertex": 5, "rest": [2.0, 1.0]}])"));
+  CHECK(shape["pose"].size() == 6);
+  CHECK(shape["mesh"]["triangles"][0].size() == 3);
+
+  const Json cleared = pinsResponse(mesh, {}, nullptr);
+  CHECK(cleared["solver"]["backend"] == "none");
+
+  ArapResult result;
+  result.vertices = mesh.vertices;
+  result.energy = {2, 1};
+  result.iterations = 2;
+  result.timing.total = 3;
+  result.timing.local = 1;
+  result.timing.global = 1.5;
+  result.timing.initialGuess = 0.25;
+  const Json deformed = deformResponse(result, 4);
+  CHECK(deformed["energy"] == Json::array({2.0, 1.0}));
+  CHECK(deformed["converged"] == false);
+  CHECK(deformed["timing_ms"]["solve"] == 3.0);
+  CHECK(deformed["timing_ms"]["initial_guess"] == 0.25);
+  CHECK(deformed["timing_ms"]["total"] == 4.0);
+}
+
+TEST_CASE("Every exception maps to a status and the error shape", "[proto][errors]") {
+  const auto reply = [](auto exception) {
+    return describeError(std::make_exception_ptr(exception));
+  };
+  const ErrorReply api = reply(ApiError(409, "pins_not_set", "no pins"));
+  CHECK(api.status == 409);
+  CHECK(api.body == Json::parse(R"({"error": {"code": "pins_not_set", "message": "no pins"}})"));
+
+  const ErrorReply invalid = reply(InvalidInput("outside", "pins/0/point"));
+  CHECK(invalid.status == 422);
+  CHECK(invalid.body["error"]["code"] == "invalid_geometry");
+  CHECK(invalid.body["error"]["field"] == "/pins/0/point");
+
+  CHECK(reply(NumericalFailure("pivot")).body["error"]["code"] == "numerical_failure");
+  CHECK(reply(std::runtime_error("bug")).status == 500);
+  CHECK(reply(42).status == 500);
+  CHECK(reply(42).body["error"]["code"] == "internal");
+  const ErrorReply parse = reply(Json::parse_error::create(101, 1, "unexpected end", nullptr));
+  CHECK(parse.status == 400);
+  CHECK(parse.body["error"]["code"] == "malformed_json");
+}
+
+TEST_CASE("locatedUnder puts core locations under a request prefix", "[proto][errors]") {
+  const ApiError e = apiErrorOf([] {
+    locatedUnder("/pins", []() -> int { throw InvalidInput("outside the shape", "2/point"); });
+  });
+  CHECK(e.status == 422);
+  CHECK(fieldOf(e) == "/pins/2/point");
+  CHECK(locatedUnder("/x", [] { return 7; }) == 7);
+}
+
+TEST_CASE("The OpenAPI document and all schemas are embedded", "[proto][documents]") {
+  const auto openapi = document("openapi.json");
+  REQUIRE(openapi);
+  CHECK(Json::parse(*openapi).contains("paths"));
+  for (const char* name : {"error", "mesh", "vertices", "health", "create_shape_request",
+                           "create_shape_response", "shape", "shape_list", "pins_request",
+                           "pins_response", "deform_request", "deform_response"}) {
+    INFO(name);
+    const auto schema = document(std::string("schemas/") + name + ".json");
+    REQUIRE(schema);
+    CHECK(Json::parse(*schema)["$id"] == std::string(name) + ".json");
+  }
+  CHECK_FALSE(document("schemas/nope.json"));
+  CHECK(documentNames().front() == "openapi.json");
+}

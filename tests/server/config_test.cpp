@@ -1,0 +1,77 @@
+// Command-line and environment configuration.
+#include "server/config.h"
+
+#include <catch2/catch.hpp>
+#include <map>
+
+using namespace deform::server;
+
+namespace {
+
+/// parseConfig with a fake environment.
+ConfigResult parse(const std::vector<std::string>& args,
+                   const std::map<std::string, std::string>& env = {}) {
+  return parseConfig(args, [&](const char* name) -> const char* {
+    const auto it = env.find(name);
+    return it == env.end() ? nullptr : it->second.c_str();
+  });
+}
+
+}  // namespace
+
+TEST_CASE("The defaults serve on 127.0.0.1:8080 from ./data", "[config]") {
+  const ServerConfig config = parse({}).config;
+  CHECK(config.host == "127.0.0.1");
+  CHECK(config.port == 8080);
+  CHECK(config.dataDir == "./data");
+  CHECK(config.threads == 8);
+  CHECK(config.maxBodyMb == 256);
+  CHECK(config.webDir == ServerConfig::defaultWebDir());
+  CHECK_FALSE(parse({}).help);
+}
+
+TEST_CASE("Flags override environment variables, which override defaults", "[config]") {
+  const std::map<std::string, std::string> env = {
+      {"DEFORM_HOST", "0.0.0.0"}, {"DEFORM_PORT", "9000"},    {"DEFORM_DATA_DIR", "/srv"},
+      {"DEFORM_THREADS", "3"},    {"DEFORM_WEB_DIR", "/www"}, {"DEFORM_MAX_BODY_MB", "10"}};
+  const ServerConfig fromEnv = parse({}, env).config;
+  CHECK(fromEnv.host == "0.0.0.0");
+  CHECK(fromEnv.port == 9000);
+  CHECK(fromEnv.dataDir == "/srv");
+  CHECK(fromEnv.threads == 3);
+  CHECK(fromEnv.webDir == "/www");
+  CHECK(fromEnv.maxBodyMb == 10);
+
+  const ServerConfig flags =
+      parse({"--port", "9100", "--host=::1", "--threads=2", "--max-body-mb", "1"}, env).config;
+  CHECK(flags.port == 9100);
+  CHECK(flags.host == "::1");
+  CHECK(flags.threads == 2);
+  CHECK(flags.maxBodyMb == 1);
+  CHECK(flags.dataDir == "/srv");
+}
+
+TEST_CASE("Bad flags and values are configuration errors", "[config]") {
+  CHECK_THROWS_AS(parse({"--prot", "1"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--port"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--port", "http"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--port", "70000"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--threads", "0"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--threads", "2x"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--data-dir="}), ConfigError);
+  CHECK_THROWS_AS(parse({}, {{"DEFORM_PORT", "-1"}}), ConfigError);
+  // A bad variable does not matter when its flag is given.
+  CHECK(parse({"--port", "1"}, {{"DEFORM_PORT", "-1"}}).config.port == 1);
+}
+
+TEST_CASE("--help lists every flag with its variable and default", "[config]") {
+  CHECK(parse({"--help"}).help);
+  const std::string text = helpText();
+  for (const char* word :
+       {"--host", "--port", "--data-dir", "--threads", "--web-dir", "--max-body-mb", "DEFORM_HOST",
+        "DEFORM_PORT", "DEFORM_DATA_DIR", "DEFORM_THREADS", "DEFORM_WEB_DIR", "DEFORM_MAX_BODY_MB",
+        "8080", "127.0.0.1", "./data"}) {
+    INFO(word);
+    CHECK(text.find(word) != std::string::npos);
+  }
+}

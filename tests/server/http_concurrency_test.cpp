@@ -1,0 +1,118 @@
+// Concurrency over real HTTP: sessions deform in parallel without disturbing
+// each other, and a deform never sees half of a pin update.
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <thread>
+
+#include "http_test_support.h"
+
+using namespace deform;
+using namespace deform::test;
+
+namespace {
+
+/// Targets of step k of a drag: the right end rotated a little more each time.
+Eigen::MatrixX2d dragTargets(int ny, int step) {
+  const Mesh2 mesh = bar(ny);
+  const std::vector<int> pins = barEndPins(ny);
+  Eigen::MatrixX2d targets = rowsOf(mesh.vertices, pins);
+  targets.bottomRows(ny) = rigidMotion(targets.bottomRows(ny), 0.15 * (step + 1),
+                                       Eigen::Vector2d(0, 0.5), Eigen::Vector2d::Zero());
+  return targets;
+}
+
+}  // namespace
+
+TEST_CASE("Deforms on two sessions run in parallel and match the same drag run alone",
+          "[http][concurrency]") {
+  constexpr int ny = 9, steps = 8;
+  TestServer server;
+  std::string ids[2];
+  {
+    ApiClient client(server.port());
+    for (auto& id : ids) {
+      id = createShape(client, bar(ny));
+      setPins(client, id, barEndPins(ny));
+    }
+  }
+
+  std::vector<Json> results[2];
+  std::thread threads[2];
+  for (int s = 0; s < 2; ++s)
+    threads[s] = std::thread([&, s] {
+      ApiClient client(server.port());
+      for (int k = 0; k < steps; ++k) {
+        const Reply reply =
+            client.post(shapePath(ids[s], "/deform"), deformBody(dragTargets(ny, k), 10, 0));
+        results[s].push_back(reply.status == 200 ? reply.json() : Json());
+      }
+    });
+  for (auto& thread : threads) thread.join();
+
+  // The same drag on two sessions from the same start gives the same poses.
+  for (int k = 0; k < steps; ++k) {
+    INFO("step " << k);
+    REQUIRE(results[0][k].is_object());
+    REQUIRE(results[1][k].is_object());
+    const Eigen::MatrixX2d a = matrixOf(results[0][k]["vertices"]);
+    const Eigen::MatrixX2d b = matrixOf(results[1][k]["vertices"]);
+    CHECK(maxDifference(a, b) <= 1e-12);
+    CHECK(maxDifference(rowsOf(a, barEndPins(ny)), dragTargets(ny, k)) == 0);
+  }
+}
+
+TEST_CASE("A deform racing a pin update sees the old pins or the new ones, never a mix",
+          "[http][concurrency]") {
+  TestServer server;
+  const Mesh2 mesh = bar();
+  const std::vector<int> twoPins = {0, 16};
+  const std::vector<int> threePins = {0, 16, 84};
+  std::string id;
+  {
+    ApiClient client(server.port());
+    id = createShape(client, mesh);
+    setPins(client, id, twoPins);
+  }
+  const auto targetsFor = [&](const std::vector<int>& pins) {
+    return rigidMotion(rowsOf(mesh.vertices, pins), 0.3, Eigen::Vector2d(2, 0.5),
+                       Eigen::Vector2d(0.5, 0));
+  };
+
+  std::atomic<bool> done{false};
+  std::atomic<int> failures{0};
+  std::thread pinner([&] {
+    ApiClient client(server.port());
+    for (int k = 0; k < 20; ++k) {
+      const Reply reply = client.put(shapePath(id, "/pins"), pinsBody(k % 2 ? twoPins : threePins));
+      if (reply.status != 200) ++failures;
+    }
+    done = true;
+  });
+
+  int matched = 0, mismatched = 0;
+  {
+    ApiClient client(server.port());
+    for (int k = 0; !done || k < 10; ++k) {
+      const std::vector<int>& pins = k % 2 ? twoPins : threePins;
+      const Reply reply = client.post(shapePath(id, "/deform"), deformBody(targetsFor(pins), 5, 0));
+      if (reply.status == 200) {
+        // Solved with exactly the pins the targets were meant for.
+        ++matched;
+        const Eigen::MatrixX2d vertices = matrixOf(reply.json()["vertices"]);
+        CHECK(maxDifference(rowsOf(vertices, pins), targetsFor(pins)) == 0);
+      } else {
+        // The other pin set was current: its count does not match the targets.
+        ++mismatched;
+        CHECK(reply.status == 422);
+        CHECK(reply.errorField() == "/targets");
+      }
+    }
+  }
+  pinner.join();
+  CHECK(failures == 0);
+  CHECK(matched + mismatched >= 10);
+
+  ApiClient client(server.port());
+  const Json shape = client.get(shapePath(id)).json();
+  CHECK(shape["pins"].size() == twoPins.size());  // the last update (k = 19) set two pins
+}

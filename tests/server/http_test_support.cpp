@@ -1,0 +1,295 @@
+#include "http_test_support.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <random>
+
+#include "core/shapes.h"
+
+// Last: see ApiClient.
+#include <httplib.h>
+
+namespace deform::test {
+namespace {
+
+/// The schema a response must match, from its operation; "" for documents
+/// and bodies that are not JSON messages of the API.
+std::string responseSchema(const std::string& method, const std::string& path, int status) {
+  if (status >= 400) return "error";
+  const bool shapes = path.rfind("/v1/shapes", 0) == 0;
+  const auto ends = [&](const char* suffix) {
+    const std::string s = suffix;
+    return path.size() > s.size() && path.compare(path.size() - s.size(), s.size(), s) == 0;
+  };
+  if (method == "GET" && path == "/healthz") return "health";
+  if (method == "GET" && path == "/v1/shapes") return "shape_list";
+  if (method == "POST" && path == "/v1/shapes") return "create_shape_response";
+  if (shapes && method == "PUT" && ends("/pins")) return "pins_response";
+  if (shapes && method == "POST" && ends("/deform")) return "deform_response";
+  if (shapes && method == "GET") return "shape";
+  return "";
+}
+
+std::string requestSchema(const std::string& method, const std::string& path) {
+  if (method == "POST" && path == "/v1/shapes") return "create_shape_request";
+  if (method == "PUT") return "pins_request";
+  if (method == "POST") return "deform_request";
+  return "";
+}
+
+std::string withoutQuery(const std::string& path) { return path.substr(0, path.find('?')); }
+
+/// Writes one message to $DEFORM_RESPONSE_DUMP_DIR, if set.
+void record(const std::string& schema, const char* kind, const std::string& method,
+            const std::string& path, int status, const Json& body) {
+  const char* dir = std::getenv("DEFORM_RESPONSE_DUMP_DIR");
+  if (!dir || !*dir || schema.empty()) return;
+  // catch_discover_tests runs each test case in its own process: the pid
+  // keeps the counters of concurrent processes apart.
+  static std::atomic<int> counter{0};
+  char name[64];
+  std::snprintf(name, sizeof name, "%d%06d-%s.json", static_cast<int>(::getpid()), ++counter,
+                schema.c_str());
+  Json message = {
+      {"schema", schema}, {"kind", kind}, {"method", method}, {"path", path}, {"body", body}};
+  if (std::string(kind) == "response") message["status"] = status;
+  std::filesystem::create_directories(dir);
+  std::ofstream(std::filesystem::path(dir) / name) << message.dump(1);
+}
+
+bool isJson(const Reply& reply) {
+  return reply.header("Content-Type").rfind("application/json", 0) == 0 && !reply.body.empty();
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ TempDir
+
+TempDir::TempDir() {
+  std::random_device random;
+  path_ = std::filesystem::temp_directory_path() /
+          ("deform-test-" + std::to_string(::getpid()) + "-" + std::to_string(random()));
+  std::filesystem::create_directories(path_);
+}
+
+TempDir::~TempDir() {
+  std::error_code ignored;
+  std::filesystem::remove_all(path_, ignored);
+}
+
+// --------------------------------------------------------------- TestServer
+
+TestServer::TestServer(TestServerOptions options) {
+  server::AppOptions app;
+  if (options.dataDir.empty()) {
+    ownDir_.emplace();
+    options.dataDir = ownDir_->path();
+  }
+  app.dataDir = options.dataDir;
+  app.webDir = options.webDir;
+  app.createSample = false;
+  app_ = std::make_unique<server::App>(app);
+
+  server::HttpServerOptions http;
+  http.host = "127.0.0.1";
+  http.port = 0;
+  http.threads = options.threads;
+  http.maxBodyBytes = options.maxBodyBytes;
+  http_ = std::make_unique<server::HttpServer>(app_->router(), http);
+  http_->start();
+}
+
+TestServer::~TestServer() {
+  http_.reset();
+  app_.reset();
+}
+
+// -------------------------------------------------------------------- Reply
+
+std::string Reply::header(const std::string& name) const {
+  const auto same = [](unsigned char a, unsigned char b) {
+    return std::tolower(a) == std::tolower(b);
+  };
+  for (const auto& [key, value] : headers)
+    if (key.size() == name.size() && std::equal(key.begin(), key.end(), name.begin(), same))
+      return value;
+  return {};
+}
+
+Json Reply::json() const {
+  Json parsed = Json::parse(body, nullptr, false);
+  INFO("body: " << body.substr(0, 400));
+  REQUIRE_FALSE(parsed.is_discarded());
+  return parsed;
+}
+
+std::string Reply::errorField() const {
+  const Json error = json().at("error");
+  return error.contains("field") ? error["field"].get<std::string>() : "<none>";
+}
+
+std::string Reply::errorCode() const { return json().at("error").at("code").get<std::string>(); }
+
+// ---------------------------------------------------------------- ApiClient
+
+struct ApiClient::Connection {
+  explicit Connection(int port) : client("127.0.0.1", port) {
+    client.set_read_timeout(120, 0);
+    client.set_write_timeout(120, 0);
+  }
+
+  Reply send(const std::string& method, const std::string& path, const std::string& body,
+             const std::string& contentType, const Headers& headers) {
+    httplib::Request request;
+    request.method = method;
+    request.path = path;
+    request.headers.insert(headers.begin(), headers.end());
+    request.body = body;
+    if (!contentType.empty()) request.set_header("Content-Type", contentType);
+    const httplib::Result result = client.send(request);
+    INFO(method << " " << path);
+    REQUIRE(result);  // the connection worked
+    Reply reply;
+    reply.status = result->status;
+    reply.body = result->body;
+    reply.headers.insert(result->headers.begin(), result->headers.end());
+    if (isJson(reply)) {
+      const Json parsed = Json::parse(reply.body, nullptr, false);
+      if (!parsed.is_discarded())
+        record(responseSchema(method, withoutQuery(path), reply.status), "response", method,
+               withoutQuery(path), reply.status, parsed);
+    }
+    return reply;
+  }
+
+  httplib::Client client;
+};
+
+ApiClient::ApiClient(int port) : connection_(std::make_unique<Connection>(port)) {}
+
+ApiClient::~ApiClient() = default;
+
+Reply ApiClient::get(const std::string& path, const Headers& headers) {
+  return connection_->send("GET", path, "", "", headers);
+}
+
+Reply ApiClient::del(const std::string& path) {
+  return connection_->send("DELETE", path, "", "", {});
+}
+
+Reply ApiClient::post(const std::string& path, const Json& body, const Headers& headers) {
+  record(requestSchema("POST", withoutQuery(path)), "request", "POST", withoutQuery(path), 0, body);
+  return connection_->send("POST", path, body.dump(), "application/json", headers);
+}
+
+Reply ApiClient::put(const std::string& path, const Json& body) {
+  record(requestSchema("PUT", withoutQuery(path)), "request", "PUT", withoutQuery(path), 0, body);
+  return connection_->send("PUT", path, body.dump(), "application/json", {});
+}
+
+Reply ApiClient::sendRaw(const std::string& method, const std::string& path,
+                         const std::string& body, const std::string& contentType,
+                         const Headers& headers) {
+  return connection_->send(method, path, body, contentType, headers);
+}
+
+// ------------------------------------------------------------------ helpers
+
+Json meshBody(const Mesh2& mesh, const std::string& name) {
+  Json vertices = Json::array(), triangles = Json::array();
+  for (Eigen::Index i = 0; i < mesh.vertices.rows(); ++i)
+    vertices.push_back({mesh.vertices(i, 0), mesh.vertices(i, 1)});
+  for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t)
+    triangles.push_back({mesh.triangles(t, 0), mesh.triangles(t, 1), mesh.triangles(t, 2)});
+  return {{"mesh", {{"vertices", vertices}, {"triangles", triangles}}}, {"name", name}};
+}
+
+Json pinsBody(const std::vector<int>& vertices) {
+  Json pins = Json::array();
+  for (int v : vertices) pins.push_back({{"vertex", v}});
+  return {{"pins", pins}};
+}
+
+Json deformBody(const Eigen::MatrixX2d& targets, int iterations, double tolerance) {
+  Json rows = Json::array();
+  for (Eigen::Index i = 0; i < targets.rows(); ++i) rows.push_back({targets(i, 0), targets(i, 1)});
+  return {
+      {"method", "arap"}, {"targets", rows}, {"iterations", iterations}, {"tolerance", tolerance}};
+}
+
+std::string createShape(ApiClient& client, const Mesh2& mesh, const std::string& name) {
+  const Reply reply = client.post("/v1/shapes", meshBody(mesh, name));
+  INFO(reply.body.substr(0, 400));
+  REQUIRE(reply.status == 201);
+  return reply.json().at("id").get<std::string>();
+}
+
+void setPins(ApiClient& client, const std::string& id, const std::vector<int>& vertices) {
+  const Reply reply = client.put(shapePath(id, "/pins"), pinsBody(vertices));
+  INFO(reply.body.substr(0, 400));
+  REQUIRE(reply.status == 200);
+}
+
+Eigen::MatrixX2d matrixOf(const Json& rows) {
+  Eigen::MatrixX2d M(static_cast<Eigen::Index>(rows.size()), 2);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    M(static_cast<Eigen::Index>(i), 0) = rows[i][0].get<double>();
+    M(static_cast<Eigen::Index>(i), 1) = rows[i][1].get<double>();
+  }
+  return M;
+}
+
+Eigen::MatrixX2d rowsOf(const Eigen::MatrixX2d& V, const std::vector<int>& rows) {
+  Eigen::MatrixX2d out(static_cast<Eigen::Index>(rows.size()), 2);
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = V.row(rows[i]);
+  return out;
+}
+
+Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& V, double angle, const Eigen::Vector2d& centre,
+                             const Eigen::Vector2d& shift) {
+  Eigen::Matrix2d R;
+  R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  Eigen::MatrixX2d out =
+      ((V.rowwise() - centre.transpose()) * R.transpose()).rowwise() + (centre + shift).transpose();
+  return out;
+}
+
+double maxDifference(const Eigen::MatrixX2d& A, const Eigen::MatrixX2d& B) {
+  REQUIRE(A.rows() == B.rows());
+  return A.rows() == 0 ? 0.0 : (A - B).cwiseAbs().maxCoeff();
+}
+
+Mesh2 bar(int ny) { return makeBar(ny); }
+
+std::vector<int> barEndPins(int ny) {
+  const int nx = 4 * (ny - 1) + 1;
+  std::vector<int> pins;
+  for (int j = 0; j < ny; ++j) pins.push_back(j * nx);
+  for (int j = 0; j < ny; ++j) pins.push_back(j * nx + nx - 1);
+  return pins;
+}
+
+Eigen::MatrixX2d barSwingTargets(int ny) {
+  const Mesh2 mesh = bar(ny);
+  const std::vector<int> pins = barEndPins(ny);
+  Eigen::MatrixX2d targets = rowsOf(mesh.vertices, pins);
+  const Eigen::MatrixX2d swung = rigidMotion(targets.bottomRows(ny), M_PI / 2,
+                                             Eigen::Vector2d(0, 0.5), Eigen::Vector2d::Zero());
+  targets.bottomRows(ny) = swung;
+  return targets;
+}
+
+std::string shapePath(const std::string& id, const std::string& suffix) {
+  return "/v1/shapes/" + id + suffix;
+}
+
+}  // namespace deform::test

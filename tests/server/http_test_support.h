@@ -1,0 +1,138 @@
+#pragma once
+/// Shared fixtures of the HTTP tests: a server on an ephemeral loopback port
+/// and a client that records the traffic for the schema validator.
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/mesh.h"
+#include "server/app.h"
+#include "server/http.h"
+
+namespace deform::test {
+
+using Json = nlohmann::json;
+/// Request or response headers (names compared as given).
+using Headers = std::multimap<std::string, std::string>;
+
+/// A new directory under the system's temporary directory, removed with its
+/// contents on destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+struct TestServerOptions {
+  /// Store root; empty: a temporary directory owned by the server.
+  std::filesystem::path dataDir;
+  /// Directory served at "/"; empty serves nothing.
+  std::filesystem::path webDir;
+  std::size_t maxBodyBytes = std::size_t{64} << 20;
+  int threads = 4;
+};
+
+/// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
+/// stops the server and joins its thread, then closes the store (which
+/// writes pending changes). Close clients before it goes.
+class TestServer {
+ public:
+  explicit TestServer(TestServerOptions options = {});
+  ~TestServer();
+  int port() const { return http_->port(); }
+  server::App& app() { return *app_; }
+
+ private:
+  std::optional<TempDir> ownDir_;
+  std::unique_ptr<server::App> app_;
+  std::unique_ptr<server::HttpServer> http_;
+};
+
+/// What came back from one request.
+struct Reply {
+  int status = 0;
+  std::string body;
+  Headers headers;
+
+  /// A response header's value ("" when absent); names are case-insensitive.
+  std::string header(const std::string& name) const;
+  /// The body as JSON (fails the test if it is not JSON).
+  Json json() const;
+  /// The error's field pointer ("<none>" when the error has none).
+  std::string errorField() const;
+  std::string errorCode() const;
+};
+
+/// An HTTP client for the API. When DEFORM_RESPONSE_DUMP_DIR is set, every
+/// JSON response is recorded there with the schema it must match (that of the
+/// operation, or "error" for a 4xx/5xx), and so is every JSON request sent
+/// through post()/put(), which callers use only for requests that are valid
+/// against the operation's request schema.
+class ApiClient {
+ public:
+  explicit ApiClient(int port);
+  ~ApiClient();
+
+  Reply get(const std::string& path, const Headers& headers = {});
+  Reply del(const std::string& path);
+  /// Sends a schema-valid JSON request (recorded).
+  Reply post(const std::string& path, const Json& body, const Headers& headers = {});
+  Reply put(const std::string& path, const Json& body);
+  /// Sends any body with any Content-Type ("" for none); the request is not recorded.
+  Reply sendRaw(const std::string& method, const std::string& path, const std::string& body,
+                const std::string& contentType, const Headers& headers = {});
+
+ private:
+  // httplib stays in the .cpp: its <resolv.h> defines a `_res` macro that
+  // breaks Eigen headers included after it.
+  struct Connection;
+  std::unique_ptr<Connection> connection_;
+};
+
+/// `{"mesh": {"vertices", "triangles"}, "name"}`.
+Json meshBody(const Mesh2& mesh, const std::string& name = "test shape");
+/// `{"pins": [{"vertex": i}, ...]}`.
+Json pinsBody(const std::vector<int>& vertices);
+/// `{"method": "arap", "targets", "iterations", "tolerance"}`.
+Json deformBody(const Eigen::MatrixX2d& targets, int iterations = 10, double tolerance = 1e-6);
+
+/// Creates a shape and returns its id (the test fails unless it gets 201).
+std::string createShape(ApiClient& client, const Mesh2& mesh,
+                        const std::string& name = "test shape");
+/// Sets pins by vertex (the test fails unless it gets 200).
+void setPins(ApiClient& client, const std::string& id, const std::vector<int>& vertices);
+
+/// `[[x, y], ...]` → #V×2.
+Eigen::MatrixX2d matrixOf(const Json& rows);
+/// The given rows of V.
+Eigen::MatrixX2d rowsOf(const Eigen::MatrixX2d& V, const std::vector<int>& rows);
+/// V rotated by `angle` radians about `centre`, then translated by `shift`.
+Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& V, double angle, const Eigen::Vector2d& centre,
+                             const Eigen::Vector2d& shift);
+/// Largest absolute entry of A − B.
+double maxDifference(const Eigen::MatrixX2d& A, const Eigen::MatrixX2d& B);
+
+/// The benchmark bar [0,4]×[0,1] with ny rows (ny = 5: 17×5 vertices).
+Mesh2 bar(int ny = 5);
+/// Left and right columns of bar(ny).
+std::vector<int> barEndPins(int ny = 5);
+/// Targets for barEndPins: the left end at rest, the right end swung 90°
+/// counter-clockwise about (0, 0.5).
+Eigen::MatrixX2d barSwingTargets(int ny = 5);
+
+/// "/v1/shapes/<id>" + suffix.
+std::string shapePath(const std::string& id, const std::string& suffix = "");
+
+}  // namespace deform::test

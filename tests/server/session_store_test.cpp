@@ -1,0 +1,165 @@
+// Sessions and their store: ids, atomic pin updates, persistence.
+#include "server/session_store.h"
+
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include "core/shapes.h"
+#include "proto/errors.h"
+#include "server/session_file.h"
+
+using namespace deform;
+using namespace deform::server;
+
+namespace {
+
+/// A temporary data directory, removed afterwards.
+struct DataDir {
+  std::filesystem::path path = std::filesystem::temp_directory_path() /
+                               ("deform-store-test-" + std::to_string(std::random_device()()));
+  ~DataDir() { std::filesystem::remove_all(path); }
+};
+
+std::shared_ptr<Session> addBar(SessionStore& store, const std::string& name = "bar") {
+  Mesh2 mesh = makeBar(3);  // 9×3 vertices
+  MeshReport report = validateMesh(mesh);
+  return store.create(name, std::move(mesh), std::move(report));
+}
+
+Eigen::MatrixX2d rowsOf(const Eigen::MatrixX2d& V, const std::vector<int>& rows) {
+  Eigen::MatrixX2d out(static_cast<Eigen::Index>(rows.size()), 2);
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = V.row(rows[i]);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("Session ids are 32 random hex digits", "[store]") {
+  SessionStore store({});
+  std::set<std::string> ids;
+  for (int i = 0; i < 50; ++i) {
+    const std::string id = addBar(store)->id();
+    CHECK(id.size() == 32);
+    CHECK(id.find_first_not_of("0123456789abcdef") == std::string::npos);
+    ids.insert(id);
+  }
+  CHECK(ids.size() == 50);
+  CHECK(store.size() == 50);
+  CHECK_THROWS_AS(store.get("nope"), proto::ApiError);
+}
+
+TEST_CASE("A deform before pins is refused, and pins can be cleared", "[store]") {
+  SessionStore store({});
+  const auto session = addBar(store);
+  const Eigen::MatrixX2d targets = Eigen::MatrixX2d::Zero(1, 2);
+  CHECK_THROWS_AS(session->deform(targets, {}), proto::ApiError);
+  CHECK(session->setPins({0}) != nullptr);
+  CHECK_NOTHROW(session->deform(targets, {}));
+  CHECK(session->state().poseFromDeform);
+  CHECK(session->setPins({}) == nullptr);
+  CHECK_THROWS_AS(session->deform(targets, {}), proto::ApiError);
+}
+
+TEST_CASE("Deforms racing pin updates always use a whole pin set", "[store][concurrency]") {
+  SessionStore store({});
+  const auto session = addBar(store);
+  const std::vector<int> a = {0, 8}, b = {0, 8, 26};
+  session->setPins(a);
+  std::atomic<bool> done{false};
+  std::thread pinner([&] {
+    for (int k = 0; k < 200; ++k) session->setPins(k % 2 ? a : b);
+    done = true;
+  });
+  int solved = 0;
+  for (int k = 0; !done || k < 20; ++k) {
+    const std::vector<int>& pins = k % 2 ? a : b;
+    const Eigen::MatrixX2d targets = rowsOf(session->mesh().vertices, pins).array() + 0.5;
+    try {
+      const ArapResult result = session->deform(targets, {});
+      CHECK(rowsOf(result.vertices, pins) == targets);
+      ++solved;
+    } catch (const InvalidInput& e) {
+      CHECK(e.location() == "targets");  // the other set was current
+    }
+  }
+  pinner.join();
+  CHECK(solved > 0);
+}
+
+TEST_CASE("The store writes sessions and reads them back", "[store][persistence]") {
+  DataDir dir;
+  std::string id;
+  Eigen::MatrixX2d pose;
+  {
+    SessionStore store({dir.path, std::chrono::milliseconds(20)});
+    const auto session = addBar(store, "kept");
+    id = session->id();
+    CHECK(std::filesystem::exists(dir.path / "shapes" / (id + ".json")));
+    session->setPins({0, 26});
+    Eigen::MatrixX2d targets(2, 2);
+    targets << 0, 0, 4, 2;
+    pose = session->deform(targets, {}).vertices;
+
+    // The flusher writes the change on its own, soon.
+    const auto stored = [&] {
+      return decodeSessionFile(readFile(dir.path / "shapes" / (id + ".json"))).poseFromDeform;
+    };
+    for (int wait = 0; wait < 200 && !stored(); ++wait)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    CHECK(stored());
+  }
+  // Junk next to the real file is skipped with a warning.
+  std::ofstream(dir.path / "shapes" / "0123456789abcdef0123456789abcdef.json") << "{not json";
+  std::ofstream(dir.path / "shapes" / (id + ".json.tmp")) << "half";
+
+  SessionStore store({dir.path});
+  CHECK(store.size() == 1);
+  const auto session = store.get(id);
+  CHECK(session->name() == "kept");
+  const Session::State state = session->state();
+  CHECK(state.pins == std::vector<int>{0, 26});
+  CHECK(*state.pose == pose);
+  CHECK(state.poseFromDeform);
+  CHECK(state.deformer == nullptr);  // rebuilt by the first deform
+  CHECK_FALSE(std::filesystem::exists(dir.path / "shapes" / (id + ".json.tmp")));
+
+  Eigen::MatrixX2d targets(2, 2);
+  targets << 0, 0, 4, 2;
+  const ArapResult again = session->deform(targets, {});
+  CHECK(session->state().deformer != nullptr);
+  CHECK(rowsOf(again.vertices, {0, 26}) == targets);
+}
+
+TEST_CASE("Removing a session deletes its file", "[store][persistence]") {
+  DataDir dir;
+  SessionStore store({dir.path});
+  const auto session = addBar(store);
+  const auto file = dir.path / "shapes" / (session->id() + ".json");
+  REQUIRE(std::filesystem::exists(file));
+  CHECK(store.remove(session->id()));
+  CHECK_FALSE(std::filesystem::exists(file));
+  CHECK_FALSE(store.remove(session->id()));
+  session->setPins({0});  // a change after removal is never written back
+  store.flush();
+  CHECK_FALSE(std::filesystem::exists(file));
+}
+
+TEST_CASE("Session files round-trip exactly", "[store][persistence]") {
+  Mesh2 mesh = makeBar(2);
+  Eigen::MatrixX2d pose = mesh.vertices;
+  pose(1, 0) = 0.1 + 0.2;  // not representable in few digits
+  const std::string text =
+      encodeSessionFile("0123456789abcdef0123456789abcdef", "n", mesh, {1, 2}, pose, true);
+  const SessionRecord record = decodeSessionFile(text);
+  CHECK(record.name == "n");
+  CHECK(record.mesh.vertices == mesh.vertices);
+  CHECK(record.mesh.triangles == mesh.triangles);
+  CHECK(record.pins == std::vector<int>{1, 2});
+  CHECK(record.pose == pose);
+  CHECK(record.poseFromDeform);
+  CHECK_THROWS(decodeSessionFile(R"({"format": "other"})"));
+}
