@@ -1,0 +1,23 @@
+# deform-server on Debian 12, built by the same script the README uses.
+#   docker build -t deform .
+#   docker run --rm -p 8080:8080 -v deform-data:/data deform
+FROM debian:bookworm-slim AS build
+WORKDIR /src
+COPY . .
+RUN scripts/deform.sh install \
+ && BUILD_DIR=/src/build scripts/deform.sh build \
+ && rm -rf /var/lib/apt/lists/*
+
+FROM debian:bookworm-slim
+# Run-time libraries only (the shared objects the server links).
+RUN apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+      libcpp-httplib0.11 libspdlog1.10 libfmt9 libcholmod3 libopenblas0-pthread libgomp1 curl ca-certificates \
+ && rm -rf /var/lib/apt/lists/*
+COPY --from=build /src/build/server/deform-server /usr/local/bin/deform-server
+COPY --from=build /src/web /usr/share/deform/web
+ENV DEFORM_HOST=0.0.0.0 DEFORM_PORT=8080 DEFORM_DATA_DIR=/data DEFORM_WEB_DIR=/usr/share/deform/web
+VOLUME /data
+EXPOSE 8080
+HEALTHCHECK CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
+ENTRYPOINT ["deform-server"]
