@@ -518,52 +518,86 @@ double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type) const
   return impl_->local(pose, type, R);
 }
 
+namespace {
+
+/// Vector kernels for the L-BFGS recursion, parallel on long vectors.
+constexpr Eigen::Index kParallelVector = 1 << 15;
+
+double dot(const double* a, const double* b, Eigen::Index n) {
+  double sum = 0;
+#pragma omp parallel for schedule(static) reduction(+ : sum) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) sum += a[i] * b[i];
+  return sum;
+}
+
+/// y += alpha x
+void axpy(double* y, double alpha, const double* x, Eigen::Index n) {
+#pragma omp parallel for schedule(static) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) y[i] += alpha * x[i];
+}
+
+}  // namespace
+
 void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
                                std::vector<Rotation>& R, double& E, ArapResult& result) const {
-  using Vector = Eigen::VectorXd;
   const int nf = static_cast<int>(freeVertex.size());
   const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
-  const auto asVector = [n](const Eigen::MatrixX2d& m) { return Vector(Eigen::Map<const Vector>(m.data(), n)); };
-  const auto asMatrix = [nf](const Vector& v) { return Eigen::MatrixX2d(Eigen::Map<const Eigen::MatrixX2d>(v.data(), nf, 2)); };
-  // ∇E = 2 (L_ff x_f − rhs(R(x))), by the envelope theorem over the rotations.
-  const auto gradient = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot) {
-    return asVector(2.0 * (Lff * x - rightHandSide(type, rot, bKnown)));
-  };
   constexpr double kArmijo = 1e-4;
   constexpr int kMaxHalvings = 8;
-  const size_t history = static_cast<size_t>(std::max(1, options.history));
-  std::vector<Vector> S, Y;
-  std::vector<double> rho;
-  Eigen::MatrixX2d xf = gatherFree(X);
-  Vector g = gradient(xf, R);
+  const int m = std::max(1, options.history);
+
+  // ∇E = 2 (L_ff x_f − rhs(R(x))), by the envelope theorem over the rotations.
+  const auto gradient = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
+                            Eigen::MatrixX2d& g) {
+    const Eigen::MatrixX2d rhs = rightHandSide(type, rot, bKnown);
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+    for (int f = 0; f < nf; ++f) {
+      double gx = -rhs(f, 0), gy = -rhs(f, 1);
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Lff, f); it; ++it) {
+        gx += it.value() * x(it.col(), 0);
+        gy += it.value() * x(it.col(), 1);
+      }
+      g(f, 0) = 2 * gx;
+      g(f, 1) = 2 * gy;
+    }
+  };
+
+  // Curvature pairs in a ring buffer: column (first + i) % m is the i-th oldest.
+  Eigen::MatrixXd S(n, m), Y(n, m);
+  std::vector<double> rho(m), alpha(m);
+  int pairs = 0, first = 0;
+
+  Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
+  gradient(xf, R, g);
   std::vector<Rotation> trialR;
   Eigen::MatrixX2d trialX = X;
   for (int k = 0; k < options.maxIterations && E > 0; ++k) {
     auto t0 = Clock::now();
-    // Two-loop recursion with H0 = (2 L_ff)⁻¹: with no history this is
-    // exactly the local/global step.
-    Vector q = g;
-    std::vector<double> alpha(S.size());
-    for (int i = static_cast<int>(S.size()) - 1; i >= 0; --i) {
-      alpha[i] = rho[i] * S[i].dot(q);
-      q -= alpha[i] * Y[i];
+    // Two-loop recursion, r = H g, with H0 = (2 L_ff)⁻¹: with no history this
+    // is exactly the local/global step.
+    r = g;
+    for (int i = pairs - 1; i >= 0; --i) {
+      const int c = (first + i) % m;
+      alpha[c] = rho[c] * dot(S.col(c).data(), r.data(), n);
+      axpy(r.data(), -alpha[c], Y.col(c).data(), n);
     }
-    Eigen::MatrixX2d half = 0.5 * asMatrix(q);
-    solver->solveInPlace(half);
-    Vector direction = asVector(half);
-    for (size_t i = 0; i < S.size(); ++i) direction += S[i] * (alpha[i] - rho[i] * Y[i].dot(direction));
-    direction = -direction;
-    const double slope = g.dot(direction);
+    r *= 0.5;
+    solver->solveInPlace(r);
+    for (int i = 0; i < pairs; ++i) {
+      const int c = (first + i) % m;
+      const double beta = rho[c] * dot(Y.col(c).data(), r.data(), n);
+      axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
+    }
+    const double slope = -dot(g.data(), r.data(), n);  // along the direction −r
     result.timing.global += msSince(t0);
 
     t0 = Clock::now();
-    Eigen::MatrixX2d trial;
     double trialE = INFINITY;
     bool accepted = false;
     double step = 1.0;
     for (int halving = 0; slope < 0 && halving < kMaxHalvings; ++halving, step *= 0.5) {
-      trial = xf + step * asMatrix(direction);
+      trial = xf - step * r;
       scatterFree(trial, trialX);
       trialE = local(trialX, type, trialR);
       if (trialE <= E + kArmijo * step * slope) {
@@ -575,9 +609,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     if (!accepted) {
       // Fall back to the plain step, which cannot raise the energy, and start
       // the curvature history afresh.
-      S.clear();
-      Y.clear();
-      rho.clear();
+      pairs = 0;
       trial = global(type, R, bKnown);
       scatterFree(trial, trialX);
       trialE = local(trialX, type, trialR);
@@ -588,23 +620,23 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       result.converged = true;
       break;
     }
-    const Vector gNew = gradient(trial, trialR);
-    Vector s = asVector(trial) - asVector(xf);
-    Vector y = gNew - g;
-    const double sy = s.dot(y);
-    if (sy > 1e-16 * s.squaredNorm()) {
-      if (S.size() == history) {
-        S.erase(S.begin());
-        Y.erase(Y.begin());
-        rho.erase(rho.begin());
-      }
-      S.push_back(std::move(s));
-      Y.push_back(std::move(y));
-      rho.push_back(1.0 / sy);
+    gradient(trial, trialR, gNew);
+    // New pair s = trial − x, y = gNew − g, kept when the curvature is positive.
+    const int c = pairs < m ? (first + pairs) % m : first;
+    Eigen::Map<Eigen::VectorXd> sCol(S.col(c).data(), n), yCol(Y.col(c).data(), n);
+    sCol = Eigen::Map<const Eigen::VectorXd>(trial.data(), n) - Eigen::Map<const Eigen::VectorXd>(xf.data(), n);
+    yCol = Eigen::Map<const Eigen::VectorXd>(gNew.data(), n) - Eigen::Map<const Eigen::VectorXd>(g.data(), n);
+    const double sy = dot(sCol.data(), yCol.data(), n);
+    if (sy > 1e-16 * dot(sCol.data(), sCol.data(), n)) {
+      rho[c] = 1.0 / sy;
+      if (pairs < m)
+        ++pairs;
+      else
+        first = (first + 1) % m;
     }
-    xf = std::move(trial);
-    X = trialX;
-    g = gNew;
+    std::swap(xf, trial);
+    std::swap(g, gNew);
+    std::swap(X, trialX);  // both hold the same known rows
     std::swap(R, trialR);
     const double decrease = E - trialE;
     E = trialE;

@@ -47,7 +47,7 @@ struct ArapSolveOptions {
   ///   plain step as fall-back. Measured fastest on the bench bars.
   ArapAcceleration acceleration = ArapAcceleration::Lbfgs;
   /// Number of previous iterates used by Anderson or L-BFGS.
-  int history = 8;
+  int history = 5;
 };
 
 /// Wall time spent in the parts of a solve, in milliseconds.
