@@ -99,7 +99,8 @@ Response binaryDeformResponse(const ArapResult& result, proto::Dtype dtype, doub
                       {"X-Iterations", std::to_string(result.iterations)},
                       {"X-Energy", number(proto::finalEnergy(result))},
                       {"X-Converged", result.converged ? "true" : "false"},
-                      {"X-Timing-Ms", number(totalMs)}};
+                      {"X-Timing-Ms", number(totalMs)},
+                      {"X-Solve-Ms", number(result.timing.total)}};
   return response;
 }
 

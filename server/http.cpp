@@ -186,6 +186,9 @@ HttpServer::HttpServer(const Router& router, HttpServerOptions options)
   server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   server.set_payload_max_length(options_.maxBodyBytes);
   server.set_keep_alive_timeout(options_.keepAlive.count());
+  // Small replies on kept-alive connections would otherwise wait for the
+  // client's delayed ACK (Nagle): about 40 ms per call.
+  server.set_tcp_nodelay(true);
 
   server.set_pre_routing_handler([](const httplib::Request& req, httplib::Response&) {
     requestStart = std::chrono::steady_clock::now();
