@@ -46,6 +46,17 @@ struct Cell {
   double ex[3], ey[3];
 };
 
+/// Records an accepted iteration that lowered the energy from E to next;
+/// returns true when the relative decrease meets the tolerance (converged).
+bool recordIteration(ArapResult& result, double& E, double next, double tolerance) {
+  const double decrease = E - next;
+  E = next;
+  result.energy.push_back(E);
+  ++result.iterations;
+  result.converged = decrease <= tolerance * (E + decrease);
+  return result.converged;
+}
+
 /// Anderson acceleration of x ← G(x) over a window of m previous iterates,
 /// with the Gram matrix of the residual differences kept up to date
 /// incrementally: O(m·n) per step.
@@ -265,32 +276,42 @@ struct ArapDeformer::Impl {
     return rhs;
   }
 
+  /// The rigid motion that best fits a set of pins to their targets
+  /// (Procrustes): x ↦ targetMean + R (x − restMean).
+  struct PinFit {
+    Eigen::Vector2d restMean, targetMean;
+    Rotation rotation;
+  };
+  PinFit fitPins(const std::vector<int>& pinIndices, const Eigen::MatrixX2d& targets) const {
+    PinFit fit{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), {}};
+    for (int p : pinIndices) {
+      fit.restMean += rest->vertices.row(pins[p]).transpose();
+      fit.targetMean += targets.row(p).transpose();
+    }
+    fit.restMean /= static_cast<double>(pinIndices.size());
+    fit.targetMean /= static_cast<double>(pinIndices.size());
+    double a = 0, b = 0;
+    for (int p : pinIndices) {
+      const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - fit.restMean;
+      const Eigen::Vector2d u = targets.row(p).transpose() - fit.targetMean;
+      a += v.dot(u);
+      b += v.x() * u.y() - v.y() * u.x();
+    }
+    fit.rotation = fitRotation(a, b);
+    return fit;
+  }
+
   /// Cold-start pose: each solved component moved by the rigid motion that
-  /// best fits its pins (Procrustes), so a rigid drag is reproduced at once.
+  /// best fits its pins, so a rigid drag is reproduced at once.
   void rigidGuess(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
-    const int components = static_cast<int>(componentPins.size());
-    for (int c = 0; c < components; ++c) {
-      const std::vector<int>& ps = componentPins[c];
-      if (ps.size() < 2) continue;
-      Eigen::Vector2d restMean = Eigen::Vector2d::Zero(), targetMean = Eigen::Vector2d::Zero();
-      for (int p : ps) {
-        restMean += rest->vertices.row(pins[p]).transpose();
-        targetMean += targets.row(p).transpose();
-      }
-      restMean /= static_cast<double>(ps.size());
-      targetMean /= static_cast<double>(ps.size());
-      double a = 0, b = 0;
-      for (int p : ps) {
-        const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - restMean;
-        const Eigen::Vector2d u = targets.row(p).transpose() - targetMean;
-        a += v.dot(u);
-        b += v.x() * u.y() - v.y() * u.x();
-      }
-      const Rotation r = fitRotation(a, b);
+    for (size_t c = 0; c < componentPins.size(); ++c) {
+      if (componentPins[c].size() < 2) continue;
+      const PinFit fit = fitPins(componentPins[c], targets);
+      const Rotation& r = fit.rotation;
       for (int v : componentFree[c]) {
-        const Eigen::Vector2d d = rest->vertices.row(v).transpose() - restMean;
-        X(v, 0) = targetMean.x() + r.c * d.x() - r.s * d.y();
-        X(v, 1) = targetMean.y() + r.s * d.x() + r.c * d.y();
+        const Eigen::Vector2d d = rest->vertices.row(v).transpose() - fit.restMean;
+        X(v, 0) = fit.targetMean.x() + r.c * d.x() - r.s * d.y();
+        X(v, 1) = fit.targetMean.y() + r.s * d.x() + r.c * d.y();
       }
     }
   }
@@ -304,19 +325,7 @@ struct ArapDeformer::Impl {
     std::vector<Rotation> trialR;
     Eigen::MatrixX2d trial = X;
     for (const std::vector<int>& group : pinGroups) {
-      Eigen::Vector2d restMean = Eigen::Vector2d::Zero(), targetMean = Eigen::Vector2d::Zero();
-      for (int p : group) {
-        restMean += rest->vertices.row(pins[p]).transpose();
-        targetMean += targets.row(p).transpose();
-      }
-      double a = 0, b = 0;
-      for (int p : group) {
-        const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - restMean / group.size();
-        const Eigen::Vector2d u = targets.row(p).transpose() - targetMean / group.size();
-        a += v.dot(u);
-        b += v.x() * u.y() - v.y() * u.x();
-      }
-      const Rotation r = fitRotation(a, b);
+      const Rotation r = fitPins(group, targets).rotation;
       const std::vector<Rotation> uniform(type == ArapEnergy::Elements ? cells.size() : nv, r);
       scatterFree(global(type, uniform, bKnown), trial);
       const double trialE = local(trial, type, trialR);
@@ -638,14 +647,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     std::swap(g, gNew);
     std::swap(X, trialX);  // both hold the same known rows
     std::swap(R, trialR);
-    const double decrease = E - trialE;
-    E = trialE;
-    result.energy.push_back(E);
-    ++result.iterations;
-    if (decrease <= options.tolerance * (E + decrease)) {
-      result.converged = true;
-      break;
-    }
+    if (recordIteration(result, E, trialE, options.tolerance)) break;
   }
   if (E <= 0) result.converged = true;
 }
@@ -737,14 +739,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       break;
     }
     std::swap(R, trialR);
-    const double decrease = E - trialE;
-    E = trialE;
-    result.energy.push_back(E);
-    ++result.iterations;
-    if (decrease <= options.tolerance * (E + decrease)) {
-      result.converged = true;
-      break;
-    }
+    if (recordIteration(result, E, trialE, options.tolerance)) break;
   }
   if (nf == 0) result.converged = true;
   result.vertices = std::move(X);
