@@ -2,6 +2,8 @@
 add_library(deform_core STATIC
   arap.cpp
   cotangent.cpp
+  decimate.cpp
+  locator.cpp
   mesh.cpp
   mesh_io.cpp
   pins.cpp

@@ -4,10 +4,13 @@
 #include <algorithm>
 #include <Eigen/SparseCore>
 #include <chrono>
+#include <mutex>
 #include <cmath>
 #include <string>
 
 #include "core/cotangent.h"
+#include "core/decimate.h"
+#include "core/locator.h"
 #include "core/errors.h"
 #include "core/spd_solver.h"
 
@@ -18,6 +21,15 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
+
+/// Multi-resolution cold starts: meshes with at least this many free vertices
+/// get a coarse level with about 1/kCoarsening of the vertices (but no fewer
+/// than kCoarseMinimum), solved first and interpolated as the starting pose.
+constexpr int kMultiresMinFree = 2000;
+constexpr int kCoarsening = 8;
+constexpr int kCoarseMinimum = 500;
+constexpr int kCoarseIterations = 100;
+constexpr double kCoarseTolerance = 1e-5;
 
 /// Parallel loops pay off only past a few thousand cells.
 constexpr int kParallelThreshold = 4096;
@@ -336,6 +348,66 @@ struct ArapDeformer::Impl {
       }
     }
   }
+  /// The coarse level of a multi-resolution cold start: a decimated copy of
+  /// the mesh with the same pins, and where each fine vertex lies in it.
+  struct CoarseLevel {
+    std::unique_ptr<ArapDeformer> deformer;
+    std::vector<MeshLocation> where;  // per free vertex, in the coarse rest mesh
+  };
+  /// Built on the first cold start (once, thread-safe), so that setting pins
+  /// pays only for the factorization; null when the mesh is too small to gain.
+  const CoarseLevel* coarseLevel() const {
+    std::call_once(coarseOnce, [this] { coarse = buildCoarseLevel(); });
+    return coarse.get();
+  }
+  std::unique_ptr<const CoarseLevel> buildCoarseLevel() const {
+    if (static_cast<int>(freeVertex.size()) < kMultiresMinFree) return nullptr;
+    CoarseMesh c = decimate(*rest, pins, std::max(kCoarseMinimum, nv / kCoarsening));
+    if (c.mesh.vertexCount() > nv / 2) return nullptr;
+    std::vector<int> coarseIndex(nv, -1);
+    for (size_t i = 0; i < c.fineVertex.size(); ++i) coarseIndex[c.fineVertex[i]] = static_cast<int>(i);
+    std::vector<int> coarsePins;
+    for (int v : pins) coarsePins.push_back(coarseIndex[v]);
+    auto level = std::make_unique<CoarseLevel>();
+    try {
+      level->deformer = std::make_unique<ArapDeformer>(std::move(c.mesh), std::move(coarsePins));
+    } catch (const std::exception&) {
+      return nullptr;  // a coarse mesh the solver cannot use: solve without it
+    }
+    const PointLocator locator(level->deformer->rest());
+    level->where.reserve(freeVertex.size());
+    for (int v : freeVertex) level->where.push_back(locator.locate(rest->vertices.row(v)));
+    return level;
+  }
+  /// Candidate start from the coarse level's solution, interpolated.
+  bool coarseGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, double& E,
+                   std::vector<Rotation>& R) const {
+    const CoarseLevel* level = coarseLevel();
+    if (!level) return false;
+    ArapSolveOptions options;
+    options.energy = type;
+    options.maxIterations = kCoarseIterations;
+    options.tolerance = kCoarseTolerance;
+    const ArapResult coarseResult = level->deformer->solve(targets, options);
+    const auto& CF = level->deformer->rest().triangles;
+    Eigen::MatrixX2d trial = X;
+    for (size_t f = 0; f < freeVertex.size(); ++f) {
+      const MeshLocation& at = level->where[f];
+      trial.row(freeVertex[f]) = at.barycentric[0] * coarseResult.vertices.row(CF(at.triangle, 0)) +
+                                 at.barycentric[1] * coarseResult.vertices.row(CF(at.triangle, 1)) +
+                                 at.barycentric[2] * coarseResult.vertices.row(CF(at.triangle, 2));
+    }
+    std::vector<Rotation> trialR;
+    const double trialE = local(trial, type, trialR);
+    if (!(trialE < E)) return false;
+    E = trialE;
+    X = std::move(trial);
+    std::swap(R, trialR);
+    return true;
+  }
+  mutable std::once_flag coarseOnce;
+  mutable std::unique_ptr<const CoarseLevel> coarse;
+
   std::vector<std::vector<int>> pinGroups;      // largest groups of mesh-adjacent pins
   std::vector<std::vector<int>> componentPins;  // pin indices per component
   std::vector<std::vector<int>> componentFree;  // free vertices per component
@@ -682,7 +754,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   result.timing.local += msSince(t0);
   if (!warmStart && nf > 0) {
     t0 = Clock::now();
-    s.bestGuess(type, targets, bKnown, X, E, R);
+    if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
     result.timing.initialGuess = msSince(t0);
   }
   result.initialEnergy = E;

@@ -186,27 +186,6 @@ MeshReport validateMesh(Mesh2& mesh, const MeshLimits& limits) {
   return report;
 }
 
-int locateTriangle(const Mesh2& mesh, const Eigen::Vector2d& p) {
-  const auto& V = mesh.vertices;
-  const auto& F = mesh.triangles;
-  constexpr double kRelativeTolerance = 1e-9;
-  for (Eigen::Index t = 0; t < F.rows(); ++t) {
-    const Eigen::Vector2d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
-    const auto cross = [](const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
-      return u.x() * v.y() - u.y() * v.x();
-    };
-    const double area2 = cross(b - a, c - a);
-    if (area2 == 0) continue;
-    // Barycentric coordinates, sign-normalised so that inside means all ≥ 0.
-    const double l0 = cross(b - p, c - p) / area2;
-    const double l1 = cross(c - p, a - p) / area2;
-    const double l2 = 1.0 - l0 - l1;
-    if (l0 >= -kRelativeTolerance && l1 >= -kRelativeTolerance && l2 >= -kRelativeTolerance)
-      return static_cast<int>(t);
-  }
-  return -1;
-}
-
 double boundingDiagonal(const Mesh2& mesh) {
   Eigen::Vector2d lo = Eigen::Vector2d::Constant(INFINITY), hi = -lo;
   for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t)

@@ -61,11 +61,6 @@ MeshReport validateMesh(Mesh2& mesh, const MeshLimits& limits = {});
 /// Signed area of triangle t (positive when counter-clockwise).
 double signedArea(const Mesh2& mesh, int t);
 
-/// Index of a triangle containing point p (boundary included, with a tolerance
-/// relative to the triangle's size), or -1 if p lies outside every triangle.
-/// O(#F) per call.
-int locateTriangle(const Mesh2& mesh, const Eigen::Vector2d& p);
-
 /// Length of the bounding-box diagonal of the referenced vertices.
 double boundingDiagonal(const Mesh2& mesh);
 

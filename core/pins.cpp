@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/errors.h"
+#include "core/locator.h"
 
 namespace deform {
 
@@ -13,6 +14,7 @@ std::vector<int> resolvePins(const Mesh2& mesh, const MeshReport& report,
   std::vector<int> pins;
   pins.reserve(specs.size());
   std::vector<int> pinOfVertex(mesh.vertexCount(), -1);
+  const PointLocator locator(mesh);
   for (size_t i = 0; i < specs.size(); ++i) {
     const std::string at = std::to_string(i);
     const PinSpec& spec = specs[i];
@@ -30,8 +32,9 @@ std::vector<int> resolvePins(const Mesh2& mesh, const MeshReport& report,
     } else {
       const Eigen::Vector2d p = *spec.point;
       if (!p.allFinite()) throw InvalidInput("the point is not finite", at + "/point");
-      const int t = locateTriangle(mesh, p);
-      if (t < 0)
+      const MeshLocation where = locator.locate(p);
+      const int t = where.triangle;
+      if (!where.inside)
         throw InvalidInput("the point (" + std::to_string(p.x()) + ", " + std::to_string(p.y()) +
                                ") lies outside the shape",
                            at + "/point");

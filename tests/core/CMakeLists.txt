@@ -1,5 +1,7 @@
 add_executable(core_tests
   arap_test.cpp
+  decimate_test.cpp
+  locator_test.cpp
   mesh_test.cpp
   mesh_io_test.cpp
   pins_test.cpp

@@ -180,3 +180,17 @@ TEST_CASE("On the 9,850-vertex bar, 200 iterations reach libigl's elements energ
   std::printf("bar 9,850: after 1,000 iterations energy %.7f, edge length ratio in [%.3f, %.3f]\n",
               r1000.energy.back(), lo, hi);
 }
+
+TEST_CASE("A cold start on the 9,850-vertex bar is within 1% of the converged energy in 12 iterations",
+          "[arap][slow]") {
+  const auto problem = barProblem(50);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult converged = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
+  ArapSolveOptions defaults;
+  defaults.maxIterations = 12;
+  defaults.tolerance = 0;
+  const ArapResult r = deformer.solve(problem.targets, defaults);
+  std::printf("bar 9,850: cold start, energy after %d iterations %.7f, converged %.7f\n", r.iterations,
+              r.energy.back(), converged.energy.back());
+  CHECK(r.energy.back() <= 1.01 * converged.energy.back());
+}

@@ -128,11 +128,3 @@ TEST_CASE("The benchmark bar has the documented sizes", "[mesh]") {
   CHECK(r.flippedComponents.empty());
   CHECK(r.componentCount == 1);
 }
-
-TEST_CASE("Point location finds the containing triangle or reports outside", "[mesh]") {
-  const Mesh2 m = square();
-  CHECK(locateTriangle(m, {0.9, 0.1}) == 0);
-  CHECK(locateTriangle(m, {0.1, 0.9}) == 1);
-  CHECK(locateTriangle(m, {1.0, 0.5}) == 0);  // on the boundary
-  CHECK(locateTriangle(m, {1.5, 0.5}) == -1);
-}
