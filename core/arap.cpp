@@ -617,6 +617,17 @@ void axpy(double* y, double alpha, const double* x, Eigen::Index n) {
   for (Eigen::Index i = 0; i < n; ++i) y[i] += alpha * x[i];
 }
 
+/// y += alpha x, then returns z·y: one pass instead of two.
+double axpyDot(double* y, double alpha, const double* x, const double* z, Eigen::Index n) {
+  double sum = 0;
+#pragma omp parallel for schedule(static) reduction(+ : sum) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    y[i] += alpha * x[i];
+    sum += z[i] * y[i];
+  }
+  return sum;
+}
+
 }  // namespace
 
 void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
@@ -657,18 +668,30 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     auto t0 = Clock::now();
     // Two-loop recursion, r = H g, with H0 = (2 L_ff)⁻¹: with no history this
     // is exactly the local/global step.
+    // Each update is fused with the next product, so the recursion makes
+    // one pass over the vectors per pair and loop.
     r = g;
+    const auto column = [&](int i) { return (first + i) % m; };
+    if (pairs > 0) alpha[column(pairs - 1)] = rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
     for (int i = pairs - 1; i >= 0; --i) {
-      const int c = (first + i) % m;
-      alpha[c] = rho[c] * dot(S.col(c).data(), r.data(), n);
-      axpy(r.data(), -alpha[c], Y.col(c).data(), n);
+      const int c = column(i);
+      if (i > 0) {
+        const int next = column(i - 1);
+        alpha[next] = rho[next] * axpyDot(r.data(), -alpha[c], Y.col(c).data(), S.col(next).data(), n);
+      } else {
+        axpy(r.data(), -alpha[c], Y.col(c).data(), n);
+      }
     }
     r *= 0.5;
     solver->solveInPlace(r);
+    double product = pairs > 0 ? dot(Y.col(column(0)).data(), r.data(), n) : 0;
     for (int i = 0; i < pairs; ++i) {
-      const int c = (first + i) % m;
-      const double beta = rho[c] * dot(Y.col(c).data(), r.data(), n);
-      axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
+      const int c = column(i);
+      const double beta = rho[c] * product;
+      if (i + 1 < pairs)
+        product = axpyDot(r.data(), alpha[c] - beta, S.col(c).data(), Y.col(column(i + 1)).data(), n);
+      else
+        axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
     }
     const double slope = -dot(g.data(), r.data(), n);  // along the direction −r
     result.timing.global += msSince(t0);
