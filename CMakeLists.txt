@@ -7,6 +7,7 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(DEFORM_BUILD_TESTS "Build the test suite" ON)
+option(DEFORM_BUILD_BENCH "Build the benchmark programs" ON)
 option(DEFORM_USE_CHOLMOD "Use SuiteSparse CHOLMOD's fill-reducing ordering when found" ON)
 
 find_package(Eigen3 3.4 REQUIRED CONFIG)
@@ -40,6 +41,10 @@ target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-s
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)
+
+if(DEFORM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
 
 if(DEFORM_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,31 @@
+# deform-bench: the ARAP benchmark program (not a test). It measures the
+# core solver against Eigen's SimplicialLDLT, times deform calls against a
+# deform-server process, and, when Debian's libcgal-dev is installed, runs
+# CGAL's Surface_mesh_deformation on the same problem.
+add_executable(deform_bench
+  arap_bench.cpp
+  bar_problem.cpp
+  bench_support.cpp
+  http_bench.cpp
+  solver_bench.cpp
+)
+set_target_properties(deform_bench PROPERTIES OUTPUT_NAME deform-bench)
+target_compile_features(deform_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_bench PRIVATE
+  deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+
+# CGAL is optional and kept to one translation unit, so that its headers and
+# definitions reach nothing else.
+find_package(CGAL 5.5 QUIET)
+if(CGAL_FOUND)
+  add_library(deform_bench_cgal OBJECT cgal_bench.cpp)
+  target_compile_features(deform_bench_cgal PRIVATE cxx_std_17)
+  # CGAL's deformation package defaults to Eigen's solvers only with this.
+  target_compile_definitions(deform_bench_cgal PRIVATE CGAL_EIGEN3_ENABLED)
+  target_link_libraries(deform_bench_cgal PRIVATE CGAL::CGAL Eigen3::Eigen deform_core)
+  target_link_libraries(deform_bench PRIVATE deform_bench_cgal)
+  target_compile_definitions(deform_bench PRIVATE DEFORM_BENCH_HAVE_CGAL=1)
+  message(STATUS "deform-bench: comparing with CGAL ${CGAL_VERSION}")
+else()
+  message(STATUS "deform-bench: CGAL not found, building without the CGAL comparison")
+endif()

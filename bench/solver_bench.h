@@ -1,0 +1,98 @@
+#pragma once
+/// Measurements of the ARAP solver on one bar: precomputation, the
+/// back-substitution it is measured against, per-iteration cost, energies
+/// and time to converge, for each iteration scheme (plain, Anderson, L-BFGS).
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bench/bar_problem.h"
+#include "core/arap.h"
+
+namespace deform::bench {
+
+/// Back-substitutions are cheap and noisy: they take at least this many samples.
+inline constexpr int kMinSolveSamples = 21;
+
+struct SolverBenchOptions {
+  /// Repeats of every timed measurement; medians are reported.
+  int repeats = 5;
+  /// Iterations of the per-iteration timing (tolerance 0, so all run).
+  int timedIterations = 20;
+  /// Iterations of the reference run that defines the converged energy.
+  int referenceIterations = 200;
+  /// "Converged" means within this fraction of the reference energy.
+  double convergedFraction = 0.01;
+};
+
+/// An iteration scheme: how the local/global iteration is accelerated.
+struct Scheme {
+  ArapAcceleration acceleration = ArapAcceleration::None;
+  const char* name = "";
+};
+
+/// The schemes measured, in table order.
+inline constexpr Scheme kSchemes[] = {{ArapAcceleration::None, "plain"},
+                                      {ArapAcceleration::Anderson, "Anderson"},
+                                      {ArapAcceleration::Lbfgs, "L-BFGS"}};
+
+/// True for the scheme a solve with default options uses.
+bool isDefault(const Scheme& scheme);
+
+/// What one iteration scheme does on the bar.
+struct SchemeMeasurements {
+  Scheme scheme;
+  /// Median over repeats of (timing.total − timing.initialGuess) / iterations
+  /// of a cold-start solve, ms.
+  double iterationMs = 0;
+  /// Median timing.initialGuess of those solves: choosing the cold-start pose, ms.
+  double initialGuessMs = 0;
+  /// Energy after each iteration of the reference run (cold start, at most
+  /// referenceIterations; fewer when it stopped, converged to rounding).
+  std::vector<double> energy;
+  /// Triangles with non-positive signed area at the end of the reference run.
+  int invertedTriangles = 0;
+  /// Accelerated steps rejected for the plain one in the reference run.
+  int rejectedAccelerations = 0;
+  /// True when `energy` never increases.
+  bool monotone = true;
+  /// First iteration count whose energy is within convergedFraction of the
+  /// reference energy; 0 when none within referenceIterations.
+  int iterationsToConverge = 0;
+  /// Median wall time of a cold-start solve of iterationsToConverge iterations, ms.
+  double msToConverge = 0;
+};
+
+struct SolverMeasurements {
+  int vertices = 0;
+  int freeVertices = 0;
+  std::string solverName;
+  /// Median ArapDeformer construction time (its own precomputeMs), ms.
+  double precomputeMs = 0;
+  /// Eigen's SimplicialLDLT (AMD ordering) on the same free block: median
+  /// factorization and median two-column solve, ms.
+  double eigenFactorMs = 0;
+  double eigenSolveMs = 0;
+  /// The project's SpdSolver: median two-column solveInPlace, ms.
+  double spdSolveMs = 0;
+  /// One entry per kSchemes entry, in the same order.
+  std::vector<SchemeMeasurements> schemes;
+  /// The lowest of the schemes' final reference energies: the converged
+  /// energy all are measured against.
+  double referenceEnergy = 0;
+
+  /// The measurements of `acceleration`; throws std::out_of_range if absent.
+  const SchemeMeasurements& of(ArapAcceleration acceleration) const;
+  /// The measurements of the default scheme.
+  const SchemeMeasurements& ofDefault() const;
+};
+
+/// Runs every solver measurement on `problem`. Cost: about
+/// (repeats + 2) factorizations and, per scheme, referenceIterations +
+/// repeats·(timedIterations + iterations to converge) iterations.
+/// @param deformer  left holding the last ArapDeformer built, for later use
+SolverMeasurements measureSolver(const BarProblem& problem, const SolverBenchOptions& options,
+                                 std::unique_ptr<ArapDeformer>& deformer);
+
+}  // namespace deform::bench
