@@ -5,7 +5,8 @@ FROM debian:bookworm-slim AS build
 WORKDIR /src
 COPY . .
 RUN scripts/deform.sh install \
- && BUILD_DIR=/src/build scripts/deform.sh build \
+ && BUILD_DIR=/src/build CMAKE_ARGS="-DDEFORM_BUILD_TESTS=OFF -DDEFORM_BUILD_BENCH=OFF" \
+      scripts/deform.sh build deform-server \
  && rm -rf /var/lib/apt/lists/*
 
 FROM debian:bookworm-slim

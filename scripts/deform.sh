@@ -7,7 +7,8 @@
 #   scripts/deform.sh bench [bench flags...]  install, build, run the benchmark
 #   scripts/deform.sh install | install-test | build
 #
-# Environment: BUILD_DIR (default ./build), BUILD_TYPE (default Release), JOBS.
+# Environment: BUILD_DIR (default ./build), BUILD_TYPE (default Release), JOBS,
+# CMAKE_ARGS (extra configure arguments, e.g. -DDEFORM_BUILD_TESTS=OFF).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -56,10 +57,14 @@ install_test() {
   fi
 }
 
+# Configures and builds the given targets (all when none are given).
 build() {
   log "building ($BUILD_TYPE) in $BUILD_DIR"
-  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" >/dev/null
-  cmake --build "$BUILD_DIR" -j"$JOBS"
+  # shellcheck disable=SC2086  # CMAKE_ARGS is a list of arguments
+  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" ${CMAKE_ARGS:-} >/dev/null
+  local targets=()
+  for t in "$@"; do targets+=(--target "$t"); done
+  cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"
 }
 
 cmd=${1:-}
@@ -70,7 +75,7 @@ case "$cmd" in
   build) install_build; build ;;
   run)
     install_build
-    build
+    build deform-server
     exec "$BUILD_DIR/server/deform-server" "$@"
     ;;
   test)
@@ -82,7 +87,7 @@ case "$cmd" in
     ;;
   bench)
     install_build
-    build
+    build deform_bench deform-server
     exec "$BUILD_DIR/bench/deform-bench" "$@"
     ;;
   *)

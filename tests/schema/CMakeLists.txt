@@ -9,27 +9,43 @@ set(_schema_tests_install_hint
     "from ${PROJECT_SOURCE_DIR}, or configure with -DDEFORM_BUILD_TESTS=OFF.")
 
 find_program(NODE_EXECUTABLE NAMES node nodejs DOC "Node.js, for the wire-format tests")
+
+# What is missing, if anything. A build without the tools still configures
+# (so the server builds on a machine without Node.js), but the suite then
+# holds one failing test that says what to install: it never passes silently.
+set(_schema_tests_missing "")
 if(NOT NODE_EXECUTABLE)
-  message(FATAL_ERROR "The wire-format tests need node, which was not found. " ${_schema_tests_install_hint})
-endif()
-
-execute_process(COMMAND "${NODE_EXECUTABLE}" --version
-                OUTPUT_VARIABLE _node_version OUTPUT_STRIP_TRAILING_WHITESPACE
-                RESULT_VARIABLE _node_result)
-string(REGEX MATCH "^[^\n]*" _node_version "${_node_version}")
-string(REGEX REPLACE "^v" "" _node_version "${_node_version}")
-if(NOT _node_result EQUAL 0 OR _node_version VERSION_LESS 18)
-  message(FATAL_ERROR "The wire-format tests need Node.js 18 or newer; ${NODE_EXECUTABLE} is "
-                      "'${_node_version}'. " ${_schema_tests_install_hint})
-endif()
-
-# The packages installed from package-lock.json by `npm ci`.
-foreach(_pkg IN ITEMS @apidevtools/swagger-parser ajv ajv-formats)
-  if(NOT EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/node_modules/${_pkg}/package.json")
-    message(FATAL_ERROR "The wire-format tests need the npm package ${_pkg}, which is not installed in "
-                        "${CMAKE_CURRENT_SOURCE_DIR}/node_modules. " ${_schema_tests_install_hint})
+  set(_schema_tests_missing "node was not found")
+else()
+  execute_process(COMMAND "${NODE_EXECUTABLE}" --version
+                  OUTPUT_VARIABLE _node_version OUTPUT_STRIP_TRAILING_WHITESPACE
+                  RESULT_VARIABLE _node_result)
+  string(REGEX MATCH "^[^\n]*" _node_version "${_node_version}")
+  string(REGEX REPLACE "^v" "" _node_version "${_node_version}")
+  if(NOT _node_result EQUAL 0 OR _node_version VERSION_LESS 18)
+    set(_schema_tests_missing "Node.js 18 or newer is needed; ${NODE_EXECUTABLE} is '${_node_version}'")
   endif()
-endforeach()
+endif()
+if(NOT _schema_tests_missing)
+  # The packages installed from package-lock.json by `npm ci`.
+  foreach(_pkg IN ITEMS @apidevtools/swagger-parser ajv ajv-formats)
+    if(NOT EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/node_modules/${_pkg}/package.json")
+      set(_schema_tests_missing "the npm package ${_pkg} is not installed in ${CMAKE_CURRENT_SOURCE_DIR}/node_modules")
+      break()
+    endif()
+  endforeach()
+endif()
+if(_schema_tests_missing)
+  string(CONCAT _schema_tests_message "The wire-format tests cannot run: " "${_schema_tests_missing}. "
+         ${_schema_tests_install_hint})
+  message(WARNING "${_schema_tests_message}")
+  file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/tools_missing.cmake"
+       "message(FATAL_ERROR [==[${_schema_tests_message}]==])\n")
+  add_test(NAME wire_format_tools_missing
+           COMMAND ${CMAKE_COMMAND} -P "${CMAKE_CURRENT_BINARY_DIR}/tools_missing.cmake")
+  set_tests_properties(wire_format_tools_missing PROPERTIES LABELS "schema")
+  return()
+endif()
 message(STATUS "Wire-format tests: node ${_node_version} (${NODE_EXECUTABLE})")
 
 add_test(NAME openapi_valid
