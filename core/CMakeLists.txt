@@ -1,8 +1,11 @@
 # Geometry and numerics: no HTTP, JSON or logging.
 add_library(deform_core STATIC
   arap.cpp
+  bbw.cpp
   cotangent.cpp
   decimate.cpp
+  handles.cpp
+  lbs.cpp
   locator.cpp
   mesh.cpp
   mesh_io.cpp
@@ -16,3 +19,4 @@ target_link_libraries(deform_core
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMP::OpenMP_CXX deform_warnings $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
 set_target_properties(deform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+

@@ -1,6 +1,9 @@
 add_executable(core_tests
   arap_test.cpp
+  bbw_test.cpp
   decimate_test.cpp
+  handles_test.cpp
+  lbs_test.cpp
   locator_test.cpp
   mesh_test.cpp
   mesh_io_test.cpp
@@ -11,3 +14,4 @@ add_executable(core_tests
 target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)
 catch_discover_tests(core_tests TEST_PREFIX "core: ")
 target_compile_definitions(core_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+

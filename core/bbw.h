@@ -1,0 +1,46 @@
+#pragma once
+/// Bounded biharmonic weights [Jacobson, Baran, Popović & Sorkine 2011].
+///
+/// For each handle j, minimise ½ wⱼᵀ Q wⱼ with Q = L M⁻¹ L (cotangent
+/// Laplacian L, lumped mass M) subject to wⱼ = 1 on handle j's vertices,
+/// wⱼ = 0 on every other handle's vertices and 0 ≤ wⱼ ≤ 1; then rows are
+/// normalised to sum to one.
+
+#include <Eigen/Core>
+#include <functional>
+
+#include "core/handles.h"
+#include "core/mesh.h"
+
+namespace deform {
+
+struct BbwOptions {
+  /// Stop when the KKT residual (see BbwResult) is below this, in weight units.
+  double tolerance = 1e-5;
+  /// Iteration limit of the QP solver.
+  int maxIterations = 5000;
+  /// Called now and then with the fraction done, in [0, 1]; may be empty.
+  std::function<void(double)> progress;
+};
+
+struct BbwResult {
+  /// #V×#H weights in [0, 1], rows summing to 1 (rows of vertices in a
+  /// component without handles are all 0: those vertices stay at rest).
+  Eigen::MatrixXd weights;
+  /// Largest KKT violation of the per-handle QPs before normalisation, in
+  /// weight units: max over vertices and handles of
+  /// |wᵢ − clamp(wᵢ − gᵢ / Qᵢᵢ, 0, 1)| with g = Q w the gradient.
+  double kktResidual = 0;
+  int iterations = 0;
+  double milliseconds = 0;
+};
+
+/// Computes bounded biharmonic weights.
+/// @param mesh     validated mesh (#V vertices)
+/// @param handles  #H ≥ 1 resolved handles (disjoint vertex sets)
+/// @throws InvalidInput ("handles": none, or overlapping)
+/// @throws NumericalFailure if the system cannot be factored
+BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                   const BbwOptions& options = {});
+
+}  // namespace deform
