@@ -15,3 +15,11 @@ target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain defo
 catch_discover_tests(core_tests TEST_PREFIX "core: ")
 target_compile_definitions(core_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 
+# Tests that need pictures link OpenImageIO; they are few, in their own binary.
+add_executable(core_image_tests
+  heatmap_test.cpp
+  image_test.cpp
+)
+target_link_libraries(core_image_tests PRIVATE deform_image Catch2::Catch2WithMain deform_warnings)
+catch_discover_tests(core_image_tests TEST_PREFIX "core image: ")
+target_compile_definitions(core_image_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

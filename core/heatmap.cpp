@@ -1,0 +1,566 @@
+#include "core/heatmap.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+#include "core/errors.h"
+
+namespace deform {
+
+namespace {
+
+/// The viridis colour map [van der Walt, Smith & Firing 2015, matplotlib's
+/// `_viridis_data`, CC0] as 256 sRGB byte triples, index 0 for the low end.
+constexpr std::uint8_t kViridis[256][3] = {
+    {68, 1, 84},    {68, 2, 86},    {69, 4, 87},    {69, 5, 89},    {70, 7, 90},    {70, 8, 92},
+    {70, 10, 93},   {70, 11, 94},   {71, 13, 96},   {71, 14, 97},   {71, 16, 99},   {71, 17, 100},
+    {71, 19, 101},  {72, 20, 103},  {72, 22, 104},  {72, 23, 105},  {72, 24, 106},  {72, 26, 108},
+    {72, 27, 109},  {72, 28, 110},  {72, 29, 111},  {72, 31, 112},  {72, 32, 113},  {72, 33, 115},
+    {72, 35, 116},  {72, 36, 117},  {72, 37, 118},  {72, 38, 119},  {72, 40, 120},  {72, 41, 121},
+    {71, 42, 122},  {71, 44, 122},  {71, 45, 123},  {71, 46, 124},  {71, 47, 125},  {70, 48, 126},
+    {70, 50, 126},  {70, 51, 127},  {70, 52, 128},  {69, 53, 129},  {69, 55, 129},  {69, 56, 130},
+    {68, 57, 131},  {68, 58, 131},  {68, 59, 132},  {67, 61, 132},  {67, 62, 133},  {66, 63, 133},
+    {66, 64, 134},  {66, 65, 134},  {65, 66, 135},  {65, 68, 135},  {64, 69, 136},  {64, 70, 136},
+    {63, 71, 136},  {63, 72, 137},  {62, 73, 137},  {62, 74, 137},  {62, 76, 138},  {61, 77, 138},
+    {61, 78, 138},  {60, 79, 138},  {60, 80, 139},  {59, 81, 139},  {59, 82, 139},  {58, 83, 139},
+    {58, 84, 140},  {57, 85, 140},  {57, 86, 140},  {56, 88, 140},  {56, 89, 140},  {55, 90, 140},
+    {55, 91, 141},  {54, 92, 141},  {54, 93, 141},  {53, 94, 141},  {53, 95, 141},  {52, 96, 141},
+    {52, 97, 141},  {51, 98, 141},  {51, 99, 141},  {50, 100, 142}, {50, 101, 142}, {49, 102, 142},
+    {49, 103, 142}, {49, 104, 142}, {48, 105, 142}, {48, 106, 142}, {47, 107, 142}, {47, 108, 142},
+    {46, 109, 142}, {46, 110, 142}, {46, 111, 142}, {45, 112, 142}, {45, 113, 142}, {44, 113, 142},
+    {44, 114, 142}, {44, 115, 142}, {43, 116, 142}, {43, 117, 142}, {42, 118, 142}, {42, 119, 142},
+    {42, 120, 142}, {41, 121, 142}, {41, 122, 142}, {41, 123, 142}, {40, 124, 142}, {40, 125, 142},
+    {39, 126, 142}, {39, 127, 142}, {39, 128, 142}, {38, 129, 142}, {38, 130, 142}, {38, 130, 142},
+    {37, 131, 142}, {37, 132, 142}, {37, 133, 142}, {36, 134, 142}, {36, 135, 142}, {35, 136, 142},
+    {35, 137, 142}, {35, 138, 141}, {34, 139, 141}, {34, 140, 141}, {34, 141, 141}, {33, 142, 141},
+    {33, 143, 141}, {33, 144, 141}, {33, 145, 140}, {32, 146, 140}, {32, 146, 140}, {32, 147, 140},
+    {31, 148, 140}, {31, 149, 139}, {31, 150, 139}, {31, 151, 139}, {31, 152, 139}, {31, 153, 138},
+    {31, 154, 138}, {30, 155, 138}, {30, 156, 137}, {30, 157, 137}, {31, 158, 137}, {31, 159, 136},
+    {31, 160, 136}, {31, 161, 136}, {31, 161, 135}, {31, 162, 135}, {32, 163, 134}, {32, 164, 134},
+    {33, 165, 133}, {33, 166, 133}, {34, 167, 133}, {34, 168, 132}, {35, 169, 131}, {36, 170, 131},
+    {37, 171, 130}, {37, 172, 130}, {38, 173, 129}, {39, 173, 129}, {40, 174, 128}, {41, 175, 127},
+    {42, 176, 127}, {44, 177, 126}, {45, 178, 125}, {46, 179, 124}, {47, 180, 124}, {49, 181, 123},
+    {50, 182, 122}, {52, 182, 121}, {53, 183, 121}, {55, 184, 120}, {56, 185, 119}, {58, 186, 118},
+    {59, 187, 117}, {61, 188, 116}, {63, 188, 115}, {64, 189, 114}, {66, 190, 113}, {68, 191, 112},
+    {70, 192, 111}, {72, 193, 110}, {74, 193, 109}, {76, 194, 108}, {78, 195, 107}, {80, 196, 106},
+    {82, 197, 105}, {84, 197, 104}, {86, 198, 103}, {88, 199, 101}, {90, 200, 100}, {92, 200, 99},
+    {94, 201, 98},  {96, 202, 96},  {99, 203, 95},  {101, 203, 94}, {103, 204, 92}, {105, 205, 91},
+    {108, 205, 90}, {110, 206, 88}, {112, 207, 87}, {115, 208, 86}, {117, 208, 84}, {119, 209, 83},
+    {122, 209, 81}, {124, 210, 80}, {127, 211, 78}, {129, 211, 77}, {132, 212, 75}, {134, 213, 73},
+    {137, 213, 72}, {139, 214, 70}, {142, 214, 69}, {144, 215, 67}, {147, 215, 65}, {149, 216, 64},
+    {152, 216, 62}, {155, 217, 60}, {157, 217, 59}, {160, 218, 57}, {162, 218, 55}, {165, 219, 54},
+    {168, 219, 52}, {170, 220, 50}, {173, 220, 48}, {176, 221, 47}, {178, 221, 45}, {181, 222, 43},
+    {184, 222, 41}, {186, 222, 40}, {189, 223, 38}, {192, 223, 37}, {194, 223, 35}, {197, 224, 33},
+    {200, 224, 32}, {202, 225, 31}, {205, 225, 29}, {208, 225, 28}, {210, 226, 27}, {213, 226, 26},
+    {216, 226, 25}, {218, 227, 25}, {221, 227, 24}, {223, 227, 24}, {226, 228, 24}, {229, 228, 25},
+    {231, 228, 25}, {234, 229, 26}, {236, 229, 27}, {239, 229, 28}, {241, 229, 29}, {244, 230, 30},
+    {246, 230, 32}, {248, 230, 33}, {251, 231, 35}, {253, 231, 37},
+};
+
+/// A colour with straight alpha, channels in [0,1].
+struct Rgba {
+  float r = 0, g = 0, b = 0, a = 0;
+};
+
+/// viridis at t (clamped to [0,1]), interpolated linearly between table entries.
+Rgba viridis(double t) {
+  const double x = std::clamp(t, 0.0, 1.0) * 255.0;
+  const int i = std::min(static_cast<int>(x), 254);
+  const float f = static_cast<float>(x - i);
+  const auto channel = [&](int c) {
+    return ((1 - f) * kViridis[i][c] + f * kViridis[i + 1][c]) / 255.0f;
+  };
+  return {channel(0), channel(1), channel(2), 1.0f};
+}
+
+/// `top` composited over `bottom` (Porter–Duff "over" on straight alpha).
+Rgba over(const Rgba& top, const Rgba& bottom) {
+  const float below = bottom.a * (1 - top.a);
+  const float a = top.a + below;
+  if (a <= 0) return {};
+  return {(top.r * top.a + bottom.r * below) / a, (top.g * top.a + bottom.g * below) / a,
+          (top.b * top.a + bottom.b * below) / a, a};
+}
+
+std::uint8_t toByte(float v) {
+  return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
+}
+
+void setPixel(ImageRgba8& image, int x, int y, const Rgba& c) {
+  if (x < 0 || y < 0 || x >= image.width || y >= image.height) return;
+  std::uint8_t* p = &image.pixels[(static_cast<std::size_t>(y) * image.width + x) * 4];
+  p[0] = toByte(c.r);
+  p[1] = toByte(c.g);
+  p[2] = toByte(c.b);
+  p[3] = toByte(c.a);
+}
+
+// ---------------------------------------------------------------------------
+// A 5×7 bitmap font for tick labels: digits, '.', '-' and 'e' (exponents).
+
+/// One glyph: 7 rows top to bottom, bit 4 the leftmost column, `width`
+/// columns used.
+struct Glyph {
+  char character;
+  int width;
+  std::array<std::uint8_t, 7> rows;
+};
+
+constexpr Glyph kGlyphs[] = {
+    {'0', 5, {0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110}},
+    {'1', 5, {0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110}},
+    {'2', 5, {0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111}},
+    {'3', 5, {0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110}},
+    {'4', 5, {0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010}},
+    {'5', 5, {0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110}},
+    {'6', 5, {0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110}},
+    {'7', 5, {0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000}},
+    {'8', 5, {0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110}},
+    {'9', 5, {0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100}},
+    {'.', 2, {0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b11000, 0b11000}},
+    {'-', 4, {0b00000, 0b00000, 0b00000, 0b11110, 0b00000, 0b00000, 0b00000}},
+    {'e', 5, {0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110}},
+};
+constexpr int kGlyphHeight = 7;
+
+const Glyph* findGlyph(char c) {
+  for (const Glyph& g : kGlyphs)
+    if (g.character == c) return &g;
+  return nullptr;
+}
+
+/// Width in pixels of `text` drawn at `scale` (one blank column between glyphs).
+int textWidth(const std::string& text, int scale) {
+  int columns = 0;
+  for (char c : text)
+    if (const Glyph* g = findGlyph(c)) columns += g->width + 1;
+  return std::max(0, columns - 1) * scale;
+}
+
+/// Draws `text` with its top-left corner at (x, y), each font pixel a
+/// scale×scale block; characters without a glyph are skipped.
+void drawText(ImageRgba8& image, int x, int y, const std::string& text, int scale,
+              const Rgba& colour) {
+  for (char c : text) {
+    const Glyph* g = findGlyph(c);
+    if (!g) continue;
+    for (int row = 0; row < kGlyphHeight; ++row)
+      for (int col = 0; col < g->width; ++col) {
+        if (!(g->rows[row] >> (4 - col) & 1)) continue;
+        for (int dy = 0; dy < scale; ++dy)
+          for (int dx = 0; dx < scale; ++dx)
+            setPixel(image, x + col * scale + dx, y + row * scale + dy, colour);
+      }
+    x += (g->width + 1) * scale;
+  }
+}
+
+/// A tick label: `value` rounded to 3 significant digits, without trailing
+/// zeros ("0", "0.5", "12.3", "1230"); exponent form ("1.5e-5") outside
+/// [1e-3, 1e6).
+std::string formatTick(double value) {
+  char text[48];
+  const double magnitude = std::abs(value);
+  if (magnitude >= 1e-3 && magnitude < 1e6) {
+    const int exponent = static_cast<int>(std::floor(std::log10(magnitude)));
+    const double unit = std::pow(10.0, exponent - 2);
+    std::snprintf(text, sizeof text, "%.*f", std::max(0, 2 - exponent),
+                  std::round(value / unit) * unit);
+  } else if (magnitude == 0) {
+    return "0";
+  } else {
+    std::snprintf(text, sizeof text, "%.2e", value);
+  }
+  std::string s = text, exponent;
+  if (const auto e = s.find('e'); e != std::string::npos) {
+    // "e-05" → "e-5", "e+06" → "e6"
+    const bool negative = s[e + 1] == '-';
+    std::string digits = s.substr(e + 2);
+    digits.erase(0, std::min(digits.find_first_not_of('0'), digits.size() - 1));
+    exponent = std::string("e") + (negative ? "-" : "") + digits;
+    s.erase(e);
+  }
+  if (s.find('.') != std::string::npos) {
+    s.erase(s.find_last_not_of('0') + 1);
+    if (s.back() == '.') s.pop_back();
+  }
+  if (s == "-0") s = "0";
+  return s + exponent;
+}
+
+// ---------------------------------------------------------------------------
+// Rasterization.
+
+/// Indices of items grouped by the pixel rows they touch (compressed rows):
+/// the items of row j are items[start[j] .. start[j+1]).
+struct RowBuckets {
+  std::vector<int> start;
+  std::vector<int> items;
+};
+
+/// `rowsOf(k)` gives the inclusive row range item k touches (may be empty or
+/// outside [0, rows)). O(#items + total rows touched).
+template <class RowsOf>
+RowBuckets bucketByRow(int rows, int itemCount, const RowsOf& rowsOf) {
+  RowBuckets buckets;
+  buckets.start.assign(rows + 1, 0);
+  const auto clamped = [&](int k) {
+    auto [first, last] = rowsOf(k);
+    return std::pair<int, int>(std::max(first, 0), std::min(last, rows - 1));
+  };
+  for (int k = 0; k < itemCount; ++k) {
+    const auto [first, last] = clamped(k);
+    for (int j = first; j <= last; ++j) ++buckets.start[j + 1];
+  }
+  for (int j = 0; j < rows; ++j) buckets.start[j + 1] += buckets.start[j];
+  buckets.items.resize(buckets.start[rows]);
+  std::vector<int> next(buckets.start.begin(), buckets.start.end() - 1);
+  for (int k = 0; k < itemCount; ++k) {
+    const auto [first, last] = clamped(k);
+    for (int j = first; j <= last; ++j) buckets.items[next[j]++] = k;
+  }
+  return buckets;
+}
+
+/// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
+double edgeFunction(const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
+  return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
+}
+
+/// Distance from p to the segment [a, b].
+double segmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
+                       const Eigen::Vector2d& b) {
+  const Eigen::Vector2d d = b - a;
+  const double length2 = d.squaredNorm();
+  const double t = length2 > 0 ? std::clamp((p - a).dot(d) / length2, 0.0, 1.0) : 0.0;
+  return (a + t * d - p).norm();
+}
+
+/// Each edge of the triangles once, as (smaller, larger) vertex index, grouped
+/// by the smaller one. O(#F + #V).
+std::vector<std::pair<int, int>> uniqueEdges(const Mesh2& mesh) {
+  const int vertexCount = mesh.vertexCount();
+  std::vector<int> start(vertexCount + 1, 0);
+  const auto forEachEdge = [&](const auto& visit) {
+    for (int t = 0; t < mesh.triangleCount(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const int a = mesh.triangles(t, k), b = mesh.triangles(t, (k + 1) % 3);
+        visit(std::min(a, b), std::max(a, b));
+      }
+  };
+  forEachEdge([&](int low, int) { ++start[low + 1]; });
+  for (int v = 0; v < vertexCount; ++v) start[v + 1] += start[v];
+  std::vector<int> other(start[vertexCount]);
+  std::vector<int> next(start.begin(), start.end() - 1);
+  forEachEdge([&](int low, int high) { other[next[low]++] = high; });
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(other.size() / 2 + 1);
+  for (int v = 0; v < vertexCount; ++v) {
+    const auto first = other.begin() + start[v], last = other.begin() + start[v + 1];
+    std::sort(first, last);
+    for (auto it = first; it != last; ++it)
+      if (it == first || *it != *(it - 1)) edges.emplace_back(v, *it);
+  }
+  return edges;
+}
+
+/// Coverage samples per pixel side: 4×4 = 16 samples per pixel.
+constexpr int kSub = 4;
+constexpr int kSamples = kSub * kSub;
+
+constexpr int kMinWidth = 64, kMaxWidth = 4096;
+/// The picture of the shape is at most this many times as tall as it is wide.
+constexpr double kMaxAspect = 3.0;
+
+const Rgba kLineColour{0.08f, 0.08f, 0.10f, 1.0f};
+const Rgba kMarkerRing{1.0f, 1.0f, 1.0f, 1.0f};
+const Rgba kMarkerDot{0.10f, 0.10f, 0.12f, 1.0f};
+const Rgba kLegendBackground{1.0f, 1.0f, 1.0f, 1.0f};
+const Rgba kLegendInk{0.15f, 0.15f, 0.15f, 1.0f};
+const Rgba kLegendFrame{0.45f, 0.45f, 0.45f, 1.0f};
+
+/// Everything that arrives from outside is checked in release builds.
+void validate(const Mesh2& mesh, const Eigen::VectorXd& values, const HeatmapOptions& options) {
+  const int vertexCount = mesh.vertexCount();
+  if (values.size() != vertexCount)
+    throw InvalidInput("values has " + std::to_string(values.size()) + " entries; the mesh has " +
+                           std::to_string(vertexCount) + " vertices",
+                       "values");
+  for (Eigen::Index i = 0; i < values.size(); ++i)
+    if (!std::isfinite(values[i]))
+      throw InvalidInput("value " + std::to_string(i) + " is not finite",
+                         "values/" + std::to_string(i));
+  if (options.width < kMinWidth || options.width > kMaxWidth)
+    throw InvalidInput("the width must be between " + std::to_string(kMinWidth) + " and " +
+                           std::to_string(kMaxWidth) + " pixels",
+                       "width");
+  if (!std::isfinite(options.low) || !std::isfinite(options.high) || !(options.high > options.low))
+    throw InvalidInput("the value range needs finite low < high", "high");
+  for (std::size_t k = 0; k < options.markers.size(); ++k)
+    if (!options.markers[k].allFinite())
+      throw InvalidInput("marker " + std::to_string(k) + " is not finite",
+                         "markers/" + std::to_string(k));
+  if (mesh.triangleCount() == 0) throw InvalidInput("the mesh has no triangles", "mesh");
+  for (int t = 0; t < mesh.triangleCount(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.triangles(t, k);
+      if (v < 0 || v >= vertexCount)
+        throw InvalidInput("vertex index " + std::to_string(v) + " is out of range",
+                           "mesh/triangles/" + std::to_string(t) + "/" + std::to_string(k));
+      if (!mesh.vertices.row(v).allFinite())
+        throw InvalidInput("vertex " + std::to_string(v) + " is not finite",
+                           "mesh/vertices/" + std::to_string(v));
+    }
+}
+
+}  // namespace
+
+ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
+                         const HeatmapOptions& options) {
+  validate(mesh, values, options);
+  const int width = options.width;
+
+  // Bounding box of the drawn (referenced) vertices.
+  Eigen::Vector2d lo = Eigen::Vector2d::Constant(INFINITY), hi = -lo;
+  for (int t = 0; t < mesh.triangleCount(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector2d p = mesh.vertices.row(mesh.triangles(t, k)).transpose();
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+  const Eigen::Vector2d extent = hi - lo;
+  if (!(extent.x() > 0) || !(extent.y() > 0))
+    throw InvalidInput("the mesh's bounding box has zero width or height", "mesh");
+
+  // Layout: the shape fills the width less a margin on each side (room for
+  // markers on the outline); the legend strip follows below.
+  const int fontScale = std::max(1, (width + 200) / 400);
+  const double markerRadius = std::max(3.5, 0.011 * width);
+  const double markerDotRadius = markerRadius - std::max(1.5, 0.3 * markerRadius);
+  const int margin = std::max({4, static_cast<int>(std::lround(0.03 * width)),
+                               static_cast<int>(std::ceil(markerRadius)) + 2});
+  const double available = width - 2.0 * margin;
+  const double scale = std::min(available / extent.x(), kMaxAspect * available / extent.y());
+  const double originX = margin + (available - extent.x() * scale) / 2;
+  const int plotRows = static_cast<int>(std::ceil(extent.y() * scale)) + 2 * margin;
+  const auto toPixel = [&](const Eigen::Vector2d& p) -> Eigen::Vector2d {
+    const double y = options.yUp ? hi.y() - p.y() : p.y() - lo.y();
+    return {originX + (p.x() - lo.x()) * scale, margin + y * scale};
+  };
+
+  const int padTop = 6 * fontScale, barHeight = 8 * fontScale, tickLength = 3 * fontScale,
+            labelGap = 2 * fontScale, padBottom = 5 * fontScale;
+  const int legendRows =
+      padTop + barHeight + tickLength + labelGap + kGlyphHeight * fontScale + padBottom;
+
+  ImageRgba8 image;
+  image.width = width;
+  image.height = plotRows + legendRows;
+  image.pixels.assign(static_cast<std::size_t>(image.width) * image.height * 4, 0);
+
+  const int vertexCount = mesh.vertexCount();
+  std::vector<Eigen::Vector2d> pixel(vertexCount);
+  std::vector<double> level(vertexCount);  // values mapped to [0,1] (unclamped)
+  for (int v = 0; v < vertexCount; ++v) {
+    pixel[v] = toPixel(mesh.vertices.row(v).transpose());
+    level[v] = (values[v] - options.low) / (options.high - options.low);
+  }
+
+  const int triangleCount = mesh.triangleCount();
+  const RowBuckets triangleRows = bucketByRow(plotRows, triangleCount, [&](int t) {
+    double top = INFINITY, bottom = -INFINITY;
+    for (int k = 0; k < 3; ++k) {
+      top = std::min(top, pixel[mesh.triangles(t, k)].y());
+      bottom = std::max(bottom, pixel[mesh.triangles(t, k)].y());
+    }
+    return std::pair<int, int>(static_cast<int>(std::floor(top)),
+                               static_cast<int>(std::floor(bottom)));
+  });
+
+  // Wireframe: each edge once, as a thin line faded on dense meshes so that
+  // it textures rather than hides the field.
+  std::vector<std::pair<int, int>> edges;
+  double lineAlpha = 0;
+  const double lineHalfWidth = std::max(0.5, width / 1600.0);
+  const double lineReach = lineHalfWidth + 0.5;  // no coverage beyond this distance
+  RowBuckets edgeRows;
+  if (options.wireframe) {
+    edges = uniqueEdges(mesh);
+    double totalLength = 0;
+    for (const auto& [a, b] : edges) totalLength += (pixel[a] - pixel[b]).norm();
+    const double meanLength = totalLength / edges.size();
+    lineAlpha = 0.45 * std::clamp(meanLength / 8.0, 0.2, 1.0);
+    edgeRows = bucketByRow(plotRows, static_cast<int>(edges.size()), [&](int e) {
+      const double y0 = pixel[edges[e].first].y(), y1 = pixel[edges[e].second].y();
+      return std::pair<int, int>(static_cast<int>(std::floor(std::min(y0, y1) - lineReach)),
+                                 static_cast<int>(std::floor(std::max(y0, y1) + lineReach)));
+    });
+  }
+
+  std::vector<Eigen::Vector2d> markers;
+  for (const Eigen::Vector2d& m : options.markers) markers.push_back(toPixel(m));
+
+  // The shape, row by row, rows in parallel: O(samples in each triangle's
+  // bounding box) per triangle and row it touches.
+#pragma omp parallel
+  {
+    std::vector<float> sampleLevel(static_cast<std::size_t>(width) * kSamples);
+    std::vector<std::uint8_t> sampleHit(static_cast<std::size_t>(width) * kSamples);
+    std::vector<Rgba> row(width);
+    std::vector<float> lineCoverage(width);
+
+#pragma omp for schedule(dynamic, 4)
+    for (int j = 0; j < plotRows; ++j) {
+      std::fill(sampleHit.begin(), sampleHit.end(), 0);
+      for (int k = triangleRows.start[j]; k < triangleRows.start[j + 1]; ++k) {
+        const int t = triangleRows.items[k];
+        const int ia = mesh.triangles(t, 0), ib = mesh.triangles(t, 1), ic = mesh.triangles(t, 2);
+        const Eigen::Vector2d &a = pixel[ia], &b = pixel[ib], &c = pixel[ic];
+        const double area2 = edgeFunction(a, b, c);
+        if (area2 == 0) continue;
+        const double left = std::min({a.x(), b.x(), c.x()}),
+                     right = std::max({a.x(), b.x(), c.x()});
+        const double top = std::min({a.y(), b.y(), c.y()}),
+                     bottom = std::max({a.y(), b.y(), c.y()});
+        const int i0 = std::max(0, static_cast<int>(std::floor(left)));
+        const int i1 = std::min(width - 1, static_cast<int>(std::floor(right)));
+        for (int sy = 0; sy < kSub; ++sy) {
+          const double y = j + (sy + 0.5) / kSub;
+          if (y < top || y > bottom) continue;
+          for (int i = i0; i <= i1; ++i)
+            for (int sx = 0; sx < kSub; ++sx) {
+              const std::size_t s = static_cast<std::size_t>(i) * kSamples + sy * kSub + sx;
+              if (sampleHit[s]) continue;  // a sample on a shared edge counts once
+              const Eigen::Vector2d p(i + (sx + 0.5) / kSub, y);
+              // Edge functions of a shared edge are exact negatives in the
+              // two triangles, so no sample falls between them.
+              const double wa = edgeFunction(p, b, c) / area2;
+              const double wb = edgeFunction(p, c, a) / area2;
+              const double wc = edgeFunction(p, a, b) / area2;
+              if (wa < 0 || wb < 0 || wc < 0) continue;
+              sampleHit[s] = 1;
+              sampleLevel[s] = static_cast<float>(wa * level[ia] + wb * level[ib] + wc * level[ic]);
+            }
+        }
+      }
+
+      // Coverage-weighted colour: the mean colour of the covered samples,
+      // alpha the covered fraction (anti-aliased outline).
+      for (int i = 0; i < width; ++i) {
+        Rgba sum;
+        int hits = 0;
+        for (int s = i * kSamples; s < (i + 1) * kSamples; ++s) {
+          if (!sampleHit[s]) continue;
+          const Rgba c = viridis(sampleLevel[s]);
+          sum.r += c.r;
+          sum.g += c.g;
+          sum.b += c.b;
+          ++hits;
+        }
+        row[i] = hits ? Rgba{sum.r / hits, sum.g / hits, sum.b / hits,
+                             static_cast<float>(hits) / kSamples}
+                      : Rgba{};
+      }
+
+      if (options.wireframe) {
+        std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
+        const double yc = j + 0.5, reach = lineReach;
+        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k) {
+          const Eigen::Vector2d& a = pixel[edges[edgeRows.items[k]].first];
+          const Eigen::Vector2d& b = pixel[edges[edgeRows.items[k]].second];
+          // Only the columns the segment crosses within reach of this row.
+          double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
+          if (std::abs(b.y() - a.y()) > 1e-9) {
+            const double t0 = std::clamp((yc - reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
+            const double t1 = std::clamp((yc + reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
+            const double xa = a.x() + t0 * (b.x() - a.x()), xb = a.x() + t1 * (b.x() - a.x());
+            x0 = std::min(xa, xb);
+            x1 = std::max(xa, xb);
+          }
+          const int i0 = std::max(0, static_cast<int>(std::floor(x0 - reach)));
+          const int i1 = std::min(width - 1, static_cast<int>(std::floor(x1 + reach)));
+          for (int i = i0; i <= i1; ++i) {
+            const double d = segmentDistance({i + 0.5, yc}, a, b);
+            const float coverage =
+                static_cast<float>(std::clamp(lineHalfWidth + 0.5 - d, 0.0, 1.0));
+            lineCoverage[i] = std::max(lineCoverage[i], coverage);
+          }
+        }
+        // Lines are drawn only on the shape: they darken its colour and leave
+        // its alpha (and the outline's smoothness) alone.
+        for (int i = 0; i < width; ++i) {
+          const float w = static_cast<float>(lineAlpha) * lineCoverage[i];
+          if (w <= 0 || row[i].a <= 0) continue;
+          row[i].r += w * (kLineColour.r - row[i].r);
+          row[i].g += w * (kLineColour.g - row[i].g);
+          row[i].b += w * (kLineColour.b - row[i].b);
+        }
+      }
+
+      // Markers: a dark dot inside a white ring, anti-aliased by the distance
+      // of the pixel centre from the marker. O(#markers) per row.
+      const double yc = j + 0.5;
+      for (const Eigen::Vector2d& m : markers) {
+        if (std::abs(m.y() - yc) > markerRadius + 1) continue;
+        // Clamped before conversion: a marker may lie far outside the picture.
+        const int i0 =
+            static_cast<int>(std::clamp(std::floor(m.x() - markerRadius - 1), 0.0, double(width)));
+        const int i1 =
+            static_cast<int>(std::clamp(std::floor(m.x() + markerRadius + 1), -1.0, width - 1.0));
+        for (int i = i0; i <= i1; ++i) {
+          const double d = (Eigen::Vector2d(i + 0.5, yc) - m).norm();
+          Rgba ring = kMarkerRing, dot = kMarkerDot;
+          ring.a = static_cast<float>(std::clamp(markerRadius + 0.5 - d, 0.0, 1.0));
+          dot.a = static_cast<float>(std::clamp(markerDotRadius + 0.5 - d, 0.0, 1.0));
+          row[i] = over(dot, over(ring, row[i]));
+        }
+      }
+
+      for (int i = 0; i < width; ++i) setPixel(image, i, j, row[i]);
+    }
+  }
+
+  // Legend: an opaque strip with the colour bar, ticks at low, middle and
+  // high, and their values.
+  for (int y = plotRows; y < image.height; ++y)
+    for (int x = 0; x < width; ++x) setPixel(image, x, y, kLegendBackground);
+  const std::array<std::string, 3> labels = {formatTick(options.low),
+                                             formatTick((options.low + options.high) / 2),
+                                             formatTick(options.high)};
+  // The bar is inset so that the end labels centre on its ends.
+  int barLeft = std::max(margin, textWidth(labels[0], fontScale) / 2 + 2);
+  int barRight = width - std::max(margin, textWidth(labels[2], fontScale) / 2 + 2);
+  if (barRight - barLeft < width / 4) {
+    barLeft = margin;
+    barRight = width - margin;
+  }
+  const int barTop = plotRows + padTop;
+  for (int x = barLeft - 1; x <= barRight; ++x) {
+    setPixel(image, x, barTop - 1, kLegendFrame);
+    setPixel(image, x, barTop + barHeight, kLegendFrame);
+  }
+  for (int y = barTop; y < barTop + barHeight; ++y) {
+    setPixel(image, barLeft - 1, y, kLegendFrame);
+    setPixel(image, barRight, y, kLegendFrame);
+    for (int x = barLeft; x < barRight; ++x)
+      setPixel(image, x, y, viridis((x + 0.5 - barLeft) / (barRight - barLeft)));
+  }
+  const std::array<int, 3> tickX = {barLeft - 1, (barLeft + barRight) / 2, barRight};
+  const int tickWidth = std::max(1, fontScale - 1);
+  const int labelTop = barTop + barHeight + tickLength + labelGap;
+  for (int k = 0; k < 3; ++k) {
+    for (int y = barTop + barHeight; y < barTop + barHeight + tickLength; ++y)
+      for (int dx = 0; dx < tickWidth; ++dx)
+        setPixel(image, tickX[k] - tickWidth / 2 + dx, y, kLegendInk);
+    const int w = textWidth(labels[k], fontScale);
+    const int x = std::clamp(tickX[k] - w / 2, 1, std::max(1, width - 1 - w));
+    drawText(image, x, labelTop, labels[k], fontScale, kLegendInk);
+  }
+  return image;
+}
+
+}  // namespace deform

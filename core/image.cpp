@@ -1,0 +1,129 @@
+#include "core/image.h"
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cstddef>
+#include <string>
+
+#include "core/errors.h"
+
+namespace deform {
+
+namespace {
+
+/// The file name OpenImageIO is given for an in-memory image. It has no
+/// extension, so every reader is tried; readers use the attached proxy, and
+/// one that cannot is refused. No file can exist at this path (/dev/null is
+/// not a directory), so no reader can pick up a file instead.
+constexpr const char* kMemoryName = "/dev/null/in-memory-image";
+
+/// Attaches an IO proxy through a configuration spec: OpenImageIO 2.4 readers
+/// only honour the proxy passed this way (the `ioproxy` argument of
+/// ImageInput::open is not forwarded to the readers it tries).
+void attachProxy(OIIO::ImageSpec& spec, OIIO::Filesystem::IOProxy* proxy) {
+  void* pointer = proxy;
+  spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &pointer);
+}
+
+/// Collects and clears the errors an OpenImageIO object and the library hold,
+/// so that none is left pending (OpenImageIO prints unretrieved errors).
+template <class T>
+std::string errorsOf(T& io) {
+  std::string message = io.geterror();
+  const std::string global = OIIO::geterror();
+  if (!global.empty()) message += (message.empty() ? "" : "; ") + global;
+  while (!message.empty() && message.back() == '\n') message.pop_back();
+  return message.empty() ? std::string("unknown error") : message;
+}
+
+std::string globalError() {
+  std::string message = OIIO::geterror();
+  while (!message.empty() && message.back() == '\n') message.pop_back();
+  return message.empty() ? std::string("unknown error") : message;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> encodePng(const ImageRgba8& image) {
+  if (image.width <= 0 || image.height <= 0)
+    throw InvalidInput("an image to encode needs a positive width and height");
+  const std::size_t expected = std::size_t(image.width) * std::size_t(image.height) * 4;
+  if (image.pixels.size() != expected)
+    throw InvalidInput("image pixels hold " + std::to_string(image.pixels.size()) + " bytes; a " +
+                       std::to_string(image.width) + "×" + std::to_string(image.height) +
+                       " RGBA image needs " + std::to_string(expected));
+
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);
+  auto out = OIIO::ImageOutput::create("png");
+  if (!out) throw NumericalFailure("no PNG writer: " + globalError());
+
+  OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
+  // Straight alpha as stored: no premultiplication on the way out, which
+  // would otherwise lose the colour of faint pixels.
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  spec.attribute("png:compressionLevel", 6);
+  attachProxy(spec, &proxy);
+  if (!out->open(kMemoryName, spec)) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
+  if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data()))
+    throw NumericalFailure("PNG encoding: " + errorsOf(*out));
+  if (!out->close()) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
+  return std::vector<std::uint8_t>(buffer.begin(), buffer.end());
+}
+
+ImageRgba8 decodeImage(const std::string& bytes) {
+  if (bytes.empty()) throw InvalidInput("the image data is empty");
+
+  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
+  OIIO::ImageSpec config;
+  // Keep straight alpha as stored (PNG, TIFF with unassociated alpha)
+  // instead of premultiplying it.
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  attachProxy(config, &proxy);
+  auto in = OIIO::ImageInput::open(kMemoryName, &config, &proxy);
+  if (!in) {
+    globalError();  // clear it: the message names the internal file name
+    throw InvalidInput("the data is not an image in a readable format");
+  }
+  if (!in->supports("ioproxy")) {
+    errorsOf(*in);
+    throw InvalidInput("the data is not an image in a readable format");
+  }
+
+  const OIIO::ImageSpec spec = in->spec();
+  const std::string format = in->format_name();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+    throw InvalidInput("the " + format + " image is empty (" + std::to_string(spec.width) + "×" +
+                       std::to_string(spec.height) + ")");
+  if (spec.image_pixels() > kMaxImagePixels)
+    throw InvalidInput("the " + format + " image is " + std::to_string(spec.width) + "×" +
+                       std::to_string(spec.height) + " pixels; at most " +
+                       std::to_string(kMaxImagePixels) + " are accepted");
+
+  const int channels = spec.nchannels;
+  const std::size_t pixelCount = std::size_t(spec.width) * std::size_t(spec.height);
+  std::vector<std::uint8_t> native(pixelCount * channels);
+  if (!in->read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, native.data()))
+    throw InvalidInput("the " + format + " image is truncated or corrupt: " + errorsOf(*in));
+  in->close();
+
+  // Gray becomes RGB; a missing alpha channel means opaque.
+  const int alpha = spec.alpha_channel >= 0 && spec.alpha_channel < channels
+                        ? spec.alpha_channel
+                        : (channels == 2 || channels == 4 ? channels - 1 : -1);
+  const int colourChannels = channels >= 3 ? 3 : 1;
+  ImageRgba8 image;
+  image.width = spec.width;
+  image.height = spec.height;
+  image.pixels.resize(pixelCount * 4);
+  for (std::size_t p = 0; p < pixelCount; ++p) {
+    const std::uint8_t* source = &native[p * channels];
+    std::uint8_t* target = &image.pixels[p * 4];
+    for (int c = 0; c < 3; ++c) target[c] = source[colourChannels == 3 ? c : 0];
+    target[3] = alpha >= 0 ? source[alpha] : 255;
+  }
+  return image;
+}
+
+}  // namespace deform

@@ -1,0 +1,122 @@
+#include <catch2/catch.hpp>
+
+#include <cstdint>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "core/errors.h"
+#include "core/image.h"
+
+using namespace deform;
+
+namespace {
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  REQUIRE(in.good());
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+std::string sharedFile(const std::string& name) {
+  return readFile(std::string(DEFORM_SHARED_DATA) + "/" + name);
+}
+
+std::string asString(const std::vector<std::uint8_t>& bytes) {
+  return std::string(bytes.begin(), bytes.end());
+}
+
+/// A 3×2 8-bit grayscale PNG without alpha; pixels 0, 128, 255 / 10, 20, 30.
+const unsigned char kGrayPng[] = {
+    0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a, 0x00, 0x00, 0x00, 0x0d, 0x49, 0x48, 0x44, 0x52,
+    0x00, 0x00, 0x00, 0x03, 0x00, 0x00, 0x00, 0x02, 0x08, 0x00, 0x00, 0x00, 0x00, 0xb8, 0x1f, 0x39,
+    0xc6, 0x00, 0x00, 0x00, 0x09, 0x6f, 0x46, 0x46, 0x73, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0xda, 0x2a, 0xb6, 0xce, 0x00, 0x00, 0x00, 0x10, 0x49, 0x44, 0x41, 0x54, 0x08, 0xd7,
+    0x63, 0x60, 0x68, 0xf8, 0xcf, 0xc8, 0xc5, 0xc5, 0x05, 0x00, 0x08, 0x43, 0x01, 0x9f, 0x79, 0xea,
+    0x7a, 0x9f, 0x00, 0x00, 0x00, 0x00, 0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82,
+};
+
+}  // namespace
+
+TEST_CASE("PNG encoding round-trips RGBA bytes exactly, semi-transparent pixels included",
+          "[image]") {
+  // Random colours under every alpha, including 0 and faint values where a
+  // premultiplied round trip would lose the colour.
+  ImageRgba8 image;
+  image.width = 37;
+  image.height = 23;
+  image.pixels.resize(std::size_t(image.width) * image.height * 4);
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  for (std::size_t p = 0; p < image.pixels.size() / 4; ++p) {
+    for (int c = 0; c < 3; ++c) image.pixels[4 * p + c] = static_cast<std::uint8_t>(byte(rng));
+    image.pixels[4 * p + 3] = static_cast<std::uint8_t>(p % 5 == 0   ? 0
+                                                        : p % 5 == 1 ? 255
+                                                                     : byte(rng));
+  }
+
+  const std::vector<std::uint8_t> png = encodePng(image);
+  REQUIRE(png.size() > 8);
+  CHECK(std::string(png.begin(), png.begin() + 8) == "\x89PNG\r\n\x1a\n");
+
+  const ImageRgba8 decoded = decodeImage(asString(png));
+  CHECK(decoded.width == image.width);
+  CHECK(decoded.height == image.height);
+  CHECK(decoded.pixels == image.pixels);
+
+  ImageRgba8 wrongSize = image;
+  wrongSize.pixels.pop_back();
+  CHECK_THROWS_AS(encodePng(wrongSize), InvalidInput);
+}
+
+TEST_CASE("Decoding gives RGBA: the shared cut-outs at their sizes, gray as opaque RGB",
+          "[image]") {
+  struct Sample {
+    const char* file;
+    int width, height;
+  };
+  for (const Sample& sample : {Sample{"puffin.png", 182, 217}, Sample{"caterpillar.png", 125, 160},
+                               Sample{"ballerina.png", 132, 272}}) {
+    INFO(sample.file);
+    const ImageRgba8 image = decodeImage(sharedFile(sample.file));
+    CHECK(image.width == sample.width);
+    CHECK(image.height == sample.height);
+    REQUIRE(image.pixels.size() == std::size_t(image.width) * image.height * 4);
+    int transparent = 0, opaque = 0;
+    for (std::size_t p = 3; p < image.pixels.size(); p += 4) {
+      transparent += image.pixels[p] == 0;
+      opaque += image.pixels[p] == 255;
+    }
+    CHECK(transparent > 0);
+    CHECK(opaque > 0);
+  }
+
+  const ImageRgba8 gray = decodeImage(std::string(std::begin(kGrayPng), std::end(kGrayPng)));
+  REQUIRE(gray.width == 3);
+  REQUIRE(gray.height == 2);
+  const std::vector<std::uint8_t> expected = {0,   0,   0,   255, 128, 128, 128, 255,
+                                              255, 255, 255, 255, 10,  10,  10,  255,
+                                              20,  20,  20,  255, 30,  30,  30,  255};
+  CHECK(gray.pixels == expected);
+}
+
+TEST_CASE("Decoding rejects bytes that are not a whole image", "[image]") {
+  const std::string puffin = sharedFile("puffin.png");
+  SECTION("empty") { CHECK_THROWS_AS(decodeImage(""), InvalidInput); }
+  SECTION("random bytes") {
+    std::mt19937 rng(11);
+    std::uniform_int_distribution<int> byte(0, 255);
+    std::string noise(4096, '\0');
+    for (char& c : noise) c = static_cast<char>(byte(rng));
+    CHECK_THROWS_AS(decodeImage(noise), InvalidInput);
+  }
+  SECTION("a PNG cut in half") {
+    CHECK_THROWS_AS(decodeImage(puffin.substr(0, puffin.size() / 2)), InvalidInput);
+  }
+  SECTION("a PNG signature and header only") {
+    CHECK_THROWS_AS(decodeImage(puffin.substr(0, 33)), InvalidInput);
+  }
+}
