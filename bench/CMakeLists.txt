@@ -14,6 +14,12 @@ target_compile_features(deform_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_bench PRIVATE
   deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
 
+# deform-skinning-bench: bounded biharmonic weights and LBS.
+add_executable(deform_skinning_bench skinning_bench.cpp bench_support.cpp)
+set_target_properties(deform_skinning_bench PROPERTIES OUTPUT_NAME deform-skinning-bench)
+target_compile_features(deform_skinning_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_skinning_bench PRIVATE deform_core deform_warnings)
+
 # CGAL is optional and kept to one translation unit, so that its headers and
 # definitions reach nothing else.
 find_package(CGAL 5.5 QUIET)
