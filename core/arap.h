@@ -79,7 +79,9 @@ struct ArapResult {
 class SpdSolver;
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
-/// called from several threads at once.
+/// called from several threads at once. (The coarse levels of a
+/// multi-resolution cold start are built on the first cold start, once,
+/// behind std::call_once; meshes with fewer than 2,000 free vertices have none.)
 class ArapDeformer {
  public:
   /// Validates the mesh, builds cotangent weights and factors the free block.
