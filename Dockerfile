@@ -13,7 +13,8 @@ FROM debian:bookworm-slim
 # Run-time libraries only (the shared objects the server links).
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-      libcpp-httplib0.11 libspdlog1.10 libfmt9 libcholmod3 libopenblas0-pthread libgomp1 curl ca-certificates \
+      libcpp-httplib0.11 libspdlog1.10 libfmt9 libcholmod3 libopenblas0-pthread libgomp1 libopenimageio2.4 \
+      curl ca-certificates \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/server/deform-server /usr/local/bin/deform-server
 COPY --from=build /src/web /usr/share/deform/web

@@ -30,7 +30,9 @@ add_library(deform_proto STATIC
   codec.cpp
   documents.cpp
   errors.cpp
+  json_fields.cpp
   json_text.cpp
+  skinning_codec.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/embedded_documents.cpp"
 )
 target_include_directories(deform_proto PUBLIC ${PROJECT_SOURCE_DIR})

@@ -1,5 +1,6 @@
 #include "proto/binary.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -93,6 +94,38 @@ Eigen::MatrixX2d decodeVertices(std::string_view bytes, Dtype dtype, const std::
     }
   }
   return vertices;
+}
+
+std::string encodeMatrix(const Eigen::MatrixXd& matrix, Dtype dtype) {
+  const std::size_t size = dtypeSize(dtype);
+  std::string bytes(static_cast<std::size_t>(matrix.size()) * size, '\0');
+  char* out = bytes.data();
+  for (Eigen::Index i = 0; i < matrix.rows(); ++i)
+    for (Eigen::Index j = 0; j < matrix.cols(); ++j) {
+      encodeNumber(matrix(i, j), dtype, out);
+      out += size;
+    }
+  return bytes;
+}
+
+Eigen::MatrixXd decodeMatrix(std::string_view bytes, Eigen::Index columns, Dtype dtype,
+                             const std::string& pointer) {
+  const std::size_t size = dtypeSize(dtype);
+  const std::size_t rowBytes = static_cast<std::size_t>(std::max<Eigen::Index>(columns, 1)) * size;
+  if (bytes.size() % rowBytes != 0)
+    throw invalidField(pointer, "a " + std::string(dtypeName(dtype)) + " block of " +
+                                    std::to_string(columns) + " columns must be a multiple of " +
+                                    std::to_string(rowBytes) + " bytes, got " +
+                                    std::to_string(bytes.size()));
+  const auto rows = static_cast<Eigen::Index>(bytes.size() / rowBytes);
+  Eigen::MatrixXd matrix(rows, columns);
+  const char* in = bytes.data();
+  for (Eigen::Index i = 0; i < rows; ++i)
+    for (Eigen::Index j = 0; j < columns; ++j) {
+      matrix(i, j) = decodeNumber(in, dtype);
+      in += size;
+    }
+  return matrix;
 }
 
 }  // namespace deform::proto

@@ -1,5 +1,6 @@
 #pragma once
-/// Binary vertex blocks: the compact alternative to `[[x, y], ...]`.
+/// Binary vertex blocks: the compact alternative to `[[x, y], ...]`, and
+/// binary matrices (skinning weights) laid out the same way.
 ///
 /// Layout: #V×2 IEEE-754 numbers, little-endian, row-major
 /// (x0 y0 x1 y1 ... x(n−1) y(n−1)), no header; the count follows from the
@@ -36,5 +37,17 @@ std::string encodeVertices(const Eigen::MatrixX2d& vertices, Dtype dtype);
 ///         multiple of 2·sizeof(dtype); 422 invalid_geometry "<pointer>/i" on a
 ///         non-finite number in row i
 Eigen::MatrixX2d decodeVertices(std::string_view bytes, Dtype dtype, const std::string& pointer);
+
+/// Encodes a #rows×#cols matrix (e.g. #V×#H weights) row-major, little-endian,
+/// no header: the vertex-block layout with #cols numbers per row. O(rows·cols).
+std::string encodeMatrix(const Eigen::MatrixXd& matrix, Dtype dtype);
+
+/// Decodes a row-major block of `columns` numbers per row. Values are not
+/// checked (the caller decides whether non-finite numbers are an error).
+/// @param columns  ≥ 1
+/// @throws ApiError 400 invalid_field `pointer` when the size is not a
+///         multiple of columns·sizeof(dtype)
+Eigen::MatrixXd decodeMatrix(std::string_view bytes, Eigen::Index columns, Dtype dtype,
+                             const std::string& pointer);
 
 }  // namespace deform::proto

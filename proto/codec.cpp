@@ -1,31 +1,17 @@
 #include "proto/codec.h"
 
 #include <cmath>
-#include <cstdint>
-#include <limits>
 #include <optional>
 
 #include "core/errors.h"
 #include "core/mesh_io.h"
 #include "proto/errors.h"
+#include "proto/json_fields.h"
 
 namespace deform::proto {
 namespace {
 
-std::string at(const std::string& pointer, std::size_t index) {
-  return pointer + "/" + std::to_string(index);
-}
-
-std::string member(const std::string& pointer, const char* key) { return pointer + "/" + key; }
-
-const Json& requireArray(const Json& value, const std::string& pointer) {
-  if (!value.is_array()) throw invalidField(pointer, "must be an array");
-  return value;
-}
-
-void requireObject(const Json& value, const std::string& pointer, const char* what) {
-  if (!value.is_object()) throw invalidField(pointer, std::string(what) + " must be a JSON object");
-}
+using namespace fields;
 
 /// A finite coordinate. Pointers are only built on failure: this runs per vertex.
 double coordinate(const Json& value, const std::string& pointer, std::size_t row, int column) {
@@ -34,48 +20,6 @@ double coordinate(const Json& value, const std::string& pointer, std::size_t row
   if (!std::isfinite(number))
     throw invalidGeometry(at(at(pointer, row), column), "coordinates must be finite");
   return number;
-}
-
-/// The value as an int, or nothing when it is an integer outside the int range.
-/// The caller has checked is_number_integer().
-std::optional<int> asInt(const Json& value) {
-  if (value.is_number_unsigned()) {
-    const auto n = value.get<std::uint64_t>();
-    if (n > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) return std::nullopt;
-    return static_cast<int>(n);
-  }
-  const auto n = value.get<std::int64_t>();
-  if (n < std::numeric_limits<int>::min() || n > std::numeric_limits<int>::max())
-    return std::nullopt;
-  return static_cast<int>(n);
-}
-
-const Json* find(const Json& object, const char* key) {
-  const auto it = object.find(key);
-  return it == object.end() ? nullptr : &*it;
-}
-
-const Json& require(const Json& object, const char* key, const std::string& pointer) {
-  const Json* value = find(object, key);
-  if (!value) throw invalidField(member(pointer, key), std::string("\"") + key + "\" is required");
-  return *value;
-}
-
-std::string quotedList(const std::vector<std::string>& names) {
-  std::string list;
-  for (const auto& name : names) list += (list.empty() ? "\"" : ", \"") + name + "\"";
-  return list;
-}
-
-/// A string field that must be one of `choices`; returns the index of the choice.
-std::size_t choice(const Json& value, const std::string& pointer,
-                   const std::vector<std::string>& choices) {
-  if (value.is_string()) {
-    const auto& text = value.get_ref<const std::string&>();
-    for (std::size_t i = 0; i < choices.size(); ++i)
-      if (text == choices[i]) return i;
-  }
-  throw invalidField(pointer, "must be one of " + quotedList(choices));
 }
 
 Mesh2 readMeshText(const Json& value, MeshSource source) {
@@ -246,18 +190,7 @@ std::vector<PinSpec> parsePinsRequest(const Json& body) {
       if (!specs[i].vertex)
         throw invalidGeometry(member(pointer, "vertex"), "vertex index out of range");
     } else {
-      const std::string pointPointer = member(pointer, "point");
-      if (!point->is_array() || point->size() != 2)
-        throw invalidField(pointPointer, "must be an array [x, y]");
-      Eigen::Vector2d p;
-      for (int k = 0; k < 2; ++k) {
-        const Json& c = (*point)[static_cast<std::size_t>(k)];
-        if (!c.is_number()) throw invalidField(at(pointPointer, k), "must be a number");
-        p[k] = c.get<double>();
-        if (!std::isfinite(p[k]))
-          throw invalidGeometry(at(pointPointer, k), "coordinates must be finite");
-      }
-      specs[i].point = p;
+      specs[i].point = fields::point(*point, member(pointer, "point"));
     }
   }
   return specs;
@@ -267,7 +200,10 @@ DeformRequest parseDeformRequest(const Json& body) {
   requireObject(body, "", "the body");
   DeformRequest request;
   applyDeformParameters(body, request);
-  request.targets = parseVertices(require(body, "targets", ""), "/targets");
+  if (request.method == "lbs")
+    request.transforms = parseTransforms(require(body, "transforms", ""), "/transforms");
+  else
+    request.targets = parseVertices(require(body, "targets", ""), "/targets");
   return request;
 }
 
@@ -275,6 +211,9 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   DeformRequest request;
   const Json params = queryObject(query);
   applyDeformParameters(params, request);
+  if (request.method == "lbs")
+    throw ApiError(415, "unsupported_media_type",
+                   "method \"lbs\" takes its transforms as JSON (Content-Type application/json)");
   std::optional<std::string> dtype;
   if (const auto it = query.find("dtype"); it != query.end()) dtype = it->second;
   request.targets = decodeVertices(body, parseDtype(dtype), "/targets");
@@ -357,7 +296,8 @@ double finalEnergy(const ArapResult& result) {
 }
 
 Json deformResponse(const ArapResult& result, double totalMs) {
-  return {{"vertices", verticesJson(result.vertices)},
+  return {{"method", "arap"},
+          {"vertices", verticesJson(result.vertices)},
           {"energy", result.energy},
           {"iterations", result.iterations},
           {"converged", result.converged},

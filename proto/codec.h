@@ -24,6 +24,7 @@
 #include "proto/binary.h"
 #include "proto/errors.h"
 #include "proto/json_text.h"
+#include "proto/skinning_codec.h"
 
 namespace deform::proto {
 
@@ -83,27 +84,33 @@ ApiError meshError(const InvalidInput& error, MeshSource source);
 ///         vertex index outside the int range
 std::vector<PinSpec> parsePinsRequest(const Json& body);
 
-/// Deformation methods the service offers.
-inline const std::vector<std::string> kSupportedMethods = {"arap"};
+/// Deformation methods the service offers: "arap" moves the pins to
+/// targets; "lbs" blends one transform per skinning handle.
+inline const std::vector<std::string> kSupportedMethods = {"arap", "lbs"};
 
 /// `POST /v1/shapes/{id}/deform`.
 struct DeformRequest {
+  /// One of kSupportedMethods.
   std::string method;
-  /// #P×2 target positions, in pin order.
+  /// "arap": #P×2 target positions, in pin order.
   Eigen::MatrixX2d targets;
   ArapSolveOptions options;
+  /// "lbs": #H handle transforms, in handle order.
+  std::vector<TransformSpec> transforms;
 };
 
 /// Largest accepted `iterations`.
 inline constexpr int kMaxIterations = 10000;
 
 /// Parses the JSON form `{"method", "targets", "iterations", "tolerance",
-/// "energy_type", "acceleration"}`; method and targets are required, the
-/// rest default to 10 iterations, tolerance 1e-6, energy "elements" and the
-/// core's default acceleration (ArapSolveOptions). Accelerations: "lbfgs",
-/// "anderson", "none".
+/// "energy_type", "acceleration"}` (ARAP) or `{"method": "lbs",
+/// "transforms"}`. The method is required, and so are "targets" for "arap"
+/// and "transforms" (parseTransforms) for "lbs"; the rest default to 10
+/// iterations, tolerance 1e-6, energy "elements" and the core's default
+/// acceleration (ArapSolveOptions). Accelerations: "lbfgs", "anderson", "none".
 /// @throws ApiError 400 invalid_field ("/method": missing or not in
 ///         kSupportedMethods, the message listing them; "/targets";
+///         "/transforms" and below (parseTransforms);
 ///         "/iterations": not an integer in [0, kMaxIterations];
 ///         "/tolerance": not a finite number ≥ 0; "/energy_type",
 ///         "/acceleration": not one of the names)
@@ -113,7 +120,8 @@ DeformRequest parseDeformRequest(const Json& body);
 /// parameter), the other parameters from the query string under the same
 /// names as the JSON fields (and errors naming them the same way,
 /// "/iterations").
-/// @throws as parseDeformRequest and decodeVertices
+/// @throws as parseDeformRequest and decodeVertices; ApiError 415
+///         unsupported_media_type for method "lbs", whose transforms travel as JSON
 DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query);
 
 // ---------------------------------------------------------- serializing
@@ -164,8 +172,9 @@ Json pinsResponse(const Mesh2& mesh, const std::vector<int>& pins, const ArapDef
 /// no iteration ran.
 double finalEnergy(const ArapResult& result);
 
-/// `POST /v1/shapes/{id}/deform`: {"vertices", "energy", "iterations",
-/// "converged", "timing_ms": {"solve", "local", "global", "initial_guess", "total"}}.
+/// `POST /v1/shapes/{id}/deform` with method "arap": {"method": "arap",
+/// "vertices", "energy", "iterations", "converged",
+/// "timing_ms": {"solve", "local", "global", "initial_guess", "total"}}.
 /// "solve", "local", "global" and "initial_guess" are the core's timings
 /// (ArapTiming; "solve" is its total).
 /// @param totalMs  wall time of the whole request up to serialization

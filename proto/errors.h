@@ -17,6 +17,9 @@
 ///   not_found               404  unknown session id or path
 ///   method_not_allowed      405  known path, wrong method
 ///   pins_not_set            409  deform before pins are set
+///   handles_not_set         409  lbs deform or weights before handles are set
+///   weights_pending         409  lbs deform or weights while the weights are computed
+///   superseded              409  (a job's error) a newer handle set replaced the job's
 ///   payload_too_large       413  body or mesh over the configured limits
 ///   unsupported_media_type  415  Content-Type the endpoint does not take
 ///   invalid_geometry        422  valid JSON that is geometrically unusable

@@ -6,6 +6,9 @@
 #include <cstdio>
 
 #include "core/errors.h"
+#include "core/handles.h"
+#include "core/heatmap.h"
+#include "core/image.h"
 #include "core/mesh.h"
 #include "core/pins.h"
 #include "core/shapes.h"
@@ -13,6 +16,7 @@
 #include "proto/codec.h"
 #include "proto/documents.h"
 #include "proto/errors.h"
+#include "proto/skinning_codec.h"
 
 namespace deform::server {
 
@@ -90,6 +94,28 @@ std::string number(double value) {
   return text;
 }
 
+Response octetStream(std::string body, std::vector<std::pair<std::string, std::string>> headers) {
+  Response response;
+  response.contentType = kOctetStream;
+  response.body = std::move(body);
+  response.headers = std::move(headers);
+  return response;
+}
+
+Response accepted(const std::string& job, const std::vector<Handle>& handles) {
+  Response response = json(202, proto::jobAcceptedResponse(job, handles));
+  response.headers.emplace_back("Location", "/v1/jobs/" + job);
+  return response;
+}
+
+/// The handle index of a heat-map name: "3" of "/weights/3.png".
+/// @throws proto::ApiError 404 when it is not a decimal index
+std::size_t handleIndexOf(const std::string& text) {
+  if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos)
+    throw proto::notFound("no heat map named \"" + text + ".png\"; handles are numbered from 0");
+  return std::stoul(text);
+}
+
 Response binaryDeformResponse(const ArapResult& result, proto::Dtype dtype, double totalMs) {
   Response response;
   response.contentType = kOctetStream;
@@ -110,6 +136,7 @@ App::App(AppOptions options)
     : options_(std::move(options)),
       store_(std::make_unique<SessionStore>(
           SessionStoreOptions{options_.dataDir, options_.flushInterval})),
+      jobs_(std::make_unique<JobRegistry>(options_.jobs)),
       web_(options_.webDir) {
   const auto route = [this](const char* method, const char* pattern, auto member) {
     router_.add(method, pattern, [this, member](const Request& r) { return (this->*member)(r); });
@@ -123,9 +150,24 @@ App::App(AppOptions options)
   route("DELETE", "/v1/shapes/{id}", &App::deleteShape);
   route("PUT", "/v1/shapes/{id}/pins", &App::setPins);
   route("POST", "/v1/shapes/{id}/deform", &App::deform);
+  route("PUT", "/v1/shapes/{id}/handles", &App::setHandles);
+  route("GET", "/v1/shapes/{id}/weights", &App::getWeights);
+  route("GET", "/v1/shapes/{id}/weights/{j}.png", &App::weightsImage);
+  route("GET", "/v1/jobs/{id}", &App::getJob);
   router_.setFallback([this](const Request& r) { return web_.serve(r); });
 
   if (options_.createSample) ensureSample();
+  resumeWeights();
+}
+
+void App::resumeWeights() {
+  for (const auto& session : store_->list()) {
+    Session::State state = session->state();
+    if (state.handles.empty() || state.skinning || !state.weightsJob.empty()) continue;
+    session->setWeightsJob(
+        state.handlesGeneration,
+        startWeightsJob(session, std::move(state.handles), state.handlesGeneration));
+  }
 }
 
 void App::ensureSample() {
@@ -191,7 +233,11 @@ Response App::listShapes(const Request&) const {
 Response App::getShape(const Request& request) const {
   const auto session = store_->get(request.pathParam("id"));
   const Session::State state = session->state();
-  return json(200, proto::shapeResponse(infoOf(*session), state.pins, *state.pose));
+  proto::Json body = proto::shapeResponse(infoOf(*session), state.pins, *state.pose);
+  if (!state.handles.empty())
+    proto::addHandles(body, state.handles, state.skinning ? &state.skinning->report : nullptr,
+                      state.weightsJob);
+  return json(200, body);
 }
 
 Response App::deleteShape(const Request& request) {
@@ -220,11 +266,124 @@ Response App::deform(const Request& request) {
   const proto::DeformRequest input =
       isOctetStream(request) ? proto::parseBinaryDeformRequest(request.body, request.query)
                              : proto::parseDeformRequest(jsonBody(request));
+  if (input.method == "lbs") return deformLbs(request, *session, input.transforms, start);
   const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
   const ArapResult result = session->deform(input.targets, input.options);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request)) return binaryDeformResponse(result, dtype, totalMs);
   return json(200, proto::deformResponse(result, totalMs));
+}
+
+Response App::deformLbs(const Request& request, Session& session,
+                        const std::vector<proto::TransformSpec>& transforms,
+                        Clock::time_point start) {
+  const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
+  const auto skinning = session.skinning();
+  const std::vector<Affine2> affine = proto::handleTransforms(transforms, skinning->handles);
+  const Clock::time_point blendStart = Clock::now();
+  const auto pose = std::make_shared<const Eigen::MatrixX2d>(
+      proto::locatedUnder("", [&] { return skinning->blend.deform(affine); }));
+  const double blendMs = millisecondsSince(blendStart);
+  session.setPose(pose);
+  const double totalMs = millisecondsSince(start);
+  if (acceptsOctetStream(request))
+    return octetStream(proto::encodeVertices(*pose, dtype),
+                       {{"X-Vertex-Count", std::to_string(pose->rows())},
+                        {"X-Dtype", proto::dtypeName(dtype)},
+                        {"X-Timing-Ms", number(totalMs)},
+                        {"X-Solve-Ms", number(blendMs)}});
+  return json(200, proto::lbsDeformResponse(*pose, blendMs, totalMs));
+}
+
+Response App::setHandles(const Request& request) {
+  const auto session = store_->get(request.pathParam("id"));
+  const std::vector<HandleSpec> specs = proto::parseHandlesRequest(jsonBody(request));
+  std::vector<Handle> handles = proto::locatedUnder(
+      "/handles", [&] { return resolveHandles(session->mesh(), session->report(), specs); });
+  const Session::HandlesChange change = session->setHandles(handles);
+  if (change.skinning)
+    return json(200, proto::handlesResponse(change.skinning->handles, change.skinning->report));
+  if (!change.job.empty()) return accepted(change.job, handles);
+  if (handles.empty()) return json(200, proto::handlesResponse({}, {}));
+
+  const std::int64_t work =
+      std::int64_t{session->mesh().vertexCount()} * static_cast<std::int64_t>(handles.size());
+  if (work <= options_.backgroundWeightsWork)
+    return json(200, computeWeights(session, std::move(handles), change.generation, {}));
+  const std::string job = startWeightsJob(session, handles, change.generation);
+  session->setWeightsJob(change.generation, job);
+  return accepted(job, handles);
+}
+
+proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
+                                std::vector<Handle> handles, std::uint64_t generation,
+                                const JobRegistry::Progress& progress) {
+  const auto superseded = [] {
+    return proto::ApiError(409, "superseded",
+                           "a newer handle set replaced this one before its weights were ready");
+  };
+  // A queued job whose handle set was replaced has nothing left to do.
+  if (!session->handlesCurrent(generation)) throw superseded();
+  std::shared_ptr<const Skinning> skinning;
+  try {
+    skinning = computeSkinning(session->mesh(), std::move(handles), progress);
+  } catch (...) {
+    session->failWeights(generation);
+    throw;
+  }
+  if (store_->find(session->id()) != session)
+    throw proto::notFound("the shape " + session->id() +
+                          " was deleted while its weights were computed");
+  if (!session->finishWeights(generation, skinning)) throw superseded();
+  return proto::handlesResponse(skinning->handles, skinning->report);
+}
+
+std::string App::startWeightsJob(const std::shared_ptr<Session>& session,
+                                 std::vector<Handle> handles, std::uint64_t generation) {
+  return jobs_->submit([this, session, handles = std::move(handles),
+                        generation](const JobRegistry::Progress& progress) {
+    return computeWeights(session, handles, generation, progress);
+  });
+}
+
+Response App::getJob(const Request& request) const {
+  const std::string id = request.pathParam("id");
+  const auto job = jobs_->find(id);
+  if (!job) throw proto::notFound("no job with id \"" + id + "\"");
+  return json(200,
+              proto::jobResponse(job->id, job->status, job->progress,
+                                 job->status == proto::JobStatus::Done ? &job->result : nullptr,
+                                 job->status == proto::JobStatus::Failed ? &job->error : nullptr));
+}
+
+Response App::getWeights(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
+  const auto skinning = session->skinning();
+  if (!acceptsOctetStream(request)) return json(200, proto::weightsResponse(skinning->weights));
+  return octetStream(proto::encodeMatrix(skinning->weights, dtype),
+                     {{"X-Vertex-Count", std::to_string(skinning->weights.rows())},
+                      {"X-Handle-Count", std::to_string(skinning->weights.cols())},
+                      {"X-Dtype", proto::dtypeName(dtype)}});
+}
+
+Response App::weightsImage(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  const std::size_t j = handleIndexOf(request.pathParam("j"));
+  HeatmapOptions options = proto::parseHeatmapOptions(
+      request.queryParam("width"), request.queryParam("wireframe"), request.queryParam("y_up"));
+  const auto skinning = session->skinning();
+  if (j >= skinning->handles.size())
+    throw proto::notFound("no handle " + std::to_string(j) + "; the shape has " +
+                          std::to_string(skinning->handles.size()));
+  for (int v : skinning->handles[j].vertices)
+    options.markers.push_back(session->mesh().vertices.row(v).transpose());
+  const std::vector<std::uint8_t> png = encodePng(
+      renderHeatmap(session->mesh(), skinning->weights.col(static_cast<Eigen::Index>(j)), options));
+  Response response;
+  response.contentType = "image/png";
+  response.body.assign(png.begin(), png.end());
+  return response;
 }
 
 }  // namespace deform::server

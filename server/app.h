@@ -2,11 +2,15 @@
 /// The API: every route, registered in one place, with thin handlers that
 /// parse with proto, call the core and the session store, and serialize.
 
+#include <chrono>
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "server/http.h"
+#include "server/jobs.h"
 #include "server/session_store.h"
 #include "server/static_files.h"
 
@@ -29,6 +33,15 @@ struct AppOptions {
   /// Create the "sample-bar" session when the store has none of that name.
   bool createSample = true;
   std::chrono::milliseconds flushInterval{1000};
+  /// Handle sets whose weights cost more than this, in vertices × handles,
+  /// are computed by a background job (PUT handles answers 202 with the job);
+  /// smaller ones are computed in the request (200). Measured on two cores
+  /// (deform-skinning-bench): 976 vertices × 4 handles take about 0.1 s,
+  /// 9,850 × 4 about 5 s, so 5,000 keeps requests well under a second.
+  /// 0 sends every handle set to a job.
+  std::int64_t backgroundWeightsWork = 5'000;
+  /// The job threads.
+  JobRegistryOptions jobs;
 };
 
 /// Name of the sample shape created at start-up.
@@ -44,6 +57,8 @@ class App {
   /// Routes of the API, for an HttpServer or for calling directly in tests.
   const Router& router() const { return router_; }
   SessionStore& store() { return *store_; }
+  /// Background jobs (weight computations).
+  JobRegistry& jobs() { return *jobs_; }
   /// Id of the "sample-bar" session ("" when none was created or found).
   const std::string& sampleShapeId() const { return sampleId_; }
 
@@ -57,11 +72,33 @@ class App {
   Response deleteShape(const Request& request);
   Response setPins(const Request& request);
   Response deform(const Request& request);
+  Response setHandles(const Request& request);
+  Response getJob(const Request& request) const;
+  Response getWeights(const Request& request) const;
+  Response weightsImage(const Request& request) const;
+
+  Response deformLbs(const Request& request, Session& session,
+                     const std::vector<proto::TransformSpec>& transforms,
+                     std::chrono::steady_clock::time_point start);
+  /// Computes the weights of handle set `generation` and installs them in
+  /// the session, if it is still there and the set still current.
+  /// @return the handles response
+  /// @throws proto::ApiError 404 not_found (the shape was deleted meanwhile),
+  ///         409 superseded (a newer handle set replaced it); NumericalFailure
+  proto::Json computeWeights(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
+                             std::uint64_t generation, const JobRegistry::Progress& progress);
+  /// Starts a job computing the weights of handle set `generation`; returns its id.
+  std::string startWeightsJob(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
+                              std::uint64_t generation);
 
   void ensureSample();
+  /// Starts jobs for restored handles whose weights were not stored.
+  void resumeWeights();
 
   AppOptions options_;
   std::unique_ptr<SessionStore> store_;
+  // After store_, so that it goes first: running jobs use the store.
+  std::unique_ptr<JobRegistry> jobs_;
   StaticFiles web_;
   Router router_;
   std::string sampleId_;

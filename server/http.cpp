@@ -74,17 +74,26 @@ std::vector<std::string> splitPath(const std::string& path) {
   return segments;
 }
 
-bool isParameter(const std::string& segment) {
-  return segment.size() > 2 && segment.front() == '{' && segment.back() == '}';
+/// A pattern segment "{name}" or "{name}suffix" ("{j}.png"): the name and
+/// the literal suffix; nothing for a literal segment.
+std::optional<std::pair<std::string, std::string>> parameterOf(const std::string& segment) {
+  if (segment.size() < 3 || segment.front() != '{') return std::nullopt;
+  const std::size_t close = segment.find('}');
+  if (close == std::string::npos || close < 2) return std::nullopt;
+  return std::make_pair(segment.substr(1, close - 1), segment.substr(close + 1));
 }
 
 bool matchRoute(const std::vector<std::string>& pattern, const std::vector<std::string>& path,
                 std::map<std::string, std::string>& params) {
   if (pattern.size() != path.size()) return false;
   for (std::size_t i = 0; i < pattern.size(); ++i) {
-    if (isParameter(pattern[i])) {
-      if (path[i].empty()) return false;
-      params[pattern[i].substr(1, pattern[i].size() - 2)] = path[i];
+    if (const auto parameter = parameterOf(pattern[i])) {
+      const auto& [name, suffix] = *parameter;
+      const std::string& segment = path[i];
+      if (segment.size() <= suffix.size() ||
+          segment.compare(segment.size() - suffix.size(), suffix.size(), suffix) != 0)
+        return false;
+      params[name] = segment.substr(0, segment.size() - suffix.size());
     } else if (pattern[i] != path[i]) {
       return false;
     }

@@ -53,7 +53,9 @@ using Handler = std::function<Response(const Request&)>;
 /// Dispatches requests by method and path pattern.
 ///
 /// Patterns are literal segments and `{name}` segments matching one
-/// non-empty segment ("/v1/shapes/{id}/pins"). An unknown path gets 404, a
+/// non-empty segment ("/v1/shapes/{id}/pins"); a parameter may be followed
+/// by a literal suffix within its segment ("/weights/{j}.png" matches
+/// "/weights/3.png" with j = "3", not "/weights/.png"). An unknown path gets 404, a
 /// known path with another method 405 (with an Allow header), both in the
 /// error shape; HEAD is served by the GET handler. Exceptions from handlers
 /// become error responses (proto::describeError), so `handle` never throws.

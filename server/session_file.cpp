@@ -3,12 +3,16 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 
+#include "proto/binary.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
 
@@ -17,6 +21,36 @@ namespace {
 
 constexpr const char* kFormat = "deform-session";
 constexpr int kVersion = 1;
+constexpr std::string_view kWeightsMagic = "DFWGHT01";
+constexpr std::size_t kWeightsHeaderBytes = 24;
+
+void putUint64(std::uint64_t value, char* out) {
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((value >> (8 * i)) & 0xff);
+}
+
+std::uint64_t getUint64(const char* in) {
+  std::uint64_t value = 0;
+  for (int i = 0; i < 8; ++i)
+    value |= static_cast<std::uint64_t>(static_cast<unsigned char>(in[i])) << (8 * i);
+  return value;
+}
+
+Eigen::Vector2d pointOf(const proto::Json& value) {
+  const auto xy = value.get<std::vector<double>>();
+  if (xy.size() != 2) throw std::runtime_error("a handle's rest point is not [x, y]");
+  return {xy[0], xy[1]};
+}
+
+Handle handleOf(const proto::Json& value) {
+  Handle handle;
+  const std::string type = value.at("type").get<std::string>();
+  if (type != "point" && type != "bone") throw std::runtime_error("unknown handle type " + type);
+  handle.type = type == "point" ? HandleType::Point : HandleType::Bone;
+  handle.vertices = value.at("vertices").get<std::vector<int>>();
+  handle.restFrom = pointOf(value.at("rest_from"));
+  handle.restTo = pointOf(value.at("rest_to"));
+  return handle;
+}
 
 std::runtime_error ioError(const std::string& what, const std::filesystem::path& path, int error) {
   return std::runtime_error(what + " " + path.string() + ": " + std::strerror(error));
@@ -26,15 +60,22 @@ std::runtime_error ioError(const std::string& what, const std::filesystem::path&
 
 std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
                               const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
-                              bool poseFromDeform) {
-  const proto::Json file = {{"format", kFormat},
-                            {"version", kVersion},
-                            {"id", id},
-                            {"name", name},
-                            {"mesh", proto::meshJson(mesh)},
-                            {"pins", pins},
-                            {"pose", proto::verticesJson(pose)},
-                            {"pose_from_deform", poseFromDeform}};
+                              bool poseFromDeform, const std::vector<Handle>& handles,
+                              const WeightsRecord* weights) {
+  proto::Json file = {{"format", kFormat},
+                      {"version", kVersion},
+                      {"id", id},
+                      {"name", name},
+                      {"mesh", proto::meshJson(mesh)},
+                      {"pins", pins},
+                      {"pose", proto::verticesJson(pose)},
+                      {"pose_from_deform", poseFromDeform},
+                      {"handles", proto::handlesJson(handles)}};
+  if (weights) {
+    proto::Json record = proto::weightsReportJson(weights->report);
+    record["checksum"] = weights->checksum;
+    file["weights"] = std::move(record);
+  }
   return proto::dumpJson(file);
 }
 
@@ -54,7 +95,54 @@ SessionRecord decodeSessionFile(const std::string& text) {
   record.pins = file.at("pins").get<std::vector<int>>();
   record.pose = proto::parseVertices(file.at("pose"), "/pose");
   record.poseFromDeform = file.at("pose_from_deform").get<bool>();
+  if (const auto handles = file.find("handles"); handles != file.end())
+    for (const proto::Json& handle : *handles) record.handles.push_back(handleOf(handle));
+  if (const auto weights = file.find("weights"); weights != file.end()) {
+    WeightsRecord stored;
+    stored.checksum = weights->at("checksum").get<std::string>();
+    stored.report.kktResidual = weights->at("kkt_residual").get<double>();
+    stored.report.iterations = weights->at("iterations").get<int>();
+    stored.report.milliseconds = weights->at("milliseconds").get<double>();
+    record.weights = std::move(stored);
+  }
   return record;
+}
+
+std::string encodeWeightsFile(const Eigen::MatrixXd& weights) {
+  std::string bytes(kWeightsHeaderBytes, '\0');
+  std::copy(kWeightsMagic.begin(), kWeightsMagic.end(), bytes.begin());
+  putUint64(static_cast<std::uint64_t>(weights.rows()), bytes.data() + 8);
+  putUint64(static_cast<std::uint64_t>(weights.cols()), bytes.data() + 16);
+  bytes += proto::encodeMatrix(weights, proto::Dtype::Float64);
+  return bytes;
+}
+
+Eigen::MatrixXd decodeWeightsFile(std::string_view bytes, Eigen::Index rows, Eigen::Index columns) {
+  if (bytes.size() < kWeightsHeaderBytes || bytes.substr(0, 8) != kWeightsMagic)
+    throw std::runtime_error("not a weights file");
+  if (getUint64(bytes.data() + 8) != static_cast<std::uint64_t>(rows) ||
+      getUint64(bytes.data() + 16) != static_cast<std::uint64_t>(columns))
+    throw std::runtime_error("the weights file is not " + std::to_string(rows) + "×" +
+                             std::to_string(columns));
+  const std::string_view block = bytes.substr(kWeightsHeaderBytes);
+  if (block.size() != static_cast<std::size_t>(rows * columns) * 8)
+    throw std::runtime_error("the weights file has " + std::to_string(block.size()) +
+                             " bytes of weights for " + std::to_string(rows) + "×" +
+                             std::to_string(columns));
+  Eigen::MatrixXd weights = proto::decodeMatrix(block, columns, proto::Dtype::Float64, "");
+  if (!weights.allFinite()) throw std::runtime_error("the weights file holds non-finite numbers");
+  return weights;
+}
+
+std::string checksumOf(std::string_view bytes) {
+  std::uint64_t hash = 0xcbf29ce484222325ull;
+  for (const char c : bytes) {
+    hash ^= static_cast<unsigned char>(c);
+    hash *= 0x100000001b3ull;
+  }
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(hash));
+  return text;
 }
 
 void writeFileAtomically(const std::filesystem::path& path, const std::string& content) {

@@ -3,18 +3,43 @@
 ///
 ///   {"format": "deform-session", "version": 1, "id": "...", "name": "...",
 ///    "mesh": {"vertices": [[x, y], ...], "triangles": [[i, j, k], ...]},
-///    "pins": [i, ...], "pose": [[x, y], ...], "pose_from_deform": bool}
+///    "pins": [i, ...], "pose": [[x, y], ...], "pose_from_deform": bool,
+///    "handles": [{"type", "vertices", "rest_from", "rest_to"}, ...],
+///    "weights": {"checksum": "<16 hex digits>", "kkt_residual", "iterations",
+///                "milliseconds"}}
 ///
-/// Numbers are written with round-trip precision, so a pose reads back exactly.
+/// "handles" and "weights" are optional (files written before skinning have
+/// neither); "weights" is there when the handles' weights are stored in the
+/// binary side file <id>.weights:
+///
+///   bytes 0–7    "DFWGHT01"
+///   bytes 8–23   #V and #H, little-endian uint64
+///   then         #V×#H float64 weights, little-endian, row-major
+///
+/// and "checksum" is the FNV-1a hash of that whole file, which ties the two
+/// files together (a crash between their writes leaves a mismatch, not wrong
+/// weights). Numbers are written with round-trip precision, so a pose reads
+/// back exactly.
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "core/handles.h"
 #include "core/mesh.h"
+#include "proto/skinning_codec.h"
 
 namespace deform::server {
+
+/// The "weights" member of a session file.
+struct WeightsRecord {
+  /// checksumOf the weights file.
+  std::string checksum;
+  proto::WeightsReport report;
+};
 
 /// A session as read back from disk (not yet validated against its mesh).
 struct SessionRecord {
@@ -25,17 +50,35 @@ struct SessionRecord {
   /// #V×2.
   Eigen::MatrixX2d pose;
   bool poseFromDeform = false;
+  /// #H skinning handles (possibly none).
+  std::vector<Handle> handles;
+  /// Present when the handles' weights are stored.
+  std::optional<WeightsRecord> weights;
 };
 
-/// Serializes a session. O(#V + #F).
+/// Serializes a session. O(#V + #F + handle vertices).
+/// @param weights  the stored weights of `handles`, or null when they are not stored
 std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
                               const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
-                              bool poseFromDeform);
+                              bool poseFromDeform, const std::vector<Handle>& handles = {},
+                              const WeightsRecord* weights = nullptr);
 
 /// Parses a session file.
 /// @throws std::exception (proto::ApiError naming the field) on anything
 ///         malformed; the caller decides whether to skip the file
 SessionRecord decodeSessionFile(const std::string& text);
+
+/// The weights file of #V×#H weights. O(#V·#H).
+std::string encodeWeightsFile(const Eigen::MatrixXd& weights);
+
+/// Parses a weights file.
+/// @param rows, columns  the expected #V and #H
+/// @throws std::runtime_error when it is malformed, of another size or holds
+///         a non-finite number
+Eigen::MatrixXd decodeWeightsFile(std::string_view bytes, Eigen::Index rows, Eigen::Index columns);
+
+/// FNV-1a 64-bit hash of `bytes` as 16 lowercase hex digits. O(size).
+std::string checksumOf(std::string_view bytes);
 
 /// Writes `content` to `path` so that readers see the old or the new file,
 /// never a partial one: a temporary file in the same directory is written,

@@ -24,7 +24,18 @@ Session::Session(std::string id, std::string name, Mesh2 mesh, MeshReport report
 
 Session::State Session::state() const {
   std::lock_guard lock(mutex_);
-  return {pins_, deformer_, pose_, poseFromDeform_, version_};
+  State state;
+  state.pins = pins_;
+  state.deformer = deformer_;
+  state.pose = pose_;
+  state.poseFromDeform = poseFromDeform_;
+  state.handles = handles_;
+  state.skinning = skinning_;
+  state.weightsJob = weightsJob_;
+  state.handlesGeneration = handlesGeneration_;
+  state.weightsVersion = weightsVersion_;
+  state.version = version_;
+  return state;
 }
 
 std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<int> pins) {
@@ -80,13 +91,89 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   return result;
 }
 
-void Session::restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform) {
+Session::HandlesChange Session::setHandles(std::vector<Handle> handles) {
+  std::lock_guard lock(mutex_);
+  if (sameHandles(handles, handles_) && (skinning_ || !weightsJob_.empty() || handles.empty()))
+    return {skinning_, weightsJob_, handlesGeneration_};
+  handles_ = std::move(handles);
+  skinning_.reset();
+  weightsJob_.clear();
+  ++handlesGeneration_;
+  ++weightsVersion_;
+  ++version_;
+  return {nullptr, "", handlesGeneration_};
+}
+
+bool Session::handlesCurrent(std::uint64_t generation) const {
+  std::lock_guard lock(mutex_);
+  return generation == handlesGeneration_;
+}
+
+void Session::setWeightsJob(std::uint64_t generation, std::string job) {
+  std::lock_guard lock(mutex_);
+  if (generation == handlesGeneration_ && !skinning_) weightsJob_ = std::move(job);
+}
+
+bool Session::finishWeights(std::uint64_t generation, std::shared_ptr<const Skinning> skinning) {
+  std::lock_guard lock(mutex_);
+  // A newer request for the same handles (sent while these were computed)
+  // is served by them just as well.
+  const bool current = generation == handlesGeneration_;
+  if (!current && !sameHandles(handles_, skinning->handles)) return false;
+  if (current || !skinning_) {
+    skinning_ = std::move(skinning);
+    weightsJob_.clear();
+    ++weightsVersion_;
+    ++version_;
+  }
+  return true;
+}
+
+void Session::failWeights(std::uint64_t generation) {
+  std::lock_guard lock(mutex_);
+  if (generation != handlesGeneration_) return;
+  handles_.clear();
+  skinning_.reset();
+  weightsJob_.clear();
+  ++handlesGeneration_;
+  ++weightsVersion_;
+  ++version_;
+}
+
+std::shared_ptr<const Skinning> Session::skinning() const {
+  std::lock_guard lock(mutex_);
+  if (handles_.empty())
+    throw proto::ApiError(409, "handles_not_set",
+                          "set handles (PUT /v1/shapes/" + id_ + "/handles) first");
+  if (!skinning_)
+    throw proto::ApiError(
+        409, "weights_pending",
+        weightsJob_.empty()
+            ? "the weights of the handles are being computed"
+            : "the weights of the handles are being computed (GET /v1/jobs/" + weightsJob_ + ")");
+  return skinning_;
+}
+
+void Session::setPose(std::shared_ptr<const Eigen::MatrixX2d> pose) {
+  std::lock_guard lock(mutex_);
+  pose_ = std::move(pose);
+  poseFromDeform_ = true;
+  ++version_;
+}
+
+void Session::restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
+                      std::vector<Handle> handles, std::shared_ptr<const Skinning> skinning) {
   std::lock_guard lock(mutex_);
   pins_ = std::move(pins);
   deformer_.reset();
   pose_ = std::make_shared<const Eigen::MatrixX2d>(std::move(pose));
   poseFromDeform_ = poseFromDeform;
+  handles_ = std::move(handles);
+  skinning_ = std::move(skinning);
+  weightsJob_.clear();
   ++pinGeneration_;
+  ++handlesGeneration_;
+  ++weightsVersion_;
   ++version_;
 }
 
@@ -100,9 +187,26 @@ bool isSessionId(const std::string& text) {
          });
 }
 
+/// Checks stored handles against their mesh: vertices in range, each handle
+/// holding some, no two sharing one.
+void checkHandles(const std::vector<Handle>& handles, int vertexCount) {
+  std::vector<char> held(static_cast<std::size_t>(vertexCount), 0);
+  for (const Handle& handle : handles) {
+    if (handle.vertices.empty()) throw std::runtime_error("a handle holds no vertex");
+    for (int v : handle.vertices) {
+      if (v < 0 || v >= vertexCount) throw std::runtime_error("a handle vertex is out of range");
+      if (held[v]) throw std::runtime_error("two handles hold vertex " + std::to_string(v));
+      held[v] = 1;
+    }
+  }
+}
+
 /// Checks a record against its own mesh and turns it into a session.
-/// @throws std::exception on anything inconsistent
-std::shared_ptr<Session> sessionFromRecord(SessionRecord record) {
+/// @param weightsFile  where the record's weights are stored
+/// @throws std::exception on anything inconsistent; weights that cannot be
+///         used are only warned about (the session keeps its handles, without weights)
+std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
+                                           const std::filesystem::path& weightsFile) {
   MeshReport report = validateMesh(record.mesh);
   std::vector<PinSpec> specs(record.pins.size());
   for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = record.pins[i];
@@ -110,9 +214,27 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record) {
   if (record.pose.rows() != record.mesh.vertices.rows())
     throw std::runtime_error("the pose has " + std::to_string(record.pose.rows()) + " rows for " +
                              std::to_string(record.mesh.vertices.rows()) + " vertices");
+  checkHandles(record.handles, record.mesh.vertexCount());
+
+  std::shared_ptr<const Skinning> skinning;
+  if (!record.handles.empty() && record.weights) {
+    try {
+      const std::string bytes = readFile(weightsFile);
+      if (checksumOf(bytes) != record.weights->checksum)
+        throw std::runtime_error("its checksum does not match the session file");
+      Eigen::MatrixXd weights = decodeWeightsFile(bytes, record.mesh.vertices.rows(),
+                                                  static_cast<Eigen::Index>(record.handles.size()));
+      skinning = std::make_shared<const Skinning>(record.mesh, record.handles, std::move(weights),
+                                                  record.weights->report);
+    } catch (const std::exception& e) {
+      spdlog::warn("session {}: ignoring the stored weights {}: {}", record.id,
+                   weightsFile.string(), e.what());
+    }
+  }
   auto session = std::make_shared<Session>(std::move(record.id), std::move(record.name),
                                            std::move(record.mesh), std::move(report));
-  session->restore(std::move(pins), std::move(record.pose), record.poseFromDeform);
+  session->restore(std::move(pins), std::move(record.pose), record.poseFromDeform,
+                   std::move(record.handles), std::move(skinning));
   return session;
 }
 
@@ -141,6 +263,10 @@ std::filesystem::path SessionStore::fileOf(const std::string& id) const {
   return options_.dataDir / "shapes" / (id + ".json");
 }
 
+std::filesystem::path SessionStore::weightsFileOf(const std::string& id) const {
+  return options_.dataDir / "shapes" / (id + ".weights");
+}
+
 void SessionStore::load() {
   const std::filesystem::path directory = options_.dataDir / "shapes";
   for (const auto& entry : std::filesystem::directory_iterator(directory)) {
@@ -156,8 +282,15 @@ void SessionStore::load() {
       SessionRecord record = decodeSessionFile(readFile(path));
       if (!isSessionId(record.id) || record.id != path.stem().string())
         throw std::runtime_error("the id does not match the file name");
-      std::shared_ptr<Session> session = sessionFromRecord(std::move(record));
-      session->savedVersion_ = session->state().version;
+      const bool storedWeights = record.weights.has_value();
+      const std::string checksum = storedWeights ? record.weights->checksum : "";
+      std::shared_ptr<Session> session =
+          sessionFromRecord(std::move(record), weightsFileOf(path.stem().string()));
+      const Session::State state = session->state();
+      session->savedVersion_ = state.version;
+      session->savedWeightsVersion_ = state.weightsVersion;
+      session->savedWeightsChecksum_ = checksum;
+      if (storedWeights && !state.skinning) session->savedVersion_ = 0;  // rewrite without them
       sessions_.emplace(session->id(), std::move(session));
     } catch (const std::exception& e) {
       spdlog::warn("skipping stored session {}: {}", path.string(), e.what());
@@ -172,9 +305,29 @@ void SessionStore::save(Session& session) {
   if (session.removed_) return;
   const Session::State state = session.state();
   if (session.savedVersion_ == state.version) return;
-  writeFileAtomically(fileOf(session.id()),
-                      encodeSessionFile(session.id(), session.name(), session.mesh(), state.pins,
-                                        *state.pose, state.poseFromDeform));
+  // The weights file first: the session file that names it by checksum must
+  // never be on disk before it.
+  if (session.savedWeightsVersion_ != state.weightsVersion) {
+    if (state.skinning) {
+      const std::string bytes = encodeWeightsFile(state.skinning->weights);
+      writeFileAtomically(weightsFileOf(session.id()), bytes);
+      session.savedWeightsChecksum_ = checksumOf(bytes);
+    } else {
+      session.savedWeightsChecksum_.clear();
+    }
+  }
+  WeightsRecord weights;
+  if (state.skinning) weights = {session.savedWeightsChecksum_, state.skinning->report};
+  writeFileAtomically(
+      fileOf(session.id()),
+      encodeSessionFile(session.id(), session.name(), session.mesh(), state.pins, *state.pose,
+                        state.poseFromDeform, state.handles, state.skinning ? &weights : nullptr));
+  if (session.savedWeightsVersion_ != state.weightsVersion && !state.skinning) {
+    // No longer named by the session file.
+    std::error_code ignored;
+    std::filesystem::remove(weightsFileOf(session.id()), ignored);
+  }
+  session.savedWeightsVersion_ = state.weightsVersion;
   session.savedVersion_ = state.version;
 }
 
@@ -254,6 +407,8 @@ bool SessionStore::remove(const std::string& id) {
     std::error_code error;
     std::filesystem::remove(fileOf(id), error);
     if (error) spdlog::warn("cannot remove the file of session {}: {}", id, error.message());
+    std::filesystem::remove(weightsFileOf(id), error);
+    if (error) spdlog::warn("cannot remove the weights of session {}: {}", id, error.message());
   }
   return true;
 }

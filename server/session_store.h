@@ -16,16 +16,20 @@
 #include <vector>
 
 #include "core/arap.h"
+#include "core/handles.h"
 #include "core/mesh.h"
+#include "server/skinning.h"
 
 namespace deform::server {
 
-/// One shape being manipulated: an immutable validated mesh, plus pins,
-/// their deformer and the current pose behind a per-session mutex.
+/// One shape being manipulated: an immutable validated mesh, plus pins and
+/// their deformer, skinning handles and their weights, and the current pose
+/// behind a per-session mutex.
 ///
 /// Thread safety: every member function may be called concurrently. The lock
-/// is never held during a factorization or a solve, so a slow deform does not
-/// block reading the session, and a pin update is seen whole or not at all.
+/// is never held during a factorization, a solve or a weight computation, so
+/// slow work does not block reading the session, and a pin or weight update
+/// is seen whole or not at all.
 class Session {
  public:
   /// @param mesh    validated rest mesh, #V vertices
@@ -48,10 +52,21 @@ class Session {
     std::shared_ptr<const Eigen::MatrixX2d> pose;
     /// Whether `pose` came from a deform (and is then the next warm start).
     bool poseFromDeform = false;
+    /// #H skinning handles in the order given; empty when none are set.
+    std::vector<Handle> handles;
+    /// The weights of `handles`; null when there are none or while they are
+    /// being computed.
+    std::shared_ptr<const Skinning> skinning;
+    /// The background job computing them ("" when none is).
+    std::string weightsJob;
+    /// Incremented by every change of the handle set.
+    std::uint64_t handlesGeneration = 0;
+    /// Incremented whenever `skinning` changes.
+    std::uint64_t weightsVersion = 0;
     /// Incremented by every change.
     std::uint64_t version = 0;
   };
-  /// O(#P) copy under the lock.
+  /// O(#P + handle vertices) copy under the lock.
   State state() const;
 
   /// Replaces the pin set. The new deformer (the factorization, the expensive
@@ -70,10 +85,57 @@ class Session {
   ///         InvalidInput ("targets": wrong count, "targets/i": not finite)
   ArapResult deform(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options);
 
+  /// What setHandles did.
+  struct HandlesChange {
+    /// The weights, when the handle set is the current one and they are
+    /// known: nothing changed and nothing is to compute.
+    std::shared_ptr<const Skinning> skinning;
+    /// The job already computing them, when the handle set is the current
+    /// one and its weights are on their way: nothing changed.
+    std::string job;
+    /// Generation of the (new or current) handle set, for finishWeights.
+    std::uint64_t generation = 0;
+  };
+
+  /// Replaces the handle set, unless it is the current one (sameHandles).
+  /// The new set has no weights until finishWeights; deforms meanwhile get
+  /// 409 weights_pending. An empty set clears the handles.
+  /// @param handles  resolved on this session's mesh
+  HandlesChange setHandles(std::vector<Handle> handles);
+
+  /// Whether `generation` is still the current handle set.
+  bool handlesCurrent(std::uint64_t generation) const;
+
+  /// Records the job computing the weights of `generation`, if that is still
+  /// the current handle set and its weights are not in yet.
+  void setWeightsJob(std::uint64_t generation, std::string job);
+
+  /// Installs the weights of handle set `generation`, all at once.
+  /// @return whether the session now has weights for these handles: false
+  ///         (and nothing changes) when a different handle set replaced them
+  bool finishWeights(std::uint64_t generation, std::shared_ptr<const Skinning> skinning);
+
+  /// Gives up on handle set `generation` (its weights could not be
+  /// computed): the handles are cleared if it is still the current set.
+  void failWeights(std::uint64_t generation);
+
+  /// The weights to deform with or to show.
+  /// @throws proto::ApiError 409 handles_not_set when there are no handles,
+  ///         409 weights_pending while their weights are being computed
+  std::shared_ptr<const Skinning> skinning() const;
+
+  /// Makes `pose` (#V×2, computed from the weights) the current pose and the
+  /// warm start of the next ARAP deform.
+  void setPose(std::shared_ptr<const Eigen::MatrixX2d> pose);
+
   /// Restores the state read from disk; the deformer is rebuilt by the first
   /// deform (see SessionStore).
-  /// @param pose  #V×2
-  void restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform);
+  /// @param pose       #V×2
+  /// @param handles    validated against the mesh
+  /// @param skinning   their weights, or null when they must be recomputed
+  void restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
+               std::vector<Handle> handles = {},
+               std::shared_ptr<const Skinning> skinning = nullptr);
 
  private:
   friend class SessionStore;
@@ -92,6 +154,11 @@ class Session {
   std::shared_ptr<const ArapDeformer> deformer_;
   std::shared_ptr<const Eigen::MatrixX2d> pose_;
   bool poseFromDeform_ = false;
+  std::vector<Handle> handles_;
+  std::shared_ptr<const Skinning> skinning_;
+  std::string weightsJob_;
+  std::uint64_t handlesGeneration_ = 0;
+  std::uint64_t weightsVersion_ = 0;
   std::uint64_t version_ = 1;
   /// Incremented by every pin change; tells a lazy rebuild whether its pins
   /// are still current.
@@ -105,11 +172,16 @@ class Session {
   bool removed_ = false;
   /// Version last written to disk.
   std::atomic<std::uint64_t> savedVersion_{0};
+  /// weightsVersion last written to disk, and the checksum of that weights
+  /// file (guarded by fileMutex_).
+  std::uint64_t savedWeightsVersion_ = 0;
+  std::string savedWeightsChecksum_;
 };
 
 struct SessionStoreOptions {
-  /// Root of the store; sessions live in <dataDir>/shapes/<id>.json. Empty:
-  /// keep sessions in memory only.
+  /// Root of the store; sessions live in <dataDir>/shapes/<id>.json, their
+  /// skinning weights in <dataDir>/shapes/<id>.weights. Empty: keep
+  /// sessions in memory only.
   std::filesystem::path dataDir;
   /// How often changed sessions are written back.
   std::chrono::milliseconds flushInterval{1000};
@@ -123,10 +195,16 @@ struct SessionStoreOptions {
 /// rest, so no request waits for the disk on the drag path. Files are written
 /// atomically (temporary file + rename).
 ///
+/// Weights are written to their own binary file when they change (before the
+/// session file that names them by checksum), not with every pose.
+///
 /// On construction every stored session is loaded (files that do not parse or
 /// validate are skipped with a warning). Deformers of restored pins are
 /// rebuilt lazily by the first deform, which keeps start-up time independent
-/// of how many factorizations the store holds.
+/// of how many factorizations the store holds. Weights are read back as
+/// stored; a session whose weights file is missing or does not match keeps
+/// its handles without weights (State::skinning null) for the caller to
+/// recompute.
 class SessionStore {
  public:
   /// @throws std::filesystem::filesystem_error when the data directory cannot be created
@@ -160,6 +238,7 @@ class SessionStore {
   void load();
   void save(Session& session);
   std::filesystem::path fileOf(const std::string& id) const;
+  std::filesystem::path weightsFileOf(const std::string& id) const;
   std::string newId();
   void flusherLoop();
 

@@ -27,6 +27,11 @@ export const SCHEMA_NAMES = Object.freeze([
   "pins_response",
   "deform_request",
   "deform_response",
+  "handles_request",
+  "handles_response",
+  "job_accepted",
+  "job",
+  "weights_response",
 ]);
 
 /// Schemas of bodies the server sends; clients must tolerate extra members there.
@@ -38,6 +43,10 @@ export const RESPONSE_SCHEMAS = Object.freeze([
   "shape_list",
   "pins_response",
   "deform_response",
+  "handles_response",
+  "job_accepted",
+  "job",
+  "weights_response",
 ]);
 
 export const HTTP_METHODS = Object.freeze(["get", "put", "post", "delete", "options", "head", "patch", "trace"]);
@@ -154,8 +163,11 @@ export function matchPath(doc, rawPath) {
     let literal = 0;
     let ok = true;
     for (let i = 0; i < tsegs.length && ok; i++) {
-      if (/^\{[^}]+\}$/.test(tsegs[i])) {
-        ok = segs[i].length > 0;
+      // A parameter may have a literal suffix in its segment: "{j}.png".
+      const param = /^\{[^}]+\}(.*)$/.exec(tsegs[i]);
+      if (param) {
+        const suffix = param[1];
+        ok = segs[i].length > suffix.length && segs[i].endsWith(suffix);
       } else {
         ok = tsegs[i] === segs[i];
         literal++;

@@ -158,7 +158,8 @@ for (const [name, schema] of schemas) {
   }
 }
 // Each name in a "required" must be a declared property of that schema or, for the
-// branches of oneOf/anyOf/allOf, of the schema holding them (catches misspellings).
+// branches of oneOf/anyOf/allOf and the then/else of an if, of the schemas holding
+// them (catches misspellings).
 for (const [name, schema] of schemas) {
   const where = rel(path.join(schemaDir, `${name}.json`));
   (function checkRequired(node, ptr, parentProps) {
@@ -172,7 +173,9 @@ for (const [name, schema] of schemas) {
     for (const [k, v] of Object.entries(node)) {
       if (DATA_KEYS.has(k)) continue;
       if (["oneOf", "anyOf", "allOf"].includes(k) && Array.isArray(v)) {
-        v.forEach((branch, i) => checkRequired(branch, `${ptr}/${k}/${i}`, own));
+        v.forEach((branch, i) => checkRequired(branch, `${ptr}/${k}/${i}`, [...own, ...parentProps]));
+      } else if (["then", "else"].includes(k)) {
+        checkRequired(v, `${ptr}/${k}`, [...own, ...parentProps]);
       } else if (Array.isArray(v)) {
         v.forEach((x, i) => checkRequired(x, `${ptr}/${k}/${i}`, []));
       } else if (k === "properties" || k === "$defs" || k === "patternProperties") {

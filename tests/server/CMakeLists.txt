@@ -1,27 +1,51 @@
 # Server tests: handler and wire-format tests without sockets, and real HTTP
 # tests on an ephemeral loopback port.
+#
+# deform_server_lib links OpenImageIO (heat maps), which costs about 0.4 s per
+# process start, so the test cases are not registered one per process
+# (catch_discover_tests) but one ctest test per source file, running that
+# file's cases in one process (Catch's file-name tags, "-#"). An empty group
+# fails ("-w NoTests"), so a renamed file cannot drop its tests silently.
+function(deform_add_test_groups target prefix)
+  cmake_parse_arguments(ARG "" "" "FILES;PROPERTIES" ${ARGN})
+  foreach(file IN LISTS ARG_FILES)
+    get_filename_component(stem "${file}" NAME_WE)
+    add_test(NAME "${prefix}${stem}" COMMAND ${target} "-#" "[#${stem}]" -w NoTests)
+    if(ARG_PROPERTIES)
+      set_tests_properties("${prefix}${stem}" PROPERTIES ${ARG_PROPERTIES})
+    endif()
+  endforeach()
+endfunction()
 
-add_executable(server_unit_tests
+set(SERVER_UNIT_TEST_FILES
   app_test.cpp
   codec_test.cpp
   config_test.cpp
+  jobs_test.cpp
   router_test.cpp
   session_store_test.cpp
+  skinning_codec_test.cpp
 )
+add_executable(server_unit_tests ${SERVER_UNIT_TEST_FILES})
 target_link_libraries(server_unit_tests PRIVATE
   deform_server_lib Catch2::Catch2WithMain deform_warnings)
-catch_discover_tests(server_unit_tests TEST_PREFIX "server: ")
+deform_add_test_groups(server_unit_tests "server: " FILES ${SERVER_UNIT_TEST_FILES}
+  PROPERTIES TIMEOUT 300)
 
-add_executable(server_http_tests
+set(SERVER_HTTP_TEST_FILES
   http_concurrency_test.cpp
   http_deform_test.cpp
   http_errors_test.cpp
+  http_jobs_test.cpp
   http_persistence_test.cpp
   http_shapes_test.cpp
-  http_test_support.cpp
+  http_skinning_errors_test.cpp
+  http_skinning_test.cpp
 )
+add_executable(server_http_tests ${SERVER_HTTP_TEST_FILES} http_test_support.cpp)
 target_link_libraries(server_http_tests PRIVATE
-  deform_server_lib PkgConfig::HTTPLIB Threads::Threads Catch2::Catch2WithMain deform_warnings)
+  deform_server_lib deform_image PkgConfig::HTTPLIB Threads::Threads Catch2::Catch2WithMain
+  deform_warnings)
 
 # The HTTP tests record what they send and receive for the schema validator
 # (tests/schema, fixture "responses"); the folder is emptied first.
@@ -33,10 +57,9 @@ add_test(NAME server_http_dump_clean
          COMMAND ${CMAKE_COMMAND} -P "${CMAKE_CURRENT_BINARY_DIR}/clean_response_dump.cmake")
 set_tests_properties(server_http_dump_clean PROPERTIES FIXTURES_SETUP dump_clean)
 
-catch_discover_tests(server_http_tests
-  TEST_PREFIX "server http: "
+deform_add_test_groups(server_http_tests "server http: " FILES ${SERVER_HTTP_TEST_FILES}
   PROPERTIES
     ENVIRONMENT "DEFORM_RESPONSE_DUMP_DIR=${DEFORM_RESPONSE_DUMP_DIR}"
     FIXTURES_SETUP responses
     FIXTURES_REQUIRED dump_clean
-    TIMEOUT 120)
+    TIMEOUT 300)

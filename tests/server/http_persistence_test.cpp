@@ -1,7 +1,9 @@
 // The embedded store over real HTTP: a restarted server finds its sessions.
 #include <catch2/catch.hpp>
+#include <fstream>
 
 #include "http_test_support.h"
+#include "server/session_file.h"
 
 using namespace deform;
 using namespace deform::test;
@@ -60,4 +62,89 @@ TEST_CASE("Deleting a shape removes it from the store for good", "[http][persist
   ApiClient client(server.port());
   CHECK(client.get(shapePath(kept)).status == 200);
   CHECK(client.get(shapePath(removed)).status == 404);
+}
+
+TEST_CASE("Handles and weights come back after a restart without being recomputed",
+          "[http][persistence][skinning]") {
+  TempDir data;
+  TestServerOptions options;
+  options.dataDir = data.path();
+  options.backgroundWeightsWork = 0;  // any computation would show as a job
+  const Json handles = {{"handles",
+                         {{{"type", "bone"}, {"from", {0.25, 0.5}}, {"to", {1.5, 0.5}}},
+                          {{"type", "point"}, {"vertex", 50}}}}};
+  const Headers binary = {{"Accept", "application/octet-stream"}};
+
+  std::string id;
+  Json result;
+  std::string weights;
+  {
+    TestServer server(options);
+    ApiClient client(server.port());
+    id = createShape(client, bar(), "skinned");
+    result = setHandles(client, id, handles);
+    weights = client.get(shapePath(id, "/weights"), binary).body;
+    REQUIRE(server.app().jobs().submitted() == 1);
+  }
+  const std::filesystem::path weightsFile = data.path() / "shapes" / (id + ".weights");
+  REQUIRE(std::filesystem::exists(weightsFile));
+  const auto written = std::filesystem::last_write_time(weightsFile);
+
+  {
+    TestServer server(options);
+    ApiClient client(server.port());
+    const Json shape = client.get(shapePath(id)).json();
+    CHECK(shape["handles"] == result["handles"]);
+    CHECK(shape["weights"] == result["weights"]);
+    CHECK(client.get(shapePath(id, "/weights"), binary).body == weights);  // bit for bit
+    // The same handle set again: the stored result, no job.
+    const Reply again = client.put(shapePath(id, "/handles"), handles);
+    REQUIRE(again.status == 200);
+    CHECK(again.json() == result);
+    const Json transforms = {{{"from", {0.25, 0.5}}, {"to", {1.5, 0.5}}}, {{"target", {4, 0.5}}}};
+    const Reply deformed = client.post(shapePath(id, "/deform"), lbsBody(transforms));
+    REQUIRE(deformed.status == 200);
+    CHECK(maxDifference(matrixOf(deformed.json()["vertices"]), bar().vertices) <= 1e-9);
+    CHECK(server.app().jobs().submitted() == 0);
+  }
+  // Deforms rewrite the session file, not the weights.
+  CHECK(std::filesystem::last_write_time(weightsFile) == written);
+
+  // Deleting the shape removes its weights too.
+  TestServer server(options);
+  ApiClient client(server.port());
+  REQUIRE(client.del(shapePath(id)).status == 204);
+  CHECK_FALSE(std::filesystem::exists(weightsFile));
+}
+
+TEST_CASE("Weights that do not match their session file are recomputed at start-up",
+          "[http][persistence][skinning]") {
+  TempDir data;
+  TestServerOptions options;
+  options.dataDir = data.path();
+  std::string id;
+  Json result;
+  {
+    TestServer server(options);
+    ApiClient client(server.port());
+    id = createShape(client, bar(), "skinned");
+    result = setHandles(client, id, pointHandlesBody({34, 50}));
+  }
+  const std::filesystem::path weightsFile = data.path() / "shapes" / (id + ".weights");
+  {
+    // Same size, other bytes: only the checksum can tell.
+    std::string bytes = server::readFile(weightsFile);
+    bytes[bytes.size() - 1] ^= 1;
+    std::ofstream(weightsFile, std::ios::binary | std::ios::trunc) << bytes;
+  }
+  TestServer server(options);
+  ApiClient client(server.port());
+  CHECK(server.app().jobs().submitted() == 1);
+  const Json shape = client.get(shapePath(id)).json();
+  CHECK(shape["handles"] == result["handles"]);
+  if (shape.contains("weights_job"))
+    CHECK(waitForJob(client, shape["weights_job"].get<std::string>())["status"] == "done");
+  const Reply weights = client.get(shapePath(id, "/weights"));
+  REQUIRE(weights.status == 200);
+  CHECK(weights.json()["weights"][34] == Json::array({1.0, 0.0}));
 }

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <random>
+#include <thread>
 
 #include "core/shapes.h"
 
@@ -33,14 +34,20 @@ std::string responseSchema(const std::string& method, const std::string& path, i
   if (method == "GET" && path == "/v1/shapes") return "shape_list";
   if (method == "POST" && path == "/v1/shapes") return "create_shape_response";
   if (shapes && method == "PUT" && ends("/pins")) return "pins_response";
+  if (shapes && method == "PUT" && ends("/handles"))
+    return status == 202 ? "job_accepted" : "handles_response";
   if (shapes && method == "POST" && ends("/deform")) return "deform_response";
+  if (shapes && method == "GET" && ends("/weights")) return "weights_response";
+  if (shapes && method == "GET" && ends(".png")) return "";
   if (shapes && method == "GET") return "shape";
+  if (method == "GET" && path.rfind("/v1/jobs/", 0) == 0) return "job";
   return "";
 }
 
 std::string requestSchema(const std::string& method, const std::string& path) {
   if (method == "POST" && path == "/v1/shapes") return "create_shape_request";
-  if (method == "PUT") return "pins_request";
+  const bool handles = path.size() > 8 && path.compare(path.size() - 8, 8, "/handles") == 0;
+  if (method == "PUT") return handles ? "handles_request" : "pins_request";
   if (method == "POST") return "deform_request";
   return "";
 }
@@ -96,6 +103,7 @@ TestServer::TestServer(TestServerOptions options) {
   app.dataDir = options.dataDir;
   app.webDir = options.webDir;
   app.createSample = false;
+  app.backgroundWeightsWork = options.backgroundWeightsWork;
   app_ = std::make_unique<server::App>(app);
 
   server::HttpServerOptions http;
@@ -290,6 +298,62 @@ Eigen::MatrixX2d barSwingTargets(int ny) {
 
 std::string shapePath(const std::string& id, const std::string& suffix) {
   return "/v1/shapes/" + id + suffix;
+}
+
+Json pointHandlesBody(const std::vector<int>& vertices) {
+  Json handles = Json::array();
+  for (int v : vertices) handles.push_back({{"type", "point"}, {"vertex", v}});
+  return {{"handles", handles}};
+}
+
+Json lbsBody(const Json& transforms) { return {{"method", "lbs"}, {"transforms", transforms}}; }
+
+Json matrixJson(const Eigen::Matrix<double, 2, 3>& A) {
+  return Json::array(
+      {Json::array({A(0, 0), A(0, 1), A(0, 2)}), Json::array({A(1, 0), A(1, 1), A(1, 2)})});
+}
+
+Json waitForJob(ApiClient& client, const std::string& job, std::vector<double>* progress) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (true) {
+    const Reply reply = client.get("/v1/jobs/" + job);
+    INFO(reply.body.substr(0, 400));
+    REQUIRE(reply.status == 200);
+    const Json body = reply.json();
+    if (progress) progress->push_back(body["progress"].get<double>());
+    if (body["status"] != "running") return body;
+    REQUIRE(std::chrono::steady_clock::now() < deadline);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+Json setHandles(ApiClient& client, const std::string& id, const Json& body) {
+  const Reply reply = client.put(shapePath(id, "/handles"), body);
+  INFO(reply.body.substr(0, 400));
+  if (reply.status == 200) return reply.json();
+  REQUIRE(reply.status == 202);
+  const Json done = waitForJob(client, reply.json()["job"].get<std::string>());
+  INFO(done.dump().substr(0, 400));
+  REQUIRE(done["status"] == "done");
+  return done["result"];
+}
+
+// ------------------------------------------------------------------ JobGate
+
+JobGate::JobGate(server::App& app) : opened_(promise_.get_future().share()) {
+  std::shared_future<void> opened = opened_;
+  app.jobs().submit([opened](const server::JobRegistry::Progress&) {
+    opened.wait();
+    return Json::object();
+  });
+}
+
+JobGate::~JobGate() { open(); }
+
+void JobGate::open() {
+  if (open_) return;
+  open_ = true;
+  promise_.set_value();
 }
 
 }  // namespace deform::test

@@ -3,7 +3,9 @@
 /// and a client that records the traffic for the schema validator.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <filesystem>
+#include <future>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -42,6 +44,8 @@ struct TestServerOptions {
   std::filesystem::path webDir;
   std::size_t maxBodyBytes = std::size_t{64} << 20;
   int threads = 4;
+  /// AppOptions::backgroundWeightsWork: 0 sends every handle set to a job.
+  std::int64_t backgroundWeightsWork = server::AppOptions{}.backgroundWeightsWork;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
@@ -134,5 +138,36 @@ Eigen::MatrixX2d barSwingTargets(int ny = 5);
 
 /// "/v1/shapes/<id>" + suffix.
 std::string shapePath(const std::string& id, const std::string& suffix = "");
+
+/// `{"handles": [{"type": "point", "vertex": i}, ...]}`.
+Json pointHandlesBody(const std::vector<int>& vertices);
+/// `{"method": "lbs", "transforms": transforms}`.
+Json lbsBody(const Json& transforms);
+/// `[[a, b, tx], [c, d, ty]]`.
+Json matrixJson(const Eigen::Matrix<double, 2, 3>& A);
+
+/// Polls GET /v1/jobs/<job> until it is no longer running (the test fails
+/// after two minutes); returns its last state. Every progress seen is
+/// appended to `progress` when given.
+Json waitForJob(ApiClient& client, const std::string& job, std::vector<double>* progress = nullptr);
+/// Sets handles and waits for their weights, whether the answer is 200 or
+/// 202; returns the handles response (the test fails unless the weights
+/// are computed).
+Json setHandles(ApiClient& client, const std::string& id, const Json& body);
+
+/// Holds the app's (single) job worker busy until open() or destruction, so
+/// that jobs submitted meanwhile stay queued. Declare it after the
+/// TestServer: it must open before the server goes.
+class JobGate {
+ public:
+  explicit JobGate(server::App& app);
+  ~JobGate();
+  void open();
+
+ private:
+  std::promise<void> promise_;
+  std::shared_future<void> opened_;
+  bool open_ = false;
+};
 
 }  // namespace deform::test

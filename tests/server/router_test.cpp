@@ -33,6 +33,9 @@ Router sampleRouter() {
   router.add("PUT", "/v1/shapes/{id}/pins", [](const Request&) -> Response {
     throw proto::ApiError(409, "pins_not_set", "nope", "/pins");
   });
+  router.add("GET", "/v1/shapes/{id}/weights/{j}.png", [](const Request& r) {
+    return jsonResponse(200, "\"" + r.pathParam("id") + " " + r.pathParam("j") + "\"");
+  });
   router.add("GET", "/boom", [](const Request&) -> Response { throw std::logic_error("bug"); });
   return router;
 }
@@ -47,6 +50,16 @@ TEST_CASE("The router matches methods and patterns and fills path parameters", "
   CHECK(shape.status == 200);
   CHECK(shape.body == "\"abc\"");
   CHECK(router.handle(request("HEAD", "/v1/shapes/abc")).status == 200);
+}
+
+TEST_CASE("A parameter may end in a literal suffix within its segment", "[router]") {
+  const Router router = sampleRouter();
+  CHECK(router.handle(request("GET", "/v1/shapes/abc/weights/12.png")).body == "\"abc 12\"");
+  for (const char* path : {"/v1/shapes/abc/weights/.png", "/v1/shapes/abc/weights/12.jpg",
+                           "/v1/shapes/abc/weights/12"}) {
+    INFO(path);
+    CHECK(router.handle(request("GET", path)).status == 404);
+  }
 }
 
 TEST_CASE("Unknown paths are 404 and wrong methods 405, in the error shape", "[router]") {

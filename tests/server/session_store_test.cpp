@@ -7,9 +7,11 @@
 #include <set>
 #include <thread>
 
+#include "core/handles.h"
 #include "core/shapes.h"
 #include "proto/errors.h"
 #include "server/session_file.h"
+#include "server/skinning.h"
 
 using namespace deform;
 using namespace deform::server;
@@ -162,4 +164,85 @@ TEST_CASE("Session files round-trip exactly", "[store][persistence]") {
   CHECK(record.pose == pose);
   CHECK(record.poseFromDeform);
   CHECK_THROWS(decodeSessionFile(R"({"format": "other"})"));
+}
+
+TEST_CASE("Session files round-trip handles and their weights record", "[store][persistence]") {
+  Mesh2 mesh = makeBar(2);
+  Handle bone;
+  bone.type = HandleType::Bone;
+  bone.vertices = {0, 1, 2};
+  bone.restFrom = Eigen::Vector2d(0.1, 0.2);
+  bone.restTo = Eigen::Vector2d(1.0 / 3, 0.5);
+  const WeightsRecord weights{"0123456789abcdef", {1e-7, 40, 12.5}};
+  const SessionRecord record = decodeSessionFile(encodeSessionFile(
+      "0123456789abcdef0123456789abcdef", "n", mesh, {}, mesh.vertices, false, {bone}, &weights));
+  REQUIRE(record.handles.size() == 1);
+  CHECK(sameHandle(record.handles[0], bone));
+  REQUIRE(record.weights);
+  CHECK(record.weights->checksum == weights.checksum);
+  CHECK(record.weights->report.iterations == 40);
+  CHECK(record.weights->report.milliseconds == 12.5);
+
+  // Files from before skinning have neither.
+  const SessionRecord old = decodeSessionFile(
+      encodeSessionFile("0123456789abcdef0123456789abcdef", "n", mesh, {}, mesh.vertices, false));
+  CHECK(old.handles.empty());
+  CHECK_FALSE(old.weights);
+}
+
+TEST_CASE("Weights files round-trip and refuse other sizes", "[store][persistence]") {
+  Eigen::MatrixXd W(3, 2);
+  W << 1, 0, 0.5, 0.5, 0.1 + 0.2, 0.7;
+  const std::string bytes = encodeWeightsFile(W);
+  CHECK(bytes.size() == 24 + 3 * 2 * 8);
+  CHECK(decodeWeightsFile(bytes, 3, 2) == W);
+  CHECK_THROWS(decodeWeightsFile(bytes, 2, 3));
+  CHECK_THROWS(decodeWeightsFile(bytes.substr(0, bytes.size() - 8), 3, 2));
+  CHECK_THROWS(decodeWeightsFile("DFWGHT00" + bytes.substr(8), 3, 2));
+  CHECK(checksumOf(bytes) != checksumOf(encodeWeightsFile(W * 0.5)));
+  CHECK(checksumOf("") == "cbf29ce484222325");
+}
+
+TEST_CASE("The store keeps weights in their own file and reads them back",
+          "[store][persistence][skinning]") {
+  DataDir dir;
+  std::string id;
+  Eigen::MatrixXd weights;
+  {
+    SessionStore store({dir.path, std::chrono::milliseconds(20)});
+    const auto session = addBar(store);
+    id = session->id();
+    const std::vector<Handle> handles = resolveHandles(
+        session->mesh(), session->report(),
+        {HandleSpec{HandleType::Point, 0, {}}, HandleSpec{HandleType::Point, 26, {}}});
+    const auto first = session->setHandles(handles);
+    CHECK_THROWS_AS(session->skinning(), proto::ApiError);  // pending
+    const auto skinning = computeSkinning(session->mesh(), handles, {});
+    weights = skinning->weights;
+    // Another handle set came meanwhile: these weights are not for it.
+    session->setHandles({handles[0]});
+    CHECK_FALSE(session->finishWeights(first.generation, skinning));
+    // The same set again: they serve, whichever request computed them.
+    const auto again = session->setHandles(handles);
+    CHECK(again.generation > first.generation);
+    CHECK(session->finishWeights(first.generation, skinning));
+    CHECK(session->skinning() == skinning);
+    CHECK(session->finishWeights(again.generation, skinning));
+    store.flush();
+    CHECK(std::filesystem::exists(dir.path / "shapes" / (id + ".weights")));
+  }
+  {
+    SessionStore store({dir.path});
+    const Session::State state = store.get(id)->state();
+    REQUIRE(state.skinning);
+    CHECK(state.skinning->weights == weights);
+    CHECK(state.handles.size() == 2);
+
+    // Clearing the handles removes the weights file.
+    store.get(id)->setHandles({});
+    store.flush();
+    CHECK_FALSE(std::filesystem::exists(dir.path / "shapes" / (id + ".weights")));
+  }
+  SessionStore store({dir.path});
+  CHECK(store.get(id)->state().handles.empty());
 }

@@ -1,0 +1,86 @@
+#pragma once
+/// Background jobs: work that takes longer than a request should, run on the
+/// registry's own threads (not the HTTP pool) and polled by id.
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "proto/json_text.h"
+#include "proto/skinning_codec.h"
+
+namespace deform::server {
+
+struct JobRegistryOptions {
+  /// Worker threads. One by default: the jobs (BBW) already use every core.
+  int workers = 1;
+  /// Finished jobs kept for polling; the oldest are forgotten past this.
+  std::size_t keepFinished = 1024;
+};
+
+/// What a poll sees of a job.
+struct JobSnapshot {
+  std::string id;
+  /// Running covers queued jobs too (with progress 0).
+  proto::JobStatus status = proto::JobStatus::Running;
+  /// Fraction done, in [0, 1]; 1 once done.
+  double progress = 0;
+  /// The work's result (Done).
+  proto::Json result;
+  /// The error body {"error": {...}} of what the work threw (Failed).
+  proto::Json error;
+};
+
+/// A queue of jobs and the threads that run them, first in first out.
+///
+/// Thread safety: every member function may be called concurrently.
+class JobRegistry {
+ public:
+  /// Reports the fraction done, in [0, 1]; may be called from any thread.
+  using Progress = std::function<void(double)>;
+  /// The job itself: returns its result, or throws (the exception becomes the
+  /// job's error through proto::describeError).
+  using Work = std::function<proto::Json(const Progress&)>;
+
+  explicit JobRegistry(JobRegistryOptions options = {});
+  /// Drops the queued jobs and waits for the running ones to finish.
+  ~JobRegistry();
+  JobRegistry(const JobRegistry&) = delete;
+  JobRegistry& operator=(const JobRegistry&) = delete;
+
+  /// Queues `work`; returns its id (128 random bits as 32 hex digits).
+  std::string submit(Work work);
+
+  /// The job's state, or nothing for an unknown (or forgotten) id.
+  std::optional<JobSnapshot> find(const std::string& id) const;
+
+  /// Jobs submitted since construction.
+  std::uint64_t submitted() const;
+
+ private:
+  struct Job;
+  void workerLoop();
+  void finish(const std::shared_ptr<Job>& job);
+
+  JobRegistryOptions options_;
+  mutable std::mutex mutex_;  // guards everything below
+  std::condition_variable wake_;
+  std::map<std::string, std::shared_ptr<Job>> jobs_;
+  std::deque<std::shared_ptr<Job>> queue_;
+  std::deque<std::string> finishedOrder_;
+  std::random_device random_;
+  std::uint64_t submitted_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> workers_;
+};
+
+}  // namespace deform::server
