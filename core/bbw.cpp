@@ -48,7 +48,8 @@ class ProjectedNewton {
     double kkt = 0;
   };
 
-  Outcome solve(Eigen::VectorXd& w, double tolerance, int maxSteps) const {
+  Outcome solve(Eigen::VectorXd& w, double tolerance, int maxSteps,
+                const std::function<bool()>& cancelled) const {
     Outcome out;
     const Eigen::Index n = w.size();
     w = w.cwiseMax(0.0).cwiseMin(1.0);
@@ -58,6 +59,7 @@ class ProjectedNewton {
     constexpr int kMaxHalvings = 30;
     std::vector<char> held(n);
     for (; out.passes < kMaxPasses && out.steps < maxSteps; ++out.passes) {
+      if (cancelled && cancelled()) break;
       out.kkt = residual(w, g);
       if (out.kkt <= tolerance) break;
       const double epsilon = std::min(1e-2, out.kkt);
@@ -243,7 +245,7 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     for (int j = 0; j < nh; ++j) {
       Eigen::VectorXd w = W.col(j);
       const Eigen::VectorXd c = C.col(j);
-      const auto outcome = ProjectedNewton(s, c).solve(w, options.tolerance, options.maxIterations);
+      const auto outcome = ProjectedNewton(s, c).solve(w, options.tolerance, options.maxIterations, options.cancelled);
       steps += outcome.steps;
       worst = std::max(worst, kktResidual(s, w, c));
       W.col(j) = w;
@@ -253,7 +255,9 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
         options.progress(0.1 + 0.9 * finished / nh);
       }
     }
+    if (options.cancelled && options.cancelled()) throw Cancelled();
     result.kktResidual = worst;
+    result.converged = worst <= options.tolerance;
     result.iterations = steps;
     for (int f = 0; f < nf; ++f) result.weights.row(s.freeVertex[f]) = W.row(f);
   }

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <functional>
+#include <stdexcept>
 
 #include "core/handles.h"
 #include "core/mesh.h"
@@ -21,6 +22,15 @@ struct BbwOptions {
   int maxIterations = 5000;
   /// Called now and then with the fraction done, in [0, 1]; may be empty.
   std::function<void(double)> progress;
+  /// Polled between solver passes; when it returns true the computation
+  /// stops early and boundedBiharmonicWeights throws Cancelled. May be empty.
+  std::function<bool()> cancelled;
+};
+
+/// Thrown when BbwOptions::cancelled asked to stop.
+class Cancelled : public std::runtime_error {
+ public:
+  Cancelled() : std::runtime_error("the weight computation was cancelled") {}
 };
 
 struct BbwResult {
@@ -32,6 +42,8 @@ struct BbwResult {
   /// |wᵢ − clamp(wᵢ − gᵢ / Qᵢᵢ, 0, 1)| with g = Q w the gradient.
   double kktResidual = 0;
   int iterations = 0;
+  /// Whether every handle's QP met the tolerance within the iteration limit.
+  bool converged = true;
   double milliseconds = 0;
 };
 

@@ -27,6 +27,8 @@ class LinearBlendSkinning {
   Eigen::MatrixX2d deform(const std::vector<Affine2>& transforms) const;
 
   int handleCount() const { return static_cast<int>(weights_.cols()); }
+  /// The #V×#H weights the blend was built from.
+  const Eigen::MatrixXd& weights() const { return weights_; }
 
  private:
   Eigen::MatrixX2d rest_;

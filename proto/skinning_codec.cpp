@@ -139,6 +139,7 @@ Json handlesJson(const std::vector<Handle>& handles) {
 Json weightsReportJson(const WeightsReport& report) {
   return {{"kkt_residual", report.kktResidual},
           {"iterations", report.iterations},
+          {"converged", report.converged},
           {"milliseconds", report.milliseconds}};
 }
 

@@ -49,6 +49,8 @@ struct WeightsReport {
   /// Largest KKT violation of the QPs, in weight units.
   double kktResidual = 0;
   int iterations = 0;
+  /// Whether the QPs met their tolerance within the iteration limit.
+  bool converged = true;
   /// Wall time of the computation.
   double milliseconds = 0;
 };
@@ -56,7 +58,7 @@ struct WeightsReport {
 /// `[{"type", "vertices", "rest_from", "rest_to"}, ...]`.
 Json handlesJson(const std::vector<Handle>& handles);
 
-/// `{"kkt_residual", "iterations", "milliseconds"}`.
+/// `{"kkt_residual", "iterations", "converged", "milliseconds"}`.
 Json weightsReportJson(const WeightsReport& report);
 
 /// The 200 answer of `PUT /v1/shapes/{id}/handles`, and a finished job's

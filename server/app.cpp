@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "core/bbw.h"
 #include "core/errors.h"
 #include "core/handles.h"
 #include "core/heatmap.h"
@@ -324,14 +325,21 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
   };
   // A queued job whose handle set was replaced has nothing left to do.
   if (!session->handlesCurrent(generation)) throw superseded();
+  const auto deleted = [&] { return store_->find(session->id()) != session; };
+  // Stop early once the result could no longer be used.
+  const auto cancelled = [&] { return !session->handlesCurrent(generation) || deleted(); };
   std::shared_ptr<const Skinning> skinning;
   try {
-    skinning = computeSkinning(session->mesh(), std::move(handles), progress);
+    skinning = computeSkinning(session->mesh(), std::move(handles), cancelled, progress);
+  } catch (const Cancelled&) {
+    if (deleted())
+      throw proto::notFound("the shape " + session->id() + " was deleted while its weights were computed");
+    throw superseded();
   } catch (...) {
     session->failWeights(generation);
     throw;
   }
-  if (store_->find(session->id()) != session)
+  if (deleted())
     throw proto::notFound("the shape " + session->id() +
                           " was deleted while its weights were computed");
   if (!session->finishWeights(generation, skinning)) throw superseded();

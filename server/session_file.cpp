@@ -102,6 +102,7 @@ SessionRecord decodeSessionFile(const std::string& text) {
     stored.checksum = weights->at("checksum").get<std::string>();
     stored.report.kktResidual = weights->at("kkt_residual").get<double>();
     stored.report.iterations = weights->at("iterations").get<int>();
+    stored.report.converged = weights->value("converged", true);
     stored.report.milliseconds = weights->at("milliseconds").get<double>();
     record.weights = std::move(stored);
   }

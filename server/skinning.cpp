@@ -14,11 +14,14 @@ Skinning::Skinning(const Mesh2& rest, std::vector<Handle> handles, Eigen::Matrix
       blend(rest.vertices, this->weights) {}
 
 std::shared_ptr<const Skinning> computeSkinning(const Mesh2& mesh, std::vector<Handle> handles,
+                                                const std::function<bool()>& cancelled,
                                                 const std::function<void(double)>& progress) {
   BbwOptions options;
   options.progress = progress;
+  options.cancelled = cancelled;
   BbwResult result = boundedBiharmonicWeights(mesh, handles, options);
-  const proto::WeightsReport report{result.kktResidual, result.iterations, result.milliseconds};
+  const proto::WeightsReport report{result.kktResidual, result.iterations, result.converged,
+                                    result.milliseconds};
   return std::make_shared<const Skinning>(mesh, std::move(handles), std::move(result.weights),
                                           report);
 }

@@ -39,6 +39,7 @@ struct Skinning {
 /// @param progress  called with the fraction done in [0, 1] (may be empty)
 /// @throws NumericalFailure when the system cannot be factored
 std::shared_ptr<const Skinning> computeSkinning(const Mesh2& mesh, std::vector<Handle> handles,
+                                                const std::function<bool()>& cancelled,
                                                 const std::function<void(double)>& progress);
 
 /// Whether two handles are the same: type, vertices and rest ends.

@@ -134,3 +134,14 @@ TEST_CASE("Bounded biharmonic weights report their progress and reject bad handl
   std::vector<Handle> overlapping = {handles[0], handles[0]};
   CHECK_THROWS_AS(boundedBiharmonicWeights(m, overlapping), InvalidInput);
 }
+
+TEST_CASE("A weight computation asked to stop throws Cancelled and reports no weights", "[bbw]") {
+  Mesh2 m = makeGrid(21, 11, 0, 0, 4, 2);
+  const MeshReport report = validateMesh(m);
+  const auto handles = resolveHandles(m, report, {point(0, 1), point(4, 1)});
+  BbwOptions options;
+  options.cancelled = [] { return true; };
+  CHECK_THROWS_AS(boundedBiharmonicWeights(m, handles, options), Cancelled);
+  options.cancelled = [] { return false; };
+  CHECK(boundedBiharmonicWeights(m, handles, options).converged);
+}

@@ -173,7 +173,7 @@ TEST_CASE("Session files round-trip handles and their weights record", "[store][
   bone.vertices = {0, 1, 2};
   bone.restFrom = Eigen::Vector2d(0.1, 0.2);
   bone.restTo = Eigen::Vector2d(1.0 / 3, 0.5);
-  const WeightsRecord weights{"0123456789abcdef", {1e-7, 40, 12.5}};
+  const WeightsRecord weights{"0123456789abcdef", {1e-7, 40, false, 12.5}};
   const SessionRecord record = decodeSessionFile(encodeSessionFile(
       "0123456789abcdef0123456789abcdef", "n", mesh, {}, mesh.vertices, false, {bone}, &weights));
   REQUIRE(record.handles.size() == 1);
@@ -182,6 +182,7 @@ TEST_CASE("Session files round-trip handles and their weights record", "[store][
   CHECK(record.weights->checksum == weights.checksum);
   CHECK(record.weights->report.iterations == 40);
   CHECK(record.weights->report.milliseconds == 12.5);
+  CHECK_FALSE(record.weights->report.converged);
 
   // Files from before skinning have neither.
   const SessionRecord old = decodeSessionFile(
@@ -217,7 +218,7 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
         {HandleSpec{HandleType::Point, 0, {}}, HandleSpec{HandleType::Point, 26, {}}});
     const auto first = session->setHandles(handles);
     CHECK_THROWS_AS(session->skinning(), proto::ApiError);  // pending
-    const auto skinning = computeSkinning(session->mesh(), handles, {});
+    const auto skinning = computeSkinning(session->mesh(), handles, {}, {});
     weights = skinning->weights;
     // Another handle set came meanwhile: these weights are not for it.
     session->setHandles({handles[0]});

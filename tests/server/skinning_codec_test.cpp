@@ -153,14 +153,14 @@ TEST_CASE("Heat-map options come from the query with checked ranges", "[proto][s
 
 TEST_CASE("Skinning responses use the contract's field names", "[proto][skinning]") {
   const std::vector<Handle> handles = {pointHandle(1, 2), boneHandle({0, 0}, {3, 0})};
-  const Json response = handlesResponse(handles, {1e-7, 12, 3.5});
+  const Json response = handlesResponse(handles, {1e-7, 12, true, 3.5});
   CHECK(
       response["handles"][0] ==
       Json::parse(
           R"({"type": "point", "vertices": [0], "rest_from": [1.0, 2.0], "rest_to": [1.0, 2.0]})"));
   CHECK(response["handles"][1]["type"] == "bone");
   CHECK(response["weights"] ==
-        Json::parse(R"({"kkt_residual": 1e-7, "iterations": 12, "milliseconds": 3.5})"));
+        Json::parse(R"({"kkt_residual": 1e-7, "iterations": 12, "converged": true, "milliseconds": 3.5})"));
 
   const Json done = jobResponse("j", JobStatus::Done, 1, &response, nullptr);
   CHECK(done["status"] == "done");
