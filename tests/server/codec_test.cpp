@@ -9,6 +9,7 @@
 #include "core/errors.h"
 #include "core/shapes.h"
 #include "proto/binary.h"
+#include "proto_test_support.h"
 #include "proto/documents.h"
 #include "proto/errors.h"
 
@@ -17,19 +18,8 @@ using namespace deform::proto;
 
 namespace {
 
-/// Runs f, which must throw ApiError; returns it.
-template <class F>
-ApiError apiErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const ApiError& e) {
-    return e;
-  }
-  FAIL("no ApiError thrown");
-  return ApiError(0, "", "");
-}
-
-std::string fieldOf(const ApiError& e) { return e.field.value_or("<none>"); }
+using test::apiErrorOf;
+using test::fieldOf;
 
 }  // namespace
 

@@ -37,16 +37,6 @@ Json triangleMesh(Json vertices, Json triangles) {
   return {{"mesh", {{"vertices", std::move(vertices)}, {"triangles", std::move(triangles)}}}};
 }
 
-void expectError(const Reply& reply, int status, const std::string& code,
-                 const std::string& field) {
-  INFO("body: " << reply.body);
-  CHECK(reply.status == status);
-  CHECK(reply.header("Content-Type") == "application/json");
-  CHECK(reply.errorCode() == code);
-  CHECK(reply.errorField() == field);
-  CHECK_FALSE(reply.json()["error"]["message"].get<std::string>().empty());
-}
-
 }  // namespace
 
 TEST_CASE("Malformed JSON is a 400 naming the body", "[http][errors]") {

@@ -33,16 +33,6 @@ struct ServerWithBystander {
   std::string bystander;
 };
 
-void expectError(const Reply& reply, int status, const std::string& code,
-                 const std::string& field) {
-  INFO("body: " << reply.body);
-  CHECK(reply.status == status);
-  CHECK(reply.header("Content-Type") == "application/json");
-  CHECK(reply.errorCode() == code);
-  CHECK(reply.errorField() == field);
-  CHECK_FALSE(reply.json()["error"]["message"].get<std::string>().empty());
-}
-
 Json point(double x, double y) { return {{"type", "point"}, {"point", {x, y}}}; }
 Json bone(double x0, double y0, double x1, double y1) {
   return {{"type", "bone"}, {"from", {x0, y0}}, {"to", {x1, y1}}};

@@ -356,4 +356,13 @@ void JobGate::open() {
   promise_.set_value();
 }
 
+void expectError(const Reply& reply, int status, const std::string& code, const std::string& field) {
+  INFO("body: " << reply.body);
+  CHECK(reply.status == status);
+  CHECK(reply.header("Content-Type") == "application/json");
+  CHECK(reply.errorCode() == code);
+  CHECK(reply.errorField() == field);
+  CHECK_FALSE(reply.json()["error"]["message"].get<std::string>().empty());
+}
+
 }  // namespace deform::test

@@ -155,6 +155,10 @@ Json waitForJob(ApiClient& client, const std::string& job, std::vector<double>* 
 /// are computed).
 Json setHandles(ApiClient& client, const std::string& id, const Json& body);
 
+/// Checks that a reply is the error shape with this status, code and field
+/// (a JSON pointer) and a non-empty message.
+void expectError(const Reply& reply, int status, const std::string& code, const std::string& field);
+
 /// Holds the app's (single) job worker busy until open() or destruction, so
 /// that jobs submitted meanwhile stay queued. Declare it after the
 /// TestServer: it must open before the server goes.

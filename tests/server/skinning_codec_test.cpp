@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "proto/binary.h"
+#include "proto_test_support.h"
 #include "proto/codec.h"
 
 using namespace deform;
@@ -13,18 +14,8 @@ using namespace deform::proto;
 
 namespace {
 
-template <class F>
-ApiError apiErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const ApiError& e) {
-    return e;
-  }
-  FAIL("no ApiError thrown");
-  return ApiError(0, "", "");
-}
-
-std::string fieldOf(const ApiError& e) { return e.field.value_or("<none>"); }
+using test::apiErrorOf;
+using test::fieldOf;
 
 Handle pointHandle(double x, double y) {
   Handle handle;
