@@ -46,15 +46,22 @@ apt_install() {
 
 install_build() { apt_install "${PACKAGES[@]}"; }
 
-# Node.js for the protocol validators; the machine's own node is used when present.
-install_test() {
-  if ! command -v node >/dev/null || ! command -v npm >/dev/null; then apt_install nodejs npm; fi
-  local dir="$ROOT/tests/schema"
-  # Reinstall only when the lock file changed since the last install.
+# Installs a test folder's npm packages when its lock file changed since the last install.
+npm_install() {
+  local dir="$ROOT/$1"
   if [ ! -f "$dir/node_modules/.package-lock.json" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules/.package-lock.json" ]; then
-    log "installing npm test tools"
+    log "installing the npm test tools of $1"
     (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
   fi
+}
+
+# Test tools: Node.js for the protocol validators and the browser tests (the
+# machine's own node is used when present), Debian's Chromium for the page.
+install_test() {
+  if ! command -v node >/dev/null || ! command -v npm >/dev/null; then apt_install nodejs npm; fi
+  apt_install chromium
+  npm_install tests/schema
+  npm_install tests/web
 }
 
 # Configures and builds the given targets (all when none are given).

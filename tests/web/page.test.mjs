@@ -1,0 +1,252 @@
+// Drives the page served from web/ in Debian's chromium: loads the sample,
+// pins and drags it under ARAP, switches to LBS, uploads meshes and checks
+// that a server error reaches the page.
+//
+// Environment: DEFORM_SERVER (the deform-server binary), DEFORM_WEB_DIR (the
+// web/ folder), DEFORM_SCREENSHOT_DIR (where screenshots go; a temp folder
+// by default), CHROMIUM (default /usr/bin/chromium).
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import { mkdtempSync, mkdirSync, writeFileSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import net from 'node:net';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const serverBinary = process.env.DEFORM_SERVER || path.resolve(here, '../../build/server/deform-server');
+const webDir = process.env.DEFORM_WEB_DIR || path.resolve(here, '../../web');
+const shotDir = process.env.DEFORM_SCREENSHOT_DIR || mkdtempSync(path.join(tmpdir(), 'deform-shots-'));
+const BACKGROUND = [247, 247, 244]; // COLORS.background in web/view.js
+const MOVED = 10;                   // mesh units a dragged shape must move, at least
+
+const tmp = mkdtempSync(path.join(tmpdir(), 'deform-web-'));
+let server;
+let baseUrl;
+let context;
+let page;
+let sampleId;
+let restVertices;
+let arapVertices;
+const consoleErrors = [];
+
+function freePort() {
+  return new Promise((resolve, reject) => {
+    const s = net.createServer();
+    s.once('error', reject);
+    s.listen(0, '127.0.0.1', () => {
+      const { port } = s.address();
+      s.close(() => resolve(port));
+    });
+  });
+}
+
+async function waitForServer(url, ms) {
+  const deadline = Date.now() + ms;
+  for (;;) {
+    try {
+      if ((await fetch(url + '/healthz')).ok) return;
+    } catch {
+      // not listening yet
+    }
+    if (Date.now() > deadline) throw new Error(`deform-server did not answer at ${url} within ${ms} ms`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+}
+
+const shot = (name) => page.screenshot({ path: path.join(shotDir, `${name}.png`), fullPage: true });
+
+/// Waits until the page has no request pending and has received a pose after `updates`.
+async function settle(updates) {
+  await page.waitForFunction((n) => window.deformPage.idle && window.deformPage.updates > n, updates);
+}
+
+const updates = () => page.evaluate(() => window.deformPage.updates);
+const vertices = () => page.evaluate(() => window.deformPage.vertices);
+
+/// A mesh point (mesh units) → page coordinates for the mouse.
+async function pagePoint(p) {
+  return page.evaluate((q) => {
+    const [x, y] = window.deformPage.toScreen(q);
+    const r = document.getElementById('canvas').getBoundingClientRect();
+    return [r.left + x, r.top + y];
+  }, p);
+}
+
+/// Number of canvas pixels that differ from the background, and a digest of all pixels.
+async function canvasPixels() {
+  return page.evaluate((bg) => {
+    const c = document.getElementById('canvas');
+    const data = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let painted = 0;
+    let hash = 0;
+    for (let i = 0; i < data.length; i += 4) {
+      if (Math.abs(data[i] - bg[0]) + Math.abs(data[i + 1] - bg[1]) + Math.abs(data[i + 2] - bg[2]) > 30) painted++;
+      hash = (hash * 31 + data[i] * 7 + data[i + 1] * 3 + data[i + 2]) >>> 0;
+    }
+    return { painted, hash };
+  }, BACKGROUND);
+}
+
+function maxDistance(a, b) {
+  assert.equal(a.length, b.length);
+  return a.reduce((m, p, i) => Math.max(m, Math.hypot(p[0] - b[i][0], p[1] - b[i][1])), 0);
+}
+
+before(async () => {
+  mkdirSync(shotDir, { recursive: true });
+  const port = await freePort();
+  baseUrl = `http://127.0.0.1:${port}`;
+  server = spawn(serverBinary, ['--host', '127.0.0.1', '--port', String(port),
+                                '--data-dir', path.join(tmp, 'data'), '--web-dir', webDir],
+                 { stdio: ['ignore', 'ignore', 'inherit'] });
+  await waitForServer(baseUrl, 15000);
+
+  context = await chromium.launchPersistentContext(path.join(tmp, 'profile'), {
+    executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+    headless: true,
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+           '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+    viewport: { width: 1000, height: 900 },
+  });
+  page = context.pages()[0] || (await context.newPage());
+  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
+  page.on('pageerror', (e) => consoleErrors.push(String(e)));
+  console.log(`screenshots in ${shotDir}`);
+});
+
+after(async () => {
+  if (context) await context.close();
+  if (server && server.exitCode === null) {
+    const exited = new Promise((resolve) => server.once('exit', resolve));
+    server.kill('SIGTERM');
+    await exited; // it may still be writing to its data folder
+  }
+  rmSync(tmp, { recursive: true, force: true });
+});
+
+test('the page loads with the sample drawn and no console errors', async () => {
+  await page.goto(baseUrl + '/');
+  await page.waitForFunction(() => window.deformPage && window.deformPage.shapeId && window.deformPage.idle);
+  const shapes = (await (await fetch(baseUrl + '/v1/shapes')).json()).shapes;
+  sampleId = shapes.find((s) => s.name === 'sample-bar').id;
+  assert.equal(await page.evaluate(() => window.deformPage.shapeId), sampleId);
+  assert.equal(await page.inputValue('#shape'), sampleId);
+  restVertices = await vertices();
+  const { painted } = await canvasPixels();
+  assert.ok(painted > 1000, `the canvas shows the sample (${painted} painted pixels)`);
+  await shot('01-sample');
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('two pins and a drag deform the sample under ARAP', async () => {
+  const before = await canvasPixels();
+  let n = await updates();
+  await page.mouse.click(...(await pagePoint([210, 300])));
+  await settle(n);
+  n = await updates();
+  await page.mouse.click(...(await pagePoint([590, 300])));
+  await settle(n);
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 2);
+  await shot('02-two-pins');
+
+  n = await updates();
+  await page.mouse.move(...(await pagePoint([590, 300])));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([590, 180])), { steps: 20 });
+  await page.mouse.up();
+  await settle(n);
+  arapVertices = await vertices();
+  assert.ok(maxDistance(arapVertices, restVertices) > MOVED, 'the drag moved the vertices');
+
+  // The page shows the session's pose as the server stores it.
+  const session = await (await fetch(`${baseUrl}/v1/shapes/${sampleId}`)).json();
+  assert.ok(maxDistance(session.pose, arapVertices) < 1e-9, 'the page shows the server pose');
+  const after = await canvasPixels();
+  assert.notEqual(after.hash, before.hash, 'the drawn pixels changed');
+  assert.match(await page.textContent('#status'), /server [0-9.]+ ms · round trip [0-9.]+ ms/);
+  await shot('03-arap-drag');
+});
+
+test('switching the method to LBS re-runs the drag with a different result', async () => {
+  const n = await updates();
+  await page.selectOption('#method', 'lbs');
+  await settle(n);
+  const lbs = await vertices();
+  assert.ok(maxDistance(lbs, restVertices) > MOVED, 'LBS also deforms');
+  assert.ok(maxDistance(lbs, arapVertices) > 1, 'LBS differs from ARAP');
+  assert.match(await page.textContent('#status'), /^LBS/);
+
+  await page.click('#weights-show');
+  await page.waitForFunction(() => {
+    const img = document.getElementById('weights-img');
+    return !img.hidden && img.complete && img.naturalWidth > 0;
+  });
+  await shot('04-lbs-weights');
+});
+
+test('undo brings back the pins before the drag', async () => {
+  const n = await updates();
+  await page.focus('#canvas');
+  await page.keyboard.press('Control+z');
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), restVertices) < 1e-6, 'LBS with resting handles is the rest shape');
+  const m = await updates();
+  await page.click('#redo');
+  await settle(m);
+  assert.ok(maxDistance(await vertices(), restVertices) > MOVED, 'redo drags again');
+});
+
+test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
+  // A 4×2 strip of squares, two triangles each, in pixel units.
+  const lines = [];
+  for (let j = 0; j <= 2; j++) for (let i = 0; i <= 4; i++) lines.push(`v ${i * 50} ${j * 50}`);
+  for (let j = 0; j < 2; j++) {
+    for (let i = 0; i < 4; i++) {
+      const a = j * 5 + i + 1;
+      lines.push(`f ${a} ${a + 1} ${a + 6}`, `f ${a} ${a + 6} ${a + 5}`);
+    }
+  }
+  const file = path.join(tmp, 'strip.obj');
+  writeFileSync(file, lines.join('\n') + '\n');
+  await page.setInputFiles('#file', file);
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, sampleId);
+  assert.equal((await vertices()).length, 15);
+  assert.equal(await page.isVisible('#weights-img'), false, 'the previous shape\'s heat map is gone');
+  assert.match(await page.textContent('#shape'), /strip/);
+  const { painted } = await canvasPixels();
+  assert.ok(painted > 1000, `the strip is drawn (${painted} painted pixels)`);
+  await page.check('#wireframe');
+  await shot('05-uploaded-obj');
+});
+
+test('a server error is shown on the page', async () => {
+  const bad = 'v 0 0\nv 1 0\nf 1 2 3\n';
+  const expected = await (await fetch(baseUrl + '/v1/shapes', {
+    method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify({ obj: bad }),
+  })).json();
+  const file = path.join(tmp, 'broken.obj');
+  writeFileSync(file, bad);
+  const before = consoleErrors.length;
+  await page.setInputFiles('#file', file);
+  const alert = page.locator('[role="alert"]');
+  await alert.waitFor({ state: 'visible' });
+  assert.ok((await alert.textContent()).includes(expected.error.message),
+            `the alert carries the server's message "${expected.error.message}"`);
+  await shot('06-server-error');
+  // The browser logs the failed request itself; nothing else may be logged.
+  const unexpected = consoleErrors.slice(before).filter((t) => !/status of 422/.test(t));
+  assert.deepEqual(unexpected, []);
+});
+
+test('the page fits a 360 px wide window', async () => {
+  await page.setViewportSize({ width: 360, height: 800 });
+  await page.waitForTimeout(100); // let the canvas observe its new size and redraw
+  const width = await page.evaluate(() => document.documentElement.scrollWidth);
+  assert.ok(width <= 360, `no horizontal scrolling (${width} px wide)`);
+  const { painted } = await canvasPixels();
+  assert.ok(painted > 100, 'the shape is still drawn');
+  await shot('07-narrow');
+});

@@ -1,0 +1,59 @@
+// Thin client for the deform-server HTTP API (see proto/openapi.json).
+// Every failure becomes an ApiError carrying the server's {code, message, field}.
+
+export class ApiError extends Error {
+  constructor(status, code, message, field) {
+    super(message);
+    this.name = 'ApiError';
+    this.status = status;
+    this.code = code;
+    this.field = field;
+  }
+}
+
+async function errorFrom(response) {
+  let body = null;
+  try {
+    body = await response.json();
+  } catch {
+    // Not the JSON error shape (e.g. a proxy's HTML page): fall back to the status line.
+  }
+  const e = body && body.error;
+  if (e && typeof e.message === 'string') return new ApiError(response.status, e.code, e.message, e.field);
+  return new ApiError(response.status, 'http_' + response.status, `${response.status} ${response.statusText}`.trim());
+}
+
+/// Sends one request; resolves to {status, body} with the parsed JSON body, rejects with ApiError.
+export async function request(method, path, body) {
+  const init = { method, headers: { Accept: 'application/json' } };
+  if (body !== undefined) {
+    init.headers['Content-Type'] = 'application/json';
+    init.body = JSON.stringify(body);
+  }
+  let response;
+  try {
+    response = await fetch(path, init);
+  } catch (err) {
+    throw new ApiError(0, 'network', `The server could not be reached (${err.message}).`);
+  }
+  if (!response.ok) throw await errorFrom(response);
+  return { status: response.status, body: response.status === 204 ? null : await response.json() };
+}
+
+const shapePath = (id) => `/v1/shapes/${encodeURIComponent(id)}`;
+
+export const listShapes = async () => (await request('GET', '/v1/shapes')).body.shapes;
+export const getShape = async (id) => (await request('GET', shapePath(id))).body;
+export const createShape = async (payload) => (await request('POST', '/v1/shapes', payload)).body;
+export const setPins = async (id, pins) => (await request('PUT', shapePath(id) + '/pins', { pins })).body;
+export const deform = async (id, payload) => (await request('POST', shapePath(id) + '/deform', payload)).body;
+/// Resolves to {status: 200, body: handles response} or {status: 202, body: {job}}.
+export const setHandles = (id, handles) => request('PUT', shapePath(id) + '/handles', { handles });
+export const getJob = async (jobId) => (await request('GET', `/v1/jobs/${encodeURIComponent(jobId)}`)).body;
+
+/// Fetches handle j's weight heat map; resolves to a Blob (image/png).
+export async function weightsImage(id, j, width) {
+  const response = await fetch(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`);
+  if (!response.ok) throw await errorFrom(response);
+  return response.blob();
+}
