@@ -29,3 +29,12 @@ target_include_directories(deform_image PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_image PUBLIC cxx_std_17)
 target_link_libraries(deform_image PUBLIC deform_core PRIVATE PkgConfig::OIIO deform_warnings)
 set_target_properties(deform_image PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# Cut-outs: outlines traced from pictures, meshed with CGAL's Delaunay mesher
+# (GPL-3.0-or-later; CGAL is included only by cgal_mesher.cpp).
+find_package(CGAL 5.5 REQUIRED)
+add_library(deform_cutout STATIC cutout.cpp cgal_mesher.cpp)
+target_include_directories(deform_cutout PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(deform_cutout PUBLIC cxx_std_17)
+target_link_libraries(deform_cutout PUBLIC deform_core PRIVATE CGAL::CGAL deform_warnings)
+set_target_properties(deform_cutout PROPERTIES POSITION_INDEPENDENT_CODE ON)
