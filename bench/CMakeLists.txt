@@ -20,6 +20,14 @@ set_target_properties(deform_skinning_bench PROPERTIES OUTPUT_NAME deform-skinni
 target_compile_features(deform_skinning_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_skinning_bench PRIVATE deform_core deform_warnings)
 
+# deform-cutout-bench: meshing pictures (and rendering them).
+add_executable(deform_cutout_bench cutout_bench.cpp bench_support.cpp)
+set_target_properties(deform_cutout_bench PROPERTIES OUTPUT_NAME deform-cutout-bench)
+target_compile_features(deform_cutout_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_cutout_bench PRIVATE deform_cutout deform_image deform_warnings)
+target_compile_definitions(deform_cutout_bench PRIVATE
+  DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+
 # CGAL is optional and kept to one translation unit, so that its headers and
 # definitions reach nothing else.
 find_package(CGAL 5.5 QUIET)

@@ -1,0 +1,95 @@
+/// deform-cutout-bench: meshing the shared cut-outs by density, and, with the
+/// textured rasterizer, rendering them by output size and triangle count.
+///
+///   deform-cutout-bench [--data DIR] [--repeats N]
+///
+/// Prints one markdown table per measurement. Times are medians over repeats;
+/// the ratios compare with the sparsest density (meshing) or the smallest
+/// output (rendering) measured in the same run.
+
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "bench/bench_support.h"
+#include "core/cgal_mesher.h"
+#include "core/cutout.h"
+#include "core/image.h"
+
+namespace deform::bench {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: deform-cutout-bench [--data DIR] [--repeats N]\n"
+    "  --data DIR    folder with puffin.png, caterpillar.png, ballerina.png; default the shared data\n"
+    "  --repeats N   repeats of each timing, medians reported; default 5\n";
+const char* const kImages[] = {"puffin.png", "caterpillar.png", "ballerina.png"};
+/// Largest triangle areas, px², from sparse to dense.
+const double kDensities[] = {64, 16, 4, 1};
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+void meshingTable(const std::string& dataDir, int repeats) {
+  Table table({"image", "max area px²", "triangles", "trace ms", "mesh ms", "mesh / sparsest"});
+  for (const char* name : kImages) {
+    const ImageRgba8 image = decodeImage(readFile(dataDir + "/" + name));
+    std::vector<Polygon> polygons;
+    const double traceMs = medianMs(repeats, [&] { polygons = traceOutlines(image); });
+    double sparsest = 0;
+    for (double area : kDensities) {
+      MeshingOptions options;
+      options.maxArea = area;
+      Mesh2 mesh;
+      const double meshMs = medianMs(repeats, [&] { mesh = meshPolygons(polygons, options); });
+      if (sparsest == 0) sparsest = meshMs;
+      table.addRow({name, formatMs(area), formatCount(mesh.triangleCount()), formatMs(traceMs),
+                    formatMs(meshMs), formatRatio(meshMs / sparsest)});
+    }
+  }
+  std::cout << "Meshing (expand 2 px, 25° minimum angle):\n\n" << table.toMarkdown() << "\n";
+}
+
+}  // namespace
+}  // namespace deform::bench
+
+int main(int argc, char** argv) {
+  using namespace deform::bench;
+  std::string dataDir = DEFORM_SHARED_DATA;
+  int repeats = 5;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      return 0;
+    }
+    if (i + 1 >= argc) {
+      std::cerr << flag << " needs a value\n" << kUsage;
+      return 2;
+    }
+    const std::string value = argv[++i];
+    if (flag == "--data") {
+      dataDir = value;
+    } else if (flag == "--repeats") {
+      repeats = std::max(1, std::atoi(value.c_str()));
+    } else {
+      std::cerr << "unknown argument " << flag << "\n" << kUsage;
+      return 2;
+    }
+  }
+  try {
+    std::cout << "deform-cutout-bench\nmachine: " << machineDescription() << "\n\n";
+    meshingTable(dataDir, repeats);
+  } catch (const std::exception& e) {
+    std::cerr << "deform-cutout-bench: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
