@@ -11,6 +11,7 @@ add_library(deform_core STATIC
   mesh.cpp
   mesh_io.cpp
   pins.cpp
+  raster.cpp
   shapes.cpp
   spd_solver.cpp
 )

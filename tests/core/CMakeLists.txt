@@ -19,6 +19,7 @@ target_compile_definitions(core_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOUR
 add_executable(core_image_tests
   heatmap_test.cpp
   image_test.cpp
+  raster_test.cpp
 )
 target_link_libraries(core_image_tests PRIVATE deform_image Catch2::Catch2WithMain deform_warnings)
 catch_discover_tests(core_image_tests TEST_PREFIX "core image: ")
