@@ -7,6 +7,7 @@
 /// the ratios compare with the sparsest density (meshing) or the smallest
 /// output (rendering) measured in the same run.
 
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -17,6 +18,7 @@
 #include "core/cgal_mesher.h"
 #include "core/cutout.h"
 #include "core/image.h"
+#include "core/raster.h"
 
 namespace deform::bench {
 namespace {
@@ -57,6 +59,38 @@ void meshingTable(const std::string& dataDir, int repeats) {
   std::cout << "Meshing (expand 2 px, 25° minimum angle):\n\n" << table.toMarkdown() << "\n";
 }
 
+/// Rendering the puffin, turned 30° about its centre, textured, by output
+/// size and triangle count; PNG encoding timed apart (zlib level 6).
+void renderingTable(const std::string& dataDir, int repeats) {
+  const ImageRgba8 image = decodeImage(readFile(dataDir + "/puffin.png"));
+  const std::vector<Polygon> polygons = traceOutlines(image);
+  Table table({"triangles", "output px", "render ms", "PNG encode ms", "total ms", "render / smallest"});
+  for (double area : {16.0, 1.0}) {
+    MeshingOptions meshing;
+    meshing.maxArea = area;
+    const Mesh2 mesh = meshPolygons(polygons, meshing);
+    const Eigen::Vector2d centre(image.width / 2.0, image.height / 2.0);
+    const double angle = 30 * M_PI / 180;
+    Eigen::Matrix2d R;
+    R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+    const Eigen::MatrixX2d pose = ((mesh.vertices.rowwise() - centre.transpose()) * R.transpose()).rowwise() +
+                                  centre.transpose();
+    double smallest = 0;
+    for (int side : {256, 1024, 2048}) {
+      RenderOptions options;
+      options.width = options.height = side;
+      ImageRgba8 picture;
+      const double renderMs = medianMs(repeats, [&] { picture = renderTextured(mesh, pose, &image, options); });
+      std::vector<std::uint8_t> png;
+      const double encodeMs = medianMs(repeats, [&] { png = encodePng(picture); });
+      if (smallest == 0) smallest = renderMs;
+      table.addRow({formatCount(mesh.triangleCount()), std::to_string(side) + "²", formatMs(renderMs),
+                    formatMs(encodeMs), formatMs(renderMs + encodeMs), formatRatio(renderMs / smallest)});
+    }
+  }
+  std::cout << "Rendering (puffin turned 30°, textured, fit viewport):\n\n" << table.toMarkdown() << "\n";
+}
+
 }  // namespace
 }  // namespace deform::bench
 
@@ -87,6 +121,7 @@ int main(int argc, char** argv) {
   try {
     std::cout << "deform-cutout-bench\nmachine: " << machineDescription() << "\n\n";
     meshingTable(dataDir, repeats);
+    renderingTable(dataDir, repeats);
   } catch (const std::exception& e) {
     std::cerr << "deform-cutout-bench: " << e.what() << "\n";
     return 1;
