@@ -4,14 +4,28 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <numeric>
 #include <string>
 #include <utility>
 
 #include "core/errors.h"
+#include "core/raster_support.h"
 
 namespace deform {
 
 namespace {
+
+using raster::bucketByRow;
+using raster::edgeFunction;
+using raster::RowBuckets;
+using raster::segmentDistance;
+
+/// 0, 1, …, n − 1: every item, in index order.
+std::vector<int> allIndices(int n) {
+  std::vector<int> indices(n);
+  std::iota(indices.begin(), indices.end(), 0);
+  return indices;
+}
 
 /// The viridis colour map [van der Walt, Smith & Firing 2015, matplotlib's
 /// `_viridis_data`, CC0] as 256 sRGB byte triples, index 0 for the low end.
@@ -195,51 +209,6 @@ std::string formatTick(double value) {
 // ---------------------------------------------------------------------------
 // Rasterization.
 
-/// Indices of items grouped by the pixel rows they touch (compressed rows):
-/// the items of row j are items[start[j] .. start[j+1]).
-struct RowBuckets {
-  std::vector<int> start;
-  std::vector<int> items;
-};
-
-/// `rowsOf(k)` gives the inclusive row range item k touches (may be empty or
-/// outside [0, rows)). O(#items + total rows touched).
-template <class RowsOf>
-RowBuckets bucketByRow(int rows, int itemCount, const RowsOf& rowsOf) {
-  RowBuckets buckets;
-  buckets.start.assign(rows + 1, 0);
-  const auto clamped = [&](int k) {
-    auto [first, last] = rowsOf(k);
-    return std::pair<int, int>(std::max(first, 0), std::min(last, rows - 1));
-  };
-  for (int k = 0; k < itemCount; ++k) {
-    const auto [first, last] = clamped(k);
-    for (int j = first; j <= last; ++j) ++buckets.start[j + 1];
-  }
-  for (int j = 0; j < rows; ++j) buckets.start[j + 1] += buckets.start[j];
-  buckets.items.resize(buckets.start[rows]);
-  std::vector<int> next(buckets.start.begin(), buckets.start.end() - 1);
-  for (int k = 0; k < itemCount; ++k) {
-    const auto [first, last] = clamped(k);
-    for (int j = first; j <= last; ++j) buckets.items[next[j]++] = k;
-  }
-  return buckets;
-}
-
-/// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
-double edgeFunction(const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
-  return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
-}
-
-/// Distance from p to the segment [a, b].
-double segmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                       const Eigen::Vector2d& b) {
-  const Eigen::Vector2d d = b - a;
-  const double length2 = d.squaredNorm();
-  const double t = length2 > 0 ? std::clamp((p - a).dot(d) / length2, 0.0, 1.0) : 0.0;
-  return (a + t * d - p).norm();
-}
-
 /// Each edge of the triangles once, as (smaller, larger) vertex index, grouped
 /// by the smaller one. O(#F + #V).
 std::vector<std::pair<int, int>> uniqueEdges(const Mesh2& mesh) {
@@ -304,17 +273,7 @@ void validate(const Mesh2& mesh, const Eigen::VectorXd& values, const HeatmapOpt
     if (!options.markers[k].allFinite())
       throw InvalidInput("marker " + std::to_string(k) + " is not finite",
                          "markers/" + std::to_string(k));
-  if (mesh.triangleCount() == 0) throw InvalidInput("the mesh has no triangles", "mesh");
-  for (int t = 0; t < mesh.triangleCount(); ++t)
-    for (int k = 0; k < 3; ++k) {
-      const int v = mesh.triangles(t, k);
-      if (v < 0 || v >= vertexCount)
-        throw InvalidInput("vertex index " + std::to_string(v) + " is out of range",
-                           "mesh/triangles/" + std::to_string(t) + "/" + std::to_string(k));
-      if (!mesh.vertices.row(v).allFinite())
-        throw InvalidInput("vertex " + std::to_string(v) + " is not finite",
-                           "mesh/vertices/" + std::to_string(v));
-    }
+  raster::checkDrawable(mesh);
 }
 
 }  // namespace
@@ -371,7 +330,7 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
   }
 
   const int triangleCount = mesh.triangleCount();
-  const RowBuckets triangleRows = bucketByRow(plotRows, triangleCount, [&](int t) {
+  const RowBuckets triangleRows = bucketByRow(plotRows, allIndices(triangleCount), [&](int t) {
     double top = INFINITY, bottom = -INFINITY;
     for (int k = 0; k < 3; ++k) {
       top = std::min(top, pixel[mesh.triangles(t, k)].y());
@@ -394,7 +353,7 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
     for (const auto& [a, b] : edges) totalLength += (pixel[a] - pixel[b]).norm();
     const double meanLength = totalLength / edges.size();
     lineAlpha = 0.45 * std::clamp(meanLength / 8.0, 0.2, 1.0);
-    edgeRows = bucketByRow(plotRows, static_cast<int>(edges.size()), [&](int e) {
+    edgeRows = bucketByRow(plotRows, allIndices(static_cast<int>(edges.size())), [&](int e) {
       const double y0 = pixel[edges[e].first].y(), y1 = pixel[edges[e].second].y();
       return std::pair<int, int>(static_cast<int>(std::floor(std::min(y0, y1) - lineReach)),
                                  static_cast<int>(std::floor(std::max(y0, y1) + lineReach)));

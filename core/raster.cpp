@@ -7,10 +7,16 @@
 #include <utility>
 
 #include "core/errors.h"
+#include "core/raster_support.h"
 
 namespace deform {
 
 namespace {
+
+using raster::bucketByRow;
+using raster::edgeFunction;
+using raster::RowBuckets;
+using raster::segmentDistance;
 
 /// A premultiplied colour, channels in [0,1].
 struct Premul {
@@ -41,60 +47,12 @@ constexpr std::uint32_t kFullMask = (1u << kSamples) - 1;
 /// Largest distance of a sample from its pixel's centre along an axis.
 constexpr double kSampleReach = 0.5 - 0.5 / kSub;
 
-/// Items grouped by the pixel rows they touch, each row's items in the order
-/// they were visited (as in the heat map's rasterizer).
-struct RowBuckets {
-  std::vector<int> start;
-  std::vector<int> items;
-};
-
-/// `rowsOf(k)` gives the inclusive row range of the k-th item of `order`.
-/// O(#items + total rows touched).
-template <class RowsOf>
-RowBuckets bucketByRow(int rows, const std::vector<int>& order, const RowsOf& rowsOf) {
-  RowBuckets buckets;
-  buckets.start.assign(rows + 1, 0);
-  const auto clamped = [&](int k) {
-    auto [first, last] = rowsOf(k);
-    return std::pair<int, int>(std::max(first, 0), std::min(last, rows - 1));
-  };
-  for (int k : order) {
-    const auto [first, last] = clamped(k);
-    for (int j = first; j <= last; ++j) ++buckets.start[j + 1];
-  }
-  for (int j = 0; j < rows; ++j) buckets.start[j + 1] += buckets.start[j];
-  buckets.items.resize(buckets.start[rows]);
-  std::vector<int> next(buckets.start.begin(), buckets.start.end() - 1);
-  for (int k : order) {
-    const auto [first, last] = clamped(k);
-    for (int j = first; j <= last; ++j) buckets.items[next[j]++] = k;
-  }
-  return buckets;
-}
-
-/// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
-/// Swapping q and r negates it exactly, so the two triangles of a shared
-/// edge see exactly opposite values there.
-inline double edgeFunction(const Eigen::Vector2d& p, const Eigen::Vector2d& q,
-                           const Eigen::Vector2d& r) {
-  return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
-}
-
 /// Whether a sample exactly on the edge q→r belongs to the triangle on its
 /// left. The rule is antisymmetric (r→q gives the opposite), so a sample on a
 /// shared edge is drawn once.
 inline bool ownsEdge(const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
   const double dy = r.y() - q.y();
   return dy > 0 || (dy == 0 && r.x() > q.x());
-}
-
-/// Distance from p to the segment [a, b].
-double segmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                       const Eigen::Vector2d& b) {
-  const Eigen::Vector2d d = b - a;
-  const double length2 = d.squaredNorm();
-  const double t = length2 > 0 ? std::clamp((p - a).dot(d) / length2, 0.0, 1.0) : 0.0;
-  return (a + t * d - p).norm();
 }
 
 /// A triangle prepared for drawing: output-pixel corners (counter-clockwise
@@ -151,17 +109,7 @@ void validate(const Mesh2& rest, const Eigen::MatrixX2d& pose, const ImageRgba8*
     if (!pose.row(v).allFinite())
       throw InvalidInput("pose position " + std::to_string(v) + " is not finite",
                          "pose/" + std::to_string(v));
-  if (rest.triangleCount() == 0) throw InvalidInput("the mesh has no triangles", "mesh");
-  for (int t = 0; t < rest.triangleCount(); ++t)
-    for (int k = 0; k < 3; ++k) {
-      const int v = rest.triangles(t, k);
-      if (v < 0 || v >= vertexCount)
-        throw InvalidInput("vertex index " + std::to_string(v) + " is out of range",
-                           "mesh/triangles/" + std::to_string(t) + "/" + std::to_string(k));
-      if (!rest.vertices.row(v).allFinite())
-        throw InvalidInput("vertex " + std::to_string(v) + " is not finite",
-                           "mesh/vertices/" + std::to_string(v));
-    }
+  raster::checkDrawable(rest);
   if (texture) {
     if (texture->width <= 0 || texture->height <= 0 ||
         texture->pixels.size() != 4ull * texture->width * texture->height)

@@ -1,0 +1,82 @@
+#pragma once
+/// Pieces shared by the project's rasterizers (heatmap.cpp, raster.cpp):
+/// row bucketing, edge functions, segment distance and the check of a mesh
+/// that is about to be drawn. Internal to core.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/errors.h"
+#include "core/mesh.h"
+
+namespace deform::raster {
+
+/// Items grouped by the pixel rows they touch (compressed rows): the items of
+/// row j are items[start[j] .. start[j+1]), in the order they were visited.
+struct RowBuckets {
+  std::vector<int> start;
+  std::vector<int> items;
+};
+
+/// Buckets the items of `order`; `rowsOf(k)` gives the inclusive row range
+/// item k touches (may be empty or outside [0, rows)).
+/// O(#items + total rows touched).
+template <class RowsOf>
+RowBuckets bucketByRow(int rows, const std::vector<int>& order, const RowsOf& rowsOf) {
+  RowBuckets buckets;
+  buckets.start.assign(rows + 1, 0);
+  const auto clamped = [&](int k) {
+    auto [first, last] = rowsOf(k);
+    return std::pair<int, int>(std::max(first, 0), std::min(last, rows - 1));
+  };
+  for (int k : order) {
+    const auto [first, last] = clamped(k);
+    for (int j = first; j <= last; ++j) ++buckets.start[j + 1];
+  }
+  for (int j = 0; j < rows; ++j) buckets.start[j + 1] += buckets.start[j];
+  buckets.items.resize(buckets.start[rows]);
+  std::vector<int> next(buckets.start.begin(), buckets.start.end() - 1);
+  for (int k : order) {
+    const auto [first, last] = clamped(k);
+    for (int j = first; j <= last; ++j) buckets.items[next[j]++] = k;
+  }
+  return buckets;
+}
+
+/// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
+/// Swapping q and r negates it exactly, so the two triangles of a shared
+/// edge see exactly opposite values there.
+inline double edgeFunction(const Eigen::Vector2d& p, const Eigen::Vector2d& q,
+                           const Eigen::Vector2d& r) {
+  return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
+}
+
+/// Distance from p to the segment [a, b].
+inline double segmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
+                              const Eigen::Vector2d& b) {
+  const Eigen::Vector2d d = b - a;
+  const double length2 = d.squaredNorm();
+  const double t = length2 > 0 ? std::clamp((p - a).dot(d) / length2, 0.0, 1.0) : 0.0;
+  return (a + t * d - p).norm();
+}
+
+/// Checks that a mesh to be drawn has triangles, indices in range and finite
+/// vertices. @throws InvalidInput ("mesh", "mesh/triangles/t/k", "mesh/vertices/v")
+inline void checkDrawable(const Mesh2& mesh) {
+  if (mesh.triangleCount() == 0) throw InvalidInput("the mesh has no triangles", "mesh");
+  for (int t = 0; t < mesh.triangleCount(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.triangles(t, k);
+      if (v < 0 || v >= mesh.vertexCount())
+        throw InvalidInput("vertex index " + std::to_string(v) + " is out of range",
+                           "mesh/triangles/" + std::to_string(t) + "/" + std::to_string(k));
+      if (!mesh.vertices.row(v).allFinite())
+        throw InvalidInput("vertex " + std::to_string(v) + " is not finite",
+                           "mesh/vertices/" + std::to_string(v));
+    }
+}
+
+}  // namespace deform::raster
