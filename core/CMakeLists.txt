@@ -2,6 +2,7 @@
 add_library(deform_core STATIC
   arap.cpp
   bbw.cpp
+  colormap.cpp
   cotangent.cpp
   decimate.cpp
   handles.cpp

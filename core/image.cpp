@@ -3,6 +3,7 @@
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <string>
 
@@ -45,7 +46,10 @@ std::string globalError() {
 
 }  // namespace
 
-std::vector<std::uint8_t> encodePng(const ImageRgba8& image) {
+std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level) {
+  if (level < 0 || level > 9)
+    throw InvalidInput("the PNG compression level must be in [0, 9], not " + std::to_string(level),
+                       "level");
   if (image.width <= 0 || image.height <= 0)
     throw InvalidInput("an image to encode needs a positive width and height");
   const std::size_t expected = std::size_t(image.width) * std::size_t(image.height) * 4;
@@ -63,7 +67,7 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image) {
   // Straight alpha as stored: no premultiplication on the way out, which
   // would otherwise lose the colour of faint pixels.
   spec.attribute("oiio:UnassociatedAlpha", 1);
-  spec.attribute("png:compressionLevel", 6);
+  spec.attribute("png:compressionLevel", level);
   attachProxy(spec, &proxy);
   if (!out->open(kMemoryName, spec)) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
   if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data()))
@@ -72,7 +76,8 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image) {
   return std::vector<std::uint8_t>(buffer.begin(), buffer.end());
 }
 
-ImageRgba8 decodeImage(const std::string& bytes) {
+ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
+  maxPixels = std::min(maxPixels, kMaxImagePixels);
   if (bytes.empty()) throw InvalidInput("the image data is empty");
 
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
@@ -96,10 +101,10 @@ ImageRgba8 decodeImage(const std::string& bytes) {
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
     throw InvalidInput("the " + format + " image is empty (" + std::to_string(spec.width) + "×" +
                        std::to_string(spec.height) + ")");
-  if (spec.image_pixels() > kMaxImagePixels)
+  if (spec.image_pixels() > maxPixels)
     throw InvalidInput("the " + format + " image is " + std::to_string(spec.width) + "×" +
                        std::to_string(spec.height) + " pixels; at most " +
-                       std::to_string(kMaxImagePixels) + " are accepted");
+                       std::to_string(maxPixels) + " are accepted");
 
   const int channels = spec.nchannels;
   const std::size_t pixelCount = std::size_t(spec.width) * std::size_t(spec.height);

@@ -19,17 +19,28 @@ struct ImageRgba8 {
 /// that a small file declaring a huge size cannot exhaust memory.
 constexpr unsigned long long kMaxImagePixels = 1ull << 26;
 
+/// zlib level of encodePng by default: the usual balance of size and time.
+constexpr int kDefaultPngLevel = 6;
+/// zlib level for pictures answered on the drag path (renders): level 1
+/// encodes a 1024×1024 render several times faster than level 6 for files
+/// about a fifth larger (deform-cutout-bench measures both).
+constexpr int kFastPngLevel = 1;
+
 /// PNG bytes of an image, written with straight alpha (no premultiplication
-/// round trip) at zlib level 6; decodeImage gives the same pixels back.
-/// @throws InvalidInput if the size is not positive or pixels.size() != 4·width·height
+/// round trip); decodeImage gives the same pixels back.
+/// @param level  zlib compression level, 0 (stored) … 9 (smallest)
+/// @throws InvalidInput if the size is not positive, pixels.size() != 4·width·height
+///         or the level is outside [0, 9]
 /// @throws NumericalFailure if encoding fails
-std::vector<std::uint8_t> encodePng(const ImageRgba8& image);
+std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level = kDefaultPngLevel);
 
 /// Decodes PNG (or any format OpenImageIO reads) bytes to RGBA: the first
 /// subimage, converted to 8 bits; gray becomes RGB, no alpha means opaque;
 /// straight alpha is kept as stored (not premultiplied).
+/// @param maxPixels  largest width·height accepted, at most kMaxImagePixels;
+///                   checked on the header, before any pixel is decoded
 /// @throws InvalidInput if the bytes are empty, not an image in a readable
-///         format, truncated or corrupt, 0×0, or over kMaxImagePixels
-ImageRgba8 decodeImage(const std::string& bytes);
+///         format, truncated or corrupt, 0×0, or over maxPixels
+ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels = kMaxImagePixels);
 
 }  // namespace deform

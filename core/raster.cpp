@@ -1,11 +1,13 @@
 #include "core/raster.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 #include <string>
 #include <utility>
 
+#include "core/colormap.h"
 #include "core/errors.h"
 #include "core/raster_support.h"
 
@@ -66,6 +68,7 @@ struct Prepared {
   double
       reach[3];  // bound of |edge k − its value at a pixel centre| over the samples, plus rounding
   double u0, ux, uy, v0, vx, vy;  // texture coordinate at output pixel (x, y)
+  double w0, wx, wy;              // vertexValues at output pixel (x, y)
   double top, bottom;
   bool drawn;
 };
@@ -140,6 +143,19 @@ void validate(const Mesh2& rest, const Eigen::MatrixX2d& pose, const ImageRgba8*
         throw InvalidInput("depth " + std::to_string(t) + " is not finite",
                            "triangleDepth/" + std::to_string(t));
   }
+  if (options.vertexValues) {
+    const Eigen::VectorXd& values = *options.vertexValues;
+    if (values.size() != vertexCount)
+      throw InvalidInput("vertexValues has " + std::to_string(values.size()) +
+                             " entries; the mesh has " + std::to_string(vertexCount) + " vertices",
+                         "vertexValues");
+    for (Eigen::Index v = 0; v < values.size(); ++v)
+      if (!std::isfinite(values[v]))
+        throw InvalidInput("value " + std::to_string(v) + " is not finite",
+                           "vertexValues/" + std::to_string(v));
+  }
+  if (!(options.valueOpacity >= 0 && options.valueOpacity <= 1))
+    throw InvalidInput("valueOpacity must be in [0, 1]", "valueOpacity");
   for (std::size_t k = 0; k < options.markers.size(); ++k)
     if (!options.markers[k].allFinite())
       throw InvalidInput("marker " + std::to_string(k) + " is not finite",
@@ -243,7 +259,7 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
     for (int k = 0; k < 3; ++k) tri.p[k] = pixel[idx[k]];
     tri.top = std::min({tri.p[0].y(), tri.p[1].y(), tri.p[2].y()});
     tri.bottom = std::max({tri.p[0].y(), tri.p[1].y(), tri.p[2].y()});
-    double u0 = 0, ux = 0, uy = 0, v0 = 0, vx = 0, vy = 0;
+    double u0 = 0, ux = 0, uy = 0, v0 = 0, vx = 0, vy = 0, w0 = 0, wx = 0, wy = 0;
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector2d& q = tri.p[(k + 1) % 3];
       const Eigen::Vector2d& r = tri.p[(k + 2) % 3];
@@ -258,8 +274,13 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
       const double u = rest.vertices(idx[k], 0), v = rest.vertices(idx[k], 1);
       u0 += tri.ec[k] * u / area2, ux += tri.ea[k] * u / area2, uy += tri.eb[k] * u / area2;
       v0 += tri.ec[k] * v / area2, vx += tri.ea[k] * v / area2, vy += tri.eb[k] * v / area2;
+      if (options.vertexValues) {
+        const double w = (*options.vertexValues)[idx[k]];
+        w0 += tri.ec[k] * w / area2, wx += tri.ea[k] * w / area2, wy += tri.eb[k] * w / area2;
+      }
     }
     tri.u0 = u0, tri.ux = ux, tri.uy = uy, tri.v0 = v0, tri.vx = vx, tri.vy = vy;
+    tri.w0 = w0, tri.wx = wx, tri.wy = wy;
   }
 
   const RowBuckets triangleRows = bucketByRow(height, order, [&](int t) {
@@ -296,6 +317,7 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
 
   const Premul background = premultiplied(options.background);
   const Premul flat = premultiplied(options.flatColor);
+  const float valueOpacity = static_cast<float>(options.valueOpacity);
 
   ImageRgba8 image;
   image.width = width;
@@ -395,10 +417,18 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
               }
             }
           }
-          const Premul c =
+          Premul c =
               texture ? sampleTexture(*texture, tri.u0 + tri.ux * read.x() + tri.uy * read.y(),
                                       tri.v0 + tri.vx * read.x() + tri.vy * read.y())
                       : flat;
+          if (options.vertexValues) {
+            // The colour map mixed into the shape's colour, keeping its alpha.
+            const std::array<float, 3> m =
+                viridis(tri.w0 + tri.wx * read.x() + tri.wy * read.y());
+            const float k = valueOpacity * c.a;
+            c = {c.r * (1 - valueOpacity) + k * m[0], c.g * (1 - valueOpacity) + k * m[1],
+                 c.b * (1 - valueOpacity) + k * m[2], c.a};
+          }
           Premul* pixelSamples = &samples[static_cast<std::size_t>(i) * kSamples];
           if (mask == kFullMask && !split[i]) {
             colour[i] = over(c, colour[i]);

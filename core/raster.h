@@ -59,6 +59,14 @@ struct RenderOptions {
   /// index is on top. Null: all depths 0, so overlap follows triangle order.
   /// Not owned; must outlive the call.
   const Eigen::VectorXd* triangleDepth = nullptr;
+  /// Optional #V per-vertex values (e.g. one handle's weights) shown over the
+  /// shape with the viridis colour map, 0 at its dark end and 1 at its
+  /// bright end (values are clamped to [0, 1]), interpolated linearly across
+  /// each triangle. Not owned; must outlive the call.
+  const Eigen::VectorXd* vertexValues = nullptr;
+  /// How much of the colour map shows over the texture or flat colour, in
+  /// [0, 1]; the shape's own alpha is kept, so transparent texels stay clear.
+  double valueOpacity = 0.75;
   /// Colour of the shape when there is no texture, straight-alpha RGBA.
   std::array<std::uint8_t, 4> flatColor = {118, 146, 186, 255};
 };
@@ -94,8 +102,9 @@ struct RenderOptions {
 ///         not finite, or Fit over a shape of zero width or height
 ///         ("viewport"); a size is negative, over kMaxRenderSide, or the
 ///         derived size is ("width"/"height"); triangleDepth is not #F long
-///         or not finite ("triangleDepth[/t]"); a marker is not finite
-///         ("markers/i")
+///         or not finite ("triangleDepth[/t]"); vertexValues is not #V long
+///         or not finite ("vertexValues[/i]"), valueOpacity is outside
+///         [0, 1] ("valueOpacity"); a marker is not finite ("markers/i")
 ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
                           const ImageRgba8* texture, const RenderOptions& options = {});
 

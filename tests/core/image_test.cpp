@@ -127,3 +127,29 @@ TEST_CASE("Decoding rejects bytes that are not a whole image", "[image]") {
     CHECK_THROWS_AS(decodeImage(puffin.substr(0, 33)), InvalidInput);
   }
 }
+
+TEST_CASE("Every PNG compression level gives the same pixels back", "[image]") {
+  ImageRgba8 picture{40, 30, std::vector<std::uint8_t>(40 * 30 * 4)};
+  for (std::size_t i = 0; i < picture.pixels.size(); ++i)
+    picture.pixels[i] = static_cast<std::uint8_t>((i * 7) % 251);
+  for (int level : {0, kFastPngLevel, kDefaultPngLevel, 9}) {
+    INFO("level " << level);
+    const std::vector<std::uint8_t> png = encodePng(picture, level);
+    CHECK(decodeImage(asString(png)).pixels == picture.pixels);
+  }
+  CHECK_THROWS_AS(encodePng(picture, -1), InvalidInput);
+  CHECK_THROWS_AS(encodePng(picture, 10), InvalidInput);
+}
+
+TEST_CASE("Decoding refuses images over the caller's pixel limit before reading them",
+          "[image]") {
+  const ImageRgba8 picture{64, 48, std::vector<std::uint8_t>(64 * 48 * 4, 200)};
+  const std::string png = asString(encodePng(picture));
+  CHECK(decodeImage(png, 64 * 48).width == 64);
+  try {
+    decodeImage(png, 64 * 48 - 1);
+    FAIL("an image over the limit was decoded");
+  } catch (const InvalidInput& e) {
+    CHECK(std::string(e.what()).find("at most 3071") != std::string::npos);
+  }
+}

@@ -1,5 +1,6 @@
 #include "core/raster.h"
 
+#include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdint>
@@ -7,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "core/colormap.h"
 #include "core/errors.h"
 #include "core/image.h"
 #include "core/shapes.h"
@@ -292,4 +294,46 @@ TEST_CASE("Overlapping parts are drawn in depth order, the same on every render"
   p = pixelAt(renderTextured(both, pose, &texture, options), 31 * 4, 20 * 4);
   CHECK((p[0] == 0 && p[2] == 255));
   savePng(redOnTop, "raster_depth_red_on_top.png");
+}
+
+TEST_CASE("A value overlay colours the shape by the colour map and keeps its alpha", "[raster]") {
+  // A 40×30 rectangle whose value runs from 0 at x = 10 to 1 at x = 50.
+  const Mesh2 mesh = makeGrid(5, 4, 10, 20, 50, 50);
+  const Eigen::VectorXd values = (mesh.vertices.col(0).array() - 10) / 40;
+  RenderOptions options;
+  options.viewport = Viewport::box(0, 0, 64, 64);
+  options.flatColor = {200, 60, 20, 255};
+  options.vertexValues = &values;
+  options.valueOpacity = 1;
+  const ImageRgba8 picture = renderTextured(mesh, mesh.vertices, nullptr, options);
+  for (int x : {12, 30, 48}) {
+    const std::uint8_t* p = pixelAt(picture, x, 35);
+    const std::array<float, 3> expected = viridis((x + 0.5 - 10) / 40);
+    INFO("x = " << x);
+    CHECK(std::abs(p[0] - 255 * expected[0]) <= 1.5);
+    CHECK(std::abs(p[1] - 255 * expected[1]) <= 1.5);
+    CHECK(std::abs(p[2] - 255 * expected[2]) <= 1.5);
+    CHECK(p[3] == 255);
+  }
+  CHECK(pixelAt(picture, 5, 5)[3] == 0);
+
+  // Half opacity over a half-transparent texture: the colour is mixed, the
+  // alpha is the texture's.
+  ImageRgba8 texture{64, 64, std::vector<std::uint8_t>(64 * 64 * 4)};
+  for (std::size_t k = 0; k < texture.pixels.size(); k += 4)
+    texture.pixels[k] = 255, texture.pixels[k + 3] = 128;
+  options.valueOpacity = 0.5;
+  const ImageRgba8 mixed = renderTextured(mesh, mesh.vertices, &texture, options);
+  const std::uint8_t* p = pixelAt(mixed, 30, 35);
+  const std::array<float, 3> expected = viridis(20.5 / 40);
+  CHECK(p[3] == 128);
+  CHECK(std::abs(p[0] - (0.5 * 255 + 0.5 * 255 * expected[0])) <= 2);
+  CHECK(std::abs(p[2] - 0.5 * 255 * expected[2]) <= 2);
+
+  const Eigen::VectorXd shortValues = values.head(3);
+  options.vertexValues = &shortValues;
+  CHECK_THROWS_AS(renderTextured(mesh, mesh.vertices, nullptr, options), InvalidInput);
+  options.vertexValues = &values;
+  options.valueOpacity = 1.5;
+  CHECK_THROWS_AS(renderTextured(mesh, mesh.vertices, nullptr, options), InvalidInput);
 }
