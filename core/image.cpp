@@ -35,6 +35,9 @@ std::string errorsOf(T& io) {
   const std::string global = OIIO::geterror();
   if (!global.empty()) message += (message.empty() ? "" : "; ") + global;
   while (!message.empty() && message.back() == '\n') message.pop_back();
+  // One line: readers stack their messages on separate lines.
+  for (std::size_t at = message.find('\n'); at != std::string::npos; at = message.find('\n', at))
+    message.replace(at, 1, "; ");
   return message.empty() ? std::string("unknown error") : message;
 }
 
@@ -104,7 +107,8 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
   if (spec.image_pixels() > maxPixels)
     throw InvalidInput("the " + format + " image is " + std::to_string(spec.width) + "×" +
                        std::to_string(spec.height) + " pixels; at most " +
-                       std::to_string(maxPixels) + " are accepted");
+                       std::to_string(maxPixels) + " are accepted",
+                       "pixels");
 
   const int channels = spec.nchannels;
   const std::size_t pixelCount = std::size_t(spec.width) * std::size_t(spec.height);

@@ -40,7 +40,8 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level = kDefaul
 /// @param maxPixels  largest width·height accepted, at most kMaxImagePixels;
 ///                   checked on the header, before any pixel is decoded
 /// @throws InvalidInput if the bytes are empty, not an image in a readable
-///         format, truncated or corrupt, 0×0, or over maxPixels
+///         format, truncated or corrupt, 0×0 (no location), or over
+///         maxPixels (location "pixels")
 ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels = kMaxImagePixels);
 
 }  // namespace deform

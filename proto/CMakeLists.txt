@@ -30,6 +30,7 @@ add_library(deform_proto STATIC
   codec.cpp
   documents.cpp
   errors.cpp
+  image_codec.cpp
   json_fields.cpp
   json_text.cpp
   skinning_codec.cpp

@@ -23,6 +23,8 @@
 ///   payload_too_large       413  body or mesh over the configured limits
 ///   unsupported_media_type  415  Content-Type the endpoint does not take
 ///   invalid_geometry        422  valid JSON that is geometrically unusable
+///   invalid_image           422  an upload that is not a usable picture (not an
+///                                image, truncated, empty, nothing opaque)
 ///   numerical_failure       422  a solver failed on input that passed validation
 ///   internal                500  anything unforeseen (a bug, out of memory)
 

@@ -6,12 +6,15 @@
 #include <cstdio>
 
 #include "core/bbw.h"
+#include "core/cgal_mesher.h"
+#include "core/cutout.h"
 #include "core/errors.h"
 #include "core/handles.h"
 #include "core/heatmap.h"
 #include "core/image.h"
 #include "core/mesh.h"
 #include "core/pins.h"
+#include "core/raster.h"
 #include "core/shapes.h"
 #include "proto/binary.h"
 #include "proto/codec.h"
@@ -54,6 +57,18 @@ std::vector<std::string> mediaTypes(const std::string& header) {
     begin = end + 1;
   }
   return types;
+}
+
+/// Parameters of a cut-out upload that are text even when they look like numbers.
+const std::vector<std::string> kCutoutTextKeys = {"name", "density"};
+/// The same for render parameters.
+const std::vector<std::string> kRenderTextKeys = {"background", "viewport"};
+
+Response pngResponse(const std::vector<std::uint8_t>& png) {
+  Response response;
+  response.contentType = "image/png";
+  response.body.assign(png.begin(), png.end());
+  return response;
 }
 
 bool isOctetStream(const Request& request) {
@@ -154,6 +169,8 @@ App::App(AppOptions options)
   route("PUT", "/v1/shapes/{id}/handles", &App::setHandles);
   route("GET", "/v1/shapes/{id}/weights", &App::getWeights);
   route("GET", "/v1/shapes/{id}/weights/{j}.png", &App::weightsImage);
+  route("POST", "/v1/shapes/{id}/render", &App::render);
+  route("GET", "/v1/shapes/{id}/render.png", &App::renderCurrent);
   route("GET", "/v1/jobs/{id}", &App::getJob);
   router_.setFallback([this](const Request& r) { return web_.serve(r); });
 
@@ -203,6 +220,29 @@ Response App::schema(const Request& request) const {
 }
 
 Response App::createShape(const Request& request) {
+  const auto types = mediaTypes(request.header("Content-Type"));
+  const std::string type = types.empty() ? std::string() : types.front();
+  if (type.rfind("image/", 0) == 0)
+    return createCutout(request.body, proto::parametersObject(request.query, kCutoutTextKeys));
+  if (type == "multipart/form-data") {
+    // The picture is the part named "image" (or the only file); plain fields
+    // are mesher parameters, over those of the query string.
+    const FormPart* picture = nullptr;
+    int files = 0;
+    proto::QueryParams fields;
+    for (const FormPart& part : request.parts) {
+      if (part.name == "image") picture = &part;
+      if (!part.filename.empty()) ++files;
+      if (part.filename.empty() && part.name != "image") fields.emplace(part.name, part.content);
+    }
+    if (!picture && files == 1)
+      for (const FormPart& part : request.parts)
+        if (!part.filename.empty()) picture = &part;
+    if (!picture)
+      throw proto::invalidField("/image", "the form needs the picture as a part named \"image\"");
+    fields.insert(request.query.begin(), request.query.end());
+    return createCutout(picture->content, proto::parametersObject(fields, kCutoutTextKeys));
+  }
   proto::CreateShapeRequest input = proto::parseCreateShapeRequest(jsonBody(request));
   if (input.mesh.vertexCount() > options_.limits.maxVertices)
     throw proto::ApiError(413, "payload_too_large",
@@ -235,6 +275,8 @@ Response App::getShape(const Request& request) const {
   const auto session = store_->get(request.pathParam("id"));
   const Session::State state = session->state();
   proto::Json body = proto::shapeResponse(infoOf(*session), state.pins, *state.pose);
+  if (const auto& image = session->image())
+    body["image"] = {{"width", image->width}, {"height", image->height}};
   if (!state.handles.empty())
     proto::addHandles(body, state.handles, state.skinning ? &state.skinning->report : nullptr,
                       state.weightsJob);
@@ -333,7 +375,8 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
     skinning = computeSkinning(session->mesh(), std::move(handles), cancelled, progress);
   } catch (const Cancelled&) {
     if (deleted())
-      throw proto::notFound("the shape " + session->id() + " was deleted while its weights were computed");
+      throw proto::notFound("the shape " + session->id() +
+                            " was deleted while its weights were computed");
     throw superseded();
   } catch (...) {
     session->failWeights(generation);
@@ -386,11 +429,129 @@ Response App::weightsImage(const Request& request) const {
                           std::to_string(skinning->handles.size()));
   for (int v : skinning->handles[j].vertices)
     options.markers.push_back(session->mesh().vertices.row(v).transpose());
-  const std::vector<std::uint8_t> png = encodePng(
-      renderHeatmap(session->mesh(), skinning->weights.col(static_cast<Eigen::Index>(j)), options));
-  Response response;
-  response.contentType = "image/png";
-  response.body.assign(png.begin(), png.end());
+  return pngResponse(encodePng(renderHeatmap(
+      session->mesh(), skinning->weights.col(static_cast<Eigen::Index>(j)), options)));
+}
+
+Response App::createCutout(const std::string& bytes, const proto::Json& params) {
+  proto::CutoutRequest input = proto::parseCutoutParameters(params);
+  const Clock::time_point start = Clock::now();
+  ImageRgba8 image;
+  try {
+    image = decodeImage(bytes, static_cast<unsigned long long>(
+                                   std::max<long long>(1, options_.limits.maxImagePixels)));
+  } catch (const InvalidInput& e) {
+    if (e.location() == "pixels")
+      throw proto::ApiError(413, "payload_too_large",
+                            std::string(e.what()) + " (the server's --max-image-mpx limit)",
+                            "/image");
+    throw proto::ApiError(422, "invalid_image", e.what(), "/image");
+  }
+  std::vector<Polygon> polygons;
+  try {
+    polygons = traceOutlines(image, input.cutout);
+  } catch (const InvalidInput& e) {
+    throw proto::ApiError(422, "invalid_image",
+                          std::string(e.what()) + "; lower alpha_threshold or color_tolerance",
+                          "/image");
+  }
+  MeshingOptions meshing = input.meshing;
+  meshing.maxVertices = std::max(3, options_.limits.maxVertices);
+  Mesh2 mesh;
+  try {
+    mesh = meshPolygons(polygons, meshing);
+  } catch (const NumericalFailure& e) {
+    throw proto::ApiError(422, "numerical_failure",
+                          std::string("the picture could not be meshed: ") + e.what() +
+                              " (at most " + std::to_string(meshing.maxVertices) +
+                              " vertices; a larger max_area or a coarser density needs fewer)",
+                          "/max_area");
+  }
+  MeshReport report = proto::locatedUnder("/image", [&] { return validateMesh(mesh); });
+  const double meshMs = millisecondsSince(start);
+  const auto picture = std::make_shared<const ImageRgba8>(std::move(image));
+  auto session = store_->create(input.name, std::move(mesh), std::move(report), picture, bytes);
+  proto::Json body = proto::createShapeResponse(infoOf(*session));
+  body["image"] = {{"width", picture->width}, {"height", picture->height}};
+  body["cutout"] = proto::cutoutParametersJson(input);
+  body["cutout"]["milliseconds"] = meshMs;
+  Response response = json(201, body);
+  response.headers.emplace_back("Location", "/v1/shapes/" + session->id());
+  return response;
+}
+
+Response App::render(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  return renderPng(*session, proto::parseRenderRequest(jsonBody(request)));
+}
+
+Response App::renderCurrent(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  return renderPng(
+      *session, proto::parseRenderRequest(proto::parametersObject(request.query, kRenderTextKeys)));
+}
+
+Response App::renderPng(const Session& session, const proto::RenderRequest& input) const {
+  const Clock::time_point start = Clock::now();
+  const Session::State state = session.state();
+  const Mesh2& mesh = session.mesh();
+  const Eigen::MatrixX2d& pose = input.vertices ? *input.vertices : *state.pose;
+  if (pose.rows() != mesh.vertexCount())
+    throw proto::invalidGeometry("/vertices", "expected " + std::to_string(mesh.vertexCount()) +
+                                                  " vertices, got " + std::to_string(pose.rows()));
+  RenderOptions options = input.options;
+  if (input.pins)
+    for (int v : state.pins) options.markers.push_back(pose.row(v).transpose());
+  if (input.handles)
+    for (const Handle& handle : state.handles) {
+      // A point handle at its vertex; a bone by the vertices nearest its ends.
+      for (const Eigen::Vector2d& end : {handle.restFrom, handle.restTo}) {
+        int nearest = handle.vertices.front();
+        for (int v : handle.vertices)
+          if ((mesh.vertices.row(v).transpose() - end).squaredNorm() <
+              (mesh.vertices.row(nearest).transpose() - end).squaredNorm())
+            nearest = v;
+        options.markers.push_back(pose.row(nearest).transpose());
+        if (handle.type == HandleType::Point) break;
+      }
+    }
+  std::shared_ptr<const Skinning> skinning;
+  Eigen::VectorXd values;
+  if (input.heatmap) {
+    skinning = session.skinning();
+    const auto j = static_cast<std::size_t>(*input.heatmap);
+    if (j >= skinning->handles.size())
+      throw proto::invalidGeometry("/heatmap", "no handle " + std::to_string(j) +
+                                                   "; the shape has " +
+                                                   std::to_string(skinning->handles.size()));
+    values = skinning->weights.col(static_cast<Eigen::Index>(j));
+    options.vertexValues = &values;
+  }
+  Eigen::VectorXd depth;
+  if (input.triangleDepth) {
+    if (input.triangleDepth->size() != mesh.triangleCount())
+      throw proto::invalidGeometry("/triangle_depth",
+                                   "expected " + std::to_string(mesh.triangleCount()) +
+                                       " depths (one per triangle), got " +
+                                       std::to_string(input.triangleDepth->size()));
+    depth = *input.triangleDepth;
+    options.triangleDepth = &depth;
+  } else if (input.pinDepth) {
+    if (input.pinDepth->size() != static_cast<Eigen::Index>(state.pins.size()))
+      throw proto::invalidGeometry("/pin_depth", "expected " + std::to_string(state.pins.size()) +
+                                                     " depths (one per pin), got " +
+                                                     std::to_string(input.pinDepth->size()));
+    depth = proto::triangleDepthFromPins(mesh, state.pins, *input.pinDepth);
+    options.triangleDepth = &depth;
+  }
+  const ImageRgba8 picture = proto::locatedUnder(
+      "", [&] { return renderTextured(mesh, pose, session.image().get(), options); });
+  const double renderMs = millisecondsSince(start);
+  Response response = pngResponse(encodePng(picture, kFastPngLevel));
+  response.headers = {{"X-Render-Ms", number(renderMs)},
+                      {"X-Timing-Ms", number(millisecondsSince(start))},
+                      {"X-Image-Width", std::to_string(picture.width)},
+                      {"X-Image-Height", std::to_string(picture.height)}};
   return response;
 }
 

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "proto/image_codec.h"
 #include "server/http.h"
 #include "server/jobs.h"
 #include "server/session_store.h"
@@ -22,6 +23,8 @@ struct ApiLimits {
   int maxVertices = 2'000'000;
   /// Most pins in one pin set.
   int maxPins = 100'000;
+  /// Largest uploaded picture, in pixels (at most deform::kMaxImagePixels).
+  long long maxImagePixels = 64'000'000;
 };
 
 struct AppOptions {
@@ -76,6 +79,15 @@ class App {
   Response getJob(const Request& request) const;
   Response getWeights(const Request& request) const;
   Response weightsImage(const Request& request) const;
+  Response render(const Request& request) const;
+  Response renderCurrent(const Request& request) const;
+
+  /// A session from an uploaded picture: decoded, traced, meshed, stored
+  /// with the picture's bytes.
+  /// @param bytes   the picture as uploaded
+  /// @param params  the mesher's parameters (proto::parseCutoutParameters)
+  Response createCutout(const std::string& bytes, const proto::Json& params);
+  Response renderPng(const Session& session, const proto::RenderRequest& input) const;
 
   Response deformLbs(const Request& request, Session& session,
                      const std::vector<proto::TransformSpec>& transforms,

@@ -22,6 +22,7 @@ const Setting kSettings[] = {
     {"--threads", "DEFORM_THREADS", "N", "request worker threads"},
     {"--web-dir", "DEFORM_WEB_DIR", "DIR", "directory of the web page served at /"},
     {"--max-body-mb", "DEFORM_MAX_BODY_MB", "MIB", "largest accepted request body, MiB"},
+    {"--max-image-mpx", "DEFORM_MAX_IMAGE_MPX", "MPX", "largest uploaded picture, megapixels"},
 };
 
 long long parseInteger(const std::string& text, const std::string& name, long long low,
@@ -54,6 +55,8 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
     config.webDir = value;
   } else if (flag == "--max-body-mb") {
     config.maxBodyMb = static_cast<std::size_t>(parseInteger(value, name, 1, 16384));
+  } else if (flag == "--max-image-mpx") {
+    config.maxImageMegapixels = static_cast<int>(parseInteger(value, name, 1, 64));
   }
 }
 
@@ -63,6 +66,7 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--data-dir") return defaults.dataDir.string();
   if (flag == "--threads") return std::to_string(defaults.threads);
   if (flag == "--web-dir") return defaults.webDir.string();
+  if (flag == "--max-image-mpx") return std::to_string(defaults.maxImageMegapixels);
   return std::to_string(defaults.maxBodyMb);
 }
 

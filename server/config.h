@@ -19,6 +19,8 @@ struct ServerConfig {
   std::filesystem::path webDir = defaultWebDir();
   /// Request body limit, MiB.
   std::size_t maxBodyMb = 256;
+  /// Largest uploaded picture, in megapixels (10⁶ pixels).
+  int maxImageMegapixels = 64;
 
   static std::filesystem::path defaultWebDir();
 };
@@ -38,11 +40,11 @@ struct ConfigResult {
 /// Reads the configuration: each setting from its flag (`--port 9000` or
 /// `--port=9000`), else its environment variable (DEFORM_PORT), else the
 /// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
-/// --max-body-mb, --help.
+/// --max-body-mb, --max-image-mpx, --help.
 /// @param args    the arguments after the program name
 /// @param getenv  environment lookup (returns null when unset)
 /// @throws ConfigError on an unknown flag, a missing or malformed value, or a
-///         value out of range (port 0–65535, threads 1–256, max body 1–16384 MiB)
+///         value out of range (port 0–65535, threads 1–256, max body 1–16384 MiB, images 1–64 Mpx)
 ConfigResult parseConfig(const std::vector<std::string>& args,
                          const std::function<const char*(const char*)>& getenv);
 

@@ -155,6 +155,8 @@ Request fromHttplib(httplib::Request& in) {
   for (const auto& [name, value] : in.headers) request.headers.emplace(name, value);
   // The body can be hundreds of MiB; httplib does not read it after the handler.
   request.body = std::move(in.body);
+  for (auto& [name, file] : in.files)
+    request.parts.push_back({name, file.filename, file.content_type, std::move(file.content)});
   return request;
 }
 

@@ -18,6 +18,15 @@ struct CaseInsensitiveLess {
   bool operator()(const std::string& a, const std::string& b) const;
 };
 
+/// One part of a multipart/form-data body.
+struct FormPart {
+  std::string name;
+  /// The file name the client gave ("" for a plain field).
+  std::string filename;
+  std::string contentType;
+  std::string content;
+};
+
 struct Request {
   std::string method;  // "GET", "POST", ...
   std::string path;    // decoded, without the query string
@@ -25,7 +34,10 @@ struct Request {
   std::map<std::string, std::string> pathParams;
   std::multimap<std::string, std::string> query;
   std::map<std::string, std::string, CaseInsensitiveLess> headers;
+  /// The body, except for multipart/form-data, which comes as `parts`.
   std::string body;
+  /// The parts of a multipart/form-data body, ordered by name.
+  std::vector<FormPart> parts;
 
   /// The header's value, or "" when absent.
   std::string header(const std::string& name) const;

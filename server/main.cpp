@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
     AppOptions appOptions;
     appOptions.dataDir = config.dataDir;
     appOptions.webDir = config.webDir;
+    appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
     App app(appOptions);
 
     HttpServerOptions httpOptions;

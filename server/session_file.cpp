@@ -61,7 +61,7 @@ std::runtime_error ioError(const std::string& what, const std::filesystem::path&
 std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
                               const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
                               bool poseFromDeform, const std::vector<Handle>& handles,
-                              const WeightsRecord* weights) {
+                              const WeightsRecord* weights, const ImageRecord* image) {
   proto::Json file = {{"format", kFormat},
                       {"version", kVersion},
                       {"id", id},
@@ -76,6 +76,9 @@ std::string encodeSessionFile(const std::string& id, const std::string& name, co
     record["checksum"] = weights->checksum;
     file["weights"] = std::move(record);
   }
+  if (image)
+    file["image"] = {
+        {"width", image->width}, {"height", image->height}, {"checksum", image->checksum}};
   return proto::dumpJson(file);
 }
 
@@ -106,6 +109,9 @@ SessionRecord decodeSessionFile(const std::string& text) {
     stored.report.milliseconds = weights->at("milliseconds").get<double>();
     record.weights = std::move(stored);
   }
+  if (const auto image = file.find("image"); image != file.end())
+    record.image = ImageRecord{image->at("checksum").get<std::string>(),
+                               image->at("width").get<int>(), image->at("height").get<int>()};
   return record;
 }
 

@@ -8,7 +8,14 @@
 ///    "weights": {"checksum": "<16 hex digits>", "kkt_residual", "iterations",
 ///                "milliseconds"}}
 ///
-/// "handles" and "weights" are optional (files written before skinning have
+/// A shape made from a picture also has
+///
+///   "image": {"width", "height", "checksum": "<16 hex digits>"}
+///
+/// naming the uploaded image file <id>.image (the bytes as uploaded, in any
+/// format decodeImage reads) by its FNV-1a hash.
+///
+/// "handles", "weights" and "image" are optional (files written before skinning have
 /// neither); "weights" is there when the handles' weights are stored in the
 /// binary side file <id>.weights:
 ///
@@ -41,6 +48,13 @@ struct WeightsRecord {
   proto::WeightsReport report;
 };
 
+/// The "image" member of a session file.
+struct ImageRecord {
+  /// checksumOf the image file.
+  std::string checksum;
+  int width = 0, height = 0;
+};
+
 /// A session as read back from disk (not yet validated against its mesh).
 struct SessionRecord {
   std::string id;
@@ -54,14 +68,18 @@ struct SessionRecord {
   std::vector<Handle> handles;
   /// Present when the handles' weights are stored.
   std::optional<WeightsRecord> weights;
+  /// Present for a shape made from a picture.
+  std::optional<ImageRecord> image;
 };
 
 /// Serializes a session. O(#V + #F + handle vertices).
 /// @param weights  the stored weights of `handles`, or null when they are not stored
+/// @param image    the stored image, or null for a shape without one
 std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
                               const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
                               bool poseFromDeform, const std::vector<Handle>& handles = {},
-                              const WeightsRecord* weights = nullptr);
+                              const WeightsRecord* weights = nullptr,
+                              const ImageRecord* image = nullptr);
 
 /// Parses a session file.
 /// @throws std::exception (proto::ApiError naming the field) on anything

@@ -15,11 +15,13 @@ namespace deform::server {
 
 // ----------------------------------------------------------------- Session
 
-Session::Session(std::string id, std::string name, Mesh2 mesh, MeshReport report)
+Session::Session(std::string id, std::string name, Mesh2 mesh, MeshReport report,
+                 std::shared_ptr<const ImageRgba8> image)
     : id_(std::move(id)),
       name_(std::move(name)),
       mesh_(std::move(mesh)),
       report_(std::move(report)),
+      image_(std::move(image)),
       pose_(std::make_shared<const Eigen::MatrixX2d>(mesh_.vertices)) {}
 
 Session::State Session::state() const {
@@ -203,10 +205,14 @@ void checkHandles(const std::vector<Handle>& handles, int vertexCount) {
 
 /// Checks a record against its own mesh and turns it into a session.
 /// @param weightsFile  where the record's weights are stored
+/// @param imageFile    where the record's image is stored
 /// @throws std::exception on anything inconsistent; weights that cannot be
-///         used are only warned about (the session keeps its handles, without weights)
+///         used are only warned about (the session keeps its handles, without
+///         weights), and so is an image (the shape is then drawn flat)
 std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
-                                           const std::filesystem::path& weightsFile) {
+                                           const std::filesystem::path& weightsFile,
+                                           const std::filesystem::path& imageFile,
+                                           std::string& imageChecksum) {
   MeshReport report = validateMesh(record.mesh);
   std::vector<PinSpec> specs(record.pins.size());
   for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = record.pins[i];
@@ -231,8 +237,26 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
                    weightsFile.string(), e.what());
     }
   }
-  auto session = std::make_shared<Session>(std::move(record.id), std::move(record.name),
-                                           std::move(record.mesh), std::move(report));
+  std::shared_ptr<const ImageRgba8> image;
+  imageChecksum.clear();
+  if (record.image) {
+    try {
+      const std::string bytes = readFile(imageFile);
+      if (checksumOf(bytes) != record.image->checksum)
+        throw std::runtime_error("its checksum does not match the session file");
+      ImageRgba8 decoded = decodeImage(bytes);
+      if (decoded.width != record.image->width || decoded.height != record.image->height)
+        throw std::runtime_error("its size does not match the session file");
+      image = std::make_shared<const ImageRgba8>(std::move(decoded));
+      imageChecksum = record.image->checksum;
+    } catch (const std::exception& e) {
+      spdlog::warn("session {}: ignoring the stored image {}: {}", record.id, imageFile.string(),
+                   e.what());
+    }
+  }
+  auto session =
+      std::make_shared<Session>(std::move(record.id), std::move(record.name),
+                                std::move(record.mesh), std::move(report), std::move(image));
   session->restore(std::move(pins), std::move(record.pose), record.poseFromDeform,
                    std::move(record.handles), std::move(skinning));
   return session;
@@ -267,6 +291,10 @@ std::filesystem::path SessionStore::weightsFileOf(const std::string& id) const {
   return options_.dataDir / "shapes" / (id + ".weights");
 }
 
+std::filesystem::path SessionStore::imageFileOf(const std::string& id) const {
+  return options_.dataDir / "shapes" / (id + ".image");
+}
+
 void SessionStore::load() {
   const std::filesystem::path directory = options_.dataDir / "shapes";
   for (const auto& entry : std::filesystem::directory_iterator(directory)) {
@@ -284,13 +312,19 @@ void SessionStore::load() {
         throw std::runtime_error("the id does not match the file name");
       const bool storedWeights = record.weights.has_value();
       const std::string checksum = storedWeights ? record.weights->checksum : "";
+      const bool storedImage = record.image.has_value();
+      std::string imageChecksum;
       std::shared_ptr<Session> session =
-          sessionFromRecord(std::move(record), weightsFileOf(path.stem().string()));
+          sessionFromRecord(std::move(record), weightsFileOf(path.stem().string()),
+                            imageFileOf(path.stem().string()), imageChecksum);
+      session->imageChecksum_ = imageChecksum;
       const Session::State state = session->state();
       session->savedVersion_ = state.version;
       session->savedWeightsVersion_ = state.weightsVersion;
       session->savedWeightsChecksum_ = checksum;
-      if (storedWeights && !state.skinning) session->savedVersion_ = 0;  // rewrite without them
+      // Rewrite without what could not be used.
+      if ((storedWeights && !state.skinning) || (storedImage && !session->image()))
+        session->savedVersion_ = 0;
       sessions_.emplace(session->id(), std::move(session));
     } catch (const std::exception& e) {
       spdlog::warn("skipping stored session {}: {}", path.string(), e.what());
@@ -318,10 +352,14 @@ void SessionStore::save(Session& session) {
   }
   WeightsRecord weights;
   if (state.skinning) weights = {session.savedWeightsChecksum_, state.skinning->report};
+  ImageRecord image;
+  if (session.image())
+    image = {session.imageChecksum_, session.image()->width, session.image()->height};
   writeFileAtomically(
       fileOf(session.id()),
       encodeSessionFile(session.id(), session.name(), session.mesh(), state.pins, *state.pose,
-                        state.poseFromDeform, state.handles, state.skinning ? &weights : nullptr));
+                        state.poseFromDeform, state.handles, state.skinning ? &weights : nullptr,
+                        session.image() ? &image : nullptr));
   if (session.savedWeightsVersion_ != state.weightsVersion && !state.skinning) {
     // No longer named by the session file.
     std::error_code ignored;
@@ -366,15 +404,30 @@ std::string SessionStore::newId() {
   }
 }
 
-std::shared_ptr<Session> SessionStore::create(std::string name, Mesh2 mesh, MeshReport report) {
+std::shared_ptr<Session> SessionStore::create(std::string name, Mesh2 mesh, MeshReport report,
+                                              std::shared_ptr<const ImageRgba8> image,
+                                              std::string_view encodedImage) {
   std::string id;
   {
     std::lock_guard lock(mutex_);
     id = newId();
   }
-  auto session =
-      std::make_shared<Session>(std::move(id), std::move(name), std::move(mesh), std::move(report));
-  save(*session);  // before it is visible, so a failed write leaves nothing behind
+  const bool withImage = image != nullptr;
+  auto session = std::make_shared<Session>(std::move(id), std::move(name), std::move(mesh),
+                                           std::move(report), std::move(image));
+  // Written before the session is visible, so a failed write leaves nothing behind.
+  if (withImage && !options_.dataDir.empty()) {
+    session->imageChecksum_ = checksumOf(encodedImage);
+    writeFileAtomically(imageFileOf(session->id()), std::string(encodedImage));
+  }
+  try {
+    save(*session);
+  } catch (...) {
+    std::error_code ignored;
+    if (withImage && !options_.dataDir.empty())
+      std::filesystem::remove(imageFileOf(session->id()), ignored);
+    throw;
+  }
   std::lock_guard lock(mutex_);
   sessions_.emplace(session->id(), session);
   return session;
@@ -409,6 +462,8 @@ bool SessionStore::remove(const std::string& id) {
     if (error) spdlog::warn("cannot remove the file of session {}: {}", id, error.message());
     std::filesystem::remove(weightsFileOf(id), error);
     if (error) spdlog::warn("cannot remove the weights of session {}: {}", id, error.message());
+    std::filesystem::remove(imageFileOf(id), error);
+    if (error) spdlog::warn("cannot remove the image of session {}: {}", id, error.message());
   }
   return true;
 }

@@ -12,11 +12,13 @@
 #include <mutex>
 #include <random>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
 #include "core/arap.h"
 #include "core/handles.h"
+#include "core/image.h"
 #include "core/mesh.h"
 #include "server/skinning.h"
 
@@ -34,12 +36,17 @@ class Session {
  public:
   /// @param mesh    validated rest mesh, #V vertices
   /// @param report  its validation report
-  Session(std::string id, std::string name, Mesh2 mesh, MeshReport report);
+  /// @param image   the picture the shape was cut from (its rest positions
+  ///                are pixels of it), or null
+  Session(std::string id, std::string name, Mesh2 mesh, MeshReport report,
+          std::shared_ptr<const ImageRgba8> image = nullptr);
 
   const std::string& id() const { return id_; }
   const std::string& name() const { return name_; }
   const Mesh2& mesh() const { return mesh_; }
   const MeshReport& report() const { return report_; }
+  /// The uploaded picture, or null for a shape made from a mesh.
+  const std::shared_ptr<const ImageRgba8>& image() const { return image_; }
 
   /// A consistent snapshot of the mutable parts.
   struct State {
@@ -148,6 +155,7 @@ class Session {
   const std::string name_;
   const Mesh2 mesh_;
   const MeshReport report_;
+  const std::shared_ptr<const ImageRgba8> image_;
 
   mutable std::mutex mutex_;  // guards the members below
   std::vector<int> pins_;
@@ -176,11 +184,15 @@ class Session {
   /// file (guarded by fileMutex_).
   std::uint64_t savedWeightsVersion_ = 0;
   std::string savedWeightsChecksum_;
+  /// Checksum of the stored image file ("" when none); set before the
+  /// session is visible, never changed.
+  std::string imageChecksum_;
 };
 
 struct SessionStoreOptions {
   /// Root of the store; sessions live in <dataDir>/shapes/<id>.json, their
-  /// skinning weights in <dataDir>/shapes/<id>.weights. Empty: keep
+  /// skinning weights in <dataDir>/shapes/<id>.weights and the picture of a
+  /// cut-out in <dataDir>/shapes/<id>.image. Empty: keep
   /// sessions in memory only.
   std::filesystem::path dataDir;
   /// How often changed sessions are written back.
@@ -215,10 +227,15 @@ class SessionStore {
   SessionStore& operator=(const SessionStore&) = delete;
 
   /// Adds a session with a new id (128 random bits as 32 hex digits) and
-  /// writes its file.
-  /// @param mesh  validated mesh with its report
-  /// @throws std::runtime_error when the file cannot be written
-  std::shared_ptr<Session> create(std::string name, Mesh2 mesh, MeshReport report);
+  /// writes its files (the image first) before it is visible; a failed
+  /// write leaves nothing behind.
+  /// @param mesh          validated mesh with its report
+  /// @param image         the picture of a cut-out, or null
+  /// @param encodedImage  that picture's bytes as uploaded (stored as they are)
+  /// @throws std::runtime_error when a file cannot be written
+  std::shared_ptr<Session> create(std::string name, Mesh2 mesh, MeshReport report,
+                                  std::shared_ptr<const ImageRgba8> image = nullptr,
+                                  std::string_view encodedImage = {});
 
   /// The session, or null.
   std::shared_ptr<Session> find(const std::string& id) const;
@@ -239,6 +256,7 @@ class SessionStore {
   void save(Session& session);
   std::filesystem::path fileOf(const std::string& id) const;
   std::filesystem::path weightsFileOf(const std::string& id) const;
+  std::filesystem::path imageFileOf(const std::string& id) const;
   std::string newId();
   void flusherLoop();
 

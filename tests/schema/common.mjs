@@ -32,6 +32,7 @@ export const SCHEMA_NAMES = Object.freeze([
   "job_accepted",
   "job",
   "weights_response",
+  "render_request",
 ]);
 
 /// Schemas of bodies the server sends; clients must tolerate extra members there.

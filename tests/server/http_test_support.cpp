@@ -37,6 +37,7 @@ std::string responseSchema(const std::string& method, const std::string& path, i
   if (shapes && method == "PUT" && ends("/handles"))
     return status == 202 ? "job_accepted" : "handles_response";
   if (shapes && method == "POST" && ends("/deform")) return "deform_response";
+  if (shapes && method == "POST" && ends("/render")) return "";
   if (shapes && method == "GET" && ends("/weights")) return "weights_response";
   if (shapes && method == "GET" && ends(".png")) return "";
   if (shapes && method == "GET") return "shape";
@@ -48,6 +49,8 @@ std::string requestSchema(const std::string& method, const std::string& path) {
   if (method == "POST" && path == "/v1/shapes") return "create_shape_request";
   const bool handles = path.size() > 8 && path.compare(path.size() - 8, 8, "/handles") == 0;
   if (method == "PUT") return handles ? "handles_request" : "pins_request";
+  if (method == "POST" && path.size() > 7 && path.compare(path.size() - 7, 7, "/render") == 0)
+    return "render_request";
   if (method == "POST") return "deform_request";
   return "";
 }
@@ -104,6 +107,7 @@ TestServer::TestServer(TestServerOptions options) {
   app.webDir = options.webDir;
   app.createSample = false;
   app.backgroundWeightsWork = options.backgroundWeightsWork;
+  app.limits.maxImagePixels = options.maxImagePixels;
   app_ = std::make_unique<server::App>(app);
 
   server::HttpServerOptions http;

@@ -46,6 +46,8 @@ struct TestServerOptions {
   int threads = 4;
   /// AppOptions::backgroundWeightsWork: 0 sends every handle set to a job.
   std::int64_t backgroundWeightsWork = server::AppOptions{}.backgroundWeightsWork;
+  /// ApiLimits::maxImagePixels.
+  long long maxImagePixels = server::ApiLimits{}.maxImagePixels;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
