@@ -169,6 +169,7 @@ App::App(AppOptions options)
   route("PUT", "/v1/shapes/{id}/handles", &App::setHandles);
   route("GET", "/v1/shapes/{id}/weights", &App::getWeights);
   route("GET", "/v1/shapes/{id}/weights/{j}.png", &App::weightsImage);
+  route("GET", "/v1/shapes/{id}/image", &App::sourceImage);
   route("POST", "/v1/shapes/{id}/render", &App::render);
   route("GET", "/v1/shapes/{id}/render.png", &App::renderCurrent);
   route("GET", "/v1/jobs/{id}", &App::getJob);
@@ -478,6 +479,13 @@ Response App::createCutout(const std::string& bytes, const proto::Json& params) 
   Response response = json(201, body);
   response.headers.emplace_back("Location", "/v1/shapes/" + session->id());
   return response;
+}
+
+Response App::sourceImage(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  if (!session->image())
+    throw proto::notFound("the shape " + session->id() + " was made from a mesh and has no picture");
+  return pngResponse(encodePng(*session->image(), kFastPngLevel));
 }
 
 Response App::render(const Request& request) const {

@@ -79,6 +79,7 @@ class App {
   Response getJob(const Request& request) const;
   Response getWeights(const Request& request) const;
   Response weightsImage(const Request& request) const;
+  Response sourceImage(const Request& request) const;
   Response render(const Request& request) const;
   Response renderCurrent(const Request& request) const;
 

@@ -51,6 +51,32 @@ export const deform = async (id, payload) => (await request('POST', shapePath(id
 export const setHandles = (id, handles) => request('PUT', shapePath(id) + '/handles', { handles });
 export const getJob = async (jobId) => (await request('GET', `/v1/jobs/${encodeURIComponent(jobId)}`)).body;
 
+/// Creates a shape from a picture (a File or Blob); `params` are the mesher's
+/// query parameters (density, name, ...).
+export async function createShapeFromImage(file, params) {
+  const query = new URLSearchParams(params).toString();
+  let response;
+  try {
+    response = await fetch(`/v1/shapes?${query}`, {
+      method: 'POST',
+      headers: { 'Content-Type': file.type && file.type.startsWith('image/') ? file.type : 'image/png',
+                 Accept: 'application/json' },
+      body: file,
+    });
+  } catch (err) {
+    throw new ApiError(0, 'network', `The server could not be reached (${err.message}).`);
+  }
+  if (!response.ok) throw await errorFrom(response);
+  return response.json();
+}
+
+/// The picture a cut-out was made from, decoded; resolves to an ImageBitmap.
+export async function shapeImage(id) {
+  const response = await fetch(`${shapePath(id)}/image`);
+  if (!response.ok) throw await errorFrom(response);
+  return createImageBitmap(await response.blob(), { premultiplyAlpha: 'none' });
+}
+
 /// Fetches handle j's weight heat map; resolves to a Blob (image/png).
 export async function weightsImage(id, j, width) {
   const response = await fetch(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`);

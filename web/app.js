@@ -8,10 +8,12 @@ import { History } from './state.js';
 import { METHODS, methodById } from './methods.js';
 import { View, boundsOf, locate, PIN_RADIUS } from './view.js';
 import { download, meshToObj, meshToJson } from './export.js';
+import { TexturedMesh } from './texture.js';
 
 const $ = (id) => document.getElementById(id);
 const el = {
-  shape: $('shape'), file: $('file'), wireframe: $('wireframe'), method: $('method'),
+  shape: $('shape'), file: $('file'), density: $('density'), wireframe: $('wireframe'),
+  method: $('method'),
   undo: $('undo'), redo: $('redo'), reset: $('reset'), clear: $('clear'),
   savePng: $('save-png'), saveObj: $('save-obj'), saveJson: $('save-json'),
   canvas: $('canvas'), stage: document.querySelector('.stage'),
@@ -23,7 +25,7 @@ const el = {
 const KEY_STEP = 4; // CSS pixels an arrow key moves the selected pin
 
 const page = {
-  shape: null,      // {id, name, rest: #V×2, triangles: #F×3}
+  shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null}
   vertices: null,   // the pose on screen, #V×2
   pins: [],         // [{vertex, rest: [x, y], target: [x, y]}]
   selected: -1,
@@ -66,6 +68,7 @@ function redraw() {
     pins: page.pins,
     selected: page.selected,
     wireframe: el.wireframe.checked,
+    textured: page.shape.textured,
   });
 }
 
@@ -154,7 +157,14 @@ async function refreshShapes(selectId) {
 
 async function loadShape(id) {
   const body = await api.getShape(id);
-  page.shape = { id: body.id, name: body.name || body.id, rest: body.mesh.vertices, triangles: body.mesh.triangles };
+  let textured = null;
+  if (body.image) {
+    const picture = await api.shapeImage(id);
+    textured = new TexturedMesh();
+    textured.setMesh(picture, body.mesh.vertices, body.mesh.triangles);
+  }
+  page.shape = { id: body.id, name: body.name || body.id, rest: body.mesh.vertices,
+                 triangles: body.mesh.triangles, textured };
   page.vertices = page.shape.rest;
   page.pins = [];
   page.selected = -1;
@@ -165,12 +175,24 @@ async function loadShape(id) {
   view.fit(boundsOf(page.shape.rest));
   redraw();
   updateButtons();
-  setStatus(`${page.shape.name}: ${body.mesh.vertices.length} vertices, ${body.mesh.triangles.length} triangles.`);
+  const drawn = textured ? `, picture ${body.image.width}×${body.image.height} (${textured.backend})` : '';
+  setStatus(`${page.shape.name}: ${body.mesh.vertices.length} vertices, ${body.mesh.triangles.length} triangles${drawn}.`);
 }
+
+const isPicture = (file) => (file.type && file.type.startsWith('image/')) ||
+  /\.(png|jpe?g|gif|webp|tiff?|bmp|tga|exr)$/i.test(file.name);
 
 async function upload(file) {
   clearError();
   try {
+    if (isPicture(file)) {
+      setStatus(`Meshing ${file.name}…`);
+      const name = file.name.replace(/\.[^.]*$/, '') || 'cut-out';
+      const created = await api.createShapeFromImage(file, { name, density: el.density.value });
+      const id = await refreshShapes(created.id);
+      await loadShape(id);
+      return;
+    }
     const text = await file.text();
     const isOff = /\.off$/i.test(file.name) || /^\s*[CN]*OFF\b/.test(text);
     const name = file.name.replace(/\.[^.]*$/, '') || 'upload';
@@ -407,6 +429,7 @@ window.deformPage = {
   get pins() { return page.pins; },
   get idle() { return !page.busy && !page.dirty; },
   get updates() { return page.updates; },
+  get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   toScreen: (p) => view.toScreen(p),
 };
 
@@ -415,5 +438,5 @@ el.weightsPanel.hidden = !page.method.hasWeights;
 updateButtons();
 view.resize();
 refreshShapes()
-  .then((id) => (id ? loadShape(id) : setStatus('No shapes yet: upload an OBJ or OFF file.')))
+  .then((id) => (id ? loadShape(id) : setStatus('No shapes yet: upload a PNG cut-out, or an OBJ or OFF mesh.')))
   .catch(showError);

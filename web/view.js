@@ -61,8 +61,10 @@ export class View {
     return [(s[0] - this.offset[0]) / this.scale, (s[1] - this.offset[1]) / this.scale];
   }
 
-  /// Draws the mesh (vertices #V×2, triangles #F×3) and the pins.
-  draw({ vertices, triangles, pins = [], selected = -1, wireframe = false }) {
+  /// Draws the mesh (vertices #V×2, triangles #F×3) and the pins; with a
+  /// `textured` drawer (texture.js) the mesh carries its picture instead of
+  /// the flat fill.
+  draw({ vertices, triangles, pins = [], selected = -1, wireframe = false, textured = null }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = COLORS.background;
@@ -82,8 +84,16 @@ export class View {
       path.lineTo(pc[0], pc[1]);
       path.closePath();
     }
-    ctx.fillStyle = COLORS.fill;
-    ctx.fill(path);
+    if (textured) {
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      const r = this.ratio;
+      textured.draw(ctx, vertices, (p) => [(p[0] * this.scale + this.offset[0]) * r,
+                                           (p[1] * this.scale + this.offset[1]) * r]);
+      ctx.setTransform(r, 0, 0, r, 0, 0);
+    } else {
+      ctx.fillStyle = COLORS.fill;
+      ctx.fill(path);
+    }
     if (wireframe) {
       ctx.strokeStyle = COLORS.wire;
       ctx.lineWidth = 0.6;

@@ -198,6 +198,12 @@ TEST_CASE("The rest pose rendered in the source frame reproduces the picture", "
   INFO("PSNR over the opaque region: " << psnr << " dB");
   CHECK(psnr >= kMinPsnrDb);
 
+  // The picture itself, for clients that texture the mesh on their side.
+  const Reply source = client.get(shapePath(id, "/image"));
+  REQUIRE(source.status == 200);
+  CHECK(source.header("Content-Type") == "image/png");
+  CHECK(decoded(source.body).pixels == picture.pixels);
+
   // POST with the same members answers the same picture, every time.
   const Reply posted = client.post(shapePath(id, "/render"), {{"viewport", "source"}});
   REQUIRE(posted.status == 200);
@@ -289,6 +295,7 @@ TEST_CASE("A shape made from a mesh renders flat-shaded", "[cutout]") {
   const Reply source = client.get(shapePath(id, "/render.png?viewport=source"));
   CHECK(source.status == 422);
   CHECK(source.errorField() == "/viewport");
+  CHECK(client.get(shapePath(id, "/image")).status == 404);
 }
 
 TEST_CASE("Bad render requests are refused naming the member", "[cutout]") {

@@ -90,6 +90,23 @@ async function canvasPixels() {
   }, BACKGROUND);
 }
 
+/// Counts of the puffin's colours on the canvas of `on`: its black back, its
+/// orange feet, and the flat fill of untextured shapes.
+async function pictureColours(on = page) {
+  return on.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const data = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let dark = 0, orange = 0, flat = 0;
+    for (let i = 0; i < data.length; i += 4) {
+      const [r, g, b] = [data[i], data[i + 1], data[i + 2]];
+      if (r < 50 && g < 50 && b < 50) dark++;
+      if (r > 180 && g > 60 && g < 150 && b < 80) orange++;
+      if (Math.abs(r - 0x4f) + Math.abs(g - 0x7c) + Math.abs(b - 0xac) < 12) flat++;
+    }
+    return { dark, orange, flat };
+  });
+}
+
 function maxDistance(a, b) {
   assert.equal(a.length, b.length);
   return a.reduce((m, p, i) => Math.max(m, Math.hypot(p[0] - b[i][0], p[1] - b[i][1])), 0);
@@ -222,6 +239,57 @@ test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
   await shot('05-uploaded-obj');
 });
 
+test('an uploaded PNG cut-out becomes a textured shape that bends', async () => {
+  const puffin = path.resolve(here, '../../../shared/data/puffin.png');
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await page.uncheck('#wireframe');
+  await page.selectOption('#density', 'normal');
+  await page.setInputFiles('#file', puffin);
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
+  assert.match(await page.textContent('#shape'), /puffin/);
+  const backend = await page.evaluate(() => window.deformPage.textured);
+  assert.ok(backend === 'webgl' || backend === 'canvas', `the shape is textured (${backend})`);
+  assert.match(await page.textContent('#status'), /picture 182×217/);
+  const colours = await pictureColours();
+  assert.ok(colours.dark > 5000, `the black back is drawn (${colours.dark} pixels)`);
+  assert.ok(colours.orange > 200, `the orange feet are drawn (${colours.orange} pixels)`);
+  assert.ok(colours.flat < 50, `no flat fill (${colours.flat} pixels)`);
+  await shot('06-puffin-textured');
+
+  // The 2-D canvas fallback draws the same picture.
+  const id = await page.evaluate(() => window.deformPage.shapeId);
+  const fallback = await context.newPage();
+  try {
+    await fallback.goto(`${baseUrl}/?renderer=canvas`);
+    await fallback.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
+    await fallback.selectOption('#shape', id);
+    await fallback.waitForFunction(() => window.deformPage.textured === 'canvas');
+    const drawn = await pictureColours(fallback);
+    assert.ok(drawn.dark > 0.8 * colours.dark && drawn.orange > 0.8 * colours.orange,
+              `the fallback draws the picture too (${JSON.stringify(drawn)})`);
+    await fallback.screenshot({ path: path.join(shotDir, '06-puffin-canvas-fallback.png') });
+  } finally {
+    await fallback.close();
+  }
+
+  // Pin the head and the feet and drag the head: the picture follows.
+  const rest = await vertices();
+  const head = await pagePoint([60, 60]);
+  const feet = await pagePoint([100, 150]);
+  const before2 = (await canvasPixels()).hash;
+  await page.mouse.click(feet[0], feet[1]);
+  await page.mouse.click(head[0], head[1]);
+  const n = await updates();
+  await page.mouse.move(head[0], head[1]);
+  await page.mouse.down();
+  await page.mouse.move(head[0] + 60, head[1] + 20, { steps: 5 });
+  await page.mouse.up();
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), rest) > MOVED, 'the cut-out deformed');
+  assert.notEqual((await canvasPixels()).hash, before2, 'the drawn picture changed');
+  await shot('07-puffin-bent');
+});
+
 test('a server error is shown on the page', async () => {
   const bad = 'v 0 0\nv 1 0\nf 1 2 3\n';
   const expected = await (await fetch(baseUrl + '/v1/shapes', {
@@ -235,7 +303,7 @@ test('a server error is shown on the page', async () => {
   await alert.waitFor({ state: 'visible' });
   assert.ok((await alert.textContent()).includes(expected.error.message),
             `the alert carries the server's message "${expected.error.message}"`);
-  await shot('06-server-error');
+  await shot('08-server-error');
   // The browser logs the failed request itself; nothing else may be logged.
   const unexpected = consoleErrors.slice(before).filter((t) => !/status of 422/.test(t));
   assert.deepEqual(unexpected, []);
@@ -248,5 +316,5 @@ test('the page fits a 360 px wide window', async () => {
   assert.ok(width <= 360, `no horizontal scrolling (${width} px wide)`);
   const { painted } = await canvasPixels();
   assert.ok(painted > 100, 'the shape is still drawn');
-  await shot('07-narrow');
+  await shot('09-narrow');
 });
