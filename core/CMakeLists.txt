@@ -1,6 +1,7 @@
 # Geometry and numerics: no HTTP, JSON or logging.
 add_library(deform_core STATIC
   arap.cpp
+  baselines.cpp
   bbw.cpp
   colormap.cpp
   cotangent.cpp
@@ -15,6 +16,7 @@ add_library(deform_core STATIC
   raster.cpp
   shapes.cpp
   spd_solver.cpp
+  two_step_arap.cpp
 )
 target_include_directories(deform_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_core PUBLIC cxx_std_17)

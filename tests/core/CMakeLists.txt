@@ -1,5 +1,6 @@
 add_executable(core_tests
   arap_test.cpp
+  baselines_test.cpp
   bbw_test.cpp
   decimate_test.cpp
   handles_test.cpp
@@ -9,6 +10,7 @@ add_executable(core_tests
   mesh_io_test.cpp
   pins_test.cpp
   spd_solver_test.cpp
+  two_step_arap_test.cpp
   test_support.cpp
 )
 target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)
