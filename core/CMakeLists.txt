@@ -12,6 +12,7 @@ add_library(deform_core STATIC
   locator.cpp
   mesh.cpp
   mesh_io.cpp
+  mls.cpp
   pins.cpp
   raster.cpp
   shapes.cpp

@@ -8,6 +8,7 @@ add_executable(core_tests
   locator_test.cpp
   mesh_test.cpp
   mesh_io_test.cpp
+  mls_test.cpp
   pins_test.cpp
   spd_solver_test.cpp
   two_step_arap_test.cpp
