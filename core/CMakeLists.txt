@@ -1,6 +1,7 @@
 # Geometry and numerics: no HTTP, JSON or logging.
 add_library(deform_core STATIC
   arap.cpp
+  arap_interpolation.cpp
   baselines.cpp
   bbw.cpp
   colormap.cpp

@@ -1,5 +1,6 @@
 add_executable(core_tests
   arap_test.cpp
+  arap_interpolation_test.cpp
   baselines_test.cpp
   bbw_test.cpp
   decimate_test.cpp
