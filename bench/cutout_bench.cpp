@@ -25,7 +25,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: deform-cutout-bench [--data DIR] [--repeats N]\n"
-    "  --data DIR    folder with puffin.png, caterpillar.png, ballerina.png; default the shared data\n"
+    "  --data DIR    folder with puffin.png, caterpillar.png, ballerina.png; default the shared "
+    "data\n"
     "  --repeats N   repeats of each timing, medians reported; default 5\n";
 const char* const kImages[] = {"puffin.png", "caterpillar.png", "ballerina.png"};
 /// Largest triangle areas, px², from sparse to dense.
@@ -60,12 +61,14 @@ void meshingTable(const std::string& dataDir, int repeats) {
 }
 
 /// Rendering the puffin, turned 30° about its centre, textured, by output
-/// size and triangle count; PNG encoding timed apart (zlib level 6).
+/// size and triangle count; PNG encoding timed apart, as renders are answered
+/// (kFastPng: zlib level 1, up filter) and with the default options.
 void renderingTable(const std::string& dataDir, int repeats) {
   const ImageRgba8 image = decodeImage(readFile(dataDir + "/puffin.png"));
   const std::vector<Polygon> polygons = traceOutlines(image);
-  Table table({"triangles", "output px", "render ms", "PNG encode ms", "total ms", "render / smallest"});
-  for (double area : {16.0, 1.0}) {
+  Table table({"triangles", "output px", "render ms", "PNG ms (fast)", "total ms (fast)",
+               "PNG ms (default)", "default / fast bytes", "render / smallest"});
+  for (double area : {16.0, 2.4, 1.0}) {
     MeshingOptions meshing;
     meshing.maxArea = area;
     const Mesh2 mesh = meshPolygons(polygons, meshing);
@@ -73,22 +76,28 @@ void renderingTable(const std::string& dataDir, int repeats) {
     const double angle = 30 * M_PI / 180;
     Eigen::Matrix2d R;
     R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
-    const Eigen::MatrixX2d pose = ((mesh.vertices.rowwise() - centre.transpose()) * R.transpose()).rowwise() +
-                                  centre.transpose();
+    const Eigen::MatrixX2d pose =
+        ((mesh.vertices.rowwise() - centre.transpose()) * R.transpose()).rowwise() +
+        centre.transpose();
     double smallest = 0;
     for (int side : {256, 1024, 2048}) {
       RenderOptions options;
       options.width = options.height = side;
       ImageRgba8 picture;
-      const double renderMs = medianMs(repeats, [&] { picture = renderTextured(mesh, pose, &image, options); });
-      std::vector<std::uint8_t> png;
-      const double encodeMs = medianMs(repeats, [&] { png = encodePng(picture); });
+      const double renderMs =
+          medianMs(repeats, [&] { picture = renderTextured(mesh, pose, &image, options); });
+      std::vector<std::uint8_t> fast, usual;
+      const double fastMs = medianMs(repeats, [&] { fast = encodePng(picture, kFastPng); });
+      const double usualMs = medianMs(repeats, [&] { usual = encodePng(picture); });
       if (smallest == 0) smallest = renderMs;
-      table.addRow({formatCount(mesh.triangleCount()), std::to_string(side) + "²", formatMs(renderMs),
-                    formatMs(encodeMs), formatMs(renderMs + encodeMs), formatRatio(renderMs / smallest)});
+      table.addRow({formatCount(mesh.triangleCount()), std::to_string(side) + "²",
+                    formatMs(renderMs), formatMs(fastMs), formatMs(renderMs + fastMs),
+                    formatMs(usualMs), formatRatio(double(usual.size()) / double(fast.size())),
+                    formatRatio(renderMs / smallest)});
     }
   }
-  std::cout << "Rendering (puffin turned 30°, textured, fit viewport):\n\n" << table.toMarkdown() << "\n";
+  std::cout << "Rendering (puffin turned 30°, textured, fit viewport):\n\n"
+            << table.toMarkdown() << "\n";
 }
 
 }  // namespace

@@ -49,7 +49,8 @@ std::string globalError() {
 
 }  // namespace
 
-std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level) {
+std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& options) {
+  const int level = options.level;
   if (level < 0 || level > 9)
     throw InvalidInput("the PNG compression level must be in [0, 9], not " + std::to_string(level),
                        "level");
@@ -71,6 +72,9 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level) {
   // would otherwise lose the colour of faint pixels.
   spec.attribute("oiio:UnassociatedAlpha", 1);
   spec.attribute("png:compressionLevel", level);
+  // libpng's PNG_FILTER_UP; without the attribute libpng tries every filter.
+  constexpr int kPngFilterUp = 0x20;
+  if (options.filter == PngFilter::Up) spec.attribute("png:filter", kPngFilterUp);
   attachProxy(spec, &proxy);
   if (!out->open(kMemoryName, spec)) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
   if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data()))
@@ -106,8 +110,8 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
                        std::to_string(spec.height) + ")");
   if (spec.image_pixels() > maxPixels)
     throw InvalidInput("the " + format + " image is " + std::to_string(spec.width) + "×" +
-                       std::to_string(spec.height) + " pixels; at most " +
-                       std::to_string(maxPixels) + " are accepted",
+                           std::to_string(spec.height) + " pixels; at most " +
+                           std::to_string(maxPixels) + " are accepted",
                        "pixels");
 
   const int channels = spec.nchannels;

@@ -19,20 +19,33 @@ struct ImageRgba8 {
 /// that a small file declaring a huge size cannot exhaust memory.
 constexpr unsigned long long kMaxImagePixels = 1ull << 26;
 
-/// zlib level of encodePng by default: the usual balance of size and time.
-constexpr int kDefaultPngLevel = 6;
-/// zlib level for pictures answered on the drag path (renders): level 1
-/// encodes a 1024×1024 render several times faster than level 6 for files
-/// about a fifth larger (deform-cutout-bench measures both).
-constexpr int kFastPngLevel = 1;
+/// Row filters of a PNG.
+enum class PngFilter {
+  /// libpng's choice per row among all five filters (the smallest files).
+  Adaptive,
+  /// The "up" filter on every row (difference from the row above): skips the
+  /// per-row trial of all five, several times faster for files somewhat larger.
+  Up,
+};
+
+/// How encodePng compresses.
+struct PngOptions {
+  /// zlib level, 0 (stored) … 9 (smallest).
+  int level = 6;
+  PngFilter filter = PngFilter::Adaptive;
+};
+
+/// For pictures answered on the drag path (renders): zlib level 1 and the up
+/// filter, about 4 times faster than the default on a 1024×1024 render
+/// (deform-cutout-bench measures both).
+constexpr PngOptions kFastPng{1, PngFilter::Up};
 
 /// PNG bytes of an image, written with straight alpha (no premultiplication
 /// round trip); decodeImage gives the same pixels back.
-/// @param level  zlib compression level, 0 (stored) … 9 (smallest)
 /// @throws InvalidInput if the size is not positive, pixels.size() != 4·width·height
-///         or the level is outside [0, 9]
+///         or the level is outside [0, 9] ("level")
 /// @throws NumericalFailure if encoding fails
-std::vector<std::uint8_t> encodePng(const ImageRgba8& image, int level = kDefaultPngLevel);
+std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& options = {});
 
 /// Decodes PNG (or any format OpenImageIO reads) bytes to RGBA: the first
 /// subimage, converted to 8 bits; gray becomes RGB, no alpha means opaque;

@@ -417,14 +417,13 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
               }
             }
           }
-          Premul c =
-              texture ? sampleTexture(*texture, tri.u0 + tri.ux * read.x() + tri.uy * read.y(),
-                                      tri.v0 + tri.vx * read.x() + tri.vy * read.y())
-                      : flat;
+          Premul c = texture
+                         ? sampleTexture(*texture, tri.u0 + tri.ux * read.x() + tri.uy * read.y(),
+                                         tri.v0 + tri.vx * read.x() + tri.vy * read.y())
+                         : flat;
           if (options.vertexValues) {
             // The colour map mixed into the shape's colour, keeping its alpha.
-            const std::array<float, 3> m =
-                viridis(tri.w0 + tri.wx * read.x() + tri.wy * read.y());
+            const std::array<float, 3> m = viridis(tri.w0 + tri.wx * read.x() + tri.wy * read.y());
             const float k = valueOpacity * c.a;
             c = {c.r * (1 - valueOpacity) + k * m[0], c.g * (1 - valueOpacity) + k * m[1],
                  c.b * (1 - valueOpacity) + k * m[2], c.a};

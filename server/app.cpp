@@ -485,7 +485,7 @@ Response App::sourceImage(const Request& request) const {
   const auto session = store_->get(request.pathParam("id"));
   if (!session->image())
     throw proto::notFound("the shape " + session->id() + " was made from a mesh and has no picture");
-  return pngResponse(encodePng(*session->image(), kFastPngLevel));
+  return pngResponse(encodePng(*session->image(), kFastPng));
 }
 
 Response App::render(const Request& request) const {
@@ -555,7 +555,7 @@ Response App::renderPng(const Session& session, const proto::RenderRequest& inpu
   const ImageRgba8 picture = proto::locatedUnder(
       "", [&] { return renderTextured(mesh, pose, session.image().get(), options); });
   const double renderMs = millisecondsSince(start);
-  Response response = pngResponse(encodePng(picture, kFastPngLevel));
+  Response response = pngResponse(encodePng(picture, kFastPng));
   response.headers = {{"X-Render-Ms", number(renderMs)},
                       {"X-Timing-Ms", number(millisecondsSince(start))},
                       {"X-Image-Width", std::to_string(picture.width)},

@@ -132,13 +132,15 @@ TEST_CASE("Every PNG compression level gives the same pixels back", "[image]") {
   ImageRgba8 picture{40, 30, std::vector<std::uint8_t>(40 * 30 * 4)};
   for (std::size_t i = 0; i < picture.pixels.size(); ++i)
     picture.pixels[i] = static_cast<std::uint8_t>((i * 7) % 251);
-  for (int level : {0, kFastPngLevel, kDefaultPngLevel, 9}) {
-    INFO("level " << level);
-    const std::vector<std::uint8_t> png = encodePng(picture, level);
-    CHECK(decodeImage(asString(png)).pixels == picture.pixels);
-  }
-  CHECK_THROWS_AS(encodePng(picture, -1), InvalidInput);
-  CHECK_THROWS_AS(encodePng(picture, 10), InvalidInput);
+  for (const PngFilter filter : {PngFilter::Adaptive, PngFilter::Up})
+    for (int level : {0, 1, 6, 9}) {
+      INFO("level " << level << (filter == PngFilter::Up ? ", up filter" : ""));
+      const std::vector<std::uint8_t> png = encodePng(picture, {level, filter});
+      CHECK(decodeImage(asString(png)).pixels == picture.pixels);
+    }
+  CHECK(decodeImage(asString(encodePng(picture, kFastPng))).pixels == picture.pixels);
+  CHECK_THROWS_AS(encodePng(picture, {-1}), InvalidInput);
+  CHECK_THROWS_AS(encodePng(picture, {10}), InvalidInput);
 }
 
 TEST_CASE("Decoding refuses images over the caller's pixel limit before reading them",
