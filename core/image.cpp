@@ -2,9 +2,14 @@
 
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include "core/errors.h"
@@ -81,6 +86,54 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& o
     throw NumericalFailure("PNG encoding: " + errorsOf(*out));
   if (!out->close()) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
   return std::vector<std::uint8_t>(buffer.begin(), buffer.end());
+}
+
+std::vector<std::uint8_t> encodeGif(const std::vector<ImageRgba8>& frames, double framesPerSecond) {
+  if (frames.empty()) throw InvalidInput("an animation needs at least one frame", "frames");
+  if (!(framesPerSecond >= 1 && framesPerSecond <= 60))
+    throw InvalidInput("the frame rate must be in [1, 60]", "framesPerSecond");
+  const int width = frames.front().width, height = frames.front().height;
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    if (frames[i].width != width || frames[i].height != height || width <= 0 || height <= 0 ||
+        frames[i].pixels.size() != std::size_t(width) * std::size_t(height) * 4)
+      throw InvalidInput("frame " + std::to_string(i) + " is empty or differs in size",
+                         "frames/" + std::to_string(i));
+
+  auto out = OIIO::ImageOutput::create("gif");
+  if (!out) throw NumericalFailure("no GIF writer: " + globalError());
+  OIIO::ImageSpec spec(width, height, 4, OIIO::TypeDesc::UINT8);
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  const int rate[2] = {static_cast<int>(std::lround(framesPerSecond * 100)), 100};
+  spec.attribute("FramesPerSecond", OIIO::TypeRational, rate);
+  spec.attribute("oiio:LoopCount", 0);
+  std::vector<OIIO::ImageSpec> specs(frames.size(), spec);
+
+  // The GIF writer of OpenImageIO 2.4 writes to a file, not through an IO
+  // proxy: a private temporary file, read back and removed.
+  char path[] = "/tmp/deform-gif-XXXXXX";
+  const int fd = ::mkstemp(path);
+  if (fd < 0) throw NumericalFailure("GIF encoding: cannot create a temporary file");
+  ::close(fd);
+  struct Remove {
+    const char* path;
+    ~Remove() { std::remove(path); }
+  } remove{path};
+  const std::string name = std::string(path);
+  if (!out->open(name + ".gif", static_cast<int>(specs.size()), specs.data()))
+    throw NumericalFailure("GIF encoding: " + errorsOf(*out));
+  struct RemoveGif {
+    std::string path;
+    ~RemoveGif() { std::remove(path.c_str()); }
+  } removeGif{name + ".gif"};
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (i > 0 && !out->open(name + ".gif", specs[i], OIIO::ImageOutput::AppendSubimage))
+      throw NumericalFailure("GIF encoding: " + errorsOf(*out));
+    if (!out->write_image(OIIO::TypeDesc::UINT8, frames[i].pixels.data()))
+      throw NumericalFailure("GIF encoding: " + errorsOf(*out));
+  }
+  if (!out->close()) throw NumericalFailure("GIF encoding: " + errorsOf(*out));
+  std::ifstream in(name + ".gif", std::ios::binary);
+  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
 }
 
 ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {

@@ -47,6 +47,15 @@ constexpr PngOptions kFastPng{1, PngFilter::Up};
 /// @throws NumericalFailure if encoding fails
 std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& options = {});
 
+/// An animated GIF of equally sized frames, looping forever (OpenImageIO's
+/// GIF writer, which reduces each frame to a 256-colour palette and keeps no
+/// transparency: give frames an opaque background).
+/// @param framesPerSecond  in [1, 60]
+/// @throws InvalidInput if there is no frame, the frames differ in size or
+///         one is inconsistent ("frames/i"), or the rate is out of range
+/// @throws NumericalFailure if encoding fails
+std::vector<std::uint8_t> encodeGif(const std::vector<ImageRgba8>& frames, double framesPerSecond);
+
 /// Decodes PNG (or any format OpenImageIO reads) bytes to RGBA: the first
 /// subimage, converted to 8 bits; gray becomes RGB, no alpha means opaque;
 /// straight alpha is kept as stored (not premultiplied).

@@ -33,6 +33,7 @@ add_library(deform_proto STATIC
   image_codec.cpp
   json_fields.cpp
   json_text.cpp
+  pose_codec.cpp
   skinning_codec.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/embedded_documents.cpp"
 )

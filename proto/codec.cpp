@@ -69,6 +69,18 @@ void applyDeformParameters(const Json& params, DeformRequest& request) {
     request.options.acceleration =
         kinds[choice(*acceleration, "/acceleration", {"lbfgs", "anderson", "none"})];
   }
+  if (const Json* alpha = find(params, "alpha")) {
+    if (!alpha->is_number() || !(alpha->get<double>() > 0 && alpha->get<double>() <= kMaxAlpha))
+      throw invalidField("/alpha",
+                         "must be a number in (0, " + std::to_string(int(kMaxAlpha)) + "]");
+    request.alpha = alpha->get<double>();
+  }
+  if (const Json* regularization = find(params, "regularization")) {
+    if (!regularization->is_number() || !std::isfinite(regularization->get<double>()) ||
+        regularization->get<double>() < 0)
+      throw invalidField("/regularization", "must be a finite number >= 0");
+    request.regularization = regularization->get<double>();
+  }
 }
 
 /// The query string as a JSON object: numbers where the text is a JSON
@@ -221,6 +233,13 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
 }
 
 // ---------------------------------------------------------- serializing
+
+Json pinMethodDeformResponse(const std::string& method, const Eigen::MatrixX2d& vertices,
+                             double precomputeMs, double solveMs, double totalMs) {
+  return {{"method", method},
+          {"vertices", verticesJson(vertices)},
+          {"timing_ms", {{"precompute", precomputeMs}, {"solve", solveMs}, {"total", totalMs}}}};
+}
 
 Json verticesJson(const Eigen::MatrixX2d& vertices) {
   Json array = Json::array();

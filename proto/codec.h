@@ -84,9 +84,21 @@ ApiError meshError(const InvalidInput& error, MeshSource source);
 ///         vertex index outside the int range
 std::vector<PinSpec> parsePinsRequest(const Json& body);
 
-/// Deformation methods the service offers: "arap" moves the pins to
-/// targets; "lbs" blends one transform per skinning handle.
-inline const std::vector<std::string> kSupportedMethods = {"arap", "lbs"};
+/// Deformation methods the service offers. "lbs" blends one transform per
+/// skinning handle; every other method moves the pins to targets:
+///   arap            as-rigid-as-possible, iterative (Sorkine & Alexa 2007)
+///   arap-two-step   the closed-form two-step variant (Igarashi et al. 2005)
+///   mls-rigid, mls-similarity, mls-affine   moving least squares, mesh-free
+///                   (Schaefer et al. 2006), weight exponent `alpha`
+///   affine          the least-squares affine map through the pins (baseline)
+///   tps             the thin-plate spline through the pins (baseline),
+///                   smoothed by `regularization`
+inline const std::vector<std::string> kSupportedMethods = {
+    "arap",       "arap-two-step", "lbs",   "mls-rigid", "mls-similarity",
+    "mls-affine", "affine",        "tps"};
+
+/// Whether `method` moves pins to targets (all but "lbs").
+inline bool isPinMethod(const std::string& method) { return method != "lbs"; }
 
 /// `POST /v1/shapes/{id}/deform`.
 struct DeformRequest {
@@ -95,12 +107,18 @@ struct DeformRequest {
   /// "arap": #P×2 target positions, in pin order.
   Eigen::MatrixX2d targets;
   ArapSolveOptions options;
+  /// MLS weight exponent α (w = 1/|p − v|^2α), > 0.
+  double alpha = 1;
+  /// Thin-plate spline smoothing λ ≥ 0 (0 interpolates the pins exactly).
+  double regularization = 0;
   /// "lbs": #H handle transforms, in handle order.
   std::vector<TransformSpec> transforms;
 };
 
 /// Largest accepted `iterations`.
 inline constexpr int kMaxIterations = 10000;
+/// Largest accepted MLS `alpha`.
+inline constexpr double kMaxAlpha = 8;
 
 /// Parses the JSON form `{"method", "targets", "iterations", "tolerance",
 /// "energy_type", "acceleration"}` (ARAP) or `{"method": "lbs",
@@ -108,6 +126,8 @@ inline constexpr int kMaxIterations = 10000;
 /// and "transforms" (parseTransforms) for "lbs"; the rest default to 10
 /// iterations, tolerance 1e-6, energy "elements" and the core's default
 /// acceleration (ArapSolveOptions). Accelerations: "lbfgs", "anderson", "none".
+/// "alpha" (MLS, a number in (0, 8], default 1) and "regularization" (tps,
+/// a finite number ≥ 0, default 0) are read for every method.
 /// @throws ApiError 400 invalid_field ("/method": missing or not in
 ///         kSupportedMethods, the message listing them; "/targets";
 ///         "/transforms" and below (parseTransforms);
@@ -179,5 +199,12 @@ double finalEnergy(const ArapResult& result);
 /// (ArapTiming; "solve" is its total).
 /// @param totalMs  wall time of the whole request up to serialization
 Json deformResponse(const ArapResult& result, double totalMs);
+
+/// `POST /v1/shapes/{id}/deform` with a pin method other than "arap":
+/// {"method", "vertices", "timing_ms": {"precompute", "solve", "total"}};
+/// "precompute" is the time spent building the method's precomputation for
+/// the current pins in this request (0 when it was already built).
+Json pinMethodDeformResponse(const std::string& method, const Eigen::MatrixX2d& vertices,
+                             double precomputeMs, double solveMs, double totalMs);
 
 }  // namespace deform::proto

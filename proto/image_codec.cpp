@@ -80,6 +80,16 @@ int hexDigit(char c) {
   return -1;
 }
 
+Eigen::VectorXd parseNumbers(const Json& value, const std::string& pointer) {
+  requireArray(value, pointer);
+  Eigen::VectorXd numbers(static_cast<Eigen::Index>(value.size()));
+  for (std::size_t k = 0; k < value.size(); ++k)
+    numbers[static_cast<Eigen::Index>(k)] = fields::number(value[k], at(pointer, k));
+  return numbers;
+}
+
+}  // namespace
+
 std::array<std::uint8_t, 4> parseColour(const Json& value, const std::string& pointer) {
   const char* expected =
       "must be \"transparent\", \"#rrggbb\", \"#rrggbbaa\" or [r, g, b(, a)] with 0–255 channels";
@@ -108,16 +118,6 @@ std::array<std::uint8_t, 4> parseColour(const Json& value, const std::string& po
   }
   throw invalidField(pointer, expected);
 }
-
-Eigen::VectorXd parseNumbers(const Json& value, const std::string& pointer) {
-  requireArray(value, pointer);
-  Eigen::VectorXd numbers(static_cast<Eigen::Index>(value.size()));
-  for (std::size_t k = 0; k < value.size(); ++k)
-    numbers[static_cast<Eigen::Index>(k)] = fields::number(value[k], at(pointer, k));
-  return numbers;
-}
-
-}  // namespace
 
 Json parametersObject(const QueryParams& query, const std::vector<std::string>& textKeys) {
   Json object = Json::object();

@@ -9,6 +9,8 @@
 /// ("/max_area", "/viewport").
 
 #include <Eigen/Core>
+#include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,6 +29,11 @@ namespace deform::proto {
 /// the number 0) unless they are written as an array ("[255, 255, 255]"). The first of repeated
 /// names wins.
 Json parametersObject(const QueryParams& query, const std::vector<std::string>& textKeys = {});
+
+/// A colour: "transparent", "#rrggbb", "#rrggbbaa" (the "#" may be left
+/// out), or [r, g, b] / [r, g, b, a] with channels 0–255; straight alpha.
+/// @throws ApiError 400 invalid_field `pointer` (or an element below it)
+std::array<std::uint8_t, 4> parseColour(const Json& value, const std::string& pointer);
 
 /// Named mesh densities: largest triangle area in square pixels.
 struct DensityPreset {

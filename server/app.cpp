@@ -1,10 +1,14 @@
 #include "server/app.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <optional>
 
+#include "core/arap_interpolation.h"
 #include "core/bbw.h"
 #include "core/cgal_mesher.h"
 #include "core/cutout.h"
@@ -13,6 +17,7 @@
 #include "core/heatmap.h"
 #include "core/image.h"
 #include "core/mesh.h"
+#include "core/mls.h"
 #include "core/pins.h"
 #include "core/raster.h"
 #include "core/shapes.h"
@@ -20,6 +25,7 @@
 #include "proto/codec.h"
 #include "proto/documents.h"
 #include "proto/errors.h"
+#include "proto/pose_codec.h"
 #include "proto/skinning_codec.h"
 
 namespace deform::server {
@@ -59,10 +65,90 @@ std::vector<std::string> mediaTypes(const std::string& header) {
   return types;
 }
 
+/// Parameters of a warp that are text even when they look like numbers.
+const std::vector<std::string> kWarpTextKeys = {"variant", "background"};
+
+/// The core's locations in an interpolation ("from/3", "triangles/7",
+/// "anchorVertex") as request pointers.
+std::string interpolationPointer(const std::string& location) {
+  if (location.rfind("from", 0) == 0)
+    return location.size() > 4 ? "/from/vertices" + location.substr(4) : "/from";
+  if (location.rfind("to", 0) == 0)
+    return location.size() > 2 ? "/to/vertices" + location.substr(2) : "/to";
+  if (location == "anchorVertex") return "/anchor";
+  if (location == "t") return "/t";
+  return "/from";  // a triangle degenerate in the first pose
+}
+
+/// Frames drawn side by side or one after another: every frame in the same
+/// box (the frames' common bounding box plus a margin), `frameWidth` wide.
+std::vector<ImageRgba8> renderFrames(const Mesh2& mesh, const ImageRgba8* texture,
+                                     const std::vector<Eigen::MatrixX2d>& frames, int frameWidth,
+                                     std::array<std::uint8_t, 4> background) {
+  Eigen::Vector2d low = Eigen::Vector2d::Constant(INFINITY), high = -low;
+  for (const Eigen::MatrixX2d& frame : frames)
+    for (int t = 0; t < mesh.triangleCount(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector2d p = frame.row(mesh.triangles(t, k)).transpose();
+        low = low.cwiseMin(p);
+        high = high.cwiseMax(p);
+      }
+  const double margin = 0.03 * (high - low).maxCoeff();
+  RenderOptions options;
+  options.viewport =
+      Viewport::box(low.x() - margin, low.y() - margin, high.x() + margin, high.y() + margin);
+  options.width = frameWidth;
+  options.background = background;
+  std::vector<ImageRgba8> pictures;
+  for (const Eigen::MatrixX2d& frame : frames)
+    pictures.push_back(renderTextured(mesh, frame, texture, options));
+  return pictures;
+}
+
 /// Parameters of a cut-out upload that are text even when they look like numbers.
 const std::vector<std::string> kCutoutTextKeys = {"name", "density"};
 /// The same for render parameters.
 const std::vector<std::string> kRenderTextKeys = {"background", "viewport"};
+
+/// A picture sent as the body (image/*) or as the part "image" of a form
+/// (or its only file), with the parameters of the query string and of the
+/// form's plain fields (which win).
+struct PictureUpload {
+  const std::string* bytes;
+  proto::Json params;
+};
+
+std::optional<PictureUpload> pictureUpload(const Request& request,
+                                           const std::vector<std::string>& textKeys);
+
+/// Decodes an uploaded picture: 413 over the limit, 422 invalid_image otherwise.
+ImageRgba8 decodePicture(const std::string& bytes, long long maxPixels) {
+  try {
+    return decodeImage(bytes, static_cast<unsigned long long>(std::max<long long>(1, maxPixels)));
+  } catch (const InvalidInput& e) {
+    if (e.location() == "pixels")
+      throw proto::ApiError(413, "payload_too_large",
+                            std::string(e.what()) + " (the server's --max-image-mpx limit)",
+                            "/image");
+    throw proto::ApiError(422, "invalid_image", e.what(), "/image");
+  }
+}
+
+/// Runs `f`, putting the core's locations of a pin method's control points
+/// ("rest", "rest/i") and targets under "/targets": the pins are the
+/// control points, and the targets are what the request sent for them.
+template <class F>
+decltype(auto) asPinMethod(const std::string& method, F&& f) {
+  try {
+    return f();
+  } catch (const InvalidInput& e) {
+    std::string location = e.location();
+    if (location.rfind("rest", 0) == 0) location = "targets" + location.substr(4);
+    if (location.rfind("targets", 0) != 0) location = "targets";
+    throw proto::invalidGeometry("/" + location,
+                                 method + ": " + e.what() + " (the pins are its control points)");
+  }
+}
 
 Response pngResponse(const std::vector<std::uint8_t>& png) {
   Response response;
@@ -146,6 +232,30 @@ Response binaryDeformResponse(const ArapResult& result, proto::Dtype dtype, doub
   return response;
 }
 
+std::optional<PictureUpload> pictureUpload(const Request& request,
+                                           const std::vector<std::string>& textKeys) {
+  const auto types = mediaTypes(request.header("Content-Type"));
+  const std::string type = types.empty() ? std::string() : types.front();
+  if (type.rfind("image/", 0) == 0)
+    return PictureUpload{&request.body, proto::parametersObject(request.query, textKeys)};
+  if (type != "multipart/form-data") return std::nullopt;
+  const FormPart* picture = nullptr;
+  int files = 0;
+  proto::QueryParams fields;
+  for (const FormPart& part : request.parts) {
+    if (part.name == "image") picture = &part;
+    if (!part.filename.empty()) ++files;
+    if (part.filename.empty() && part.name != "image") fields.emplace(part.name, part.content);
+  }
+  if (!picture && files == 1)
+    for (const FormPart& part : request.parts)
+      if (!part.filename.empty()) picture = &part;
+  if (!picture)
+    throw proto::invalidField("/image", "the form needs the picture as a part named \"image\"");
+  fields.insert(request.query.begin(), request.query.end());
+  return PictureUpload{&picture->content, proto::parametersObject(fields, textKeys)};
+}
+
 }  // namespace
 
 App::App(AppOptions options)
@@ -170,6 +280,12 @@ App::App(AppOptions options)
   route("GET", "/v1/shapes/{id}/weights", &App::getWeights);
   route("GET", "/v1/shapes/{id}/weights/{j}.png", &App::weightsImage);
   route("GET", "/v1/shapes/{id}/image", &App::sourceImage);
+  route("POST", "/v1/shapes/{id}/poses", &App::storePose);
+  route("GET", "/v1/shapes/{id}/poses", &App::listPoses);
+  route("GET", "/v1/shapes/{id}/poses/{name}", &App::getPose);
+  route("DELETE", "/v1/shapes/{id}/poses/{name}", &App::deletePose);
+  route("POST", "/v1/shapes/{id}/interpolate", &App::interpolate);
+  route("POST", "/v1/warp", &App::warp);
   route("POST", "/v1/shapes/{id}/render", &App::render);
   route("GET", "/v1/shapes/{id}/render.png", &App::renderCurrent);
   route("GET", "/v1/jobs/{id}", &App::getJob);
@@ -221,29 +337,8 @@ Response App::schema(const Request& request) const {
 }
 
 Response App::createShape(const Request& request) {
-  const auto types = mediaTypes(request.header("Content-Type"));
-  const std::string type = types.empty() ? std::string() : types.front();
-  if (type.rfind("image/", 0) == 0)
-    return createCutout(request.body, proto::parametersObject(request.query, kCutoutTextKeys));
-  if (type == "multipart/form-data") {
-    // The picture is the part named "image" (or the only file); plain fields
-    // are mesher parameters, over those of the query string.
-    const FormPart* picture = nullptr;
-    int files = 0;
-    proto::QueryParams fields;
-    for (const FormPart& part : request.parts) {
-      if (part.name == "image") picture = &part;
-      if (!part.filename.empty()) ++files;
-      if (part.filename.empty() && part.name != "image") fields.emplace(part.name, part.content);
-    }
-    if (!picture && files == 1)
-      for (const FormPart& part : request.parts)
-        if (!part.filename.empty()) picture = &part;
-    if (!picture)
-      throw proto::invalidField("/image", "the form needs the picture as a part named \"image\"");
-    fields.insert(request.query.begin(), request.query.end());
-    return createCutout(picture->content, proto::parametersObject(fields, kCutoutTextKeys));
-  }
+  if (const auto upload = pictureUpload(request, kCutoutTextKeys))
+    return createCutout(*upload->bytes, upload->params);
   proto::CreateShapeRequest input = proto::parseCreateShapeRequest(jsonBody(request));
   if (input.mesh.vertexCount() > options_.limits.maxVertices)
     throw proto::ApiError(413, "payload_too_large",
@@ -312,6 +407,27 @@ Response App::deform(const Request& request) {
                              : proto::parseDeformRequest(jsonBody(request));
   if (input.method == "lbs") return deformLbs(request, *session, input.transforms, start);
   const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
+  if (input.method != "arap") {
+    const PinMethodParameters parameters{input.alpha, input.regularization};
+    const Session::MethodResult result = asPinMethod(input.method, [&] {
+      return session->deformWith(
+          pinMethodKey(input.method, parameters),
+          [&](const Mesh2& mesh, const std::vector<int>& pins) {
+            return makePinMethod(input.method, parameters, mesh, pins);
+          },
+          input.targets);
+    });
+    const double totalMs = millisecondsSince(start);
+    if (acceptsOctetStream(request))
+      return octetStream(proto::encodeVertices(result.vertices, dtype),
+                         {{"X-Vertex-Count", std::to_string(result.vertices.rows())},
+                          {"X-Dtype", proto::dtypeName(dtype)},
+                          {"X-Timing-Ms", number(totalMs)},
+                          {"X-Solve-Ms", number(result.solveMs)},
+                          {"X-Precompute-Ms", number(result.precomputeMs)}});
+    return json(200, proto::pinMethodDeformResponse(input.method, result.vertices,
+                                                    result.precomputeMs, result.solveMs, totalMs));
+  }
   const ArapResult result = session->deform(input.targets, input.options);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request)) return binaryDeformResponse(result, dtype, totalMs);
@@ -437,17 +553,7 @@ Response App::weightsImage(const Request& request) const {
 Response App::createCutout(const std::string& bytes, const proto::Json& params) {
   proto::CutoutRequest input = proto::parseCutoutParameters(params);
   const Clock::time_point start = Clock::now();
-  ImageRgba8 image;
-  try {
-    image = decodeImage(bytes, static_cast<unsigned long long>(
-                                   std::max<long long>(1, options_.limits.maxImagePixels)));
-  } catch (const InvalidInput& e) {
-    if (e.location() == "pixels")
-      throw proto::ApiError(413, "payload_too_large",
-                            std::string(e.what()) + " (the server's --max-image-mpx limit)",
-                            "/image");
-    throw proto::ApiError(422, "invalid_image", e.what(), "/image");
-  }
+  ImageRgba8 image = decodePicture(bytes, options_.limits.maxImagePixels);
   std::vector<Polygon> polygons;
   try {
     polygons = traceOutlines(image, input.cutout);
@@ -484,8 +590,195 @@ Response App::createCutout(const std::string& bytes, const proto::Json& params) 
 Response App::sourceImage(const Request& request) const {
   const auto session = store_->get(request.pathParam("id"));
   if (!session->image())
-    throw proto::notFound("the shape " + session->id() + " was made from a mesh and has no picture");
+    throw proto::notFound("the shape " + session->id() +
+                          " was made from a mesh and has no picture");
   return pngResponse(encodePng(*session->image(), kFastPng));
+}
+
+Response App::storePose(const Request& request) {
+  const auto session = store_->get(request.pathParam("id"));
+  proto::StorePoseRequest input = proto::parseStorePoseRequest(jsonBody(request));
+  std::shared_ptr<const Eigen::MatrixX2d> pose;
+  if (input.vertices) {
+    if (input.vertices->rows() != session->mesh().vertexCount())
+      throw proto::invalidGeometry("/vertices",
+                                   "expected " + std::to_string(session->mesh().vertexCount()) +
+                                       " vertices, got " + std::to_string(input.vertices->rows()));
+    pose = std::make_shared<const Eigen::MatrixX2d>(std::move(*input.vertices));
+  } else {
+    pose = session->state().pose;
+  }
+  const bool replaced = session->storePose(input.name, pose);
+  Response response = json(replaced ? 200 : 201, proto::poseResponse(input.name, *pose));
+  response.headers.emplace_back("Location", "/v1/shapes/" + session->id() + "/poses/" + input.name);
+  return response;
+}
+
+Response App::listPoses(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  return json(200, proto::poseListResponse(session->poseNames()));
+}
+
+Response App::getPose(const Request& request) const {
+  const auto session = store_->get(request.pathParam("id"));
+  const std::string name = request.pathParam("name");
+  const auto pose = session->pose(name);
+  if (!pose) throw proto::notFound("the shape has no pose named \"" + name + "\"");
+  return json(200, proto::poseResponse(name, *pose));
+}
+
+Response App::deletePose(const Request& request) {
+  const auto session = store_->get(request.pathParam("id"));
+  const std::string name = request.pathParam("name");
+  if (!session->removePose(name))
+    throw proto::notFound("the shape has no pose named \"" + name + "\"");
+  Response response;
+  response.status = 204;
+  return response;
+}
+
+Response App::interpolate(const Request& request) const {
+  const Clock::time_point start = Clock::now();
+  const auto session = store_->get(request.pathParam("id"));
+  const proto::InterpolateRequest input =
+      proto::parseInterpolateRequest(jsonBody(request), options_.limits.interpolation);
+  const Mesh2& mesh = session->mesh();
+  const Session::State state = session->state();
+  const auto resolve = [&](const proto::PoseRef& ref, const std::string& pointer) {
+    switch (ref.kind) {
+      case proto::PoseRef::Kind::Rest:
+        return mesh.vertices;
+      case proto::PoseRef::Kind::Current:
+        return Eigen::MatrixX2d(*state.pose);
+      case proto::PoseRef::Kind::Stored: {
+        const auto it = state.poses.find(ref.name);
+        if (it == state.poses.end()) {
+          std::string names;
+          for (const auto& entry : state.poses) names += (names.empty() ? "" : ", ") + entry.first;
+          throw proto::invalidGeometry(
+              pointer + "/pose", "the shape has no pose named \"" + ref.name + "\" (stored: " +
+                                     (names.empty() ? std::string("none") : names) + ")");
+        }
+        return Eigen::MatrixX2d(*it->second);
+      }
+      case proto::PoseRef::Kind::Vertices:
+        if (ref.vertices.rows() != mesh.vertexCount())
+          throw proto::invalidGeometry(pointer + "/vertices",
+                                       "expected " + std::to_string(mesh.vertexCount()) +
+                                           " vertices, got " + std::to_string(ref.vertices.rows()));
+        return ref.vertices;
+    }
+    return mesh.vertices;
+  };
+  const Eigen::MatrixX2d from = resolve(input.from, "/from"), to = resolve(input.to, "/to");
+  if (input.anchor && *input.anchor >= mesh.vertexCount())
+    throw proto::invalidGeometry("/anchor", "vertex " + std::to_string(*input.anchor) +
+                                                " is out of range; the shape has " +
+                                                std::to_string(mesh.vertexCount()));
+
+  std::vector<Eigen::MatrixX2d> frames;
+  double precomputeMs = 0;
+  Clock::time_point framesStart;
+  try {
+    if (input.method == "arap") {
+      ArapInterpolationOptions options;
+      if (input.anchor) {
+        options.anchor = ArapInterpolationOptions::Anchor::Vertex;
+        options.anchorVertex = *input.anchor;
+      }
+      const ArapInterpolator interpolator(mesh, from, to, options);
+      precomputeMs = millisecondsSince(start);
+      framesStart = Clock::now();
+      for (double t : input.t) frames.push_back(interpolator.frame(t));
+    } else {
+      framesStart = Clock::now();
+      for (double t : input.t) frames.push_back(linearBlend(from, to, t));
+    }
+  } catch (const InvalidInput& e) {
+    throw proto::invalidGeometry(interpolationPointer(e.location()), e.what());
+  }
+  const double framesMs = millisecondsSince(framesStart);
+
+  const auto accepts = [&](const char* type) {
+    for (const auto& t : mediaTypes(request.header("Accept")))
+      if (t == type) return true;
+    return false;
+  };
+  if (accepts("image/png") || accepts("image/gif")) {
+    const bool gif = accepts("image/gif") && !accepts("image/png");
+    if (input.t.size() * static_cast<std::size_t>(input.frameWidth) > 16384 && !gif)
+      throw proto::invalidField("/frame_width",
+                                "a strip is at most 16,384 pixels wide; use fewer "
+                                "frames or a smaller frame_width");
+    // A GIF keeps no transparency: its frames get a white background.
+    const std::array<std::uint8_t, 4> background =
+        gif ? std::array<std::uint8_t, 4>{255, 255, 255, 255}
+            : std::array<std::uint8_t, 4>{0, 0, 0, 0};
+    const std::vector<ImageRgba8> pictures = proto::locatedUnder("", [&] {
+      return renderFrames(mesh, session->image().get(), frames, input.frameWidth, background);
+    });
+    Response response;
+    if (gif) {
+      const std::vector<std::uint8_t> bytes = encodeGif(pictures, input.fps);
+      response.contentType = "image/gif";
+      response.body.assign(bytes.begin(), bytes.end());
+    } else {
+      ImageRgba8 strip;
+      strip.width = pictures.front().width * static_cast<int>(pictures.size());
+      strip.height = pictures.front().height;
+      strip.pixels.resize(std::size_t(strip.width) * strip.height * 4);
+      const std::size_t row = std::size_t(pictures.front().width) * 4;
+      for (std::size_t f = 0; f < pictures.size(); ++f)
+        for (int y = 0; y < strip.height; ++y)
+          std::copy_n(&pictures[f].pixels[y * row], row,
+                      &strip.pixels[(std::size_t(y) * strip.width) * 4 + f * row]);
+      response = pngResponse(encodePng(strip, kFastPng));
+    }
+    response.headers = {{"X-Frame-Count", std::to_string(frames.size())},
+                        {"X-Timing-Ms", number(millisecondsSince(start))}};
+    return response;
+  }
+  if (acceptsOctetStream(request)) {
+    const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
+    std::string body, times;
+    for (std::size_t f = 0; f < frames.size(); ++f) {
+      body += proto::encodeVertices(frames[f], dtype);
+      times += (f ? "," : "") + number(input.t[f]);
+    }
+    return octetStream(std::move(body), {{"X-Frame-Count", std::to_string(frames.size())},
+                                         {"X-Vertex-Count", std::to_string(mesh.vertexCount())},
+                                         {"X-Dtype", proto::dtypeName(dtype)},
+                                         {"X-T", times},
+                                         {"X-Timing-Ms", number(millisecondsSince(start))}});
+  }
+  return json(200, proto::interpolateResponse(input.method, input.t, frames, precomputeMs, framesMs,
+                                              millisecondsSince(start)));
+}
+
+Response App::warp(const Request& request) const {
+  const Clock::time_point start = Clock::now();
+  const auto upload = pictureUpload(request, kWarpTextKeys);
+  if (!upload)
+    throw proto::ApiError(415, "unsupported_media_type",
+                          "send the picture as the body (Content-Type image/png, or another "
+                          "image type) or as the part \"image\" of a multipart/form-data body");
+  const proto::WarpRequest input = proto::parseWarpParameters(upload->params);
+  const ImageRgba8 image = decodePicture(*upload->bytes, options_.limits.maxImagePixels);
+  ImageRgba8 warped;
+  try {
+    warped = warpImage(image, input.rest, input.targets, input.options);
+  } catch (const InvalidInput& e) {
+    const std::string& location = e.location();
+    const std::string pointer = location == "cellSize" ? "/cell_size"
+                                : location.empty()     ? "/rest"
+                                                       : "/" + location;
+    throw proto::invalidGeometry(pointer, e.what());
+  }
+  const double warpMs = millisecondsSince(start);
+  Response response = pngResponse(encodePng(warped, kFastPng));
+  response.headers = {{"X-Warp-Ms", number(warpMs)},
+                      {"X-Timing-Ms", number(millisecondsSince(start))}};
+  return response;
 }
 
 Response App::render(const Request& request) const {

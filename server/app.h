@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "proto/image_codec.h"
+#include "proto/pose_codec.h"
 #include "server/http.h"
 #include "server/jobs.h"
 #include "server/session_store.h"
@@ -25,6 +26,8 @@ struct ApiLimits {
   int maxPins = 100'000;
   /// Largest uploaded picture, in pixels (at most deform::kMaxImagePixels).
   long long maxImagePixels = 64'000'000;
+  /// Range of interpolation times and most frames per request.
+  proto::InterpolationLimits interpolation;
 };
 
 struct AppOptions {
@@ -80,6 +83,12 @@ class App {
   Response getWeights(const Request& request) const;
   Response weightsImage(const Request& request) const;
   Response sourceImage(const Request& request) const;
+  Response storePose(const Request& request);
+  Response listPoses(const Request& request) const;
+  Response getPose(const Request& request) const;
+  Response deletePose(const Request& request);
+  Response interpolate(const Request& request) const;
+  Response warp(const Request& request) const;
   Response render(const Request& request) const;
   Response renderCurrent(const Request& request) const;
 

@@ -58,10 +58,11 @@ std::runtime_error ioError(const std::string& what, const std::filesystem::path&
 
 }  // namespace
 
-std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
-                              const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
-                              bool poseFromDeform, const std::vector<Handle>& handles,
-                              const WeightsRecord* weights, const ImageRecord* image) {
+std::string encodeSessionFile(
+    const std::string& id, const std::string& name, const Mesh2& mesh, const std::vector<int>& pins,
+    const Eigen::MatrixX2d& pose, bool poseFromDeform, const std::vector<Handle>& handles,
+    const WeightsRecord* weights, const ImageRecord* image,
+    const std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>>* poses) {
   proto::Json file = {{"format", kFormat},
                       {"version", kVersion},
                       {"id", id},
@@ -75,6 +76,11 @@ std::string encodeSessionFile(const std::string& id, const std::string& name, co
     proto::Json record = proto::weightsReportJson(weights->report);
     record["checksum"] = weights->checksum;
     file["weights"] = std::move(record);
+  }
+  if (poses && !poses->empty()) {
+    proto::Json stored = proto::Json::object();
+    for (const auto& [name, pose] : *poses) stored[name] = proto::verticesJson(*pose);
+    file["poses"] = std::move(stored);
   }
   if (image)
     file["image"] = {
@@ -109,6 +115,9 @@ SessionRecord decodeSessionFile(const std::string& text) {
     stored.report.milliseconds = weights->at("milliseconds").get<double>();
     record.weights = std::move(stored);
   }
+  if (const auto poses = file.find("poses"); poses != file.end())
+    for (const auto& [name, pose] : poses->items())
+      record.poses.emplace(name, proto::parseVertices(pose, "/poses/" + name));
   if (const auto image = file.find("image"); image != file.end())
     record.image = ImageRecord{image->at("checksum").get<std::string>(),
                                image->at("width").get<int>(), image->at("height").get<int>()};

@@ -15,7 +15,11 @@
 /// naming the uploaded image file <id>.image (the bytes as uploaded, in any
 /// format decodeImage reads) by its FNV-1a hash.
 ///
-/// "handles", "weights" and "image" are optional (files written before skinning have
+/// and a session with stored poses
+///
+///   "poses": {"<name>": [[x, y], ...], ...}
+///
+/// "handles", "weights", "image" and "poses" are optional (files written before skinning have
 /// neither); "weights" is there when the handles' weights are stored in the
 /// binary side file <id>.weights:
 ///
@@ -30,6 +34,8 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -70,6 +76,8 @@ struct SessionRecord {
   std::optional<WeightsRecord> weights;
   /// Present for a shape made from a picture.
   std::optional<ImageRecord> image;
+  /// Stored poses by name (not yet checked against the mesh).
+  std::map<std::string, Eigen::MatrixX2d> poses;
 };
 
 /// Serializes a session. O(#V + #F + handle vertices).
@@ -79,7 +87,9 @@ std::string encodeSessionFile(const std::string& id, const std::string& name, co
                               const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
                               bool poseFromDeform, const std::vector<Handle>& handles = {},
                               const WeightsRecord* weights = nullptr,
-                              const ImageRecord* image = nullptr);
+                              const ImageRecord* image = nullptr,
+                              const std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>>*
+                                  poses = nullptr);
 
 /// Parses a session file.
 /// @throws std::exception (proto::ApiError naming the field) on anything

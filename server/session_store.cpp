@@ -36,6 +36,7 @@ Session::State Session::state() const {
   state.weightsJob = weightsJob_;
   state.handlesGeneration = handlesGeneration_;
   state.weightsVersion = weightsVersion_;
+  state.poses = poses_;
   state.version = version_;
   return state;
 }
@@ -46,6 +47,7 @@ std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<int> pins) {
   std::lock_guard lock(mutex_);
   pins_ = std::move(pins);
   deformer_ = deformer;
+  methods_.clear();
   ++pinGeneration_;
   ++version_;
   return deformer;
@@ -91,6 +93,75 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   poseFromDeform_ = true;
   ++version_;
   return result;
+}
+
+Session::MethodResult Session::deformWith(
+    const std::string& key,
+    const std::function<std::shared_ptr<const PinMethod>(const Mesh2&, const std::vector<int>&)>&
+        make,
+    const Eigen::MatrixX2d& targets) {
+  std::shared_ptr<const PinMethod> method;
+  std::vector<int> pins;
+  std::uint64_t generation = 0;
+  {
+    std::lock_guard lock(mutex_);
+    if (pins_.empty())
+      throw proto::ApiError(409, "pins_not_set",
+                            "set pins (PUT /v1/shapes/" + id_ + "/pins) before deforming");
+    if (const auto it = methods_.find(key); it != methods_.end()) method = it->second;
+    pins = pins_;
+    generation = pinGeneration_;
+  }
+  MethodResult result;
+  if (!method) {
+    method = make(mesh_, pins);
+    result.precomputeMs = method->precomputeMs();
+    std::lock_guard lock(mutex_);
+    if (pinGeneration_ == generation) methods_.emplace(key, method);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  result.vertices = method->deform(targets);
+  result.solveMs =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
+  std::lock_guard lock(mutex_);
+  pose_ = std::move(pose);
+  poseFromDeform_ = false;
+  ++version_;
+  return result;
+}
+
+bool Session::storePose(const std::string& name, std::shared_ptr<const Eigen::MatrixX2d> pose) {
+  std::lock_guard lock(mutex_);
+  const bool existed = poses_.count(name) > 0;
+  if (!existed && poses_.size() >= kMaxPoses)
+    throw proto::ApiError(
+        409, "too_many_poses",
+        "the shape already stores " + std::to_string(kMaxPoses) + " poses; delete one first",
+        "/name");
+  poses_[name] = std::move(pose);
+  ++version_;
+  return existed;
+}
+
+std::shared_ptr<const Eigen::MatrixX2d> Session::pose(const std::string& name) const {
+  std::lock_guard lock(mutex_);
+  const auto it = poses_.find(name);
+  return it == poses_.end() ? nullptr : it->second;
+}
+
+std::vector<std::string> Session::poseNames() const {
+  std::lock_guard lock(mutex_);
+  std::vector<std::string> names;
+  for (const auto& entry : poses_) names.push_back(entry.first);
+  return names;
+}
+
+bool Session::removePose(const std::string& name) {
+  std::lock_guard lock(mutex_);
+  if (!poses_.erase(name)) return false;
+  ++version_;
+  return true;
 }
 
 Session::HandlesChange Session::setHandles(std::vector<Handle> handles) {
@@ -164,10 +235,15 @@ void Session::setPose(std::shared_ptr<const Eigen::MatrixX2d> pose) {
 }
 
 void Session::restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
-                      std::vector<Handle> handles, std::shared_ptr<const Skinning> skinning) {
+                      std::vector<Handle> handles, std::shared_ptr<const Skinning> skinning,
+                      std::map<std::string, Eigen::MatrixX2d> poses) {
   std::lock_guard lock(mutex_);
   pins_ = std::move(pins);
   deformer_.reset();
+  methods_.clear();
+  poses_.clear();
+  for (auto& [name, stored] : poses)
+    poses_.emplace(name, std::make_shared<const Eigen::MatrixX2d>(std::move(stored)));
   pose_ = std::make_shared<const Eigen::MatrixX2d>(std::move(pose));
   poseFromDeform_ = poseFromDeform;
   handles_ = std::move(handles);
@@ -221,6 +297,10 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
     throw std::runtime_error("the pose has " + std::to_string(record.pose.rows()) + " rows for " +
                              std::to_string(record.mesh.vertices.rows()) + " vertices");
   checkHandles(record.handles, record.mesh.vertexCount());
+  for (const auto& [name, stored] : record.poses)
+    if (stored.rows() != record.mesh.vertices.rows())
+      throw std::runtime_error("stored pose \"" + name + "\" has " + std::to_string(stored.rows()) +
+                               " rows");
 
   std::shared_ptr<const Skinning> skinning;
   if (!record.handles.empty() && record.weights) {
@@ -258,7 +338,7 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
       std::make_shared<Session>(std::move(record.id), std::move(record.name),
                                 std::move(record.mesh), std::move(report), std::move(image));
   session->restore(std::move(pins), std::move(record.pose), record.poseFromDeform,
-                   std::move(record.handles), std::move(skinning));
+                   std::move(record.handles), std::move(skinning), std::move(record.poses));
   return session;
 }
 
@@ -359,7 +439,7 @@ void SessionStore::save(Session& session) {
       fileOf(session.id()),
       encodeSessionFile(session.id(), session.name(), session.mesh(), state.pins, *state.pose,
                         state.poseFromDeform, state.handles, state.skinning ? &weights : nullptr,
-                        session.image() ? &image : nullptr));
+                        session.image() ? &image : nullptr, &state.poses));
   if (session.savedWeightsVersion_ != state.weightsVersion && !state.skinning) {
     // No longer named by the session file.
     std::error_code ignored;

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -20,6 +21,7 @@
 #include "core/handles.h"
 #include "core/image.h"
 #include "core/mesh.h"
+#include "server/pin_methods.h"
 #include "server/skinning.h"
 
 namespace deform::server {
@@ -70,6 +72,8 @@ class Session {
     std::uint64_t handlesGeneration = 0;
     /// Incremented whenever `skinning` changes.
     std::uint64_t weightsVersion = 0;
+    /// Stored poses by name, #V×2 each.
+    std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses;
     /// Incremented by every change.
     std::uint64_t version = 0;
   };
@@ -91,6 +95,39 @@ class Session {
   /// @throws proto::ApiError 409 pins_not_set when there are no pins;
   ///         InvalidInput ("targets": wrong count, "targets/i": not finite)
   ArapResult deform(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options);
+
+  /// What deformWith did.
+  struct MethodResult {
+    /// #V×2, the new pose.
+    Eigen::MatrixX2d vertices;
+    /// Time spent building the method's precomputation in this call (0 when
+    /// it was there already), and the solve, ms.
+    double precomputeMs = 0, solveMs = 0;
+  };
+
+  /// Deforms with a pin method other than ARAP (server/pin_methods.h). Its
+  /// precomputation for the current pins is built on first use, outside the
+  /// lock, and kept under `key` until the pins change. The result becomes the
+  /// pose, but not the warm start of the next ARAP deform (a baseline's pose
+  /// may be folded).
+  /// @throws proto::ApiError 409 pins_not_set; InvalidInput from the method
+  MethodResult deformWith(const std::string& key,
+                          const std::function<std::shared_ptr<const PinMethod>(
+                              const Mesh2&, const std::vector<int>&)>& make,
+                          const Eigen::MatrixX2d& targets);
+
+  /// Largest number of stored poses per session.
+  static constexpr std::size_t kMaxPoses = 64;
+  /// Stores `pose` (#V×2) under `name`, replacing one of that name.
+  /// @return whether a pose of that name existed
+  /// @throws proto::ApiError 409 too_many_poses past kMaxPoses
+  bool storePose(const std::string& name, std::shared_ptr<const Eigen::MatrixX2d> pose);
+  /// The stored pose, or null.
+  std::shared_ptr<const Eigen::MatrixX2d> pose(const std::string& name) const;
+  /// Names of the stored poses, sorted.
+  std::vector<std::string> poseNames() const;
+  /// Removes a stored pose; false when there was none.
+  bool removePose(const std::string& name);
 
   /// What setHandles did.
   struct HandlesChange {
@@ -142,7 +179,8 @@ class Session {
   /// @param skinning   their weights, or null when they must be recomputed
   void restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
                std::vector<Handle> handles = {},
-               std::shared_ptr<const Skinning> skinning = nullptr);
+               std::shared_ptr<const Skinning> skinning = nullptr,
+               std::map<std::string, Eigen::MatrixX2d> poses = {});
 
  private:
   friend class SessionStore;
@@ -167,6 +205,9 @@ class Session {
   std::string weightsJob_;
   std::uint64_t handlesGeneration_ = 0;
   std::uint64_t weightsVersion_ = 0;
+  /// Precomputations of the other pin methods for pins_, by pinMethodKey.
+  std::map<std::string, std::shared_ptr<const PinMethod>> methods_;
+  std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses_;
   std::uint64_t version_ = 1;
   /// Incremented by every pin change; tells a lazy rebuild whether its pins
   /// are still current.

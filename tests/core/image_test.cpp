@@ -155,3 +155,28 @@ TEST_CASE("Decoding refuses images over the caller's pixel limit before reading 
     CHECK(std::string(e.what()).find("at most 3071") != std::string::npos);
   }
 }
+
+TEST_CASE("An animation of frames is a looping GIF that decodes to its first frame", "[image]") {
+  std::vector<ImageRgba8> frames;
+  for (int f = 0; f < 4; ++f) {
+    ImageRgba8 frame{32, 24, std::vector<std::uint8_t>(32 * 24 * 4, 0)};
+    for (int y = 0; y < 24; ++y)
+      for (int x = 8 * f; x < 8 * f + 8; ++x) {
+        std::uint8_t* p = &frame.pixels[4 * (y * 32 + x)];
+        p[0] = 220, p[1] = 40, p[2] = 20, p[3] = 255;
+      }
+    frames.push_back(frame);
+  }
+  const std::vector<std::uint8_t> gif = encodeGif(frames, 10);
+  REQUIRE(gif.size() > 6);
+  CHECK(std::string(gif.begin(), gif.begin() + 6).rfind("GIF8", 0) == 0);
+  const ImageRgba8 first = decodeImage(asString(gif));
+  CHECK(first.width == 32);
+  CHECK(first.height == 24);
+  CHECK(first.pixels[4 * (5 * 32 + 3) + 0] > 150);   // red stripe in frame 0
+  CHECK(first.pixels[4 * (5 * 32 + 20) + 0] < 100);  // not red elsewhere
+  frames[2].width = 31;
+  CHECK_THROWS_AS(encodeGif(frames, 10), InvalidInput);
+  CHECK_THROWS_AS(encodeGif({}, 10), InvalidInput);
+  CHECK_THROWS_AS(encodeGif({frames[0]}, 0), InvalidInput);
+}

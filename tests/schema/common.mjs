@@ -33,6 +33,11 @@ export const SCHEMA_NAMES = Object.freeze([
   "job",
   "weights_response",
   "render_request",
+  "pose_request",
+  "pose_response",
+  "pose_list",
+  "interpolate_request",
+  "interpolate_response",
 ]);
 
 /// Schemas of bodies the server sends; clients must tolerate extra members there.
@@ -48,6 +53,9 @@ export const RESPONSE_SCHEMAS = Object.freeze([
   "job_accepted",
   "job",
   "weights_response",
+  "pose_response",
+  "pose_list",
+  "interpolate_response",
 ]);
 
 export const HTTP_METHODS = Object.freeze(["get", "put", "post", "delete", "options", "head", "patch", "trace"]);

@@ -38,10 +38,13 @@ set(SERVER_HTTP_TEST_FILES
   http_deform_test.cpp
   http_errors_test.cpp
   http_jobs_test.cpp
+  http_methods_test.cpp
   http_persistence_test.cpp
+  http_poses_test.cpp
   http_shapes_test.cpp
   http_skinning_errors_test.cpp
   http_skinning_test.cpp
+  http_warp_test.cpp
 )
 add_executable(server_http_tests ${SERVER_HTTP_TEST_FILES} http_test_support.cpp)
 target_link_libraries(server_http_tests PRIVATE

@@ -38,6 +38,11 @@ std::string responseSchema(const std::string& method, const std::string& path, i
     return status == 202 ? "job_accepted" : "handles_response";
   if (shapes && method == "POST" && ends("/deform")) return "deform_response";
   if (shapes && method == "POST" && ends("/render")) return "";
+  if (shapes && method == "POST" && ends("/poses")) return "pose_response";
+  if (shapes && method == "GET" && ends("/poses")) return "pose_list";
+  if (shapes && method == "GET" && path.find("/poses/") != std::string::npos)
+    return "pose_response";
+  if (shapes && method == "POST" && ends("/interpolate")) return "interpolate_response";
   if (shapes && method == "GET" && ends("/weights")) return "weights_response";
   if (shapes && method == "GET" && ends(".png")) return "";
   if (shapes && method == "GET") return "shape";
@@ -49,8 +54,13 @@ std::string requestSchema(const std::string& method, const std::string& path) {
   if (method == "POST" && path == "/v1/shapes") return "create_shape_request";
   const bool handles = path.size() > 8 && path.compare(path.size() - 8, 8, "/handles") == 0;
   if (method == "PUT") return handles ? "handles_request" : "pins_request";
-  if (method == "POST" && path.size() > 7 && path.compare(path.size() - 7, 7, "/render") == 0)
-    return "render_request";
+  const auto ends = [&](const std::string& suffix) {
+    return path.size() > suffix.size() &&
+           path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  if (method == "POST" && ends("/render")) return "render_request";
+  if (method == "POST" && ends("/poses")) return "pose_request";
+  if (method == "POST" && ends("/interpolate")) return "interpolate_request";
   if (method == "POST") return "deform_request";
   return "";
 }
@@ -360,7 +370,8 @@ void JobGate::open() {
   promise_.set_value();
 }
 
-void expectError(const Reply& reply, int status, const std::string& code, const std::string& field) {
+void expectError(const Reply& reply, int status, const std::string& code,
+                 const std::string& field) {
   INFO("body: " << reply.body);
   CHECK(reply.status == status);
   CHECK(reply.header("Content-Type") == "application/json");
