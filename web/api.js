@@ -49,6 +49,11 @@ export const setPins = async (id, pins) => (await request('PUT', shapePath(id) +
 export const deform = async (id, payload) => (await request('POST', shapePath(id) + '/deform', payload)).body;
 /// Resolves to {status: 200, body: handles response} or {status: 202, body: {job}}.
 export const setHandles = (id, handles) => request('PUT', shapePath(id) + '/handles', { handles });
+/// Stores `vertices` (#V×2) as the shape's pose `name`; resolves to {name, vertices}.
+export const storePose = async (id, name, vertices) =>
+  (await request('POST', shapePath(id) + '/poses', { name, vertices })).body;
+/// Frames between two poses: `payload` is {from, to, t, method}; resolves to {method, frames, timing_ms}.
+export const interpolate = async (id, payload) => (await request('POST', shapePath(id) + '/interpolate', payload)).body;
 export const getJob = async (jobId) => (await request('GET', `/v1/jobs/${encodeURIComponent(jobId)}`)).body;
 
 /// Creates a shape from a picture (a File or Blob); `params` are the mesher's

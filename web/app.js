@@ -1,10 +1,16 @@
 // The drag page: wires the controls, the canvas and the API together.
 //
-// Requests are serialised by `pump`: at most one is in flight, and whatever
-// the pointer did meanwhile is folded into the next one, so the newest
-// position always wins and a slow server never builds up a queue.
+// Requests are serialised by `Latest` (latest.js): at most one deform and
+// one interpolation request are in flight, and whatever the pointer or the
+// slider did meanwhile is folded into the next one, so the newest position
+// always wins and a slow server never builds up a queue.
+//
+// The page shows either the pose of the pins (`mode` 'drag') or a frame
+// between the stored poses A and B (`mode` 'blend', while the slider is in
+// use); touching the pins goes back to the pins' pose.
 import * as api from './api.js';
 import { History } from './state.js';
+import { Latest } from './latest.js';
 import { METHODS, methodById } from './methods.js';
 import { View, boundsOf, locate, PIN_RADIUS } from './view.js';
 import { download, meshToObj, meshToJson } from './export.js';
@@ -14,6 +20,8 @@ const $ = (id) => document.getElementById(id);
 const el = {
   shape: $('shape'), file: $('file'), density: $('density'), wireframe: $('wireframe'),
   method: $('method'),
+  storeA: $('store-a'), storeB: $('store-b'), blendT: $('blend-t'), blendTValue: $('blend-t-value'),
+  blendMethod: $('blend-method'), poseInfo: $('pose-info'),
   undo: $('undo'), redo: $('redo'), reset: $('reset'), clear: $('clear'),
   savePng: $('save-png'), saveObj: $('save-obj'), saveJson: $('save-json'),
   canvas: $('canvas'), stage: document.querySelector('.stage'),
@@ -27,33 +35,40 @@ const KEY_STEP = 4; // CSS pixels an arrow key moves the selected pin
 const page = {
   shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null}
   vertices: null,   // the pose on screen, #V×2
+  posed: null,      // the pose of the pins (the last deform answer), #V×2
+  mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
+  poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
   pins: [],         // [{vertex, rest: [x, y], target: [x, y]}]
   selected: -1,
   dragging: -1,
   method: METHODS[0],
-  prepared: null,   // key of the pin set the server is set up for
-  busy: false,
-  dirty: false,
-  updates: 0,       // poses received, for tests and diagnostics
+  prepared: null,   // key of the set-up and pin set the server is prepared for
+  updates: 0,       // poses drawn (deformed or interpolated), for tests and diagnostics
 };
 const history = new History();
 const view = new View(el.canvas);
 
 // ---- messages ---------------------------------------------------------------
 
-function showError(err) {
+/// Shows `err` in the alert; `source` names what failed, so that a later
+/// success of the same kind can take the message down again.
+function showError(err, source = '') {
   const code = err && err.code ? ` (${err.code})` : '';
   el.error.textContent = `Error${code}: ${err && err.message ? err.message : String(err)}`;
+  el.error.dataset.source = source;
   el.error.hidden = false;
 }
 
-function clearError() {
+function clearError(source) {
+  if (source !== undefined && el.error.dataset.source !== source) return;
   el.error.hidden = true;
   el.error.textContent = '';
+  el.error.dataset.source = '';
 }
 
 const setStatus = (text) => { el.status.textContent = text; };
-const ms = (x) => (typeof x === 'number' ? `${x.toFixed(2)} ms` : '–');
+// Times below 0.1 ms (MLS, linear blends) keep a third decimal, so they do not all read 0.00.
+const ms = (x) => (typeof x === 'number' ? `${x.toFixed(x < 0.1 ? 3 : 2)} ms` : '–');
 
 // ---- drawing ----------------------------------------------------------------
 
@@ -67,6 +82,7 @@ function redraw() {
     triangles: page.shape.triangles,
     pins: page.pins,
     selected: page.selected,
+    fadedPins: page.mode === 'blend', // the pins do not hold an interpolated frame
     wireframe: el.wireframe.checked,
     textured: page.shape.textured,
   });
@@ -76,14 +92,36 @@ function updateButtons() {
   el.undo.disabled = !history.canUndo;
   el.redo.disabled = !history.canRedo;
   const hasShape = Boolean(page.shape);
-  for (const b of [el.reset, el.clear, el.savePng, el.saveObj, el.saveJson]) b.disabled = !hasShape;
+  for (const b of [el.reset, el.clear, el.savePng, el.saveObj, el.saveJson, el.storeA, el.storeB]) {
+    b.disabled = !hasShape;
+  }
+  updatePoseControls();
+}
+
+function updatePoseControls() {
+  const { A, B } = page.poses;
+  el.blendT.disabled = !(A && B);
+  el.blendMethod.disabled = !(A && B);
+  el.blendTValue.textContent = Number(el.blendT.value).toFixed(2);
+  el.poseInfo.textContent = A && B ? 'Poses A and B stored: move the slider to blend.'
+    : A ? 'Pose A stored; store pose B to blend.'
+    : B ? 'Pose B stored; store pose A to blend.'
+    : 'Store poses A and B to blend between them.';
+}
+
+/// Shows the pins' pose again after an interpolated frame.
+function leaveBlend() {
+  if (page.mode !== 'blend') return;
+  page.mode = 'drag';
+  page.vertices = page.posed;
+  redraw();
 }
 
 // ---- talking to the server ----------------------------------------------------
 
 function requestUpdate() {
-  page.dirty = true;
-  pump();
+  leaveBlend();
+  deformer.request();
 }
 
 function onProgress(fraction) {
@@ -98,50 +136,100 @@ function fillWeightHandles(count) {
   if (previous && Number(previous) < count) el.weightsHandle.value = previous;
 }
 
-async function pump() {
-  if (page.busy) return;
-  page.busy = true;
-  try {
-    while (page.dirty) {
-      page.dirty = false;
-      const { shape, method } = page;
-      if (!shape) break;
-      const pins = page.pins.map((p) => ({ ...p, target: [...p.target] }));
-      if (pins.length === 0) {
-        page.vertices = shape.rest;
-        page.updates++;
-        redraw();
-        setStatus('No pins: the rest shape. Click the shape to add one.');
-        continue;
-      }
-      const key = `${shape.id}|${method.id}|${pins.map((p) => p.vertex).join(',')}`;
-      const t0 = performance.now();
-      let setup = '';
-      if (key !== page.prepared) {
-        page.prepared = null;
-        await method.prepare(shape.id, pins, onProgress);
-        el.progress.hidden = true;
-        page.prepared = key;
-        if (method.hasWeights) fillWeightHandles(pins.length);
-        setup = ` · set-up ${ms(performance.now() - t0)}`;
-      }
-      const t1 = performance.now();
-      const result = await method.deform(shape.id, pins);
-      const roundTrip = performance.now() - t1;
-      if (shape !== page.shape) continue; // the user switched shapes meanwhile
-      page.vertices = result.vertices;
-      page.updates++;
-      redraw();
-      setStatus(`${method.id.toUpperCase()}: ${result.detail} · server ${ms(result.timing && result.timing.total)}` +
-                ` · round trip ${ms(roundTrip)}${setup}`);
-    }
-  } catch (err) {
-    page.prepared = null;
-    el.progress.hidden = true;
-    showError(err);
-  } finally {
-    page.busy = false;
+/// One deform request (and the set-up it needs) for the pins as they are now.
+async function deformOnce() {
+  const { shape, method } = page;
+  if (!shape) return;
+  const pins = page.pins.map((p) => ({ ...p, target: [...p.target] }));
+  if (pins.length === 0) {
+    page.posed = shape.rest;
+    if (page.mode !== 'drag') return;
+    page.vertices = page.posed;
+    page.updates++;
+    redraw();
+    setStatus('No pins: the rest shape. Click the shape to add one.');
+    return;
   }
+  const key = `${shape.id}|${method.setup}|${pins.map((p) => p.vertex).join(',')}`;
+  const t0 = performance.now();
+  let setup = '';
+  if (key !== page.prepared) {
+    page.prepared = null;
+    await method.prepare(shape.id, pins, onProgress);
+    el.progress.hidden = true;
+    page.prepared = key;
+    if (method.hasWeights) fillWeightHandles(pins.length);
+    setup = ` · set-up ${ms(performance.now() - t0)}`;
+  }
+  const t1 = performance.now();
+  const result = await method.deform(shape.id, pins);
+  const roundTrip = performance.now() - t1;
+  if (shape !== page.shape) return; // the user switched shapes meanwhile
+  page.posed = result.vertices;
+  clearError('deform');
+  if (page.mode !== 'drag') return; // the slider took over meanwhile
+  page.vertices = page.posed;
+  page.updates++;
+  redraw();
+  const timing = result.timing || {};
+  const parts = [result.detail, typeof timing.solve === 'number' ? `solve ${ms(timing.solve)}` : '',
+                 `server ${ms(timing.total)}`, `round trip ${ms(roundTrip)}`].filter(Boolean);
+  setStatus(`${method.short}: ${parts.join(' · ')}${setup}`);
+}
+
+const deformer = new Latest(deformOnce, (err) => {
+  page.prepared = null;
+  el.progress.hidden = true;
+  showError(err, 'deform');
+});
+
+// ---- poses A and B ------------------------------------------------------------
+
+/// Stores the pose on screen as the shape's pose `name` ('A' or 'B').
+async function storePose(name) {
+  const { shape } = page;
+  if (!shape) return;
+  clearError();
+  const vertices = page.vertices;
+  try {
+    await api.storePose(shape.id, name, vertices);
+  } catch (err) {
+    showError(err);
+    return;
+  }
+  if (shape !== page.shape) return;
+  page.poses[name] = vertices;
+  updatePoseControls();
+  setStatus(`Pose ${name} stored (${vertices.length} vertices).`);
+  if (page.mode === 'blend') blender.request(); // the frame on screen is out of date
+}
+
+/// One interpolation request for the slider's t and method as they are now.
+async function blendOnce() {
+  const { shape } = page;
+  if (!shape || page.mode !== 'blend' || !page.poses.A || !page.poses.B) return;
+  const t = Number(el.blendT.value);
+  const method = el.blendMethod.value;
+  const t0 = performance.now();
+  const r = await api.interpolate(shape.id, { from: { pose: 'A' }, to: { pose: 'B' }, t, method });
+  const roundTrip = performance.now() - t0;
+  if (shape !== page.shape || page.mode !== 'blend') return;
+  clearError('blend');
+  page.vertices = r.frames[0].vertices;
+  page.updates++;
+  redraw();
+  const label = el.blendMethod.selectedOptions[0].textContent;
+  const timing = r.timing_ms || {};
+  setStatus(`${label[0].toUpperCase()}${label.slice(1)}, t = ${t.toFixed(2)}: per frame ${ms(timing.per_frame)}` +
+            ` · precompute ${ms(timing.precompute)} · server ${ms(timing.total)} · round trip ${ms(roundTrip)}`);
+}
+
+const blender = new Latest(blendOnce, (err) => showError(err, 'blend'));
+
+function requestBlend() {
+  if (!page.poses.A || !page.poses.B) return;
+  page.mode = 'blend';
+  blender.request();
 }
 
 // ---- shapes -----------------------------------------------------------------
@@ -166,6 +254,10 @@ async function loadShape(id) {
   page.shape = { id: body.id, name: body.name || body.id, rest: body.mesh.vertices,
                  triangles: body.mesh.triangles, textured };
   page.vertices = page.shape.rest;
+  page.posed = page.shape.rest;
+  page.mode = 'drag';
+  page.poses = { A: null, B: null }; // poses belong to a shape
+  el.blendT.value = '0';
   page.pins = [];
   page.selected = -1;
   page.prepared = null;
@@ -279,6 +371,7 @@ function applySnapshot(pins) {
 el.canvas.addEventListener('pointerdown', (event) => {
   if (event.button !== 0 || !page.shape) return;
   el.canvas.focus();
+  leaveBlend(); // pins are placed on, and dragged from, the pins' pose
   const screen = pointerPosition(event);
   const i = pinAt(screen);
   if (i >= 0) {
@@ -313,7 +406,7 @@ el.canvas.addEventListener('pointercancel', endDrag);
 
 el.canvas.addEventListener('contextmenu', (event) => {
   event.preventDefault();
-  removePin(pinAt(pointerPosition(event)));
+  removePin(pinAt(pointerPosition(event))); // leaves an interpolated frame if a pin goes
 });
 
 el.canvas.addEventListener('keydown', (event) => {
@@ -364,6 +457,14 @@ el.method.addEventListener('change', () => {
   el.weightsImg.hidden = true;
   requestUpdate(); // the same pins and targets, under the new method
 });
+
+el.storeA.addEventListener('click', () => storePose('A'));
+el.storeB.addEventListener('click', () => storePose('B'));
+el.blendT.addEventListener('input', () => {
+  el.blendTValue.textContent = Number(el.blendT.value).toFixed(2);
+  requestBlend();
+});
+el.blendMethod.addEventListener('change', requestBlend);
 
 el.shape.addEventListener('change', () => {
   clearError();
@@ -427,7 +528,8 @@ window.deformPage = {
   get shapeId() { return page.shape && page.shape.id; },
   get vertices() { return page.vertices; },
   get pins() { return page.pins; },
-  get idle() { return !page.busy && !page.dirty; },
+  get idle() { return deformer.idle && blender.idle; },
+  get mode() { return page.mode; },
   get updates() { return page.updates; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   toScreen: (p) => view.toScreen(p),

@@ -2,6 +2,9 @@
 // into a server-side set-up (`prepare`, run once per pin set) and a per-drag
 // request (`deform`, run for every new set of targets). Adding a method is
 // adding an entry here.
+//
+// `setup` names the kind of set-up: methods with the same kind share it, so
+// switching between them sends only the new deform request.
 import * as api from './api.js';
 
 const JOB_POLL_MS = 150;
@@ -19,21 +22,44 @@ async function waitForJob(jobId, onProgress) {
   }
 }
 
+const setPins = (shapeId, pins) => api.setPins(shapeId, pins.map((p) => ({ vertex: p.vertex })));
+
+/// A method whose control points are the session's pins (PUT /pins), with
+/// one target per pin. The server checks how many pins it needs and says so
+/// in a 422, which the page shows as it is.
+function pinMethod(id, label, short, options = {}) {
+  return {
+    id,
+    label,
+    short,
+    setup: 'pins',
+    prepare: setPins,
+    async deform(shapeId, pins) {
+      const r = await api.deform(shapeId, { method: id, targets: pins.map((p) => p.target), ...options });
+      const pre = r.timing_ms && r.timing_ms.precompute;
+      return { vertices: r.vertices, timing: r.timing_ms, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
+    },
+  };
+}
+
 export const METHODS = [
   {
     id: 'arap',
     label: 'ARAP (as-rigid-as-possible)',
-    async prepare(shapeId, pins) {
-      await api.setPins(shapeId, pins.map((p) => ({ vertex: p.vertex })));
-    },
+    short: 'ARAP',
+    setup: 'pins',
+    prepare: setPins,
     async deform(shapeId, pins) {
       const r = await api.deform(shapeId, { method: 'arap', targets: pins.map((p) => p.target), iterations: 10 });
       return { vertices: r.vertices, timing: r.timing_ms, detail: `${r.iterations} iterations` };
     },
   },
+  pinMethod('arap-two-step', 'Two-step ARAP (closed form)', 'Two-step ARAP'),
   {
     id: 'lbs',
     label: 'LBS (bounded biharmonic weights)',
+    short: 'LBS',
+    setup: 'handles',
     hasWeights: true,
     async prepare(shapeId, pins, onProgress) {
       const handles = pins.map((p) => ({ type: 'point', point: p.rest }));
@@ -48,6 +74,11 @@ export const METHODS = [
       return { vertices: r.vertices, timing: r.timing_ms, detail: 'linear blend' };
     },
   },
+  pinMethod('mls-rigid', 'MLS rigid (moving least squares, ≥ 2 pins)', 'MLS rigid'),
+  pinMethod('mls-similarity', 'MLS similarity (≥ 2 pins)', 'MLS similarity'),
+  pinMethod('mls-affine', 'MLS affine (≥ 3 pins)', 'MLS affine'),
+  pinMethod('affine', 'Affine, least squares (≥ 3 pins)', 'Affine'),
+  pinMethod('tps', 'Thin-plate spline (≥ 3 pins)', 'Thin-plate spline'),
 ];
 
 export const methodById = (id) => METHODS.find((m) => m.id === id) || METHODS[0];

@@ -5,6 +5,7 @@
 
 const MARGIN = 0.05;          // fraction of the canvas left around the fitted square
 export const PIN_RADIUS = 7;  // CSS pixels
+const PIN_FADED_ALPHA = 0.3;  // opacity of pins drawn over an interpolated frame
 
 export const COLORS = {
   background: '#f7f7f4',
@@ -63,8 +64,9 @@ export class View {
 
   /// Draws the mesh (vertices #V×2, triangles #F×3) and the pins; with a
   /// `textured` drawer (texture.js) the mesh carries its picture instead of
-  /// the flat fill.
-  draw({ vertices, triangles, pins = [], selected = -1, wireframe = false, textured = null }) {
+  /// the flat fill. `fadedPins` draws the pins see-through, for a pose they
+  /// do not hold (an interpolated frame).
+  draw({ vertices, triangles, pins = [], selected = -1, wireframe = false, textured = null, fadedPins = false }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = COLORS.background;
@@ -100,6 +102,7 @@ export class View {
       ctx.stroke(path);
     }
 
+    ctx.globalAlpha = fadedPins ? PIN_FADED_ALPHA : 1;
     pins.forEach((pin, i) => {
       const [x, y] = this.toScreen(pin.target);
       ctx.beginPath();
@@ -110,6 +113,7 @@ export class View {
       ctx.strokeStyle = '#ffffff';
       ctx.stroke();
     });
+    ctx.globalAlpha = 1;
   }
 }
 

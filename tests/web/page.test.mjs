@@ -1,6 +1,8 @@
 // Drives the page served from web/ in Debian's chromium: loads the sample,
-// pins and drags it under ARAP, switches to LBS, uploads meshes and checks
-// that a server error reaches the page.
+// pins and drags it under ARAP, switches to LBS and to the other pin methods
+// (two-step ARAP, MLS, affine, thin-plate spline), blends between two stored
+// poses with the slider, uploads meshes and checks that server errors reach
+// the page.
 //
 // Environment: DEFORM_SERVER (the deform-server binary), DEFORM_WEB_DIR (the
 // web/ folder), DEFORM_SCREENSHOT_DIR (where screenshots go; a temp folder
@@ -21,6 +23,8 @@ const webDir = process.env.DEFORM_WEB_DIR || path.resolve(here, '../../web');
 const shotDir = process.env.DEFORM_SCREENSHOT_DIR || mkdtempSync(path.join(tmpdir(), 'deform-shots-'));
 const BACKGROUND = [247, 247, 244]; // COLORS.background in web/view.js
 const MOVED = 10;                   // mesh units a dragged shape must move, at least
+const DIFFERENT = 1;                // mesh units by which two methods' results must differ, at least
+const SAME = 1e-6;                  // mesh units within which two poses count as equal
 
 const tmp = mkdtempSync(path.join(tmpdir(), 'deform-web-'));
 let server;
@@ -106,6 +110,16 @@ async function pictureColours(on = page) {
     return { dark, orange, flat };
   });
 }
+
+/// The rest vertex nearest to p.
+const nearestVertex = (rest, p) => rest.reduce((best, q, i) =>
+  (Math.hypot(q[0] - p[0], q[1] - p[1]) < Math.hypot(rest[best][0] - p[0], rest[best][1] - p[1]) ? i : best), 0);
+
+/// Waits for the page's next answer to `POST …/<endpoint>` and resolves to the response.
+const nextResponse = (endpoint) => page.waitForResponse((r) =>
+  r.request().method() === 'POST' && new URL(r.url()).pathname.endsWith(`/${endpoint}`));
+
+const statusText = () => page.textContent('#status');
 
 function maxDistance(a, b) {
   assert.equal(a.length, b.length);
@@ -216,6 +230,197 @@ test('undo brings back the pins before the drag', async () => {
   assert.ok(maxDistance(await vertices(), restVertices) > MOVED, 'redo drags again');
 });
 
+test('each pin method re-runs the same drag and shows the server\'s solve time', async () => {
+  // Back to ARAP, and a third pin off the line through the first two, so that
+  // the methods that need three pins not on a line have them; dragged down,
+  // so that the pins ask for more than a rigid motion.
+  let n = await updates();
+  await page.selectOption('#method', 'arap');
+  await settle(n);
+  const low = nearestVertex(restVertices, [400, 340]);
+  const from = await pagePoint((await vertices())[low]);
+  n = await updates();
+  await page.mouse.click(...from);
+  await settle(n);
+  n = await updates();
+  await page.mouse.move(...from);
+  await page.mouse.down();
+  await page.mouse.move(from[0], from[1] + 100, { steps: 10 });
+  await page.mouse.up();
+  await settle(n);
+  const pins = await page.evaluate(() => window.deformPage.pins);
+  assert.deepEqual(pins.map((p) => p.vertex).slice(2), [low], 'the third pin is on the vertex clicked');
+  const arap = await vertices();
+  const results = {};
+  await shot('10-method-arap-three-pins');
+
+  for (const id of ['arap-two-step', 'mls-rigid', 'mls-similarity', 'mls-affine', 'affine', 'tps']) {
+    n = await updates();
+    const answer = nextResponse('deform');
+    await page.selectOption('#method', id);
+    const body = await (await answer).json();
+    await settle(n);
+    assert.equal(body.method, id);
+    const drawn = await vertices();
+    assert.ok(maxDistance(drawn, body.vertices) < 1e-9, `${id}: the page draws the server's answer`);
+    assert.ok(maxDistance(drawn, restVertices) > MOVED, `${id} deforms`);
+    const d = maxDistance(drawn, arap);
+    assert.ok(d > DIFFERENT, `${id} differs from ARAP (by ${d.toFixed(2)})`);
+    for (const pin of pins) {
+      assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < 1e-6,
+                `${id} puts pin ${pin.vertex} on its target`);
+    }
+    const status = await statusText();
+    const shown = status.match(/solve ([0-9.]+) ms/);
+    assert.ok(shown && Math.abs(Number(shown[1]) - body.timing_ms.solve) <= 0.005,
+              `the status "${status}" shows the server's solve time ${body.timing_ms.solve} ms`);
+    assert.match(status, /server [0-9.]+ ms · round trip [0-9.]+ ms/);
+    results[id] = drawn;
+    await shot(`10-method-${id}`);
+  }
+  // Three pins fix an affine map, which is then all a thin-plate spline can do.
+  assert.ok(maxDistance(results.tps, results.affine) < SAME, 'with three pins the spline is the affine map');
+  assert.ok(maxDistance(results['mls-rigid'], results.affine) > DIFFERENT, 'MLS rigid is not affine');
+});
+
+test('a method that needs more pins than there are shows the server\'s message', async () => {
+  // Down to two pins under ARAP, then MLS affine, which needs three.
+  let n = await updates();
+  await page.selectOption('#method', 'arap');
+  await settle(n);
+  const third = (await page.evaluate(() => window.deformPage.pins))[2].target;
+  n = await updates();
+  await page.mouse.click(...(await pagePoint(third)), { button: 'right' });
+  await settle(n);
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 2);
+
+  const logged = consoleErrors.length;
+  const answer = nextResponse('deform');
+  await page.selectOption('#method', 'mls-affine');
+  const response = await answer;
+  assert.equal(response.status(), 422);
+  const { error } = await response.json();
+  const alert = page.locator('#error');
+  await alert.waitFor({ state: 'visible' });
+  assert.ok((await alert.textContent()).includes(error.message),
+            `the alert carries the server's message "${error.message}"`);
+  await page.waitForFunction(() => window.deformPage.idle);
+  await shot('11-mls-affine-two-pins');
+  // The browser logs the failed request itself; nothing else may be logged.
+  assert.deepEqual(consoleErrors.slice(logged).filter((t) => !/status of 422/.test(t)), []);
+
+  // A method that manages with two pins takes the message down.
+  n = await updates();
+  await page.selectOption('#method', 'mls-rigid');
+  await settle(n);
+  assert.equal(await alert.isVisible(), false);
+});
+
+test('the slider blends stored poses A and B, under ARAP and linearly', async () => {
+  const logged = consoleErrors.length;
+  const slider = page.locator('#blend-t');
+  assert.ok(await slider.isDisabled(), 'no blending before two poses are stored');
+
+  // Pose A: the rest shape (pins back at rest, under ARAP).
+  let n = await updates();
+  await page.selectOption('#method', 'arap');
+  await settle(n);
+  n = await updates();
+  await page.click('#reset');
+  await settle(n);
+  const poseA = await vertices();
+  await page.click('#store-a');
+  await page.waitForFunction(() => /Pose A stored/.test(document.getElementById('status').textContent));
+  assert.ok(await slider.isDisabled(), 'still no blending with pose A alone');
+  await shot('12-pose-a');
+
+  // Pose B: a bigger drag, the free end swung up and over; stored from the keyboard.
+  const end = (await page.evaluate(() => window.deformPage.pins))[1].target;
+  n = await updates();
+  await page.mouse.move(...(await pagePoint(end)));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([360, 130])), { steps: 20 });
+  await page.mouse.up();
+  await settle(n);
+  const poseB = await vertices();
+  assert.ok(maxDistance(poseB, poseA) > 10 * MOVED, 'pose B is a big drag');
+  await page.focus('#store-b');
+  await page.keyboard.press('Enter');
+  await page.waitForFunction(() => !document.getElementById('blend-t').disabled);
+  await shot('13-pose-b');
+
+  // The server holds what the page showed.
+  const stored = async (name) =>
+    (await (await fetch(`${baseUrl}/v1/shapes/${sampleId}/poses/${name}`)).json()).vertices;
+  assert.ok(maxDistance(await stored('A'), poseA) < SAME, 'pose A is stored as drawn');
+  assert.ok(maxDistance(await stored('B'), poseB) < SAME, 'pose B is stored as drawn');
+
+  const answers = []; // the page's interpolation responses, in the order they came
+  const collect = (r) => { if (new URL(r.url()).pathname.endsWith('/interpolate')) answers.push(r); };
+  page.on('response', collect);
+  const halfway = {};
+  for (const method of ['arap', 'linear']) {
+    await page.selectOption('#blend-method', method);
+    await slider.focus();
+    n = await updates();
+    await page.keyboard.press('End');
+    await settle(n);
+    assert.equal(await page.evaluate(() => window.deformPage.mode), 'blend');
+    assert.ok(maxDistance(await vertices(), poseB) < SAME, `${method}: t = 1 is pose B`);
+    n = await updates();
+    await page.keyboard.press('Home');
+    await settle(n);
+    assert.ok(maxDistance(await vertices(), poseA) < SAME, `${method}: t = 0 is pose A`);
+
+    // Fifty key presses in a row: the page keeps one request in flight and
+    // ends on the newest value.
+    const sent = answers.length;
+    n = await updates();
+    for (let k = 0; k < 50; k++) await page.keyboard.press('ArrowRight');
+    await settle(n);
+    assert.equal(await slider.inputValue(), '0.5');
+    assert.ok(answers.length - sent <= 50, `at most one request per key press (${answers.length - sent})`);
+    const last = await answers[answers.length - 1].json();
+    assert.deepEqual(last.frames.map((f) => f.t), [0.5], 'the last request asked for the newest t');
+    halfway[method] = await vertices();
+    const expected = await (await fetch(`${baseUrl}/v1/shapes/${sampleId}/interpolate`, {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ from: { pose: 'A' }, to: { pose: 'B' }, t: 0.5, method }),
+    })).json();
+    assert.ok(maxDistance(halfway[method], expected.frames[0].vertices) < SAME, `${method}: t = 0.5 is drawn`);
+    const status = await statusText();
+    const perFrame = status.match(/t = 0\.50: per frame ([0-9.]+) ms/);
+    assert.ok(perFrame && Math.abs(Number(perFrame[1]) - last.timing_ms.per_frame) <= 0.005,
+              `the status "${status}" shows the server's time per frame ${last.timing_ms.per_frame} ms`);
+    assert.match(status, /round trip [0-9.]+ ms/);
+    await shot(`14-blend-${method}-half`);
+  }
+  page.off('response', collect);
+  assert.match(await statusText(), /^Linear blend/);
+  const mid = poseA.map((p, i) => [(p[0] + poseB[i][0]) / 2, (p[1] + poseB[i][1]) / 2]);
+  assert.ok(maxDistance(halfway.linear, mid) < SAME, 'the linear blend at t = 0.5 is the mean of A and B');
+  const d = maxDistance(halfway.arap, halfway.linear);
+  assert.ok(d > DIFFERENT, `ARAP interpolation differs from the linear blend (by ${d.toFixed(2)})`);
+
+  // Moving a pin goes back to the pins' pose: the server's answer, with every
+  // pin on its target (ARAP holds them exactly).
+  n = await updates();
+  const answer = nextResponse('deform');
+  await page.focus('#canvas');
+  await page.keyboard.press('ArrowUp');
+  const body = await (await answer).json();
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.mode), 'drag');
+  const drawn = await vertices();
+  assert.ok(maxDistance(drawn, body.vertices) < 1e-9, 'the page draws the deform answer again');
+  for (const pin of await page.evaluate(() => window.deformPage.pins)) {
+    assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < SAME,
+              `pin ${pin.vertex} holds its target`);
+  }
+  assert.match(await statusText(), /^ARAP: /);
+  assert.deepEqual(consoleErrors.slice(logged), []);
+});
+
 test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
   // A 4×2 strip of squares, two triangles each, in pixel units.
   const lines = [];
@@ -231,6 +436,8 @@ test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
   await page.setInputFiles('#file', file);
   await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, sampleId);
   assert.equal((await vertices()).length, 15);
+  assert.ok(await page.locator('#blend-t').isDisabled(), 'the new shape has no poses to blend yet');
+  assert.match(await page.textContent('#pose-info'), /Store poses A and B/);
   assert.equal(await page.isVisible('#weights-img'), false, 'the previous shape\'s heat map is gone');
   assert.match(await page.textContent('#shape'), /strip/);
   const { painted } = await canvasPixels();
@@ -272,13 +479,15 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
     await fallback.close();
   }
 
-  // Pin the head and the feet and drag the head: the picture follows.
+  // Pin the head and the feet and drag the head: the picture follows. The
+  // drag starts on the pin itself, which sits on the mesh vertex nearest to
+  // the click, a few pixels from it at this zoom.
   const rest = await vertices();
-  const head = await pagePoint([60, 60]);
-  const feet = await pagePoint([100, 150]);
   const before2 = (await canvasPixels()).hash;
-  await page.mouse.click(feet[0], feet[1]);
-  await page.mouse.click(head[0], head[1]);
+  await page.mouse.click(...(await pagePoint([100, 150])));
+  await page.mouse.click(...(await pagePoint([60, 60])));
+  await page.waitForFunction(() => window.deformPage.pins.length === 2 && window.deformPage.idle);
+  const head = await pagePoint((await page.evaluate(() => window.deformPage.pins))[1].target);
   const n = await updates();
   await page.mouse.move(head[0], head[1]);
   await page.mouse.down();
