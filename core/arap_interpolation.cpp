@@ -125,7 +125,7 @@ struct ArapInterpolator::Impl {
 
 ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::MatrixX2d to,
                                    ArapInterpolationOptions options)
-    : mesh_(std::move(mesh)), from_(std::move(from)), to_(std::move(to)) {
+    : mesh_(std::move(mesh)), from_(std::move(from)), to_(std::move(to)), options_(options) {
   const MeshReport report = validateMesh(mesh_);
   const int nv = mesh_.vertexCount(), nf = mesh_.triangleCount();
   checkPose(from_, nv, "from");

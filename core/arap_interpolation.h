@@ -113,6 +113,7 @@ class ArapInterpolator {
   const Mesh2& mesh() const { return mesh_; }
   const Eigen::MatrixX2d& from() const { return from_; }
   const Eigen::MatrixX2d& to() const { return to_; }
+  const ArapInterpolationOptions& options() const { return options_; }
   /// #F consistent rotation angles θ_t of the A→B maps, radians (see above).
   const Eigen::VectorXd& angles() const { return angles_; }
   /// Number of connected components (triangles joined through shared vertices).
@@ -122,6 +123,7 @@ class ArapInterpolator {
   struct Impl;
   Mesh2 mesh_;
   Eigen::MatrixX2d from_, to_;
+  ArapInterpolationOptions options_;
   Eigen::VectorXd angles_;
   int componentCount_ = 0;
   std::unique_ptr<const Impl> impl_;

@@ -686,10 +686,14 @@ Response App::interpolate(const Request& request) const {
         options.anchor = ArapInterpolationOptions::Anchor::Vertex;
         options.anchorVertex = *input.anchor;
       }
-      const ArapInterpolator interpolator(mesh, from, to, options);
-      precomputeMs = millisecondsSince(start);
+      const Clock::time_point precomputeStart = Clock::now();
+      bool built = false;
+      const auto interpolator = session->interpolator(
+          from, to, options,
+          [&] { return std::make_shared<const ArapInterpolator>(mesh, from, to, options); }, built);
+      precomputeMs = built ? millisecondsSince(precomputeStart) : 0.0;
       framesStart = Clock::now();
-      for (double t : input.t) frames.push_back(interpolator.frame(t));
+      for (double t : input.t) frames.push_back(interpolator->frame(t));
     } else {
       framesStart = Clock::now();
       for (double t : input.t) frames.push_back(linearBlend(from, to, t));

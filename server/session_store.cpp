@@ -131,6 +131,41 @@ Session::MethodResult Session::deformWith(
   return result;
 }
 
+namespace {
+
+bool sameInterpolation(const ArapInterpolator& cached, const Eigen::MatrixX2d& from,
+                       const Eigen::MatrixX2d& to, const ArapInterpolationOptions& options) {
+  const ArapInterpolationOptions& own = cached.options();
+  return own.anchor == options.anchor &&
+         (own.anchor != ArapInterpolationOptions::Anchor::Vertex ||
+          own.anchorVertex == options.anchorVertex) &&
+         cached.from() == from && cached.to() == to;
+}
+
+}  // namespace
+
+std::shared_ptr<const ArapInterpolator> Session::interpolator(
+    const Eigen::MatrixX2d& from, const Eigen::MatrixX2d& to,
+    const ArapInterpolationOptions& options,
+    const std::function<std::shared_ptr<const ArapInterpolator>()>& make, bool& built) {
+  {
+    std::lock_guard lock(mutex_);
+    for (auto it = interpolators_.begin(); it != interpolators_.end(); ++it)
+      if (sameInterpolation(**it, from, to, options)) {
+        auto found = *it;
+        interpolators_.splice(interpolators_.begin(), interpolators_, it);
+        built = false;
+        return found;
+      }
+  }
+  auto made = make();  // O(factorization), outside the lock
+  built = true;
+  std::lock_guard lock(mutex_);
+  interpolators_.push_front(made);
+  if (interpolators_.size() > kInterpolatorCache) interpolators_.pop_back();
+  return made;
+}
+
 bool Session::storePose(const std::string& name, std::shared_ptr<const Eigen::MatrixX2d> pose) {
   std::lock_guard lock(mutex_);
   const bool existed = poses_.count(name) > 0;

@@ -8,6 +8,7 @@
 #include <functional>
 #include <cstdint>
 #include <filesystem>
+#include <list>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -18,6 +19,7 @@
 #include <vector>
 
 #include "core/arap.h"
+#include "core/arap_interpolation.h"
 #include "core/handles.h"
 #include "core/image.h"
 #include "core/mesh.h"
@@ -116,6 +118,18 @@ class Session {
                               const Mesh2&, const std::vector<int>&)>& make,
                           const Eigen::MatrixX2d& targets);
 
+  /// The ARAP interpolator between `from` and `to` (#V×2 each) with the
+  /// given options: the one built by an earlier call for the same poses and
+  /// options (compared exactly), or a new one from `make`, built outside the
+  /// lock; the last kInterpolatorCache ones are kept, so scrubbing between two
+  /// poses factors once.
+  /// @param built  set to whether `make` ran
+  std::shared_ptr<const ArapInterpolator> interpolator(
+      const Eigen::MatrixX2d& from, const Eigen::MatrixX2d& to,
+      const ArapInterpolationOptions& options,
+      const std::function<std::shared_ptr<const ArapInterpolator>()>& make, bool& built);
+  static constexpr std::size_t kInterpolatorCache = 4;
+
   /// Largest number of stored poses per session.
   static constexpr std::size_t kMaxPoses = 64;
   /// Stores `pose` (#V×2) under `name`, replacing one of that name.
@@ -208,6 +222,8 @@ class Session {
   /// Precomputations of the other pin methods for pins_, by pinMethodKey.
   std::map<std::string, std::shared_ptr<const PinMethod>> methods_;
   std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses_;
+  /// Most recently used first.
+  std::list<std::shared_ptr<const ArapInterpolator>> interpolators_;
   std::uint64_t version_ = 1;
   /// Incremented by every pin change; tells a lazy rebuild whether its pins
   /// are still current.

@@ -123,6 +123,13 @@ TEST_CASE("Interpolation passes through both poses exactly, by either method", "
     CHECK(maxDifference(matrixOf(frames[0].at("vertices")), mesh.vertices) <= kExactTolerance);
     CHECK(maxDifference(matrixOf(frames[2].at("vertices")), B) <= kExactTolerance);
     CHECK(answer.at("timing_ms").at("per_frame").get<double>() >= 0);
+    if (method == "arap") {
+      // Asking again between the same poses reuses the factorization.
+      CHECK(answer.at("timing_ms").at("precompute").get<double>() > 0);
+      const Json again = client.post(shapePath(id, "/interpolate"), body).json();
+      CHECK(again.at("timing_ms").at("precompute").get<double>() == 0);
+      CHECK(again.at("frames") == frames);
+    }
 
     // The binary form carries the same frames.
     const Reply binary =
