@@ -10,10 +10,12 @@ RUN scripts/deform.sh install \
  && rm -rf /var/lib/apt/lists/*
 
 FROM debian:bookworm-slim
-# Run-time libraries only (the shared objects the server links).
+# Run-time libraries only (the shared objects the server links; libgmp10 for
+# the CGAL mesher, which makes the image GPL-3.0-or-later, see the README).
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
       libcpp-httplib0.11 libspdlog1.10 libfmt9 libcholmod3 libopenblas0-pthread libgomp1 libopenimageio2.4 \
+      libgmp10 \
       curl ca-certificates \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/server/deform-server /usr/local/bin/deform-server
