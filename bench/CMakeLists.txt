@@ -20,6 +20,13 @@ set_target_properties(deform_skinning_bench PROPERTIES OUTPUT_NAME deform-skinni
 target_compile_features(deform_skinning_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_skinning_bench PRIVATE deform_core deform_warnings)
 
+# deform-methods-bench: ARAP interpolation, two-step ARAP, MLS (points and
+# image warps on synthetic images, so no OpenImageIO) and the baselines.
+add_executable(deform_methods_bench methods_bench.cpp bar_problem.cpp bench_support.cpp)
+set_target_properties(deform_methods_bench PROPERTIES OUTPUT_NAME deform-methods-bench)
+target_compile_features(deform_methods_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_methods_bench PRIVATE deform_core deform_warnings)
+
 # deform-cutout-bench: meshing pictures (and rendering them).
 add_executable(deform_cutout_bench cutout_bench.cpp bench_support.cpp)
 set_target_properties(deform_cutout_bench PROPERTIES OUTPUT_NAME deform-cutout-bench)
