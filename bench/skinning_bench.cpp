@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
   std::cout << "deform-skinning-bench: bounded biharmonic weights and LBS on the bar [0,4]×[0,1]\n"
             << "machine: " << machineDescription() << "\n\n";
   Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained", "KKT residual",
-               "CG steps", "min w", "max abs(Σw − 1)", "LBS frame ms"});
+               "QP passes", "min w", "max abs(Σw − 1)", "LBS frame ms"});
   for (int ny : sizes) {
     const Mesh2 bar = makeBar(ny);
     for (int count : handleCounts) {

@@ -1,16 +1,29 @@
 #include "core/bbw.h"
 
+#include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
+#ifdef DEFORM_HAVE_CHOLMOD
+#include <Eigen/CholmodSupport>
+#endif
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <mutex>
 #include <string>
 
 #include "core/cotangent.h"
+#include "core/decimate.h"
 #include "core/errors.h"
+#include "core/locator.h"
 #include "core/spd_solver.h"
+
+#ifdef DEFORM_HAVE_CHOLMOD
+// OpenBLAS's thread count, when OpenBLAS is the BLAS CHOLMOD runs on (a weak
+// reference: null with any other BLAS).
+extern "C" void openblas_set_num_threads(int threads) __attribute__((weak));
+#endif
 
 namespace deform {
 namespace {
@@ -18,74 +31,76 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
-/// The shared part of all handles' QPs: Q restricted to the free vertices,
-/// factored once, and its coupling to the fixed ones.
+/// The shared part of all handles' QPs: Q restricted to the free vertices
+/// and its coupling to the fixed ones.
 struct System {
-  std::vector<int> freeVertex;  // free index → vertex
-  std::vector<int> freeIndex;   // vertex → free index or −1
-  RowMatrix Qff;                // symmetric, both triangles
-  RowMatrix Qfk;                // free rows × all columns (free columns zero)
-  Eigen::VectorXd diagonal;     // Q_ii over the free vertices
-  std::unique_ptr<SpdSolver> solver;
+  std::vector<int> freeVertex;           // free index → vertex
+  std::vector<int> freeIndex;            // vertex → free index or −1
+  RowMatrix Qff;                         // symmetric, both triangles
+  Eigen::SparseMatrix<double> QffLower;  // its lower triangle, column-major
+  RowMatrix Qfk;                         // free rows × all columns (free columns zero)
+  Eigen::VectorXd diagonal;              // Q_ii over the free vertices
 };
 
-/// Projected Newton solution [Bertsekas 1982] of one handle's box-constrained QP
-///   min f(w) = ½ wᵀ Q_ff w + cᵀ w  subject to 0 ≤ w ≤ 1.
-/// Each pass splits the vertices into those held at a bound (within ε of it,
-/// with the gradient pushing outward) and the rest; the Newton direction on
-/// the rest comes from conjugate gradients preconditioned with the shared
-/// factorization of Q_ff (so nothing is refactored), solved inexactly at
-/// first and more tightly as the KKT residual falls; the held ones take a
-/// diagonally scaled gradient step; a projected backtracking search keeps f
-/// decreasing. Many constraints may change per pass, and unlike a plain
-/// primal-dual active-set iteration it cannot cycle on this non-M-matrix.
-class ProjectedNewton {
+#ifdef DEFORM_HAVE_CHOLMOD
+using BlockFactor = Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>;
+#else
+using BlockFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower>;
+#endif
+
+/// One handle's box-constrained QP
+///   min f(w) = ½ wᵀ Q_ff w + cᵀ w  subject to 0 ≤ w ≤ 1,
+/// by a primal-dual active-set iteration [Hintermüller, Ito & Kunisch 2003]
+/// safeguarded by a line search. Each pass predicts the vertices at a bound
+/// from the unconstrained step (wᵢ − gᵢ/Qᵢᵢ outside [0, 1]), moves them to
+/// it and solves the Newton system of the others exactly: their block of
+/// Q_ff is factored (it is smaller than Q_ff by the bound vertices; a
+/// pattern shared across passes would keep the bound ones in the fill). The
+/// projected step must lower f; when it does not (Q is not an M-matrix, so
+/// the plain iteration can cycle), the pass falls back to the projected
+/// Newton step of Bertsekas (1982), which holds only the vertices within ε of
+/// a bound whose gradient points outward. Few passes from a good start: the
+/// caller starts from the weights of a coarser mesh.
+class ActiveSetSolver {
  public:
-  ProjectedNewton(const System& system, const Eigen::VectorXd& c) : s_(system), c_(c) {}
+  ActiveSetSolver(const System& system, const Eigen::VectorXd& c) : s_(system), c_(c) {}
 
   struct Outcome {
-    int passes = 0, steps = 0;
+    int passes = 0;
     double kkt = 0;
   };
 
-  Outcome solve(Eigen::VectorXd& w, double tolerance, int maxSteps,
-                const std::function<bool()>& cancelled) const {
+  Outcome solve(Eigen::VectorXd& w, double tolerance, int maxPasses,
+                const std::function<bool()>& cancelled) {
     Outcome out;
     const Eigen::Index n = w.size();
     w = w.cwiseMax(0.0).cwiseMin(1.0);
     Eigen::VectorXd g = s_.Qff * w + c_;
     double f = objective(w, g);
-    constexpr int kMaxPasses = 500;
-    constexpr int kMaxHalvings = 30;
     std::vector<char> held(n);
-    for (; out.passes < kMaxPasses && out.steps < maxSteps; ++out.passes) {
+    for (; out.passes < maxPasses; ++out.passes) {
       if (cancelled && cancelled()) break;
       out.kkt = residual(w, g);
       if (out.kkt <= tolerance) break;
+      // The primal-dual prediction of the bound set, moved to its bounds.
+      Eigen::VectorXd move = Eigen::VectorXd::Zero(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const double trial = w[i] - g[i] / s_.diagonal[i];
+        held[i] = trial <= 0 || trial >= 1;
+        if (held[i]) move[i] = (trial <= 0 ? 0.0 : 1.0) - w[i];
+      }
+      Eigen::VectorXd d = newtonStep(g + s_.Qff * move, held);
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (held[i]) d[i] = move[i];
+      if (lineSearch(w, g, f, d)) continue;
+      // Fallback: the ε-active projected Newton step.
       const double epsilon = std::min(1e-2, out.kkt);
       for (Eigen::Index i = 0; i < n; ++i)
         held[i] = (w[i] <= epsilon && g[i] > 0) || (w[i] >= 1 - epsilon && g[i] < 0);
-      Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
-      // Inexact Newton: the CG tolerance tightens with the residual.
-      const double cgTolerance = std::clamp(std::sqrt(out.kkt), 1e-10, 0.5);
-      out.steps += conjugateGradients(g, held, d, cgTolerance, maxSteps - out.steps);
+      d = newtonStep(g, held);
       for (Eigen::Index i = 0; i < n; ++i)
         if (held[i]) d[i] = -g[i] / s_.diagonal[i];
-      double step = 1.0;
-      bool improved = false;
-      for (int h = 0; h < kMaxHalvings; ++h, step *= 0.5) {
-        const Eigen::VectorXd trial = (w + step * d).cwiseMax(0.0).cwiseMin(1.0);
-        const Eigen::VectorXd trialG = s_.Qff * trial + c_;
-        const double trialF = objective(trial, trialG);
-        if (trialF < f) {
-          w = trial;
-          g = trialG;
-          f = trialF;
-          improved = true;
-          break;
-        }
-      }
-      if (!improved) break;  // at the optimum to rounding
+      if (!lineSearch(w, g, f, d)) break;  // at the optimum to rounding
     }
     out.kkt = residual(w, g);
     return out;
@@ -103,44 +118,59 @@ class ProjectedNewton {
     return worst;
   }
 
-  /// Approximately solves Q_FF d_F = −g_F on the vertices not held (F).
-  int conjugateGradients(const Eigen::VectorXd& g, const std::vector<char>& held, Eigen::VectorXd& d,
-                         double relativeTolerance, int maxSteps) const {
-    const Eigen::Index n = g.size();
-    const auto restrict = [&](Eigen::VectorXd& v) {
-      for (Eigen::Index i = 0; i < n; ++i)
-        if (held[i]) v[i] = 0;
-    };
-    Eigen::VectorXd r = -g;
-    restrict(r);
-    const double r0 = r.norm();
-    if (!(r0 > 0)) return 0;
-    Eigen::VectorXd z = s_.solver->solve(r);
-    restrict(z);
-    Eigen::VectorXd p = z, q(n);
-    double rz = r.dot(z);
-    int step = 0;
-    while (step < maxSteps) {
-      q = s_.Qff * p;
-      restrict(q);
-      const double pq = p.dot(q);
-      if (!(pq > 0)) break;
-      const double alpha = rz / pq;
-      d += alpha * p;
-      r -= alpha * q;
-      ++step;
-      if (r.norm() <= relativeTolerance * r0) break;
-      z = s_.solver->solve(r);
-      restrict(z);
-      const double rzNext = r.dot(z);
-      p = z + (rzNext / rz) * p;
-      rz = rzNext;
+  /// Projected backtracking along d: the first of 1, ½, ¼, … whose projected
+  /// point lowers f is taken. O(nnz(Q)) per trial.
+  bool lineSearch(Eigen::VectorXd& w, Eigen::VectorXd& g, double& f, const Eigen::VectorXd& d) {
+    constexpr int kMaxHalvings = 30;
+    double step = 1.0;
+    for (int h = 0; h < kMaxHalvings; ++h, step *= 0.5) {
+      const Eigen::VectorXd trial = (w + step * d).cwiseMax(0.0).cwiseMin(1.0);
+      const Eigen::VectorXd trialG = s_.Qff * trial + c_;
+      const double trialF = objective(trial, trialG);
+      if (trialF < f) {
+        w = trial;
+        g = trialG;
+        f = trialF;
+        return true;
+      }
     }
-    return step;
+    return false;
+  }
+
+  /// Solves Q_FF d_F = −g_F on the vertices F not held (d is 0 on the held).
+  /// O(factorization of the free block).
+  Eigen::VectorXd newtonStep(const Eigen::VectorXd& g, const std::vector<char>& held) {
+    const Eigen::Index n = g.size();
+    std::vector<int> local(n, -1);
+    int m = 0;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) local[i] = m++;
+    Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+    if (m == 0) return d;
+    std::vector<Eigen::Triplet<double>> entries;
+    entries.reserve(static_cast<std::size_t>(s_.QffLower.nonZeros()));
+    for (Eigen::Index col = 0; col < n; ++col) {
+      if (held[col]) continue;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(s_.QffLower, col); it; ++it)
+        if (!held[it.row()]) entries.emplace_back(local[it.row()], local[col], it.value());
+    }
+    Eigen::SparseMatrix<double> block(m, m);
+    block.setFromTriplets(entries.begin(), entries.end());
+    factor_.compute(block);
+    if (factor_.info() != Eigen::Success)
+      throw NumericalFailure("the biharmonic system of the free vertices could not be factored");
+    Eigen::VectorXd r(m);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) r[local[i]] = -g[i];
+    const Eigen::VectorXd x = factor_.solve(r);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) d[i] = x[local[i]];
+    return d;
   }
 
   const System& s_;
   const Eigen::VectorXd& c_;
+  BlockFactor factor_;
 };
 
 /// Largest |wᵢ − clamp(wᵢ − gᵢ/Qᵢᵢ, 0, 1)| over the free vertices.
@@ -153,6 +183,21 @@ double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::Vecto
   }
   return worst;
 }
+
+/// Meshes with more free vertices than this start from the weights of a
+/// coarser copy (a few times fewer passes on the fine mesh); below it the
+/// unconstrained solve is the start.
+constexpr int kCoarseStartMinimum = 4000;
+/// The coarse copy has this many times fewer vertices.
+constexpr int kCoarsening = 10;
+/// The coarse weights only need to find where the bounds hold.
+constexpr double kCoarseTolerance = 3e-5;
+
+/// The weights of a decimated copy of the mesh (handle vertices kept),
+/// interpolated at the free vertices: #free×#H, or empty when the mesh is
+/// too small to be worth it or the copy is not coarser.
+Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                const System& s, const BbwOptions& options);
 
 }  // namespace
 
@@ -167,8 +212,10 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
   std::vector<int> owner(nv, -1);
   for (int j = 0; j < nh; ++j)
     for (int v : handles[j].vertices) {
-      if (v < 0 || v >= nv) throw InvalidInput("handle vertex out of range", "handles/" + std::to_string(j));
-      if (owner[v] >= 0) throw InvalidInput("handles share a vertex", "handles/" + std::to_string(j));
+      if (v < 0 || v >= nv)
+        throw InvalidInput("handle vertex out of range", "handles/" + std::to_string(j));
+      if (owner[v] >= 0)
+        throw InvalidInput("handles share a vertex", "handles/" + std::to_string(j));
       owner[v] = j;
     }
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(mesh);
@@ -224,37 +271,51 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     s.Qfk.setFromTriplets(fk.begin(), fk.end());
   }
   s.diagonal = s.Qff.diagonal();
+  s.QffLower = Eigen::SparseMatrix<double>(s.Qff).triangularView<Eigen::Lower>();
   BbwResult result;
   result.weights = Eigen::MatrixXd::Zero(nv, nh);
   for (int v = 0; v < nv; ++v)
     if (owner[v] >= 0) result.weights(v, owner[v]) = 1.0;
 
   if (nf > 0) {
-    s.solver = std::make_unique<SpdSolver>(Eigen::SparseMatrix<double>(s.Qff));
-    // c_j = Q_fk w_k for handle j's boundary values; the unconstrained
-    // solutions are the warm starts.
+    // c_j = Q_fk w_k for handle j's boundary values; the warm starts are the
+    // weights of a coarser copy, or the unconstrained solutions.
     Eigen::MatrixXd C(nf, nh);
     for (int j = 0; j < nh; ++j) C.col(j) = s.Qfk * result.weights.col(j);
-    Eigen::MatrixXd W = s.solver->solve(-C);
+    Eigen::MatrixXd W = coarseWarmStart(mesh, handles, s, options);
+    if (W.size() == 0) W = SpdSolver(Eigen::SparseMatrix<double>(s.Qff)).solve(-C);
     if (options.progress) options.progress(0.1);
 
+#ifdef DEFORM_HAVE_CHOLMOD
+    // The handles are solved in parallel, one factorization each: BLAS
+    // threads inside each factorization would only compete with them.
+    if (openblas_set_num_threads) openblas_set_num_threads(1);
+#endif
     std::atomic<int> done{0}, steps{0};
     std::mutex progressMutex;
+    std::exception_ptr failure;  // an exception may not leave the parallel loop
     double worst = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(max : worst)
     for (int j = 0; j < nh; ++j) {
-      Eigen::VectorXd w = W.col(j);
-      const Eigen::VectorXd c = C.col(j);
-      const auto outcome = ProjectedNewton(s, c).solve(w, options.tolerance, options.maxIterations, options.cancelled);
-      steps += outcome.steps;
-      worst = std::max(worst, kktResidual(s, w, c));
-      W.col(j) = w;
-      const int finished = ++done;
-      if (options.progress) {
+      try {
+        Eigen::VectorXd w = W.col(j);
+        const Eigen::VectorXd c = C.col(j);
+        const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance,
+                                                         options.maxIterations, options.cancelled);
+        steps += outcome.passes;
+        worst = std::max(worst, kktResidual(s, w, c));
+        W.col(j) = w;
+        const int finished = ++done;
+        if (options.progress) {
+          std::lock_guard lock(progressMutex);
+          options.progress(0.1 + 0.9 * finished / nh);
+        }
+      } catch (...) {
         std::lock_guard lock(progressMutex);
-        options.progress(0.1 + 0.9 * finished / nh);
+        if (!failure) failure = std::current_exception();
       }
     }
+    if (failure) std::rethrow_exception(failure);
     if (options.cancelled && options.cancelled()) throw Cancelled();
     result.kktResidual = worst;
     result.converged = worst <= options.tolerance;
@@ -269,5 +330,45 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
   result.milliseconds = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
   return result;
 }
+
+namespace {
+
+Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                const System& s, const BbwOptions& options) {
+  const int nf = static_cast<int>(s.freeVertex.size());
+  if (nf < kCoarseStartMinimum) return {};
+  std::vector<int> locked;
+  for (const Handle& h : handles) locked.insert(locked.end(), h.vertices.begin(), h.vertices.end());
+  const CoarseMesh coarse = decimate(mesh, locked, mesh.vertexCount() / kCoarsening);
+  if (coarse.mesh.vertexCount() * 2 > mesh.vertexCount()) return {};
+  std::vector<int> coarseOf(mesh.vertexCount(), -1);
+  for (int c = 0; c < coarse.mesh.vertexCount(); ++c) coarseOf[coarse.fineVertex[c]] = c;
+  std::vector<Handle> coarseHandles = handles;
+  for (Handle& h : coarseHandles)
+    for (int& v : h.vertices) {
+      v = coarseOf[v];
+      if (v < 0) return {};  // a handle vertex did not survive: start from scratch
+    }
+  BbwOptions coarseOptions;
+  coarseOptions.tolerance = std::max(options.tolerance, kCoarseTolerance);
+  coarseOptions.maxIterations = options.maxIterations;
+  coarseOptions.cancelled = options.cancelled;
+  const BbwResult coarseResult =
+      boundedBiharmonicWeights(coarse.mesh, coarseHandles, coarseOptions);
+  const PointLocator locator(coarse.mesh);
+  Eigen::MatrixXd W(nf, static_cast<Eigen::Index>(handles.size()));
+  for (int f = 0; f < nf; ++f) {
+    const int v = s.freeVertex[f];
+    const MeshLocation where = locator.locate(mesh.vertices.row(v).transpose());
+    Eigen::Vector3d b = where.barycentric.cwiseMax(0.0);
+    b /= b.sum();
+    W.row(f).setZero();
+    for (int k = 0; k < 3; ++k)
+      W.row(f) += b[k] * coarseResult.weights.row(coarse.mesh.triangles(where.triangle, k));
+  }
+  return W;
+}
+
+}  // namespace
 
 }  // namespace deform

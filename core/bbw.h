@@ -4,7 +4,15 @@
 /// For each handle j, minimise ½ wⱼᵀ Q wⱼ with Q = L M⁻¹ L (cotangent
 /// Laplacian L, lumped mass M) subject to wⱼ = 1 on handle j's vertices,
 /// wⱼ = 0 on every other handle's vertices and 0 ≤ wⱼ ≤ 1; then rows are
-/// normalised to sum to one.
+/// normalised to sum to one (the per-handle QPs are independent, so they run
+/// in parallel, and their sums are already close to one).
+///
+/// Each QP is solved by a primal-dual active-set iteration with a line-search
+/// safeguard: a pass predicts which vertices sit at a bound and solves the
+/// others' Newton system exactly, factoring their block of Q (CHOLMOD's
+/// supernodal Cholesky when SuiteSparse is there). Meshes with more than a
+/// few thousand free vertices start from the weights of a decimated copy,
+/// which leaves a handful of passes on the fine mesh.
 
 #include <Eigen/Core>
 #include <functional>
@@ -18,8 +26,8 @@ namespace deform {
 struct BbwOptions {
   /// Stop when the KKT residual (see BbwResult) is below this, in weight units.
   double tolerance = 1e-5;
-  /// Iteration limit of the QP solver.
-  int maxIterations = 5000;
+  /// Most passes (one factorization each) of each handle's QP.
+  int maxIterations = 200;
   /// Called now and then with the fraction done, in [0, 1]; may be empty.
   std::function<void(double)> progress;
   /// Polled between solver passes; when it returns true the computation
@@ -41,6 +49,8 @@ struct BbwResult {
   /// weight units: max over vertices and handles of
   /// |wᵢ − clamp(wᵢ − gᵢ / Qᵢᵢ, 0, 1)| with g = Q w the gradient.
   double kktResidual = 0;
+  /// Passes of the QP solver, summed over the handles (the coarse start's
+  /// not counted).
   int iterations = 0;
   /// Whether every handle's QP met the tolerance within the iteration limit.
   bool converged = true;

@@ -42,8 +42,9 @@ struct AppOptions {
   /// Handle sets whose weights cost more than this, in vertices × handles,
   /// are computed by a background job (PUT handles answers 202 with the job);
   /// smaller ones are computed in the request (200). Measured on two cores
-  /// (deform-skinning-bench): 976 vertices × 4 handles take about 0.1 s,
-  /// 9,850 × 4 about 5 s, so 5,000 keeps requests well under a second.
+  /// (deform-skinning-bench): 976 vertices × 4 handles take about 0.04 s,
+  /// 9,850 × 4 about 0.45 s and × 16 a few seconds; 5,000 keeps requests far
+  /// under a second even on a loaded machine, and shows progress for the rest.
   /// 0 sends every handle set to a job.
   std::int64_t backgroundWeightsWork = 5'000;
   /// The job threads.

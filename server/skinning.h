@@ -33,7 +33,7 @@ struct Skinning {
 };
 
 /// Computes bounded biharmonic weights for `handles` and their blend.
-/// O(#V·#H) per QP iteration; see AppOptions::backgroundWeightsWork for times.
+/// One sparse factorization per QP pass and handle; see AppOptions::backgroundWeightsWork for times.
 /// @param mesh      validated rest mesh
 /// @param handles   #H ≥ 1 handles from resolveHandles on `mesh`
 /// @param progress  called with the fraction done in [0, 1] (may be empty)

@@ -145,3 +145,27 @@ TEST_CASE("A weight computation asked to stop throws Cancelled and reports no we
   options.cancelled = [] { return false; };
   CHECK(boundedBiharmonicWeights(m, handles, options).converged);
 }
+
+TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP optimum, coarse start or not",
+          "[bbw]") {
+  // 4,522 vertices: enough free ones for the solve to start from a coarser copy.
+  for (const int ny : {16, 34}) {
+    Mesh2 bar = makeBar(ny);
+    const MeshReport report = validateMesh(bar);
+    const std::vector<Handle> handles = resolveHandles(
+        bar, report, {point(0, 0.5), point(4.0 / 3, 0.5), point(8.0 / 3, 0.5), point(4, 0.5)});
+    BbwOptions exact;
+    exact.tolerance = 1e-9;
+    const BbwResult reference = boundedBiharmonicWeights(bar, handles, exact);
+    REQUIRE(reference.converged);
+    const BbwResult result = boundedBiharmonicWeights(bar, handles);
+    CHECK(result.converged);
+    const double error = (result.weights - reference.weights).cwiseAbs().maxCoeff();
+    INFO(bar.vertexCount() << " vertices: max weight error " << error << ", "
+                           << result.iterations << " passes against " << reference.iterations);
+    CHECK(error <= 1e-3);
+    CHECK(result.weights.minCoeff() >= 0);
+    CHECK(result.weights.maxCoeff() <= 1);
+    CHECK((result.weights.rowwise().sum().array() - 1).abs().maxCoeff() <= kPartitionTolerance);
+  }
+}
