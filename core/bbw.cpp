@@ -187,7 +187,7 @@ double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::Vecto
 /// Meshes with more free vertices than this start from the weights of a
 /// coarser copy (a few times fewer passes on the fine mesh); below it the
 /// unconstrained solve is the start.
-constexpr int kCoarseStartMinimum = 4000;
+constexpr int kCoarseStartMinimum = 1200;
 /// The coarse copy has this many times fewer vertices.
 constexpr int kCoarsening = 10;
 /// The coarse weights only need to find where the bounds hold.
