@@ -5,21 +5,27 @@
 // slider did meanwhile is folded into the next one, so the newest position
 // always wins and a slow server never builds up a queue.
 //
-// The page shows either the pose of the pins (`mode` 'drag') or a frame
+// The page shows either the pose of the handles (`mode` 'drag') or a frame
 // between the stored poses A and B (`mode` 'blend', while the slider is in
-// use); touching the pins goes back to the pins' pose.
+// use); touching the handles goes back to their pose.
+//
+// Handles are pins (point handles; every method uses them) and bones (LBS
+// only). A "grip" is what the pointer or the keyboard takes hold of: a pin,
+// or one end of a bone. Under LBS a grip can also be turned (wheel,
+// Alt+arrow keys): a pin's transform gains a rotation about its rest point,
+// and a bone's tip swings about its root.
 import * as api from './api.js';
 import { History } from './state.js';
 import { Latest } from './latest.js';
 import { METHODS, methodById } from './methods.js';
-import { View, boundsOf, locate, PIN_RADIUS } from './view.js';
+import { View, boundsOf, locate, segmentDistance, PIN_RADIUS, BONE_WIDTH, BONE_END_RADIUS } from './view.js';
 import { download, meshToObj, meshToJson } from './export.js';
 import { TexturedMesh } from './texture.js';
 
 const $ = (id) => document.getElementById(id);
 const el = {
   shape: $('shape'), file: $('file'), density: $('density'), wireframe: $('wireframe'),
-  method: $('method'),
+  method: $('method'), drawBone: $('draw-bone'), boneStretch: $('bone-stretch'),
   storeA: $('store-a'), storeB: $('store-b'), blendT: $('blend-t'), blendTValue: $('blend-t-value'),
   blendMethod: $('blend-method'), poseInfo: $('pose-info'),
   undo: $('undo'), redo: $('redo'), reset: $('reset'), clear: $('clear'),
@@ -30,7 +36,12 @@ const el = {
   progress: $('progress'), status: $('status'), error: $('error'),
 };
 
-const KEY_STEP = 4; // CSS pixels an arrow key moves the selected pin
+const KEY_STEP = 4;         // CSS pixels an arrow key moves the selected grip
+const WHEEL_STEP = 5;       // degrees one wheel notch turns a handle
+const KEY_TURN_STEP = 5;    // degrees Alt+arrow turns the selected handle
+const WHEEL_GESTURE_MS = 800; // wheel turns closer than this make one undo step
+const MIN_BONE_PX = 12;     // CSS pixels, the shortest bone one can draw
+const GRIP_SLACK = 3;       // CSS pixels around a dot or a bone that still hit it
 
 const page = {
   shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null}
@@ -38,9 +49,13 @@ const page = {
   posed: null,      // the pose of the pins (the last deform answer), #V×2
   mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
   poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
-  pins: [],         // [{vertex, rest: [x, y], target: [x, y]}]
-  selected: -1,
-  dragging: -1,
+  pins: [],         // [{vertex, rest: [x, y], target: [x, y], rotate: degrees}]
+  bones: [],        // [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]
+  selected: null,   // the selected grip: null | {kind: 'pin', index} | {kind: 'bone', index, end: 'from' | 'to'}
+  dragging: null,   // the grip being dragged, in the same form
+  draft: null,      // a bone being drawn: {from, to, restFrom}
+  boneMode: false,  // the "Draw bone" toggle: the next drag draws a bone
+  wheel: null,      // the last wheel turn {grip, time}, to fold a run of them into one undo step
   method: METHODS[0],
   prepared: null,   // key of the set-up and pin set the server is prepared for
   updates: 0,       // poses drawn (deformed or interpolated), for tests and diagnostics
@@ -81,8 +96,12 @@ function redraw() {
     vertices: page.vertices,
     triangles: page.shape.triangles,
     pins: page.pins,
+    bones: page.bones,
     selected: page.selected,
-    fadedPins: page.mode === 'blend', // the pins do not hold an interpolated frame
+    draft: page.draft,
+    ticks: Boolean(page.method.rotates),   // pins have an orientation under LBS only
+    fadedPins: page.mode === 'blend',      // the handles do not hold an interpolated frame
+    fadedBones: !page.method.bones,        // the other methods leave the bones out
     wireframe: el.wireframe.checked,
     textured: page.shape.textured,
   });
@@ -95,6 +114,11 @@ function updateButtons() {
   for (const b of [el.reset, el.clear, el.savePng, el.saveObj, el.saveJson, el.storeA, el.storeB]) {
     b.disabled = !hasShape;
   }
+  el.drawBone.disabled = !hasShape || !page.method.bones;
+  el.boneStretch.disabled = !page.method.bones;
+  if (el.drawBone.disabled) page.boneMode = false;
+  el.drawBone.setAttribute('aria-pressed', String(page.boneMode));
+  el.canvas.classList.toggle('drawing-bone', page.boneMode);
   updatePoseControls();
 }
 
@@ -109,7 +133,7 @@ function updatePoseControls() {
     : 'Store poses A and B to blend between them.';
 }
 
-/// Shows the pins' pose again after an interpolated frame.
+/// Shows the handles' pose again after an interpolated frame.
 function leaveBlend() {
   if (page.mode !== 'blend') return;
   page.mode = 'drag';
@@ -126,43 +150,63 @@ function requestUpdate() {
 
 function onProgress(fraction) {
   el.progress.hidden = false;
-  el.progress.value = fraction;
-  setStatus(`Computing weights… ${Math.round(fraction * 100)} %`);
+  if (fraction > 0) {
+    el.progress.value = fraction;
+    setStatus(`Computing weights… ${Math.round(fraction * 100)} %`);
+  } else { // no figure yet: an indeterminate bar rather than an empty one
+    el.progress.removeAttribute('value');
+    setStatus('Computing weights…');
+  }
 }
 
-function fillWeightHandles(count) {
+function fillWeightHandles({ pins, bones }) {
   const previous = el.weightsHandle.value;
-  el.weightsHandle.replaceChildren(...Array.from({ length: count }, (_, j) => new Option(`${j + 1}`, String(j))));
-  if (previous && Number(previous) < count) el.weightsHandle.value = previous;
+  const labels = [...pins.map((_, i) => `Pin ${i + 1}`), ...bones.map((_, i) => `Bone ${i + 1}`)];
+  el.weightsHandle.replaceChildren(...labels.map((label, j) => new Option(label, String(j))));
+  if (previous && Number(previous) < labels.length) el.weightsHandle.value = previous;
 }
 
-/// One deform request (and the set-up it needs) for the pins as they are now.
+/// The handles as they are now, for the history and the requests.
+const snapshot = () => ({ pins: page.pins, bones: page.bones });
+
+/// What the server's set-up depends on: the shape, the kind of set-up and
+/// the handles' rest positions.
+const setupKey = (shape, method, handles) => `${shape.id}|${method.setup}|${method.setupKey(handles)}`;
+
+/// One deform request (and the set-up it needs) for the handles as they are now.
 async function deformOnce() {
   const { shape, method } = page;
   if (!shape) return;
-  const pins = page.pins.map((p) => ({ ...p, target: [...p.target] }));
-  if (pins.length === 0) {
+  const handles = structuredClone(snapshot());
+  const unusedBones = method.bones ? 0 : handles.bones.length;
+  if (method.handleCount(handles) === 0) {
     page.posed = shape.rest;
     if (page.mode !== 'drag') return;
     page.vertices = page.posed;
     page.updates++;
     redraw();
-    setStatus('No pins: the rest shape. Click the shape to add one.');
+    setStatus(unusedBones ? `No pins: the rest shape. ${method.short} does not use bones; pick LBS for them.`
+                          : 'No handles: the rest shape. Click the shape to add a pin.');
     return;
   }
-  const key = `${shape.id}|${method.setup}|${pins.map((p) => p.vertex).join(',')}`;
+  const key = setupKey(shape, method, handles);
   const t0 = performance.now();
   let setup = '';
   if (key !== page.prepared) {
     page.prepared = null;
-    await method.prepare(shape.id, pins, onProgress);
+    // A weight job is left to run on once the handle set it serves is gone
+    // (the server drops it when the next set arrives); this run then ends
+    // and the one that the change asked for sends the new set.
+    const isStale = () => page.shape !== shape || setupKey(shape, page.method, snapshot()) !== key;
+    const done = await method.prepare(shape.id, handles, onProgress, isStale);
     el.progress.hidden = true;
+    if (!done) return;
     page.prepared = key;
-    if (method.hasWeights) fillWeightHandles(pins.length);
+    if (method.hasWeights) fillWeightHandles(handles);
     setup = ` · set-up ${ms(performance.now() - t0)}`;
   }
   const t1 = performance.now();
-  const result = await method.deform(shape.id, pins);
+  const result = await method.deform(shape.id, handles, { stretch: el.boneStretch.checked });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
   page.posed = result.vertices;
@@ -174,13 +218,35 @@ async function deformOnce() {
   const timing = result.timing || {};
   const parts = [result.detail, typeof timing.solve === 'number' ? `solve ${ms(timing.solve)}` : '',
                  `server ${ms(timing.total)}`, `round trip ${ms(roundTrip)}`].filter(Boolean);
-  setStatus(`${method.short}: ${parts.join(' · ')}${setup}`);
+  const note = unusedBones ? ` · bones unused (LBS only)` : '';
+  setStatus(`${method.short}: ${parts.join(' · ')}${setup}${note}`);
+}
+
+/// The handle set of a snapshot, whatever the method: which vertices are
+/// pinned and where the bones rest.
+const handleSetKey = ({ pins, bones }) =>
+  JSON.stringify([pins.map((p) => p.vertex), bones.map((b) => [b.restFrom, b.restTo])]);
+
+/// After the server refused the handle set (a 422 naming /handles/i: a bone
+/// leaving the shape, two handles on one vertex, ...): when the newest step
+/// added that handle, takes the step back, so that the page is not left with
+/// a set that fails on every drag. Returns whether it did.
+function takeBackRefusedHandle(err) {
+  if (!/^\/handles\/\d+/.test((err && err.field) || '')) return false;
+  const before = history.previous;
+  const newest = history.current;
+  if (!before || handleSetKey(newest) === handleSetKey(before) ||
+      handleSetKey(newest) !== handleSetKey(snapshot())) return false;
+  history.drop();
+  applySnapshot(before);
+  showError({ code: err.code, message: `${err.message}. The handle just added was taken off again.` }, 'handles');
+  return true;
 }
 
 const deformer = new Latest(deformOnce, (err) => {
   page.prepared = null;
   el.progress.hidden = true;
-  showError(err, 'deform');
+  if (!takeBackRefusedHandle(err)) showError(err, 'deform');
 });
 
 // ---- poses A and B ------------------------------------------------------------
@@ -259,9 +325,12 @@ async function loadShape(id) {
   page.poses = { A: null, B: null }; // poses belong to a shape
   el.blendT.value = '0';
   page.pins = [];
-  page.selected = -1;
+  page.bones = [];
+  page.selected = null;
+  page.dragging = null;
+  page.draft = null;
   page.prepared = null;
-  history.reset([]);
+  history.reset(snapshot());
   el.weightsImg.hidden = true;
   el.weightsHandle.replaceChildren();
   view.fit(boundsOf(page.shape.rest));
@@ -296,34 +365,89 @@ async function upload(file) {
   }
 }
 
-// ---- pins -------------------------------------------------------------------
+// ---- handles ----------------------------------------------------------------
 
 function pointerPosition(event) {
   const rect = el.canvas.getBoundingClientRect();
   return [event.clientX - rect.left, event.clientY - rect.top];
 }
 
-function pinAt(screen) {
-  let best = -1;
-  let bestD = (PIN_RADIUS + 3) ** 2;
-  page.pins.forEach((pin, i) => {
-    const [x, y] = view.toScreen(pin.target);
-    const d = (x - screen[0]) ** 2 + (y - screen[1]) ** 2;
-    if (d <= bestD) { best = i; bestD = d; }
-  });
+const distance = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
+const sameGrip = (a, b) => Boolean(a && b) && a.kind === b.kind && a.index === b.index && a.end === b.end;
+
+/// Where a grip is now (mesh units).
+const gripPoint = (grip) => (grip.kind === 'pin' ? page.pins[grip.index].target : page.bones[grip.index][grip.end]);
+
+/// Every grip in order: the pins, then both ends of each bone (when the
+/// method uses bones).
+function allGrips() {
+  const grips = page.pins.map((_, index) => ({ kind: 'pin', index }));
+  if (page.method.bones) {
+    page.bones.forEach((_, index) => grips.push({ kind: 'bone', index, end: 'from' }, { kind: 'bone', index, end: 'to' }));
+  }
+  return grips;
+}
+
+/// The grip nearest to a screen point within reach of its dot, or null.
+function gripAt(screen) {
+  let best = null;
+  let bestD = Infinity;
+  for (const grip of allGrips()) {
+    const reach = (grip.kind === 'pin' ? PIN_RADIUS : BONE_END_RADIUS + 1) + GRIP_SLACK;
+    const d = distance(view.toScreen(gripPoint(grip)), screen);
+    if (d <= reach && d < bestD) { best = grip; bestD = d; }
+  }
   return best;
 }
 
+/// The bone whose segment passes under a screen point (when the method uses
+/// bones), or -1.
+function boneAt(screen) {
+  if (!page.method.bones) return -1;
+  return page.bones.findIndex((b) =>
+    segmentDistance(screen, view.toScreen(b.from), view.toScreen(b.to)) <= BONE_WIDTH / 2 + GRIP_SLACK);
+}
+
+/// The grip under a screen point, or else the nearer end of the bone under it.
+function handleAt(screen) {
+  const grip = gripAt(screen);
+  if (grip) return grip;
+  const i = boneAt(screen);
+  if (i < 0) return null;
+  const b = page.bones[i];
+  const end = distance(view.toScreen(b.from), screen) <= distance(view.toScreen(b.to), screen) ? 'from' : 'to';
+  return { kind: 'bone', index: i, end };
+}
+
+/// A point of the shape as drawn, carried back to the rest shape through its
+/// triangle; null off the shape. O(#F) per call.
+function restPointOf(p) {
+  const { shape } = page;
+  const hit = locate(p, page.vertices, shape.triangles);
+  if (!hit) return null;
+  const tri = shape.triangles[hit.triangle];
+  return [0, 1].map((k) => tri.reduce((s, v, i) => s + hit.bary[i] * shape.rest[v][k], 0));
+}
+
+/// Whether the segment a–b of the rest shape stays inside it, tested at
+/// points about two screen pixels apart. O(#F) per point.
+function insideRest(a, b) {
+  const { shape } = page;
+  const steps = Math.min(400, Math.ceil((distance(a, b) * view.scale) / 2) + 1);
+  for (let k = 0; k <= steps; k++) {
+    const t = k / steps;
+    if (!locate([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])], shape.rest, shape.triangles)) return false;
+  }
+  return true;
+}
+
 /// Adds a pin at a screen point on the shape as drawn: the point is carried
-/// back to the rest shape through its triangle and snapped to the nearest
-/// rest vertex, which is what the server pins.
+/// back to the rest shape and snapped to the nearest rest vertex, which is
+/// what the server pins.
 function addPinAt(screen) {
   const { shape } = page;
-  const p = view.toWorld(screen);
-  const hit = locate(p, page.vertices, shape.triangles);
-  if (!hit) return false;
-  const tri = shape.triangles[hit.triangle];
-  const rest = [0, 1].map((k) => tri.reduce((s, v, i) => s + hit.bary[i] * shape.rest[v][k], 0));
+  const rest = restPointOf(view.toWorld(screen));
+  if (!rest) return false;
   let vertex = -1;
   let bestD = Infinity;
   shape.rest.forEach((q, i) => { // O(#V) per click
@@ -332,35 +456,136 @@ function addPinAt(screen) {
   });
   const existing = page.pins.findIndex((pin) => pin.vertex === vertex);
   if (existing >= 0) {
-    page.selected = existing;
+    page.selected = { kind: 'pin', index: existing };
     redraw();
     return true;
   }
-  page.pins.push({ vertex, rest: [...shape.rest[vertex]], target: [...page.vertices[vertex]] });
-  page.selected = page.pins.length - 1;
+  page.pins.push({ vertex, rest: [...shape.rest[vertex]], target: [...page.vertices[vertex]], rotate: 0 });
+  page.selected = { kind: 'pin', index: page.pins.length - 1 };
   commit();
   return true;
 }
 
-function removePin(i) {
-  if (i < 0 || i >= page.pins.length) return;
-  page.pins.splice(i, 1);
-  page.selected = -1;
+const restLength = (bone) => distance(bone.restFrom, bone.restTo);
+
+/// Without stretching a bone keeps its rest length, as the server's
+/// transform does: the tip is put on the line towards `toward`.
+function rigidTip(from, toward, length, fallback) {
+  const d = distance(from, toward);
+  if (d === 0) return fallback;
+  return [from[0] + ((toward[0] - from[0]) * length) / d, from[1] + ((toward[1] - from[1]) * length) / d];
+}
+
+/// Moves a bone's end to p. A bone that may stretch moves that end alone;
+/// a rigid one moves whole with its root and swings about the root with its tip.
+function moveBoneEnd(bone, end, p) {
+  if (el.boneStretch.checked) {
+    bone[end] = [...p];
+  } else if (end === 'from') {
+    const d = [p[0] - bone.from[0], p[1] - bone.from[1]];
+    bone.from = [...p];
+    bone.to = [bone.to[0] + d[0], bone.to[1] + d[1]];
+  } else {
+    bone.to = rigidTip(bone.from, p, restLength(bone), bone.to);
+  }
+}
+
+/// Moves a grip to p (mesh units).
+function moveGrip(grip, p) {
+  if (grip.kind === 'pin') page.pins[grip.index].target = [...p];
+  else moveBoneEnd(page.bones[grip.index], grip.end, p);
+}
+
+/// Turns a grip's handle by `degrees` (clockwise on screen, y being down):
+/// a pin's rotation about its rest point; a bone's tip about its root.
+function turnGrip(grip, degrees) {
+  if (grip.kind === 'pin') {
+    const pin = page.pins[grip.index];
+    pin.rotate = ((((pin.rotate || 0) + degrees + 180) % 360) + 360) % 360 - 180;
+    return;
+  }
+  const bone = page.bones[grip.index];
+  const a = (degrees * Math.PI) / 180;
+  const d = [bone.to[0] - bone.from[0], bone.to[1] - bone.from[1]];
+  bone.to = [bone.from[0] + Math.cos(a) * d[0] - Math.sin(a) * d[1],
+             bone.from[1] + Math.sin(a) * d[0] + Math.cos(a) * d[1]];
+}
+
+/// Starts drawing a bone at a screen point on the shape; false off the shape.
+function startBone(screen) {
+  const from = view.toWorld(screen);
+  const restFrom = restPointOf(from);
+  if (!restFrom) {
+    setStatus('A bone starts inside the shape: press on the shape and drag.');
+    return false;
+  }
+  page.draft = { from, to: from, restFrom };
+  page.selected = null;
+  redraw();
+  return true;
+}
+
+/// Ends the bone being drawn at its current end: adds it when it is long
+/// enough and lies inside the shape, else says why not.
+function finishBone() {
+  const draft = page.draft;
+  page.draft = null;
+  page.boneMode = false;
+  updateButtons();
+  const restTo = restPointOf(draft.to);
+  let problem = '';
+  if (distance(view.toScreen(draft.from), view.toScreen(draft.to)) < MIN_BONE_PX) {
+    problem = 'Too short for a bone: drag further.';
+  } else if (!restTo) {
+    problem = 'A bone ends inside the shape: release on the shape.';
+  } else if (!insideRest(draft.restFrom, restTo)) {
+    problem = 'A bone must stay inside the shape: draw it along a part of the shape.';
+  }
+  if (problem) {
+    setStatus(problem);
+    redraw();
+    return;
+  }
+  const bone = { restFrom: draft.restFrom, restTo, from: draft.from, to: draft.to };
+  if (!el.boneStretch.checked) bone.to = rigidTip(bone.from, bone.to, restLength(bone), bone.to);
+  page.bones.push(bone);
+  page.selected = { kind: 'bone', index: page.bones.length - 1, end: 'to' };
   commit();
 }
 
-/// Records the pins in the history and brings the pose up to date.
+function cancelBone() {
+  page.draft = null;
+  page.boneMode = false;
+  updateButtons();
+  redraw();
+}
+
+/// Removes the handle of a grip: a pin, or a whole bone.
+function removeHandle(grip) {
+  if (!grip) return;
+  if (grip.kind === 'pin') page.pins.splice(grip.index, 1);
+  else page.bones.splice(grip.index, 1);
+  page.selected = null;
+  commit();
+}
+
+/// Records the handles in the history and brings the pose up to date.
 function commit() {
-  history.push(page.pins);
+  page.wheel = null; // a later wheel turn is a step of its own
+  history.push(snapshot());
   updateButtons();
   redraw();
   requestUpdate();
 }
 
-function applySnapshot(pins) {
-  if (!pins) return;
-  page.pins = pins;
-  page.selected = -1;
+function applySnapshot(state) {
+  if (!state) return;
+  page.pins = state.pins;
+  page.bones = state.bones;
+  page.selected = null;
+  page.dragging = null;
+  page.draft = null;
+  page.wheel = null;
   updateButtons();
   redraw();
   requestUpdate();
@@ -370,57 +595,125 @@ function applySnapshot(pins) {
 
 el.canvas.addEventListener('pointerdown', (event) => {
   if (event.button !== 0 || !page.shape) return;
-  el.canvas.focus();
-  leaveBlend(); // pins are placed on, and dragged from, the pins' pose
   const screen = pointerPosition(event);
-  const i = pinAt(screen);
-  if (i >= 0) {
-    page.selected = i;
-    page.dragging = i;
+  el.canvas.focus({ preventScroll: true }); // scrolling would move the shape from under the pointer
+  leaveBlend(); // handles are placed on, and dragged from, the handles' pose
+  if (event.shiftKey || page.boneMode) {
+    if (!page.method.bones) {
+      setStatus(`${page.method.short} has no bones: pick LBS under Method to draw them.`);
+      return;
+    }
+    clearError();
+    if (startBone(screen)) el.canvas.setPointerCapture(event.pointerId);
+    return;
+  }
+  const grip = gripAt(screen);
+  if (grip) {
+    page.selected = grip;
+    page.dragging = grip;
     el.canvas.setPointerCapture(event.pointerId);
     redraw();
-  } else {
-    clearError();
-    if (!addPinAt(screen)) {
-      page.selected = -1;
-      redraw();
-    }
+    return;
+  }
+  const onBone = handleAt(screen); // the bone's body selects it rather than pinning under it
+  if (onBone) {
+    page.selected = onBone;
+    redraw();
+    return;
+  }
+  clearError();
+  if (!addPinAt(screen)) {
+    page.selected = null;
+    redraw();
   }
 });
 
 el.canvas.addEventListener('pointermove', (event) => {
-  if (page.dragging < 0) return;
-  page.pins[page.dragging].target = view.toWorld(pointerPosition(event));
+  if (page.draft) {
+    page.draft.to = view.toWorld(pointerPosition(event));
+    redraw();
+    return;
+  }
+  if (!page.dragging) return;
+  moveGrip(page.dragging, view.toWorld(pointerPosition(event)));
   redraw();
   requestUpdate();
 });
 
 function endDrag() {
-  if (page.dragging < 0) return;
-  page.dragging = -1;
-  history.push(page.pins);
+  if (!page.dragging) return;
+  page.dragging = null;
+  page.wheel = null;
+  history.push(snapshot());
   updateButtons();
 }
-el.canvas.addEventListener('pointerup', endDrag);
-el.canvas.addEventListener('pointercancel', endDrag);
+el.canvas.addEventListener('pointerup', () => {
+  if (page.draft) finishBone();
+  endDrag();
+});
+el.canvas.addEventListener('pointercancel', () => {
+  if (page.draft) cancelBone();
+  endDrag();
+});
 
 el.canvas.addEventListener('contextmenu', (event) => {
   event.preventDefault();
-  removePin(pinAt(pointerPosition(event))); // leaves an interpolated frame if a pin goes
+  removeHandle(handleAt(pointerPosition(event))); // leaves an interpolated frame if a handle goes
 });
+
+// The wheel over a handle turns it, under LBS; elsewhere, and under the
+// methods whose pins are bare points, it scrolls the page as usual.
+el.canvas.addEventListener('wheel', (event) => {
+  if (!page.shape || !page.method.rotates || event.deltaY === 0 || page.dragging || page.draft) return;
+  const grip = handleAt(pointerPosition(event));
+  if (!grip) return;
+  event.preventDefault();
+  leaveBlend();
+  turnGrip(grip, Math.sign(event.deltaY) * WHEEL_STEP);
+  page.selected = grip;
+  const now = performance.now();
+  const sameGesture = page.wheel && sameGrip(page.wheel.grip, grip) && now - page.wheel.time < WHEEL_GESTURE_MS;
+  if (sameGesture) {
+    history.replace(snapshot());
+    redraw();
+    requestUpdate();
+  } else {
+    commit();
+  }
+  page.wheel = { grip, time: now };
+}, { passive: false });
 
 el.canvas.addEventListener('keydown', (event) => {
   if (!page.shape) return;
   const moves = { ArrowLeft: [-1, 0], ArrowRight: [1, 0], ArrowUp: [0, -1], ArrowDown: [0, 1] };
-  if (event.key === 'Delete' || event.key === 'Backspace') {
-    removePin(page.selected);
+  // Alt+Left/Up turn anticlockwise, Alt+Right/Down clockwise (as the wheel does).
+  const turns = { ArrowLeft: -1, ArrowUp: -1, ArrowRight: 1, ArrowDown: 1 };
+  const grip = page.selected;
+  if (event.key === 'Escape' && (page.draft || page.boneMode)) {
+    cancelBone();
+  } else if (event.key === 'Delete' || event.key === 'Backspace') {
+    removeHandle(grip);
   } else if (event.key === 'n' || event.key === 'N') {
-    if (page.pins.length) page.selected = (page.selected + 1) % page.pins.length;
+    const grips = allGrips();
+    if (grips.length) {
+      const i = grips.findIndex((g) => sameGrip(g, grip));
+      page.selected = grips[(i + 1) % grips.length];
+    }
     redraw();
-  } else if (moves[event.key] && page.selected >= 0) {
-    const pin = page.pins[page.selected];
-    const s = view.toScreen(pin.target);
-    pin.target = view.toWorld([s[0] + KEY_STEP * moves[event.key][0], s[1] + KEY_STEP * moves[event.key][1]]);
+  } else if ((event.key === 'b' || event.key === 'B') && !el.drawBone.disabled) {
+    el.drawBone.click();
+  } else if (moves[event.key] && event.altKey) {
+    // Taken even when it does nothing: Alt+Left would otherwise go back a page.
+    if (grip && page.method.rotates) {
+      leaveBlend();
+      turnGrip(grip, turns[event.key] * KEY_TURN_STEP);
+      commit();
+    } else if (grip) {
+      setStatus(`${page.method.short} pins are points, with no orientation to turn: pick LBS to turn handles.`);
+    }
+  } else if (moves[event.key] && grip) {
+    const s = view.toScreen(gripPoint(grip));
+    moveGrip(grip, view.toWorld([s[0] + KEY_STEP * moves[event.key][0], s[1] + KEY_STEP * moves[event.key][1]]));
     commit();
   } else {
     return;
@@ -440,22 +733,56 @@ document.addEventListener('keydown', (event) => {
 el.undo.addEventListener('click', () => applySnapshot(history.undo()));
 el.redo.addEventListener('click', () => applySnapshot(history.redo()));
 el.reset.addEventListener('click', () => {
-  for (const pin of page.pins) pin.target = [...pin.rest];
+  for (const pin of page.pins) {
+    pin.target = [...pin.rest];
+    pin.rotate = 0;
+  }
+  for (const bone of page.bones) {
+    bone.from = [...bone.restFrom];
+    bone.to = [...bone.restTo];
+  }
   commit();
 });
 el.clear.addEventListener('click', () => {
   page.pins = [];
-  page.selected = -1;
+  page.bones = [];
+  page.selected = null;
   commit();
 });
 el.wireframe.addEventListener('change', redraw);
+
+el.drawBone.addEventListener('click', () => {
+  page.boneMode = !page.boneMode;
+  if (!page.boneMode) page.draft = null;
+  updateButtons();
+  setStatus(page.boneMode ? 'Drag on the shape to draw a bone, from its root to its tip (Escape cancels).'
+                          : 'Drawing a bone cancelled.');
+});
+
+// Stretchy bones take their ends as they are; rigid ones go back to their
+// rest length (what the server's transform does with them anyway).
+el.boneStretch.addEventListener('change', () => {
+  if (!page.bones.length) return;
+  if (!el.boneStretch.checked) {
+    for (const bone of page.bones) bone.to = rigidTip(bone.from, bone.to, restLength(bone), bone.to);
+    commit();
+  } else {
+    requestUpdate();
+  }
+});
 
 el.method.addEventListener('change', () => {
   clearError();
   page.method = methodById(el.method.value);
   el.weightsPanel.hidden = !page.method.hasWeights;
   el.weightsImg.hidden = true;
-  requestUpdate(); // the same pins and targets, under the new method
+  if (!page.method.bones) {
+    page.draft = null;
+    if (page.selected && page.selected.kind === 'bone') page.selected = null;
+  }
+  updateButtons();
+  redraw();
+  requestUpdate(); // the same handles and targets, under the new method
 });
 
 el.storeA.addEventListener('click', () => storePose('A'));
@@ -491,7 +818,7 @@ el.stage.addEventListener('drop', (event) => {
 el.weightsShow.addEventListener('click', async () => {
   clearError();
   if (!page.shape || el.weightsHandle.value === '') {
-    showError(new Error('Add a pin first: each pin is one handle.'));
+    showError(new Error('Add a pin or a bone first: each one is a handle.'));
     return;
   }
   try {
@@ -528,6 +855,8 @@ window.deformPage = {
   get shapeId() { return page.shape && page.shape.id; },
   get vertices() { return page.vertices; },
   get pins() { return page.pins; },
+  get bones() { return page.bones; },
+  get selected() { return page.selected; },
   get idle() { return deformer.idle && blender.idle; },
   get mode() { return page.mode; },
   get updates() { return page.updates; },

@@ -5,8 +5,8 @@
 
 export class Latest {
   /// `work` is an async function that reads the current state itself;
-  /// `onError(err)` receives whatever it throws (the remaining requests are
-  /// dropped then: the next `request()` starts afresh).
+  /// `onError(err)` receives whatever it throws (the requests made meanwhile
+  /// are dropped then; those that `onError` itself makes are run).
   constructor(work, onError) {
     this.work = work;
     this.onError = onError;
@@ -24,11 +24,13 @@ export class Latest {
     try {
       while (this.dirty) {
         this.dirty = false;
-        await this.work();
+        try {
+          await this.work();
+        } catch (err) {
+          this.dirty = false;
+          this.onError(err);
+        }
       }
-    } catch (err) {
-      this.dirty = false;
-      this.onError(err);
     } finally {
       this.busy = false;
     }

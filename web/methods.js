@@ -1,28 +1,39 @@
-// The deformation methods the page offers. Each one turns the page's pins
-// into a server-side set-up (`prepare`, run once per pin set) and a per-drag
-// request (`deform`, run for every new set of targets). Adding a method is
-// adding an entry here.
+// The deformation methods the page offers. Each one turns the page's handles
+// ({pins, bones}, see state.js) into a server-side set-up (`prepare`, run once
+// per handle set, which `setupKey` names) and a per-drag request (`deform`,
+// run for every new set of targets). Adding a method is adding an entry here.
 //
 // `setup` names the kind of set-up: methods with the same kind share it, so
-// switching between them sends only the new deform request.
+// switching between them sends only the new deform request. The pin methods
+// use the pins alone; LBS also takes the bones (`bones`) and each point
+// handle's rotation (`rotates`).
 import * as api from './api.js';
 
 const JOB_POLL_MS = 150;
 
-async function waitForJob(jobId, onProgress) {
+/// Polls a weight job until it is done; calls onProgress(0..1) meanwhile.
+/// Resolves to false, without waiting further, once `isStale()` says that the
+/// page no longer needs this result (a newer handle set replaces it).
+async function waitForJob(jobId, onProgress, isStale) {
   for (;;) {
     const job = await api.getJob(jobId);
-    if (job.status === 'done') return job.result;
+    if (job.status === 'done') return true;
     if (job.status === 'failed') {
       const e = job.error || {};
       throw new api.ApiError(200, e.code || 'job_failed', e.message || 'the weight computation failed', e.field);
     }
     onProgress(job.progress);
     await new Promise((resolve) => setTimeout(resolve, JOB_POLL_MS));
+    if (isStale()) return false;
   }
 }
 
-const setPins = (shapeId, pins) => api.setPins(shapeId, pins.map((p) => ({ vertex: p.vertex })));
+const pinKey = ({ pins }) => pins.map((p) => p.vertex).join(',');
+
+async function setPins(shapeId, { pins }) {
+  await api.setPins(shapeId, pins.map((p) => ({ vertex: p.vertex })));
+  return true;
+}
 
 /// A method whose control points are the session's pins (PUT /pins), with
 /// one target per pin. The server checks how many pins it needs and says so
@@ -33,13 +44,22 @@ function pinMethod(id, label, short, options = {}) {
     label,
     short,
     setup: 'pins',
+    setupKey: pinKey,
+    handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, pins) {
+    async deform(shapeId, { pins }) {
       const r = await api.deform(shapeId, { method: id, targets: pins.map((p) => p.target), ...options });
       const pre = r.timing_ms && r.timing_ms.precompute;
       return { vertices: r.vertices, timing: r.timing_ms, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
     },
   };
+}
+
+/// A point handle's LBS transform: a translation onto its target, turned by
+/// its rotation about its rest point when it has one.
+function pointTransform(pin) {
+  if (!pin.rotate) return { target: pin.target };
+  return { translate: [pin.target[0] - pin.rest[0], pin.target[1] - pin.rest[1]], rotate: pin.rotate };
 }
 
 export const METHODS = [
@@ -48,8 +68,10 @@ export const METHODS = [
     label: 'ARAP (as-rigid-as-possible)',
     short: 'ARAP',
     setup: 'pins',
+    setupKey: pinKey,
+    handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, pins) {
+    async deform(shapeId, { pins }) {
       const r = await api.deform(shapeId, { method: 'arap', targets: pins.map((p) => p.target), iterations: 10 });
       return { vertices: r.vertices, timing: r.timing_ms, detail: `${r.iterations} iterations` };
     },
@@ -61,16 +83,24 @@ export const METHODS = [
     short: 'LBS',
     setup: 'handles',
     hasWeights: true,
-    async prepare(shapeId, pins, onProgress) {
-      const handles = pins.map((p) => ({ type: 'point', point: p.rest }));
+    bones: true,
+    rotates: true,
+    // Handles go in the order pins, then bones: the weights' order too.
+    setupKey: ({ pins, bones }) => [...pins.map((p) => p.vertex),
+                                    ...bones.map((b) => [...b.restFrom, ...b.restTo].join(' '))].join(','),
+    handleCount: ({ pins, bones }) => pins.length + bones.length,
+    async prepare(shapeId, { pins, bones }, onProgress, isStale) {
+      const handles = [...pins.map((p) => ({ type: 'point', point: p.rest })),
+                       ...bones.map((b) => ({ type: 'bone', from: b.restFrom, to: b.restTo }))];
       const { status, body } = await api.setHandles(shapeId, handles);
-      if (status === 202) {
-        onProgress(0);
-        await waitForJob(body.job, onProgress);
-      }
+      if (status !== 202) return true;
+      onProgress(0);
+      return waitForJob(body.job, onProgress, isStale);
     },
-    async deform(shapeId, pins) {
-      const r = await api.deform(shapeId, { method: 'lbs', transforms: pins.map((p) => ({ target: p.target })) });
+    async deform(shapeId, { pins, bones }, { stretch = false } = {}) {
+      const transforms = [...pins.map(pointTransform),
+                          ...bones.map((b) => ({ from: b.from, to: b.to, stretch }))];
+      const r = await api.deform(shapeId, { method: 'lbs', transforms });
       return { vertices: r.vertices, timing: r.timing_ms, detail: 'linear blend' };
     },
   },

@@ -1,10 +1,12 @@
-// Draws a triangle mesh and its pins on a 2-D canvas. Mesh coordinates are
+// Draws a triangle mesh and its handles (pins and bones) on a 2-D canvas. Mesh coordinates are
 // drawn x to the right and y down (the server's pixel convention); the view
 // fits a square around the rest shape's bounding box, so dragging does not
 // rescale the picture.
 
 const MARGIN = 0.05;          // fraction of the canvas left around the fitted square
 export const PIN_RADIUS = 7;  // CSS pixels
+export const BONE_WIDTH = 7;  // CSS pixels, the thick segment of a bone
+export const BONE_END_RADIUS = 6; // CSS pixels
 const PIN_FADED_ALPHA = 0.3;  // opacity of pins drawn over an interpolated frame
 
 export const COLORS = {
@@ -13,6 +15,9 @@ export const COLORS = {
   wire: '#1d3557',
   pin: '#d62828',
   pinSelected: '#ffb703',
+  bone: '#2a9d8f',
+  outline: '#ffffff',
+  tick: '#1b1b1b',
 };
 
 export class View {
@@ -62,11 +67,19 @@ export class View {
     return [(s[0] - this.offset[0]) / this.scale, (s[1] - this.offset[1]) / this.scale];
   }
 
-  /// Draws the mesh (vertices #V×2, triangles #F×3) and the pins; with a
+  /// Draws the mesh (vertices #V×2, triangles #F×3) and the handles; with a
   /// `textured` drawer (texture.js) the mesh carries its picture instead of
-  /// the flat fill. `fadedPins` draws the pins see-through, for a pose they
-  /// do not hold (an interpolated frame).
-  draw({ vertices, triangles, pins = [], selected = -1, wireframe = false, textured = null, fadedPins = false }) {
+  /// the flat fill.
+  ///   pins      [{target, rotate}], drawn as dots; `ticks` adds a tick
+  ///             turned by `rotate` degrees (clockwise on screen, 0 = up)
+  ///   bones     [{from, to}], drawn as thick segments with end dots
+  ///   selected  null | {kind: 'pin', index} | {kind: 'bone', index, end}
+  ///   draft     null | {from, to}: a bone being drawn (dashed)
+  /// `fadedPins` draws the handles see-through, for a pose they do not hold
+  /// (an interpolated frame); `fadedBones` draws the bones so, for a method
+  /// that does not use them.
+  draw({ vertices, triangles, pins = [], bones = [], selected = null, draft = null, ticks = false,
+         wireframe = false, textured = null, fadedPins = false, fadedBones = false }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = COLORS.background;
@@ -102,18 +115,67 @@ export class View {
       ctx.stroke(path);
     }
 
-    ctx.globalAlpha = fadedPins ? PIN_FADED_ALPHA : 1;
+    const isSelected = (kind, index, end) =>
+      selected && selected.kind === kind && selected.index === index && (end === undefined || selected.end === end);
+    ctx.save(); // the handles' line caps and alpha stay with them
+    const handleAlpha = fadedPins ? PIN_FADED_ALPHA : 1;
+    ctx.globalAlpha = fadedPins || fadedBones ? PIN_FADED_ALPHA : 1;
+    bones.forEach((bone, i) => this.drawBone(bone, isSelected('bone', i, 'from'), isSelected('bone', i, 'to')));
+    if (draft) {
+      ctx.globalAlpha = 1;
+      this.drawBone(draft, false, false, true);
+    }
+    ctx.globalAlpha = handleAlpha;
     pins.forEach((pin, i) => {
       const [x, y] = this.toScreen(pin.target);
       ctx.beginPath();
       ctx.arc(x, y, PIN_RADIUS, 0, 2 * Math.PI);
-      ctx.fillStyle = i === selected ? COLORS.pinSelected : COLORS.pin;
+      ctx.fillStyle = isSelected('pin', i) ? COLORS.pinSelected : COLORS.pin;
       ctx.fill();
       ctx.lineWidth = 2;
-      ctx.strokeStyle = '#ffffff';
+      ctx.strokeStyle = COLORS.outline;
       ctx.stroke();
+      if (ticks) { // the handle's orientation: up at rest, turned with it
+        const a = ((pin.rotate || 0) - 90) * Math.PI / 180;
+        ctx.beginPath();
+        ctx.moveTo(x, y);
+        ctx.lineTo(x + (PIN_RADIUS + 6) * Math.cos(a), y + (PIN_RADIUS + 6) * Math.sin(a));
+        ctx.lineWidth = 2.5;
+        ctx.lineCap = 'round';
+        ctx.strokeStyle = COLORS.tick;
+        ctx.stroke();
+      }
     });
-    ctx.globalAlpha = 1;
+    ctx.restore();
+  }
+
+  /// One bone: a thick segment from `from` to `to` with a dot at each end
+  /// (the `from` end, its rest point, drawn larger).
+  drawBone({ from, to }, fromSelected, toSelected, dashed = false) {
+    const { ctx } = this;
+    const a = this.toScreen(from);
+    const b = this.toScreen(to);
+    ctx.lineCap = 'round';
+    ctx.setLineDash(dashed ? [8, 6] : []);
+    ctx.beginPath();
+    ctx.moveTo(a[0], a[1]);
+    ctx.lineTo(b[0], b[1]);
+    ctx.strokeStyle = COLORS.outline;
+    ctx.lineWidth = BONE_WIDTH + 3;
+    ctx.stroke();
+    ctx.strokeStyle = COLORS.bone;
+    ctx.lineWidth = BONE_WIDTH;
+    ctx.stroke();
+    ctx.setLineDash([]);
+    for (const [p, chosen, r] of [[a, fromSelected, BONE_END_RADIUS + 1], [b, toSelected, BONE_END_RADIUS]]) {
+      ctx.beginPath();
+      ctx.arc(p[0], p[1], r, 0, 2 * Math.PI);
+      ctx.fillStyle = chosen ? COLORS.pinSelected : COLORS.bone;
+      ctx.fill();
+      ctx.lineWidth = 2;
+      ctx.strokeStyle = COLORS.outline;
+      ctx.stroke();
+    }
   }
 }
 
@@ -143,4 +205,12 @@ export function locate(p, vertices, triangles) {
     if (u >= eps && v >= eps && w >= eps) return { triangle: t, bary: [u, v, w] };
   }
   return null;
+}
+
+/// Distance from point p to the segment a–b (any units, the same for all three).
+export function segmentDistance(p, a, b) {
+  const d = [b[0] - a[0], b[1] - a[1]];
+  const len2 = d[0] * d[0] + d[1] * d[1];
+  const t = len2 > 0 ? Math.max(0, Math.min(1, ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2)) : 0;
+  return Math.hypot(p[0] - a[0] - t * d[0], p[1] - a[1] - t * d[1]);
 }

@@ -1,8 +1,10 @@
 // Drives the page served from web/ in Debian's chromium: loads the sample,
 // pins and drags it under ARAP, switches to LBS and to the other pin methods
 // (two-step ARAP, MLS, affine, thin-plate spline), blends between two stored
-// poses with the slider, uploads meshes and checks that server errors reach
-// the page.
+// poses with the slider, removes a pin with Delete, draws and drags a bone and
+// turns a pin with the wheel under LBS, uploads meshes (file input and drag and
+// drop), computes weights in a background job with progress shown, checks the
+// three downloads and checks that server errors reach the page.
 //
 // Environment: DEFORM_SERVER (the deform-server binary), DEFORM_WEB_DIR (the
 // web/ folder), DEFORM_SCREENSHOT_DIR (where screenshots go; a temp folder
@@ -10,7 +12,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { mkdtempSync, mkdirSync, writeFileSync, rmSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import net from 'node:net';
 import path from 'node:path';
@@ -421,6 +423,308 @@ test('the slider blends stored poses A and B, under ARAP and linearly', async ()
   assert.deepEqual(consoleErrors.slice(logged), []);
 });
 
+test('Delete removes the selected pin, and undo brings it back', async () => {
+  await page.focus('#canvas');
+  let pins = await page.evaluate(() => window.deformPage.pins);
+  assert.equal(pins.length, 2);
+  // N walks the grips from the one selected; the first pin is the one kept.
+  for (let k = 0; k < 3; k++) {
+    const selected = await page.evaluate(() => window.deformPage.selected);
+    if (selected && selected.kind === 'pin' && selected.index === 1) break;
+    await page.keyboard.press('n');
+  }
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 1 });
+  let n = await updates();
+  await page.keyboard.press('Delete');
+  await settle(n);
+  const left = await page.evaluate(() => window.deformPage.pins);
+  assert.deepEqual(left.map((p) => p.vertex), [pins[0].vertex], 'the selected pin went, the other stayed');
+  assert.equal(await page.evaluate(() => window.deformPage.selected), null);
+  await shot('15-pin-deleted');
+
+  n = await updates();
+  await page.keyboard.press('Control+z');
+  await settle(n);
+  assert.deepEqual(await page.evaluate(() => window.deformPage.pins), pins, 'undo brings the pin back');
+  // ARAP starts from the pose on screen, so the pose is not quite the one
+  // before the Delete; it holds the pins again, though.
+  const drawn = await vertices();
+  for (const pin of pins) {
+    assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < SAME,
+              `pin ${pin.vertex} holds its target again`);
+  }
+});
+
+/// The rigid motion that carries a bone's rest segment onto its ends (no stretch).
+function boneMotion(bone) {
+  const angle = Math.atan2(bone.to[1] - bone.from[1], bone.to[0] - bone.from[0]) -
+                Math.atan2(bone.restTo[1] - bone.restFrom[1], bone.restTo[0] - bone.restFrom[0]);
+  const [c, s] = [Math.cos(angle), Math.sin(angle)];
+  return (p) => {
+    const d = [p[0] - bone.restFrom[0], p[1] - bone.restFrom[1]];
+    return [bone.from[0] + c * d[0] - s * d[1], bone.from[1] + s * d[0] + c * d[1]];
+  };
+}
+
+/// Waits for the page's next answer to `PUT …/handles`.
+const nextHandles = () => page.waitForResponse((r) =>
+  r.request().method() === 'PUT' && new URL(r.url()).pathname.endsWith('/handles'));
+
+let boneVertices; // the vertices the server ties to the bone
+
+test('a bone drawn with Shift under LBS bends the shape, the mesh following its tip', async () => {
+  let n = await updates();
+  await page.selectOption('#method', 'lbs');
+  await settle(n);
+  n = await updates();
+  await page.click('#reset');
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), restVertices) < SAME, 'LBS with the pins at rest is the rest shape');
+  const pinsBefore = await page.evaluate(() => window.deformPage.pins);
+
+  // Shift+drag along the middle of the bar draws a bone from root to tip.
+  n = await updates();
+  const handles = nextHandles();
+  await page.keyboard.down('Shift');
+  await page.mouse.move(...(await pagePoint([330, 300])));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([470, 300])), { steps: 10 });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  const response = await handles;
+  await settle(n);
+  assert.equal(response.status(), 200);
+  const sentHandles = response.request().postDataJSON().handles;
+  assert.deepEqual(sentHandles.map((h) => h.type), ['point', 'point', 'bone'], 'pins first, then the bone');
+  let bone = (await page.evaluate(() => window.deformPage.bones))[0];
+  assert.equal((await page.evaluate(() => window.deformPage.bones)).length, 1);
+  assert.deepEqual([sentHandles[2].from, sentHandles[2].to], [bone.restFrom, bone.restTo], 'the bone is sent at rest');
+  assert.ok(Math.hypot(bone.restFrom[0] - 330, bone.restFrom[1] - 300) < 2, 'the root is where the drag began');
+  assert.ok(Math.hypot(bone.restTo[0] - 470, bone.restTo[1] - 300) < 2, 'the tip is where it ended');
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, pinsBefore.length, 'no pin was added');
+  assert.ok(maxDistance(await vertices(), restVertices) < SAME, 'a bone at rest leaves the rest shape');
+  boneVertices = (await response.json()).handles[2].vertices;
+  assert.ok(boneVertices.length >= 2, `the server ties vertices to the bone (${boneVertices.length})`);
+  await page.mouse.move(10, 10); // the pointer off the canvas, for the picture
+  await shot('16-bone-drawn');
+
+  // Dragging the tip swings the bone about its root: the tip keeps the
+  // bone's length and points where the pointer went.
+  n = await updates();
+  await page.mouse.move(...(await pagePoint(bone.to)));
+  await page.mouse.down();
+  const aim = [440, 200];
+  await page.mouse.move(...(await pagePoint(aim)), { steps: 10 });
+  await page.mouse.up();
+  await settle(n);
+  bone = (await page.evaluate(() => window.deformPage.bones))[0];
+  const length = Math.hypot(bone.restTo[0] - bone.restFrom[0], bone.restTo[1] - bone.restFrom[1]);
+  assert.ok(Math.abs(Math.hypot(bone.to[0] - bone.from[0], bone.to[1] - bone.from[1]) - length) < 1e-6,
+            'a bone that does not stretch keeps its length');
+  assert.ok(maxDistance([bone.from], [bone.restFrom]) < SAME, 'the root stayed');
+  const pointing = Math.atan2(aim[1] - bone.from[1], aim[0] - bone.from[0]);
+  const angle = Math.atan2(bone.to[1] - bone.from[1], bone.to[0] - bone.from[0]);
+  assert.ok(Math.abs(angle - pointing) < 0.02, 'the tip points where the pointer went');
+  const posed = await vertices();
+  assert.ok(maxDistance(posed, restVertices) > MOVED, 'the bone bent the bar');
+  const motion = boneMotion(bone);
+  for (const v of boneVertices) {
+    const want = motion(restVertices[v]);
+    assert.ok(Math.hypot(posed[v][0] - want[0], posed[v][1] - want[1]) < 1e-6,
+              `vertex ${v}, on the bone, moves with it`);
+  }
+  const tipVertex = boneVertices.reduce((best, v) =>
+    (Math.hypot(restVertices[v][0] - bone.restTo[0], restVertices[v][1] - bone.restTo[1]) <
+     Math.hypot(restVertices[best][0] - bone.restTo[0], restVertices[best][1] - bone.restTo[1]) ? v : best));
+  const gap = Math.hypot(posed[tipVertex][0] - bone.to[0], posed[tipVertex][1] - bone.to[1]);
+  const restGap = Math.hypot(restVertices[tipVertex][0] - bone.restTo[0], restVertices[tipVertex][1] - bone.restTo[1]);
+  assert.ok(Math.abs(gap - restGap) < 1e-6, `the mesh at the tip follows the tip (${gap.toFixed(2)} units off)`);
+  await page.mouse.move(10, 10);
+  await shot('17-bone-dragged');
+
+  // Undo takes back the drag, then the bone; redo brings both again.
+  await page.focus('#canvas');
+  n = await updates();
+  await page.keyboard.press('Control+z');
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), restVertices) < SAME, 'undo: the bone at rest');
+  n = await updates();
+  await page.keyboard.press('Control+z');
+  await settle(n);
+  assert.equal((await page.evaluate(() => window.deformPage.bones)).length, 0, 'undo again: no bone');
+  for (let k = 0; k < 2; k++) {
+    n = await updates();
+    await page.click('#redo');
+    await settle(n);
+  }
+  assert.ok(maxDistance(await vertices(), posed) < SAME, 'redo twice: the bone bent again');
+
+  // The bone's weights: 1 along it, fading away from it.
+  await page.selectOption('#weights-handle', { label: 'Bone 1' });
+  await page.click('#weights-show');
+  await page.waitForFunction(() => {
+    const img = document.getElementById('weights-img');
+    return !img.hidden && img.complete && img.naturalWidth > 0;
+  });
+  await shot('18-bone-weights');
+
+  // A bone that may stretch takes its tip where the pointer goes; made
+  // rigid again, it goes back to its length.
+  await page.check('#bone-stretch');
+  const sent = []; // the page's deform requests
+  const collect = (r) => { if (r.method() === 'POST' && r.url().endsWith('/deform')) sent.push(r.postDataJSON()); };
+  page.on('request', collect);
+  n = await updates();
+  const far = [bone.to[0] + 40, bone.to[1] - 40];
+  await page.mouse.move(...(await pagePoint(bone.to)));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint(far)), { steps: 5 });
+  await page.mouse.up();
+  await settle(n);
+  let transform = sent[sent.length - 1].transforms[2];
+  let stretched = (await page.evaluate(() => window.deformPage.bones))[0];
+  assert.ok(Math.hypot(stretched.to[0] - far[0], stretched.to[1] - far[1]) < 2, 'the tip went to the pointer');
+  assert.deepEqual(transform, { from: stretched.from, to: stretched.to, stretch: true });
+  const longer = await vertices();
+  assert.ok(maxDistance(longer, posed) > MOVED, 'the stretched bone pulls the bar further');
+  n = await updates();
+  await page.uncheck('#bone-stretch');
+  await settle(n);
+  page.off('request', collect);
+  transform = sent[sent.length - 1].transforms[2];
+  stretched = (await page.evaluate(() => window.deformPage.bones))[0];
+  assert.ok(Math.abs(Math.hypot(stretched.to[0] - stretched.from[0], stretched.to[1] - stretched.from[1]) - length) < 1e-6,
+            'rigid again, the bone has its rest length');
+  assert.equal(transform.stretch, false);
+  // Back to the bent pose, for the tests that follow.
+  for (let k = 0; k < 2; k++) {
+    n = await updates();
+    await page.click('#undo');
+    await settle(n);
+  }
+  assert.ok(maxDistance(await vertices(), posed) < SAME, 'two undos: the bent pose again');
+});
+
+test('a bone drawn outside the shape is refused on the page', async () => {
+  const before = await page.evaluate(() => window.deformPage.bones.length);
+  await page.click('#draw-bone');
+  assert.equal(await page.getAttribute('#draw-bone', 'aria-pressed'), 'true');
+  // From the bar up into the empty canvas above it.
+  await page.mouse.move(...(await pagePoint([300, 330])));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([300, 150])), { steps: 5 });
+  await page.mouse.up();
+  assert.match(await statusText(), /inside the shape/);
+  assert.equal(await page.evaluate(() => window.deformPage.bones.length), before);
+  assert.equal(await page.getAttribute('#draw-bone', 'aria-pressed'), 'false', 'the toggle is for one bone');
+});
+
+test('a bone the server refuses is taken off again, with the server\'s message', async () => {
+  const logged = consoleErrors.length;
+  const bones = await page.evaluate(() => window.deformPage.bones);
+  const before = await vertices();
+  // From the bar's middle onto the first pin: the server will not let a bone
+  // and a pin hold the same vertex.
+  const handles = nextHandles();
+  await page.keyboard.down('Shift');
+  await page.mouse.move(...(await pagePoint([260, 300])));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([205, 300])), { steps: 5 });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  const response = await handles;
+  assert.equal(response.status(), 422);
+  const { error } = await response.json();
+  assert.match(error.field, /^\/handles\/3/);
+  const alert = page.locator('#error');
+  await alert.waitFor({ state: 'visible' });
+  const text = await alert.textContent();
+  assert.ok(text.includes(error.message), `the alert carries the server's message "${error.message}"`);
+  assert.match(text, /taken off again/);
+  await page.waitForFunction(() => window.deformPage.idle);
+  assert.deepEqual(await page.evaluate(() => window.deformPage.bones), bones, 'the refused bone is gone');
+  assert.ok(maxDistance(await vertices(), before) < SAME, 'the pose is as it was');
+  assert.equal(await page.isDisabled('#redo'), true, 'and it is not kept for redo');
+  await page.mouse.move(10, 10);
+  await shot('18-bone-refused');
+  assert.deepEqual(consoleErrors.slice(logged).filter((t) => !/status of 422/.test(t)), []);
+});
+
+test('the wheel over a pin turns it under LBS, and does nothing under ARAP', async () => {
+  const pin = (await page.evaluate(() => window.deformPage.pins))[0];
+  assert.equal(pin.rotate, 0);
+  const before = await vertices();
+  const sent = []; // the page's LBS deform requests
+  const collect = (r) => { if (r.method() === 'POST' && r.url().endsWith('/deform')) sent.push(r.postDataJSON()); };
+  page.on('request', collect);
+  await page.mouse.move(...(await pagePoint(pin.target)));
+  let n = await updates();
+  for (let k = 0; k < 3; k++) await page.mouse.wheel(0, 100);
+  await page.waitForFunction(() => window.deformPage.pins[0].rotate === 15);
+  await settle(n);
+  await page.waitForFunction(() => window.deformPage.idle);
+  const turned = await vertices();
+  const d = maxDistance(turned, before);
+  assert.ok(d > MOVED, `turning the pin by 15° moved the vertices (by ${d.toFixed(2)})`);
+  const last = sent[sent.length - 1].transforms[0];
+  assert.deepEqual(last, { translate: [pin.target[0] - pin.rest[0], pin.target[1] - pin.rest[1]], rotate: 15 },
+                   'the pin is sent as a rotation about its rest point');
+  assert.ok(Math.hypot(turned[pin.vertex][0] - pin.target[0], turned[pin.vertex][1] - pin.target[1]) < 1e-6,
+            'the pin stays on its target');
+  await page.mouse.move(10, 10);
+  await shot('20-pin-turned');
+
+  // Alt+arrows turn the selected pin from the keyboard; Alt+Left does not go back a page.
+  const url = page.url();
+  await page.focus('#canvas');
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 0 });
+  n = await updates();
+  await page.keyboard.press('Alt+ArrowRight');
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 20);
+  n = await updates();
+  await page.keyboard.press('Alt+ArrowLeft');
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 15);
+  assert.equal(page.url(), url);
+  assert.ok(maxDistance(await vertices(), turned) < SAME, 'back to the pose of the wheel');
+
+  // The three wheel notches were one step: one undo takes them all back.
+  for (let k = 0; k < 2; k++) { // the two key turns
+    n = await updates();
+    await page.keyboard.press('Control+z');
+    await settle(n);
+  }
+  n = await updates();
+  await page.keyboard.press('Control+z');
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 0, 'one undo for the wheel turns');
+  assert.ok(maxDistance(await vertices(), before) < SAME, 'and the pose before them');
+  n = await updates();
+  await page.keyboard.press('Control+Shift+z');
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 15);
+
+  // Under ARAP a pin is a point, with nothing to turn: no request, no change.
+  n = await updates();
+  await page.selectOption('#method', 'arap');
+  await settle(n);
+  const arap = await vertices();
+  const count = sent.length;
+  const u = await updates();
+  await page.mouse.move(...(await pagePoint(pin.target)));
+  await page.mouse.wheel(0, 100);
+  await page.waitForTimeout(300);
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 15, 'the rotation is left as it was');
+  assert.equal(sent.length, count, 'no deform request');
+  assert.equal(await updates(), u);
+  assert.ok(maxDistance(await vertices(), arap) < SAME);
+  page.off('request', collect);
+  await page.mouse.move(10, 10);
+  await shot('21-arap-bones-unused');
+  assert.match(await statusText(), /bones unused/);
+});
+
 test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
   // A 4×2 strip of squares, two triangles each, in pixel units.
   const lines = [];
@@ -497,6 +801,163 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
   assert.ok(maxDistance(await vertices(), rest) > MOVED, 'the cut-out deformed');
   assert.notEqual((await canvasPixels()).hash, before2, 'the drawn picture changed');
   await shot('07-puffin-bent');
+});
+
+/// Drags a file over the stage and drops it there, as a file manager would:
+/// the File is built in the page from `bytes` (a Buffer). `whileOver` runs
+/// between the dragover and the drop.
+async function dropFile(name, type, bytes, whileOver = async () => {}) {
+  await page.evaluate(({ name, type, base64 }) => {
+    const data = Uint8Array.from(atob(base64), (c) => c.charCodeAt(0));
+    const transfer = new DataTransfer();
+    transfer.items.add(new File([data], name, { type }));
+    window.testTransfer = transfer;
+    const stage = document.querySelector('.stage');
+    for (const kind of ['dragenter', 'dragover']) {
+      stage.dispatchEvent(new DragEvent(kind, { dataTransfer: transfer, bubbles: true, cancelable: true }));
+    }
+  }, { name, type, base64: bytes.toString('base64') });
+  await whileOver();
+  await page.evaluate(() => {
+    const stage = document.querySelector('.stage');
+    stage.dispatchEvent(new DragEvent('drop', { dataTransfer: window.testTransfer, bubbles: true, cancelable: true }));
+    delete window.testTransfer;
+  });
+}
+
+const GRID = { nx: 60, ny: 20, step: 10 }; // 1,200 vertices: 5 handles are past the server's 5,000 for a 200
+let gridId;
+
+test('an OBJ file dropped on the canvas becomes a new shape', async () => {
+  const { nx, ny, step } = GRID;
+  const lines = [];
+  for (let j = 0; j < ny; j++) for (let i = 0; i < nx; i++) lines.push(`v ${i * step} ${j * step}`);
+  for (let j = 0; j < ny - 1; j++) {
+    for (let i = 0; i < nx - 1; i++) {
+      const a = j * nx + i + 1;
+      lines.push(`f ${a} ${a + 1} ${a + nx + 1}`, `f ${a} ${a + nx + 1} ${a + nx}`);
+    }
+  }
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await dropFile('grid.obj', 'text/plain', Buffer.from(lines.join('\n') + '\n'), async () => {
+    assert.ok(await page.isVisible('.drop-hint'), 'the stage invites the drop');
+    await shot('22-drop-hint');
+  });
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
+  assert.equal(await page.isVisible('.drop-hint'), false);
+  gridId = await page.evaluate(() => window.deformPage.shapeId);
+  assert.equal((await vertices()).length, nx * ny);
+  assert.match(await page.textContent('#shape'), /grid \(1200 vertices\)/);
+  const { painted } = await canvasPixels();
+  assert.ok(painted > 1000, `the grid is drawn (${painted} painted pixels)`);
+});
+
+test('a handle set too big for one request is computed in a job, with progress shown', async () => {
+  const { ny, step } = GRID;
+  const y = ((ny - 1) * step) / 2;
+  let n = await updates();
+  await page.selectOption('#method', 'lbs');
+  await settle(n);
+  const rest = await vertices();
+  const statuses = [];
+  const collect = (r) => {
+    if (r.request().method() === 'PUT' && new URL(r.url()).pathname.endsWith('/handles')) statuses.push(r.status());
+  };
+  page.on('response', collect);
+  for (const x of [50, 170, 290, 410]) { // 4 × 1,200 = 4,800: answered at once
+    n = await updates();
+    await page.mouse.click(...(await pagePoint([x, y])));
+    await settle(n);
+  }
+  assert.deepEqual(statuses, [200, 200, 200, 200]);
+
+  // Slow the job's polls down, so that the progress stays up long enough to be seen.
+  const slow = async (route) => { await new Promise((r) => setTimeout(r, 300)); await route.continue(); };
+  await page.route('**/v1/jobs/*', slow);
+  await page.evaluate(() => {
+    const bar = document.getElementById('progress');
+    window.progressSeen = [];
+    new MutationObserver(() => { if (!bar.hidden) window.progressSeen.push(bar.value); })
+      .observe(bar, { attributes: true });
+  });
+  n = await updates();
+  await page.mouse.click(...(await pagePoint([530, y]))); // the fifth: 6,000
+  await page.waitForSelector('#progress', { state: 'visible' });
+  assert.match(await statusText(), /^Computing weights…/);
+  await shot('23-weights-job');
+  await settle(n);
+  await page.unroute('**/v1/jobs/*', slow);
+  page.off('response', collect);
+  assert.deepEqual(statuses.slice(4), [202], 'the fifth handle sent the set to a job');
+  const seen = await page.evaluate(() => window.progressSeen);
+  assert.ok(seen.length > 0, 'the progress bar was shown');
+  assert.equal(await page.isVisible('#progress'), false, 'and taken down when the weights came');
+  assert.match(await statusText(), /^LBS: .* set-up [0-9.]+ ms/);
+  assert.equal(await page.locator('#weights-handle option').count(), 5);
+  assert.ok(maxDistance(await vertices(), rest) < SAME, 'the new pin at rest leaves the rest shape');
+
+  // The weights are there: a drag deforms at once, without a new set-up.
+  const pin = (await page.evaluate(() => window.deformPage.pins))[4];
+  n = await updates();
+  await page.mouse.move(...(await pagePoint(pin.target)));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([pin.target[0], pin.target[1] - 80])), { steps: 10 });
+  await page.mouse.up();
+  await settle(n);
+  const drawn = await vertices();
+  assert.ok(maxDistance(drawn, rest) > MOVED, 'the drag deforms the grid');
+  assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1] + 80) < 2,
+            'the dragged pin follows the pointer');
+  assert.equal(statuses.length, 5, 'no new set-up for the drag');
+  await page.mouse.move(10, 10);
+  await shot('24-grid-dragged');
+});
+
+test('the downloads hold the picture and the deformed mesh', async () => {
+  const drawn = await vertices();
+  const triangles = (await (await fetch(`${baseUrl}/v1/shapes/${gridId}`)).json()).mesh.triangles;
+  const save = async (button) => {
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click(button)]);
+    const file = path.join(tmp, download.suggestedFilename());
+    await download.saveAs(file);
+    return { name: download.suggestedFilename(), data: readFileSync(file) };
+  };
+
+  const png = await save('#save-png');
+  assert.equal(png.name, 'grid.png');
+  assert.deepEqual([...png.data.subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a], 'a PNG signature');
+  const size = await page.evaluate(() => [document.getElementById('canvas').width, document.getElementById('canvas').height]);
+  assert.deepEqual([png.data.readUInt32BE(16), png.data.readUInt32BE(20)], size, 'the canvas, pixel for pixel');
+
+  const obj = await save('#save-obj');
+  assert.equal(obj.name, 'grid.obj');
+  const lines = obj.data.toString('utf8').split('\n');
+  const v = lines.filter((l) => l.startsWith('v ')).map((l) => l.split(/\s+/).slice(1).map(Number));
+  assert.equal(v.length, drawn.length, 'one v line per vertex');
+  assert.equal(lines.filter((l) => l.startsWith('f ')).length, triangles.length, 'one f line per triangle');
+  assert.ok(maxDistance(v.map(([x, y]) => [x, y]), drawn) < SAME, 'the OBJ holds the deformed vertices');
+  assert.ok(v.every((p) => p[2] === 0), 'at z = 0');
+
+  const json = await save('#save-json');
+  assert.equal(json.name, 'grid.json');
+  const mesh = JSON.parse(json.data.toString('utf8'));
+  assert.equal(mesh.vertices.length, drawn.length);
+  assert.ok(maxDistance(mesh.vertices, drawn) < SAME, 'the JSON holds the deformed vertices');
+  assert.deepEqual(mesh.triangles, triangles);
+});
+
+test('a PNG cut-out dropped on the canvas becomes a textured shape', async () => {
+  const ballerina = readFileSync(path.resolve(here, '../../../shared/data/ballerina.png'));
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await dropFile('ballerina.png', 'image/png', ballerina);
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
+  assert.match(await page.textContent('#shape'), /ballerina/);
+  assert.match(await statusText(), /picture 132×272/);
+  const backend = await page.evaluate(() => window.deformPage.textured);
+  assert.ok(backend === 'webgl' || backend === 'canvas', `the shape is textured (${backend})`);
+  const { painted } = await canvasPixels();
+  assert.ok(painted > 5000, `the dancer is drawn (${painted} painted pixels)`);
+  await shot('25-ballerina-dropped');
 });
 
 test('a server error is shown on the page', async () => {
