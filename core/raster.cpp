@@ -373,27 +373,37 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
         for (int i = i0; i <= i1; ++i) {
           const double xc = i + 0.5;
           bool inside = true, outside = false;
+          bool near[3];  // the samples may fall on either side of edge e
           for (int e = 0; e < 3; ++e) {
             const double value = tri.ea[e] * xc + rowValue[e];
             outside = outside || value < -tri.reach[e];
-            inside = inside && value > tri.reach[e];
+            near[e] = !(value > tri.reach[e]);
+            inside = inside && !near[e];
           }
           if (outside) continue;
           std::uint32_t mask = kFullMask;
           Eigen::Vector2d read(xc, yc);  // where the triangle's colour is read
           if (!inside) {
             // Near an edge: test every sample exactly.
-            mask = 0;
-            for (int sy = 0; sy < kSub; ++sy)
-              for (int sx = 0; sx < kSub; ++sx) {
-                const Eigen::Vector2d p(i + (sx + 0.5) / kSub, j + (sy + 0.5) / kSub);
-                bool in = true;
-                for (int e = 0; e < 3 && in; ++e) {
-                  const double w = edgeFunction(p, tri.p[(e + 1) % 3], tri.p[(e + 2) % 3]);
-                  in = w > 0 || (w == 0 && tri.owns[e]);
+            // Only the edges near the pixel can exclude a sample: one the
+            // whole pixel is inside of by more than its samples' reach
+            // cannot, so it is not evaluated. Each near edge is evaluated
+            // exactly (edgeFunction), so that a sample on an edge shared by
+            // two triangles belongs to exactly one of them.
+            mask = kFullMask;
+            for (int e = 0; e < 3; ++e) {
+              if (!near[e]) continue;
+              const Eigen::Vector2d& q = tri.p[(e + 1) % 3];
+              const Eigen::Vector2d& r = tri.p[(e + 2) % 3];
+              std::uint32_t edgeMask = 0;
+              for (int sy = 0; sy < kSub; ++sy)
+                for (int sx = 0; sx < kSub; ++sx) {
+                  const Eigen::Vector2d p(i + (sx + 0.5) / kSub, j + (sy + 0.5) / kSub);
+                  const double w = edgeFunction(p, q, r);
+                  if (w > 0 || (w == 0 && tri.owns[e])) edgeMask |= 1u << (sy * kSub + sx);
                 }
-                if (in) mask |= 1u << (sy * kSub + sx);
-              }
+              mask &= edgeMask;
+            }
             if (!mask) continue;
             // The colour is read at the pixel centre, or at the nearest point
             // of the triangle when the centre lies outside it: the texture
