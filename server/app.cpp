@@ -94,6 +94,9 @@ std::vector<ImageRgba8> renderFrames(const Mesh2& mesh, const ImageRgba8* textur
         high = high.cwiseMax(p);
       }
   const double margin = 0.03 * (high - low).maxCoeff();
+  // At most 8 times as tall as wide (so the callers can bound the pixels).
+  const double tooTall = ((high.y() - low.y()) / 8 - (high.x() - low.x())) / 2;
+  if (tooTall > 0) low.x() -= tooTall, high.x() += tooTall;
   RenderOptions options;
   options.viewport =
       Viewport::box(low.x() - margin, low.y() - margin, high.x() + margin, high.y() + margin);
@@ -409,6 +412,16 @@ Response App::deform(const Request& request) {
   const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
   if (input.method != "arap") {
     const PinMethodParameters parameters{input.alpha, input.regularization};
+    const bool dense = input.method.rfind("mls-", 0) == 0 || input.method == "tps";
+    const std::int64_t entries = std::int64_t{session->mesh().vertexCount()} *
+                                 (static_cast<std::int64_t>(input.targets.rows()) + 3);
+    if (dense && entries > options_.limits.maxDenseEntries)
+      throw proto::ApiError(413, "payload_too_large",
+                            input.method + " keeps a dense table of vertices × pins: " +
+                                std::to_string(entries) + " entries, over the server's limit of " +
+                                std::to_string(options_.limits.maxDenseEntries) +
+                                "; use fewer pins, or arap / arap-two-step",
+                            "/targets");
     const Session::MethodResult result = asPinMethod(input.method, [&] {
       return session->deformWith(
           pinMethodKey(input.method, parameters),
@@ -608,6 +621,15 @@ Response App::storePose(const Request& request) {
   } else {
     pose = session->state().pose;
   }
+  const std::int64_t stored = std::int64_t{session->mesh().vertexCount()} *
+                              static_cast<std::int64_t>(session->poseNames().size() + 1);
+  if (stored > options_.limits.maxPoseVertices && !session->pose(input.name))
+    throw proto::ApiError(409, "too_many_poses",
+                          "the shape's stored poses would hold " + std::to_string(stored) +
+                              " vertices, over the server's limit of " +
+                              std::to_string(options_.limits.maxPoseVertices) +
+                              "; delete one first",
+                          "/name");
   const bool replaced = session->storePose(input.name, pose);
   Response response = json(replaced ? 200 : 201, proto::poseResponse(input.name, *pose));
   response.headers.emplace_back("Location", "/v1/shapes/" + session->id() + "/poses/" + input.name);
@@ -676,6 +698,16 @@ Response App::interpolate(const Request& request) const {
                                                 " is out of range; the shape has " +
                                                 std::to_string(mesh.vertexCount()));
 
+  const auto tooLarge = [](const std::string& what, std::int64_t size, std::int64_t limit) {
+    return proto::ApiError(413, "payload_too_large",
+                           what + " would be " + std::to_string(size) +
+                               ", over the server's limit of " + std::to_string(limit) +
+                               "; ask for fewer frames",
+                           "/t");
+  };
+  const std::int64_t frameVertices = static_cast<std::int64_t>(input.t.size()) * mesh.vertexCount();
+  if (frameVertices > options_.limits.maxFrameVertices)
+    throw tooLarge("frames × vertices", frameVertices, options_.limits.maxFrameVertices);
   std::vector<Eigen::MatrixX2d> frames;
   double precomputeMs = 0;
   Clock::time_point framesStart;
@@ -710,6 +742,12 @@ Response App::interpolate(const Request& request) const {
   };
   if (accepts("image/png") || accepts("image/gif")) {
     const bool gif = accepts("image/gif") && !accepts("image/png");
+    // The frames' height is not known before they are framed: bound it by
+    // the widest aspect ratio a frame can have (a box 8 times as tall).
+    const std::int64_t framePixels =
+        static_cast<std::int64_t>(input.t.size()) * input.frameWidth * input.frameWidth * 8;
+    if (framePixels > options_.limits.maxFramePixels)
+      throw tooLarge("frames × pixels (at most)", framePixels, options_.limits.maxFramePixels);
     if (input.t.size() * static_cast<std::size_t>(input.frameWidth) > 16384 && !gif)
       throw proto::invalidField("/frame_width",
                                 "a strip is at most 16,384 pixels wide; use fewer "
@@ -842,6 +880,14 @@ Response App::renderPng(const Session& session, const proto::RenderRequest& inpu
     depth = *input.triangleDepth;
     options.triangleDepth = &depth;
   } else if (input.pinDepth) {
+    const std::int64_t work =
+        std::int64_t{mesh.triangleCount()} * static_cast<std::int64_t>(state.pins.size());
+    if (work > options_.limits.maxPinDepthWork)
+      throw proto::ApiError(413, "payload_too_large",
+                            "pin_depth on " + std::to_string(mesh.triangleCount()) +
+                                " triangles and " + std::to_string(state.pins.size()) +
+                                " pins is over the server's limit; send triangle_depth instead",
+                            "/pin_depth");
     if (input.pinDepth->size() != static_cast<Eigen::Index>(state.pins.size()))
       throw proto::invalidGeometry("/pin_depth", "expected " + std::to_string(state.pins.size()) +
                                                      " depths (one per pin), got " +

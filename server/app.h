@@ -28,6 +28,18 @@ struct ApiLimits {
   long long maxImagePixels = 64'000'000;
   /// Range of interpolation times and most frames per request.
   proto::InterpolationLimits interpolation;
+  /// Largest dense precomputation of a mesh-free method (MLS, tps), in
+  /// vertices × pins (8 doubles each at most: 20M is about 1.3 GB).
+  std::int64_t maxDenseEntries = 20'000'000;
+  /// Largest answer of an interpolation, in frames × vertices (JSON or
+  /// binary), and in frames × pixels for its pictures.
+  std::int64_t maxFrameVertices = 20'000'000;
+  std::int64_t maxFramePixels = 64'000'000;
+  /// Largest per-pin depth assignment, in triangles × pins (the nearest pin
+  /// of each triangle is found by a scan).
+  std::int64_t maxPinDepthWork = 200'000'000;
+  /// Largest total size of a session's stored poses, in vertices.
+  std::int64_t maxPoseVertices = 16'000'000;
 };
 
 struct AppOptions {

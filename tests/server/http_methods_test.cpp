@@ -197,3 +197,29 @@ TEST_CASE("Pin methods refuse what they cannot use, naming the field", "[methods
   CHECK(unknown.json().at("error").at("message").get<std::string>().find("arap-two-step") !=
         std::string::npos);
 }
+
+TEST_CASE("Mesh-free methods refuse a dense table over the server's limit", "[methods]") {
+  TestServerOptions options;
+  options.maxDenseEntries = 85 * 8;  // the bar's 85 vertices × (5 pins + 3)
+  TestServer server(options);
+  ApiClient client(server.port());
+  const Mesh2 mesh = bar();
+  const std::string id = createShape(client, mesh);
+  const std::vector<int> pins = threeColumnPins();  // 15 pins
+  setPins(client, id, pins);
+  const Eigen::MatrixX2d targets = rowsOf(mesh.vertices, pins);
+  for (const std::string method : {"mls-rigid", "tps"}) {
+    const Reply reply = client.post(shapePath(id, "/deform"), methodBody(method, targets));
+    INFO(method << ": " << reply.body);
+    CHECK(reply.status == 413);
+    CHECK(reply.errorField() == "/targets");
+  }
+  // The sparse methods are not limited by it.
+  CHECK(client.post(shapePath(id, "/deform"), methodBody("arap-two-step", targets)).status == 200);
+  CHECK(client.post(shapePath(id, "/deform"), methodBody("affine", targets)).status == 200);
+  setPins(client, id, {0, 16, 42});
+  CHECK(client
+            .post(shapePath(id, "/deform"),
+                  methodBody("mls-rigid", rowsOf(mesh.vertices, {0, 16, 42})))
+            .status == 200);
+}

@@ -193,6 +193,24 @@ TEST_CASE("Interpolation requests are checked, naming the field", "[poses]") {
          "/from/vertices");
   expect(R"({"from": "rest", "to": "rest", "t": 0.5, "method": "cubic"})", 400, "/method");
   expect(R"({"from": "rest", "to": "rest", "t": 0.5, "anchor": 100000})", 422, "/anchor");
+  // frames × vertices over the server's limit: 413 before any work.
+  std::string big = R"({"from": "rest", "to": "rest", "t": [)";
+  for (int k = 0; k < 1000; ++k) big += (k ? ",0.5" : "0.5");
+  {
+    TestServerOptions small;
+    small.maxFrameVertices = 10 * mesh.vertexCount();
+    TestServer limited(small);
+    ApiClient limitedClient(limited.port());
+    const std::string other = createShape(limitedClient, mesh);
+    const Reply reply = limitedClient.sendRaw("POST", shapePath(other, "/interpolate"), big + "]}",
+                                              "application/json");
+    CHECK(reply.status == 413);
+    CHECK(reply.errorField() == "/t");
+    const Reply fine =
+        limitedClient.sendRaw("POST", shapePath(other, "/interpolate"),
+                              R"({"from": "rest", "to": "rest", "t": [0, 1]})", "application/json");
+    CHECK(fine.status == 200);
+  }
   std::string many = R"({"from": "rest", "to": "rest", "t": [)";
   for (int k = 0; k < 1001; ++k) many += (k ? ",0.5" : "0.5");
   expect(many + "]}", 400, "/t");

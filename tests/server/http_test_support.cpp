@@ -118,6 +118,8 @@ TestServer::TestServer(TestServerOptions options) {
   app.createSample = false;
   app.backgroundWeightsWork = options.backgroundWeightsWork;
   app.limits.maxImagePixels = options.maxImagePixels;
+  app.limits.maxFrameVertices = options.maxFrameVertices;
+  app.limits.maxDenseEntries = options.maxDenseEntries;
   app_ = std::make_unique<server::App>(app);
 
   server::HttpServerOptions http;

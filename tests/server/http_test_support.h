@@ -48,6 +48,9 @@ struct TestServerOptions {
   std::int64_t backgroundWeightsWork = server::AppOptions{}.backgroundWeightsWork;
   /// ApiLimits::maxImagePixels.
   long long maxImagePixels = server::ApiLimits{}.maxImagePixels;
+  /// ApiLimits::maxFrameVertices and maxDenseEntries.
+  std::int64_t maxFrameVertices = server::ApiLimits{}.maxFrameVertices;
+  std::int64_t maxDenseEntries = server::ApiLimits{}.maxDenseEntries;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
