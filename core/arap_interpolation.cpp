@@ -75,22 +75,6 @@ struct EdgeAdjacency {
   }
 };
 
-/// Vertex → incident triangles, compressed.
-struct VertexTriangles {
-  std::vector<int> start;  // #V+1
-  std::vector<int> triangles;
-
-  VertexTriangles(const Eigen::MatrixX3i& F, int nv) : start(nv + 1, 0) {
-    for (Eigen::Index t = 0; t < F.rows(); ++t)
-      for (int k = 0; k < 3; ++k) ++start[F(t, k) + 1];
-    std::partial_sum(start.begin(), start.end(), start.begin());
-    triangles.resize(start.back());
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (Eigen::Index t = 0; t < F.rows(); ++t)
-      for (int k = 0; k < 3; ++k) triangles[fill[F(t, k)]++] = static_cast<int>(t);
-  }
-};
-
 /// One triangle of the energy, packed for the per-frame right-hand side.
 struct Cell {
   int v[3];
@@ -193,7 +177,7 @@ ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::Mat
   // angles. Where a component's triangles meet only at a vertex, the search
   // continues through that vertex. O(#F log #F).
   const EdgeAdjacency adjacency(F);
-  const VertexTriangles incident(F, nv);
+  const VertexTriangles incident(mesh_);
   auto rawAngle = [&](int t) { return std::atan2(rawSin[t], rawCos[t]); };
   angles_.resize(nf);
   std::vector<char> assigned(nf, 0);

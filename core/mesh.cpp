@@ -31,23 +31,6 @@ class DisjointSets {
   std::vector<int> parent_;
 };
 
-/// Vertex → incident triangles, in compressed form.
-struct VertexTriangles {
-  std::vector<int> start;  // #V+1
-  std::vector<int> triangles;
-
-  explicit VertexTriangles(const Mesh2& mesh) : start(mesh.vertexCount() + 1, 0) {
-    const auto& F = mesh.triangles;
-    for (Eigen::Index t = 0; t < F.rows(); ++t)
-      for (int k = 0; k < 3; ++k) ++start[F(t, k) + 1];
-    std::partial_sum(start.begin(), start.end(), start.begin());
-    triangles.resize(start.back());
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (Eigen::Index t = 0; t < F.rows(); ++t)
-      for (int k = 0; k < 3; ++k) triangles[fill[F(t, k)]++] = static_cast<int>(t);
-  }
-};
-
 void checkIndicesAndCoordinates(const Mesh2& mesh) {
   const auto& V = mesh.vertices;
   const auto& F = mesh.triangles;
@@ -132,6 +115,17 @@ double signedArea(const Mesh2& mesh, int t) {
   const Eigen::Vector2d e1 = V.row(F(t, 1)) - V.row(F(t, 0));
   const Eigen::Vector2d e2 = V.row(F(t, 2)) - V.row(F(t, 0));
   return 0.5 * (e1.x() * e2.y() - e1.y() * e2.x());
+}
+
+VertexTriangles::VertexTriangles(const Mesh2& mesh) : start(mesh.vertexCount() + 1, 0) {
+  const auto& F = mesh.triangles;
+  for (Eigen::Index t = 0; t < F.rows(); ++t)
+    for (int k = 0; k < 3; ++k) ++start[F(t, k) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  triangles.resize(start.back());
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  for (Eigen::Index t = 0; t < F.rows(); ++t)
+    for (int k = 0; k < 3; ++k) triangles[fill[F(t, k)]++] = static_cast<int>(t);
 }
 
 MeshReport validateMesh(Mesh2& mesh, const MeshLimits& limits) {

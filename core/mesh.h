@@ -58,6 +58,15 @@ struct MeshLimits {
 /// @throws InvalidInput naming the offending element ("vertices/i", "triangles/t")
 MeshReport validateMesh(Mesh2& mesh, const MeshLimits& limits = {});
 
+/// The triangles around each vertex, in compressed rows: those of vertex v are
+/// triangles[start[v]] … triangles[start[v + 1] − 1], in ascending order.
+/// O(#V + #F); indices must be in range.
+struct VertexTriangles {
+  explicit VertexTriangles(const Mesh2& mesh);
+  std::vector<int> start;  // #V + 1
+  std::vector<int> triangles;
+};
+
 /// Signed area of triangle t (positive when counter-clockwise).
 double signedArea(const Mesh2& mesh, int t);
 

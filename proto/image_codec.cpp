@@ -16,16 +16,11 @@ namespace deform::proto {
 using fields::asInt;
 using fields::at;
 using fields::find;
+using fields::formatNumber;
 using fields::requireArray;
 using fields::requireObject;
 
 namespace {
-
-std::string formatNumber(double x) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", x);
-  return text;
-}
 
 /// A finite number in [low, high] (an open end when `openLow`).
 double boundedNumber(const Json& params, const char* key, double fallback, double low, double high,

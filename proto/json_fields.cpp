@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 
 #include "proto/errors.h"
@@ -64,6 +65,12 @@ Eigen::Vector2d point(const Json& value, const std::string& pointer) {
     if (!std::isfinite(p[k])) throw invalidGeometry(at(pointer, k), "coordinates must be finite");
   }
   return p;
+}
+
+std::string formatNumber(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", value);
+  return text;
 }
 
 std::string quotedList(const std::vector<std::string>& names) {

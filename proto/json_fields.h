@@ -42,6 +42,9 @@ double number(const Json& value, const std::string& pointer);
 ///         length, "<pointer>/k" on a non-number; 422 on a non-finite number
 Eigen::Vector2d point(const Json& value, const std::string& pointer);
 
+/// A number for an error message, as printf's %g writes it ("0.5", "1e-06").
+std::string formatNumber(double value);
+
 /// `"a", "b"` for error messages.
 std::string quotedList(const std::vector<std::string>& names);
 

@@ -13,19 +13,10 @@ namespace deform::proto {
 using fields::asInt;
 using fields::at;
 using fields::find;
+using fields::formatNumber;
 using fields::require;
 using fields::requireArray;
 using fields::requireObject;
-
-namespace {
-
-std::string formatNumber(double x) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", x);
-  return text;
-}
-
-}  // namespace
 
 bool isPoseName(const std::string& name) {
   if (name.empty() || name.size() > 64) return false;

@@ -15,6 +15,15 @@ namespace deform::server {
 
 // ----------------------------------------------------------------- Session
 
+namespace {
+
+proto::ApiError pinsNotSet(const std::string& id) {
+  return proto::ApiError(409, "pins_not_set",
+                         "set pins (PUT /v1/shapes/" + id + "/pins) before deforming");
+}
+
+}  // namespace
+
 Session::Session(std::string id, std::string name, Mesh2 mesh, MeshReport report,
                  std::shared_ptr<const ImageRgba8> image)
     : id_(std::move(id)),
@@ -73,9 +82,7 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
-    if (pins_.empty())
-      throw proto::ApiError(409, "pins_not_set",
-                            "set pins (PUT /v1/shapes/" + id_ + "/pins) before deforming");
+    if (pins_.empty()) throw pinsNotSet(id_);
     deformer = deformer_;
     if (poseFromDeform_) warmStart = pose_;
     if (!deformer) {
@@ -105,9 +112,7 @@ Session::MethodResult Session::deformWith(
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
-    if (pins_.empty())
-      throw proto::ApiError(409, "pins_not_set",
-                            "set pins (PUT /v1/shapes/" + id_ + "/pins) before deforming");
+    if (pins_.empty()) throw pinsNotSet(id_);
     if (const auto it = methods_.find(key); it != methods_.end()) method = it->second;
     pins = pins_;
     generation = pinGeneration_;
