@@ -1,17 +1,17 @@
 #include "core/arap.h"
 
 #include <Eigen/Cholesky>
-#include <algorithm>
 #include <Eigen/SparseCore>
+#include <algorithm>
 #include <chrono>
-#include <mutex>
 #include <cmath>
+#include <mutex>
 #include <string>
 
 #include "core/cotangent.h"
 #include "core/decimate.h"
-#include "core/locator.h"
 #include "core/errors.h"
+#include "core/locator.h"
 #include "core/spd_solver.h"
 
 namespace deform {
@@ -135,10 +135,10 @@ class Anderson {
 struct ArapDeformer::Impl {
   int nv = 0;
   std::vector<Role> role;
-  std::vector<int> freeIndex;   // #V, −1 unless free
-  std::vector<int> freeVertex;  // free index → vertex
-  std::vector<int> anchorPin;   // #V: for Translated vertices, the pin index they follow
-  std::vector<int> pinOfVertex; // #V, −1 unless pinned
+  std::vector<int> freeIndex;    // #V, −1 unless free
+  std::vector<int> freeVertex;   // free index → vertex
+  std::vector<int> anchorPin;    // #V: for Translated vertices, the pin index they follow
+  std::vector<int> pinOfVertex;  // #V, −1 unless pinned
 
   // Elements energy: the triangles of solved components, their half-cotangent
   // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
@@ -146,12 +146,12 @@ struct ArapDeformer::Impl {
   std::vector<int> cellTriangles;
   std::vector<Cell> cells;
   // Vertex → (cell triangle, corner) incidences for free vertices, compressed.
-  std::vector<int> cornerStart;                 // #free+1
-  std::vector<int> cornerCell;                  // cell triangle index
-  std::vector<Eigen::Vector2d> cornerVector;    // A for that corner
+  std::vector<int> cornerStart;               // #free+1
+  std::vector<int> cornerCell;                // cell triangle index
+  std::vector<Eigen::Vector2d> cornerVector;  // A for that corner
 
   // Spokes energy: the cotangent Laplacian's off-diagonal, by row (symmetric).
-  std::vector<int> spokeVertices;  // vertices of solved components
+  std::vector<int> spokeVertices;                  // vertices of solved components
   Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
 
   // Global step.
@@ -168,14 +168,19 @@ struct ArapDeformer::Impl {
   void placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
     for (int v = 0; v < nv; ++v) {
       switch (role[v]) {
-        case Role::Pinned: X.row(v) = targets.row(pinOfVertex[v]); break;
-        case Role::Held: X.row(v) = rest->vertices.row(v); break;
+        case Role::Pinned:
+          X.row(v) = targets.row(pinOfVertex[v]);
+          break;
+        case Role::Held:
+          X.row(v) = rest->vertices.row(v);
+          break;
         case Role::Translated: {
           const int p = anchorPin[v];
           X.row(v) = rest->vertices.row(v) + targets.row(p) - rest->vertices.row(pinVertex(p));
           break;
         }
-        case Role::Free: break;
+        case Role::Free:
+          break;
       }
     }
   }
@@ -231,7 +236,8 @@ struct ArapDeformer::Impl {
         for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
           const int j = static_cast<int>(it.col());
           const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
-          const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()), u.y() - (r.s * v.x() + r.c * v.y()));
+          const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()),
+                                  u.y() - (r.s * v.x() + r.c * v.y()));
           e += it.value() * d.squaredNorm();
         }
         energy += e;
@@ -365,7 +371,8 @@ struct ArapDeformer::Impl {
     CoarseMesh c = decimate(*rest, pins, std::max(kCoarseMinimum, nv / kCoarsening));
     if (c.mesh.vertexCount() > nv / 2) return nullptr;
     std::vector<int> coarseIndex(nv, -1);
-    for (size_t i = 0; i < c.fineVertex.size(); ++i) coarseIndex[c.fineVertex[i]] = static_cast<int>(i);
+    for (size_t i = 0; i < c.fineVertex.size(); ++i)
+      coarseIndex[c.fineVertex[i]] = static_cast<int>(i);
     std::vector<int> coarsePins;
     for (int v : pins) coarsePins.push_back(coarseIndex[v]);
     auto level = std::make_unique<CoarseLevel>();
@@ -420,7 +427,6 @@ struct ArapDeformer::Impl {
     for (size_t f = 0; f < freeVertex.size(); ++f) xf.row(f) = X.row(freeVertex[f]);
     return xf;
   }
-
 };
 
 ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
@@ -438,8 +444,10 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   for (size_t p = 0; p < pins_.size(); ++p) {
     const int v = pins_[p];
     const std::string at = std::to_string(p);
-    if (v < 0 || v >= nv) throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
-    if (s.pinOfVertex[v] >= 0) throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
+    if (v < 0 || v >= nv)
+      throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
+    if (s.pinOfVertex[v] >= 0)
+      throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
     s.pinOfVertex[v] = static_cast<int>(p);
   }
 
@@ -508,7 +516,8 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     for (int c = 0; c < nc; ++c) {
       const int t = s.cellTriangles[c];
       // Edge k (corner k+1 → k+2) adds +w R v to its head and −w R v to its tail.
-      Eigen::Vector2d A[3] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+      Eigen::Vector2d A[3] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(),
+                              Eigen::Vector2d::Zero()};
       for (int k = 0; k < 3; ++k) {
         const Cell& cell = s.cells[c];
         const Eigen::Vector2d wv = cell.w[k] * Eigen::Vector2d(cell.ex[k], cell.ey[k]);
@@ -566,7 +575,8 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
       while (!stack.empty()) {
         const int q = stack.back();
         stack.pop_back();
-        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(s.W, pins_[q]); it; ++it) {
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(s.W, pins_[q]); it;
+             ++it) {
           const int o = s.pinOfVertex[it.col()];
           if (o >= 0 && !seen[o]) {
             seen[o] = 1;
@@ -672,12 +682,15 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     // one pass over the vectors per pair and loop.
     r = g;
     const auto column = [&](int i) { return (first + i) % m; };
-    if (pairs > 0) alpha[column(pairs - 1)] = rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
+    if (pairs > 0)
+      alpha[column(pairs - 1)] =
+          rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
     for (int i = pairs - 1; i >= 0; --i) {
       const int c = column(i);
       if (i > 0) {
         const int next = column(i - 1);
-        alpha[next] = rho[next] * axpyDot(r.data(), -alpha[c], Y.col(c).data(), S.col(next).data(), n);
+        alpha[next] =
+            rho[next] * axpyDot(r.data(), -alpha[c], Y.col(c).data(), S.col(next).data(), n);
       } else {
         axpy(r.data(), -alpha[c], Y.col(c).data(), n);
       }
@@ -689,7 +702,8 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       const int c = column(i);
       const double beta = rho[c] * product;
       if (i + 1 < pairs)
-        product = axpyDot(r.data(), alpha[c] - beta, S.col(c).data(), Y.col(column(i + 1)).data(), n);
+        product =
+            axpyDot(r.data(), alpha[c] - beta, S.col(c).data(), Y.col(column(i + 1)).data(), n);
       else
         axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
     }
@@ -728,8 +742,10 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     // New pair s = trial − x, y = gNew − g, kept when the curvature is positive.
     const int c = pairs < m ? (first + pairs) % m : first;
     Eigen::Map<Eigen::VectorXd> sCol(S.col(c).data(), n), yCol(Y.col(c).data(), n);
-    sCol = Eigen::Map<const Eigen::VectorXd>(trial.data(), n) - Eigen::Map<const Eigen::VectorXd>(xf.data(), n);
-    yCol = Eigen::Map<const Eigen::VectorXd>(gNew.data(), n) - Eigen::Map<const Eigen::VectorXd>(g.data(), n);
+    sCol = Eigen::Map<const Eigen::VectorXd>(trial.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(xf.data(), n);
+    yCol = Eigen::Map<const Eigen::VectorXd>(gNew.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(g.data(), n);
     const double sy = dot(sCol.data(), yCol.data(), n);
     if (sy > 1e-16 * dot(sCol.data(), sCol.data(), n)) {
       rho[c] = 1.0 / sy;
@@ -756,8 +772,10 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
                            std::to_string(targets.rows()),
                        "targets");
   for (Eigen::Index p = 0; p < targets.rows(); ++p)
-    if (!targets.row(p).allFinite()) throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
-  if (options.maxIterations < 0) throw InvalidInput("the iteration count must be ≥ 0", "iterations");
+    if (!targets.row(p).allFinite())
+      throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
+  if (options.maxIterations < 0)
+    throw InvalidInput("the iteration count must be ≥ 0", "iterations");
   if (!(options.tolerance >= 0)) throw InvalidInput("the tolerance must be ≥ 0", "tolerance");
   if (warmStart && (warmStart->rows() != s.nv || !warmStart->allFinite()))
     throw InvalidInput("the warm start needs one finite position per vertex", "warmStart");
@@ -779,10 +797,28 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     t0 = Clock::now();
     if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
     result.timing.initialGuess = msSince(t0);
+  } else if (nf > 0) {
+    // A warm start competes with the rest pose moved by the pins' best rigid
+    // fit (one local step): when the pins go back to rest, or move rigidly,
+    // that pose is the exact answer, which iterating from a far pose would
+    // only approach.
+    t0 = Clock::now();
+    Eigen::MatrixX2d rigid = rest_.vertices;
+    s.rigidGuess(targets, rigid);
+    s.placeKnown(targets, rigid);
+    std::vector<Rotation> rigidR;
+    const double rigidE = s.local(rigid, type, rigidR);
+    if (rigidE < E) {
+      E = rigidE;
+      X = std::move(rigid);
+      std::swap(R, rigidR);
+    }
+    result.timing.initialGuess = msSince(t0);
   }
   result.initialEnergy = E;
   // Below this the pose is rigid to rounding error.
-  const double negligible = 1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));
+  const double negligible =
+      1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));
 
   if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
     s.lbfgs(type, options, bKnown, X, R, E, result);

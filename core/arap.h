@@ -99,7 +99,10 @@ class ArapDeformer {
   /// Deforms the mesh so the pins reach their targets.
   /// @param targets    #P×2 target positions, in pin order
   /// @param options    iteration limits, energy, acceleration
-  /// @param warmStart  #V×2 starting pose (e.g. the previous result); when
+  /// @param warmStart  #V×2 starting pose (e.g. the previous result), unless
+  ///                   the rest pose moved by the pins' best rigid fit has a
+  ///                   lower energy (so pins sent back to rest, or moved
+  ///                   rigidly, give that pose exactly); when
   ///                   null, the lowest-energy of a few cheap candidates:
   ///                   the rest pose moved by the rigid motion that best fits
   ///                   the pins, and one global step per large group of

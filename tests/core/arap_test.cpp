@@ -1,8 +1,9 @@
+#include "core/arap.h"
+
 #include <catch2/catch.hpp>
 #include <cstdio>
 #include <thread>
 
-#include "core/arap.h"
 #include "core/errors.h"
 #include "core/shapes.h"
 #include "test_support.h"
@@ -58,7 +59,8 @@ TEST_CASE("ARAP reproduces a rigid motion of all pins exactly, for both energies
   const Eigen::Vector2d centre(1, 0.5), shift(3, -2);
   const Eigen::MatrixX2d expected = rigidMotion(mesh.vertices, angle, centre, shift);
   for (ArapEnergy energy : {ArapEnergy::Elements, ArapEnergy::Spokes})
-    for (ArapAcceleration acc : {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
+    for (ArapAcceleration acc :
+         {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
       const ArapResult r = deformer.solve(rigidMotion(restOf(mesh, pins), angle, centre, shift),
                                           options(energy, acc, 50));
       CHECK((r.vertices - expected).cwiseAbs().maxCoeff() <= kRigidTolerance);
@@ -75,7 +77,8 @@ TEST_CASE("ARAP energy never increases and pins land exactly on their targets", 
   const auto problem = barProblem(8);
   const ArapDeformer deformer(problem.mesh, problem.pins);
   for (ArapEnergy energy : {ArapEnergy::Elements, ArapEnergy::Spokes})
-    for (ArapAcceleration acc : {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
+    for (ArapAcceleration acc :
+         {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
       const ArapResult r = deformer.solve(problem.targets, options(energy, acc, 60));
       checkMonotone(r);
       CHECK(r.energy.back() < r.initialEnergy);
@@ -100,13 +103,15 @@ TEST_CASE("ARAP stops at the tolerance and warm starts from a previous pose", "[
 }
 
 TEST_CASE("A component without pins stays put and one with a single pin translates", "[arap]") {
-  const Mesh2 a = makeGrid(5, 3, 0, 0, 4, 2), b = makeGrid(4, 3, 6, 0, 9, 2), c = makeGrid(3, 3, 0, 5, 2, 7);
+  const Mesh2 a = makeGrid(5, 3, 0, 0, 4, 2), b = makeGrid(4, 3, 6, 0, 9, 2),
+              c = makeGrid(3, 3, 0, 5, 2, 7);
   Mesh2 mesh;
   mesh.vertices.resize(a.vertexCount() + b.vertexCount() + c.vertexCount(), 2);
   mesh.vertices << a.vertices, b.vertices, c.vertices;
   mesh.triangles.resize(a.triangleCount() + b.triangleCount() + c.triangleCount(), 3);
   const int ob = a.vertexCount(), oc = ob + b.vertexCount();
-  mesh.triangles << a.triangles, (b.triangles.array() + ob).matrix(), (c.triangles.array() + oc).matrix();
+  mesh.triangles << a.triangles, (b.triangles.array() + ob).matrix(),
+      (c.triangles.array() + oc).matrix();
   // Two pins on a (solved), one on b (translated), none on c (held).
   const std::vector<int> pins = {0, 14, ob + 5};
   const ArapDeformer deformer(mesh, pins);
@@ -115,10 +120,12 @@ TEST_CASE("A component without pins stays put and one with a single pin translat
   targets.row(1) += Eigen::RowVector2d(0.5, 1.0);
   targets.row(2) += Eigen::RowVector2d(-2.0, 3.0);
   const ArapResult r = deformer.solve(targets);
-  const Eigen::MatrixX2d movedB = mesh.vertices.middleRows(ob, b.vertexCount()).rowwise() + Eigen::RowVector2d(-2.0, 3.0);
+  const Eigen::MatrixX2d movedB =
+      mesh.vertices.middleRows(ob, b.vertexCount()).rowwise() + Eigen::RowVector2d(-2.0, 3.0);
   CHECK((r.vertices.middleRows(ob, b.vertexCount()) - movedB).cwiseAbs().maxCoeff() == 0);
   CHECK(r.vertices.bottomRows(c.vertexCount()) == mesh.vertices.bottomRows(c.vertexCount()));
-  CHECK((r.vertices.topRows(a.vertexCount()) - mesh.vertices.topRows(a.vertexCount())).norm() > 0.1);
+  CHECK((r.vertices.topRows(a.vertexCount()) - mesh.vertices.topRows(a.vertexCount())).norm() >
+        0.1);
 }
 
 TEST_CASE("ARAP rejects bad pins and targets, naming them", "[arap]") {
@@ -145,26 +152,35 @@ TEST_CASE("ARAP rejects bad pins and targets, naming them", "[arap]") {
 TEST_CASE("ARAP solves concurrently from several threads with identical results", "[arap]") {
   const auto problem = barProblem(10);
   const ArapDeformer deformer(problem.mesh, problem.pins);
-  const ArapResult reference = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30));
+  const ArapResult reference =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30));
   std::vector<ArapResult> results(4);
   std::vector<std::thread> threads;
   for (auto& r : results)
-    threads.emplace_back([&] { r = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30)); });
+    threads.emplace_back([&] {
+      r = deformer.solve(problem.targets,
+                         options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30));
+    });
   for (auto& t : threads) t.join();
   for (const auto& r : results) CHECK(r.vertices == reference.vertices);
 }
 
-TEST_CASE("On the 9,850-vertex bar, 200 iterations reach libigl's elements energy and 1,000 leave no triangle inverted",
-          "[arap][slow]") {
+TEST_CASE(
+    "On the 9,850-vertex bar, 200 iterations reach libigl's elements energy and 1,000 leave no "
+    "triangle inverted",
+    "[arap][slow]") {
   const auto problem = barProblem(50);
   const ArapDeformer deformer(problem.mesh, problem.pins);
   constexpr double kLibiglEnergyAfter200 = 0.15118;
-  const ArapResult r200 = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
-  const ArapResult plain = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::None, 200));
+  const ArapResult r200 = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
+  const ArapResult plain =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::None, 200));
   std::printf("bar 9,850: energy after 200 iterations %.7f by default, %.7f plain (libigl %.5f)\n",
               r200.energy.back(), plain.energy.back(), kLibiglEnergyAfter200);
   CHECK(r200.energy.back() <= kLibiglEnergyAfter200);
-  const ArapResult r1000 = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 1000));
+  const ArapResult r1000 = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 1000));
   CHECK(r1000.energy.back() <= r200.energy.back());
   CHECK(test::invertedTriangles(problem.mesh, r1000.vertices) == 0);
   // Edge-length spread: the pins force a stretch, so lengths cannot all be kept.
@@ -181,16 +197,38 @@ TEST_CASE("On the 9,850-vertex bar, 200 iterations reach libigl's elements energ
               r1000.energy.back(), lo, hi);
 }
 
-TEST_CASE("A cold start on the 9,850-vertex bar is within 1% of the converged energy in 12 iterations",
-          "[arap][slow]") {
+TEST_CASE(
+    "A cold start on the 9,850-vertex bar is within 1% of the converged energy in 12 iterations",
+    "[arap][slow]") {
   const auto problem = barProblem(50);
   const ArapDeformer deformer(problem.mesh, problem.pins);
-  const ArapResult converged = deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
+  const ArapResult converged = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
   ArapSolveOptions defaults;
   defaults.maxIterations = 12;
   defaults.tolerance = 0;
   const ArapResult r = deformer.solve(problem.targets, defaults);
-  std::printf("bar 9,850: cold start, energy after %d iterations %.7f, converged %.7f\n", r.iterations,
-              r.energy.back(), converged.energy.back());
+  std::printf("bar 9,850: cold start, energy after %d iterations %.7f, converged %.7f\n",
+              r.iterations, r.energy.back(), converged.energy.back());
   CHECK(r.energy.back() <= 1.01 * converged.energy.back());
+}
+
+TEST_CASE("ARAP from a far warm start returns exactly to rest when the pins do", "[arap]") {
+  const auto problem = barProblem(16);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult bent =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10));
+  const Eigen::MatrixX2d rest = restOf(problem.mesh, problem.pins);
+  const ArapResult back = deformer.solve(
+      rest, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10), &bent.vertices);
+  CHECK((back.vertices - problem.mesh.vertices).cwiseAbs().maxCoeff() <= kRigidTolerance);
+  // And to a rigid motion of the rest pose when the pins move rigidly.
+  const Eigen::MatrixX2d moved =
+      rigidMotion(problem.mesh.vertices, 0.7, Eigen::Vector2d(2, 0.5), Eigen::Vector2d(1, -2));
+  Mesh2 movedMesh = problem.mesh;
+  movedMesh.vertices = moved;
+  const ArapResult rigid =
+      deformer.solve(restOf(movedMesh, problem.pins),
+                     options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10), &bent.vertices);
+  CHECK((rigid.vertices - moved).cwiseAbs().maxCoeff() <= kRigidTolerance);
 }
