@@ -30,10 +30,12 @@ set_target_properties(deform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Image encoding and decoding: OpenImageIO loads about 260 shared libraries,
 # so it stays in this library, linked only by what needs pictures.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
-add_library(deform_image STATIC image.cpp)
+find_package(ZLIB REQUIRED)
+add_library(deform_image STATIC image.cpp png_strips.cpp)
 target_include_directories(deform_image PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_image PUBLIC cxx_std_17)
-target_link_libraries(deform_image PUBLIC deform_core PRIVATE PkgConfig::OIIO deform_warnings)
+target_link_libraries(deform_image PUBLIC deform_core
+  PRIVATE PkgConfig::OIIO ZLIB::ZLIB OpenMP::OpenMP_CXX deform_warnings)
 set_target_properties(deform_image PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Cut-outs: outlines traced from pictures, meshed with CGAL's Delaunay mesher

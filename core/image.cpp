@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/errors.h"
+#include "core/png_strips.h"
 
 namespace deform {
 
@@ -67,6 +68,10 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& o
                        std::to_string(image.width) + "×" + std::to_string(image.height) +
                        " RGBA image needs " + std::to_string(expected));
 
+  // One filter on every row: libpng cannot encode in parallel, so the
+  // project's strip encoder does it on all cores.
+  if (options.filter == PngFilter::Up) return detail::encodePngStrips(image, level);
+
   std::vector<unsigned char> buffer;
   OIIO::Filesystem::IOVecOutput proxy(buffer);
   auto out = OIIO::ImageOutput::create("png");
@@ -77,9 +82,6 @@ std::vector<std::uint8_t> encodePng(const ImageRgba8& image, const PngOptions& o
   // would otherwise lose the colour of faint pixels.
   spec.attribute("oiio:UnassociatedAlpha", 1);
   spec.attribute("png:compressionLevel", level);
-  // libpng's PNG_FILTER_UP; without the attribute libpng tries every filter.
-  constexpr int kPngFilterUp = 0x20;
-  if (options.filter == PngFilter::Up) spec.attribute("png:filter", kPngFilterUp);
   attachProxy(spec, &proxy);
   if (!out->open(kMemoryName, spec)) throw NumericalFailure("PNG encoding: " + errorsOf(*out));
   if (!out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data()))

@@ -24,7 +24,8 @@ enum class PngFilter {
   /// libpng's choice per row among all five filters (the smallest files).
   Adaptive,
   /// The "up" filter on every row (difference from the row above): skips the
-  /// per-row trial of all five, several times faster for files somewhat larger.
+  /// per-row trial of all five, several times faster for files somewhat
+  /// larger; encoded in parallel strips on all cores.
   Up,
 };
 

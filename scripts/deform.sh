@@ -20,7 +20,7 @@ JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
 PACKAGES=(
   cmake g++ make pkg-config ca-certificates curl
   libeigen3-dev libcpp-httplib-dev nlohmann-json3-dev libspdlog-dev catch2
-  libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev
+  libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev zlib1g-dev
 )
 
 log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }

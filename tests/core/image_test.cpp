@@ -1,5 +1,6 @@
-#include <catch2/catch.hpp>
+#include "core/image.h"
 
+#include <catch2/catch.hpp>
 #include <cstdint>
 #include <fstream>
 #include <random>
@@ -7,7 +8,6 @@
 #include <string>
 
 #include "core/errors.h"
-#include "core/image.h"
 
 using namespace deform;
 
@@ -143,8 +143,7 @@ TEST_CASE("Every PNG compression level gives the same pixels back", "[image]") {
   CHECK_THROWS_AS(encodePng(picture, {10}), InvalidInput);
 }
 
-TEST_CASE("Decoding refuses images over the caller's pixel limit before reading them",
-          "[image]") {
+TEST_CASE("Decoding refuses images over the caller's pixel limit before reading them", "[image]") {
   const ImageRgba8 picture{64, 48, std::vector<std::uint8_t>(64 * 48 * 4, 200)};
   const std::string png = asString(encodePng(picture));
   CHECK(decodeImage(png, 64 * 48).width == 64);
@@ -179,4 +178,28 @@ TEST_CASE("An animation of frames is a looping GIF that decodes to its first fra
   CHECK_THROWS_AS(encodeGif(frames, 10), InvalidInput);
   CHECK_THROWS_AS(encodeGif({}, 10), InvalidInput);
   CHECK_THROWS_AS(encodeGif({frames[0]}, 0), InvalidInput);
+}
+
+TEST_CASE("The fast PNG, encoded in strips on several threads, decodes to the same pixels",
+          "[image]") {
+  // Tall enough for one strip per thread; rows that differ, so that the up
+  // filter and the joins between strips matter.
+  ImageRgba8 picture{300, 517, std::vector<std::uint8_t>(300 * 517 * 4)};
+  std::mt19937 rng(3);
+  for (int y = 0; y < picture.height; ++y)
+    for (int x = 0; x < picture.width; ++x) {
+      std::uint8_t* p = &picture.pixels[4 * (std::size_t(y) * picture.width + x)];
+      p[0] = static_cast<std::uint8_t>(x + y);
+      p[1] = static_cast<std::uint8_t>(rng() % 7 + y / 3);
+      p[2] = static_cast<std::uint8_t>(x * y);
+      p[3] = static_cast<std::uint8_t>((x / 10 + y / 10) % 2 ? 255 : rng() % 256);
+    }
+  for (int level : {0, 1, 9}) {
+    INFO("level " << level);
+    const std::vector<std::uint8_t> png = encodePng(picture, {level, PngFilter::Up});
+    const ImageRgba8 decoded = decodeImage(asString(png));
+    REQUIRE(decoded.width == picture.width);
+    REQUIRE(decoded.height == picture.height);
+    CHECK(decoded.pixels == picture.pixels);
+  }
 }
