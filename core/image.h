@@ -37,8 +37,8 @@ struct PngOptions {
 };
 
 /// For pictures answered on the drag path (renders): zlib level 1 and the up
-/// filter, about 4 times faster than the default on a 1024×1024 render
-/// (deform-cutout-bench measures both).
+/// filter in parallel strips, about 8 times faster than the default on a
+/// 1024×1024 render (deform-cutout-bench measures both).
 constexpr PngOptions kFastPng{1, PngFilter::Up};
 
 /// PNG bytes of an image, written with straight alpha (no premultiplication
