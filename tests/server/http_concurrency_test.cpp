@@ -44,7 +44,9 @@ TEST_CASE("Deforms on two sessions run in parallel and match the same drag run a
       for (int k = 0; k < steps; ++k) {
         const Reply reply =
             client.post(shapePath(ids[s], "/deform"), deformBody(dragTargets(ny, k), 10, 0));
-        results[s].push_back(reply.status == 200 ? reply.json() : Json());
+        // Json::parse, not reply.json(): no Catch assertion off the test's thread.
+        results[s].push_back(reply.status == 200 ? Json::parse(reply.body, nullptr, false)
+                                                 : Json());
       }
     });
   for (auto& thread : threads) thread.join();

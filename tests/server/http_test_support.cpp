@@ -179,8 +179,14 @@ struct ApiClient::Connection {
     request.body = body;
     if (!contentType.empty()) request.set_header("Content-Type", contentType);
     const httplib::Result result = client.send(request);
-    INFO(method << " " << path);
-    REQUIRE(result);  // the connection worked
+    // No Catch assertion here: clients also run on other threads, and
+    // Catch's macros are for the test's own thread only.
+    if (!result) {
+      Reply failed;
+      failed.body = method + " " + path + ": the connection failed (" +
+                    httplib::to_string(result.error()) + ")";
+      return failed;
+    }
     Reply reply;
     reply.status = result->status;
     reply.body = result->body;

@@ -71,20 +71,24 @@ class TestServer {
 
 /// What came back from one request.
 struct Reply {
+  /// 0 when the connection failed (the body then says why).
   int status = 0;
   std::string body;
   Headers headers;
 
   /// A response header's value ("" when absent); names are case-insensitive.
   std::string header(const std::string& name) const;
-  /// The body as JSON (fails the test if it is not JSON).
+  /// The body as JSON (fails the test if it is not JSON; on the test's
+  /// thread only).
   Json json() const;
   /// The error's field pointer ("<none>" when the error has none).
   std::string errorField() const;
   std::string errorCode() const;
 };
 
-/// An HTTP client for the API. When DEFORM_RESPONSE_DUMP_DIR is set, every
+/// An HTTP client for the API, usable from any thread (one client per
+/// thread): it asserts nothing itself, since Catch's assertions may only be
+/// used on the test's own thread. When DEFORM_RESPONSE_DUMP_DIR is set, every
 /// JSON response is recorded there with the schema it must match (that of the
 /// operation, or "error" for a 4xx/5xx), and so is every JSON request sent
 /// through post()/put(), which callers use only for requests that are valid
