@@ -20,8 +20,17 @@ RUN apt-get update -qq \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/server/deform-server /usr/local/bin/deform-server
 COPY --from=build /src/web /usr/share/deform/web
+# An unprivileged user owns the data directory; the server runs as it.
+RUN useradd --system --uid 10001 --home-dir /data --no-create-home --shell /usr/sbin/nologin deform \
+ && mkdir -p /data \
+ && chown deform:deform /data
 ENV DEFORM_HOST=0.0.0.0 DEFORM_PORT=8080 DEFORM_DATA_DIR=/data DEFORM_WEB_DIR=/usr/share/deform/web
 VOLUME /data
 EXPOSE 8080
-HEALTHCHECK CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
+USER deform
+# SIGTERM (docker stop) makes the server stop accepting, finish what is in
+# flight, write the sessions and exit.
+STOPSIGNAL SIGTERM
+HEALTHCHECK --interval=30s --timeout=3s --retries=3 \
+  CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
 ENTRYPOINT ["deform-server"]

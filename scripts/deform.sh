@@ -62,6 +62,7 @@ install_test() {
   apt_install chromium
   npm_install tests/schema
   npm_install tests/web
+  npm_install tests/docker
 }
 
 # Configures and builds the given targets (all when none are given).
