@@ -14,6 +14,8 @@
 /// Codes and statuses:
 ///   malformed_json          400  the body is not JSON
 ///   invalid_field           400  a field is missing, of the wrong type or out of range
+///   unauthorized            401  the server needs an API key and none or a wrong one came
+///   forbidden               403  a browser origin the server does not allow (CORS)
 ///   not_found               404  unknown session id or path
 ///   method_not_allowed      405  known path, wrong method
 ///   pins_not_set            409  deform before pins are set

@@ -293,9 +293,59 @@ App::App(AppOptions options)
   route("GET", "/v1/shapes/{id}/render.png", &App::renderCurrent);
   route("GET", "/v1/jobs/{id}", &App::getJob);
   router_.setFallback([this](const Request& r) { return web_.serve(r); });
+  router_.setMiddleware([this](const Request& r, const Handler& next) { return guard(r, next); });
 
   if (options_.createSample) ensureSample();
   resumeWeights();
+}
+
+Response App::guard(const Request& request, const Handler& next) const {
+  const std::string origin = request.header("Origin");
+  const bool allowedOrigin =
+      !origin.empty() && std::any_of(options_.corsOrigins.begin(), options_.corsOrigins.end(),
+                                     [&](const std::string& o) { return o == "*" || o == origin; });
+  const auto withCors = [&](Response response) {
+    if (!allowedOrigin) return response;
+    response.headers.emplace_back("Access-Control-Allow-Origin", origin);
+    response.headers.emplace_back("Vary", "Origin");
+    response.headers.emplace_back("Access-Control-Expose-Headers",
+                                  "Location, X-Vertex-Count, X-Dtype, X-Iterations, X-Energy, "
+                                  "X-Converged, X-Timing-Ms, X-Solve-Ms, X-Precompute-Ms, "
+                                  "X-Frame-Count, X-T, X-Render-Ms, X-Warp-Ms");
+    return response;
+  };
+  // A browser's preflight: answered here, before authorization (it carries
+  // no credentials by design).
+  if (request.method == "OPTIONS" && !request.header("Access-Control-Request-Method").empty()) {
+    Response response;
+    response.status = allowedOrigin ? 204 : 403;
+    if (!allowedOrigin)
+      return jsonResponse(403, proto::dumpJson(proto::errorBody(
+                                   "forbidden", "the origin \"" + origin +
+                                                    "\" may not call this API (--cors-origins)")));
+    response.headers = {{"Access-Control-Allow-Methods", "GET, POST, PUT, DELETE"},
+                        {"Access-Control-Allow-Headers", "Authorization, Content-Type, Accept"},
+                        {"Access-Control-Max-Age", "600"}};
+    return withCors(std::move(response));
+  }
+  if (!options_.apiKey.empty() && request.path.rfind("/v1/", 0) == 0) {
+    const std::string expected = "Bearer " + options_.apiKey;
+    const std::string given = request.header("Authorization");
+    // Compared in time independent of where they differ.
+    unsigned char difference = given.size() == expected.size() ? 0 : 1;
+    for (std::size_t i = 0; i < given.size() && i < expected.size(); ++i)
+      difference |= static_cast<unsigned char>(given[i] ^ expected[i]);
+    if (difference != 0) {
+      Response response = jsonResponse(
+          401, proto::dumpJson(proto::errorBody(
+                   "unauthorized", given.empty() ? "this server needs an API key: send "
+                                                   "Authorization: Bearer <key>"
+                                                 : "the API key is not valid")));
+      response.headers.emplace_back("WWW-Authenticate", "Bearer");
+      return withCors(std::move(response));
+    }
+  }
+  return withCors(next(request));
 }
 
 void App::resumeWeights() {

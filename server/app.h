@@ -61,6 +61,11 @@ struct AppOptions {
   std::int64_t backgroundWeightsWork = 5'000;
   /// The job threads.
   JobRegistryOptions jobs;
+  /// When not empty, every /v1 request must carry `Authorization: Bearer
+  /// <apiKey>` (401 otherwise); /healthz and the page stay open.
+  std::string apiKey;
+  /// Browser origins allowed to call the API (CORS); "*" allows any.
+  std::vector<std::string> corsOrigins;
 };
 
 /// Name of the sample shape created at start-up.
@@ -125,6 +130,9 @@ class App {
   /// Starts a job computing the weights of handle set `generation`; returns its id.
   std::string startWeightsJob(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
                               std::uint64_t generation);
+
+  /// Authorization and CORS around every route.
+  Response guard(const Request& request, const Handler& next) const;
 
   void ensureSample();
   /// Starts jobs for restored handles whose weights were not stored.

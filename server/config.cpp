@@ -23,6 +23,10 @@ const Setting kSettings[] = {
     {"--web-dir", "DEFORM_WEB_DIR", "DIR", "directory of the web page served at /"},
     {"--max-body-mb", "DEFORM_MAX_BODY_MB", "MIB", "largest accepted request body, MiB"},
     {"--max-image-mpx", "DEFORM_MAX_IMAGE_MPX", "MPX", "largest uploaded picture, megapixels"},
+    {"--api-key", "DEFORM_API_KEY", "KEY",
+     "require Authorization: Bearer KEY on /v1 (prefer the variable)"},
+    {"--cors-origins", "DEFORM_CORS_ORIGINS", "LIST",
+     "origins allowed to call from browsers, comma-separated, or *"},
 };
 
 long long parseInteger(const std::string& text, const std::string& name, long long low,
@@ -57,6 +61,20 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
     config.maxBodyMb = static_cast<std::size_t>(parseInteger(value, name, 1, 16384));
   } else if (flag == "--max-image-mpx") {
     config.maxImageMegapixels = static_cast<int>(parseInteger(value, name, 1, 64));
+  } else if (flag == "--api-key") {
+    if (value.size() < 16) throw ConfigError(name + ": an API key needs at least 16 characters");
+    config.apiKey = value;
+  } else if (flag == "--cors-origins") {
+    config.corsOrigins.clear();
+    std::size_t begin = 0;
+    while (begin <= value.size()) {
+      const std::size_t end = std::min(value.find(',', begin), value.size());
+      std::string origin = value.substr(begin, end - begin);
+      origin.erase(0, origin.find_first_not_of(' '));
+      origin.erase(origin.find_last_not_of(' ') + 1);
+      if (!origin.empty()) config.corsOrigins.push_back(origin);
+      begin = end + 1;
+    }
   }
 }
 
@@ -67,6 +85,8 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--threads") return std::to_string(defaults.threads);
   if (flag == "--web-dir") return defaults.webDir.string();
   if (flag == "--max-image-mpx") return std::to_string(defaults.maxImageMegapixels);
+  if (flag == "--api-key") return "none";
+  if (flag == "--cors-origins") return "none";
   return std::to_string(defaults.maxBodyMb);
 }
 

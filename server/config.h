@@ -21,6 +21,11 @@ struct ServerConfig {
   std::size_t maxBodyMb = 256;
   /// Largest uploaded picture, in megapixels (10⁶ pixels).
   int maxImageMegapixels = 64;
+  /// When set, every /v1 request needs `Authorization: Bearer <apiKey>`.
+  std::string apiKey;
+  /// Origins whose pages may call the API from a browser (CORS), e.g.
+  /// "https://app.example.com"; "*" allows any. Empty: same origin only.
+  std::vector<std::string> corsOrigins;
 
   static std::filesystem::path defaultWebDir();
 };
@@ -40,7 +45,7 @@ struct ConfigResult {
 /// Reads the configuration: each setting from its flag (`--port 9000` or
 /// `--port=9000`), else its environment variable (DEFORM_PORT), else the
 /// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
-/// --max-body-mb, --max-image-mpx, --help.
+/// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --help.
 /// @param args    the arguments after the program name
 /// @param getenv  environment lookup (returns null when unset)
 /// @throws ConfigError on an unknown flag, a missing or malformed value, or a

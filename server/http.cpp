@@ -109,7 +109,18 @@ void Router::add(std::string method, const std::string& pattern, Handler handler
 
 void Router::setFallback(Handler handler) { fallback_ = std::move(handler); }
 
+void Router::setMiddleware(Middleware middleware) { middleware_ = std::move(middleware); }
+
 Response Router::handle(Request request) const {
+  if (!middleware_) return route(std::move(request));
+  try {
+    return middleware_(request, [this](const Request& r) { return route(r); });
+  } catch (...) {
+    return errorResponse(std::current_exception());
+  }
+}
+
+Response Router::route(Request request) const {
   try {
     const std::vector<std::string> segments = splitPath(request.path);
     const std::string method = request.method == "HEAD" ? "GET" : request.method;

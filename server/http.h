@@ -77,6 +77,11 @@ class Router {
   /// Called for GET/HEAD requests that match no route (static files); it may
   /// throw proto::ApiError 404.
   void setFallback(Handler handler);
+  /// Wraps every request: the middleware gets the request and the routing
+  /// as `next`, and may answer by itself (authorization, CORS preflight) or
+  /// amend next's answer. Its exceptions become error responses too.
+  using Middleware = std::function<Response(const Request&, const Handler& next)>;
+  void setMiddleware(Middleware middleware);
 
   Response handle(Request request) const;
 
@@ -86,8 +91,11 @@ class Router {
     std::vector<std::string> segments;
     Handler handler;
   };
+  Response route(Request request) const;
+
   std::vector<Route> routes_;
   Handler fallback_;
+  Middleware middleware_;
 };
 
 struct HttpServerOptions {

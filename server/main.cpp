@@ -39,6 +39,8 @@ int main(int argc, char** argv) {
     appOptions.dataDir = config.dataDir;
     appOptions.webDir = config.webDir;
     appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
+    appOptions.apiKey = config.apiKey;
+    appOptions.corsOrigins = config.corsOrigins;
     App app(appOptions);
 
     HttpServerOptions httpOptions;
@@ -48,7 +50,8 @@ int main(int argc, char** argv) {
     httpOptions.maxBodyBytes = config.maxBodyMb << 20;
     HttpServer server(app.router(), httpOptions);
     server.start();
-    std::printf("deform-server listening on http://%s:%d/\n", config.host.c_str(), server.port());
+    std::printf("deform-server listening on http://%s:%d/%s\n", config.host.c_str(), server.port(),
+                config.apiKey.empty() ? "" : "#key=<the API key>");
     std::printf("sample shape: %s (GET /v1/shapes/%s)\n", app.sampleShapeId().c_str(),
                 app.sampleShapeId().c_str());
     std::fflush(stdout);

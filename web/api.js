@@ -23,9 +23,27 @@ async function errorFrom(response) {
   return new ApiError(response.status, 'http_' + response.status, `${response.status} ${response.statusText}`.trim());
 }
 
+// A server started with --api-key wants `Authorization: Bearer <key>` on
+// every /v1 request. The page takes the key from its address once
+// (http://host/#key=...), keeps it for the tab and drops it from the address.
+const KEY_ITEM = 'deform-api-key';
+{
+  const fromHash = new URLSearchParams(window.location.hash.slice(1)).get('key');
+  if (fromHash) {
+    sessionStorage.setItem(KEY_ITEM, fromHash);
+    window.history.replaceState(null, '', window.location.pathname + window.location.search);
+  }
+}
+
+/// The headers of an API request: `headers` plus the key, when there is one.
+function withKey(headers = {}) {
+  const key = sessionStorage.getItem(KEY_ITEM);
+  return key ? { ...headers, Authorization: `Bearer ${key}` } : headers;
+}
+
 /// Sends one request; resolves to {status, body} with the parsed JSON body, rejects with ApiError.
 export async function request(method, path, body) {
-  const init = { method, headers: { Accept: 'application/json' } };
+  const init = { method, headers: withKey({ Accept: 'application/json' }) };
   if (body !== undefined) {
     init.headers['Content-Type'] = 'application/json';
     init.body = JSON.stringify(body);
@@ -64,8 +82,8 @@ export async function createShapeFromImage(file, params) {
   try {
     response = await fetch(`/v1/shapes?${query}`, {
       method: 'POST',
-      headers: { 'Content-Type': file.type && file.type.startsWith('image/') ? file.type : 'image/png',
-                 Accept: 'application/json' },
+      headers: withKey({ 'Content-Type': file.type && file.type.startsWith('image/') ? file.type : 'image/png',
+                         Accept: 'application/json' }),
       body: file,
     });
   } catch (err) {
@@ -77,14 +95,15 @@ export async function createShapeFromImage(file, params) {
 
 /// The picture a cut-out was made from, decoded; resolves to an ImageBitmap.
 export async function shapeImage(id) {
-  const response = await fetch(`${shapePath(id)}/image`);
+  const response = await fetch(`${shapePath(id)}/image`, { headers: withKey() });
   if (!response.ok) throw await errorFrom(response);
   return createImageBitmap(await response.blob(), { premultiplyAlpha: 'none' });
 }
 
 /// Fetches handle j's weight heat map; resolves to a Blob (image/png).
 export async function weightsImage(id, j, width) {
-  const response = await fetch(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`);
+  const response = await fetch(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`,
+                               { headers: withKey() });
   if (!response.ok) throw await errorFrom(response);
   return response.blob();
 }

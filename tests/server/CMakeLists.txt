@@ -41,6 +41,7 @@ set(SERVER_HTTP_TEST_FILES
   http_methods_test.cpp
   http_persistence_test.cpp
   http_poses_test.cpp
+  http_security_test.cpp
   http_shapes_test.cpp
   http_skinning_errors_test.cpp
   http_skinning_test.cpp

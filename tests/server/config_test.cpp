@@ -75,3 +75,15 @@ TEST_CASE("--help lists every flag with its variable and default", "[config]") {
     CHECK(text.find(word) != std::string::npos);
   }
 }
+
+TEST_CASE("The API key and the CORS origins come from flags or the environment", "[config]") {
+  const ServerConfig fromEnv =
+      parse({}, {{"DEFORM_API_KEY", "0123456789abcdef-key"},
+                 {"DEFORM_CORS_ORIGINS", "https://a.example, https://b.example ,"}})
+          .config;
+  CHECK(fromEnv.apiKey == "0123456789abcdef-key");
+  CHECK(fromEnv.corsOrigins == std::vector<std::string>{"https://a.example", "https://b.example"});
+  CHECK(parse({"--cors-origins", "*"}).config.corsOrigins == std::vector<std::string>{"*"});
+  CHECK(parse({}).config.apiKey.empty());
+  CHECK_THROWS_AS(parse({"--api-key", "short"}), ConfigError);
+}

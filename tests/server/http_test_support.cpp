@@ -24,6 +24,8 @@ namespace {
 /// The schema a response must match, from its operation; "" for documents
 /// and bodies that are not JSON messages of the API.
 std::string responseSchema(const std::string& method, const std::string& path, int status) {
+  // CORS preflights are answered for every path, outside the operations.
+  if (method == "OPTIONS") return "";
   if (status >= 400) return "error";
   const bool shapes = path.rfind("/v1/shapes", 0) == 0;
   const auto ends = [&](const char* suffix) {
@@ -120,6 +122,8 @@ TestServer::TestServer(TestServerOptions options) {
   app.limits.maxImagePixels = options.maxImagePixels;
   app.limits.maxFrameVertices = options.maxFrameVertices;
   app.limits.maxDenseEntries = options.maxDenseEntries;
+  app.apiKey = options.apiKey;
+  app.corsOrigins = options.corsOrigins;
   app_ = std::make_unique<server::App>(app);
 
   server::HttpServerOptions http;

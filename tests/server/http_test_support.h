@@ -51,6 +51,9 @@ struct TestServerOptions {
   /// ApiLimits::maxFrameVertices and maxDenseEntries.
   std::int64_t maxFrameVertices = server::ApiLimits{}.maxFrameVertices;
   std::int64_t maxDenseEntries = server::ApiLimits{}.maxDenseEntries;
+  /// AppOptions::apiKey and corsOrigins.
+  std::string apiKey;
+  std::vector<std::string> corsOrigins;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor

@@ -988,3 +988,32 @@ test('the page fits a 360 px wide window', async () => {
   assert.ok(painted > 100, 'the shape is still drawn');
   await shot('09-narrow');
 });
+
+test('on a server with an API key the page takes the key from its address', async () => {
+  const key = 'page-test-key-0123456789abcdef';
+  const port = await freePort();
+  const url = `http://127.0.0.1:${port}`;
+  const keyed = spawn(serverBinary, ['--host', '127.0.0.1', '--port', String(port),
+                                     '--data-dir', path.join(tmp, 'keyed-data'), '--web-dir', webDir],
+                      { stdio: ['ignore', 'ignore', 'inherit'], env: { ...process.env, DEFORM_API_KEY: key } });
+  const tab = await context.newPage();
+  try {
+    await waitForServer(url, 15000);
+    // Without the key: the server's 401 message on the page, no shape.
+    await tab.goto(`${url}/`);
+    const alert = tab.locator('[role="alert"]');
+    await alert.waitFor({ state: 'visible' });
+    assert.match(await alert.textContent(), /API key/);
+    // With it: the sample, and the key no longer in the address.
+    await tab.goto(`${url}/?with-key#key=${key}`);  // a new address: the page loads again
+    await tab.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
+    assert.equal(new URL(tab.url()).hash, '');
+    assert.match(await tab.textContent('#shape'), /sample-bar/);
+    await tab.screenshot({ path: path.join(shotDir, '26-api-key.png') });
+  } finally {
+    await tab.close();
+    const exited = new Promise((resolve) => keyed.once('exit', resolve));
+    keyed.kill('SIGTERM');
+    await exited;
+  }
+});
