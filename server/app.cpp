@@ -449,6 +449,7 @@ Response App::setPins(const Request& request) {
   std::vector<int> pins = proto::locatedUnder(
       "/pins", [&] { return resolvePins(session->mesh(), session->report(), specs); });
   const auto deformer = proto::locatedUnder("/pins", [&] { return session->setPins(pins); });
+  store_->persist(*session);
   return json(200, proto::pinsResponse(session->mesh(), pins, deformer.get()));
 }
 
@@ -524,6 +525,7 @@ Response App::setHandles(const Request& request) {
   std::vector<Handle> handles = proto::locatedUnder(
       "/handles", [&] { return resolveHandles(session->mesh(), session->report(), specs); });
   const Session::HandlesChange change = session->setHandles(handles);
+  store_->persist(*session);
   if (change.skinning)
     return json(200, proto::handlesResponse(change.skinning->handles, change.skinning->report));
   if (!change.job.empty()) return accepted(change.job, handles);
@@ -566,6 +568,7 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
     throw proto::notFound("the shape " + session->id() +
                           " was deleted while its weights were computed");
   if (!session->finishWeights(generation, skinning)) throw superseded();
+  store_->persist(*session);
   return proto::handlesResponse(skinning->handles, skinning->report);
 }
 
@@ -681,6 +684,7 @@ Response App::storePose(const Request& request) {
                               "; delete one first",
                           "/name");
   const bool replaced = session->storePose(input.name, pose);
+  store_->persist(*session);
   Response response = json(replaced ? 200 : 201, proto::poseResponse(input.name, *pose));
   response.headers.emplace_back("Location", "/v1/shapes/" + session->id() + "/poses/" + input.name);
   return response;
@@ -704,6 +708,7 @@ Response App::deletePose(const Request& request) {
   const std::string name = request.pathParam("name");
   if (!session->removePose(name))
     throw proto::notFound("the shape has no pose named \"" + name + "\"");
+  store_->persist(*session);
   Response response;
   response.status = 204;
   return response;

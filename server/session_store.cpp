@@ -489,6 +489,8 @@ void SessionStore::save(Session& session) {
   session.savedVersion_ = state.version;
 }
 
+void SessionStore::persist(Session& session) { save(session); }
+
 void SessionStore::flush() {
   for (const auto& session : list()) {
     try {

@@ -258,8 +258,9 @@ struct SessionStoreOptions {
 
 /// The table of sessions, and their on-disk copies.
 ///
-/// Creating a session writes its file before returning. Pin changes and
-/// deforms only mark the session changed: a background thread writes changed
+/// Creating a session writes its file before returning, and so does persist()
+/// (which the server calls for pin and handle sets and stored poses). Deforms
+/// only mark the session changed: a background thread writes changed
 /// sessions about once per `flushInterval`, and the destructor writes the
 /// rest, so no request waits for the disk on the drag path. Files are written
 /// atomically (temporary file + rename).
@@ -307,6 +308,13 @@ class SessionStore {
 
   /// Writes every changed session now.
   void flush();
+
+  /// Writes this session now if it changed (atomically: temporary file,
+  /// fsync, rename), for changes that must be on disk before they are
+  /// answered: pin and handle sets, weights, stored poses. Deforms are left
+  /// to the flusher, off the drag path.
+  /// @throws std::runtime_error when the file cannot be written
+  void persist(Session& session);
 
  private:
   void load();

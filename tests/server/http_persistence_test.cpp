@@ -148,3 +148,26 @@ TEST_CASE("Weights that do not match their session file are recomputed at start-
   REQUIRE(weights.status == 200);
   CHECK(weights.json()["weights"][34] == Json::array({1.0, 0.0}));
 }
+
+TEST_CASE("Pin sets and stored poses are on disk before they are answered", "[http][persistence]") {
+  TempDir data;
+  TestServerOptions options;
+  options.dataDir = data.path();
+  options.flushInterval = std::chrono::hours(1);  // the flusher never runs in this test
+  TestServer server(options);
+  ApiClient client(server.port());
+  const std::string id = createShape(client, bar());
+  const auto file = data.path() / "shapes" / (id + ".json");
+  const auto stored = [&] { return Json::parse(server::readFile(file)); };
+
+  setPins(client, id, barEndPins());
+  CHECK(stored().at("pins").get<std::vector<int>>() == barEndPins());
+  REQUIRE(client.post(shapePath(id, "/poses"), {{"name", "kept"}}).status == 201);
+  CHECK(stored().at("poses").contains("kept"));
+  REQUIRE(client.del(shapePath(id, "/poses/kept")).status == 204);
+  CHECK(!stored().contains("poses"));
+  // A deform is written back later, off the drag path.
+  const Json before = stored().at("pose");
+  REQUIRE(client.post(shapePath(id, "/deform"), deformBody(barSwingTargets(), 5, 0)).status == 200);
+  CHECK(stored().at("pose") == before);
+}

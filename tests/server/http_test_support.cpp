@@ -122,6 +122,7 @@ TestServer::TestServer(TestServerOptions options) {
   app.limits.maxImagePixels = options.maxImagePixels;
   app.limits.maxFrameVertices = options.maxFrameVertices;
   app.limits.maxDenseEntries = options.maxDenseEntries;
+  app.flushInterval = options.flushInterval;
   app.apiKey = options.apiKey;
   app.corsOrigins = options.corsOrigins;
   app_ = std::make_unique<server::App>(app);

@@ -3,6 +3,7 @@
 /// and a client that records the traffic for the schema validator.
 
 #include <Eigen/Core>
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <future>
@@ -51,6 +52,8 @@ struct TestServerOptions {
   /// ApiLimits::maxFrameVertices and maxDenseEntries.
   std::int64_t maxFrameVertices = server::ApiLimits{}.maxFrameVertices;
   std::int64_t maxDenseEntries = server::ApiLimits{}.maxDenseEntries;
+  /// AppOptions::flushInterval (how often the store writes deforms back).
+  std::chrono::milliseconds flushInterval{1000};
   /// AppOptions::apiKey and corsOrigins.
   std::string apiKey;
   std::vector<std::string> corsOrigins;
