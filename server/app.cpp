@@ -271,6 +271,7 @@ App::App(AppOptions options)
     router_.add(method, pattern, [this, member](const Request& r) { return (this->*member)(r); });
   };
   route("GET", "/healthz", &App::health);
+  route("GET", "/metrics", &App::metrics);
   route("GET", "/v1/openapi.json", &App::openApi);
   route("GET", "/v1/schemas/{name}", &App::schema);
   route("POST", "/v1/shapes", &App::createShape);
@@ -328,7 +329,8 @@ Response App::guard(const Request& request, const Handler& next) const {
                         {"Access-Control-Max-Age", "600"}};
     return withCors(std::move(response));
   }
-  if (!options_.apiKey.empty() && request.path.rfind("/v1/", 0) == 0) {
+  if (!options_.apiKey.empty() &&
+      (request.path.rfind("/v1/", 0) == 0 || request.path == "/metrics")) {
     const std::string expected = "Bearer " + options_.apiKey;
     const std::string given = request.header("Authorization");
     // Compared in time independent of where they differ.
@@ -345,7 +347,25 @@ Response App::guard(const Request& request, const Handler& next) const {
       return withCors(std::move(response));
     }
   }
-  return withCors(next(request));
+  const Clock::time_point start = Clock::now();
+  Response response = next(request);
+  metrics_.observeRequest(response.route, request.method, response.status,
+                          millisecondsSince(start) / 1000);
+  return withCors(std::move(response));
+}
+
+Response App::metrics(const Request&) const {
+  Metrics::Gauges gauges;
+  gauges.sessions = store_->size();
+  gauges.residentBytes = residentBytes();
+  const JobRegistry::Load load = jobs_->load();
+  gauges.jobsQueued = load.queued;
+  gauges.jobsRunning = load.running;
+  gauges.jobsSubmitted = jobs_->submitted();
+  Response response;
+  response.contentType = "text/plain; version=0.0.4; charset=utf-8";
+  response.body = metrics_.render(gauges);
+  return response;
 }
 
 void App::resumeWeights() {
@@ -449,6 +469,7 @@ Response App::setPins(const Request& request) {
   std::vector<int> pins = proto::locatedUnder(
       "/pins", [&] { return resolvePins(session->mesh(), session->report(), specs); });
   const auto deformer = proto::locatedUnder("/pins", [&] { return session->setPins(pins); });
+  if (deformer) metrics_.observePrecompute("arap", deformer->precomputeMs() / 1000);
   store_->persist(*session);
   return json(200, proto::pinsResponse(session->mesh(), pins, deformer.get()));
 }
@@ -481,6 +502,8 @@ Response App::deform(const Request& request) {
           },
           input.targets);
     });
+    if (result.precomputeMs > 0)
+      metrics_.observePrecompute(input.method, result.precomputeMs / 1000);
     const double totalMs = millisecondsSince(start);
     if (acceptsOctetStream(request))
       return octetStream(proto::encodeVertices(result.vertices, dtype),
@@ -568,6 +591,7 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
     throw proto::notFound("the shape " + session->id() +
                           " was deleted while its weights were computed");
   if (!session->finishWeights(generation, skinning)) throw superseded();
+  metrics_.observePrecompute("weights", skinning->report.milliseconds / 1000);
   store_->persist(*session);
   return proto::handlesResponse(skinning->handles, skinning->report);
 }
@@ -779,6 +803,7 @@ Response App::interpolate(const Request& request) const {
           from, to, options,
           [&] { return std::make_shared<const ArapInterpolator>(mesh, from, to, options); }, built);
       precomputeMs = built ? millisecondsSince(precomputeStart) : 0.0;
+      if (built) metrics_.observePrecompute("interpolation", precomputeMs / 1000);
       framesStart = Clock::now();
       for (double t : input.t) frames.push_back(interpolator->frame(t));
     } else {

@@ -13,6 +13,7 @@
 #include "proto/pose_codec.h"
 #include "server/http.h"
 #include "server/jobs.h"
+#include "server/metrics.h"
 #include "server/session_store.h"
 #include "server/static_files.h"
 
@@ -107,6 +108,7 @@ class App {
   Response deletePose(const Request& request);
   Response interpolate(const Request& request) const;
   Response warp(const Request& request) const;
+  Response metrics(const Request& request) const;
   Response render(const Request& request) const;
   Response renderCurrent(const Request& request) const;
 
@@ -143,6 +145,8 @@ class App {
   // After store_, so that it goes first: running jobs use the store.
   std::unique_ptr<JobRegistry> jobs_;
   StaticFiles web_;
+  /// Request and precomputation timings for GET /metrics.
+  mutable Metrics metrics_;
   Router router_;
   std::string sampleId_;
 };

@@ -104,7 +104,7 @@ bool matchRoute(const std::vector<std::string>& pattern, const std::vector<std::
 }  // namespace
 
 void Router::add(std::string method, const std::string& pattern, Handler handler) {
-  routes_.push_back({std::move(method), splitPath(pattern), std::move(handler)});
+  routes_.push_back({std::move(method), splitPath(pattern), std::move(handler), pattern});
 }
 
 void Router::setFallback(Handler handler) { fallback_ = std::move(handler); }
@@ -130,7 +130,9 @@ Response Router::route(Request request) const {
       if (!matchRoute(route.segments, segments, params)) continue;
       if (route.method == method) {
         request.pathParams = std::move(params);
-        return route.handler(request);
+        Response response = route.handler(request);
+        response.route = route.pattern;
+        return response;
       }
       if (allowed.find(route.method) == std::string::npos)
         allowed += (allowed.empty() ? "" : ", ") + route.method;
@@ -142,11 +144,26 @@ Response Router::route(Request request) const {
       response.headers.emplace_back("Allow", allowed);
       return response;
     }
-    if (fallback_ && method == "GET") return fallback_(request);
+    if (fallback_ && method == "GET") {
+      Response response = fallback_(request);
+      response.route = "static";
+      return response;
+    }
     throw proto::notFound("no such path: " + request.path);
   } catch (...) {
-    return errorResponse(std::current_exception());
+    Response response = errorResponse(std::current_exception());
+    response.route = matchedPattern(request);
+    return response;
   }
+}
+
+std::string Router::matchedPattern(const Request& request) const {
+  const std::vector<std::string> segments = splitPath(request.path);
+  for (const Route& route : routes_) {
+    std::map<std::string, std::string> params;
+    if (matchRoute(route.segments, segments, params)) return route.pattern;
+  }
+  return request.method == "GET" || request.method == "HEAD" ? "static" : "unmatched";
 }
 
 // -------------------------------------------------------------- HttpServer

@@ -53,6 +53,10 @@ struct Response {
   std::string body;
   /// Extra headers (Location, X-...).
   std::vector<std::pair<std::string, std::string>> headers;
+  /// Set by the Router: the pattern of the route that answered
+  /// ("/v1/shapes/{id}"), "static" for the fallback, "unmatched" otherwise;
+  /// for metrics, not sent.
+  std::string route;
 };
 
 /// A JSON response with `body` already serialized.
@@ -90,8 +94,11 @@ class Router {
     std::string method;
     std::vector<std::string> segments;
     Handler handler;
+    std::string pattern;
   };
   Response route(Request request) const;
+  /// The pattern of the first route matching the path (any method).
+  std::string matchedPattern(const Request& request) const;
 
   std::vector<Route> routes_;
   Handler fallback_;

@@ -83,6 +83,16 @@ void JobRegistry::workerLoop() {
   }
 }
 
+JobRegistry::Load JobRegistry::load() const {
+  std::lock_guard lock(mutex_);
+  Load load;
+  load.queued = queue_.size();
+  std::size_t unfinished = 0;
+  for (const auto& entry : jobs_) unfinished += entry.second->status == proto::JobStatus::Running;
+  load.running = unfinished - std::min(unfinished, load.queued);
+  return load;
+}
+
 void JobRegistry::finish(const std::shared_ptr<Job>& job) {
   // Progress only grows: reports may come from several threads of the work.
   const Progress progress = [job](double fraction) {

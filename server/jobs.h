@@ -65,6 +65,11 @@ class JobRegistry {
 
   /// Jobs submitted since construction.
   std::uint64_t submitted() const;
+  /// Jobs waiting for a worker, and jobs being worked on. O(jobs kept).
+  struct Load {
+    std::size_t queued = 0, running = 0;
+  };
+  Load load() const;
 
  private:
   struct Job;

@@ -39,6 +39,7 @@ set(SERVER_HTTP_TEST_FILES
   http_errors_test.cpp
   http_jobs_test.cpp
   http_methods_test.cpp
+  http_metrics_test.cpp
   http_persistence_test.cpp
   http_poses_test.cpp
   http_security_test.cpp
