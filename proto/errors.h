@@ -23,6 +23,7 @@
 ///   weights_pending         409  lbs deform or weights while the weights are computed
 ///   superseded              409  (a job's error) a newer handle set replaced the job's
 ///   too_many_poses          409  a shape stores the most poses it may
+///   too_many_jobs           429  the background job queue is full (Retry-After)
 ///   payload_too_large       413  body or mesh over the configured limits
 ///   unsupported_media_type  415  Content-Type the endpoint does not take
 ///   invalid_geometry        422  valid JSON that is geometrically unusable

@@ -421,6 +421,14 @@ Response App::createShape(const Request& request) {
                           input.source == proto::MeshSource::Json  ? "/mesh/vertices"
                           : input.source == proto::MeshSource::Obj ? "/obj"
                                                                    : "/off");
+  if (input.mesh.triangleCount() > options_.limits.maxTriangles)
+    throw proto::ApiError(413, "payload_too_large",
+                          "the mesh has " + std::to_string(input.mesh.triangleCount()) +
+                              " triangles; at most " +
+                              std::to_string(options_.limits.maxTriangles) + " are accepted",
+                          input.source == proto::MeshSource::Json  ? "/mesh/triangles"
+                          : input.source == proto::MeshSource::Obj ? "/obj"
+                                                                   : "/off");
   MeshReport report;
   try {
     report = validateMesh(input.mesh);
@@ -547,6 +555,21 @@ Response App::setHandles(const Request& request) {
   const std::vector<HandleSpec> specs = proto::parseHandlesRequest(jsonBody(request));
   std::vector<Handle> handles = proto::locatedUnder(
       "/handles", [&] { return resolveHandles(session->mesh(), session->report(), specs); });
+  // A set that will need a job is refused while the job queue is full,
+  // before it replaces the session's handles.
+  const std::int64_t jobWork =
+      std::int64_t{session->mesh().vertexCount()} * static_cast<std::int64_t>(handles.size());
+  if (!handles.empty() && jobWork > options_.backgroundWeightsWork) {
+    const JobRegistry::Load load = jobs_->load();
+    if (load.queued + load.running >= static_cast<std::size_t>(options_.limits.maxJobs)) {
+      Response busy = errorResponse(std::make_exception_ptr(proto::ApiError(
+          429, "too_many_jobs",
+          std::to_string(load.queued + load.running) +
+              " weight computations are queued or running, the server's limit; retry later")));
+      busy.headers.emplace_back("Retry-After", "5");
+      return busy;
+    }
+  }
   const Session::HandlesChange change = session->setHandles(handles);
   store_->persist(*session);
   if (change.skinning)

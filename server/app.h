@@ -25,6 +25,11 @@ struct ApiLimits {
   int maxVertices = 2'000'000;
   /// Most pins in one pin set.
   int maxPins = 100'000;
+  /// Largest mesh accepted, in triangles.
+  int maxTriangles = 4'000'000;
+  /// Most background jobs queued or running at once; a handle set that
+  /// would need one more is answered 429 with Retry-After.
+  int maxJobs = 32;
   /// Largest uploaded picture, in pixels (at most deform::kMaxImagePixels).
   long long maxImagePixels = 64'000'000;
   /// Range of interpolation times and most frames per request.

@@ -180,3 +180,25 @@ TEST_CASE("An unknown job is a 404", "[http][jobs][errors]") {
     CHECK(reply.errorCode() == "not_found");
   }
 }
+
+TEST_CASE("A full job queue answers 429 with Retry-After and leaves the handles as they were",
+          "[http][jobs][errors]") {
+  TestServerOptions options = backgroundOnly();
+  options.maxJobs = 2;
+  TestServer server(options);
+  JobGate gate(server.app());  // one job running
+  ApiClient client(server.port());
+  const std::string first = createShape(client, bar()), second = createShape(client, bar());
+  const std::string queued =
+      jobOf(client.put(shapePath(first, "/handles"), pointHandlesBody({kLeftMiddle})));
+  const Reply full = client.put(shapePath(second, "/handles"), pointHandlesBody({kRightMiddle}));
+  expectError(full, 429, "too_many_jobs", "<none>");
+  CHECK(full.header("Retry-After") == "5");
+  CHECK(!client.get(shapePath(second)).json().contains("handles"));
+  gate.open();
+  CHECK(waitForJob(client, queued)["status"] == "done");
+  // Room again.
+  const std::string later =
+      jobOf(client.put(shapePath(second, "/handles"), pointHandlesBody({kRightMiddle})));
+  CHECK(waitForJob(client, later)["status"] == "done");
+}

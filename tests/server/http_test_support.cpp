@@ -123,6 +123,7 @@ TestServer::TestServer(TestServerOptions options) {
   app.limits.maxFrameVertices = options.maxFrameVertices;
   app.limits.maxDenseEntries = options.maxDenseEntries;
   app.flushInterval = options.flushInterval;
+  app.limits.maxJobs = options.maxJobs;
   app.apiKey = options.apiKey;
   app.corsOrigins = options.corsOrigins;
   app_ = std::make_unique<server::App>(app);

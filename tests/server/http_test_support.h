@@ -52,6 +52,8 @@ struct TestServerOptions {
   /// ApiLimits::maxFrameVertices and maxDenseEntries.
   std::int64_t maxFrameVertices = server::ApiLimits{}.maxFrameVertices;
   std::int64_t maxDenseEntries = server::ApiLimits{}.maxDenseEntries;
+  /// ApiLimits::maxJobs.
+  int maxJobs = server::ApiLimits{}.maxJobs;
   /// AppOptions::flushInterval (how often the store writes deforms back).
   std::chrono::milliseconds flushInterval{1000};
   /// AppOptions::apiKey and corsOrigins.
