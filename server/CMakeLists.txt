@@ -5,6 +5,7 @@ add_library(deform_server_lib STATIC
   config.cpp
   http.cpp
   jobs.cpp
+  logging.cpp
   metrics.cpp
   pin_methods.cpp
   session_file.cpp

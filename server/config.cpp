@@ -27,6 +27,7 @@ const Setting kSettings[] = {
      "require Authorization: Bearer KEY on /v1 (prefer the variable)"},
     {"--cors-origins", "DEFORM_CORS_ORIGINS", "LIST",
      "origins allowed to call from browsers, comma-separated, or *"},
+    {"--log-format", "DEFORM_LOG_FORMAT", "FORMAT", "text, or json for one JSON object per line"},
 };
 
 long long parseInteger(const std::string& text, const std::string& name, long long low,
@@ -64,6 +65,10 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
   } else if (flag == "--api-key") {
     if (value.size() < 16) throw ConfigError(name + ": an API key needs at least 16 characters");
     config.apiKey = value;
+  } else if (flag == "--log-format") {
+    if (value != "text" && value != "json")
+      throw ConfigError(name + ": \"" + value + "\" is not text or json");
+    config.jsonLogs = value == "json";
   } else if (flag == "--cors-origins") {
     config.corsOrigins.clear();
     std::size_t begin = 0;
@@ -86,6 +91,7 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--web-dir") return defaults.webDir.string();
   if (flag == "--max-image-mpx") return std::to_string(defaults.maxImageMegapixels);
   if (flag == "--api-key") return "none";
+  if (flag == "--log-format") return defaults.jsonLogs ? "json" : "text";
   if (flag == "--cors-origins") return "none";
   return std::to_string(defaults.maxBodyMb);
 }

@@ -26,6 +26,8 @@ struct ServerConfig {
   /// Origins whose pages may call the API from a browser (CORS), e.g.
   /// "https://app.example.com"; "*" allows any. Empty: same origin only.
   std::vector<std::string> corsOrigins;
+  /// Log lines as text (default) or as JSON objects.
+  bool jsonLogs = false;
 
   static std::filesystem::path defaultWebDir();
 };
@@ -45,7 +47,7 @@ struct ConfigResult {
 /// Reads the configuration: each setting from its flag (`--port 9000` or
 /// `--port=9000`), else its environment variable (DEFORM_PORT), else the
 /// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
-/// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --help.
+/// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --log-format, --help.
 /// @param args    the arguments after the program name
 /// @param getenv  environment lookup (returns null when unset)
 /// @throws ConfigError on an unknown flag, a missing or malformed value, or a

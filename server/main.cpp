@@ -9,6 +9,7 @@
 #include "server/app.h"
 #include "server/config.h"
 #include "server/http.h"
+#include "server/logging.h"
 
 int main(int argc, char** argv) {
   using namespace deform::server;
@@ -25,6 +26,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   const ServerConfig& config = parsed.config;
+  configureLogging(config.jsonLogs ? LogFormat::Json : LogFormat::Text);
 
   // Blocked in every thread (the workers inherit the mask); main takes them
   // with sigwait and shuts down in order.

@@ -22,6 +22,7 @@ set(SERVER_UNIT_TEST_FILES
   codec_test.cpp
   config_test.cpp
   jobs_test.cpp
+  logging_test.cpp
   router_test.cpp
   session_store_test.cpp
   skinning_codec_test.cpp

@@ -87,3 +87,10 @@ TEST_CASE("The API key and the CORS origins come from flags or the environment",
   CHECK(parse({}).config.apiKey.empty());
   CHECK_THROWS_AS(parse({"--api-key", "short"}), ConfigError);
 }
+
+TEST_CASE("Logs are text unless JSON lines are asked for", "[config]") {
+  CHECK_FALSE(parse({}).config.jsonLogs);
+  CHECK(parse({"--log-format", "json"}).config.jsonLogs);
+  CHECK(parse({}, {{"DEFORM_LOG_FORMAT", "json"}}).config.jsonLogs);
+  CHECK_THROWS_AS(parse({"--log-format", "xml"}), ConfigError);
+}
