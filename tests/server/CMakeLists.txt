@@ -35,6 +35,7 @@ deform_add_test_groups(server_unit_tests "server: " FILES ${SERVER_UNIT_TEST_FIL
 
 set(SERVER_HTTP_TEST_FILES
   http_concurrency_test.cpp
+  http_crash_test.cpp
   http_cutout_test.cpp
   http_deform_test.cpp
   http_errors_test.cpp
@@ -54,7 +55,9 @@ target_link_libraries(server_http_tests PRIVATE
   deform_server_lib deform_image PkgConfig::HTTPLIB Threads::Threads Catch2::Catch2WithMain
   deform_warnings)
 target_compile_definitions(server_http_tests PRIVATE
-  DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+  DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  DEFORM_SERVER_BINARY="$<TARGET_FILE:deform-server>")
+add_dependencies(server_http_tests deform-server)
 
 # The HTTP tests record what they send and receive for the schema validator
 # (tests/schema, fixture "responses"); the folder is emptied first.
