@@ -15,7 +15,8 @@
 ///   malformed_json          400  the body is not JSON
 ///   invalid_field           400  a field is missing, of the wrong type or out of range
 ///   unauthorized            401  the server needs an API key and none or a wrong one came
-///   forbidden               403  a browser origin the server does not allow (CORS)
+///   forbidden               403  a browser origin the server does not allow (CORS), or
+///                                listing shapes on a server that does not list them
 ///   not_found               404  unknown session id or path
 ///   method_not_allowed      405  known path, wrong method
 ///   pins_not_set            409  deform before pins are set
@@ -31,6 +32,8 @@
 ///                                image, truncated, empty, nothing opaque)
 ///   numerical_failure       422  a solver failed on input that passed validation
 ///   internal                500  anything unforeseen (a bug, out of memory)
+///   overloaded              503  the HTTP work queue is full, or the request
+///                                waited in it too long (Retry-After)
 
 #include <exception>
 #include <nlohmann/json.hpp>

@@ -1,5 +1,7 @@
 #include "server/app.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -263,8 +265,7 @@ std::optional<PictureUpload> pictureUpload(const Request& request,
 
 App::App(AppOptions options)
     : options_(std::move(options)),
-      store_(std::make_unique<SessionStore>(
-          SessionStoreOptions{options_.dataDir, options_.flushInterval})),
+      store_(std::make_unique<SessionStore>(storeOptions())),
       jobs_(std::make_unique<JobRegistry>(options_.jobs)),
       web_(options_.webDir) {
   const auto route = [this](const char* method, const char* pattern, auto member) {
@@ -276,6 +277,7 @@ App::App(AppOptions options)
   route("GET", "/v1/schemas/{name}", &App::schema);
   route("POST", "/v1/shapes", &App::createShape);
   route("GET", "/v1/shapes", &App::listShapes);
+  route("GET", "/v1/sample", &App::sampleShape);
   route("GET", "/v1/shapes/{id}", &App::getShape);
   route("DELETE", "/v1/shapes/{id}", &App::deleteShape);
   route("PUT", "/v1/shapes/{id}/pins", &App::setPins);
@@ -351,6 +353,8 @@ Response App::guard(const Request& request, const Handler& next) const {
   Response response = next(request);
   metrics_.observeRequest(response.route, request.method, response.status,
                           millisecondsSince(start) / 1000);
+  // What a request builds is dropped from others once memory is over budget.
+  if (request.method != "GET" && request.method != "HEAD") store_->trimToBudget();
   return withCors(std::move(response));
 }
 
@@ -362,19 +366,46 @@ Response App::metrics(const Request&) const {
   gauges.jobsQueued = load.queued;
   gauges.jobsRunning = load.running;
   gauges.jobsSubmitted = jobs_->submitted();
+  gauges.evictions = store_->evictions();
+  gauges.expirations = store_->expirations();
+  if (httpStats_) {
+    gauges.httpQueued = httpStats_->queued;
+    gauges.httpRejected = httpStats_->rejected;
+  }
   Response response;
   response.contentType = "text/plain; version=0.0.4; charset=utf-8";
   response.body = metrics_.render(gauges);
   return response;
 }
 
+SessionStoreOptions App::storeOptions() {
+  SessionStoreOptions store;
+  store.dataDir = options_.dataDir;
+  store.flushInterval = options_.flushInterval;
+  store.memoryBudgetBytes = options_.memoryBudgetBytes;
+  store.idleExpiry = options_.idleExpiry;
+  return store;
+}
+
 void App::resumeWeights() {
-  for (const auto& session : store_->list()) {
-    Session::State state = session->state();
-    if (state.handles.empty() || state.skinning || !state.weightsJob.empty()) continue;
+  for (const auto& session : store_->list()) resumeWeights(session);
+}
+
+std::shared_ptr<const Skinning> App::weightsOf(Session& session) const {
+  resumeWeights(session.shared_from_this());
+  return session.skinning();
+}
+
+void App::resumeWeights(const std::shared_ptr<Session>& session) const {
+  Session::State state = session->state();
+  if (state.handles.empty() || state.skinning || !state.weightsJob.empty()) return;
+  try {
     session->setWeightsJob(
         state.handlesGeneration,
         startWeightsJob(session, std::move(state.handles), state.handlesGeneration));
+  } catch (const std::exception& e) {
+    // The queue is full: the next change of handles, or restart, tries again.
+    spdlog::warn("session {}: cannot restart its weights: {}", session->id(), e.what());
   }
 }
 
@@ -382,13 +413,16 @@ void App::ensureSample() {
   for (const auto& session : store_->list())
     if (session->name() == kSampleShapeName) {
       sampleId_ = session->id();
+      session->setKeep(true);
       return;
     }
   // A 400×100 bar in pixel units with 10-pixel cells, placed to show in an
   // 800×600 view (y down).
   Mesh2 bar = makeGrid(41, 11, 200, 250, 600, 350);
   MeshReport report = validateMesh(bar);
-  sampleId_ = store_->create(kSampleShapeName, std::move(bar), std::move(report))->id();
+  const auto sample = store_->create(kSampleShapeName, std::move(bar), std::move(report));
+  sample->setKeep(true);
+  sampleId_ = sample->id();
 }
 
 Response App::health(const Request&) const {
@@ -442,10 +476,21 @@ Response App::createShape(const Request& request) {
 }
 
 Response App::listShapes(const Request&) const {
+  if (!options_.listShapes)
+    throw proto::ApiError(403, "forbidden",
+                          "this server does not list shapes: their ids are their only key "
+                          "(start it with an API key, or --list-shapes on)");
   std::vector<proto::Json> summaries;
   for (const auto& session : store_->list())
     summaries.push_back(proto::shapeSummary(infoOf(*session)));
   return json(200, proto::shapeListResponse(std::move(summaries)));
+}
+
+Response App::sampleShape(const Request&) const {
+  const auto session = sampleId_.empty() ? nullptr : store_->find(sampleId_);
+  if (!session) throw proto::notFound("this server has no sample shape");
+  const Session::State state = session->state();
+  return json(200, proto::shapeResponse(infoOf(*session), state.pins, *state.pose));
 }
 
 Response App::getShape(const Request& request) const {
@@ -533,7 +578,7 @@ Response App::deformLbs(const Request& request, Session& session,
                         const std::vector<proto::TransformSpec>& transforms,
                         Clock::time_point start) {
   const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
-  const auto skinning = session.skinning();
+  const auto skinning = weightsOf(session);
   const std::vector<Affine2> affine = proto::handleTransforms(transforms, skinning->handles);
   const Clock::time_point blendStart = Clock::now();
   const auto pose = std::make_shared<const Eigen::MatrixX2d>(
@@ -588,14 +633,14 @@ Response App::setHandles(const Request& request) {
 
 proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
                                 std::vector<Handle> handles, std::uint64_t generation,
-                                const JobRegistry::Progress& progress) {
+                                const JobRegistry::Progress& progress) const {
   const auto superseded = [] {
     return proto::ApiError(409, "superseded",
                            "a newer handle set replaced this one before its weights were ready");
   };
   // A queued job whose handle set was replaced has nothing left to do.
   if (!session->handlesCurrent(generation)) throw superseded();
-  const auto deleted = [&] { return store_->find(session->id()) != session; };
+  const auto deleted = [&] { return !store_->holds(session); };
   // Stop early once the result could no longer be used.
   const auto cancelled = [&] { return !session->handlesCurrent(generation) || deleted(); };
   std::shared_ptr<const Skinning> skinning;
@@ -620,11 +665,11 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
 }
 
 std::string App::startWeightsJob(const std::shared_ptr<Session>& session,
-                                 std::vector<Handle> handles, std::uint64_t generation) {
+                                 std::vector<Handle> handles, std::uint64_t generation) const {
   return jobs_->submit([this, session, handles = std::move(handles),
                         generation](const JobRegistry::Progress& progress) {
     return computeWeights(session, handles, generation, progress);
-  });
+  }, session->id());
 }
 
 Response App::getJob(const Request& request) const {
@@ -640,7 +685,7 @@ Response App::getJob(const Request& request) const {
 Response App::getWeights(const Request& request) const {
   const auto session = store_->get(request.pathParam("id"));
   const proto::Dtype dtype = proto::parseDtype(request.queryParam("dtype"));
-  const auto skinning = session->skinning();
+  const auto skinning = weightsOf(*session);
   if (!acceptsOctetStream(request)) return json(200, proto::weightsResponse(skinning->weights));
   return octetStream(proto::encodeMatrix(skinning->weights, dtype),
                      {{"X-Vertex-Count", std::to_string(skinning->weights.rows())},
@@ -653,7 +698,7 @@ Response App::weightsImage(const Request& request) const {
   const std::size_t j = handleIndexOf(request.pathParam("j"));
   HeatmapOptions options = proto::parseHeatmapOptions(
       request.queryParam("width"), request.queryParam("wireframe"), request.queryParam("y_up"));
-  const auto skinning = session->skinning();
+  const auto skinning = weightsOf(*session);
   if (j >= skinning->handles.size())
     throw proto::notFound("no handle " + std::to_string(j) + "; the shape has " +
                           std::to_string(skinning->handles.size()));
@@ -937,7 +982,7 @@ Response App::renderCurrent(const Request& request) const {
       *session, proto::parseRenderRequest(proto::parametersObject(request.query, kRenderTextKeys)));
 }
 
-Response App::renderPng(const Session& session, const proto::RenderRequest& input) const {
+Response App::renderPng(Session& session, const proto::RenderRequest& input) const {
   const Clock::time_point start = Clock::now();
   const Session::State state = session.state();
   const Mesh2& mesh = session.mesh();
@@ -964,7 +1009,7 @@ Response App::renderPng(const Session& session, const proto::RenderRequest& inpu
   std::shared_ptr<const Skinning> skinning;
   Eigen::VectorXd values;
   if (input.heatmap) {
-    skinning = session.skinning();
+    skinning = weightsOf(session);
     const auto j = static_cast<std::size_t>(*input.heatmap);
     if (j >= skinning->handles.size())
       throw proto::invalidGeometry("/heatmap", "no handle " + std::to_string(j) +

@@ -72,6 +72,15 @@ struct AppOptions {
   std::string apiKey;
   /// Browser origins allowed to call the API (CORS); "*" allows any.
   std::vector<std::string> corsOrigins;
+  /// Whether GET /v1/shapes lists every session (403 forbidden otherwise):
+  /// ids are the only secret of a session on a server without an API key.
+  bool listShapes = true;
+  /// Resident memory above which the least recently used sessions'
+  /// precomputations are dropped (SessionStore::trimToBudget); 0: none.
+  std::size_t memoryBudgetBytes = 0;
+  /// Sessions unused for this long are deleted; 0: never. The sample shape
+  /// is kept.
+  std::chrono::seconds idleExpiry{0};
 };
 
 /// Name of the sample shape created at start-up.
@@ -91,6 +100,8 @@ class App {
   JobRegistry& jobs() { return *jobs_; }
   /// Id of the "sample-bar" session ("" when none was created or found).
   const std::string& sampleShapeId() const { return sampleId_; }
+  /// The HTTP server's queue counters, reported by /metrics (none by default).
+  void setHttpQueueStats(const HttpQueueStats* stats) { httpStats_ = stats; }
 
  private:
   Response health(const Request& request) const;
@@ -98,6 +109,7 @@ class App {
   Response schema(const Request& request) const;
   Response createShape(const Request& request);
   Response listShapes(const Request& request) const;
+  Response sampleShape(const Request& request) const;
   Response getShape(const Request& request) const;
   Response deleteShape(const Request& request);
   Response setPins(const Request& request);
@@ -122,7 +134,7 @@ class App {
   /// @param bytes   the picture as uploaded
   /// @param params  the mesher's parameters (proto::parseCutoutParameters)
   Response createCutout(const std::string& bytes, const proto::Json& params);
-  Response renderPng(const Session& session, const proto::RenderRequest& input) const;
+  Response renderPng(Session& session, const proto::RenderRequest& input) const;
 
   Response deformLbs(const Request& request, Session& session,
                      const std::vector<proto::TransformSpec>& transforms,
@@ -133,17 +145,26 @@ class App {
   /// @throws proto::ApiError 404 not_found (the shape was deleted meanwhile),
   ///         409 superseded (a newer handle set replaced it); NumericalFailure
   proto::Json computeWeights(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
-                             std::uint64_t generation, const JobRegistry::Progress& progress);
+                             std::uint64_t generation,
+                             const JobRegistry::Progress& progress) const;
   /// Starts a job computing the weights of handle set `generation`; returns its id.
   std::string startWeightsJob(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
-                              std::uint64_t generation);
+                              std::uint64_t generation) const;
 
   /// Authorization and CORS around every route.
   Response guard(const Request& request, const Handler& next) const;
 
+  SessionStoreOptions storeOptions();
   void ensureSample();
   /// Starts jobs for restored handles whose weights were not stored.
   void resumeWeights();
+  /// Starts the job for handles without weights and without a job here (the
+  /// weights were not stored, or another server sharing the store was
+  /// computing them when this one read the session).
+  void resumeWeights(const std::shared_ptr<Session>& session) const;
+  /// The session's weights (Session::skinning), restarting their job first
+  /// when no one here is computing them.
+  std::shared_ptr<const Skinning> weightsOf(Session& session) const;
 
   AppOptions options_;
   std::unique_ptr<SessionStore> store_;
@@ -154,6 +175,7 @@ class App {
   mutable Metrics metrics_;
   Router router_;
   std::string sampleId_;
+  const HttpQueueStats* httpStats_ = nullptr;
 };
 
 }  // namespace deform::server

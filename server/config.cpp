@@ -28,6 +28,20 @@ const Setting kSettings[] = {
     {"--cors-origins", "DEFORM_CORS_ORIGINS", "LIST",
      "origins allowed to call from browsers, comma-separated, or *"},
     {"--log-format", "DEFORM_LOG_FORMAT", "FORMAT", "text, or json for one JSON object per line"},
+    {"--max-queue", "DEFORM_MAX_QUEUE", "N",
+     "connections that may wait for a worker; more are answered 503"},
+    {"--queue-wait", "DEFORM_QUEUE_WAIT", "SECONDS",
+     "a connection that waited longer for a worker is answered 503"},
+    {"--io-timeout", "DEFORM_IO_TIMEOUT", "SECONDS",
+     "disconnect a client that sends or reads nothing for this long"},
+    {"--memory-budget-mb", "DEFORM_MEMORY_BUDGET_MB", "MIB",
+     "resident memory above which the least recently used sessions' factorizations are "
+     "dropped (0: none)"},
+    {"--idle-expiry", "DEFORM_IDLE_EXPIRY", "SECONDS",
+     "delete sessions unused for this long, files and all (0: never)"},
+    {"--list-shapes", "DEFORM_LIST_SHAPES", "WHEN",
+     "GET /v1/shapes lists every session: on, off, or auto (with an API key, or on a loopback "
+     "host)"},
 };
 
 long long parseInteger(const std::string& text, const std::string& name, long long low,
@@ -69,6 +83,25 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
     if (value != "text" && value != "json")
       throw ConfigError(name + ": \"" + value + "\" is not text or json");
     config.jsonLogs = value == "json";
+  } else if (flag == "--max-queue") {
+    config.maxQueue = static_cast<std::size_t>(parseInteger(value, name, 1, 1'000'000));
+  } else if (flag == "--queue-wait") {
+    config.queueWaitSeconds = static_cast<int>(parseInteger(value, name, 1, 3600));
+  } else if (flag == "--io-timeout") {
+    config.ioTimeoutSeconds = static_cast<int>(parseInteger(value, name, 1, 3600));
+  } else if (flag == "--memory-budget-mb") {
+    config.memoryBudgetMb = static_cast<std::size_t>(parseInteger(value, name, 0, 1 << 24));
+  } else if (flag == "--idle-expiry") {
+    config.idleExpirySeconds = parseInteger(value, name, 0, 10ll * 365 * 24 * 3600);
+  } else if (flag == "--list-shapes") {
+    if (value == "auto")
+      config.listShapes = ListShapes::Auto;
+    else if (value == "on")
+      config.listShapes = ListShapes::On;
+    else if (value == "off")
+      config.listShapes = ListShapes::Off;
+    else
+      throw ConfigError(name + ": \"" + value + "\" is not auto, on or off");
   } else if (flag == "--cors-origins") {
     config.corsOrigins.clear();
     std::size_t begin = 0;
@@ -93,6 +126,12 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--api-key") return "none";
   if (flag == "--log-format") return defaults.jsonLogs ? "json" : "text";
   if (flag == "--cors-origins") return "none";
+  if (flag == "--max-queue") return std::to_string(defaults.maxQueue);
+  if (flag == "--queue-wait") return std::to_string(defaults.queueWaitSeconds);
+  if (flag == "--io-timeout") return std::to_string(defaults.ioTimeoutSeconds);
+  if (flag == "--memory-budget-mb") return std::to_string(defaults.memoryBudgetMb);
+  if (flag == "--idle-expiry") return std::to_string(defaults.idleExpirySeconds);
+  if (flag == "--list-shapes") return "auto";
   return std::to_string(defaults.maxBodyMb);
 }
 
@@ -131,6 +170,20 @@ ConfigResult parseConfig(const std::vector<std::string>& args,
       apply(result.config, setting.flag, setting.variable, value);
   }
   return result;
+}
+
+bool listsShapes(const ServerConfig& config) {
+  switch (config.listShapes) {
+    case ListShapes::On:
+      return true;
+    case ListShapes::Off:
+      return false;
+    case ListShapes::Auto:
+      break;
+  }
+  const std::string& host = config.host;
+  const bool loopback = host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+  return !config.apiKey.empty() || loopback;
 }
 
 std::string helpText() {

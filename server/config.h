@@ -10,6 +10,15 @@
 
 namespace deform::server {
 
+/// When GET /v1/shapes lists every session.
+enum class ListShapes {
+  /// When an API key is required (the lister is then authenticated), or when
+  /// the server listens on a loopback address only (its one user's machine).
+  Auto,
+  On,
+  Off,
+};
+
 struct ServerConfig {
   std::string host = "127.0.0.1";
   int port = 8080;
@@ -28,6 +37,17 @@ struct ServerConfig {
   std::vector<std::string> corsOrigins;
   /// Log lines as text (default) or as JSON objects.
   bool jsonLogs = false;
+  /// Connections that may wait for a worker thread (then 503).
+  std::size_t maxQueue = 256;
+  /// Longest wait for a worker before a 503, seconds.
+  int queueWaitSeconds = 10;
+  /// Socket read/write timeout, seconds.
+  int ioTimeoutSeconds = 30;
+  /// Resident memory budget, MiB; 0: none.
+  std::size_t memoryBudgetMb = 0;
+  /// Idle-session expiry, seconds; 0: never.
+  long long idleExpirySeconds = 0;
+  ListShapes listShapes = ListShapes::Auto;
 
   static std::filesystem::path defaultWebDir();
 };
@@ -47,13 +67,19 @@ struct ConfigResult {
 /// Reads the configuration: each setting from its flag (`--port 9000` or
 /// `--port=9000`), else its environment variable (DEFORM_PORT), else the
 /// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
-/// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --log-format, --help.
+/// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --log-format,
+/// --max-queue, --queue-wait, --io-timeout, --memory-budget-mb, --idle-expiry,
+/// --list-shapes, --help.
 /// @param args    the arguments after the program name
 /// @param getenv  environment lookup (returns null when unset)
 /// @throws ConfigError on an unknown flag, a missing or malformed value, or a
 ///         value out of range (port 0–65535, threads 1–256, max body 1–16384 MiB, images 1–64 Mpx)
 ConfigResult parseConfig(const std::vector<std::string>& args,
                          const std::function<const char*(const char*)>& getenv);
+
+/// Whether GET /v1/shapes lists sessions under this configuration
+/// (ListShapes::Auto resolved: an API key, or a loopback host).
+bool listsShapes(const ServerConfig& config);
 
 /// Usage text listing every flag, its variable and its default.
 std::string helpText();

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 
@@ -175,6 +178,96 @@ namespace {
 // keep per-request state.
 thread_local std::optional<std::chrono::steady_clock::time_point> requestStart;
 
+// Why the connection this thread is serving is to be turned away (null: it
+// is not): set by BoundedQueue around the connection's work.
+thread_local const char* rejection = nullptr;
+
+/// httplib's thread pool with a bound: connections past `maxQueued` waiting
+/// ones, or that waited longer than `maxWait`, are served by a separate
+/// thread in rejecting mode (answered 503 at once). httplib 0.11's queue
+/// interface cannot refuse a connection, so it is answered instead.
+class BoundedQueue final : public httplib::TaskQueue {
+ public:
+  BoundedQueue(int workers, std::size_t maxQueued, std::chrono::milliseconds maxWait,
+               HttpQueueStats& stats)
+      : maxQueued_(maxQueued), maxWait_(maxWait), stats_(stats) {
+    for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
+    threads_.emplace_back([this] { reject(); });
+  }
+
+  void enqueue(std::function<void()> fn) override {
+    std::lock_guard lock(mutex_);
+    if (waiting_.size() < maxQueued_) {
+      waiting_.push_back({std::move(fn), std::chrono::steady_clock::now()});
+      stats_.queued = waiting_.size();
+      wake_.notify_one();
+    } else {
+      overflow_.push_back(std::move(fn));
+      wakeRejecter_.notify_one();
+    }
+  }
+
+  /// Serves what is queued, then joins.
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    wake_.notify_all();
+    wakeRejecter_.notify_all();
+    for (std::thread& thread : threads_) thread.join();
+  }
+
+ private:
+  struct Waiting {
+    std::function<void()> fn;
+    std::chrono::steady_clock::time_point since;
+  };
+
+  void work() {
+    while (true) {
+      Waiting next;
+      {
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [this] { return stopping_ || !waiting_.empty(); });
+        if (waiting_.empty()) return;
+        next = std::move(waiting_.front());
+        waiting_.pop_front();
+        stats_.queued = waiting_.size();
+      }
+      if (std::chrono::steady_clock::now() - next.since > maxWait_)
+        rejection = "the request waited too long for a worker";
+      next.fn();
+      rejection = nullptr;
+    }
+  }
+
+  void reject() {
+    rejection = "the server's work queue is full";
+    while (true) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mutex_);
+        wakeRejecter_.wait(lock, [this] { return stopping_ || !overflow_.empty(); });
+        if (overflow_.empty()) return;
+        fn = std::move(overflow_.front());
+        overflow_.pop_front();
+      }
+      fn();
+    }
+  }
+
+  const std::size_t maxQueued_;
+  const std::chrono::milliseconds maxWait_;
+  HttpQueueStats& stats_;
+  std::mutex mutex_;
+  std::condition_variable wake_, wakeRejecter_;
+  std::deque<Waiting> waiting_;
+  std::deque<std::function<void()>> overflow_;
+  bool stopping_ = false;
+  std::vector<std::thread> threads_;
+};
+
 Request fromHttplib(httplib::Request& in) {
   Request request;
   request.method = in.method;
@@ -222,15 +315,34 @@ HttpServer::HttpServer(const Router& router, HttpServerOptions options)
     : impl_(std::make_unique<Impl>()), options_(std::move(options)) {
   httplib::Server& server = impl_->server;
   const int threads = std::max(1, options_.threads);
-  server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  server.new_task_queue = [this, threads] {
+    return new BoundedQueue(threads, options_.maxQueued, options_.maxQueueWait, stats_);
+  };
   server.set_payload_max_length(options_.maxBodyBytes);
+  const auto io = static_cast<time_t>(options_.ioTimeout.count());
+  server.set_read_timeout(io, 0);
+  server.set_write_timeout(io, 0);
   server.set_keep_alive_timeout(options_.keepAlive.count());
   // Small replies on kept-alive connections would otherwise wait for the
   // client's delayed ACK (Nagle): about 40 ms per call.
   server.set_tcp_nodelay(true);
 
-  server.set_pre_routing_handler([](const httplib::Request& req, httplib::Response&) {
+  server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     requestStart = std::chrono::steady_clock::now();
+    // Turned away before the body is read; the cheap probes are still answered.
+    if (rejection && req.path != "/healthz" && req.path != "/metrics") {
+      ++stats_.rejected;
+      res.status = 503;
+      res.set_header("Retry-After", "1");
+      res.set_header("Content-Type", "application/json");
+      res.body = proto::dumpJson(proto::errorBody(
+          "overloaded", std::string(rejection) + " (" + std::to_string(options_.threads) +
+                            " workers, at most " + std::to_string(options_.maxQueued) +
+                            " waiting); retry after 1 s"));
+      // The body was not read: the connection cannot carry another request.
+      const_cast<httplib::Request&>(req).set_header("Connection", "close");
+      return httplib::Server::HandlerResponse::Handled;
+    }
     // A request with neither Content-Length nor Transfer-Encoding has no body
     // (RFC 9112 §6.3), but httplib 0.11 reads a POST/PUT/PATCH body until the
     // connection closes, stalling `curl -X POST` for the read timeout. Saying

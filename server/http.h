@@ -2,7 +2,9 @@
 /// HTTP behind a small interface: handlers are plain functions of plain
 /// structs, testable without sockets. Only http.cpp includes cpp-httplib.
 
+#include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
@@ -105,12 +107,29 @@ class Router {
   Middleware middleware_;
 };
 
+/// Counters of an HttpServer's work queue, for metrics.
+struct HttpQueueStats {
+  /// Connections accepted and waiting for a worker thread.
+  std::atomic<std::size_t> queued{0};
+  /// Requests answered 503 because the queue was full or they waited too long.
+  std::atomic<std::uint64_t> rejected{0};
+};
+
 struct HttpServerOptions {
   std::string host = "127.0.0.1";
   /// 0 picks a free port; see HttpServer::port().
   int port = 8080;
-  /// Worker threads; requests beyond them queue.
+  /// Worker threads; connections beyond them queue.
   int threads = 8;
+  /// Connections that may wait for a worker; the ones past this are answered
+  /// 503 with Retry-After by a separate thread, without reading their body.
+  std::size_t maxQueued = 256;
+  /// A connection that waited longer than this for a worker is answered 503
+  /// too: its client has likely given up, and the work would be wasted.
+  std::chrono::milliseconds maxQueueWait{10'000};
+  /// Socket read and write timeout: a client that sends or reads nothing for
+  /// this long is disconnected (a slow upload may take longer in total).
+  std::chrono::seconds ioTimeout{30};
   /// Bodies larger than this get 413.
   std::size_t maxBodyBytes = std::size_t{256} << 20;
   /// How long an idle keep-alive connection stays open. stop() waits for
@@ -139,12 +158,14 @@ class HttpServer {
   /// The bound port (after start()).
   int port() const { return port_; }
   const std::string& host() const { return options_.host; }
+  const HttpQueueStats& queueStats() const { return stats_; }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   HttpServerOptions options_;
   int port_ = 0;
+  HttpQueueStats stats_;
 };
 
 }  // namespace deform::server

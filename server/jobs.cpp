@@ -35,13 +35,13 @@ JobRegistry::~JobRegistry() {
   for (std::thread& worker : workers_) worker.join();
 }
 
-std::string JobRegistry::submit(Work work) {
+std::string JobRegistry::submit(Work work, const std::string& prefix) {
   auto job = std::make_shared<Job>();
   job->work = std::move(work);
   {
     std::lock_guard lock(mutex_);
     do {
-      job->id.clear();
+      job->id = prefix.empty() ? std::string() : prefix + "-";
       for (int i = 0; i < 4; ++i) {
         char word[9];
         std::snprintf(word, sizeof word, "%08x", static_cast<unsigned>(random_()));

@@ -57,8 +57,10 @@ class JobRegistry {
   JobRegistry(const JobRegistry&) = delete;
   JobRegistry& operator=(const JobRegistry&) = delete;
 
-  /// Queues `work`; returns its id (128 random bits as 32 hex digits).
-  std::string submit(Work work);
+  /// Queues `work`; returns its id: 128 random bits as 32 hex digits, after
+  /// `prefix` and a "-" when there is one (a weights job carries its shape's
+  /// id, so a load balancer that routes by shape finds the job's server).
+  std::string submit(Work work, const std::string& prefix = "");
 
   /// The job's state, or nothing for an unknown (or forgotten) id.
   std::optional<JobSnapshot> find(const std::string& id) const;

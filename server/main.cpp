@@ -43,6 +43,9 @@ int main(int argc, char** argv) {
     appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
     appOptions.apiKey = config.apiKey;
     appOptions.corsOrigins = config.corsOrigins;
+    appOptions.listShapes = listsShapes(config);
+    appOptions.memoryBudgetBytes = config.memoryBudgetMb << 20;
+    appOptions.idleExpiry = std::chrono::seconds(config.idleExpirySeconds);
     App app(appOptions);
 
     HttpServerOptions httpOptions;
@@ -50,7 +53,11 @@ int main(int argc, char** argv) {
     httpOptions.port = config.port;
     httpOptions.threads = config.threads;
     httpOptions.maxBodyBytes = config.maxBodyMb << 20;
+    httpOptions.maxQueued = config.maxQueue;
+    httpOptions.maxQueueWait = std::chrono::seconds(config.queueWaitSeconds);
+    httpOptions.ioTimeout = std::chrono::seconds(config.ioTimeoutSeconds);
     HttpServer server(app.router(), httpOptions);
+    app.setHttpQueueStats(&server.queueStats());
     server.start();
     std::printf("deform-server listening on http://%s:%d/%s\n", config.host.c_str(), server.port(),
                 config.apiKey.empty() ? "" : "#key=<the API key>");

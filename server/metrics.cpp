@@ -98,6 +98,24 @@ std::string Metrics::render(const Gauges& gauges) const {
       "# HELP deform_jobs_submitted_total Background jobs submitted.\n"
       "# TYPE deform_jobs_submitted_total counter\n";
   out += "deform_jobs_submitted_total " + std::to_string(gauges.jobsSubmitted) + "\n";
+  out +=
+      "# HELP deform_precompute_evictions_total Sessions whose precomputations were dropped "
+      "for the memory budget.\n"
+      "# TYPE deform_precompute_evictions_total counter\n";
+  out += "deform_precompute_evictions_total " + std::to_string(gauges.evictions) + "\n";
+  out +=
+      "# HELP deform_sessions_expired_total Sessions deleted after the idle expiry.\n"
+      "# TYPE deform_sessions_expired_total counter\n";
+  out += "deform_sessions_expired_total " + std::to_string(gauges.expirations) + "\n";
+  out +=
+      "# HELP deform_http_queue_depth Connections waiting for a worker thread.\n"
+      "# TYPE deform_http_queue_depth gauge\n";
+  out += "deform_http_queue_depth " + std::to_string(gauges.httpQueued) + "\n";
+  out +=
+      "# HELP deform_http_rejected_total Requests answered 503 because the work queue was "
+      "full or they waited in it too long.\n"
+      "# TYPE deform_http_rejected_total counter\n";
+  out += "deform_http_rejected_total " + std::to_string(gauges.httpRejected) + "\n";
   return out;
 }
 

@@ -46,6 +46,12 @@ class Metrics {
     std::uint64_t residentBytes = 0;
     std::size_t jobsQueued = 0, jobsRunning = 0;
     std::uint64_t jobsSubmitted = 0;
+    /// Precomputations dropped for the memory budget; sessions expired idle.
+    std::uint64_t evictions = 0, expirations = 0;
+    /// Connections waiting for a worker thread, and those answered 503
+    /// because the queue was full or they waited too long.
+    std::size_t httpQueued = 0;
+    std::uint64_t httpRejected = 0;
   };
   /// The whole exposition.
   std::string render(const Gauges& gauges) const;

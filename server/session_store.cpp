@@ -2,6 +2,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include <malloc.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <system_error>
@@ -9,6 +13,7 @@
 #include "core/errors.h"
 #include "core/pins.h"
 #include "proto/errors.h"
+#include "server/metrics.h"
 #include "server/session_file.h"
 
 namespace deform::server {
@@ -31,7 +36,38 @@ Session::Session(std::string id, std::string name, Mesh2 mesh, MeshReport report
       mesh_(std::move(mesh)),
       report_(std::move(report)),
       image_(std::move(image)),
-      pose_(std::make_shared<const Eigen::MatrixX2d>(mesh_.vertices)) {}
+      pose_(std::make_shared<const Eigen::MatrixX2d>(mesh_.vertices)) {
+  touch();
+}
+
+void Session::touch() {
+  lastUsedNs_ = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                    std::chrono::steady_clock::now().time_since_epoch())
+                    .count();
+}
+
+std::chrono::steady_clock::time_point Session::lastUsed() const {
+  return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(lastUsedNs_.load()));
+}
+
+bool Session::dropPrecomputed() {
+  // Released after the lock: freeing a large factorization takes a while.
+  std::shared_ptr<const ArapDeformer> deformer;
+  std::map<std::string, std::shared_ptr<const PinMethod>> methods;
+  std::list<std::shared_ptr<const ArapInterpolator>> interpolators;
+  {
+    std::lock_guard lock(mutex_);
+    deformer.swap(deformer_);
+    methods.swap(methods_);
+    interpolators.swap(interpolators_);
+  }
+  return deformer || !methods.empty() || !interpolators.empty();
+}
+
+bool Session::hasPrecomputed() const {
+  std::lock_guard lock(mutex_);
+  return deformer_ || !methods_.empty() || !interpolators_.empty();
+}
 
 Session::State Session::state() const {
   std::lock_guard lock(mutex_);
@@ -385,10 +421,13 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
 }  // namespace
 
 SessionStore::SessionStore(SessionStoreOptions options) : options_(std::move(options)) {
-  if (options_.dataDir.empty()) return;
-  std::filesystem::create_directories(options_.dataDir / "shapes");
-  load();
-  flusher_ = std::thread([this] { flusherLoop(); });
+  if (!options_.dataDir.empty()) {
+    std::filesystem::create_directories(options_.dataDir / "shapes");
+    load();
+  }
+  if (!options_.dataDir.empty() || options_.memoryBudgetBytes > 0 ||
+      options_.idleExpiry.count() > 0)
+    flusher_ = std::thread([this] { flusherLoop(); });
 }
 
 SessionStore::~SessionStore() {
@@ -415,36 +454,62 @@ std::filesystem::path SessionStore::imageFileOf(const std::string& id) const {
   return options_.dataDir / "shapes" / (id + ".image");
 }
 
+namespace {
+
+/// The identity of a file: device, inode, size and modification time. A
+/// rename over it (every write) gives a new inode.
+bool statFile(const std::filesystem::path& path, std::uint64_t& device, std::uint64_t& inode,
+              std::uint64_t& size, std::int64_t& mtimeNs) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return false;
+  device = static_cast<std::uint64_t>(st.st_dev);
+  inode = static_cast<std::uint64_t>(st.st_ino);
+  size = static_cast<std::uint64_t>(st.st_size);
+  mtimeNs = static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec;
+  return true;
+}
+
+}  // namespace
+
+std::shared_ptr<Session> SessionStore::loadFile(const std::string& id) {
+  const std::filesystem::path path = fileOf(id);
+  SessionRecord record = decodeSessionFile(readFile(path));
+  if (!isSessionId(record.id) || record.id != id)
+    throw std::runtime_error("the id does not match the file name");
+  const bool storedWeights = record.weights.has_value();
+  const std::string checksum = storedWeights ? record.weights->checksum : "";
+  const bool storedImage = record.image.has_value();
+  std::string imageChecksum;
+  std::shared_ptr<Session> session =
+      sessionFromRecord(std::move(record), weightsFileOf(id), imageFileOf(id), imageChecksum);
+  std::lock_guard file(session->fileMutex_);
+  session->imageChecksum_ = imageChecksum;
+  const Session::State state = session->state();
+  session->savedVersion_ = state.version;
+  session->savedWeightsVersion_ = state.weightsVersion;
+  session->savedWeightsChecksum_ = checksum;
+  // Rewrite without what could not be used.
+  if ((storedWeights && !state.skinning) || (storedImage && !session->image()))
+    session->savedVersion_ = 0;
+  recordStamp(*session);
+  return session;
+}
+
 void SessionStore::load() {
   const std::filesystem::path directory = options_.dataDir / "shapes";
   for (const auto& entry : std::filesystem::directory_iterator(directory)) {
     const std::filesystem::path& path = entry.path();
     if (path.extension() == kTemporarySuffix) {
       // Left by a write that never finished; the file it replaced is intact.
+      // (Another process sharing the directory may be writing it right now;
+      // its rename then fails and that write is retried by its flusher.)
       std::error_code ignored;
       std::filesystem::remove(path, ignored);
       continue;
     }
     if (!entry.is_regular_file() || path.extension() != ".json") continue;
     try {
-      SessionRecord record = decodeSessionFile(readFile(path));
-      if (!isSessionId(record.id) || record.id != path.stem().string())
-        throw std::runtime_error("the id does not match the file name");
-      const bool storedWeights = record.weights.has_value();
-      const std::string checksum = storedWeights ? record.weights->checksum : "";
-      const bool storedImage = record.image.has_value();
-      std::string imageChecksum;
-      std::shared_ptr<Session> session =
-          sessionFromRecord(std::move(record), weightsFileOf(path.stem().string()),
-                            imageFileOf(path.stem().string()), imageChecksum);
-      session->imageChecksum_ = imageChecksum;
-      const Session::State state = session->state();
-      session->savedVersion_ = state.version;
-      session->savedWeightsVersion_ = state.weightsVersion;
-      session->savedWeightsChecksum_ = checksum;
-      // Rewrite without what could not be used.
-      if ((storedWeights && !state.skinning) || (storedImage && !session->image()))
-        session->savedVersion_ = 0;
+      std::shared_ptr<Session> session = loadFile(path.stem().string());
       sessions_.emplace(session->id(), std::move(session));
     } catch (const std::exception& e) {
       spdlog::warn("skipping stored session {}: {}", path.string(), e.what());
@@ -453,12 +518,84 @@ void SessionStore::load() {
   spdlog::info("loaded {} stored session(s) from {}", sessions_.size(), directory.string());
 }
 
-void SessionStore::save(Session& session) {
-  if (options_.dataDir.empty()) return;
+void SessionStore::recordStamp(Session& session) {
+  Session::FileStamp stamp;
+  if (!statFile(fileOf(session.id()), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs))
+    stamp = {};
+  session.fileStamp_ = stamp;
+}
+
+std::shared_ptr<Session> SessionStore::reconcile(const std::string& id,
+                                                 std::shared_ptr<Session> held) {
+  if (!isSessionId(id)) return held;
+  Session::FileStamp stamp;
+  if (held) {
+    std::lock_guard file(held->fileMutex_);
+    if (held->removed_) return nullptr;
+    const bool exists =
+        statFile(fileOf(id), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs);
+    if (exists && stamp == held->fileStamp_) return held;
+    if (!exists && held->fileStamp_ == Session::FileStamp{}) return held;  // never written
+    // Rewritten or removed by another process: this copy is out of date, and
+    // must never be written over the newer file.
+    held->removed_ = true;
+    if (!exists) {
+      spdlog::info("session {}: its file was removed by another process", id);
+      std::lock_guard lock(mutex_);
+      if (const auto it = sessions_.find(id); it != sessions_.end() && it->second == held)
+        sessions_.erase(it);
+      return nullptr;
+    }
+    spdlog::info("session {}: reading it again, another process changed it", id);
+  } else if (!statFile(fileOf(id), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs)) {
+    return nullptr;
+  }
+  std::shared_ptr<Session> fresh;
+  try {
+    fresh = loadFile(id);
+  } catch (const std::exception& e) {
+    spdlog::warn("session {}: cannot read its file: {}", id, e.what());
+    if (held) {
+      std::lock_guard lock(mutex_);
+      if (const auto it = sessions_.find(id); it != sessions_.end() && it->second == held)
+        sessions_.erase(it);
+    }
+    return nullptr;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    auto& slot = sessions_[id];
+    if (slot && slot != held) return slot;  // another request read it first
+    slot = fresh;
+  }
+  return fresh;
+}
+
+bool SessionStore::save(Session& session) {
+  if (options_.dataDir.empty()) return true;
   std::lock_guard file(session.fileMutex_);
-  if (session.removed_) return;
+  if (session.removed_) return false;
   const Session::State state = session.state();
-  if (session.savedVersion_ == state.version) return;
+  if (session.savedVersion_ == state.version) return true;
+  if (!(session.fileStamp_ == Session::FileStamp{})) {
+    // Another process sharing the directory rewrote (or removed) the file
+    // since this one last wrote or read it: its version is newer than this
+    // copy, which is dropped rather than written over it. (A write racing
+    // between this check and the rename below is not detected; it needs a
+    // lock shared by the processes.)
+    Session::FileStamp now;
+    if (!statFile(fileOf(session.id()), now.device, now.inode, now.size, now.mtimeNs) ||
+        !(now == session.fileStamp_)) {
+      spdlog::warn("session {}: not saved, another process changed its file; reading that instead",
+                   session.id());
+      session.removed_ = true;
+      std::lock_guard lock(mutex_);
+      if (const auto it = sessions_.find(session.id());
+          it != sessions_.end() && it->second.get() == &session)
+        sessions_.erase(it);
+      return false;
+    }
+  }
   // The weights file first: the session file that names it by checksum must
   // never be on disk before it.
   if (session.savedWeightsVersion_ != state.weightsVersion) {
@@ -487,9 +624,18 @@ void SessionStore::save(Session& session) {
   }
   session.savedWeightsVersion_ = state.weightsVersion;
   session.savedVersion_ = state.version;
+  recordStamp(session);
+  session.fileTouched_ = std::chrono::system_clock::now();
+  return true;
 }
 
-void SessionStore::persist(Session& session) { save(session); }
+void SessionStore::persist(Session& session) {
+  if (save(session)) return;
+  if (!holds(session.shared_from_this()))
+    throw proto::ApiError(409, "superseded",
+                          "another server changed or deleted the shape " + session.id() +
+                              " at the same time; its version was kept: read it and retry");
+}
 
 void SessionStore::flush() {
   for (const auto& session : list()) {
@@ -509,6 +655,8 @@ void SessionStore::flusherLoop() {
     if (stopping_) break;
     lock.unlock();
     flush();
+    expireIdle();
+    trimToBudget();
     lock.lock();
   }
 }
@@ -555,13 +703,98 @@ std::shared_ptr<Session> SessionStore::create(std::string name, Mesh2 mesh, Mesh
   return session;
 }
 
-std::shared_ptr<Session> SessionStore::find(const std::string& id) const {
-  std::lock_guard lock(mutex_);
-  const auto it = sessions_.find(id);
-  return it == sessions_.end() ? nullptr : it->second;
+std::shared_ptr<Session> SessionStore::find(const std::string& id) {
+  std::shared_ptr<Session> session;
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = sessions_.find(id); it != sessions_.end()) session = it->second;
+  }
+  if (!options_.dataDir.empty()) session = reconcile(id, std::move(session));
+  if (session) {
+    session->touch();
+    if (options_.idleExpiry.count() > 0 && !options_.dataDir.empty()) touchFile(*session);
+  }
+  return session;
 }
 
-std::shared_ptr<Session> SessionStore::get(const std::string& id) const {
+void SessionStore::touchFile(Session& session) {
+  const auto now = std::chrono::system_clock::now();
+  std::lock_guard file(session.fileMutex_);
+  if (session.removed_ || now - session.fileTouched_ < options_.idleExpiry / 4) return;
+  std::error_code error;
+  std::filesystem::last_write_time(fileOf(session.id()), std::filesystem::file_time_type::clock::now(),
+                                   error);
+  if (error) return;
+  session.fileTouched_ = now;
+  recordStamp(session);
+}
+
+std::size_t SessionStore::trimToBudget() {
+  if (options_.memoryBudgetBytes == 0) return 0;
+  const auto resident = [this] {
+    return options_.residentBytes ? options_.residentBytes()
+                                 : static_cast<std::size_t>(residentBytes());
+  };
+  if (resident() <= options_.memoryBudgetBytes) return 0;
+  std::vector<std::shared_ptr<Session>> sessions;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [id, session] : sessions_) sessions.push_back(session);
+  }
+  std::sort(sessions.begin(), sessions.end(),
+            [](const auto& a, const auto& b) { return a->lastUsed() < b->lastUsed(); });
+  std::size_t dropped = 0;
+  // The most recently used session keeps its precomputations: it is being
+  // dragged, and dropping them would rebuild them on every request.
+  for (std::size_t i = 0; i + 1 < sessions.size(); ++i) {
+    if (!sessions[i]->dropPrecomputed()) continue;
+    ++dropped;
+    ++evictions_;
+    // Freed blocks go back to the system only when the heap is trimmed.
+    ::malloc_trim(0);
+    if (resident() <= options_.memoryBudgetBytes) break;
+  }
+  if (dropped)
+    spdlog::info("memory budget: dropped the precomputations of {} session(s), {} MiB resident",
+                 dropped, resident() >> 20);
+  return dropped;
+}
+
+std::size_t SessionStore::expireIdle() {
+  if (options_.idleExpiry.count() == 0) return 0;
+  const auto steadyNow = std::chrono::steady_clock::now();
+  const auto fileNow = std::filesystem::file_time_type::clock::now();
+  std::vector<std::string> idle;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [id, session] : sessions_)
+      if (!session->kept() && steadyNow - session->lastUsed() > options_.idleExpiry)
+        idle.push_back(id);
+  }
+  std::size_t expired = 0;
+  for (const std::string& id : idle) {
+    if (!options_.dataDir.empty()) {
+      // Used elsewhere (another process refreshes the file's time)?
+      std::error_code error;
+      const auto written = std::filesystem::last_write_time(fileOf(id), error);
+      if (!error && fileNow - written <= options_.idleExpiry) continue;
+    }
+    if (remove(id)) {
+      ++expired;
+      ++expirations_;
+      spdlog::info("session {}: expired after {} s unused", id, options_.idleExpiry.count());
+    }
+  }
+  return expired;
+}
+
+bool SessionStore::holds(const std::shared_ptr<Session>& session) const {
+  std::lock_guard lock(mutex_);
+  const auto it = sessions_.find(session->id());
+  return it != sessions_.end() && it->second == session;
+}
+
+std::shared_ptr<Session> SessionStore::get(const std::string& id) {
   auto session = find(id);
   if (!session) throw proto::notFound("no shape with id \"" + id + "\"");
   return session;

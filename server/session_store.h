@@ -36,7 +36,7 @@ namespace deform::server {
 /// is never held during a factorization, a solve or a weight computation, so
 /// slow work does not block reading the session, and a pin or weight update
 /// is seen whole or not at all.
-class Session {
+class Session : public std::enable_shared_from_this<Session> {
  public:
   /// @param mesh    validated rest mesh, #V vertices
   /// @param report  its validation report
@@ -186,6 +186,22 @@ class Session {
   /// warm start of the next ARAP deform.
   void setPose(std::shared_ptr<const Eigen::MatrixX2d> pose);
 
+  /// Drops what can be rebuilt from the session's own data: the pins'
+  /// factorization, the other pin methods' precomputations and the cached
+  /// interpolators. The next request that needs one builds it again.
+  /// @return whether anything was dropped
+  bool dropPrecomputed();
+  /// Whether any such precomputation is held.
+  bool hasPrecomputed() const;
+
+  /// Marks the session used now (SessionStore::find does).
+  void touch();
+  /// When the session was last used.
+  std::chrono::steady_clock::time_point lastUsed() const;
+  /// Exempts the session from idle expiry (the sample shape).
+  void setKeep(bool keep) { keep_ = keep; }
+  bool kept() const { return keep_; }
+
   /// Restores the state read from disk; the deformer is rebuilt by the first
   /// deform (see SessionStore).
   /// @param pose       #V×2
@@ -241,6 +257,24 @@ class Session {
   /// file (guarded by fileMutex_).
   std::uint64_t savedWeightsVersion_ = 0;
   std::string savedWeightsChecksum_;
+  /// Identity of the session file as this process last wrote or read it
+  /// (guarded by fileMutex_): a different one means another process rewrote
+  /// it. All zero before the first write.
+  struct FileStamp {
+    std::uint64_t device = 0, inode = 0, size = 0;
+    std::int64_t mtimeNs = 0;
+    bool operator==(const FileStamp& o) const {
+      return device == o.device && inode == o.inode && size == o.size && mtimeNs == o.mtimeNs;
+    }
+  };
+  FileStamp fileStamp_;
+  /// Wall-clock time at which this process last refreshed the file's
+  /// modification time as a sign of use (guarded by fileMutex_).
+  std::chrono::system_clock::time_point fileTouched_{};
+  /// steady_clock time of the last use, in nanoseconds since its epoch.
+  std::atomic<std::int64_t> lastUsedNs_{0};
+  /// Never expired for idleness (the sample shape).
+  std::atomic<bool> keep_{false};
   /// Checksum of the stored image file ("" when none); set before the
   /// session is visible, never changed.
   std::string imageChecksum_;
@@ -252,8 +286,20 @@ struct SessionStoreOptions {
   /// cut-out in <dataDir>/shapes/<id>.image. Empty: keep
   /// sessions in memory only.
   std::filesystem::path dataDir;
-  /// How often changed sessions are written back.
+  /// How often changed sessions are written back (and the budget and the
+  /// idle expiry are checked).
   std::chrono::milliseconds flushInterval{1000};
+  /// Resident memory above which trimToBudget drops the precomputations of
+  /// the least recently used sessions; 0: no budget.
+  std::size_t memoryBudgetBytes = 0;
+  /// The process's resident memory in bytes; /proc/self/statm when empty.
+  std::function<std::size_t()> residentBytes{};
+  /// Sessions unused for this long are deleted, files and all; 0: never.
+  /// Use is judged by this process's own requests and by the session file's
+  /// modification time, which every process serving the session refreshes
+  /// (at most every quarter of the expiry), so replicas sharing the data
+  /// directory do not expire each other's live sessions.
+  std::chrono::seconds idleExpiry{0};
 };
 
 /// The table of sessions, and their on-disk copies.
@@ -269,7 +315,10 @@ struct SessionStoreOptions {
 /// session file that names them by checksum), not with every pose.
 ///
 /// On construction every stored session is loaded (files that do not parse or
-/// validate are skipped with a warning). Deformers of restored pins are
+/// validate are skipped with a warning). Several processes may share one data
+/// directory: find() reads a session it does not hold from its file, and
+/// reads a held one again when its file was rewritten by another process
+/// (one stat per lookup), or forgets it when the file was removed. Deformers of restored pins are
 /// rebuilt lazily by the first deform, which keeps start-up time independent
 /// of how many factorizations the store holds. Weights are read back as
 /// stored; a session whose weights file is missing or does not match keeps
@@ -295,16 +344,33 @@ class SessionStore {
                                   std::shared_ptr<const ImageRgba8> image = nullptr,
                                   std::string_view encodedImage = {});
 
-  /// The session, or null.
-  std::shared_ptr<Session> find(const std::string& id) const;
+  /// The session, or null; marks it used. With a data directory, the
+  /// session's file decides: a session is read from it when it is not held
+  /// or when another process rewrote it, and forgotten when it is gone.
+  std::shared_ptr<Session> find(const std::string& id);
   /// The session.
   /// @throws proto::ApiError 404 not_found
-  std::shared_ptr<Session> get(const std::string& id) const;
+  std::shared_ptr<Session> get(const std::string& id);
+  /// Whether `session` is the one held under its id (it was neither removed
+  /// nor replaced by a newer copy from disk); does not touch the disk.
+  bool holds(const std::shared_ptr<Session>& session) const;
   /// Removes the session and its file; false when there was none.
   bool remove(const std::string& id);
-  /// All sessions, ordered by name then id.
+  /// All sessions held, ordered by name then id.
   std::vector<std::shared_ptr<Session>> list() const;
   std::size_t size() const;
+
+  /// When resident memory is over the budget: drops the precomputations of
+  /// the least recently used sessions, one session at a time, until it is
+  /// under or only the most recently used session holds any.
+  /// @return how many sessions' precomputations were dropped
+  std::size_t trimToBudget();
+  /// Deletes the sessions idle for longer than the expiry (none without one).
+  /// @return how many were deleted
+  std::size_t expireIdle();
+  /// Precomputations dropped by trimToBudget, and sessions expired, so far.
+  std::uint64_t evictions() const { return evictions_; }
+  std::uint64_t expirations() const { return expirations_; }
 
   /// Writes every changed session now.
   void flush();
@@ -313,12 +379,29 @@ class SessionStore {
   /// fsync, rename), for changes that must be on disk before they are
   /// answered: pin and handle sets, weights, stored poses. Deforms are left
   /// to the flusher, off the drag path.
-  /// @throws std::runtime_error when the file cannot be written
+  /// @throws std::runtime_error when the file cannot be written;
+  ///         proto::ApiError 409 superseded when another process changed the
+  ///         file since this one read it (this copy is then dropped)
   void persist(Session& session);
 
  private:
   void load();
-  void save(Session& session);
+  /// Reads the session file of `id` into a new session.
+  /// @throws std::exception when it cannot be read or does not validate
+  std::shared_ptr<Session> loadFile(const std::string& id);
+  /// find() against the data directory: `held` (possibly null) checked
+  /// against the file of `id`.
+  std::shared_ptr<Session> reconcile(const std::string& id, std::shared_ptr<Session> held);
+  /// Writes the session if it changed.
+  /// @return false when it was not written because it is no longer the
+  ///         store's (removed, or rewritten by another process)
+  bool save(Session& session);
+  /// Records the session file's identity after this process wrote or read it
+  /// (with the session's fileMutex_ held).
+  void recordStamp(Session& session);
+  /// Refreshes the session file's modification time when it is used and the
+  /// last refresh is older than a quarter of the idle expiry.
+  void touchFile(Session& session);
   std::filesystem::path fileOf(const std::string& id) const;
   std::filesystem::path weightsFileOf(const std::string& id) const;
   std::filesystem::path imageFileOf(const std::string& id) const;
@@ -330,6 +413,7 @@ class SessionStore {
   mutable std::mutex mutex_;  // guards sessions_ and random_
   std::map<std::string, std::shared_ptr<Session>> sessions_;
   std::random_device random_;
+  std::atomic<std::uint64_t> evictions_{0}, expirations_{0};
 
   std::mutex flusherMutex_;
   std::condition_variable flusherWake_;

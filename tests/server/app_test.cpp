@@ -56,6 +56,10 @@ TEST_CASE("The app creates the sample bar once", "[app]") {
   CHECK(list["shapes"][0]["name"] == kSampleShapeName);
   CHECK(list["shapes"][0]["components"] == 1);
   CHECK(json(call(app, "GET", "/healthz"))["sessions"] == 1);
+  // Also where shapes are not listed.
+  const Json sample = json(call(app, "GET", "/v1/sample"));
+  CHECK(sample["id"] == app.sampleShapeId());
+  CHECK(sample["mesh"]["vertices"].size() == 41 * 11);
 }
 
 TEST_CASE("Handlers create, pin and deform a shape", "[app]") {

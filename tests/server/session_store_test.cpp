@@ -247,3 +247,140 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
   SessionStore store({dir.path});
   CHECK(store.get(id)->state().handles.empty());
 }
+
+TEST_CASE("Stores sharing a data directory serve each other's sessions, and see changes",
+          "[store][persistence][shared]") {
+  DataDir dir;
+  SessionStore a({dir.path, std::chrono::milliseconds(20)});
+  SessionStore b({dir.path, std::chrono::milliseconds(20)});
+  const auto created = addBar(a, "shared");
+  const std::string id = created->id();
+  const auto pinsOnDisk = [&] {
+    return decodeSessionFile(readFile(dir.path / "shapes" / (id + ".json"))).pins;
+  };
+
+  // b started before the session existed: it reads the file on first use.
+  CHECK(b.size() == 0);
+  const auto seen = b.get(id);
+  CHECK(seen->name() == "shared");
+  CHECK(seen->mesh().vertices == created->mesh().vertices);
+  CHECK(b.get(id) == seen);  // read once
+
+  // b changes it; a's copy is out of date and is replaced by the file's.
+  seen->setPins({0, 26});
+  b.persist(*seen);
+  const auto refreshed = a.get(id);
+  CHECK(refreshed != created);
+  CHECK(refreshed->state().pins == std::vector<int>{0, 26});
+  CHECK_FALSE(a.holds(created));
+  // The stale copy is never written over the newer file: a change that must
+  // be stored is refused.
+  created->setPins({1});
+  CHECK_THROWS_AS(a.persist(*created), proto::ApiError);
+  a.flush();
+  CHECK(pinsOnDisk() == std::vector<int>{0, 26});
+
+  // a's own writes do not make it read the file again.
+  Eigen::MatrixX2d targets(2, 2);
+  targets << 0, 0, 4, 2;
+  refreshed->deform(targets, {});
+  a.persist(*refreshed);
+  CHECK(a.get(id) == refreshed);
+
+  // b's copy has not looked at the file since a wrote it: a drag there (left
+  // to b's flusher) and a pin change must not overwrite a's version either.
+  seen->deform(targets, {});
+  b.flush();
+  seen->setPins({5, 20});
+  CHECK_THROWS_AS(b.persist(*seen), proto::ApiError);
+  CHECK(pinsOnDisk() == std::vector<int>{0, 26});
+  CHECK(b.get(id) != seen);  // b reads a's version
+  CHECK(b.get(id)->state().pins == std::vector<int>{0, 26});
+
+  // Removed by b: a forgets it.
+  CHECK(b.remove(id));
+  CHECK(a.find(id) == nullptr);
+  CHECK(a.size() == 0);
+  // Ids that are not session ids never reach the disk.
+  CHECK(a.find("../shapes/x") == nullptr);
+}
+
+TEST_CASE("Over the memory budget the least recently used sessions drop their factorizations",
+          "[store][budget]") {
+  // A fake resident size: over the budget for the first `overChecks` reads.
+  int overChecks = 0;
+  SessionStoreOptions options;
+  options.memoryBudgetBytes = 1000;
+  options.residentBytes = [&]() -> std::size_t { return overChecks-- > 0 ? 5000 : 100; };
+  SessionStore store(options);
+  const Eigen::MatrixX2d targets = (Eigen::MatrixX2d(2, 2) << 0, 0, 4, 2).finished();
+  std::vector<std::shared_ptr<Session>> sessions;
+  for (int i = 0; i < 4; ++i) {
+    sessions.push_back(addBar(store, "s" + std::to_string(i)));
+    sessions.back()->setPins({0, 26});
+    sessions.back()->deform(targets, {});
+  }
+  const auto used = [&](int i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    store.get(sessions[i]->id());
+  };
+  // Least recently used first: 0, 2, 3, then 1.
+  for (int i : {0, 2, 3, 1}) used(i);
+  const auto held = [&] {
+    std::vector<bool> out;
+    for (const auto& session : sessions) out.push_back(session->hasPrecomputed());
+    return out;
+  };
+
+  CHECK(store.trimToBudget() == 0);  // under the budget
+  CHECK(held() == std::vector<bool>{true, true, true, true});
+
+  overChecks = 1;  // over before, under after the first drop
+  CHECK(store.trimToBudget() == 1);
+  CHECK(held() == std::vector<bool>{false, true, true, true});
+
+  overChecks = 1000;  // never under: all but the most recently used drop
+  CHECK(store.trimToBudget() == 2);
+  CHECK(held() == std::vector<bool>{false, true, false, false});
+  CHECK(store.evictions() == 3);
+
+  // Rebuilt on demand: the same pose as a session that kept its factorization.
+  const Eigen::MatrixX2d rebuilt = sessions[0]->deform(targets, {}).vertices;
+  CHECK(sessions[0]->hasPrecomputed());
+  CHECK(rebuilt == sessions[1]->deform(targets, {}).vertices);
+}
+
+TEST_CASE("Idle sessions expire, files and all, unless kept or used elsewhere",
+          "[store][expiry]") {
+  DataDir dir;
+  SessionStoreOptions options;
+  options.dataDir = dir.path;
+  options.flushInterval = std::chrono::milliseconds(50);
+  options.idleExpiry = std::chrono::seconds(1);
+  SessionStore store(options);
+  const auto idle = addBar(store, "idle");
+  const auto kept = addBar(store, "kept");
+  kept->setKeep(true);
+  const auto busy = addBar(store, "busy");
+  const auto elsewhere = addBar(store, "elsewhere");
+  const std::filesystem::path idleFile = dir.path / "shapes" / (idle->id() + ".json");
+
+  // Another process serving "elsewhere" refreshes its file's time as it uses it.
+  SessionStoreOptions otherOptions = options;
+  otherOptions.flushInterval = std::chrono::hours(1);
+  otherOptions.idleExpiry = std::chrono::seconds(1);
+  SessionStore other(otherOptions);
+
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(2500);
+  while (std::chrono::steady_clock::now() < until) {
+    store.get(busy->id());
+    other.get(elsewhere->id());
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  CHECK(store.find(idle->id()) == nullptr);
+  CHECK_FALSE(std::filesystem::exists(idleFile));
+  CHECK(store.expirations() >= 1);
+  CHECK(store.find(kept->id()) == kept);
+  CHECK(store.find(busy->id()) == busy);
+  CHECK(store.find(elsewhere->id()) != nullptr);
+}
