@@ -28,10 +28,13 @@ async function errorFrom(response) {
 // (http://host/#key=...), keeps it for the tab and drops it from the address.
 const KEY_ITEM = 'deform-api-key';
 {
-  const fromHash = new URLSearchParams(window.location.hash.slice(1)).get('key');
+  const hash = new URLSearchParams(window.location.hash.slice(1));
+  const fromHash = hash.get('key');
   if (fromHash) {
     sessionStorage.setItem(KEY_ITEM, fromHash);
-    window.history.replaceState(null, '', window.location.pathname + window.location.search);
+    hash.delete('key');
+    const rest = hash.toString();
+    window.history.replaceState(null, '', window.location.pathname + window.location.search + (rest ? '#' + rest : ''));
   }
 }
 
@@ -60,9 +63,62 @@ export async function request(method, path, body) {
 
 const shapePath = (id) => `/v1/shapes/${encodeURIComponent(id)}`;
 
-export const listShapes = async () => (await request('GET', '/v1/shapes')).body.shapes;
+// A server that does not list shapes (403 on GET /v1/shapes: no API key and
+// not on loopback) leaves the page the shapes it knows: the server's sample,
+// the one named in the address (#shape=<id>), and the ones this browser
+// created or opened, remembered in localStorage (newest first).
+const KNOWN_ITEM = 'deform-known-shapes';
+const KNOWN_MAX = 20;
+const knownShapes = () => {
+  try {
+    const ids = JSON.parse(localStorage.getItem(KNOWN_ITEM) || '[]');
+    return Array.isArray(ids) ? ids.filter((id) => typeof id === 'string') : [];
+  } catch {
+    return [];
+  }
+};
+const setKnownShapes = (ids) => localStorage.setItem(KNOWN_ITEM, JSON.stringify(ids.slice(0, KNOWN_MAX)));
+export const rememberShape = (id) => setKnownShapes([id, ...knownShapes().filter((k) => k !== id)]);
+const forgetShape = (id) => setKnownShapes(knownShapes().filter((k) => k !== id));
+{
+  const fromHash = new URLSearchParams(window.location.hash.slice(1)).get('shape');
+  if (fromHash) rememberShape(fromHash);
+}
+/// The shape named in the page's address (#shape=<id>), or null.
+export const addressedShape = () => new URLSearchParams(window.location.hash.slice(1)).get('shape');
+
+const summaryOf = (shape) => ({ id: shape.id, name: shape.name, vertex_count: shape.mesh.vertices.length });
+
+/// The shapes to offer: all of the server's, or, when it does not list them, the known ones.
+export async function listShapes() {
+  try {
+    return (await request('GET', '/v1/shapes')).body.shapes;
+  } catch (err) {
+    if (!(err instanceof ApiError) || err.status !== 403) throw err;
+  }
+  const shapes = [];
+  try {
+    shapes.push(summaryOf((await request('GET', '/v1/sample')).body));
+  } catch (err) {
+    if (!(err instanceof ApiError) || err.status !== 404) throw err;
+  }
+  for (const id of knownShapes()) {
+    if (shapes.some((s) => s.id === id)) continue;
+    try {
+      shapes.push(summaryOf((await request('GET', shapePath(id))).body));
+    } catch (err) {
+      if (!(err instanceof ApiError) || err.status !== 404) throw err;
+      forgetShape(id); // deleted, or expired
+    }
+  }
+  return shapes;
+}
 export const getShape = async (id) => (await request('GET', shapePath(id))).body;
-export const createShape = async (payload) => (await request('POST', '/v1/shapes', payload)).body;
+export const createShape = async (payload) => {
+  const created = (await request('POST', '/v1/shapes', payload)).body;
+  rememberShape(created.id);
+  return created;
+};
 export const setPins = async (id, pins) => (await request('PUT', shapePath(id) + '/pins', { pins })).body;
 export const deform = async (id, payload) => (await request('POST', shapePath(id) + '/deform', payload)).body;
 /// Resolves to {status: 200, body: handles response} or {status: 202, body: {job}}.
@@ -90,7 +146,9 @@ export async function createShapeFromImage(file, params) {
     throw new ApiError(0, 'network', `The server could not be reached (${err.message}).`);
   }
   if (!response.ok) throw await errorFrom(response);
-  return response.json();
+  const created = await response.json();
+  rememberShape(created.id);
+  return created;
 }
 
 /// The picture a cut-out was made from, decoded; resolves to an ImageBitmap.

@@ -317,6 +317,7 @@ async function loadShape(id) {
     textured = new TexturedMesh();
     textured.setMesh(picture, body.mesh.vertices, body.mesh.triangles);
   }
+  api.rememberShape(body.id);
   page.shape = { id: body.id, name: body.name || body.id, rest: body.mesh.vertices,
                  triangles: body.mesh.triangles, textured };
   page.vertices = page.shape.rest;
@@ -868,6 +869,6 @@ el.method.replaceChildren(...METHODS.map((m) => new Option(m.label, m.id)));
 el.weightsPanel.hidden = !page.method.hasWeights;
 updateButtons();
 view.resize();
-refreshShapes()
+refreshShapes(api.addressedShape())
   .then((id) => (id ? loadShape(id) : setStatus('No shapes yet: upload a PNG cut-out, or an OBJ or OFF mesh.')))
   .catch(showError);

@@ -1017,3 +1017,49 @@ test('on a server with an API key the page takes the key from its address', asyn
     await exited;
   }
 });
+
+test('on a server that does not list shapes the page offers the sample and the shapes it knows', async () => {
+  const port = await freePort();
+  const url = `http://127.0.0.1:${port}`;
+  const unlisted = spawn(serverBinary, ['--host', '127.0.0.1', '--port', String(port), '--list-shapes', 'off',
+                                        '--data-dir', path.join(tmp, 'unlisted-data'), '--web-dir', webDir],
+                         { stdio: ['ignore', 'ignore', 'inherit'] });
+  const tab = await context.newPage();
+  try {
+    await waitForServer(url, 15000);
+    const listing = await fetch(`${url}/v1/shapes`);
+    assert.equal(listing.status, 403);
+    assert.equal((await listing.json()).error.code, 'forbidden');
+    // A shape made by another client, unknown to this browser.
+    const strip = await (await fetch(`${url}/v1/shapes`, {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ name: 'unlisted-strip', vertices: [[0, 0], [100, 0], [0, 50], [100, 50]],
+                             triangles: [[0, 1, 3], [0, 3, 2]] }),
+    })).json();
+
+    await tab.goto(`${url}/`);
+    await tab.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
+    assert.match(await tab.textContent('#shape'), /sample-bar/);
+    assert.doesNotMatch(await tab.textContent('#shape'), /unlisted-strip/);
+
+    // Named in the address: offered, opened, and remembered after a reload.
+    await tab.goto(`${url}/?named#shape=${strip.id}`);
+    await tab.waitForFunction((id) => window.deformPage && window.deformPage.shapeId === id, strip.id);
+    await tab.goto(`${url}/?again`);
+    await tab.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
+    assert.match(await tab.textContent('#shape'), /unlisted-strip/);
+    assert.match(await tab.textContent('#shape'), /sample-bar/);
+
+    // Deleted elsewhere: forgotten.
+    assert.equal((await fetch(`${url}/v1/shapes/${strip.id}`, { method: 'DELETE' })).status, 204);
+    await tab.goto(`${url}/?after-delete`);
+    await tab.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
+    assert.doesNotMatch(await tab.textContent('#shape'), /unlisted-strip/);
+    assert.ok(!(await tab.evaluate(() => localStorage.getItem('deform-known-shapes'))).includes(strip.id));
+  } finally {
+    await tab.close();
+    const exited = new Promise((resolve) => unlisted.once('exit', resolve));
+    unlisted.kill('SIGTERM');
+    await exited;
+  }
+});
