@@ -1033,9 +1033,10 @@ test('on a server that does not list shapes the page offers the sample and the s
     // A shape made by another client, unknown to this browser.
     const strip = await (await fetch(`${url}/v1/shapes`, {
       method: 'POST', headers: { 'Content-Type': 'application/json' },
-      body: JSON.stringify({ name: 'unlisted-strip', vertices: [[0, 0], [100, 0], [0, 50], [100, 50]],
-                             triangles: [[0, 1, 3], [0, 3, 2]] }),
+      body: JSON.stringify({ name: 'unlisted-strip', mesh: { vertices: [[0, 0], [100, 0], [0, 50], [100, 50]],
+                                                             triangles: [[0, 1, 3], [0, 3, 2]] } }),
     })).json();
+    assert.match(strip.id, /^[0-9a-f]{32}$/);
 
     await tab.goto(`${url}/`);
     await tab.waitForFunction(() => window.deformPage && window.deformPage.shapeId);
