@@ -60,6 +60,7 @@ npm_install() {
 install_test() {
   if ! command -v node >/dev/null || ! command -v npm >/dev/null; then apt_install nodejs npm; fi
   apt_install chromium
+  apt_install nginx
   npm_install tests/schema
   npm_install tests/web
   npm_install tests/docker
