@@ -23,7 +23,7 @@ struct ServerConfig {
   std::string host = "127.0.0.1";
   int port = 8080;
   std::filesystem::path dataDir = "./data";
-  int threads = 8;
+  int threads = 32;
   /// The web page's directory; by default the source tree's web/ folder.
   std::filesystem::path webDir = defaultWebDir();
   /// Request body limit, MiB.

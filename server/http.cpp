@@ -1,6 +1,7 @@
 #include "server/http.h"
 
 #include <spdlog/spdlog.h>
+#include <sys/socket.h>
 
 #include <algorithm>
 #include <atomic>
@@ -309,6 +310,8 @@ struct HttpServer::Impl {
   httplib::Server server;
   std::thread thread;
   std::atomic<bool> listenReturned{false};
+  /// The listening socket, seen when httplib sets its options.
+  int listenSocket = -1;
 };
 
 HttpServer::HttpServer(const Router& router, HttpServerOptions options)
@@ -323,6 +326,17 @@ HttpServer::HttpServer(const Router& router, HttpServerOptions options)
   server.set_read_timeout(io, 0);
   server.set_write_timeout(io, 0);
   server.set_keep_alive_timeout(options_.keepAlive.count());
+  // A connection serves at most this many requests, then its worker moves on
+  // to the next waiting connection; more would starve those (with 32
+  // clients on 8 workers, 100 left some waiting past --queue-wait).
+  server.set_keep_alive_max_count(5);
+  // Instead of httplib's defaults, SO_REUSEADDR alone: with SO_REUSEPORT a
+  // second server started on a port in use would silently share it.
+  server.set_socket_options([impl = impl_.get()](int socket) {
+    const int yes = 1;
+    ::setsockopt(socket, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    impl->listenSocket = socket;
+  });
   // Small replies on kept-alive connections would otherwise wait for the
   // client's delayed ACK (Nagle): about 40 ms per call.
   server.set_tcp_nodelay(true);
@@ -412,6 +426,10 @@ void HttpServer::start() {
   if (port_ < 0)
     throw std::runtime_error("cannot listen on " + options_.host + ":" +
                              std::to_string(options_.port));
+  // httplib listens with a backlog of 5: a burst of new connections (32
+  // clients at once) overflowed it, and the kernel dropped some before the
+  // queue could serve or refuse them. listen() again raises it.
+  if (impl_->listenSocket >= 0) ::listen(impl_->listenSocket, SOMAXCONN);
   impl_->thread = std::thread([this] {
     impl_->server.listen_after_bind();
     impl_->listenReturned = true;

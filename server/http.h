@@ -119,8 +119,12 @@ struct HttpServerOptions {
   std::string host = "127.0.0.1";
   /// 0 picks a free port; see HttpServer::port().
   int port = 8080;
-  /// Worker threads; connections beyond them queue.
-  int threads = 8;
+  /// Worker threads; connections beyond them queue. A kept-alive connection
+  /// holds its worker for up to 5 requests, so fewer workers than clients
+  /// dragging at once make every 5th request of each wait (32 clients on 8
+  /// workers: p90 about 450 ms against 250 ms on 32, at the same throughput;
+  /// deform-load).
+  int threads = 32;
   /// Connections that may wait for a worker; the ones past this are answered
   /// 503 with Retry-After by a separate thread, without reading their body.
   std::size_t maxQueued = 256;

@@ -24,7 +24,7 @@ TEST_CASE("The defaults serve on 127.0.0.1:8080 from ./data", "[config]") {
   CHECK(config.host == "127.0.0.1");
   CHECK(config.port == 8080);
   CHECK(config.dataDir == "./data");
-  CHECK(config.threads == 8);
+  CHECK(config.threads == 32);
   CHECK(config.maxBodyMb == 256);
   CHECK(config.webDir == ServerConfig::defaultWebDir());
   CHECK_FALSE(parse({}).help);
@@ -93,4 +93,43 @@ TEST_CASE("Logs are text unless JSON lines are asked for", "[config]") {
   CHECK(parse({"--log-format", "json"}).config.jsonLogs);
   CHECK(parse({}, {{"DEFORM_LOG_FORMAT", "json"}}).config.jsonLogs);
   CHECK_THROWS_AS(parse({"--log-format", "xml"}), ConfigError);
+}
+
+TEST_CASE("The queue, memory, expiry and listing settings", "[config]") {
+  const ServerConfig defaults = parse({}).config;
+  CHECK(defaults.maxQueue == 256);
+  CHECK(defaults.queueWaitSeconds == 10);
+  CHECK(defaults.ioTimeoutSeconds == 30);
+  CHECK(defaults.memoryBudgetMb == 0);
+  CHECK(defaults.idleExpirySeconds == 0);
+  CHECK(defaults.listShapes == ListShapes::Auto);
+
+  const ServerConfig set =
+      parse({"--max-queue", "8", "--queue-wait=2", "--io-timeout", "5", "--memory-budget-mb",
+             "512", "--list-shapes", "off"},
+            {{"DEFORM_IDLE_EXPIRY", "3600"}})
+          .config;
+  CHECK(set.maxQueue == 8);
+  CHECK(set.queueWaitSeconds == 2);
+  CHECK(set.ioTimeoutSeconds == 5);
+  CHECK(set.memoryBudgetMb == 512);
+  CHECK(set.idleExpirySeconds == 3600);
+  CHECK(set.listShapes == ListShapes::Off);
+  CHECK_THROWS_AS(parse({"--max-queue", "0"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--queue-wait", "0"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--idle-expiry", "-1"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--list-shapes", "maybe"}), ConfigError);
+
+  // auto: listed on loopback or with an API key, not otherwise.
+  CHECK(listsShapes(parse({}).config));
+  CHECK(listsShapes(parse({"--host", "::1"}).config));
+  CHECK_FALSE(listsShapes(parse({"--host", "0.0.0.0"}).config));
+  CHECK(listsShapes(parse({"--host", "0.0.0.0", "--api-key", "0123456789abcdef"}).config));
+  CHECK(listsShapes(parse({"--host", "0.0.0.0", "--list-shapes", "on"}).config));
+  CHECK_FALSE(listsShapes(parse({"--list-shapes", "off"}).config));
+  for (const char* flag : {"--max-queue", "--queue-wait", "--io-timeout", "--memory-budget-mb",
+                           "--idle-expiry", "--list-shapes", "DEFORM_LIST_SHAPES"}) {
+    INFO(flag);
+    CHECK(helpText().find(flag) != std::string::npos);
+  }
 }
