@@ -7,12 +7,25 @@ add_executable(deform_bench
   bar_problem.cpp
   bench_support.cpp
   http_bench.cpp
+  server_process.cpp
   solver_bench.cpp
 )
 set_target_properties(deform_bench PROPERTIES OUTPUT_NAME deform-bench)
 target_compile_features(deform_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_bench PRIVATE
   deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+
+# deform-load: the bounded load test. Clients drag their own sessions on a
+# deform-server process for a given time; it fails on any failed request or
+# on resident memory growing in the second half of the run. Registered as a
+# test (label "load") in tests/CMakeLists.txt.
+add_executable(deform_load load_test.cpp bar_problem.cpp bench_support.cpp server_process.cpp)
+set_target_properties(deform_load PROPERTIES OUTPUT_NAME deform-load)
+target_compile_features(deform_load PRIVATE cxx_std_17)
+target_link_libraries(deform_load PRIVATE
+  deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+target_compile_definitions(deform_load PRIVATE DEFORM_SERVER_BINARY="$<TARGET_FILE:deform-server>")
+add_dependencies(deform_load deform-server)
 
 # deform-skinning-bench: bounded biharmonic weights and LBS.
 add_executable(deform_skinning_bench skinning_bench.cpp bench_support.cpp)

@@ -2,28 +2,16 @@
 // <resolv.h> defines a macro `_res` that clashes with Eigen's sparse headers.
 #include "bench/http_bench.h"
 
-#include <arpa/inet.h>
-#include <fcntl.h>
 #include <httplib.h>
-#include <netinet/in.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
+#include <cmath>
 #include <cstring>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "bench/bar_problem.h"
 #include "bench/bench_support.h"
-
-extern char** environ;
 
 namespace deform::bench {
 namespace {
@@ -36,44 +24,10 @@ static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
 constexpr const char* kLoopback = "127.0.0.1";
 constexpr const char* kOctetStream = "application/octet-stream";
 constexpr const char* kJson = "application/json";
-constexpr int kStartupTimeoutMs = 20'000;
-constexpr int kStopTimeoutMs = 10'000;
-constexpr int kPollIntervalMs = 50;
 /// Large meshes take seconds to upload and factor.
 constexpr int kHttpTimeoutSeconds = 300;
 /// The second swing angle the calls alternate with.
 constexpr double kAlternateSwingDegrees = 45;
-
-/// A port that was free a moment ago: bound to port 0, read back, released.
-int pickFreePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) throw std::runtime_error(std::string("socket: ") + std::strerror(errno));
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  address.sin_port = 0;
-  socklen_t length = sizeof address;
-  const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0 &&
-                  ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length) == 0;
-  ::close(fd);
-  if (!ok)
-    throw std::runtime_error(std::string("cannot find a free port: ") + std::strerror(errno));
-  return ntohs(address.sin_port);
-}
-
-std::filesystem::path makeScratchDir() {
-  std::string pattern = (std::filesystem::temp_directory_path() / "deform-bench-XXXXXX").string();
-  if (!::mkdtemp(pattern.data()))
-    throw std::runtime_error(std::string("mkdtemp: ") + std::strerror(errno));
-  return pattern;
-}
-
-std::string readFile(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 httplib::Client makeClient(int port) {
   httplib::Client client(kLoopback, port);
@@ -201,76 +155,6 @@ PayloadMeasurements summarize(const std::vector<CallResult>& calls) {
 }
 
 }  // namespace
-
-ServerProcess::ServerProcess(const std::filesystem::path& executable) {
-  dataDir_ = makeScratchDir();
-  port_ = pickFreePort();
-  const std::string log = (dataDir_ / "server.log").string();
-  std::vector<std::string> args = {executable.string(), "--port", std::to_string(port_),
-                                   "--data-dir", (dataDir_ / "data").string()};
-  std::vector<char*> argv;
-  for (auto& arg : args) argv.push_back(arg.data());
-  argv.push_back(nullptr);
-
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
-  const int error = ::posix_spawn(&pid_, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (error != 0) {
-    pid_ = -1;
-    std::filesystem::remove_all(dataDir_);
-    throw std::runtime_error("cannot start " + executable.string() + ": " + std::strerror(error));
-  }
-
-  httplib::Client probe(kLoopback, port_);
-  probe.set_connection_timeout(0, 200'000);
-  const auto start = Clock::now();
-  while (msSince(start) < kStartupTimeoutMs) {
-    if (waitForExit(0)) {
-      const std::string output = readFile(log);
-      std::filesystem::remove_all(dataDir_);
-      throw std::runtime_error(executable.string() + " exited at start:\n" + output);
-    }
-    const auto result = probe.Get("/healthz");
-    if (result && result->status == 200) return;
-    std::this_thread::sleep_for(std::chrono::milliseconds(kPollIntervalMs));
-  }
-  stop();
-  throw std::runtime_error(executable.string() + " did not answer GET /healthz on port " +
-                           std::to_string(port_));
-}
-
-ServerProcess::~ServerProcess() { stop(); }
-
-bool ServerProcess::waitForExit(int timeoutMs) {
-  if (pid_ < 0) return true;
-  const auto start = Clock::now();
-  do {
-    int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-      pid_ = -1;
-      return true;
-    }
-    if (timeoutMs > 0) std::this_thread::sleep_for(std::chrono::milliseconds(kPollIntervalMs));
-  } while (msSince(start) < timeoutMs);
-  return false;
-}
-
-void ServerProcess::stop() {
-  if (pid_ >= 0) {
-    ::kill(pid_, SIGTERM);
-    if (!waitForExit(kStopTimeoutMs)) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-      pid_ = -1;
-    }
-  }
-  std::error_code ignored;
-  std::filesystem::remove_all(dataDir_, ignored);
-}
 
 HttpMeasurements measureHttp(const ServerProcess& server, const BarProblem& problem,
                              const HttpBenchOptions& options) {

@@ -2,37 +2,10 @@
 /// Round trips of one deform call to a real deform-server process, with JSON
 /// and with binary (float64) payloads.
 
-#include <sys/types.h>
-
-#include <filesystem>
-#include <memory>
-#include <string>
-
 #include "bench/bar_problem.h"
+#include "bench/server_process.h"
 
 namespace deform::bench {
-
-/// A deform-server child process on a free loopback port with a scratch data
-/// directory; stopped (SIGTERM, then SIGKILL) and cleaned up on destruction.
-class ServerProcess {
- public:
-  /// Starts `executable` and waits until GET /healthz answers 200.
-  /// @throws std::runtime_error if it cannot start or does not become healthy
-  explicit ServerProcess(const std::filesystem::path& executable);
-  ~ServerProcess();
-  ServerProcess(const ServerProcess&) = delete;
-  ServerProcess& operator=(const ServerProcess&) = delete;
-
-  int port() const { return port_; }
-
- private:
-  void stop();
-  bool waitForExit(int timeoutMs);
-
-  std::filesystem::path dataDir_;
-  int port_ = 0;
-  pid_t pid_ = -1;
-};
 
 struct HttpBenchOptions {
   /// Timed calls per payload kind; medians are reported.
