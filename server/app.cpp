@@ -598,6 +598,16 @@ Response App::deformLbs(const Request& request, Session& session,
 Response App::setHandles(const Request& request) {
   const auto session = store_->get(request.pathParam("id"));
   const std::vector<HandleSpec> specs = proto::parseHandlesRequest(jsonBody(request));
+  const std::int64_t entries =
+      std::int64_t{session->mesh().vertexCount()} * static_cast<std::int64_t>(specs.size());
+  if (entries > options_.limits.maxWeightEntries)
+    throw proto::ApiError(
+        413, "payload_too_large",
+        std::to_string(specs.size()) + " handles on " +
+            std::to_string(session->mesh().vertexCount()) + " vertices need " +
+            std::to_string(entries) + " weights, over the server's limit of " +
+            std::to_string(options_.limits.maxWeightEntries) + " (vertices × handles)",
+        "/handles");
   std::vector<Handle> handles = proto::locatedUnder(
       "/handles", [&] { return resolveHandles(session->mesh(), session->report(), specs); });
   // A set that will need a job is refused while the job queue is full,

@@ -25,6 +25,10 @@ struct ApiLimits {
   int maxVertices = 2'000'000;
   /// Most pins in one pin set.
   int maxPins = 100'000;
+  /// Largest weight table, in vertices × handles (8 bytes each, in memory
+  /// and on disk: 100M is 800 MB). The handle count itself is limited by the
+  /// request parser (proto::kMaxHandles).
+  std::int64_t maxWeightEntries = 100'000'000;
   /// Largest mesh accepted, in triangles.
   int maxTriangles = 4'000'000;
   /// Most background jobs queued or running at once; a handle set that
