@@ -34,6 +34,8 @@
 ///   internal                500  anything unforeseen (a bug, out of memory)
 ///   overloaded              503  the HTTP work queue is full, or the request
 ///                                waited in it too long (Retry-After)
+///   shutting_down           503  the server is stopping (Retry-After); also the
+///                                error of a weights job it abandoned
 
 #include <exception>
 #include <nlohmann/json.hpp>

@@ -302,6 +302,11 @@ App::App(AppOptions options)
   resumeWeights();
 }
 
+App::~App() {
+  stopping_ = true;
+  jobs_.reset();
+}
+
 Response App::guard(const Request& request, const Handler& next) const {
   const std::string origin = request.header("Origin");
   const bool allowedOrigin =
@@ -652,11 +657,17 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
   if (!session->handlesCurrent(generation)) throw superseded();
   const auto deleted = [&] { return !store_->holds(session); };
   // Stop early once the result could no longer be used.
-  const auto cancelled = [&] { return !session->handlesCurrent(generation) || deleted(); };
+  const auto cancelled = [&] {
+    return stopping_ || !session->handlesCurrent(generation) || deleted();
+  };
   std::shared_ptr<const Skinning> skinning;
   try {
     skinning = computeSkinning(session->mesh(), std::move(handles), cancelled, progress);
   } catch (const Cancelled&) {
+    if (stopping_)
+      throw proto::ApiError(503, "shutting_down",
+                            "the server stopped before the weights were ready; it computes "
+                            "them again when it starts");
     if (deleted())
       throw proto::notFound("the shape " + session->id() +
                             " was deleted while its weights were computed");

@@ -2,6 +2,7 @@
 /// The API: every route, registered in one place, with thin handlers that
 /// parse with proto, call the core and the session store, and serialize.
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
@@ -96,6 +97,12 @@ class App {
  public:
   /// Opens the store (loading stored sessions) and creates the sample shape.
   explicit App(AppOptions options);
+  /// Stops the weight jobs: queued ones are dropped, running ones stop at
+  /// their next cancellation check. Their handles are on disk without
+  /// weights, and the next start computes them again (resumeWeights).
+  ~App();
+  App(const App&) = delete;
+  App& operator=(const App&) = delete;
 
   /// Routes of the API, for an HttpServer or for calling directly in tests.
   const Router& router() const { return router_; }
@@ -179,6 +186,8 @@ class App {
   mutable Metrics metrics_;
   Router router_;
   std::string sampleId_;
+  /// Set by the destructor: running weight computations give up.
+  std::atomic<bool> stopping_{false};
   const HttpQueueStats* httpStats_ = nullptr;
 };
 

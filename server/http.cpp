@@ -198,15 +198,31 @@ class BoundedQueue final : public httplib::TaskQueue {
 
   void enqueue(std::function<void()> fn) override {
     std::lock_guard lock(mutex_);
-    if (waiting_.size() < maxQueued_) {
+    if (!draining_ && waiting_.size() < maxQueued_) {
       waiting_.push_back({std::move(fn), std::chrono::steady_clock::now()});
       stats_.queued = waiting_.size();
       wake_.notify_one();
     } else {
-      overflow_.push_back(std::move(fn));
+      overflow_.push_back({std::move(fn), draining_ ? kShuttingDown : kQueueFull});
       wakeRejecter_.notify_one();
     }
   }
+
+  /// Turns away the connections waiting for a worker, and those accepted
+  /// from now on, then waits (at most `timeout`) until they are answered.
+  /// The ones being served finish.
+  void drain(std::chrono::milliseconds timeout) {
+    std::unique_lock lock(mutex_);
+    draining_ = true;
+    for (Waiting& waiting : waiting_) overflow_.push_back({std::move(waiting.fn), kShuttingDown});
+    waiting_.clear();
+    stats_.queued = 0;
+    wakeRejecter_.notify_one();
+    drained_.wait_for(lock, timeout, [this] { return overflow_.empty() && !rejecting_; });
+  }
+
+  static constexpr const char* kQueueFull = "the server's work queue is full";
+  static constexpr const char* kShuttingDown = "the server is shutting down";
 
   /// Serves what is queued, then joins.
   void shutdown() override {
@@ -223,6 +239,10 @@ class BoundedQueue final : public httplib::TaskQueue {
   struct Waiting {
     std::function<void()> fn;
     std::chrono::steady_clock::time_point since;
+  };
+  struct Rejected {
+    std::function<void()> fn;
+    const char* reason = nullptr;
   };
 
   void work() {
@@ -244,17 +264,20 @@ class BoundedQueue final : public httplib::TaskQueue {
   }
 
   void reject() {
-    rejection = "the server's work queue is full";
     while (true) {
-      std::function<void()> fn;
+      Rejected next;
       {
         std::unique_lock lock(mutex_);
+        rejecting_ = false;
+        drained_.notify_all();
         wakeRejecter_.wait(lock, [this] { return stopping_ || !overflow_.empty(); });
         if (overflow_.empty()) return;
-        fn = std::move(overflow_.front());
+        next = std::move(overflow_.front());
         overflow_.pop_front();
+        rejecting_ = true;
       }
-      fn();
+      rejection = next.reason;
+      next.fn();
     }
   }
 
@@ -262,10 +285,10 @@ class BoundedQueue final : public httplib::TaskQueue {
   const std::chrono::milliseconds maxWait_;
   HttpQueueStats& stats_;
   std::mutex mutex_;
-  std::condition_variable wake_, wakeRejecter_;
+  std::condition_variable wake_, wakeRejecter_, drained_;
   std::deque<Waiting> waiting_;
-  std::deque<std::function<void()>> overflow_;
-  bool stopping_ = false;
+  std::deque<Rejected> overflow_;
+  bool stopping_ = false, draining_ = false, rejecting_ = false;
   std::vector<std::thread> threads_;
 };
 
@@ -312,6 +335,8 @@ struct HttpServer::Impl {
   std::atomic<bool> listenReturned{false};
   /// The listening socket, seen when httplib sets its options.
   int listenSocket = -1;
+  /// The task queue httplib made (it owns it), while it listens.
+  std::atomic<BoundedQueue*> queue{nullptr};
 };
 
 HttpServer::HttpServer(const Router& router, HttpServerOptions options)
@@ -319,7 +344,9 @@ HttpServer::HttpServer(const Router& router, HttpServerOptions options)
   httplib::Server& server = impl_->server;
   const int threads = std::max(1, options_.threads);
   server.new_task_queue = [this, threads] {
-    return new BoundedQueue(threads, options_.maxQueued, options_.maxQueueWait, stats_);
+    auto* queue = new BoundedQueue(threads, options_.maxQueued, options_.maxQueueWait, stats_);
+    impl_->queue = queue;
+    return queue;
   };
   server.set_payload_max_length(options_.maxBodyBytes);
   const auto io = static_cast<time_t>(options_.ioTimeout.count());
@@ -349,10 +376,15 @@ HttpServer::HttpServer(const Router& router, HttpServerOptions options)
       res.status = 503;
       res.set_header("Retry-After", "1");
       res.set_header("Content-Type", "application/json");
-      res.body = proto::dumpJson(proto::errorBody(
-          "overloaded", std::string(rejection) + " (" + std::to_string(options_.threads) +
-                            " workers, at most " + std::to_string(options_.maxQueued) +
-                            " waiting); retry after 1 s"));
+      const bool stopping = rejection == BoundedQueue::kShuttingDown;
+      res.body = proto::dumpJson(
+          stopping ? proto::errorBody("shutting_down", "the server is shutting down; retry after "
+                                                       "1 s (another replica, or after its restart)")
+                   : proto::errorBody("overloaded",
+                                      std::string(rejection) + " (" +
+                                          std::to_string(options_.threads) + " workers, at most " +
+                                          std::to_string(options_.maxQueued) +
+                                          " waiting); retry after 1 s"));
       // The body was not read: the connection cannot carry another request.
       const_cast<httplib::Request&>(req).set_header("Connection", "close");
       return httplib::Server::HandlerResponse::Handled;
@@ -445,8 +477,12 @@ void HttpServer::start() {
 
 void HttpServer::stop() {
   if (!impl_->thread.joinable()) return;
+  // httplib's stop() closes the connections still waiting for a worker
+  // unanswered; they are answered 503 first, while the listener still runs.
+  if (BoundedQueue* queue = impl_->queue) queue->drain(std::chrono::seconds(5));
   impl_->server.stop();
   impl_->thread.join();
+  impl_->queue = nullptr;
 }
 
 }  // namespace deform::server

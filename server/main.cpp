@@ -11,6 +11,27 @@
 #include "server/http.h"
 #include "server/logging.h"
 
+namespace {
+
+/// Blocks SIGINT and SIGTERM before any thread exists. Libraries start
+/// threads from their initializers, before main (OpenBLAS its pool); a stop
+/// signal delivered to one of those while main is not in sigwait (loading
+/// the store, or shutting down) would end the process at once, unflushed.
+/// Run from .preinit_array, ahead of every shared library's initializer;
+/// every thread inherits the mask.
+void blockStopSignals(int, char**, char**) {
+  sigset_t stopSignals;
+  sigemptyset(&stopSignals);
+  sigaddset(&stopSignals, SIGINT);
+  sigaddset(&stopSignals, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stopSignals, nullptr);
+}
+
+using InitFunction = void (*)(int, char**, char**);
+[[gnu::section(".preinit_array"), gnu::used]] InitFunction blockStopSignalsEarly = blockStopSignals;
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace deform::server;
   ConfigResult parsed;
@@ -28,8 +49,9 @@ int main(int argc, char** argv) {
   const ServerConfig& config = parsed.config;
   configureLogging(config.jsonLogs ? LogFormat::Json : LogFormat::Text);
 
-  // Blocked in every thread (the workers inherit the mask); main takes them
-  // with sigwait and shuts down in order.
+  // Blocked in every thread since before main (blockStopSignals; again here
+  // at no cost); main takes the first with sigwait and shuts down in order.
+  // Those that come before, or during the shutdown, stay pending.
   sigset_t stopSignals;
   sigemptyset(&stopSignals);
   sigaddset(&stopSignals, SIGINT);

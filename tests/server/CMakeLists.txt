@@ -46,6 +46,7 @@ set(SERVER_HTTP_TEST_FILES
   http_poses_test.cpp
   http_security_test.cpp
   http_shapes_test.cpp
+  http_shutdown_test.cpp
   http_skinning_errors_test.cpp
   http_skinning_test.cpp
   http_warp_test.cpp

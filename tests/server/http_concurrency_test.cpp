@@ -1,7 +1,13 @@
 // Concurrency over real HTTP: sessions deform in parallel without disturbing
 // each other, and a deform never sees half of a pin update.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <future>
 #include <thread>
 
 #include "http_test_support.h"
@@ -117,4 +123,96 @@ TEST_CASE("A deform racing a pin update sees the old pins or the new ones, never
   ApiClient client(server.port());
   const Json shape = client.get(shapePath(id)).json();
   CHECK(shape["pins"].size() == twoPins.size());  // the last update (k = 19) set two pins
+}
+
+namespace {
+
+/// A connection that sends half a request line and holds it: the worker
+/// thread serving it waits for the rest (until the socket's read timeout).
+class StalledConnection {
+ public:
+  explicit StalledConnection(int port) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(static_cast<std::uint16_t>(port));
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
+    const char partial[] = "GET /healthz HTTP/1.1\r\nHost: x";
+    if (connected_) connected_ = ::send(fd_, partial, sizeof partial - 1, 0) > 0;
+  }
+  ~StalledConnection() { ::close(fd_); }
+  bool connected() const { return connected_; }
+
+ private:
+  int fd_ = -1;
+  bool connected_ = false;
+};
+
+/// Waits until the server's queue holds `depth` connections.
+bool queueReaches(server::HttpQueueStats const& stats, std::size_t depth) {
+  for (int i = 0; i < 500; ++i) {
+    if (stats.queued >= depth) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("Past the bounded queue requests get 503 with Retry-After; probes still answer",
+          "[http][concurrency][overload]") {
+  TestServerOptions options;
+  options.threads = 1;
+  options.maxQueued = 1;
+  TestServer server(options);
+  const server::HttpQueueStats& stats = server.queueStats();
+
+  StalledConnection busy(server.port());  // holds the one worker
+  REQUIRE(busy.connected());
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  StalledConnection waiting(server.port());  // fills the queue
+  REQUIRE(waiting.connected());
+  REQUIRE(queueReaches(stats, 1));
+
+  ApiClient client(server.port());
+  const auto start = std::chrono::steady_clock::now();
+  const Reply refused =
+      client.sendRaw("POST", "/v1/shapes", meshBody(bar()).dump(), "application/json");
+  CHECK(refused.status == 503);
+  CHECK(refused.errorCode() == "overloaded");
+  CHECK(refused.header("Retry-After") == "1");
+  CHECK(refused.header("Connection") == "close");
+  CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(5));
+  // Nothing was created.
+  CHECK(server.app().store().size() == 0);
+  CHECK(ApiClient(server.port()).get("/healthz").status == 200);
+  const Reply metrics = ApiClient(server.port()).get("/metrics");
+  CHECK(metrics.body.find("deform_http_rejected_total 1\n") != std::string::npos);
+  CHECK(metrics.body.find("deform_http_queue_depth 1\n") != std::string::npos);
+  CHECK(stats.rejected == 1);
+}
+
+TEST_CASE("A request that waited too long for a worker gets 503", "[http][concurrency][overload]") {
+  TestServerOptions options;
+  options.threads = 1;
+  options.maxQueueWait = std::chrono::milliseconds(300);
+  TestServer server(options);
+
+  auto busy = std::make_unique<StalledConnection>(server.port());
+  REQUIRE(busy->connected());
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  auto late = std::async(std::launch::async, [&] {
+    return ApiClient(server.port()).get("/v1/shapes");
+  });
+  REQUIRE(queueReaches(server.queueStats(), 1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  busy.reset();  // the worker is free again: the waiting request is turned away
+  const Reply reply = late.get();
+  CHECK(reply.status == 503);
+  CHECK(reply.errorCode() == "overloaded");
+  CHECK(reply.json().at("error").at("message").get<std::string>().find("waited too long") !=
+        std::string::npos);
+  // And the next one is served.
+  CHECK(ApiClient(server.port()).get("/v1/shapes").status == 200);
 }

@@ -92,3 +92,23 @@ TEST_CASE("Without an allow-list no CORS header is sent", "[security]") {
       {{"Origin", "https://app.example.com"}, {"Access-Control-Request-Method", "GET"}});
   CHECK(preflight.status == 403);
 }
+
+TEST_CASE("A server that does not list shapes refuses the listing but serves the sample",
+          "[security]") {
+  TestServerOptions options;
+  options.listShapes = false;
+  TestServer server(options);
+  ApiClient client(server.port());
+  CHECK(client.get("/v1/sample").status == 404);  // this test server made none
+
+  const Reply created =
+      client.sendRaw("POST", "/v1/shapes", meshBody(bar()).dump(), "application/json");
+  REQUIRE(created.status == 201);
+  const Reply list = client.get("/v1/shapes");
+  CHECK(list.status == 403);
+  CHECK(list.errorCode() == "forbidden");
+  CHECK(list.json().at("error").at("message").get<std::string>().find("--list-shapes") !=
+        std::string::npos);
+  // The id is the key: known ids are served.
+  CHECK(client.get("/v1/shapes/" + created.json().at("id").get<std::string>()).status == 200);
+}

@@ -166,3 +166,31 @@ TEST_CASE("Heat maps of unknown handles are a 404, bad options a 400",
               "not_found", "<none>");
   fixture.expectStillServing();
 }
+
+TEST_CASE("Too many handles, or too large a weight table, is a 413 naming the limit",
+          "[http][skinning][errors]") {
+  TestServerOptions options;
+  options.maxWeightEntries = 85 * 3;  // three handles on bar()
+  TestServer server(options);
+  ApiClient client(server.port());
+  const std::string victim = createShape(client, bar(), "victim");
+  const std::string path = shapePath(victim, "/handles");
+  Json many = Json::array();
+  for (int i = 0; i < 257; ++i) many.push_back({{"type", "point"}, {"vertex", i % 85}});
+  const Reply tooMany = client.put(path, {{"handles", many}});
+  expectError(tooMany, 413, "payload_too_large", "/handles");
+  INFO(tooMany.body);
+  CHECK(tooMany.json()["error"]["message"].get<std::string>().find("at most 256 handles") !=
+        std::string::npos);
+
+  const Json four = Json::array({{{"type", "point"}, {"vertex", 0}}, {{"type", "point"}, {"vertex", 16}},
+                                  {{"type", "point"}, {"vertex", 68}}, {{"type", "point"}, {"vertex", 84}}});
+  const Reply tooLarge = client.put(path, {{"handles", four}});
+  expectError(tooLarge, 413, "payload_too_large", "/handles");
+  INFO(tooLarge.body);
+  CHECK(tooLarge.json()["error"]["message"].get<std::string>().find("340 weights") !=
+        std::string::npos);
+  CHECK_FALSE(client.get(shapePath(victim)).json().contains("handles"));
+  // Three fit.
+  CHECK(client.put(path, {{"handles", Json(four.begin(), four.end() - 1)}}).status == 200);
+}

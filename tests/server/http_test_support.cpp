@@ -1,5 +1,9 @@
 #include "http_test_support.h"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,6 +22,8 @@
 // Last: see ApiClient.
 #include <httplib.h>
 
+extern char** environ;
+
 namespace deform::test {
 namespace {
 
@@ -34,6 +40,7 @@ std::string responseSchema(const std::string& method, const std::string& path, i
   };
   if (method == "GET" && path == "/healthz") return "health";
   if (method == "GET" && path == "/v1/shapes") return "shape_list";
+  if (method == "GET" && path == "/v1/sample") return "shape";
   if (method == "POST" && path == "/v1/shapes") return "create_shape_response";
   if (shapes && method == "PUT" && ends("/pins")) return "pins_response";
   if (shapes && method == "PUT" && ends("/handles"))
@@ -122,10 +129,12 @@ TestServer::TestServer(TestServerOptions options) {
   app.limits.maxImagePixels = options.maxImagePixels;
   app.limits.maxFrameVertices = options.maxFrameVertices;
   app.limits.maxDenseEntries = options.maxDenseEntries;
+  app.limits.maxWeightEntries = options.maxWeightEntries;
   app.flushInterval = options.flushInterval;
   app.limits.maxJobs = options.maxJobs;
   app.apiKey = options.apiKey;
   app.corsOrigins = options.corsOrigins;
+  app.listShapes = options.listShapes;
   app_ = std::make_unique<server::App>(app);
 
   server::HttpServerOptions http;
@@ -133,13 +142,76 @@ TestServer::TestServer(TestServerOptions options) {
   http.port = 0;
   http.threads = options.threads;
   http.maxBodyBytes = options.maxBodyBytes;
+  http.maxQueued = options.maxQueued;
+  http.maxQueueWait = options.maxQueueWait;
   http_ = std::make_unique<server::HttpServer>(app_->router(), http);
+  app_->setHttpQueueStats(&http_->queueStats());
   http_->start();
 }
 
 TestServer::~TestServer() {
   http_.reset();
   app_.reset();
+}
+
+// ------------------------------------------------------------ ServerProcess
+
+ServerProcess::ServerProcess(const std::filesystem::path& dataDir, int port,
+                             std::vector<std::string> extraArgs, const std::filesystem::path& log)
+    : port_(port) {
+  std::vector<std::string> args = {DEFORM_SERVER_BINARY, "--host", "127.0.0.1"};
+  args.insert(args.end(), {"--port", std::to_string(port), "--data-dir", dataDir.string()});
+  args.insert(args.end(), extraArgs.begin(), extraArgs.end());
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  REQUIRE(posix_spawn(&pid_, DEFORM_SERVER_BINARY, &actions, nullptr, argv.data(), environ) == 0);
+  posix_spawn_file_actions_destroy(&actions);
+  // Ready when /healthz answers (loading a large store takes a while).
+  for (int k = 0; k < 300; ++k) {
+    ApiClient probe(port_);
+    if (probe.get("/healthz").status == 200) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  kill(SIGKILL);
+  FAIL("deform-server did not start");
+}
+
+ServerProcess::~ServerProcess() { kill(SIGTERM); }
+
+void ServerProcess::kill(int signal) {
+  if (pid_ <= 0) return;
+  ::kill(pid_, signal);
+  int status = 0;
+  waitpid(pid_, &status, 0);
+  pid_ = -1;
+}
+
+void ServerProcess::signal(int signal) {
+  if (pid_ > 0) ::kill(pid_, signal);
+}
+
+std::optional<int> ServerProcess::waitForExit(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return std::nullopt;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return status;
+    }
+    if (std::chrono::steady_clock::now() >= deadline) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
+int freePort() {
+  // The OS picks a port for a throwaway server; it is free again afterwards.
+  TestServer probe;
+  return probe.port();
 }
 
 // -------------------------------------------------------------------- Reply

@@ -2,6 +2,8 @@
 /// Shared fixtures of the HTTP tests: a server on an ephemeral loopback port
 /// and a client that records the traffic for the schema validator.
 
+#include <sys/types.h>
+
 #include <Eigen/Core>
 #include <chrono>
 #include <cstdint>
@@ -52,6 +54,8 @@ struct TestServerOptions {
   /// ApiLimits::maxFrameVertices and maxDenseEntries.
   std::int64_t maxFrameVertices = server::ApiLimits{}.maxFrameVertices;
   std::int64_t maxDenseEntries = server::ApiLimits{}.maxDenseEntries;
+  /// ApiLimits::maxWeightEntries.
+  std::int64_t maxWeightEntries = server::ApiLimits{}.maxWeightEntries;
   /// ApiLimits::maxJobs.
   int maxJobs = server::ApiLimits{}.maxJobs;
   /// AppOptions::flushInterval (how often the store writes deforms back).
@@ -59,6 +63,11 @@ struct TestServerOptions {
   /// AppOptions::apiKey and corsOrigins.
   std::string apiKey;
   std::vector<std::string> corsOrigins;
+  /// AppOptions::listShapes.
+  bool listShapes = true;
+  /// HttpServerOptions::maxQueued and maxQueueWait.
+  std::size_t maxQueued = server::HttpServerOptions{}.maxQueued;
+  std::chrono::milliseconds maxQueueWait = server::HttpServerOptions{}.maxQueueWait;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
@@ -70,6 +79,7 @@ class TestServer {
   ~TestServer();
   int port() const { return http_->port(); }
   server::App& app() { return *app_; }
+  const server::HttpQueueStats& queueStats() const { return http_->queueStats(); }
 
  private:
   std::optional<TempDir> ownDir_;
@@ -175,6 +185,36 @@ Json setHandles(ApiClient& client, const std::string& id, const Json& body);
 /// Checks that a reply is the error shape with this status, code and field
 /// (a JSON pointer) and a non-empty message.
 void expectError(const Reply& reply, int status, const std::string& code, const std::string& field);
+
+/// deform-server, the real binary, as a child process on 127.0.0.1:`port`
+/// over `dataDir`; the constructor returns once /healthz answers. The
+/// destructor stops it with SIGTERM (if it still runs) and reaps it.
+class ServerProcess {
+ public:
+  /// @param extraArgs  further flags ("--threads", "2")
+  /// @param log        where the server's standard output (its log) goes
+  ServerProcess(const std::filesystem::path& dataDir, int port,
+                std::vector<std::string> extraArgs = {},
+                const std::filesystem::path& log = "/dev/null");
+  ~ServerProcess();
+  ServerProcess(const ServerProcess&) = delete;
+  ServerProcess& operator=(const ServerProcess&) = delete;
+
+  /// Sends `signal` and waits for the process to end.
+  void kill(int signal);
+  /// Sends `signal` and returns at once.
+  void signal(int signal);
+  /// Waits up to `timeout` for the process to end; returns its waitpid
+  /// status, or nothing if it still runs.
+  std::optional<int> waitForExit(std::chrono::milliseconds timeout);
+
+ private:
+  int port_;
+  pid_t pid_ = -1;
+};
+
+/// A loopback port that is free now (picked by the OS for a throwaway server).
+int freePort();
 
 /// Holds the app's (single) job worker busy until open() or destruction, so
 /// that jobs submitted meanwhile stay queued. Declare it after the
