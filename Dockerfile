@@ -25,6 +25,9 @@ RUN useradd --system --uid 10001 --home-dir /data --no-create-home --shell /usr/
  && mkdir -p /data \
  && chown deform:deform /data
 ENV DEFORM_HOST=0.0.0.0 DEFORM_PORT=8080 DEFORM_DATA_DIR=/data DEFORM_WEB_DIR=/usr/share/deform/web
+# OpenMP threads that wait sleep instead of spinning: with more request
+# threads than cores, spinning waits made solves 10-40x slower.
+ENV OMP_WAIT_POLICY=PASSIVE
 VOLUME /data
 EXPOSE 8080
 USER deform
