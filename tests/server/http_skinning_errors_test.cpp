@@ -177,7 +177,9 @@ TEST_CASE("Too many handles, or too large a weight table, is a 413 naming the li
   const std::string path = shapePath(victim, "/handles");
   Json many = Json::array();
   for (int i = 0; i < 257; ++i) many.push_back({{"type", "point"}, {"vertex", i % 85}});
-  const Reply tooMany = client.put(path, {{"handles", many}});
+  // Not valid against the request schema (at most 256 handles): not recorded.
+  const Reply tooMany =
+      client.sendRaw("PUT", path, Json{{"handles", many}}.dump(), "application/json");
   expectError(tooMany, 413, "payload_too_large", "/handles");
   INFO(tooMany.body);
   CHECK(tooMany.json()["error"]["message"].get<std::string>().find("at most 256 handles") !=
