@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -45,6 +47,82 @@ std::string errorsOf(T& io) {
   for (std::size_t at = message.find('\n'); at != std::string::npos; at = message.find('\n', at))
     message.replace(at, 1, "; ");
   return message.empty() ? std::string("unknown error") : message;
+}
+
+/// The pixel count a GIF, BMP or WebP header declares, 0 for other bytes.
+/// OpenImageIO 2.4's readers of these formats allocate and fill a buffer of
+/// that size when the file is opened, before the caller sees the size, and
+/// do not consult its "limits:imagesize_MB": a 43-byte GIF declaring a
+/// 20000×20000 screen costs 1.6 GB (65535×65535 overflows the reader's int
+/// arithmetic into std::length_error), a 54-byte RLE BMP of 26370×29184
+/// costs 770 MB, a 33-byte WebP bitstream of 6913×11373 314 MB.
+unsigned long long declaredPixels(const std::string& bytes) {
+  const auto littleEndian = [&](std::size_t at, int size) {
+    unsigned long long value = 0;
+    for (int k = size - 1; k >= 0; --k)
+      value = value << 8 | static_cast<unsigned char>(bytes[at + k]);
+    return value;
+  };
+  // giflib checks only the "GIF" signature; the logical screen follows the
+  // version.
+  if (bytes.size() >= 10 && bytes.compare(0, 3, "GIF") == 0)
+    return littleEndian(6, 2) * littleEndian(8, 2);
+  // WebP in a RIFF container, or a bare VP8L or VP8 bitstream (libwebp takes
+  // both). VP8L: the signature 0x2f, then 14-bit sides − 1 and a 3-bit
+  // version 0; VP8: a 3-byte frame tag, the start code, 14-bit sides.
+  const auto vp8l = [&](std::size_t at) -> unsigned long long {
+    const unsigned long long bits = littleEndian(at + 1, 4);
+    if (static_cast<unsigned char>(bytes[at]) != 0x2f || bits >> 29 != 0) return 0;
+    return ((bits & 0x3fff) + 1) * (((bits >> 14) & 0x3fff) + 1);
+  };
+  const auto vp8 = [&](std::size_t at) -> unsigned long long {
+    if (bytes.compare(at + 3, 3, "\x9d\x01\x2a") != 0) return 0;
+    return (littleEndian(at + 6, 2) & 0x3fff) * (littleEndian(at + 8, 2) & 0x3fff);
+  };
+  if (bytes.size() >= 30 && bytes.compare(0, 4, "RIFF") == 0 && bytes.compare(8, 4, "WEBP") == 0) {
+    if (bytes.compare(12, 4, "VP8X") == 0)
+      return (littleEndian(24, 3) + 1) * (littleEndian(27, 3) + 1);
+    if (bytes.compare(12, 4, "VP8L") == 0) return vp8l(20);
+    if (bytes.compare(12, 4, "VP8 ") == 0) return vp8(20);
+  }
+  if (bytes.size() >= 10) {
+    if (const unsigned long long pixels = vp8l(0)) return pixels;
+    if (const unsigned long long pixels = vp8(0)) return pixels;
+  }
+  // The BMP signatures OpenImageIO's reader takes; the info header follows
+  // the 14-byte file header, its size first.
+  bool bmp = false;
+  for (const char* signature : {"BM", "BA", "CI", "CP", "PT"})
+    bmp = bmp || (bytes.size() >= 26 && bytes.compare(0, 2, signature) == 0);
+  if (!bmp) return 0;
+  if (littleEndian(14, 4) == 12) return littleEndian(18, 2) * littleEndian(20, 2);  // OS/2 1.x
+  // Signed 32-bit sides; a negative height means rows top to bottom.
+  const auto side = [&](std::size_t at) {
+    const auto value = static_cast<std::int32_t>(static_cast<std::uint32_t>(littleEndian(at, 4)));
+    return static_cast<unsigned long long>(std::llabs(static_cast<long long>(value)));
+  };
+  return side(18) * side(22);
+}
+
+/// Whether PNG bytes hold whole chunks up to IEND (true for bytes that are
+/// not a PNG). OpenImageIO 2.4's PNG reader leaks its error message when
+/// libpng reads past the end of the data (the read callback longjmps over a
+/// std::string), one leak per truncated upload; with every chunk whole up to
+/// IEND, libpng never reads past the end.
+bool pngChunksComplete(const std::string& bytes) {
+  static constexpr char kSignature[] = "\x89PNG\r\n\x1a\n";
+  if (bytes.compare(0, 8, kSignature, 8) != 0) return true;
+  std::size_t at = 8;
+  // Each chunk: 4-byte big-endian length, 4-byte type, data, 4-byte CRC.
+  while (bytes.size() - at >= 12) {
+    std::uint64_t length = 0;
+    for (int k = 0; k < 4; ++k) length = length << 8 | static_cast<unsigned char>(bytes[at + k]);
+    if (length > bytes.size() - at - 12) return false;
+    const bool end = bytes.compare(at + 4, 4, "IEND") == 0;
+    at += 12 + static_cast<std::size_t>(length);
+    if (end) return true;
+  }
+  return false;
 }
 
 std::string globalError() {
@@ -142,13 +220,29 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
   maxPixels = std::min(maxPixels, kMaxImagePixels);
   if (bytes.empty()) throw InvalidInput("the image data is empty");
 
+  if (const unsigned long long declared = declaredPixels(bytes); declared > maxPixels)
+    throw InvalidInput("the image header declares " + std::to_string(declared) +
+                           " pixels; at most " + std::to_string(maxPixels) + " are accepted",
+                       "pixels");
+
+  if (!pngChunksComplete(bytes))
+    throw InvalidInput(
+        "the png image is truncated or corrupt: a chunk is cut short or IEND is missing");
+
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
   OIIO::ImageSpec config;
   // Keep straight alpha as stored (PNG, TIFF with unassociated alpha)
   // instead of premultiplying it.
   config.attribute("oiio:UnassociatedAlpha", 1);
   attachProxy(config, &proxy);
-  auto in = OIIO::ImageInput::open(kMemoryName, &config, &proxy);
+  OIIO::ImageInput::unique_ptr in;
+  try {
+    in = OIIO::ImageInput::open(kMemoryName, &config, &proxy);
+  } catch (const std::exception&) {
+    // A reader sizing a buffer from a corrupt header (std::length_error,
+    // std::bad_alloc): the bytes are not a usable image.
+    in.reset();
+  }
   if (!in) {
     globalError();  // clear it: the message names the internal file name
     throw InvalidInput("the data is not an image in a readable format");
@@ -172,7 +266,14 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
   const int channels = spec.nchannels;
   const std::size_t pixelCount = std::size_t(spec.width) * std::size_t(spec.height);
   std::vector<std::uint8_t> native(pixelCount * channels);
-  if (!in->read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, native.data()))
+  bool read = false;
+  try {
+    read = in->read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, native.data());
+  } catch (const std::exception& e) {
+    throw InvalidInput("the " + format + " image is truncated or corrupt: " + e.what() + "; " +
+                       errorsOf(*in));
+  }
+  if (!read)
     throw InvalidInput("the " + format + " image is truncated or corrupt: " + errorsOf(*in));
   in->close();
 

@@ -59,7 +59,14 @@ void checkAreas(const Mesh2& mesh, const MeshLimits& limits) {
     const Eigen::Vector2d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
     const double longest =
         std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
-    if (std::abs(signedArea(mesh, static_cast<int>(t))) <= limits.relativeAreaTolerance * longest)
+    const double area = signedArea(mesh, static_cast<int>(t));
+    // Finite coordinates near the largest double (1e308) overflow in these
+    // products: the area comes out infinite or NaN, which has no sign.
+    if (!std::isfinite(area) || !std::isfinite(longest))
+      throw InvalidInput(
+          "triangle " + std::to_string(t) + " is too large: its area overflows a double",
+          triangleAt(t));
+    if (std::abs(area) <= limits.relativeAreaTolerance * longest)
       throw InvalidInput("triangle " + std::to_string(t) + " has zero area", triangleAt(t));
   }
 }

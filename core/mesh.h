@@ -46,10 +46,11 @@ struct MeshLimits {
 /// Validates a mesh in place; runs in release builds.
 ///
 /// Checks: at least one triangle; indices in range; finite coordinates; no
-/// triangle with a repeated vertex or (relatively) zero area; no triangle
-/// repeated (same three vertices in any order); every edge used by at most two
-/// triangles (edge-manifold); orientation consistent across every shared edge,
-/// and the same sign of signed area throughout each component (no fold-overs).
+/// triangle with a repeated vertex, (relatively) zero area or an area that
+/// overflows a double; no triangle repeated (same three vertices in any
+/// order); every edge used by at most two triangles (edge-manifold);
+/// orientation consistent across every shared edge, and the same sign of
+/// signed area throughout each component (no fold-overs).
 /// A component that is consistently clockwise is flipped to counter-clockwise
 /// (reported in `flippedComponents`), not rejected.
 ///

@@ -33,6 +33,10 @@ bool parseInt(const std::string& token, long& out) {
 /// Collects vertices (with optional z) and polygons, then builds the mesh.
 class MeshBuilder {
  public:
+  /// @param oneBased  whether the file numbers vertices from 1 (OBJ) or 0
+  ///                  (OFF), for the indices that error messages quote
+  explicit MeshBuilder(bool oneBased) : oneBased_(oneBased) {}
+
   void addVertex(int line, const std::vector<std::string>& coords) {
     if (coords.size() < 2) failAt(line, "a vertex needs at least 2 coordinates");
     double xyz[3] = {0, 0, 0};
@@ -75,9 +79,12 @@ class MeshBuilder {
     for (size_t t = 0; t < tris_.size(); ++t)
       for (int k = 0; k < 3; ++k) {
         const long v = tris_[t][k];
+        // The index as the file wrote it. An OFF index can be LONG_MAX, so
+        // 1 is added only for OBJ, whose 0-based indices are i − 1 or #V + i.
         if (v < 0 || v >= vertexCount())
-          failAt(lines_[t], "vertex index " + std::to_string(v + 1) + " is out of range (the file has " +
-                                std::to_string(vertexCount()) + " vertices)");
+          failAt(lines_[t], "vertex index " + std::to_string(oneBased_ ? v + 1 : v) +
+                                " is out of range (the file has " + std::to_string(vertexCount()) +
+                                " vertices)");
         mesh.triangles(static_cast<Eigen::Index>(t), k) = static_cast<int>(v);
       }
     return mesh;
@@ -87,6 +94,7 @@ class MeshBuilder {
   std::vector<double> xy_;
   std::vector<std::array<long, 3>> tris_;
   std::vector<int> lines_;
+  bool oneBased_;
   bool zSeen_ = false;
   double z0_ = 0;
 };
@@ -101,7 +109,7 @@ std::vector<std::string> tokens(const std::string& line) {
 }  // namespace
 
 Mesh2 readObj(const std::string& text) {
-  MeshBuilder builder;
+  MeshBuilder builder(/*oneBased=*/true);
   std::istringstream in(text);
   int lineNo = 0;
   for (std::string line; std::getline(in, line);) {
@@ -147,7 +155,7 @@ Mesh2 readOff(const std::string& text) {
   long nv = 0, nf = 0;
   if (tok.size() < 2 || !parseInt(tok[0], nv) || !parseInt(tok[1], nf) || nv < 0 || nf < 0)
     failAt(lineNo, "expected vertex and face counts");
-  MeshBuilder builder;
+  MeshBuilder builder(/*oneBased=*/false);
   for (long i = 0; i < nv; ++i) {
     if (!next()) failAt(lineNo, "expected " + std::to_string(nv) + " vertices, found " + std::to_string(i));
     builder.addVertex(lineNo, tok);
@@ -155,7 +163,7 @@ Mesh2 readOff(const std::string& text) {
   for (long f = 0; f < nf; ++f) {
     if (!next()) failAt(lineNo, "expected " + std::to_string(nf) + " faces, found " + std::to_string(f));
     long n = 0;
-    if (!parseInt(tok[0], n) || n < 3 || static_cast<long>(tok.size()) < n + 1)
+    if (!parseInt(tok[0], n) || n < 3 || n > static_cast<long>(tok.size()) - 1)
       failAt(lineNo, "a face is 'n i0 ... i(n-1)' with n ≥ 3");
     std::vector<long> indices(n);
     for (long k = 0; k < n; ++k)

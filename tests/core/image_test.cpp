@@ -40,6 +40,22 @@ const unsigned char kGrayPng[] = {
     0x7a, 0x9f, 0x00, 0x00, 0x00, 0x00, 0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82,
 };
 
+/// A GIF of one 1×1 image on a `width`×`height` logical screen.
+std::string gifOnScreen(unsigned width, unsigned height) {
+  std::string gif = "GIF89a";
+  for (const unsigned side : {width, height}) {
+    gif += static_cast<char>(side & 0xff);
+    gif += static_cast<char>(side >> 8);
+  }
+  // Global colour table of 2 (black, white); graphic control; image 1×1 at
+  // 0, 0; LZW minimum code size 2, one data block; trailer.
+  const unsigned char rest[] = {0x80, 0x00, 0x00, 0x00, 0x00, 0x00, 0xff, 0xff, 0xff, 0x21, 0xf9,
+                                0x04, 0x01, 0x00, 0x00, 0x00, 0x00, 0x2c, 0x00, 0x00, 0x00, 0x00,
+                                0x01, 0x00, 0x01, 0x00, 0x00, 0x02, 0x02, 0x44, 0x01, 0x00, 0x3b};
+  gif.append(std::begin(rest), std::end(rest));
+  return gif;
+}
+
 }  // namespace
 
 TEST_CASE("PNG encoding round-trips RGBA bytes exactly, semi-transparent pixels included",
@@ -125,6 +141,61 @@ TEST_CASE("Decoding rejects bytes that are not a whole image", "[image]") {
   }
   SECTION("a PNG signature and header only") {
     CHECK_THROWS_AS(decodeImage(puffin.substr(0, 33)), InvalidInput);
+  }
+}
+
+TEST_CASE("Decoding refuses a PNG whose chunks stop before IEND, and ignores bytes after it",
+          "[image]") {
+  const ImageRgba8 picture{8, 6, std::vector<std::uint8_t>(8 * 6 * 4, 100)};
+  const std::string png = asString(encodePng(picture));
+  const std::size_t iend = 12;  // the last chunk: length, "IEND", no data, CRC
+  CHECK_THROWS_AS(decodeImage(png.substr(0, png.size() - iend)), InvalidInput);
+  CHECK_THROWS_AS(decodeImage(png.substr(0, png.size() - 1)), InvalidInput);
+  CHECK(decodeImage(png + "bytes after the end").pixels == picture.pixels);
+}
+
+TEST_CASE("Decoding refuses a GIF whose screen is over the pixel limit before opening it",
+          "[image]") {
+  // The GIF reader allocates the whole screen when it opens the file: 1.6 GB
+  // for 20000×20000, and std::length_error for 65535×65535.
+  CHECK(decodeImage(gifOnScreen(1, 1)).width == 1);
+  for (const unsigned side : {20000u, 65535u}) {
+    INFO("screen " << side << "×" << side);
+    try {
+      decodeImage(gifOnScreen(side, side));
+      FAIL("a GIF over the limit was decoded");
+    } catch (const InvalidInput& e) {
+      CHECK(e.location() == "pixels");
+    }
+  }
+  try {
+    decodeImage(gifOnScreen(100, 100), 99 * 100);
+    FAIL("a GIF over the caller's limit was decoded");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "pixels");
+  }
+}
+
+TEST_CASE("Decoding refuses BMP and WebP headers over the pixel limit before opening them",
+          "[image]") {
+  // An RLE BMP of 26370×29184, which the BMP reader decodes into 770 MB when
+  // it opens the file, and a bare lossless WebP bitstream of 6913×11373.
+  const unsigned char bmp[] = {0x42, 0x4d, 0x46, 0x00, 0x00, 0xff, 0xff, 0xff, 0xff, 0xff, 0x35,
+                               0x00, 0x00, 0x00, 0x28, 0x00, 0x00, 0x00, 0x02, 0x67, 0x00, 0x00,
+                               0x00, 0x72, 0x00, 0x00, 0x01, 0x00, 0x18, 0x00, 0x01, 0x00, 0x00,
+                               0x00, 0xf0, 0xff, 0xff, 0xff, 0x62, 0x13, 0x0b, 0x42, 0x4d, 0x46,
+                               0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x37, 0x00, 0x00};
+  const unsigned char webp[] = {0x2f, 0x00, 0x1b, 0x1b, 0x1b, 0x1b, 0x1b, 0x1b, 0x1b, 0x1b, 0x1b,
+                                0x1b, 0x1b, 0x1b, 0x1b, 0x00, 0x00, 0x00, 0x36, 0x00, 0x00, 0x00,
+                                0x00, 0x28, 0x02, 0x09, 0x00, 0x36, 0x00, 0x00, 0x13, 0x23, 0x50};
+  for (const std::string& bytes : {std::string(std::begin(bmp), std::end(bmp)),
+                                   std::string(std::begin(webp), std::end(webp))}) {
+    try {
+      decodeImage(bytes, 1 << 20);
+      FAIL("an image over the limit was decoded");
+    } catch (const InvalidInput& e) {
+      CHECK(e.location() == "pixels");
+    }
   }
 }
 

@@ -32,6 +32,16 @@ TEST_CASE("OFF: counts, 2-D or 3-D vertices, polygons", "[io]") {
   CHECK_THROWS_WITH(readOff("PLY\n"), Catch::Contains("OFF"));
 }
 
+TEST_CASE("OFF: out-of-range indices are quoted as written, up to the largest long", "[io]") {
+  const std::string head = "OFF\n3 1 0\n0 0\n1 0\n0 1\n";
+  CHECK_THROWS_WITH(readOff(head + "3 0 1 3\n"),
+                    Catch::Contains("line 6") && Catch::Contains("vertex index 3 "));
+  CHECK_THROWS_WITH(readOff(head + "3 0 1 9223372036854775807\n"),
+                    Catch::Contains("line 6") && Catch::Contains("9223372036854775807"));
+  CHECK_THROWS_WITH(readOff(head + "9223372036854775807 0 1 2\n"),
+                    Catch::Contains("line 6") && Catch::Contains("n ≥ 3"));
+}
+
 TEST_CASE("OBJ writer round-trips through the reader", "[io]") {
   const Mesh2 m = readObj("v 0 0\nv 1 0\nv 0.25 1\nf 1 2 3\n");
   const Mesh2 back = readObj(writeObj(m));

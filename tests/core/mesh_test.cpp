@@ -75,6 +75,18 @@ TEST_CASE("Validation names the offending element", "[mesh]") {
     m.triangles.row(2) << 0, 1, 4;  // collinear
     CHECK(failureLocation(m) == "triangles/2");
   }
+  SECTION("a triangle whose area overflows a double") {
+    // Finite coordinates whose products are infinite: the area would be NaN
+    // (inf − inf) and pass the zero-area test.
+    Mesh2 m = square();
+    m.vertices.conservativeResize(7, 2);
+    m.vertices.bottomRows(3) << 1e308, 3, 0, 1, 2, 1;
+    m.triangles.conservativeResize(3, 3);
+    m.triangles.row(2) << 4, 6, 5;
+    CHECK(failureLocation(m) == "triangles/2");
+    m.vertices.bottomRows(3) << 1e200, 0, 0, 1e200, 0, 0;  // an infinite area
+    CHECK_THROWS_WITH(validateMesh(m), Catch::Contains("too large"));
+  }
   SECTION("repeated triangle") {
     Mesh2 m = square();
     m.triangles.conservativeResize(3, 3);

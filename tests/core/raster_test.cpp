@@ -291,7 +291,8 @@ TEST_CASE("Overlapping parts are drawn in depth order, the same on every render"
 
   // Equal depths: the later triangle (the blue part) is on top.
   options.triangleDepth = nullptr;
-  p = pixelAt(renderTextured(both, pose, &texture, options), 31 * 4, 20 * 4);
+  const ImageRgba8 laterOnTop = renderTextured(both, pose, &texture, options);
+  p = pixelAt(laterOnTop, 31 * 4, 20 * 4);
   CHECK((p[0] == 0 && p[2] == 255));
   savePng(redOnTop, "raster_depth_red_on_top.png");
 }
