@@ -9,6 +9,11 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(DEFORM_BUILD_TESTS "Build the test suite" ON)
 option(DEFORM_BUILD_BENCH "Build the benchmark programs" ON)
 option(DEFORM_USE_CHOLMOD "Use SuiteSparse CHOLMOD's fill-reducing ordering when found" ON)
+option(DEFORM_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
+set(DEFORM_SANITIZE "" CACHE STRING
+    "Sanitizers for every target, as -fsanitize takes them (e.g. address,undefined); empty for none")
+set(DEFORM_TEST_COMPILE_OPTIONS "" CACHE STRING
+    "Extra compile options for the test sources only (e.g. -O0 for a faster sanitizer build)")
 
 find_package(Eigen3 3.4 REQUIRED CONFIG)
 find_package(nlohmann_json 3.11 REQUIRED CONFIG)
@@ -38,12 +43,24 @@ endif()
 add_library(deform_warnings INTERFACE)
 target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-sign-compare)
 
+# Every target is instrumented, and the first report aborts the process, so
+# that a sanitizer finding fails the test that triggered it.
+if(DEFORM_SANITIZE)
+  add_compile_options(-fsanitize=${DEFORM_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${DEFORM_SANITIZE})
+endif()
+
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)
 
 if(DEFORM_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+
+if(DEFORM_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
 
 if(DEFORM_BUILD_TESTS)

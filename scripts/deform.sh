@@ -3,18 +3,24 @@
 # it with CMake, and runs the service or the test suite.
 #
 #   scripts/deform.sh run [server flags...]   install, build, start deform-server
-#   scripts/deform.sh test                    install, build, run the whole suite (ctest)
+#   scripts/deform.sh test                    install, build, run the whole suite (ctest), then
+#                                             the sanitize and fuzz stages (what CI runs)
+#   scripts/deform.sh sanitize [ctest args]   the C++ tests built with ASan and UBSan (clang)
+#   scripts/deform.sh fuzz [seconds]          each libFuzzer target over fuzz/corpus (default 30 s)
 #   scripts/deform.sh bench [bench flags...]  install, build, run the benchmark
 #   scripts/deform.sh install | install-test | build
 #
 # Environment: BUILD_DIR (default ./build), BUILD_TYPE (default Release), JOBS,
-# CMAKE_ARGS (extra configure arguments, e.g. -DDEFORM_BUILD_TESTS=OFF).
+# CMAKE_ARGS (extra configure arguments, e.g. -DDEFORM_BUILD_TESTS=OFF),
+# SANITIZE_DIR (default BUILD_DIR-sanitize), FUZZ_SECONDS (test's fuzzing, default 30),
+# DEFORM_QUICK=1 (test: the suite only, without the sanitize and fuzz stages).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 BUILD_DIR=${BUILD_DIR:-$ROOT/build}
 BUILD_TYPE=${BUILD_TYPE:-Release}
 JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
+SANITIZE_DIR=${SANITIZE_DIR:-$BUILD_DIR-sanitize}
 
 # Build and run-time packages.
 PACKAGES=(
@@ -22,6 +28,9 @@ PACKAGES=(
   libeigen3-dev libcpp-httplib-dev nlohmann-json3-dev libspdlog-dev catch2
   libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev zlib1g-dev
 )
+# The sanitizer and fuzzing tree: clang with its sanitizer runtimes and
+# libFuzzer, its OpenMP, and llvm-symbolizer for the reports' stack traces.
+SANITIZER_PACKAGES=(clang-14 libclang-rt-14-dev libomp-14-dev llvm-14)
 
 log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
 
@@ -76,6 +85,71 @@ build() {
   cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"
 }
 
+# One clang tree for the sanitizer suite and the fuzzers: every target with
+# AddressSanitizer and UndefinedBehaviorSanitizer (the first report aborts),
+# assertions on, the libraries at -O1 (the numerics stay fast enough) and the
+# test sources at -O0 (half the build). No benchmarks.
+build_sanitized() {
+  log "building with ASan and UBSan (clang) in $SANITIZE_DIR"
+  cmake -S "$ROOT" -B "$SANITIZE_DIR" -DCMAKE_CXX_COMPILER=clang++-14 \
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
+    -DDEFORM_SANITIZE=address,undefined -DDEFORM_BUILD_FUZZERS=ON -DDEFORM_BUILD_BENCH=OFF \
+    -DDEFORM_TEST_COMPILE_OPTIONS=-O0 >/dev/null
+  local targets=()
+  for t in "$@"; do targets+=(--target "$t"); done
+  cmake --build "$SANITIZE_DIR" -j"$JOBS" "${targets[@]}"
+}
+
+# Run-time options of the sanitizers, for the tests and the servers they start.
+sanitizer_env() {
+  export ASAN_OPTIONS=detect_leaks=1:check_initialization_order=1:strict_init_order=1
+  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  export ASAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14
+}
+
+# The C++ test programs (core, server unit and HTTP tests, named "core..." and
+# "server..."), under the sanitizers; the node and browser checks add nothing here.
+run_sanitized_tests() {
+  sanitizer_env
+  log "running the C++ tests under ASan and UBSan"
+  ctest --test-dir "$SANITIZE_DIR" --output-on-failure --timeout 900 -R '^(core|server)' "$@"
+}
+
+# Runs every fuzzer for `seconds` over its committed corpus (fuzz/corpus/<target>),
+# all at once; what they add goes to a temporary folder, crashes to
+# SANITIZE_DIR/fuzz-artifacts. Fails when any fuzzer finds a crash, a
+# sanitizer report, a leak, an uncaught exception, a slow input (10 s) or an
+# allocation over 256 MB (the image decoder is given a 16,384-pixel limit).
+run_fuzzers() {
+  local seconds=$1 work artifacts=$SANITIZE_DIR/fuzz-artifacts status=0
+  work=$(mktemp -d)
+  mkdir -p "$artifacts"
+  sanitizer_env
+  log "fuzzing for ${seconds} s: fuzz_json, fuzz_mesh_text, fuzz_image"
+  local pids=() names=()
+  for name in fuzz_json fuzz_mesh_text fuzz_image; do
+    local dict=()
+    [ -f "$ROOT/fuzz/$name.dict" ] && dict=(-dict="$ROOT/fuzz/$name.dict")
+    mkdir -p "$work/$name"
+    "$SANITIZE_DIR/fuzz/$name" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+      -malloc_limit_mb=256 -print_final_stats=1 -artifact_prefix="$artifacts/$name-" "${dict[@]}" \
+      "$work/$name" "$ROOT/fuzz/corpus/$name" >"$work/$name.log" 2>&1 &
+    pids+=($!)
+    names+=("$name")
+  done
+  for i in "${!pids[@]}"; do
+    if wait "${pids[$i]}"; then
+      printf '%s: %s\n' "${names[$i]}" "$(grep -m1 '^Done' "$work/${names[$i]}.log")"
+    else
+      status=1
+      echo "${names[$i]} failed (reproduce: $SANITIZE_DIR/fuzz/${names[$i]} <artifact>):" >&2
+      grep -v -e '^#' -e '^libpng' "$work/${names[$i]}.log" | tail -n 60 >&2
+    fi
+  done
+  rm -rf "$work"
+  return "$status"
+}
+
 cmd=${1:-}
 [ $# -gt 0 ] && shift
 case "$cmd" in
@@ -90,9 +164,27 @@ case "$cmd" in
   test)
     install_build
     install_test
+    [ "${DEFORM_QUICK:-0}" = 1 ] || apt_install "${SANITIZER_PACKAGES[@]}"
     build
     log "running the test suite"
     ctest --test-dir "$BUILD_DIR" --output-on-failure --timeout 600 "$@"
+    if [ "${DEFORM_QUICK:-0}" != 1 ]; then
+      build_sanitized
+      run_sanitized_tests
+      run_fuzzers "${FUZZ_SECONDS:-30}"
+    fi
+    ;;
+  sanitize)
+    install_build
+    apt_install "${SANITIZER_PACKAGES[@]}"
+    build_sanitized
+    run_sanitized_tests "$@"
+    ;;
+  fuzz)
+    install_build
+    apt_install "${SANITIZER_PACKAGES[@]}"
+    build_sanitized fuzzers
+    run_fuzzers "${1:-30}"
     ;;
   bench)
     install_build
@@ -100,7 +192,7 @@ case "$cmd" in
     exec "$BUILD_DIR/bench/deform-bench" "$@"
     ;;
   *)
-    sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+    sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
     [ -z "$cmd" ] || [ "$cmd" = help ] || [ "$cmd" = --help ] || exit 2
     ;;
 esac

@@ -1,3 +1,6 @@
+# Test sources only; the libraries they test keep the build's flags.
+add_compile_options(${DEFORM_TEST_COMPILE_OPTIONS})
+
 add_subdirectory(core)
 add_subdirectory(server)
 add_subdirectory(schema)

@@ -1,0 +1,41 @@
+# libFuzzer targets for the parsers that read what clients send: the JSON
+# payloads and query parameters of proto/, the OBJ and OFF readers with mesh
+# validation, and the image decoder. Built with clang only, normally in the
+# sanitizer tree (-DDEFORM_SANITIZE=address,undefined), where the libraries
+# they exercise also carry the coverage instrumentation that guides the
+# fuzzer. scripts/deform.sh fuzz builds and runs them over fuzz/corpus/.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "DEFORM_BUILD_FUZZERS needs clang (libFuzzer): configure with "
+                      "-DCMAKE_CXX_COMPILER=clang++-14, not ${CMAKE_CXX_COMPILER_ID}")
+endif()
+if(NOT DEFORM_SANITIZE)
+  message(WARNING "Fuzzers without -DDEFORM_SANITIZE=address,undefined find crashes and "
+                  "uncaught exceptions only, not memory errors or undefined behaviour")
+endif()
+
+# Coverage for the fuzzer's guidance, in the sources of what is fuzzed only:
+# the numerics, which the sanitized tests also run, stay without the
+# comparison hooks.
+# (Relative paths would name files of this folder, hence absolute ones.)
+set(DEFORM_FUZZED_CORE_SOURCES mesh.cpp mesh_io.cpp image.cpp)
+list(TRANSFORM DEFORM_FUZZED_CORE_SOURCES PREPEND "${PROJECT_SOURCE_DIR}/core/")
+set_source_files_properties(${DEFORM_FUZZED_CORE_SOURCES}
+  DIRECTORY "${PROJECT_SOURCE_DIR}/core" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+get_target_property(DEFORM_PROTO_SOURCES deform_proto SOURCES)
+list(FILTER DEFORM_PROTO_SOURCES INCLUDE REGEX "^[^/]")
+list(TRANSFORM DEFORM_PROTO_SOURCES PREPEND "${PROJECT_SOURCE_DIR}/proto/")
+set_source_files_properties(${DEFORM_PROTO_SOURCES}
+  DIRECTORY "${PROJECT_SOURCE_DIR}/proto" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+
+function(deform_add_fuzzer name)
+  add_executable(${name} ${name}.cpp)
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(${name} PRIVATE ${ARGN} deform_warnings)
+endfunction()
+
+deform_add_fuzzer(fuzz_json deform_proto deform_core)
+deform_add_fuzzer(fuzz_mesh_text deform_core)
+deform_add_fuzzer(fuzz_image deform_image)
+
+add_custom_target(fuzzers DEPENDS fuzz_json fuzz_mesh_text fuzz_image)
