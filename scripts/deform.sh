@@ -159,7 +159,9 @@ case "$cmd" in
   run)
     install_build
     build deform-server
-    exec "$BUILD_DIR/server/deform-server" "$@"
+    # OpenMP's waiting threads sleep rather than spin (as in the Dockerfile):
+    # with more request threads than cores, spinning made solves far slower.
+    OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} exec "$BUILD_DIR/server/deform-server" "$@"
     ;;
   test)
     install_build
