@@ -530,7 +530,10 @@ std::shared_ptr<Session> SessionStore::reconcile(const std::string& id,
   if (!isSessionId(id)) return held;
   Session::FileStamp stamp;
   if (held) {
-    std::lock_guard file(held->fileMutex_);
+    // Held by a write of this process (the flusher's): that write checks the
+    // file itself, and waiting for it would put the disk on the drag path.
+    std::unique_lock file(held->fileMutex_, std::try_to_lock);
+    if (!file.owns_lock()) return held;
     if (held->removed_) return nullptr;
     const bool exists =
         statFile(fileOf(id), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs);
@@ -719,7 +722,8 @@ std::shared_ptr<Session> SessionStore::find(const std::string& id) {
 
 void SessionStore::touchFile(Session& session) {
   const auto now = std::chrono::system_clock::now();
-  std::lock_guard file(session.fileMutex_);
+  std::unique_lock file(session.fileMutex_, std::try_to_lock);
+  if (!file.owns_lock()) return;  // being written, which refreshes the time anyway
   if (session.removed_ || now - session.fileTouched_ < options_.idleExpiry / 4) return;
   std::error_code error;
   std::filesystem::last_write_time(fileOf(session.id()), std::filesystem::file_time_type::clock::now(),
