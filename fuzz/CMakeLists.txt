@@ -1,7 +1,7 @@
 # libFuzzer targets for the parsers that read what clients send: the JSON
 # payloads and query parameters of proto/, the OBJ and OFF readers with mesh
 # validation, and the image decoder. Built with clang only, normally in the
-# sanitizer tree (-DDEFORM_SANITIZE=address,undefined), where the libraries
+# sanitizer tree (-DDEFORM_SANITIZE=address,undefined); the parser sources
 # they exercise also carry the coverage instrumentation that guides the
 # fuzzer. scripts/deform.sh fuzz builds and runs them over fuzz/corpus/.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
