@@ -17,7 +17,10 @@ namespace deform {
 namespace {
 
 using raster::bucketByRow;
+using raster::Capsule;
 using raster::edgeFunction;
+using raster::markCapsules;
+using raster::paintCapsuleRow;
 using raster::RowBuckets;
 using raster::segmentDistance;
 
@@ -221,6 +224,10 @@ void validate(const Mesh2& mesh, const Eigen::VectorXd& values, const HeatmapOpt
     if (!options.markers[k].allFinite())
       throw InvalidInput("marker " + std::to_string(k) + " is not finite",
                          "markers/" + std::to_string(k));
+  for (std::size_t k = 0; k < options.segments.size(); ++k)
+    if (!options.segments[k].first.allFinite() || !options.segments[k].second.allFinite())
+      throw InvalidInput("segment " + std::to_string(k) + " has an end that is not finite",
+                         "segments/" + std::to_string(k));
   raster::checkDrawable(mesh);
 }
 
@@ -247,7 +254,6 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
   // markers on the outline); the legend strip follows below.
   const int fontScale = std::max(1, (width + 200) / 400);
   const double markerRadius = std::max(3.5, 0.011 * width);
-  const double markerDotRadius = markerRadius - std::max(1.5, 0.3 * markerRadius);
   const int margin = std::max({4, static_cast<int>(std::lround(0.03 * width)),
                                static_cast<int>(std::ceil(markerRadius)) + 2});
   const double available = width - 2.0 * margin;
@@ -310,6 +316,9 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
 
   std::vector<Eigen::Vector2d> markers;
   for (const Eigen::Vector2d& m : options.markers) markers.push_back(toPixel(m));
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
+  for (const auto& [from, to] : options.segments) segments.emplace_back(toPixel(from), toPixel(to));
+  const std::vector<Capsule> capsules = markCapsules(markers, segments, markerRadius);
 
   // The shape, row by row, rows in parallel: O(samples in each triangle's
   // bounding box) per triangle and row it touches.
@@ -408,24 +417,14 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
         }
       }
 
-      // Markers: a dark dot inside a white ring, anti-aliased by the distance
-      // of the pixel centre from the marker. O(#markers) per row.
-      const double yc = j + 0.5;
-      for (const Eigen::Vector2d& m : markers) {
-        if (std::abs(m.y() - yc) > markerRadius + 1) continue;
-        // Clamped before conversion: a marker may lie far outside the picture.
-        const int i0 =
-            static_cast<int>(std::clamp(std::floor(m.x() - markerRadius - 1), 0.0, double(width)));
-        const int i1 =
-            static_cast<int>(std::clamp(std::floor(m.x() + markerRadius + 1), -1.0, width - 1.0));
-        for (int i = i0; i <= i1; ++i) {
-          const double d = (Eigen::Vector2d(i + 0.5, yc) - m).norm();
+      // Segments, then markers: a dark core in a white casing.
+      for (const Capsule& c : capsules)
+        paintCapsuleRow(c, j, width, [&](int i, float casing, float core) {
           Rgba ring = kMarkerRing, dot = kMarkerDot;
-          ring.a = static_cast<float>(std::clamp(markerRadius + 0.5 - d, 0.0, 1.0));
-          dot.a = static_cast<float>(std::clamp(markerDotRadius + 0.5 - d, 0.0, 1.0));
+          ring.a = casing;
+          dot.a = core;
           row[i] = over(dot, over(ring, row[i]));
-        }
-      }
+        });
 
       for (int i = 0; i < width; ++i) setPixel(image, i, j, row[i]);
     }

@@ -3,6 +3,7 @@
 /// map and a legend, as an 8-bit RGBA image.
 
 #include <Eigen/Core>
+#include <utility>
 #include <vector>
 
 #include "core/image.h"
@@ -24,6 +25,9 @@ struct HeatmapOptions {
   /// Points to mark (e.g. handle vertices), in mesh coordinates: dark dots
   /// in a white ring.
   std::vector<Eigen::Vector2d> markers;
+  /// Segments to mark (e.g. bones), in mesh coordinates: dark lines in a
+  /// white casing, drawn under the markers.
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
   /// Flip y so that mesh y grows upward in the picture (false: y down, as
   /// for image-pixel coordinates).
   bool yUp = true;
@@ -43,8 +47,8 @@ struct HeatmapOptions {
 ///         has zero width or height ("mesh"); a triangle indexes a missing
 ///         vertex ("mesh/triangles/t/k") or one that is not finite
 ///         ("mesh/vertices/i"); the width is out of range ("width"); low and
-///         high are not finite with low < high ("high"); a marker is not
-///         finite ("markers/i")
+///         high are not finite with low < high ("high"); a marker or a
+///         segment's end is not finite ("markers/i", "segments/i")
 ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
                          const HeatmapOptions& options = {});
 

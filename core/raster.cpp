@@ -160,6 +160,10 @@ void validate(const Mesh2& rest, const Eigen::MatrixX2d& pose, const ImageRgba8*
     if (!options.markers[k].allFinite())
       throw InvalidInput("marker " + std::to_string(k) + " is not finite",
                          "markers/" + std::to_string(k));
+  for (std::size_t k = 0; k < options.segments.size(); ++k)
+    if (!options.segments[k].first.allFinite() || !options.segments[k].second.allFinite())
+      throw InvalidInput("segment " + std::to_string(k) + " has an end that is not finite",
+                         "segments/" + std::to_string(k));
 }
 
 /// An output size checked against the limit.
@@ -311,9 +315,11 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
     });
   }
   const double markerRadius = std::max(3.5, 0.011 * std::max(width, height));
-  const double markerDotRadius = markerRadius - std::max(1.5, 0.3 * markerRadius);
   std::vector<Eigen::Vector2d> markers;
   for (const Eigen::Vector2d& m : options.markers) markers.push_back(toPixel(m));
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
+  for (const auto& [from, to] : options.segments) segments.emplace_back(toPixel(from), toPixel(to));
+  const std::vector<raster::Capsule> capsules = raster::markCapsules(markers, segments, markerRadius);
 
   const Premul background = premultiplied(options.background);
   const Premul flat = premultiplied(options.flatColor);
@@ -499,24 +505,13 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
         }
       }
 
-      // Markers: a dark dot inside a white ring, anti-aliased by the distance
-      // of the pixel centre from the marker. O(#markers) per row.
-      for (const Eigen::Vector2d& m : markers) {
-        if (std::abs(m.y() - yc) > markerRadius + 1) continue;
-        const int c0 = static_cast<int>(
-            std::clamp(std::floor(m.x() - markerRadius - 1), 0.0, static_cast<double>(width)));
-        const int c1 =
-            static_cast<int>(std::clamp(std::floor(m.x() + markerRadius + 1), -1.0, width - 1.0));
-        for (int i = c0; i <= c1; ++i) {
-          const double d = (Eigen::Vector2d(i + 0.5, yc) - m).norm();
-          const float ring = static_cast<float>(std::clamp(markerRadius + 0.5 - d, 0.0, 1.0));
-          const float dot = static_cast<float>(std::clamp(markerDotRadius + 0.5 - d, 0.0, 1.0));
-          colour[i] = over({ring * kMarkerRing.r, ring * kMarkerRing.g, ring * kMarkerRing.b, ring},
+      // Segments, then markers: a dark core in a white casing.
+      for (const raster::Capsule& c : capsules)
+        raster::paintCapsuleRow(c, j, width, [&](int i, float casing, float core) {
+          colour[i] = over({casing * kMarkerRing.r, casing * kMarkerRing.g, casing * kMarkerRing.b, casing},
                            colour[i]);
-          colour[i] =
-              over({dot * kMarkerDot.r, dot * kMarkerDot.g, dot * kMarkerDot.b, dot}, colour[i]);
-        }
-      }
+          colour[i] = over({core * kMarkerDot.r, core * kMarkerDot.g, core * kMarkerDot.b, core}, colour[i]);
+        });
 
       // Back to straight alpha.
       std::uint8_t* out = &image.pixels[static_cast<std::size_t>(j) * width * 4];

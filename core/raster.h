@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "core/image.h"
@@ -54,6 +55,9 @@ struct RenderOptions {
   /// Points to mark (e.g. pins), in pose units: dark dots in a white ring,
   /// drawn last.
   std::vector<Eigen::Vector2d> markers;
+  /// Segments to mark (e.g. bones), in pose units: dark lines in a white
+  /// casing, drawn last but under the markers.
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
   /// Optional #F per-triangle depth (finite): a triangle of larger depth is
   /// drawn over one of smaller depth; at equal depth the larger triangle
   /// index is on top. Null: all depths 0, so overlap follows triangle order.
@@ -104,7 +108,8 @@ struct RenderOptions {
 ///         derived size is ("width"/"height"); triangleDepth is not #F long
 ///         or not finite ("triangleDepth[/t]"); vertexValues is not #V long
 ///         or not finite ("vertexValues[/i]"), valueOpacity is outside
-///         [0, 1] ("valueOpacity"); a marker is not finite ("markers/i")
+///         [0, 1] ("valueOpacity"); a marker or a segment's end is not finite
+///         ("markers/i", "segments/i")
 ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
                           const ImageRgba8* texture, const RenderOptions& options = {});
 

@@ -1,10 +1,11 @@
 #pragma once
 /// Pieces shared by the project's rasterizers (heatmap.cpp, raster.cpp):
-/// row bucketing, edge functions, segment distance and the check of a mesh
-/// that is about to be drawn. Internal to core.
+/// row bucketing, edge functions, segment distance, markers and the check of
+/// a mesh that is about to be drawn. Internal to core.
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -61,6 +62,50 @@ inline double segmentDistance(const Eigen::Vector2d& p, const Eigen::Vector2d& a
   const double length2 = d.squaredNorm();
   const double t = length2 > 0 ? std::clamp((p - a).dot(d) / length2, 0.0, 1.0) : 0.0;
   return (a + t * d - p).norm();
+}
+
+/// A mark over a picture, in pixels: a dark core of radius `inner` inside a
+/// white casing of radius `outer` around the segment [a, b] (a dot in a ring
+/// when a = b).
+struct Capsule {
+  Eigen::Vector2d a, b;
+  double outer = 0, inner = 0;
+};
+
+/// The capsules of point markers (dot radius about 1.1% of the picture's
+/// larger side, at least 3.5 px) and of segments (thinner), segments first
+/// so that the markers at their ends are drawn over them.
+inline std::vector<Capsule> markCapsules(const std::vector<Eigen::Vector2d>& points,
+                                         const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& segments,
+                                         double markerRadius) {
+  const double pointCore = markerRadius - std::max(1.5, 0.3 * markerRadius);
+  const double segmentRadius = std::max(2.5, 0.6 * markerRadius);
+  const double segmentCore = segmentRadius - std::max(1.2, 0.45 * segmentRadius);
+  std::vector<Capsule> capsules;
+  for (const auto& [a, b] : segments) capsules.push_back({a, b, segmentRadius, segmentCore});
+  for (const Eigen::Vector2d& p : points) capsules.push_back({p, p, markerRadius, pointCore});
+  return capsules;
+}
+
+/// Calls paint(i, casing, core) for the pixels i of row j (0 ≤ i < width)
+/// that the capsule touches, with the coverage in [0, 1] of its casing and
+/// of its core, anti-aliased by the distance of the pixel centre from the
+/// segment. O(pixels touched).
+template <class Paint>
+void paintCapsuleRow(const Capsule& c, int j, int width, const Paint& paint) {
+  const double yc = j + 0.5, reach = c.outer + 1;
+  if (yc < std::min(c.a.y(), c.b.y()) - reach || yc > std::max(c.a.y(), c.b.y()) + reach) return;
+  // Clamped before conversion: a capsule may lie far outside the picture.
+  const int first = static_cast<int>(
+      std::clamp(std::floor(std::min(c.a.x(), c.b.x()) - reach), 0.0, static_cast<double>(width)));
+  const int last = static_cast<int>(
+      std::clamp(std::floor(std::max(c.a.x(), c.b.x()) + reach), -1.0, width - 1.0));
+  for (int i = first; i <= last; ++i) {
+    const double d = segmentDistance(Eigen::Vector2d(i + 0.5, yc), c.a, c.b);
+    const double casing = std::clamp(c.outer + 0.5 - d, 0.0, 1.0);
+    if (casing <= 0) continue;
+    paint(i, static_cast<float>(casing), static_cast<float>(std::clamp(c.inner + 0.5 - d, 0.0, 1.0)));
+  }
 }
 
 /// Checks that a mesh to be drawn has triangles, indices in range and finite

@@ -723,8 +723,11 @@ Response App::weightsImage(const Request& request) const {
   if (j >= skinning->handles.size())
     throw proto::notFound("no handle " + std::to_string(j) + "; the shape has " +
                           std::to_string(skinning->handles.size()));
-  for (int v : skinning->handles[j].vertices)
-    options.markers.push_back(session->mesh().vertices.row(v).transpose());
+  // A point handle is marked at its vertex, a bone by its segment and ends.
+  const Handle& handle = skinning->handles[j];
+  if (handle.type == HandleType::Bone) options.segments.emplace_back(handle.restFrom, handle.restTo);
+  options.markers.push_back(handle.restFrom);
+  if (handle.type == HandleType::Bone) options.markers.push_back(handle.restTo);
   return pngResponse(encodePng(renderHeatmap(
       session->mesh(), skinning->weights.col(static_cast<Eigen::Index>(j)), options)));
 }
@@ -1016,7 +1019,8 @@ Response App::renderPng(Session& session, const proto::RenderRequest& input) con
     for (int v : state.pins) options.markers.push_back(pose.row(v).transpose());
   if (input.handles)
     for (const Handle& handle : state.handles) {
-      // A point handle at its vertex; a bone by the vertices nearest its ends.
+      // A point handle at its vertex; a bone by the vertices nearest its
+      // ends, and the segment between them.
       for (const Eigen::Vector2d& end : {handle.restFrom, handle.restTo}) {
         int nearest = handle.vertices.front();
         for (int v : handle.vertices)
@@ -1026,6 +1030,8 @@ Response App::renderPng(Session& session, const proto::RenderRequest& input) con
         options.markers.push_back(pose.row(nearest).transpose());
         if (handle.type == HandleType::Point) break;
       }
+      if (handle.type == HandleType::Bone)
+        options.segments.emplace_back(options.markers.end()[-2], options.markers.end()[-1]);
     }
   std::shared_ptr<const Skinning> skinning;
   Eigen::VectorXd values;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 
 #include "core/errors.h"
 #include "core/heatmap.h"
@@ -125,7 +126,7 @@ TEST_CASE("A heat map of x runs through viridis from left to right above a legen
   CHECK(colourDistance(down, centre, layout.top + 1, kViridisLow) <= kColourTolerance);
 }
 
-TEST_CASE("A heat map has an anti-aliased outline, a faint wireframe and ringed markers",
+TEST_CASE("A heat map has an anti-aliased outline, a faint wireframe, ringed markers and cased segments",
           "[heatmap]") {
   const Mesh2 mesh = annulus();
   const Eigen::VectorXd values = (mesh.vertices.col(0).array() + 1.0) * 1.25;
@@ -135,6 +136,7 @@ TEST_CASE("A heat map has an anti-aliased outline, a faint wireframe and ringed 
   wireOptions.wireframe = true;
   HeatmapOptions options = wireOptions;
   options.markers = {{0.75, 0.0}, {0.0, -0.75}, {-0.6, 0.45}};
+  options.segments = {{{0.3, -0.8}, {0.8, -0.3}}};
   const ImageRgba8 plain = renderHeatmap(mesh, values, plainOptions);
   const ImageRgba8 wire = renderHeatmap(mesh, values, wireOptions);
   const ImageRgba8 image = renderHeatmap(mesh, values, options);
@@ -184,6 +186,29 @@ TEST_CASE("A heat map has an anti-aliased outline, a faint wireframe and ringed 
     CHECK(darkest < 3 * 50);
     CHECK(whitest > 240);
   }
+  // The segment: dark all along (a line, not dots at its ends), in a white
+  // casing; the plain picture is dark nowhere there.
+  const auto [a, b] = options.segments[0];
+  for (const double t : {0.25, 0.5, 0.75}) {
+    const Eigen::Vector2d m = a + t * (b - a);
+    const int cx = layout.left + int(std::lround((m.x() + 1) * radius));
+    const int cy = layout.top + int(std::lround((1 - m.y()) * radius));
+    int darkest = 255 * 3, plainDarkest = 255 * 3, whitest = 0;
+    for (int dy = -6; dy <= 6; ++dy)
+      for (int dx = -6; dx <= 6; ++dx) {
+        const std::uint8_t* p = pixelAt(image, cx + dx, cy + dy);
+        const std::uint8_t* q = pixelAt(plain, cx + dx, cy + dy);
+        if (std::abs(dx) <= 1 && std::abs(dy) <= 1) {
+          darkest = std::min(darkest, p[0] + p[1] + p[2]);
+          plainDarkest = std::min(plainDarkest, q[0] + q[1] + q[2]);
+        }
+        whitest = std::max(whitest, int(std::min({p[0], p[1], p[2]})));
+      }
+    INFO("t = " << t);
+    CHECK(darkest < 3 * 50);
+    CHECK(plainDarkest > 3 * 50);
+    CHECK(whitest > 240);
+  }
 }
 
 TEST_CASE("renderHeatmap rejects values and meshes it cannot draw", "[heatmap]") {
@@ -212,4 +237,10 @@ TEST_CASE("renderHeatmap rejects values and meshes it cannot draw", "[heatmap]")
   HeatmapOptions tiny;
   tiny.width = 8;
   CHECK(location(mesh, values, tiny) == "width");
+  HeatmapOptions badMarker;
+  badMarker.markers = {{0.5, 0.5}, {std::nan(""), 0.5}};
+  CHECK(location(mesh, values, badMarker) == "markers/1");
+  HeatmapOptions badSegment;
+  badSegment.segments = {{{0.5, 0.5}, {1.0, std::numeric_limits<double>::infinity()}}};
+  CHECK(location(mesh, values, badSegment) == "segments/0");
 }

@@ -231,6 +231,21 @@ TEST_CASE("Flat shading fills the shape and the background stays outside", "[ras
   }
   CHECK(pixelAt(filled, 30, 35)[0] == 200);
 
+  // A segment (a bone) along y = 35: a dark line in a light casing, the
+  // whole way between its ends, and nothing beyond them.
+  RenderOptions marked = options;
+  marked.segments = {{{15, 35}, {45, 35}}};
+  const ImageRgba8 bone = renderTextured(mesh, mesh.vertices, nullptr, marked);
+  const auto lightest = [](const std::uint8_t* p) { return std::min({p[0], p[1], p[2]}); };
+  for (int x = 15; x < 45; ++x) {
+    INFO("x = " << x);
+    CHECK(pixelAt(bone, x, 35)[0] + pixelAt(bone, x, 35)[1] + pixelAt(bone, x, 35)[2] < 3 * 50);
+    CHECK(lightest(pixelAt(bone, x, 33)) > 150);
+    CHECK(lightest(pixelAt(bone, x, 36)) > 150);
+  }
+  CHECK(pixelAt(bone, 49, 35)[0] == 200);
+  CHECK(pixelAt(bone, 11, 35)[0] == 200);
+
   SECTION("bad input is rejected with its location") {
     Eigen::MatrixX2d shortPose = mesh.vertices.topRows(3);
     CHECK_THROWS_AS(renderTextured(mesh, shortPose, nullptr, options), InvalidInput);
@@ -245,6 +260,14 @@ TEST_CASE("Flat shading fills the shape and the background stays outside", "[ras
     const Eigen::VectorXd depth = Eigen::VectorXd::Zero(mesh.triangleCount() - 1);
     options.triangleDepth = &depth;
     CHECK_THROWS_AS(renderTextured(mesh, mesh.vertices, nullptr, options), InvalidInput);
+    options.triangleDepth = nullptr;
+    options.segments = {{{10, 10}, {std::nan(""), 10}}};
+    try {
+      renderTextured(mesh, mesh.vertices, nullptr, options);
+      FAIL("a segment with a NaN end was drawn");
+    } catch (const InvalidInput& e) {
+      CHECK(e.location() == "segments/0");
+    }
   }
 }
 

@@ -282,4 +282,27 @@ TEST_CASE("A handle's heat map is a PNG of the requested width", "[http][skinnin
       client.get(shapePath(shape.id, "/weights/0.png?width=200&wireframe=1&y_up=0"));
   REQUIRE(small.status == 200);
   CHECK(decodeImage(small.body).width == 200);
+
+  // The bone, from (2.5, ½) to (3.75, ½) on the [0, 4]×[0, 1] bar, is drawn
+  // as one dark line: every pixel between its end markers is dark.
+  const auto rgbaAt = [&](int x, int y) { return &image.pixels[4 * (std::size_t(y) * image.width + x)]; };
+  int top = -1, bottom = -1, left = image.width, right = -1;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x)
+      if (rgbaAt(x, y)[3] == 255 && rgbaAt(x, 0)[3] == 0 && rgbaAt(0, y)[3] == 0) {
+        if (top < 0) top = y;
+        bottom = y;
+        left = std::min(left, x);
+        right = std::max(right, x);
+      }
+  REQUIRE(top >= 0);
+  const double scale = (right - left + 1) / 4.0;
+  const int row = (top + bottom + 1) / 2;
+  const int from = left + int(std::lround(2.5 * scale)), to = left + int(std::lround(3.75 * scale));
+  int dark = 0;
+  for (int x = from + 10; x <= to - 10; ++x) {
+    const std::uint8_t* p = rgbaAt(x, row);
+    dark += p[0] + p[1] + p[2] < 3 * 60;
+  }
+  CHECK(dark == to - from - 19);
 }
