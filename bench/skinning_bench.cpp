@@ -1,9 +1,10 @@
 /// deform-skinning-bench: bounded biharmonic weights and linear blend
 /// skinning on the bench bars. Per bar size and handle count it measures the
-/// weight computation (with its KKT residual and conjugate-gradient steps)
+/// weight computation (with its KKT residual and QP passes)
 /// against the unconstrained biharmonic solve of the same handles (one
-/// factorization, one solve per handle) measured in the same run, and the
-/// per-frame blend time; it prints one markdown table.
+/// factorization, one solve per handle) and against itself on one thread,
+/// measured in the same run, and the per-frame blend time; it prints one
+/// markdown table.
 ///
 ///   deform-skinning-bench [--sizes 16,50] [--handles 4,16] [--repeats 3]
 ///
@@ -128,8 +129,8 @@ int main(int argc, char** argv) {
 
   std::cout << "deform-skinning-bench: bounded biharmonic weights and LBS on the bar [0,4]×[0,1]\n"
             << "machine: " << machineDescription() << "\n\n";
-  Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained", "KKT residual",
-               "QP passes", "min w", "max abs(Σw − 1)", "LBS frame ms"});
+  Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained", "BBW 1-thread ms",
+               "1 thread / BBW", "KKT residual", "QP passes", "min w", "max abs(Σw − 1)", "LBS frame ms"});
   for (int ny : sizes) {
     const Mesh2 bar = makeBar(ny);
     for (int count : handleCounts) {
@@ -137,6 +138,9 @@ int main(int argc, char** argv) {
       const std::vector<Handle> handles = midlineHandles(bar, count);
       const double floorMs = unconstrainedMs(bar, handles);
       const BbwResult bbw = boundedBiharmonicWeights(bar, handles);
+      BbwOptions oneThread;
+      oneThread.threads = 1;
+      const double serialMs = boundedBiharmonicWeights(bar, handles, oneThread).milliseconds;
       const LinearBlendSkinning lbs(bar.vertices, bbw.weights);
       std::vector<Affine2> transforms(count);
       for (int j = 0; j < count; ++j)
@@ -144,7 +148,8 @@ int main(int argc, char** argv) {
       Eigen::MatrixX2d frame;
       const double frameMs = medianMs(std::max(repeats, 5), [&] { frame = lbs.deform(transforms); });
       table.addRow({formatCount(bar.vertexCount()), std::to_string(count), formatMs(bbw.milliseconds),
-                    formatMs(floorMs), formatRatio(bbw.milliseconds / floorMs),
+                    formatMs(floorMs), formatRatio(bbw.milliseconds / floorMs), formatMs(serialMs),
+                    formatRatio(serialMs / bbw.milliseconds),
                     formatted("%.1e", bbw.kktResidual), formatCount(bbw.iterations),
                     formatted("%.3g", bbw.weights.minCoeff()),
                     formatted("%.1e", (bbw.weights.rowwise().sum().array() - 1).abs().maxCoeff()),
@@ -154,6 +159,7 @@ int main(int argc, char** argv) {
   std::cout << table.toMarkdown()
             << "\nBBW: one run (factorization, warm starts and the bounded solves, both cores); "
                "unconstrained: the same Q factored and solved once per handle, no bounds; "
+               "BBW 1-thread: the same with one thread solving the handles; "
                "LBS frame: median over repeats of one blend of all vertices.\n";
   return 0;
 }

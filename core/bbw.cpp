@@ -12,6 +12,9 @@
 #include <exception>
 #include <mutex>
 #include <string>
+#include <vector>
+
+#include <omp.h>
 
 #include "core/cotangent.h"
 #include "core/decimate.h"
@@ -291,32 +294,55 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     // threads inside each factorization would only compete with them.
     if (openblas_set_num_threads) openblas_set_num_threads(1);
 #endif
-    std::atomic<int> done{0}, steps{0};
+    // CHOLMOD's supernodal factorization opens OpenMP teams of its own
+    // (CHOLMOD_OMP_NUM_THREADS = 4 threads, for loops over single
+    // supernodes) unless it runs inside an active parallel region; on two
+    // cores those teams made each factorization about 4× slower. So the
+    // handles always run in a team of at least two threads, of which
+    // `workers` take handles: with one worker the second thread leaves at
+    // once, and CHOLMOD's teams are still nested, hence serial.
+    const int workers = std::max(1, options.threads > 0 ? options.threads : omp_get_max_threads());
+    std::atomic<int> next{0}, done{0}, steps{0};
     std::mutex progressMutex;
-    std::exception_ptr failure;  // an exception may not leave the parallel loop
-    double worst = 0;
-#pragma omp parallel for schedule(dynamic, 1) reduction(max : worst)
-    for (int j = 0; j < nh; ++j) {
-      try {
-        Eigen::VectorXd w = W.col(j);
-        const Eigen::VectorXd c = C.col(j);
-        const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance,
-                                                         options.maxIterations, options.cancelled);
-        steps += outcome.passes;
-        worst = std::max(worst, kktResidual(s, w, c));
-        W.col(j) = w;
-        const int finished = ++done;
-        if (options.progress) {
-          std::lock_guard lock(progressMutex);
-          options.progress(0.1 + 0.9 * finished / nh);
-        }
-      } catch (...) {
+    std::exception_ptr failure;  // an exception may not leave the parallel region
+    std::vector<double> residuals(nh, 0.0);
+    const auto solveHandle = [&](int j) {
+      Eigen::VectorXd w = W.col(j);
+      const Eigen::VectorXd c = C.col(j);
+      const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance,
+                                                       options.maxIterations, options.cancelled);
+      steps += outcome.passes;
+      residuals[j] = kktResidual(s, w, c);
+      W.col(j) = w;
+      const int finished = ++done;
+      if (options.progress) {
         std::lock_guard lock(progressMutex);
-        if (!failure) failure = std::current_exception();
+        options.progress(0.1 + 0.9 * finished / nh);
+      }
+    };
+    // Largest supports first (their blocks are the costliest to factor), so
+    // that no thread is left with a large handle after the others finish.
+    std::vector<int> order(nh);
+    std::vector<long> support(nh);
+    for (int j = 0; j < nh; ++j) {
+      order[j] = j;
+      support[j] = (W.col(j).array() > 0).count();
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return support[a] > support[b]; });
+#pragma omp parallel num_threads(std::max(2, workers))
+    if (omp_get_thread_num() < workers) {
+      for (int k = next++; k < nh; k = next++) {
+        try {
+          solveHandle(order[k]);
+        } catch (...) {
+          std::lock_guard lock(progressMutex);
+          if (!failure) failure = std::current_exception();
+        }
       }
     }
     if (failure) std::rethrow_exception(failure);
     if (options.cancelled && options.cancelled()) throw Cancelled();
+    const double worst = *std::max_element(residuals.begin(), residuals.end());
     result.kktResidual = worst;
     result.converged = worst <= options.tolerance;
     result.iterations = steps;
@@ -353,6 +379,7 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
   coarseOptions.tolerance = std::max(options.tolerance, kCoarseTolerance);
   coarseOptions.maxIterations = options.maxIterations;
   coarseOptions.cancelled = options.cancelled;
+  coarseOptions.threads = options.threads;
   const BbwResult coarseResult =
       boundedBiharmonicWeights(coarse.mesh, coarseHandles, coarseOptions);
   const PointLocator locator(coarse.mesh);

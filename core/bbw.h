@@ -13,6 +13,18 @@
 /// supernodal Cholesky when SuiteSparse is there). Meshes with more than a
 /// few thousand free vertices start from the weights of a decimated copy,
 /// which leaves a handful of passes on the fine mesh.
+///
+/// Why each pass factors its own block rather than reusing one factor (the
+/// figures are from the 99,382-vertex bench bar, 4 handles, 2 cores):
+/// - one factor of the whole free block, shared by handles and passes, only
+///   serves as a preconditioner for the smaller Newton systems, and CG then
+///   needs hundreds of steps per pass (9,850 vertices: 5.1 s against 0.23 s);
+/// - updating the previous pass's factor (CHOLMOD's row additions and
+///   deletions) costs 1.4–2 ms per vertex that joins or leaves the bound set,
+///   and 500–8,000 do per pass, against about 0.25 s for a new factor;
+/// - sharing the fill-reducing ordering alone saves nothing: the analysis is
+///   under a fifth of a pass, and the whole block's ordering restricted to a
+///   pass's block gives 3–5% more fill and 10–16% more flops.
 
 #include <Eigen/Core>
 #include <functional>
@@ -28,6 +40,9 @@ struct BbwOptions {
   double tolerance = 1e-5;
   /// Most passes (one factorization each) of each handle's QP.
   int maxIterations = 200;
+  /// Threads that solve handles side by side; 0 takes OpenMP's default
+  /// (OMP_NUM_THREADS, else one per core).
+  int threads = 0;
   /// Called now and then with the fraction done, in [0, 1]; may be empty.
   std::function<void(double)> progress;
   /// Polled between solver passes; when it returns true the computation

@@ -169,3 +169,20 @@ TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP opti
     CHECK((result.weights.rowwise().sum().array() - 1).abs().maxCoeff() <= kPartitionTolerance);
   }
 }
+
+TEST_CASE("One thread computes the same weights as two, from the same passes", "[bbw]") {
+  // 4,522 vertices: the coarse start runs too, with the same thread count.
+  Mesh2 bar = makeBar(34);
+  const MeshReport report = validateMesh(bar);
+  const std::vector<Handle> handles = resolveHandles(
+      bar, report, {point(0, 0.5), point(4.0 / 3, 0.5), point(8.0 / 3, 0.5), point(4, 0.5)});
+  BbwOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const BbwResult serial = boundedBiharmonicWeights(bar, handles, one);
+  const BbwResult parallel = boundedBiharmonicWeights(bar, handles, two);
+  CHECK(serial.converged);
+  CHECK(serial.iterations == parallel.iterations);
+  CHECK((serial.weights - parallel.weights).cwiseAbs().maxCoeff() <= 1e-12);
+  CHECK(serial.kktResidual == Approx(parallel.kktResidual).margin(1e-12));
+}
