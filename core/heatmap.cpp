@@ -19,10 +19,10 @@ namespace {
 using raster::bucketByRow;
 using raster::Capsule;
 using raster::edgeFunction;
+using raster::forSegmentRow;
 using raster::markCapsules;
 using raster::paintCapsuleRow;
 using raster::RowBuckets;
-using raster::segmentDistance;
 
 /// 0, 1, …, n − 1: every item, in index order.
 std::vector<int> allIndices(int n) {
@@ -384,28 +384,13 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
 
       if (options.wireframe) {
         std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
-        const double yc = j + 0.5, reach = lineReach;
-        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k) {
-          const Eigen::Vector2d& a = pixel[edges[edgeRows.items[k]].first];
-          const Eigen::Vector2d& b = pixel[edges[edgeRows.items[k]].second];
-          // Only the columns the segment crosses within reach of this row.
-          double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
-          if (std::abs(b.y() - a.y()) > 1e-9) {
-            const double t0 = std::clamp((yc - reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
-            const double t1 = std::clamp((yc + reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
-            const double xa = a.x() + t0 * (b.x() - a.x()), xb = a.x() + t1 * (b.x() - a.x());
-            x0 = std::min(xa, xb);
-            x1 = std::max(xa, xb);
-          }
-          const int i0 = std::max(0, static_cast<int>(std::floor(x0 - reach)));
-          const int i1 = std::min(width - 1, static_cast<int>(std::floor(x1 + reach)));
-          for (int i = i0; i <= i1; ++i) {
-            const double d = segmentDistance({i + 0.5, yc}, a, b);
-            const float coverage =
-                static_cast<float>(std::clamp(lineHalfWidth + 0.5 - d, 0.0, 1.0));
-            lineCoverage[i] = std::max(lineCoverage[i], coverage);
-          }
-        }
+        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k)
+          forSegmentRow(pixel[edges[edgeRows.items[k]].first], pixel[edges[edgeRows.items[k]].second],
+                        j + 0.5, lineReach, width, [&](int i, double d) {
+                          const float coverage =
+                              static_cast<float>(std::clamp(lineHalfWidth + 0.5 - d, 0.0, 1.0));
+                          lineCoverage[i] = std::max(lineCoverage[i], coverage);
+                        });
         // Lines are drawn only on the shape: they darken its colour and leave
         // its alpha (and the outline's smoothness) alone.
         for (int i = 0; i < width; ++i) {

@@ -18,7 +18,6 @@ namespace {
 using raster::bucketByRow;
 using raster::edgeFunction;
 using raster::RowBuckets;
-using raster::segmentDistance;
 
 /// A premultiplied colour, channels in [0,1].
 struct Premul {
@@ -474,28 +473,13 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
 
       if (options.wireframe) {
         std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
-        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k) {
-          const Eigen::Vector2d& a = pixel[edges[edgeRows.items[k]].first];
-          const Eigen::Vector2d& b = pixel[edges[edgeRows.items[k]].second];
-          // Only the columns the segment crosses within reach of this row.
-          double xa = std::min(a.x(), b.x()), xb = std::max(a.x(), b.x());
-          if (std::abs(b.y() - a.y()) > 1e-9) {
-            const double t0 = std::clamp((yc - kLineReach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
-            const double t1 = std::clamp((yc + kLineReach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
-            const double c0 = a.x() + t0 * (b.x() - a.x()), c1 = a.x() + t1 * (b.x() - a.x());
-            xa = std::min(c0, c1);
-            xb = std::max(c0, c1);
-          }
-          const int c0 = static_cast<int>(
-              std::clamp(std::floor(xa - kLineReach), 0.0, static_cast<double>(width)));
-          const int c1 =
-              static_cast<int>(std::clamp(std::floor(xb + kLineReach), -1.0, width - 1.0));
-          for (int i = c0; i <= c1; ++i) {
-            const double d = segmentDistance({i + 0.5, yc}, a, b);
-            lineCoverage[i] =
-                std::max(lineCoverage[i], static_cast<float>(std::clamp(kLineReach - d, 0.0, 1.0)));
-          }
-        }
+        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k)
+          raster::forSegmentRow(pixel[edges[edgeRows.items[k]].first],
+                                pixel[edges[edgeRows.items[k]].second], yc, kLineReach, width,
+                                [&](int i, double d) {
+                                  lineCoverage[i] = std::max(
+                                      lineCoverage[i], static_cast<float>(std::clamp(kLineReach - d, 0.0, 1.0)));
+                                });
         for (int i = 0; i < width; ++i) {
           const float w = lineCoverage[i];
           if (w <= 0) continue;

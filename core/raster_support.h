@@ -87,25 +87,40 @@ inline std::vector<Capsule> markCapsules(const std::vector<Eigen::Vector2d>& poi
   return capsules;
 }
 
+/// Calls visit(i, d) for the pixels i of the row whose centres are at height
+/// yc (0 ≤ i < width) that lie within `reach` of the segment [a, b], with d
+/// the distance of the pixel centre from it. Only the columns the segment
+/// crosses within reach of the row are visited. O(columns visited).
+template <class Visit>
+void forSegmentRow(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double yc, double reach,
+                   int width, const Visit& visit) {
+  if (yc < std::min(a.y(), b.y()) - reach || yc > std::max(a.y(), b.y()) + reach) return;
+  double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
+  if (std::abs(b.y() - a.y()) > 1e-9) {
+    const double t0 = std::clamp((yc - reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
+    const double t1 = std::clamp((yc + reach - a.y()) / (b.y() - a.y()), 0.0, 1.0);
+    const double xa = a.x() + t0 * (b.x() - a.x()), xb = a.x() + t1 * (b.x() - a.x());
+    x0 = std::min(xa, xb);
+    x1 = std::max(xa, xb);
+  }
+  // Clamped before conversion: a segment may lie far outside the picture.
+  const int first =
+      static_cast<int>(std::clamp(std::floor(x0 - reach), 0.0, static_cast<double>(width)));
+  const int last = static_cast<int>(std::clamp(std::floor(x1 + reach), -1.0, width - 1.0));
+  for (int i = first; i <= last; ++i) visit(i, segmentDistance(Eigen::Vector2d(i + 0.5, yc), a, b));
+}
+
 /// Calls paint(i, casing, core) for the pixels i of row j (0 ≤ i < width)
 /// that the capsule touches, with the coverage in [0, 1] of its casing and
 /// of its core, anti-aliased by the distance of the pixel centre from the
 /// segment. O(pixels touched).
 template <class Paint>
 void paintCapsuleRow(const Capsule& c, int j, int width, const Paint& paint) {
-  const double yc = j + 0.5, reach = c.outer + 1;
-  if (yc < std::min(c.a.y(), c.b.y()) - reach || yc > std::max(c.a.y(), c.b.y()) + reach) return;
-  // Clamped before conversion: a capsule may lie far outside the picture.
-  const int first = static_cast<int>(
-      std::clamp(std::floor(std::min(c.a.x(), c.b.x()) - reach), 0.0, static_cast<double>(width)));
-  const int last = static_cast<int>(
-      std::clamp(std::floor(std::max(c.a.x(), c.b.x()) + reach), -1.0, width - 1.0));
-  for (int i = first; i <= last; ++i) {
-    const double d = segmentDistance(Eigen::Vector2d(i + 0.5, yc), c.a, c.b);
+  forSegmentRow(c.a, c.b, j + 0.5, c.outer + 1, width, [&](int i, double d) {
     const double casing = std::clamp(c.outer + 0.5 - d, 0.0, 1.0);
-    if (casing <= 0) continue;
-    paint(i, static_cast<float>(casing), static_cast<float>(std::clamp(c.inner + 0.5 - d, 0.0, 1.0)));
-  }
+    if (casing > 0)
+      paint(i, static_cast<float>(casing), static_cast<float>(std::clamp(c.inner + 0.5 - d, 0.0, 1.0)));
+  });
 }
 
 /// Checks that a mesh to be drawn has triangles, indices in range and finite
