@@ -31,6 +31,17 @@ std::string escaped(const std::string& value) {
 
 std::string braces(const std::string& labels) { return labels.empty() ? "" : "{" + labels + "}"; }
 
+/// The HELP and TYPE lines of a metric family.
+std::string header(const std::string& name, const std::string& type, const std::string& help) {
+  return "# HELP " + name + " " + help + "\n# TYPE " + name + " " + type + "\n";
+}
+
+/// A family of one unlabelled sample.
+std::string single(const std::string& name, const std::string& type, const std::string& help,
+                   std::uint64_t value) {
+  return header(name, type, help) + name + " " + std::to_string(value) + "\n";
+}
+
 }  // namespace
 
 void Histogram::observe(double seconds) {
@@ -64,11 +75,8 @@ void Metrics::observePrecompute(const std::string& kind, double seconds) {
 }
 
 std::string Metrics::render(const Gauges& gauges) const {
-  std::string out;
-  out +=
-      "# HELP deform_http_request_duration_seconds Time to answer a request, by route pattern, "
-      "method and status.\n";
-  out += "# TYPE deform_http_request_duration_seconds histogram\n";
+  std::string out = header("deform_http_request_duration_seconds", "histogram",
+                           "Time to answer a request, by route pattern, method and status.");
   {
     std::lock_guard lock(mutex_);
     for (const auto& [key, histogram] : requests_) {
@@ -77,45 +85,29 @@ std::string Metrics::render(const Gauges& gauges) const {
                               "route=\"" + escaped(route) + "\",method=\"" + escaped(method) +
                                   "\",status=\"" + std::to_string(status) + "\"");
     }
-    out +=
-        "# HELP deform_precompute_duration_seconds Precomputations: pin factorizations, "
-        "pin methods, weights, interpolators.\n";
-    out += "# TYPE deform_precompute_duration_seconds histogram\n";
+    out += header("deform_precompute_duration_seconds", "histogram",
+                  "Precomputations: pin factorizations, pin methods, weights, interpolators.");
     for (const auto& [kind, histogram] : precompute_)
       out +=
           histogram.render("deform_precompute_duration_seconds", "kind=\"" + escaped(kind) + "\"");
   }
-  out += "# HELP deform_sessions Shape sessions held.\n# TYPE deform_sessions gauge\n";
-  out += "deform_sessions " + std::to_string(gauges.sessions) + "\n";
-  out +=
-      "# HELP deform_resident_memory_bytes Resident set size of the process.\n"
-      "# TYPE deform_resident_memory_bytes gauge\n";
-  out += "deform_resident_memory_bytes " + std::to_string(gauges.residentBytes) + "\n";
-  out += "# HELP deform_jobs Background jobs by state.\n# TYPE deform_jobs gauge\n";
+  out += single("deform_sessions", "gauge", "Shape sessions held.", gauges.sessions);
+  out += single("deform_resident_memory_bytes", "gauge", "Resident set size of the process.",
+                gauges.residentBytes);
+  out += header("deform_jobs", "gauge", "Background jobs by state.");
   out += "deform_jobs{state=\"queued\"} " + std::to_string(gauges.jobsQueued) + "\n";
   out += "deform_jobs{state=\"running\"} " + std::to_string(gauges.jobsRunning) + "\n";
-  out +=
-      "# HELP deform_jobs_submitted_total Background jobs submitted.\n"
-      "# TYPE deform_jobs_submitted_total counter\n";
-  out += "deform_jobs_submitted_total " + std::to_string(gauges.jobsSubmitted) + "\n";
-  out +=
-      "# HELP deform_precompute_evictions_total Sessions whose precomputations were dropped "
-      "for the memory budget.\n"
-      "# TYPE deform_precompute_evictions_total counter\n";
-  out += "deform_precompute_evictions_total " + std::to_string(gauges.evictions) + "\n";
-  out +=
-      "# HELP deform_sessions_expired_total Sessions deleted after the idle expiry.\n"
-      "# TYPE deform_sessions_expired_total counter\n";
-  out += "deform_sessions_expired_total " + std::to_string(gauges.expirations) + "\n";
-  out +=
-      "# HELP deform_http_queue_depth Connections waiting for a worker thread.\n"
-      "# TYPE deform_http_queue_depth gauge\n";
-  out += "deform_http_queue_depth " + std::to_string(gauges.httpQueued) + "\n";
-  out +=
-      "# HELP deform_http_rejected_total Requests answered 503 because the work queue was "
-      "full or they waited in it too long.\n"
-      "# TYPE deform_http_rejected_total counter\n";
-  out += "deform_http_rejected_total " + std::to_string(gauges.httpRejected) + "\n";
+  out += single("deform_jobs_submitted_total", "counter", "Background jobs submitted.",
+                gauges.jobsSubmitted);
+  out += single("deform_precompute_evictions_total", "counter",
+                "Sessions whose precomputations were dropped for the memory budget.", gauges.evictions);
+  out += single("deform_sessions_expired_total", "counter",
+                "Sessions deleted after the idle expiry.", gauges.expirations);
+  out += single("deform_http_queue_depth", "gauge", "Connections waiting for a worker thread.",
+                gauges.httpQueued);
+  out += single("deform_http_rejected_total", "counter",
+                "Requests answered 503 because the work queue was full or they waited in it too long.",
+                gauges.httpRejected);
   return out;
 }
 
