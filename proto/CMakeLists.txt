@@ -24,6 +24,11 @@ foreach(file IN LISTS DEFORM_DOCUMENT_FILES)
          "    {\"${name}\"sv, R\"deform_document(${text})deform_document\"sv},\n")
 endforeach()
 configure_file(embedded_documents.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/embedded_documents.cpp" @ONLY)
+# The OpenAPI document is one literal of about 78 KB, past the 64 KB that the
+# standard asks compilers to support and that -Wpedantic warns about; GCC and
+# Clang both take it.
+set_source_files_properties("${CMAKE_CURRENT_BINARY_DIR}/embedded_documents.cpp"
+                            PROPERTIES COMPILE_OPTIONS -Wno-overlength-strings)
 
 add_library(deform_proto STATIC
   binary.cpp
