@@ -73,17 +73,18 @@ std::future<TimedReply> postAsync(int port, const std::string& path, const Json&
   });
 }
 
-/// Checks an ARAP deform answer: complete, every vertex finite, the pins on
-/// their targets, the energy never rising; returns its vertices.
-Eigen::MatrixX2d checkedDeform(const Reply& reply, const Mesh2& mesh, const std::vector<int>& pins,
-                               const Eigen::MatrixX2d& targets, int iterations) {
+/// Checks an ARAP deform answer of the strip with its ends pinned:
+/// complete, every vertex finite, the pins on their targets, the energy
+/// never rising; returns its vertices.
+Eigen::MatrixX2d checkedDeform(const Reply& reply, const Eigen::MatrixX2d& targets,
+                               int iterations) {
   INFO(reply.body.substr(0, 400));
   REQUIRE(reply.status == 200);
   const Json body = reply.json();
   const Eigen::MatrixX2d vertices = matrixOf(body.at("vertices"));
-  REQUIRE(vertices.rows() == mesh.vertexCount());
+  REQUIRE(vertices.rows() == strip().vertexCount());
   CHECK(vertices.allFinite());
-  CHECK(maxDifference(rowsOf(vertices, pins), targets) <= kPinTolerance);
+  CHECK(maxDifference(rowsOf(vertices, stripEndPins()), targets) <= kPinTolerance);
   const int done = body.at("iterations").get<int>();
   CHECK(done >= 1);
   CHECK(done <= iterations);
@@ -118,6 +119,58 @@ int iterationsLasting(ApiClient& client, const std::string& id, double ms) {
   return static_cast<int>(std::clamp(std::ceil(ms / std::max(perIteration, 1e-3)), 200.0, 10000.0));
 }
 
+/// A pinned strip, and the iterations of a deform of it to bentTargets(1)
+/// that lasts about kInFlightMs.
+struct SlowStrip {
+  std::string id;
+  int iterations = 0;
+};
+
+/// Creates a SlowStrip on the server at `port`. The client that sets it up
+/// is closed on return, so that no idle connection is open at the signal.
+SlowStrip slowStrip(int port) {
+  ApiClient client(port);
+  SlowStrip slow;
+  slow.id = pinnedStrip(client);
+  slow.iterations = iterationsLasting(client, slow.id, kInFlightMs);
+  return slow;
+}
+
+/// Starts the slow deform of the strip to bentTargets(1) from its own
+/// thread, and gives the request time to reach a worker.
+std::future<TimedReply> startSlowDeform(int port, const SlowStrip& slow) {
+  std::future<TimedReply> inFlight = postAsync(port, shapePath(slow.id, "/deform"),
+                                               fullDeformBody(bentTargets(1), slow.iterations));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  return inFlight;
+}
+
+/// Whether the request has not been answered yet.
+bool stillRunning(const std::future<TimedReply>& request) {
+  return request.wait_for(std::chrono::seconds(0)) == std::future_status::timeout;
+}
+
+/// What new connections met while a request was in flight.
+struct Probes {
+  /// When a connection was first refused.
+  std::optional<Clock::time_point> firstRefused;
+  /// Connections served after that.
+  int servedAfterRefusal = 0;
+};
+
+/// Opens a new connection for GET /healthz every 20 ms or so until
+/// `inFlight` is answered.
+Probes probeUntilAnswered(int port, const std::future<TimedReply>& inFlight) {
+  Probes probes;
+  while (inFlight.wait_for(std::chrono::milliseconds(20)) == std::future_status::timeout) {
+    ApiClient probe(port);
+    const Reply reply = probe.get("/healthz");
+    if (reply.status == 0 && !probes.firstRefused) probes.firstRefused = Clock::now();
+    if (reply.status != 0 && probes.firstRefused) ++probes.servedAfterRefusal;
+  }
+  return probes;
+}
+
 /// Waits for the process to end and checks that it exited with status 0;
 /// kills it if it has not ended within `within`.
 void requireCleanExit(ServerProcess& server, std::chrono::milliseconds within) {
@@ -138,134 +191,112 @@ Json servedShape(ApiClient& client, const std::string& id) {
   return shape.json();
 }
 
+/// The session's pose as a server restarted over `data` serves it.
+Eigen::MatrixX2d poseAfterRestart(const TempDir& data, int port, const std::string& id) {
+  ServerProcess server(data.path(), port);
+  ApiClient client(port);
+  return matrixOf(servedShape(client, id).at("pose"));
+}
+
+/// Polls the job until it has made progress or no longer runs (the test
+/// fails after a minute); returns its last state.
+Json waitForProgress(ApiClient& client, const std::string& job) {
+  const Clock::time_point deadline = Clock::now() + std::chrono::seconds(60);
+  Json state;
+  do {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const Reply poll = client.get("/v1/jobs/" + job);
+    REQUIRE(poll.status == 200);
+    state = poll.json();
+    REQUIRE(Clock::now() < deadline);
+  } while (state.at("status") == "running" && state.at("progress").get<double>() == 0);
+  return state;
+}
+
 }  // namespace
 
 TEST_CASE("A deform in flight at SIGTERM is answered in full while new connections are refused",
           "[http][shutdown]") {
   TempDir data;
   const int port = freePort();
-  const Mesh2 mesh = strip();
-  const std::vector<int> pins = stripEndPins();
-  const Eigen::MatrixX2d targets = bentTargets(1);
-  std::string id;
+  SlowStrip slow;
   Eigen::MatrixX2d answered;
   {
     ServerProcess server(data.path(), port);
-    int iterations = 0;
-    {
-      ApiClient client(port);
-      id = pinnedStrip(client);
-      iterations = iterationsLasting(client, id, kInFlightMs);
-    }
-    std::future<TimedReply> inFlight =
-        postAsync(port, shapePath(id, "/deform"), fullDeformBody(targets, iterations));
-    // Time for the request to reach a worker.
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    REQUIRE(inFlight.wait_for(std::chrono::seconds(0)) == std::future_status::timeout);
+    slow = slowStrip(port);
+    std::future<TimedReply> inFlight = startSlowDeform(port, slow);
+    REQUIRE(stillRunning(inFlight));
     server.signal(SIGTERM);
     const Clock::time_point signalled = Clock::now();
 
     // New connections while the deform runs: once one is refused, none is
     // served again.
-    std::optional<Clock::time_point> firstRefused;
-    int servedAfterRefusal = 0;
-    while (inFlight.wait_for(std::chrono::milliseconds(20)) == std::future_status::timeout) {
-      ApiClient probe(port);
-      const Reply reply = probe.get("/healthz");
-      if (reply.status == 0 && !firstRefused) firstRefused = Clock::now();
-      if (reply.status != 0 && firstRefused) ++servedAfterRefusal;
-    }
+    const Probes probes = probeUntilAnswered(port, inFlight);
     const TimedReply result = inFlight.get();
-    INFO("iterations asked: " << iterations);
-    REQUIRE(firstRefused.has_value());
-    CHECK(servedAfterRefusal == 0);
+    INFO("iterations asked: " << slow.iterations);
+    REQUIRE(probes.firstRefused.has_value());
+    CHECK(probes.servedAfterRefusal == 0);
     CHECK(result.at > signalled);
-    answered = checkedDeform(result.reply, mesh, pins, targets, iterations);
+    answered = checkedDeform(result.reply, bentTargets(1), slow.iterations);
     requireCleanExit(server, kExitWithin);
   }
 
   // The answer, finished after the signal, is the pose a restarted server serves.
-  ServerProcess server(data.path(), port);
-  ApiClient client(port);
-  CHECK(maxDifference(matrixOf(servedShape(client, id).at("pose")), answered) == 0);
+  CHECK(maxDifference(poseAfterRestart(data, port, slow.id), answered) == 0);
 }
 
 TEST_CASE("More stop signals while the server drains change nothing", "[http][shutdown]") {
   TempDir data;
   const int port = freePort();
-  const Eigen::MatrixX2d targets = bentTargets(1);
-  std::string id;
+  SlowStrip slow;
   Eigen::MatrixX2d answered;
   {
     ServerProcess server(data.path(), port);
-    int iterations = 0;
-    {
-      ApiClient client(port);
-      id = pinnedStrip(client);
-      iterations = iterationsLasting(client, id, kInFlightMs);
-    }
-    std::future<TimedReply> inFlight =
-        postAsync(port, shapePath(id, "/deform"), fullDeformBody(targets, iterations));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    REQUIRE(inFlight.wait_for(std::chrono::seconds(0)) == std::future_status::timeout);
+    slow = slowStrip(port);
+    std::future<TimedReply> inFlight = startSlowDeform(port, slow);
+    REQUIRE(stillRunning(inFlight));
     // Ctrl-C, and again, and a SIGTERM on top.
     server.signal(SIGINT);
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     server.signal(SIGINT);
     server.signal(SIGTERM);
-    const Reply reply = inFlight.get().reply;
-    answered = checkedDeform(reply, strip(), stripEndPins(), targets, iterations);
+    answered = checkedDeform(inFlight.get().reply, bentTargets(1), slow.iterations);
     requireCleanExit(server, kExitWithin);
   }
-  ServerProcess server(data.path(), port);
-  ApiClient client(port);
-  CHECK(maxDifference(matrixOf(servedShape(client, id).at("pose")), answered) == 0);
+  CHECK(maxDifference(poseAfterRestart(data, port, slow.id), answered) == 0);
 }
 
 TEST_CASE("A request queued behind a busy worker at SIGTERM is answered 503 and not applied",
           "[http][shutdown]") {
   TempDir data;
   const int port = freePort();
-  const Mesh2 mesh = strip();
-  const std::vector<int> pins = stripEndPins();
-  const Eigen::MatrixX2d targets = bentTargets(1);
   const Eigen::MatrixX2d queuedTargets = bentTargets(-1);
-  std::string id;
+  SlowStrip slow;
   Eigen::MatrixX2d inFlightPose;
   std::optional<Eigen::MatrixX2d> queuedPose;
   {
     ServerProcess server(data.path(), port, {"--threads", "1"});
-    int iterations = 0;
-    {
-      ApiClient client(port);
-      id = pinnedStrip(client);
-      iterations = iterationsLasting(client, id, kInFlightMs);
-    }
-    std::future<TimedReply> inFlight =
-        postAsync(port, shapePath(id, "/deform"), fullDeformBody(targets, iterations));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    slow = slowStrip(port);
+    std::future<TimedReply> inFlight = startSlowDeform(port, slow);
     // The only worker is busy: this one waits in the server's queue.
     std::future<TimedReply> queued =
-        postAsync(port, shapePath(id, "/deform"), deformBody(queuedTargets, 5));
+        postAsync(port, shapePath(slow.id, "/deform"), deformBody(queuedTargets, 5));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    REQUIRE(inFlight.wait_for(std::chrono::seconds(0)) == std::future_status::timeout);
-    REQUIRE(queued.wait_for(std::chrono::seconds(0)) == std::future_status::timeout);
+    REQUIRE(stillRunning(inFlight));
+    REQUIRE(stillRunning(queued));
     server.signal(SIGTERM);
 
-    inFlightPose = checkedDeform(inFlight.get().reply, mesh, pins, targets, iterations);
+    inFlightPose = checkedDeform(inFlight.get().reply, bentTargets(1), slow.iterations);
     const Reply queuedReply = queued.get().reply;
     INFO(queuedReply.body.substr(0, 400));
     // Turned away at once, while the one in flight goes on.
     CHECK(queuedReply.status == 503);
     CHECK(queuedReply.errorCode() == "shutting_down");
     CHECK(queuedReply.header("Retry-After") == "1");
-    if (queuedReply.status == 200)
-      queuedPose = checkedDeform(queuedReply, mesh, pins, queuedTargets, 5);
+    if (queuedReply.status == 200) queuedPose = checkedDeform(queuedReply, queuedTargets, 5);
     requireCleanExit(server, kExitWithin);
   }
-  ServerProcess server(data.path(), port);
-  ApiClient client(port);
-  CHECK(maxDifference(matrixOf(servedShape(client, id).at("pose")),
+  CHECK(maxDifference(poseAfterRestart(data, port, slow.id),
                       queuedPose ? *queuedPose : inFlightPose) == 0);
 }
 
@@ -275,8 +306,6 @@ TEST_CASE("Deforms answered just before SIGTERM or SIGINT are served again after
   INFO("signal " << stopSignal);
   TempDir data;
   const int port = freePort();
-  const Mesh2 mesh = strip();
-  const std::vector<int> pins = stripEndPins();
   std::string id;
   Eigen::MatrixX2d last;
   {
@@ -287,16 +316,14 @@ TEST_CASE("Deforms answered just before SIGTERM or SIGINT are served again after
     id = pinnedStrip(client);
     for (const int side : {1, -1, 1}) {
       const Reply reply = client.post(shapePath(id, "/deform"), deformBody(bentTargets(side), 5));
-      last = checkedDeform(reply, mesh, pins, bentTargets(side), 5);
+      last = checkedDeform(reply, bentTargets(side), 5);
     }
     // Right after the last answer, most likely before the store's flusher
     // (once a second) has written it: then the exit does.
     server.signal(stopSignal);
     requireCleanExit(server, kExitWithin);
   }
-  ServerProcess server(data.path(), port);
-  ApiClient client(port);
-  CHECK(maxDifference(matrixOf(servedShape(client, id).at("pose")), last) == 0);
+  CHECK(maxDifference(poseAfterRestart(data, port, id), last) == 0);
 }
 
 TEST_CASE("A weights job running at SIGTERM does not hold the exit, and resumes after a restart",
@@ -319,17 +346,8 @@ TEST_CASE("A weights job running at SIGTERM does not hold the exit, and resumes 
     INFO(put.body.substr(0, 400));
     REQUIRE(put.status == 202);
     accepted = put.json();
-    const std::string job = accepted.at("job").get<std::string>();
     // Signalled once the job works on the mesh.
-    const Clock::time_point deadline = Clock::now() + std::chrono::seconds(60);
-    Json state;
-    do {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      const Reply poll = client.get("/v1/jobs/" + job);
-      REQUIRE(poll.status == 200);
-      state = poll.json();
-      REQUIRE(Clock::now() < deadline);
-    } while (state.at("status") == "running" && state.at("progress").get<double>() == 0);
+    const Json state = waitForProgress(client, accepted.at("job").get<std::string>());
     REQUIRE(state.at("status") == "running");
     server.signal(SIGTERM);
     requireCleanExit(server, kExitWithin);
