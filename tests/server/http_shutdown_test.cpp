@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <future>
+#include <limits>
 #include <optional>
 #include <thread>
 
@@ -43,8 +44,9 @@ Eigen::MatrixX2d bentTargets(int side) {
 }
 
 /// How long the deform in flight should take: long enough to signal the
-/// server while it runs, whatever the machine's load.
-constexpr double kInFlightMs = 1200;
+/// server while it runs, whatever the machine's load (the tests check that
+/// it still runs 300 ms after it was sent).
+constexpr double kInFlightMs = 2500;
 /// A pinned vertex lands on its target up to the solver's rounding.
 constexpr double kPinTolerance = 1e-9;
 /// Time allowed from the end of the work in flight to the process's exit.
@@ -103,19 +105,24 @@ std::string pinnedStrip(ApiClient& client) {
   return id;
 }
 
-/// Iterations of fullDeformBody that take about `ms` on this machine now,
-/// measured by a deform of the session (after one that warms the server
-/// up). They leave it bent below, so that a deform to bentTargets(1) has
-/// work for every iteration.
+/// Iterations of fullDeformBody that take about `ms` on this machine now:
+/// the fastest per-iteration time of three deforms of the session, from one
+/// bend to the other (after one that warms the server up), so that a burst
+/// of load while measuring does not make the deform in flight short. They
+/// leave it bent below, so that a deform to bentTargets(1) has work for
+/// every iteration.
 int iterationsLasting(ApiClient& client, const std::string& id, double ms) {
   const Reply warmUp = client.post(shapePath(id, "/deform"), fullDeformBody(bentTargets(1), 20));
   REQUIRE(warmUp.status == 200);
-  const Reply reply = client.post(shapePath(id, "/deform"), fullDeformBody(bentTargets(-1), 100));
-  INFO(reply.body.substr(0, 400));
-  REQUIRE(reply.status == 200);
-  const Json body = reply.json();
-  const double perIteration =
-      body["timing_ms"]["solve"].get<double>() / std::max(1, body["iterations"].get<int>());
+  double perIteration = std::numeric_limits<double>::infinity();
+  for (const int side : {-1, 1, -1}) {
+    const Reply reply = client.post(shapePath(id, "/deform"), fullDeformBody(bentTargets(side), 100));
+    INFO(reply.body.substr(0, 400));
+    REQUIRE(reply.status == 200);
+    const Json body = reply.json();
+    perIteration = std::min(perIteration, body["timing_ms"]["solve"].get<double>() /
+                                              std::max(1, body["iterations"].get<int>()));
+  }
   return static_cast<int>(std::clamp(std::ceil(ms / std::max(perIteration, 1e-3)), 200.0, 10000.0));
 }
 
