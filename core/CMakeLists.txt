@@ -14,6 +14,7 @@ add_library(deform_core STATIC
   mesh.cpp
   mesh_io.cpp
   mls.cpp
+  pin_roles.cpp
   pins.cpp
   raster.cpp
   shapes.cpp

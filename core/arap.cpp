@@ -12,15 +12,15 @@
 #include "core/decimate.h"
 #include "core/errors.h"
 #include "core/locator.h"
+#include "core/pin_roles.h"
 #include "core/spd_solver.h"
 
 namespace deform {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
+using pinning::Clock;
+using pinning::kParallelThreshold;
+using pinning::msSince;
 
 /// Multi-resolution cold starts: meshes with at least this many free vertices
 /// get a coarse level with about 1/kCoarsening of the vertices (but no fewer
@@ -30,12 +30,6 @@ constexpr int kCoarsening = 8;
 constexpr int kCoarseMinimum = 500;
 constexpr int kCoarseIterations = 100;
 constexpr double kCoarseTolerance = 1e-5;
-
-/// Parallel loops pay off only past a few thousand cells.
-constexpr int kParallelThreshold = 4096;
-
-/// How a vertex's position is decided in a solve.
-enum class Role : char { Free, Pinned, Held, Translated };
 
 /// Best-fit rotation of a cell as (cos, sin).
 struct Rotation {
@@ -74,7 +68,7 @@ bool recordIteration(ArapResult& result, double& E, double next, double toleranc
 /// incrementally: O(m·n) per step.
 class Anderson {
  public:
-  Anderson(Eigen::Index n, int window) : n_(n), m_(std::max(1, window)) {
+  Anderson(Eigen::Index n, int window) : m_(std::max(1, window)) {
     dG_.resize(n, m_);
     dF_.resize(n, m_);
     gram_.setZero(m_, m_);
@@ -122,7 +116,6 @@ class Anderson {
     return age < count_;
   }
 
-  Eigen::Index n_;
   int m_;
   int count_ = 0, next_ = 0;
   bool hasPrevious_ = false;
@@ -132,13 +125,10 @@ class Anderson {
 
 }  // namespace
 
-struct ArapDeformer::Impl {
-  int nv = 0;
-  std::vector<Role> role;
-  std::vector<int> freeIndex;    // #V, −1 unless free
-  std::vector<int> freeVertex;   // free index → vertex
-  std::vector<int> anchorPin;    // #V: for Translated vertices, the pin index they follow
-  std::vector<int> pinOfVertex;  // #V, −1 unless pinned
+/// The pin roles (free vertices, positions of the others) and what the
+/// solves need besides.
+struct ArapDeformer::Impl : pinning::PinRoles {
+  using PinRoles::PinRoles;
 
   // Elements energy: the triangles of solved components, their half-cotangent
   // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
@@ -161,31 +151,6 @@ struct ArapDeformer::Impl {
 
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
-
-  const Mesh2* rest = nullptr;
-
-  /// Positions of the non-free vertices for the given pin targets.
-  void placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
-    for (int v = 0; v < nv; ++v) {
-      switch (role[v]) {
-        case Role::Pinned:
-          X.row(v) = targets.row(pinOfVertex[v]);
-          break;
-        case Role::Held:
-          X.row(v) = rest->vertices.row(v);
-          break;
-        case Role::Translated: {
-          const int p = anchorPin[v];
-          X.row(v) = rest->vertices.row(v) + targets.row(p) - rest->vertices.row(pinVertex(p));
-          break;
-        }
-        case Role::Free:
-          break;
-      }
-    }
-  }
-  std::vector<int> pins;
-  int pinVertex(int p) const { return pins[p]; }
 
   /// Local step: best-fit rotation per cell for pose X; returns the energy.
   double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
@@ -433,47 +398,12 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
   const auto start = Clock::now();
   const MeshReport report = validateMesh(rest_);
-  auto impl = std::make_unique<Impl>();
+  // Checks the pins; roles by component: no pin → held at rest; one pin →
+  // translated; more → solved.
+  auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
-  s.rest = &rest_;
-  s.pins = pins_;
-  s.nv = rest_.vertexCount();
   const int nv = s.nv;
 
-  s.pinOfVertex.assign(nv, -1);
-  for (size_t p = 0; p < pins_.size(); ++p) {
-    const int v = pins_[p];
-    const std::string at = std::to_string(p);
-    if (v < 0 || v >= nv)
-      throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
-    if (s.pinOfVertex[v] >= 0)
-      throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
-    s.pinOfVertex[v] = static_cast<int>(p);
-  }
-
-  // Roles by component: no pin → held at rest; one pin → translated; more → solved.
-  std::vector<int> pinsInComponent(report.componentCount, 0), firstPin(report.componentCount, -1);
-  for (size_t p = 0; p < pins_.size(); ++p) {
-    const int c = report.vertexComponent[pins_[p]];
-    if (c < 0) continue;
-    if (pinsInComponent[c]++ == 0) firstPin[c] = static_cast<int>(p);
-  }
-  s.role.assign(nv, Role::Held);
-  s.anchorPin.assign(nv, -1);
-  s.freeIndex.assign(nv, -1);
-  for (int v = 0; v < nv; ++v) {
-    const int c = report.vertexComponent[v];
-    if (s.pinOfVertex[v] >= 0) {
-      s.role[v] = Role::Pinned;
-    } else if (c >= 0 && pinsInComponent[c] == 1) {
-      s.role[v] = Role::Translated;
-      s.anchorPin[v] = firstPin[c];
-    } else if (c >= 0 && pinsInComponent[c] >= 2) {
-      s.role[v] = Role::Free;
-      s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
-      s.freeVertex.push_back(v);
-    }
-  }
   s.componentPins.assign(report.componentCount, {});
   s.componentFree.assign(report.componentCount, {});
   for (size_t p = 0; p < pins_.size(); ++p) {
@@ -481,17 +411,13 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
   }
   for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
-  const auto solved = [&](int v) {
-    const int c = report.vertexComponent[v];
-    return c >= 0 && pinsInComponent[c] >= 2;
-  };
 
   // Elements cells.
   const auto& F = rest_.triangles;
   const auto& P = rest_.vertices;
   const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
   for (int t = 0; t < rest_.triangleCount(); ++t)
-    if (solved(F(t, 0))) s.cellTriangles.push_back(t);
+    if (s.solved(F(t, 0))) s.cellTriangles.push_back(t);
   const int nc = static_cast<int>(s.cellTriangles.size());
   s.cells.resize(nc);
   const int nf = static_cast<int>(s.freeVertex.size());
@@ -561,7 +487,7 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     s.Lff = Lff.selfadjointView<Eigen::Lower>();
   }
   for (int v = 0; v < nv; ++v)
-    if (solved(v)) s.spokeVertices.push_back(v);
+    if (s.solved(v)) s.spokeVertices.push_back(v);
 
   // Groups of pins joined by mesh edges, largest first; isolated pins carry no
   // rotation of their own.
@@ -569,7 +495,7 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     constexpr size_t kMaxGroups = 4;
     std::vector<char> seen(pins_.size(), 0);
     for (size_t p = 0; p < pins_.size(); ++p) {
-      if (seen[p] || !solved(pins_[p])) continue;
+      if (seen[p] || !s.solved(pins_[p])) continue;
       std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
       seen[p] = 1;
       while (!stack.empty()) {
@@ -767,13 +693,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
                                const Eigen::MatrixX2d* warmStart) const {
   const auto start = Clock::now();
   const Impl& s = *impl_;
-  if (targets.rows() != static_cast<Eigen::Index>(pins_.size()))
-    throw InvalidInput("expected " + std::to_string(pins_.size()) + " targets (one per pin), got " +
-                           std::to_string(targets.rows()),
-                       "targets");
-  for (Eigen::Index p = 0; p < targets.rows(); ++p)
-    if (!targets.row(p).allFinite())
-      throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
+  s.checkTargets(targets);
   if (options.maxIterations < 0)
     throw InvalidInput("the iteration count must be ≥ 0", "iterations");
   if (!(options.tolerance >= 0)) throw InvalidInput("the tolerance must be ≥ 0", "tolerance");

@@ -12,24 +12,16 @@
 
 #include "core/cotangent.h"
 #include "core/errors.h"
+#include "core/pin_roles.h"
 #include "core/spd_solver.h"
 
 namespace deform {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-
-/// Parallel loops pay off only past a few thousand cells.
-constexpr int kParallelThreshold = 4096;
+using pinning::kParallelThreshold;
 
 /// Pins closer than this times the bounding diagonal share a rest position.
 constexpr double kCoincidentPins = 1e-12;
-
-/// How a vertex's position is decided in a solve.
-enum class Role : char { Free, Pinned, Held, Translated };
 
 /// Step 1 works with complex coordinates z = x + i y: a rotation by 90° is a
 /// multiplication by i, so each 2×2 block α I + β R90 of E1 is the complex
@@ -168,14 +160,11 @@ struct Cell {
 
 }  // namespace
 
-struct TwoStepArapDeformer::Impl {
-  const Mesh2* rest = nullptr;
-  int nv = 0;
-  std::vector<int> pins;
-  std::vector<Role> role;
-  std::vector<int> freeVertex;              // free index → vertex
-  std::vector<int> pinOfVertex;             // #V, −1 unless pinned
-  std::vector<int> anchorPin;               // #V: for Translated vertices, the pin they follow
+/// The pin roles (free vertices, positions of the others) and both steps'
+/// factored systems.
+struct TwoStepArapDeformer::Impl : pinning::PinRoles {
+  using PinRoles::PinRoles;
+
   std::vector<std::pair<int, int>> joints;  // triangle pairs of joint terms (all components)
   int jointVertices = 0;
 
@@ -190,37 +179,6 @@ struct TwoStepArapDeformer::Impl {
   std::vector<unsigned char> cornerCorner;           // ... and its corner in each
   Eigen::SparseMatrix<double, Eigen::RowMajor> Lfp;  // #free × #P
   std::unique_ptr<SpdSolver> fitting;
-
-  void checkTargets(const Eigen::MatrixX2d& targets) const {
-    if (targets.rows() != static_cast<Eigen::Index>(pins.size()))
-      throw InvalidInput("expected " + std::to_string(pins.size()) +
-                             " targets (one per pin), got " + std::to_string(targets.rows()),
-                         "targets");
-    for (Eigen::Index p = 0; p < targets.rows(); ++p)
-      if (!targets.row(p).allFinite())
-        throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
-  }
-
-  /// Positions of every vertex that is not free.
-  void placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
-    for (int v = 0; v < nv; ++v) {
-      switch (role[v]) {
-        case Role::Pinned:
-          X.row(v) = targets.row(pinOfVertex[v]);
-          break;
-        case Role::Held:
-          X.row(v) = rest->vertices.row(v);
-          break;
-        case Role::Translated: {
-          const int p = anchorPin[v];
-          X.row(v) = rest->vertices.row(v) + targets.row(p) - rest->vertices.row(pins[p]);
-          break;
-        }
-        case Role::Free:
-          break;
-      }
-    }
-  }
 
   /// Step 1: the pose minimising E1. O(fill of H_ff's factor).
   Eigen::MatrixX2d similarityPose(const Eigen::MatrixX2d& targets) const {
@@ -276,67 +234,34 @@ struct TwoStepArapDeformer::Impl {
 TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
                                          TwoStepArapOptions options)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
-  const auto start = Clock::now();
+  const auto start = pinning::Clock::now();
   const MeshReport report = validateMesh(rest_);
-  auto impl = std::make_unique<Impl>();
+  // Checks the pins; roles by component: no pin → held at rest; one pin →
+  // translated; more → solved.
+  auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
-  s.rest = &rest_;
-  s.pins = pins_;
-  s.nv = rest_.vertexCount();
-  const int nv = s.nv, np = static_cast<int>(pins_.size());
+  const int np = static_cast<int>(pins_.size());
   const auto& F = rest_.triangles;
   const auto& P = rest_.vertices;
 
-  s.pinOfVertex.assign(nv, -1);
-  for (int p = 0; p < np; ++p) {
-    const int v = pins_[p];
-    const std::string at = std::to_string(p);
-    if (v < 0 || v >= nv)
-      throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
-    if (s.pinOfVertex[v] >= 0)
-      throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
-    s.pinOfVertex[v] = p;
-  }
-
-  // Roles by component: no pin → held at rest; one pin → translated; more → solved.
-  const int ncomp = report.componentCount;
-  std::vector<int> pinsInComponent(ncomp, 0), firstPin(ncomp, -1), secondPin(ncomp, -1);
-  std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
-  const double coincident = kCoincidentPins * boundingDiagonal(rest_);
-  for (int p = 0; p < np; ++p) {
-    const int c = report.vertexComponent[pins_[p]];
-    if (c < 0) continue;
-    if (pinsInComponent[c]++ == 0) {
-      firstPin[c] = p;
-      continue;
+  // A solved component needs pins at two rest positions at least, or its
+  // rotation is left free; the error names the component's second pin.
+  {
+    const int ncomp = report.componentCount;
+    std::vector<int> secondPin(ncomp, -1);
+    std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
+    const double coincident = kCoincidentPins * boundingDiagonal(rest_);
+    for (int p = 0; p < np; ++p) {
+      const int c = s.component[pins_[p]];
+      if (c < 0 || p == s.firstPin[c]) continue;
+      if (secondPin[c] < 0) secondPin[c] = p;
+      if ((P.row(pins_[p]) - P.row(pins_[s.firstPin[c]])).norm() > coincident) spread[c] = 1;
     }
-    if (secondPin[c] < 0) secondPin[c] = p;
-    if ((P.row(pins_[p]) - P.row(pins_[firstPin[c]])).norm() > coincident) spread[c] = 1;
-  }
-  for (int c = 0; c < ncomp; ++c)
-    if (pinsInComponent[c] >= 2 && !spread[c])
-      throw InvalidInput(
-          "all pins of a component share one rest position, which leaves its rotation free",
-          std::to_string(secondPin[c]));
-  const auto solved = [&](int v) {
-    const int c = report.vertexComponent[v];
-    return c >= 0 && pinsInComponent[c] >= 2;
-  };
-  std::vector<int> freeIndex(nv, -1);
-  s.role.assign(nv, Role::Held);
-  s.anchorPin.assign(nv, -1);
-  for (int v = 0; v < nv; ++v) {
-    const int c = report.vertexComponent[v];
-    if (s.pinOfVertex[v] >= 0) {
-      s.role[v] = Role::Pinned;
-    } else if (c >= 0 && pinsInComponent[c] == 1) {
-      s.role[v] = Role::Translated;
-      s.anchorPin[v] = firstPin[c];
-    } else if (solved(v)) {
-      s.role[v] = Role::Free;
-      freeIndex[v] = static_cast<int>(s.freeVertex.size());
-      s.freeVertex.push_back(v);
-    }
+    for (int c = 0; c < ncomp; ++c)
+      if (s.pinsInComponent[c] >= 2 && !spread[c])
+        throw InvalidInput(
+            "all pins of a component share one rest position, which leaves its rotation free",
+            std::to_string(secondPin[c]));
   }
   const int nf = static_cast<int>(s.freeVertex.size());
   s.joints = findJoints(rest_, s.jointVertices);
@@ -350,10 +275,10 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
     const auto assemble = [&](const Term* terms, int count) {
       const Term& shape = terms[0];  // all terms share the vertices, in order
       for (int a = 0; a < shape.count; ++a) {
-        const int fa = freeIndex[shape.v[a]];
+        const int fa = s.freeIndex[shape.v[a]];
         if (fa < 0) continue;
         for (int b = 0; b < shape.count; ++b) {
-          const int fb = freeIndex[shape.v[b]];
+          const int fb = s.freeIndex[shape.v[b]];
           if (fb > fa) continue;
           Complex h = 0;
           for (int q = 0; q < count; ++q)
@@ -366,7 +291,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
       }
     };
     for (int t = 0; t < rest_.triangleCount(); ++t) {
-      if (!solved(F(t, 0))) continue;
+      if (!s.solved(F(t, 0))) continue;
       // The three corner terms, each re-indexed to corners (0, 1, 2).
       Term terms[3];
       for (int k = 0; k < 3; ++k) {
@@ -381,7 +306,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
       assemble(terms, 3);
     }
     for (const auto& [a, b] : s.joints)
-      if (solved(F(a, 0))) {
+      if (s.solved(F(a, 0))) {
         const Term joint = jointTerm(rest_, a, b);
         assemble(&joint, 1);
       }
@@ -413,7 +338,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
                                         : Eigen::MatrixX3d::Ones(rest_.triangleCount(), 3);
     s.cornerStart.assign(nf + 1, 0);
     for (int t = 0; t < rest_.triangleCount(); ++t) {
-      if (!solved(F(t, 0))) continue;
+      if (!s.solved(F(t, 0))) continue;
       Cell cell;
       double cx = 0, cy = 0;
       for (int k = 0; k < 3; ++k) {
@@ -425,7 +350,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
         cell.px[k] = P(F(t, k), 0) - cx;
         cell.py[k] = P(F(t, k), 1) - cy;
         cell.ax[k] = cell.ay[k] = 0;
-        const int fi = freeIndex[F(t, k)];
+        const int fi = s.freeIndex[F(t, k)];
         if (fi >= 0) ++s.cornerStart[fi + 1];
       }
       // Edge k joins corners k+1 and k+2: w (u_i − u_j − R (p_i − p_j)) on both ends.
@@ -438,7 +363,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
         cell.ax[b] -= w * ex;
         cell.ay[b] -= w * ey;
         for (const auto& [i, j] : {std::pair{a, b}, std::pair{b, a}}) {
-          const int fi = freeIndex[F(t, i)], fj = freeIndex[F(t, j)];
+          const int fi = s.freeIndex[F(t, i)], fj = s.freeIndex[F(t, j)];
           if (fi < 0) continue;
           ff.emplace_back(fi, fi, w);
           if (fj >= 0) {
@@ -457,7 +382,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
     for (size_t c = 0; c < s.cells.size(); ++c) {
       const Cell& cell = s.cells[c];
       for (int k = 0; k < 3; ++k) {
-        const int fi = freeIndex[cell.v[k]];
+        const int fi = s.freeIndex[cell.v[k]];
         if (fi < 0) continue;
         s.cornerCell[fill[fi]] = static_cast<int>(c);
         s.cornerCorner[fill[fi]] = static_cast<unsigned char>(k);
@@ -472,7 +397,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
   }
 
   impl_ = std::move(impl);
-  precomputeMs_ = msSince(start);
+  precomputeMs_ = pinning::msSince(start);
 }
 
 TwoStepArapDeformer::~TwoStepArapDeformer() = default;
