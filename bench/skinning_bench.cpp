@@ -31,10 +31,12 @@ namespace deform::bench {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: deform-skinning-bench [--sizes 16,50] [--handles 4,16] [--repeats N]\n"
+    "usage: deform-skinning-bench [--sizes 16,50] [--handles 4,16] [--repeats N] [--exact]\n"
     "  --sizes LIST    bar rows ny (976, 9,850, 99,382 vertices for 16, 50, 158); default 16,50\n"
     "  --handles LIST  point handles along the midline; default 4,16\n"
-    "  --repeats N     repeats of the blend timing (the weights are computed once); default 3\n";
+    "  --repeats N     repeats of the blend timing (the weights are computed once); default 3\n"
+    "  --exact         also solve each QP to a KKT residual of 1e-9 and print the largest\n"
+    "                  difference of the weights from those (slow: a few times the BBW time)\n";
 
 std::vector<int> parseList(const std::string& text, const std::string& flag) {
   std::vector<int> out;
@@ -104,12 +106,17 @@ int main(int argc, char** argv) {
   using namespace deform::bench;
   std::vector<int> sizes = {16, 50}, handleCounts = {4, 16};
   int repeats = 3;
+  bool exact = false;
   try {
     for (int i = 1; i < argc; ++i) {
       const std::string flag = argv[i];
       if (flag == "--help" || flag == "-h") {
         std::cout << kUsage;
         return 0;
+      }
+      if (flag == "--exact") {
+        exact = true;
+        continue;
       }
       if (i + 1 >= argc) throw std::runtime_error(flag + " needs a value");
       const std::string value = argv[++i];
@@ -130,7 +137,8 @@ int main(int argc, char** argv) {
   std::cout << "deform-skinning-bench: bounded biharmonic weights and LBS on the bar [0,4]×[0,1]\n"
             << "machine: " << machineDescription() << "\n\n";
   Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained", "BBW 1-thread ms",
-               "1 thread / BBW", "KKT residual", "QP passes", "min w", "max abs(Σw − 1)", "LBS frame ms"});
+               "1 thread / BBW", "KKT tolerance", "KKT residual", "QP passes", "max error", "min w",
+               "max abs(Σw − 1)", "LBS frame ms"});
   for (int ny : sizes) {
     const Mesh2 bar = makeBar(ny);
     for (int count : handleCounts) {
@@ -141,6 +149,16 @@ int main(int argc, char** argv) {
       BbwOptions oneThread;
       oneThread.threads = 1;
       const double serialMs = boundedBiharmonicWeights(bar, handles, oneThread).milliseconds;
+      std::string error = "—";
+      if (exact) {
+        BbwOptions reference;
+        reference.tolerance = 1e-9;
+        reference.maxIterations = 2000;
+        error = formatted("%.1e",
+                          (boundedBiharmonicWeights(bar, handles, reference).weights - bbw.weights)
+                              .cwiseAbs()
+                              .maxCoeff());
+      }
       const LinearBlendSkinning lbs(bar.vertices, bbw.weights);
       std::vector<Affine2> transforms(count);
       for (int j = 0; j < count; ++j)
@@ -150,7 +168,8 @@ int main(int argc, char** argv) {
       table.addRow({formatCount(bar.vertexCount()), std::to_string(count), formatMs(bbw.milliseconds),
                     formatMs(floorMs), formatRatio(bbw.milliseconds / floorMs), formatMs(serialMs),
                     formatRatio(serialMs / bbw.milliseconds),
-                    formatted("%.1e", bbw.kktResidual), formatCount(bbw.iterations),
+                    formatted("%.0e", bbw.tolerance), formatted("%.1e", bbw.kktResidual),
+                    formatCount(bbw.iterations), error,
                     formatted("%.3g", bbw.weights.minCoeff()),
                     formatted("%.1e", (bbw.weights.rowwise().sum().array() - 1).abs().maxCoeff()),
                     formatMs(frameMs)});
@@ -160,6 +179,8 @@ int main(int argc, char** argv) {
             << "\nBBW: one run (factorization, warm starts and the bounded solves, both cores); "
                "unconstrained: the same Q factored and solved once per handle, no bounds; "
                "BBW 1-thread: the same with one thread solving the handles; "
+               "max error: largest difference from the weights solved to a KKT residual of 1e-9 "
+               "(--exact); "
                "LBS frame: median over repeats of one blend of all vertices.\n";
   return 0;
 }

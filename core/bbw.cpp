@@ -193,8 +193,17 @@ double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::Vecto
 constexpr int kCoarseStartMinimum = 1200;
 /// The coarse copy has this many times fewer vertices.
 constexpr int kCoarsening = 10;
-/// The coarse weights only need to find where the bounds hold.
-constexpr double kCoarseTolerance = 3e-5;
+/// The coarse weights only need to find where the bounds hold: they are
+/// solved to 1.5 times the fine tolerance, within these limits.
+constexpr double kCoarseToleranceMin = 3e-6, kCoarseToleranceMax = 3e-5;
+
+/// The default KKT tolerance: 1e-5 up to kToleranceScaleFrom free vertices,
+/// then falling as 1/#free (see BbwOptions::tolerance).
+constexpr double kDefaultTolerance = 1e-5;
+constexpr double kToleranceScaleFrom = 20000;
+double defaultTolerance(int freeVertices) {
+  return kDefaultTolerance * std::min(1.0, kToleranceScaleFrom / std::max(1, freeVertices));
+}
 
 /// The weights of a decimated copy of the mesh (handle vertices kept),
 /// interpolated at the free vertices: #free×#H, or empty when the mesh is
@@ -205,8 +214,9 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
 }  // namespace
 
 BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
-                                   const BbwOptions& options) {
+                                   const BbwOptions& requested) {
   const auto start = Clock::now();
+  BbwOptions options = requested;
   const int nv = mesh.vertexCount(), nh = static_cast<int>(handles.size());
   if (nh == 0) throw InvalidInput("at least one handle is needed", "handles");
 
@@ -250,6 +260,7 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
       s.freeVertex.push_back(v);
     }
   const int nf = static_cast<int>(s.freeVertex.size());
+  if (!(options.tolerance > 0)) options.tolerance = defaultTolerance(nf);
 
   // Q = L M⁻¹ L, split into its free block and the coupling to fixed vertices.
   Eigen::VectorXd inverseMass = Eigen::VectorXd::Zero(nv);
@@ -276,6 +287,7 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
   s.diagonal = s.Qff.diagonal();
   s.QffLower = Eigen::SparseMatrix<double>(s.Qff).triangularView<Eigen::Lower>();
   BbwResult result;
+  result.tolerance = options.tolerance;
   result.weights = Eigen::MatrixXd::Zero(nv, nh);
   for (int v = 0; v < nv; ++v)
     if (owner[v] >= 0) result.weights(v, owner[v]) = 1.0;
@@ -376,7 +388,8 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
       if (v < 0) return {};  // a handle vertex did not survive: start from scratch
     }
   BbwOptions coarseOptions;
-  coarseOptions.tolerance = std::max(options.tolerance, kCoarseTolerance);
+  coarseOptions.tolerance =
+      std::clamp(1.5 * options.tolerance, kCoarseToleranceMin, kCoarseToleranceMax);
   coarseOptions.maxIterations = options.maxIterations;
   coarseOptions.cancelled = options.cancelled;
   coarseOptions.threads = options.threads;

@@ -36,8 +36,13 @@
 namespace deform {
 
 struct BbwOptions {
-  /// Stop when the KKT residual (see BbwResult) is below this, in weight units.
-  double tolerance = 1e-5;
+  /// Stop when the KKT residual (see BbwResult) is below this, in weight
+  /// units. 0 (the default) takes 1e-5 on meshes of up to 20,000 free
+  /// vertices and 1e-5 × 20,000 / #free above: the residual is measured per
+  /// vertex, and the weight error it leaves grows with the mesh (on the bench
+  /// bar with 4 handles, 1e-5 left weights up to 3e-4 from the QP optimum at
+  /// 9,850 vertices but 4e-3 at 99,382, where 2e-6 leaves under 1e-3).
+  double tolerance = 0;
   /// Most passes (one factorization each) of each handle's QP.
   int maxIterations = 200;
   /// Threads that solve handles side by side; 0 takes OpenMP's default
@@ -67,6 +72,9 @@ struct BbwResult {
   /// Passes of the QP solver, summed over the handles (the coarse start's
   /// not counted).
   int iterations = 0;
+  /// The KKT tolerance the solve used (BbwOptions::tolerance, or the one
+  /// chosen for the mesh).
+  double tolerance = 0;
   /// Whether every handle's QP met the tolerance within the iteration limit.
   bool converged = true;
   double milliseconds = 0;

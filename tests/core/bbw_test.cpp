@@ -61,7 +61,9 @@ TEST_CASE("Bounded biharmonic weights are bounded, a partition of unity, and exa
       for (int k = 0; k < 4; ++k) CHECK(W(v, k) == (k == j ? 1.0 : 0.0));
   // The bounds are active here: the far handles' weights reach exactly 0.
   CHECK((W.col(0).array() == 0).count() > 0);
-  CHECK(r.kktResidual <= BbwOptions{}.tolerance);
+  // A small mesh is solved to the default tolerance of 1e-5.
+  CHECK(r.tolerance == 1e-5);
+  CHECK(r.kktResidual <= r.tolerance);
 }
 
 TEST_CASE("Bounded biharmonic weights are smooth: no interior local maximum away from the handles", "[bbw]") {
@@ -148,8 +150,9 @@ TEST_CASE("A weight computation asked to stop throws Cancelled and reports no we
 
 TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP optimum, coarse start or not",
           "[bbw]") {
-  // 4,522 vertices: enough free ones for the solve to start from a coarser copy.
-  for (const int ny : {16, 34}) {
+  // 4,522, 9,850 and 25,360 vertices: enough free ones for the solve to start
+  // from a coarser copy; on the last the default tolerance is below 1e-5.
+  for (const int ny : {16, 34, 50, 80}) {
     Mesh2 bar = makeBar(ny);
     const MeshReport report = validateMesh(bar);
     const std::vector<Handle> handles = resolveHandles(
@@ -160,6 +163,8 @@ TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP opti
     REQUIRE(reference.converged);
     const BbwResult result = boundedBiharmonicWeights(bar, handles);
     CHECK(result.converged);
+    const int free = bar.vertexCount() - 4;
+    CHECK(result.tolerance == Approx(free > 20000 ? 1e-5 * 20000 / free : 1e-5).epsilon(1e-12));
     const double error = (result.weights - reference.weights).cwiseAbs().maxCoeff();
     INFO(bar.vertexCount() << " vertices: max weight error " << error << ", "
                            << result.iterations << " passes against " << reference.iterations);
