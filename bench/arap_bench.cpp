@@ -17,7 +17,6 @@
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -53,16 +52,11 @@ constexpr const char* kUsage =
     "  --server PATH   deform-server binary; default ../server/deform-server next to this one\n"
     "  --no-http       skip the HTTP round trips\n";
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
 struct BenchOptions {
   std::vector<int> sizes = kDefaultSizes;
   int repeats = kDefaultRepeats;
   std::filesystem::path server;
   bool http = true;
-  bool help = false;
 };
 
 std::filesystem::path defaultServerPath() {
@@ -72,56 +66,16 @@ std::filesystem::path defaultServerPath() {
   return (self.parent_path() / ".." / "server" / "deform-server").lexically_normal();
 }
 
-int parsePositive(const std::string& text, const std::string& flag) {
-  std::size_t used = 0;
-  int value = 0;
-  try {
-    value = std::stoi(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || value < 1)
-    throw UsageError(flag + " needs a positive integer, got \"" + text + "\"");
-  return value;
-}
-
-std::vector<int> parseSizes(const std::string& list) {
-  std::vector<int> sizes;
-  std::stringstream stream(list);
-  for (std::string item; std::getline(stream, item, ',');) {
-    const int ny = parsePositive(item, "--sizes");
-    if (ny < 2) throw UsageError("--sizes: a bar needs at least 2 rows");
-    sizes.push_back(ny);
-  }
-  if (sizes.empty()) throw UsageError("--sizes needs at least one size");
-  return sizes;
-}
-
 BenchOptions parseArguments(int argc, char** argv) {
   BenchOptions options;
   options.server = defaultServerPath();
   bool large = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    const auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(flag + " needs a value");
-      return argv[++i];
-    };
-    if (flag == "--sizes")
-      options.sizes = parseSizes(value());
-    else if (flag == "--large")
-      large = true;
-    else if (flag == "--repeats")
-      options.repeats = parsePositive(value(), flag);
-    else if (flag == "--server")
-      options.server = value();
-    else if (flag == "--no-http")
-      options.http = false;
-    else if (flag == "--help" || flag == "-h")
-      options.help = true;
-    else
-      throw UsageError("unknown argument \"" + flag + "\"");
-  }
+  parseFlags(argc, argv,
+             {listFlag("--sizes", options.sizes, 2),
+              switchFlag("--large", large),
+              positiveFlag("--repeats", options.repeats),
+              {"--server", [&](const std::string& path) { options.server = path; }},
+              {"--no-http", [&] { options.http = false; }}});
   if (large &&
       std::find(options.sizes.begin(), options.sizes.end(), kLargeSize) == options.sizes.end())
     options.sizes.push_back(kLargeSize);
@@ -456,18 +410,5 @@ int run(const BenchOptions& options) {
 
 int main(int argc, char** argv) {
   using namespace deform::bench;
-  try {
-    const BenchOptions options = parseArguments(argc, argv);
-    if (options.help) {
-      std::cout << kUsage;
-      return EXIT_SUCCESS;
-    }
-    return run(options);
-  } catch (const UsageError& e) {
-    std::cerr << "deform-bench: " << e.what() << "\n" << kUsage;
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "deform-bench: " << e.what() << "\n";
-    return EXIT_FAILURE;
-  }
+  return benchMain("deform-bench", kUsage, [&] { return run(parseArguments(argc, argv)); });
 }

@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
+#include <iostream>
 #include <limits>
+#include <sstream>
 #include <thread>
 
 namespace deform::bench {
@@ -29,6 +32,9 @@ std::string printed(const char* format, double value) {
   std::snprintf(text, sizeof text, format, value);
   return text;
 }
+
+/// Thrown by parseFlags for --help or -h; benchMain prints the usage.
+struct HelpRequested {};
 
 }  // namespace
 
@@ -107,6 +113,87 @@ std::string Table::toMarkdown() const {
   text += "\n";
   for (const auto& row : rows_) text += line(row);
   return text;
+}
+
+int parsePositive(const std::string& text, const std::string& flag) {
+  int value = 0;
+  if (!text.empty() && text.find_first_not_of("0123456789") == std::string::npos) {
+    try {
+      value = std::stoi(text);
+    } catch (const std::out_of_range&) {
+      value = 0;
+    }
+  }
+  if (value < 1) throw UsageError(flag + " needs a positive integer, got \"" + text + "\"");
+  return value;
+}
+
+std::vector<int> parseList(const std::string& text, const std::string& flag, int minimum) {
+  std::vector<int> values;
+  std::stringstream stream(text);
+  for (std::string item; std::getline(stream, item, ',');) {
+    const std::string wanted =
+        flag + ": \"" + item + "\" must be an integer ≥ " + std::to_string(minimum);
+    int value = 0;
+    try {
+      value = parsePositive(item, flag);
+    } catch (const UsageError&) {
+      throw UsageError(wanted);
+    }
+    if (value < minimum) throw UsageError(wanted);
+    values.push_back(value);
+  }
+  if (values.empty()) throw UsageError(flag + ": empty list");
+  return values;
+}
+
+Flag positiveFlag(const std::string& name, int& target) {
+  return {name, [name, &target](const std::string& value) { target = parsePositive(value, name); }};
+}
+
+Flag listFlag(const std::string& name, std::vector<int>& target, int minimum) {
+  return {name, [name, &target, minimum](const std::string& value) {
+            target = parseList(value, name, minimum);
+          }};
+}
+
+Flag textFlag(const std::string& name, std::string& target) {
+  return {name, [&target](const std::string& value) { target = value; }};
+}
+
+Flag switchFlag(const std::string& name, bool& target) {
+  return {name, [&target] { target = true; }};
+}
+
+void parseFlags(int argc, char** argv, const std::vector<Flag>& flags) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string argument = argv[i];
+    if (argument == "--help" || argument == "-h") throw HelpRequested{};
+    const auto flag =
+        std::find_if(flags.begin(), flags.end(), [&](const Flag& f) { return f.name == argument; });
+    if (flag == flags.end()) throw UsageError("unknown argument \"" + argument + "\"");
+    if (!flag->take) {
+      flag->set();
+      continue;
+    }
+    if (i + 1 >= argc) throw UsageError(argument + " needs a value");
+    flag->take(argv[++i]);
+  }
+}
+
+int benchMain(const char* program, const char* usage, const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const HelpRequested&) {
+    std::cout << usage;
+    return EXIT_SUCCESS;
+  } catch (const UsageError& e) {
+    std::cerr << program << ": " << e.what() << "\n" << usage;
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << program << ": " << e.what() << "\n";
+    return EXIT_FAILURE;
+  }
 }
 
 }  // namespace deform::bench

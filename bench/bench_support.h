@@ -1,10 +1,14 @@
 #pragma once
 /// Small utilities of the benchmark: wall-clock timing, medians, number
-/// formatting, a markdown table and a description of the machine.
+/// formatting, a markdown table, a description of the machine, and the
+/// command-line handling every bench program shares.
 
 #include <chrono>
 #include <cstddef>
+#include <functional>
+#include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace deform::bench {
@@ -57,5 +61,54 @@ class Table {
   std::vector<std::string> header_;
   std::vector<std::vector<std::string>> rows_;
 };
+
+/// A mistake on the command line: benchMain prints it with the usage and
+/// exits 2.
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// `text` as a positive integer; the whole of it must be one ("5x", "0" and
+/// "" are not). Throws UsageError naming `flag` otherwise.
+int parsePositive(const std::string& text, const std::string& flag);
+
+/// A comma-separated list of integers, each at least `minimum` (≥ 1), e.g.
+/// "16,50". Throws UsageError naming `flag` for an item that is not such an
+/// integer, or for an empty list.
+std::vector<int> parseList(const std::string& text, const std::string& flag, int minimum);
+
+/// One command-line flag of a bench program: its name and what it does.
+struct Flag {
+  /// A flag that takes a value: `take` is called with the argument after it.
+  Flag(std::string name, std::function<void(const std::string& value)> take)
+      : name(std::move(name)), take(std::move(take)) {}
+  /// A flag without a value (a switch such as --exact).
+  Flag(std::string name, std::function<void()> set) : name(std::move(name)), set(std::move(set)) {}
+
+  std::string name;
+  std::function<void(const std::string& value)> take;
+  std::function<void()> set;
+};
+
+/// A flag whose value is a positive integer (parsePositive) stored in `target`.
+Flag positiveFlag(const std::string& name, int& target);
+/// A flag whose value is a list of integers ≥ `minimum` (parseList).
+Flag listFlag(const std::string& name, std::vector<int>& target, int minimum);
+/// A flag whose value is stored as it is.
+Flag textFlag(const std::string& name, std::string& target);
+/// A switch that sets `target` to true.
+Flag switchFlag(const std::string& name, bool& target);
+
+/// Reads argv[1 …] in order against `flags`. Throws UsageError for an unknown
+/// argument or a missing or bad value; --help and -h stop the reading and
+/// make benchMain print the usage.
+void parseFlags(int argc, char** argv, const std::vector<Flag>& flags);
+
+/// The main function of a bench program: returns what `body` (which parses
+/// the arguments and runs) returns. On --help or -h (seen by parseFlags) it
+/// prints `usage` and returns 0; on UsageError, "<program>: <message>" and
+/// the usage on stderr, and returns 2; on any other exception,
+/// "<program>: <message>" on stderr, and returns EXIT_FAILURE.
+int benchMain(const char* program, const char* usage, const std::function<int()>& body);
 
 }  // namespace deform::bench

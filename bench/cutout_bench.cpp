@@ -100,40 +100,29 @@ void renderingTable(const std::string& dataDir, int repeats) {
             << table.toMarkdown() << "\n";
 }
 
+struct CutoutOptions {
+  std::string dataDir = DEFORM_SHARED_DATA;
+  int repeats = 5;
+};
+
+CutoutOptions parseArguments(int argc, char** argv) {
+  CutoutOptions options;
+  parseFlags(argc, argv,
+             {textFlag("--data", options.dataDir), positiveFlag("--repeats", options.repeats)});
+  return options;
+}
+
+int run(const CutoutOptions& options) {
+  std::cout << "deform-cutout-bench\nmachine: " << machineDescription() << "\n\n";
+  meshingTable(options.dataDir, options.repeats);
+  renderingTable(options.dataDir, options.repeats);
+  return 0;
+}
+
 }  // namespace
 }  // namespace deform::bench
 
 int main(int argc, char** argv) {
   using namespace deform::bench;
-  std::string dataDir = DEFORM_SHARED_DATA;
-  int repeats = 5;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      return 0;
-    }
-    if (i + 1 >= argc) {
-      std::cerr << flag << " needs a value\n" << kUsage;
-      return 2;
-    }
-    const std::string value = argv[++i];
-    if (flag == "--data") {
-      dataDir = value;
-    } else if (flag == "--repeats") {
-      repeats = std::max(1, std::atoi(value.c_str()));
-    } else {
-      std::cerr << "unknown argument " << flag << "\n" << kUsage;
-      return 2;
-    }
-  }
-  try {
-    std::cout << "deform-cutout-bench\nmachine: " << machineDescription() << "\n\n";
-    meshingTable(dataDir, repeats);
-    renderingTable(dataDir, repeats);
-  } catch (const std::exception& e) {
-    std::cerr << "deform-cutout-bench: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+  return benchMain("deform-cutout-bench", kUsage, [&] { return run(parseArguments(argc, argv)); });
 }

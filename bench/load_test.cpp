@@ -109,10 +109,6 @@ constexpr const char* kUsage =
     "  --server PATH     deform-server binary; default the one built with this program\n"
     "  --server-arg ARG  one more argument for the server (repeatable)\n";
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
 struct LoadOptions {
   int durationSeconds = kDefaultDurationSeconds;
   int clients = kDefaultClients;
@@ -120,47 +116,18 @@ struct LoadOptions {
   int threads = 0;  // 0: the server's default
   std::filesystem::path server = DEFORM_SERVER_BINARY;
   std::vector<std::string> serverArgs;
-  bool help = false;
 };
-
-int parsePositive(const std::string& text, const std::string& flag) {
-  std::size_t used = 0;
-  int value = 0;
-  try {
-    value = std::stoi(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || value < 1)
-    throw UsageError(flag + " needs a positive integer, got \"" + text + "\"");
-  return value;
-}
 
 LoadOptions parseArguments(int argc, char** argv) {
   LoadOptions options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    const auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(flag + " needs a value");
-      return argv[++i];
-    };
-    if (flag == "--duration")
-      options.durationSeconds = parsePositive(value(), flag);
-    else if (flag == "--clients")
-      options.clients = parsePositive(value(), flag);
-    else if (flag == "--vertices")
-      options.vertices = parsePositive(value(), flag);
-    else if (flag == "--threads")
-      options.threads = parsePositive(value(), flag);
-    else if (flag == "--server")
-      options.server = value();
-    else if (flag == "--server-arg")
-      options.serverArgs.push_back(value());
-    else if (flag == "--help" || flag == "-h")
-      options.help = true;
-    else
-      throw UsageError("unknown argument \"" + flag + "\"");
-  }
+  parseFlags(
+      argc, argv,
+      {positiveFlag("--duration", options.durationSeconds),
+       positiveFlag("--clients", options.clients),
+       positiveFlag("--vertices", options.vertices),
+       positiveFlag("--threads", options.threads),
+       {"--server", [&](const std::string& path) { options.server = path; }},
+       {"--server-arg", [&](const std::string& arg) { options.serverArgs.push_back(arg); }}});
   return options;
 }
 
@@ -690,18 +657,5 @@ int run(const LoadOptions& options) {
 
 int main(int argc, char** argv) {
   using namespace deform::bench;
-  try {
-    const LoadOptions options = parseArguments(argc, argv);
-    if (options.help) {
-      std::cout << kUsage;
-      return EXIT_SUCCESS;
-    }
-    return run(options);
-  } catch (const UsageError& e) {
-    std::cerr << "deform-load: " << e.what() << "\n" << kUsage;
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "deform-load: " << e.what() << "\n";
-    return EXIT_FAILURE;
-  }
+  return benchMain("deform-load", kUsage, [&] { return run(parseArguments(argc, argv)); });
 }

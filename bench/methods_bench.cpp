@@ -31,7 +31,6 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -72,18 +71,6 @@ const int kWarpSides[] = {1024, 2048};
 /// Cell sizes of the warp, in table order; kBaselineCell is the ratio's base.
 const int kWarpCells[] = {4, 8, 16, 1};
 constexpr int kBaselineCell = 8;
-
-std::vector<int> parseSizes(const std::string& text) {
-  std::vector<int> out;
-  std::stringstream stream(text);
-  for (std::string item; std::getline(stream, item, ',');) {
-    const int value = std::atoi(item.c_str());
-    if (value < 2) throw std::runtime_error("--sizes: \"" + item + "\" must be an integer ≥ 2");
-    out.push_back(value);
-  }
-  if (out.empty()) throw std::runtime_error("--sizes: empty list");
-  return out;
-}
 
 /// Median wall time of one call of `run`, ms, over `count` samples. One
 /// untimed call first warms caches and lazily built state (ArapDeformer's
@@ -464,53 +451,41 @@ void warpTable(int repeats) {
             << "° about its left middle. cell 1 evaluates MLS at every pixel.\n\n";
 }
 
+struct MethodsOptions {
+  std::vector<int> sizes = {16, 50, 158};
+  int repeats = 5;
+};
+
+MethodsOptions parseArguments(int argc, char** argv) {
+  MethodsOptions options;
+  parseFlags(argc, argv,
+             {listFlag("--sizes", options.sizes, 2), positiveFlag("--repeats", options.repeats)});
+  return options;
+}
+
+int run(const MethodsOptions& options) {
+  std::cout << "deform-methods-bench: interpolation, two-step ARAP, MLS and baselines\n"
+            << "machine: " << machineDescription() << "\n"
+            << "samples per timing: " << options.repeats << ", medians reported; calls under "
+            << kMinSampleMs
+            << " ms are repeated within a sample and the time divided; others' CPU: the "
+               "share of the machine's CPU time used by other processes while a row was "
+               "measured (\"busy\" above "
+            << 100 * kBusyShare << "%: not comparable)\n\n";
+  std::vector<BarMeasurements> bars;
+  for (int ny : options.sizes) bars.push_back(measureBar(ny, options.repeats));
+  interpolationTable(bars);
+  twoStepTable(bars);
+  mlsTable(options.repeats);
+  warpTable(options.repeats);
+  baselineTable(bars);
+  return 0;
+}
+
 }  // namespace
 }  // namespace deform::bench
 
 int main(int argc, char** argv) {
   using namespace deform::bench;
-  std::vector<int> sizes = {16, 50, 158};
-  int repeats = 5;
-  try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string flag = argv[i];
-      if (flag == "--help" || flag == "-h") {
-        std::cout << kUsage;
-        return 0;
-      }
-      if (i + 1 >= argc) throw std::runtime_error(flag + " needs a value");
-      const std::string value = argv[++i];
-      if (flag == "--sizes")
-        sizes = parseSizes(value);
-      else if (flag == "--repeats")
-        repeats = std::max(1, std::atoi(value.c_str()));
-      else
-        throw std::runtime_error("unknown argument \"" + flag + "\"");
-    }
-  } catch (const std::exception& e) {
-    std::cerr << "deform-methods-bench: " << e.what() << "\n" << kUsage;
-    return 2;
-  }
-
-  try {
-    std::cout << "deform-methods-bench: interpolation, two-step ARAP, MLS and baselines\n"
-              << "machine: " << machineDescription() << "\n"
-              << "samples per timing: " << repeats << ", medians reported; calls under "
-              << kMinSampleMs
-              << " ms are repeated within a sample and the time divided; others' CPU: the "
-                 "share of the machine's CPU time used by other processes while a row was "
-                 "measured (\"busy\" above "
-              << 100 * kBusyShare << "%: not comparable)\n\n";
-    std::vector<BarMeasurements> bars;
-    for (int ny : sizes) bars.push_back(measureBar(ny, repeats));
-    interpolationTable(bars);
-    twoStepTable(bars);
-    mlsTable(repeats);
-    warpTable(repeats);
-    baselineTable(bars);
-  } catch (const std::exception& e) {
-    std::cerr << "deform-methods-bench: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+  return benchMain("deform-methods-bench", kUsage, [&] { return run(parseArguments(argc, argv)); });
 }

@@ -15,7 +15,6 @@
 #include <Eigen/SparseCore>
 #include <cstdio>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -37,17 +36,6 @@ constexpr const char* kUsage =
     "  --repeats N     repeats of the blend timing (the weights are computed once); default 3\n"
     "  --exact         also solve each QP to a KKT residual of 1e-9 and print the largest\n"
     "                  difference of the weights from those (slow: a few times the BBW time)\n";
-
-std::vector<int> parseList(const std::string& text, const std::string& flag) {
-  std::vector<int> out;
-  std::stringstream stream(text);
-  for (std::string item; std::getline(stream, item, ',');) {
-    const int value = std::atoi(item.c_str());
-    if (value < 2) throw std::runtime_error(flag + ": \"" + item + "\" must be an integer ≥ 2");
-    out.push_back(value);
-  }
-  return out;
-}
 
 /// One number in a printf format, e.g. formatted("%.1e", 3.2e-6).
 std::string formatted(const char* format, double value) {
@@ -98,50 +86,30 @@ double unconstrainedMs(const Mesh2& bar, const std::vector<Handle>& handles) {
   return msSince(start);
 }
 
-}  // namespace
-}  // namespace deform::bench
-
-int main(int argc, char** argv) {
-  using namespace deform;
-  using namespace deform::bench;
-  std::vector<int> sizes = {16, 50}, handleCounts = {4, 16};
+struct SkinningOptions {
+  std::vector<int> sizes = {16, 50};
+  std::vector<int> handleCounts = {4, 16};
   int repeats = 3;
   bool exact = false;
-  try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string flag = argv[i];
-      if (flag == "--help" || flag == "-h") {
-        std::cout << kUsage;
-        return 0;
-      }
-      if (flag == "--exact") {
-        exact = true;
-        continue;
-      }
-      if (i + 1 >= argc) throw std::runtime_error(flag + " needs a value");
-      const std::string value = argv[++i];
-      if (flag == "--sizes")
-        sizes = parseList(value, flag);
-      else if (flag == "--handles")
-        handleCounts = parseList(value, flag);
-      else if (flag == "--repeats")
-        repeats = std::max(1, std::atoi(value.c_str()));
-      else
-        throw std::runtime_error("unknown argument \"" + flag + "\"");
-    }
-  } catch (const std::exception& e) {
-    std::cerr << "deform-skinning-bench: " << e.what() << "\n" << kUsage;
-    return 2;
-  }
+};
 
+SkinningOptions parseArguments(int argc, char** argv) {
+  SkinningOptions options;
+  parseFlags(argc, argv,
+             {listFlag("--sizes", options.sizes, 2), listFlag("--handles", options.handleCounts, 2),
+              positiveFlag("--repeats", options.repeats), switchFlag("--exact", options.exact)});
+  return options;
+}
+
+int run(const SkinningOptions& options) {
   std::cout << "deform-skinning-bench: bounded biharmonic weights and LBS on the bar [0,4]×[0,1]\n"
             << "machine: " << machineDescription() << "\n\n";
-  Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained", "BBW 1-thread ms",
-               "1 thread / BBW", "KKT tolerance", "KKT residual", "QP passes", "max error", "min w",
-               "max abs(Σw − 1)", "LBS frame ms"});
-  for (int ny : sizes) {
+  Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained",
+               "BBW 1-thread ms", "1 thread / BBW", "KKT tolerance", "KKT residual", "QP passes",
+               "max error", "min w", "max abs(Σw − 1)", "LBS frame ms"});
+  for (int ny : options.sizes) {
     const Mesh2 bar = makeBar(ny);
-    for (int count : handleCounts) {
+    for (int count : options.handleCounts) {
       std::fprintf(stderr, "bar ny=%d, %d handles...\n", ny, count);
       const std::vector<Handle> handles = midlineHandles(bar, count);
       const double floorMs = unconstrainedMs(bar, handles);
@@ -150,7 +118,7 @@ int main(int argc, char** argv) {
       oneThread.threads = 1;
       const double serialMs = boundedBiharmonicWeights(bar, handles, oneThread).milliseconds;
       std::string error = "—";
-      if (exact) {
+      if (options.exact) {
         BbwOptions reference;
         reference.tolerance = 1e-9;
         reference.maxIterations = 2000;
@@ -164,12 +132,13 @@ int main(int argc, char** argv) {
       for (int j = 0; j < count; ++j)
         transforms[j] = similarityAbout(handles[j], {0.1 * j, 0.05 * j}, 5.0 * j, 1.0);
       Eigen::MatrixX2d frame;
-      const double frameMs = medianMs(std::max(repeats, 5), [&] { frame = lbs.deform(transforms); });
-      table.addRow({formatCount(bar.vertexCount()), std::to_string(count), formatMs(bbw.milliseconds),
-                    formatMs(floorMs), formatRatio(bbw.milliseconds / floorMs), formatMs(serialMs),
-                    formatRatio(serialMs / bbw.milliseconds),
-                    formatted("%.0e", bbw.tolerance), formatted("%.1e", bbw.kktResidual),
-                    formatCount(bbw.iterations), error,
+      const double frameMs =
+          medianMs(std::max(options.repeats, 5), [&] { frame = lbs.deform(transforms); });
+      table.addRow({formatCount(bar.vertexCount()), std::to_string(count),
+                    formatMs(bbw.milliseconds), formatMs(floorMs),
+                    formatRatio(bbw.milliseconds / floorMs), formatMs(serialMs),
+                    formatRatio(serialMs / bbw.milliseconds), formatted("%.0e", bbw.tolerance),
+                    formatted("%.1e", bbw.kktResidual), formatCount(bbw.iterations), error,
                     formatted("%.3g", bbw.weights.minCoeff()),
                     formatted("%.1e", (bbw.weights.rowwise().sum().array() - 1).abs().maxCoeff()),
                     formatMs(frameMs)});
@@ -183,4 +152,13 @@ int main(int argc, char** argv) {
                "(--exact); "
                "LBS frame: median over repeats of one blend of all vertices.\n";
   return 0;
+}
+
+}  // namespace
+}  // namespace deform::bench
+
+int main(int argc, char** argv) {
+  using namespace deform::bench;
+  return benchMain("deform-skinning-bench", kUsage,
+                   [&] { return run(parseArguments(argc, argv)); });
 }
