@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -79,12 +80,22 @@ class ActiveSetSolver {
     const Eigen::Index n = w.size();
     w = w.cwiseMax(0.0).cwiseMin(1.0);
     Eigen::VectorXd g = s_.Qff * w + c_;
-    double f = objective(w, g);
     std::vector<char> held(n);
+    double best = std::numeric_limits<double>::infinity();
+    int stalled = 0;
     for (; out.passes < maxPasses; ++out.passes) {
       if (cancelled && cancelled()) break;
       out.kkt = residual(w, g);
       if (out.kkt <= tolerance) break;
+      // Below a tolerance that rounding cannot reach, the steps still lower f
+      // by rounding noise: stop once the residual has not fallen for
+      // kStallPasses passes (BbwResult::converged then says so).
+      if (out.kkt < best) {
+        best = out.kkt;
+        stalled = 0;
+      } else if (++stalled >= kStallPasses) {
+        break;
+      }
       // The primal-dual prediction of the bound set, moved to its bounds.
       Eigen::VectorXd move = Eigen::VectorXd::Zero(n);
       for (Eigen::Index i = 0; i < n; ++i) {
@@ -95,7 +106,7 @@ class ActiveSetSolver {
       Eigen::VectorXd d = newtonStep(g + s_.Qff * move, held);
       for (Eigen::Index i = 0; i < n; ++i)
         if (held[i]) d[i] = move[i];
-      if (lineSearch(w, g, f, d)) continue;
+      if (lineSearch(w, g, d)) continue;
       // Fallback: the ε-active projected Newton step.
       const double epsilon = std::min(1e-2, out.kkt);
       for (Eigen::Index i = 0; i < n; ++i)
@@ -103,17 +114,15 @@ class ActiveSetSolver {
       d = newtonStep(g, held);
       for (Eigen::Index i = 0; i < n; ++i)
         if (held[i]) d[i] = -g[i] / s_.diagonal[i];
-      if (!lineSearch(w, g, f, d)) break;  // at the optimum to rounding
+      // No descent left that rounding can resolve: stop, and the residual
+      // says how far from the tolerance (BbwResult::converged is false).
+      if (!lineSearch(w, g, d)) break;
     }
     out.kkt = residual(w, g);
     return out;
   }
 
  private:
-  double objective(const Eigen::VectorXd& w, const Eigen::VectorXd& g) const {
-    return 0.5 * w.dot(g + c_);  // ½ wᵀQw + cᵀw with g = Qw + c
-  }
-
   double residual(const Eigen::VectorXd& w, const Eigen::VectorXd& g) const {
     double worst = 0;
     for (Eigen::Index i = 0; i < w.size(); ++i)
@@ -123,17 +132,25 @@ class ActiveSetSolver {
 
   /// Projected backtracking along d: the first of 1, ½, ¼, … whose projected
   /// point lowers f is taken. O(nnz(Q)) per trial.
-  bool lineSearch(Eigen::VectorXd& w, Eigen::VectorXd& g, double& f, const Eigen::VectorXd& d) {
+  ///
+  /// The decrease is computed from the step s = trial − w itself,
+  /// f(w + s) − f(w) = sᵀg + ½ sᵀQs, not as the difference of two values of f:
+  /// near the optimum a Newton step lowers f (about 10⁴ on a 25,000-vertex
+  /// bar) by less than f's own rounding error, so comparing the two values
+  /// rejected good steps depending on the BLAS kernel's rounding, and the
+  /// solve stalled at a KKT residual of about 3e-9 on some processors while
+  /// it reached 1e-16 on others.
+  bool lineSearch(Eigen::VectorXd& w, Eigen::VectorXd& g, const Eigen::VectorXd& d) {
     constexpr int kMaxHalvings = 30;
     double step = 1.0;
     for (int h = 0; h < kMaxHalvings; ++h, step *= 0.5) {
       const Eigen::VectorXd trial = (w + step * d).cwiseMax(0.0).cwiseMin(1.0);
-      const Eigen::VectorXd trialG = s_.Qff * trial + c_;
-      const double trialF = objective(trial, trialG);
-      if (trialF < f) {
+      const Eigen::VectorXd s = trial - w;
+      const Eigen::VectorXd Qs = s_.Qff * s;
+      const double change = s.dot(g) + 0.5 * s.dot(Qs);
+      if (change < 0) {
         w = trial;
-        g = trialG;
-        f = trialF;
+        g = s_.Qff * w + c_;  // afresh, so that rounding does not accumulate
         return true;
       }
     }
@@ -170,6 +187,11 @@ class ActiveSetSolver {
       if (!held[i]) d[i] = x[local[i]];
     return d;
   }
+
+  /// Passes without a lower KKT residual after which the solve stops. Late
+  /// passes on large meshes lower it by only a few percent each, but every
+  /// one of them does.
+  static constexpr int kStallPasses = 5;
 
   const System& s_;
   const Eigen::VectorXd& c_;
@@ -314,7 +336,8 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     // `workers` take handles: with one worker the second thread leaves at
     // once, and CHOLMOD's teams are still nested, hence serial.
     const int workers = std::max(1, options.threads > 0 ? options.threads : omp_get_max_threads());
-    std::atomic<int> next{0}, done{0}, steps{0};
+    std::atomic<int> next{0}, steps{0};
+    int done = 0;  // guarded by progressMutex
     std::mutex progressMutex;
     std::exception_ptr failure;  // an exception may not leave the parallel region
     std::vector<double> residuals(nh, 0.0);
@@ -326,11 +349,11 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
       steps += outcome.passes;
       residuals[j] = kktResidual(s, w, c);
       W.col(j) = w;
+      // Counted under the lock: counted outside it, a thread could report
+      // its count after another thread's larger one (0.55 after 1.0).
+      std::lock_guard lock(progressMutex);
       const int finished = ++done;
-      if (options.progress) {
-        std::lock_guard lock(progressMutex);
-        options.progress(0.1 + 0.9 * finished / nh);
-      }
+      if (options.progress) options.progress(0.1 + 0.9 * finished / nh);
     };
     // Largest supports first (their blocks are the costliest to factor), so
     // that no thread is left with a large handle after the others finish.

@@ -191,3 +191,22 @@ TEST_CASE("One thread computes the same weights as two, from the same passes", "
   CHECK((serial.weights - parallel.weights).cwiseAbs().maxCoeff() <= 1e-12);
   CHECK(serial.kktResidual == Approx(parallel.kktResidual).margin(1e-12));
 }
+
+TEST_CASE("A solve that cannot reach its tolerance stops and says so", "[bbw]") {
+  // 1e-30 is below what rounding allows: the solver must stop by itself,
+  // report that it did not converge, and still give bounded weights.
+  Mesh2 bar = makeBar(16);
+  const MeshReport report = validateMesh(bar);
+  const std::vector<Handle> handles = resolveHandles(
+      bar, report, {point(0, 0.5), point(4.0 / 3, 0.5), point(8.0 / 3, 0.5), point(4, 0.5)});
+  BbwOptions unreachable;
+  unreachable.tolerance = 1e-30;
+  const BbwResult r = boundedBiharmonicWeights(bar, handles, unreachable);
+  CHECK_FALSE(r.converged);
+  CHECK(r.kktResidual > unreachable.tolerance);
+  CHECK(r.iterations < 4 * unreachable.maxIterations);
+  CHECK(r.weights.minCoeff() >= 0);
+  CHECK(r.weights.maxCoeff() <= 1);
+  // Stopping short of an unreachable tolerance, it is still at the optimum to rounding.
+  CHECK(r.kktResidual <= 1e-12);
+}
