@@ -3,7 +3,8 @@
 # it with CMake, and runs the service or the test suite.
 #
 #   scripts/deform.sh run [server flags...]   install, build, start deform-server
-#   scripts/deform.sh test                    install, build, run the whole suite (ctest), then
+#   scripts/deform.sh test                    install, build, run the whole suite (ctest), the core
+#                                             tests under two other OpenBLAS kernels, then
 #                                             the sanitize and fuzz stages (what CI runs)
 #   scripts/deform.sh sanitize [ctest args]   the C++ tests built with ASan and UBSan (clang)
 #   scripts/deform.sh fuzz [seconds]          each libFuzzer target over fuzz/corpus (default 30 s)
@@ -150,6 +151,24 @@ run_fuzzers() {
   return "$status"
 }
 
+# Reruns the core numeric tests (core_tests) with OpenBLAS kernels other than
+# the one this processor picks, so that a tolerance that only the local
+# kernel's rounding meets fails here rather than on a user's machine:
+# Haswell (AVX2, when the processor has it) and Prescott (SSE3 only).
+run_blas_kernels() {
+  local tests=$BUILD_DIR/tests/core/core_tests status=0 kernels=(Prescott)
+  grep -qw avx2 /proc/cpuinfo && kernels=(Haswell Prescott)
+  for kernel in "${kernels[@]}"; do
+    log "core numeric tests with OPENBLAS_CORETYPE=$kernel"
+    if ! OPENBLAS_CORETYPE=$kernel "$tests" --reporter compact >"$BUILD_DIR/core-$kernel.log" 2>&1; then
+      grep -v '^Filters' "$BUILD_DIR/core-$kernel.log" | tail -n 60 >&2
+      status=1
+    fi
+    tail -n 1 "$BUILD_DIR/core-$kernel.log"
+  done
+  return "$status"
+}
+
 cmd=${1:-}
 [ $# -gt 0 ] && shift
 case "$cmd" in
@@ -170,6 +189,7 @@ case "$cmd" in
     build
     log "running the test suite"
     ctest --test-dir "$BUILD_DIR" --output-on-failure --timeout 600 "$@"
+    run_blas_kernels
     if [ "${DEFORM_QUICK:-0}" != 1 ]; then
       build_sanitized
       run_sanitized_tests
@@ -194,7 +214,7 @@ case "$cmd" in
     exec "$BUILD_DIR/bench/deform-bench" "$@"
     ;;
   *)
-    sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+    sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
     [ -z "$cmd" ] || [ "$cmd" = help ] || [ "$cmd" = --help ] || exit 2
     ;;
 esac
