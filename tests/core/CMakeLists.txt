@@ -17,7 +17,7 @@ add_executable(core_tests
 )
 target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)
 catch_discover_tests(core_tests TEST_PREFIX "core: ")
-target_compile_definitions(core_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+target_compile_definitions(core_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
 # Tests that need pictures link OpenImageIO; they are few, in their own binary.
 add_executable(core_image_tests
@@ -27,10 +27,10 @@ add_executable(core_image_tests
 )
 target_link_libraries(core_image_tests PRIVATE deform_image Catch2::Catch2WithMain deform_warnings)
 catch_discover_tests(core_image_tests TEST_PREFIX "core image: ")
-target_compile_definitions(core_image_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+target_compile_definitions(core_image_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
-# Cut-out tracing and meshing (CGAL), decoding the shared pictures.
+# Cut-out tracing and meshing (CGAL), decoding the pictures of data/.
 add_executable(core_cutout_tests cutout_test.cpp)
 target_link_libraries(core_cutout_tests PRIVATE deform_cutout deform_image Catch2::Catch2WithMain deform_warnings)
 catch_discover_tests(core_cutout_tests TEST_PREFIX "core cutout: ")
-target_compile_definitions(core_cutout_tests PRIVATE DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+target_compile_definitions(core_cutout_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")

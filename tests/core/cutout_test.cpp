@@ -6,7 +6,6 @@
 #include <cstdint>
 #include <fstream>
 #include <functional>
-#include <iterator>
 #include <string>
 
 #include "core/cgal_mesher.h"
@@ -14,6 +13,7 @@
 #include "core/heatmap.h"
 #include "core/image.h"
 #include "core/mesh.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 
@@ -80,25 +80,12 @@ CutoutOptions exact() {
   return options;
 }
 
-bool readFile(const std::string& path, std::string& bytes) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return false;
-  bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  return true;
-}
-
 }  // namespace
 
-TEST_CASE("Meshing each shared cut-out matches its alpha area and meets the angle bound",
+TEST_CASE("Meshing each cut-out of data/ matches its alpha area and meets the angle bound",
           "[cutout]") {
   const std::string name = GENERATE(as<std::string>{}, "puffin", "caterpillar", "ballerina");
-  const std::string path = std::string(DEFORM_SHARED_DATA) + "/" + name + ".png";
-  std::string bytes;
-  if (!readFile(path, bytes)) {
-    WARN("skipped: " << path << " is missing");
-    return;
-  }
-  const ImageRgba8 image = decodeImage(bytes);
+  const ImageRgba8 image = decodeImage(test::dataFile(name + ".png"));
   const std::vector<Polygon> polygons = traceOutlines(image, exact());
   Mesh2 mesh = meshPolygons(polygons);
   const MeshReport report = validateMesh(mesh);

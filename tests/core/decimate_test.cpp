@@ -1,10 +1,9 @@
 #include <catch2/catch.hpp>
-#include <fstream>
-#include <sstream>
 
 #include "core/decimate.h"
 #include "core/mesh_io.h"
 #include "core/shapes.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 
@@ -32,15 +31,12 @@ TEST_CASE("Decimation keeps a valid mesh, its locked vertices and its outline", 
   CHECK(area(c.mesh) == Approx(area(bar)).epsilon(1e-12));
 }
 
-TEST_CASE("Decimation of the shared disk keeps its area within a percent", "[decimate][data]") {
-  std::ifstream in(std::string(DEFORM_SHARED_DATA) + "/circle.obj");
-  if (!in) {
-    WARN("shared data not found");
-    return;
-  }
-  std::stringstream text;
-  text << in.rdbuf();
-  Mesh2 disk = readObj(text.str());
+TEST_CASE("Decimation of the disk keeps its area within a percent", "[decimate][data]") {
+  // data/disk.obj: a quality mesh of the unit disk (1,752 vertices, its
+  // outline a 128-gon). The outline bends at every boundary vertex, so each
+  // boundary collapse cuts off a sliver: down to an eighth of the vertices
+  // (219 remain) the area falls by about 0.3%, well within the percent.
+  Mesh2 disk = readObj(test::dataFile("disk.obj"));
   validateMesh(disk);
   CoarseMesh c = decimate(disk, {}, disk.vertexCount() / 8);
   CHECK(c.mesh.vertexCount() <= disk.vertexCount() / 4);

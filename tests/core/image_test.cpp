@@ -2,29 +2,15 @@
 
 #include <catch2/catch.hpp>
 #include <cstdint>
-#include <fstream>
 #include <random>
-#include <sstream>
 #include <string>
 
 #include "core/errors.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 
 namespace {
-
-/// The bytes of a file of the shared data folder, or "" (with a warning)
-/// when the folder is not beside the project.
-std::string sharedFile(const std::string& name) {
-  std::ifstream in(std::string(DEFORM_SHARED_DATA) + "/" + name, std::ios::binary);
-  if (!in.good()) {
-    WARN("shared data not found: " << name);
-    return {};
-  }
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return bytes.str();
-}
 
 std::string asString(const std::vector<std::uint8_t>& bytes) {
   return std::string(bytes.begin(), bytes.end());
@@ -89,7 +75,7 @@ TEST_CASE("PNG encoding round-trips RGBA bytes exactly, semi-transparent pixels 
   CHECK_THROWS_AS(encodePng(wrongSize), InvalidInput);
 }
 
-TEST_CASE("Decoding gives RGBA: the shared cut-outs at their sizes, gray as opaque RGB",
+TEST_CASE("Decoding gives RGBA: the cut-outs of data/ at their sizes, gray as opaque RGB",
           "[image]") {
   struct Sample {
     const char* file;
@@ -98,8 +84,7 @@ TEST_CASE("Decoding gives RGBA: the shared cut-outs at their sizes, gray as opaq
   for (const Sample& sample : {Sample{"puffin.png", 182, 217}, Sample{"caterpillar.png", 125, 160},
                                Sample{"ballerina.png", 132, 272}}) {
     INFO(sample.file);
-    const std::string bytes = sharedFile(sample.file);
-    if (bytes.empty()) continue;
+    const std::string bytes = test::dataFile(sample.file);
     const ImageRgba8 image = decodeImage(bytes);
     CHECK(image.width == sample.width);
     CHECK(image.height == sample.height);

@@ -1,9 +1,10 @@
 #include <catch2/catch.hpp>
-#include <fstream>
-#include <sstream>
+#include <cmath>
+#include <string>
 
 #include "core/errors.h"
 #include "core/mesh_io.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 
@@ -49,18 +50,63 @@ TEST_CASE("OBJ writer round-trips through the reader", "[io]") {
   CHECK(back.triangles == m.triangles);
 }
 
-TEST_CASE("The shared planar meshes load and validate", "[io][data]") {
-  for (const char* name : {"circle.obj", "bump-domain.obj"}) {
-    std::ifstream in(std::string(DEFORM_SHARED_DATA) + "/" + name);
-    if (!in) {
-      WARN("shared data not found: " << name);
-      continue;
-    }
-    std::stringstream text;
-    text << in.rdbuf();
-    Mesh2 m = readObj(text.str());
-    CHECK(m.vertexCount() > 4000);
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double meshArea(const Mesh2& m) {
+  double area = 0;
+  for (int t = 0; t < m.triangleCount(); ++t) area += signedArea(m, t);
+  return area;
+}
+
+/// V − E + F, with E = (3F + boundary edges) / 2: 1 for a disk, 0 for a
+/// domain with one hole.
+int eulerCharacteristic(const Mesh2& m, const MeshReport& report) {
+  const int edges = (3 * m.triangleCount() + report.boundaryEdgeCount) / 2;
+  return m.vertexCount() - edges + m.triangleCount();
+}
+
+/// Area of the regular n-gon inscribed in a circle of radius r.
+double inscribedArea(int n, double r) { return 0.5 * n * r * r * std::sin(2 * kPi / n); }
+
+/// The meshes were made of exact polygons (bench/make_meshes.cpp) and cover
+/// them exactly; the file's 17 significant digits keep that to rounding.
+constexpr double kAreaRelativeTolerance = 1e-9;
+
+Mesh2 dataMesh(const std::string& name) { return readObj(test::dataFile(name)); }
+
+}  // namespace
+
+TEST_CASE("The planar meshes of data/ load and validate with the shape they describe",
+          "[io][data]") {
+  SECTION("disk.obj: one disk, the unit circle's inscribed 128-gon") {
+    Mesh2 m = dataMesh("disk.obj");
+    CHECK(m.vertexCount() > 1000);
     const MeshReport r = validateMesh(m);
     CHECK(r.componentCount == 1);
+    CHECK(r.flippedComponents.empty());
+    CHECK(r.unreferencedVertices.empty());
+    CHECK(eulerCharacteristic(m, r) == 1);
+    CHECK(r.boundaryEdgeCount >= 128);
+    CHECK(meshArea(m) == Approx(inscribedArea(128, 1)).epsilon(kAreaRelativeTolerance));
+    CHECK(m.vertices.rowwise().norm().maxCoeff() <= 1 + 1e-12);
+  }
+  SECTION("bump-domain.obj: a square with a bump on top and one round hole") {
+    Mesh2 m = dataMesh("bump-domain.obj");
+    CHECK(m.vertexCount() > 1000);
+    const MeshReport r = validateMesh(m);
+    CHECK(r.componentCount == 1);
+    CHECK(r.flippedComponents.empty());
+    CHECK(r.unreferencedVertices.empty());
+    CHECK(eulerCharacteristic(m, r) == 0);
+    // [−1, 1]², plus half the inscribed 128-gon of radius 0.5, less the
+    // inscribed 128-gon of radius 0.3.
+    const double expected = 4 + inscribedArea(128, 0.5) / 2 - inscribedArea(128, 0.3);
+    CHECK(meshArea(m) == Approx(expected).epsilon(kAreaRelativeTolerance));
+    CHECK(m.vertices.col(0).minCoeff() == -1);
+    CHECK(m.vertices.col(0).maxCoeff() == 1);
+    CHECK(m.vertices.col(1).minCoeff() == -1);
+    CHECK(m.vertices.col(1).maxCoeff() == Approx(1.5));
   }
 }

@@ -5,13 +5,13 @@
 #include <cmath>
 #include <cstdint>
 #include <fstream>
-#include <sstream>
 #include <string>
 
 #include "core/colormap.h"
 #include "core/errors.h"
 #include "core/image.h"
 #include "core/shapes.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 
@@ -23,18 +23,9 @@ constexpr double kMinPsnr = 35.0;
 /// Pixels whose reference alpha is at least this are the opaque region.
 constexpr int kOpaqueAlpha = 128;
 
-/// The decoded picture of a file of the shared data folder, or an empty
-/// image (with a warning) when the folder is not beside the project.
-ImageRgba8 sharedImage(const std::string& name) {
-  std::ifstream in(std::string(DEFORM_SHARED_DATA) + "/" + name, std::ios::binary);
-  if (!in.good()) {
-    WARN("shared data not found: " << name);
-    return {};
-  }
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return decodeImage(bytes.str());
-}
+/// The decoded picture of a file of data/ (fails the test case when it is
+/// missing).
+ImageRgba8 dataImage(const std::string& name) { return decodeImage(test::dataFile(name)); }
 
 /// Writes `image` as a PNG into the working directory (the build folder
 /// under ctest), for looking at.
@@ -150,9 +141,8 @@ const std::uint8_t* pixelAt(const ImageRgba8& image, int x, int y) {
 
 TEST_CASE("Rendering the rest pose in the source frame reproduces the texture", "[raster]") {
   const ImageRgba8 synthetic = syntheticImage(96, 80);
-  const ImageRgba8 puffin = sharedImage("puffin.png");
+  const ImageRgba8 puffin = dataImage("puffin.png");
   for (const ImageRgba8* texture : {&synthetic, &puffin}) {
-    if (texture->width == 0) continue;
     const Mesh2 mesh = imageGrid(*texture);
     RenderOptions options;
     options.viewport = Viewport::source();
@@ -175,9 +165,8 @@ TEST_CASE("Rendering the rest pose in the source frame reproduces the texture", 
 
 TEST_CASE("Rendering after a rigid rotation matches the rotated texture", "[raster]") {
   const ImageRgba8 synthetic = syntheticImage(96, 80);
-  const ImageRgba8 puffin = sharedImage("puffin.png");
+  const ImageRgba8 puffin = dataImage("puffin.png");
   for (const ImageRgba8* texture : {&synthetic, &puffin}) {
-    if (texture->width == 0) continue;
     const Mesh2 mesh = imageGrid(*texture);
     const Eigen::Vector2d centre(texture->width / 2.0, texture->height / 2.0);
     for (const double degrees : {90.0, 30.0}) {

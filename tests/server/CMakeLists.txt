@@ -56,7 +56,7 @@ target_link_libraries(server_http_tests PRIVATE
   deform_server_lib deform_image PkgConfig::HTTPLIB Threads::Threads Catch2::Catch2WithMain
   deform_warnings)
 target_compile_definitions(server_http_tests PRIVATE
-  DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data"
   DEFORM_SERVER_BINARY="$<TARGET_FILE:deform-server>")
 add_dependencies(server_http_tests deform-server)
 

@@ -3,12 +3,11 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "core/image.h"
 #include "core/mesh.h"
 #include "http_test_support.h"
+#include "tests/data_files.h"
 
 using namespace deform;
 using namespace deform::test;
@@ -19,19 +18,8 @@ namespace {
 /// at least this well over its opaque region.
 constexpr double kMinPsnrDb = 35;
 
-std::string readBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return bytes.str();
-}
-
-/// The shared puffin, or "" (with a warning) when the data is not there.
-std::string puffinPng() {
-  const std::string bytes = readBytes(std::string(DEFORM_SHARED_DATA) + "/puffin.png");
-  if (bytes.empty()) WARN("shared data not found: puffin.png");
-  return bytes;
-}
+/// The puffin of data/ (fails the test case when it is missing).
+std::string puffinPng() { return dataFile("puffin.png"); }
 
 ImageRgba8 decoded(const std::string& png) { return decodeImage(png); }
 
@@ -116,7 +104,6 @@ double meshArea(const Json& shape) {
 
 TEST_CASE("An uploaded PNG becomes a textured shape in image pixels", "[cutout]") {
   const std::string png = puffinPng();
-  if (png.empty()) return;
   const ImageRgba8 picture = decoded(png);
   TestServer server;
   ApiClient client(server.port());
@@ -150,7 +137,6 @@ TEST_CASE("An uploaded PNG becomes a textured shape in image pixels", "[cutout]"
 
 TEST_CASE("A multipart upload takes the mesher's parameters from its fields", "[cutout]") {
   const std::string png = puffinPng();
-  if (png.empty()) return;
   TestServer server;
   ApiClient client(server.port());
   const auto upload = [&](const std::string& density) {
@@ -182,7 +168,6 @@ TEST_CASE("A multipart upload takes the mesher's parameters from its fields", "[
 
 TEST_CASE("The rest pose rendered in the source frame reproduces the picture", "[cutout]") {
   const std::string png = puffinPng();
-  if (png.empty()) return;
   const ImageRgba8 picture = decoded(png);
   TestServer server;
   ApiClient client(server.port());
@@ -213,7 +198,6 @@ TEST_CASE("The rest pose rendered in the source frame reproduces the picture", "
 
 TEST_CASE("A render follows the drag and shows the overlays asked for", "[cutout]") {
   const std::string png = puffinPng();
-  if (png.empty()) return;
   TestServer server;
   ApiClient client(server.port());
   const std::string id = client.sendRaw("POST", "/v1/shapes", png, "image/png").json().at("id");
@@ -391,7 +375,6 @@ TEST_CASE("Bad pictures get a clear 4xx and leave nothing behind", "[cutout]") {
 
 TEST_CASE("A cut-out keeps its picture through a restart and loses it on delete", "[cutout]") {
   const std::string png = puffinPng();
-  if (png.empty()) return;
   TempDir data;
   TestServerOptions options;
   options.dataDir = data.path();

@@ -12,7 +12,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { mkdtempSync, mkdirSync, readFileSync, writeFileSync, rmSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, statSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import net from 'node:net';
 import path from 'node:path';
@@ -23,6 +23,8 @@ const here = path.dirname(fileURLToPath(import.meta.url));
 const serverBinary = process.env.DEFORM_SERVER || path.resolve(here, '../../build/server/deform-server');
 const webDir = process.env.DEFORM_WEB_DIR || path.resolve(here, '../../web');
 const shotDir = process.env.DEFORM_SCREENSHOT_DIR || mkdtempSync(path.join(tmpdir(), 'deform-shots-'));
+// The pictures the uploads use, from the repository's data/ (data/README.md).
+const dataDir = path.resolve(here, '../../data');
 const BACKGROUND = [247, 247, 244]; // COLORS.background in web/view.js
 const MOVED = 10;                   // mesh units a dragged shape must move, at least
 const DIFFERENT = 1;                // mesh units by which two methods' results must differ, at least
@@ -37,6 +39,19 @@ let sampleId;
 let restVertices;
 let arapVertices;
 const consoleErrors = [];
+
+// The path of data/<name>; a missing or empty file fails the test that needs it.
+function dataFile(name) {
+  const file = path.join(dataDir, name);
+  let size = 0;
+  try {
+    size = statSync(file).size;
+  } catch {
+    assert.fail(`cannot read ${file} (the repository's data/, see data/README.md)`);
+  }
+  assert.ok(size > 0, `${file} is empty (see data/README.md)`);
+  return file;
+}
 
 function freePort() {
   return new Promise((resolve, reject) => {
@@ -751,7 +766,7 @@ test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
 });
 
 test('an uploaded PNG cut-out becomes a textured shape that bends', async () => {
-  const puffin = path.resolve(here, '../../../shared/data/puffin.png');
+  const puffin = dataFile('puffin.png');
   const before = await page.evaluate(() => window.deformPage.shapeId);
   await page.uncheck('#wireframe');
   await page.selectOption('#density', 'normal');
@@ -947,7 +962,7 @@ test('the downloads hold the picture and the deformed mesh', async () => {
 });
 
 test('a PNG cut-out dropped on the canvas becomes a textured shape', async () => {
-  const ballerina = readFileSync(path.resolve(here, '../../../shared/data/ballerina.png'));
+  const ballerina = readFileSync(dataFile('ballerina.png'));
   const before = await page.evaluate(() => window.deformPage.shapeId);
   await dropFile('ballerina.png', 'image/png', ballerina);
   await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
