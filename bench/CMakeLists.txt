@@ -1,3 +1,18 @@
+# What every bench program shares: timing, tables, flags, and the
+# description of the machine (which asks OpenMP for its thread count, hence
+# OpenMP here; the build type and flags are those of this configuration).
+add_library(deform_bench_support STATIC bench_support.cpp)
+target_include_directories(deform_bench_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(deform_bench_support PUBLIC cxx_std_17)
+target_link_libraries(deform_bench_support PRIVATE OpenMP::OpenMP_CXX deform_warnings)
+string(TOUPPER "${CMAKE_BUILD_TYPE}" DEFORM_BUILD_TYPE_UPPER)
+string(STRIP "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${DEFORM_BUILD_TYPE_UPPER}}"
+       DEFORM_BENCH_CXX_FLAGS)
+target_compile_definitions(deform_bench_support PRIVATE
+  DEFORM_BUILD_TYPE="$<CONFIG>"
+  DEFORM_BUILD_FLAGS="${DEFORM_BENCH_CXX_FLAGS}"
+  DEFORM_BUILD_SANITIZE="${DEFORM_SANITIZE}")
+
 # deform-bench: the ARAP benchmark program (not a test). It measures the
 # core solver against Eigen's SimplicialLDLT, times deform calls against a
 # deform-server process, and, when Debian's libcgal-dev is installed, runs
@@ -5,7 +20,6 @@
 add_executable(deform_bench
   arap_bench.cpp
   bar_problem.cpp
-  bench_support.cpp
   http_bench.cpp
   server_process.cpp
   solver_bench.cpp
@@ -13,40 +27,51 @@ add_executable(deform_bench
 set_target_properties(deform_bench PROPERTIES OUTPUT_NAME deform-bench)
 target_compile_features(deform_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_bench PRIVATE
-  deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+  deform_bench_support deform_core deform_warnings nlohmann_json::nlohmann_json
+  PkgConfig::HTTPLIB Threads::Threads)
 
 # deform-load: the bounded load test. Clients drag their own sessions on a
 # deform-server process for a given time; it fails on any failed request or
 # on resident memory growing in the second half of the run. Registered as a
 # test (label "load") in tests/CMakeLists.txt.
-add_executable(deform_load load_test.cpp bar_problem.cpp bench_support.cpp server_process.cpp)
+add_executable(deform_load load_test.cpp bar_problem.cpp server_process.cpp)
 set_target_properties(deform_load PROPERTIES OUTPUT_NAME deform-load)
 target_compile_features(deform_load PRIVATE cxx_std_17)
 target_link_libraries(deform_load PRIVATE
-  deform_core deform_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB Threads::Threads)
+  deform_bench_support deform_core deform_warnings nlohmann_json::nlohmann_json
+  PkgConfig::HTTPLIB Threads::Threads)
 target_compile_definitions(deform_load PRIVATE DEFORM_SERVER_BINARY="$<TARGET_FILE:deform-server>")
 add_dependencies(deform_load deform-server)
 
 # deform-skinning-bench: bounded biharmonic weights and LBS.
-add_executable(deform_skinning_bench skinning_bench.cpp bench_support.cpp)
+add_executable(deform_skinning_bench skinning_bench.cpp)
 set_target_properties(deform_skinning_bench PROPERTIES OUTPUT_NAME deform-skinning-bench)
 target_compile_features(deform_skinning_bench PRIVATE cxx_std_17)
-target_link_libraries(deform_skinning_bench PRIVATE deform_core deform_warnings)
+target_link_libraries(deform_skinning_bench PRIVATE
+  deform_bench_support deform_core deform_warnings)
 
 # deform-methods-bench: ARAP interpolation, two-step ARAP, MLS (points and
 # image warps on synthetic images, so no OpenImageIO) and the baselines.
-add_executable(deform_methods_bench methods_bench.cpp bar_problem.cpp bench_support.cpp)
+add_executable(deform_methods_bench methods_bench.cpp bar_problem.cpp)
 set_target_properties(deform_methods_bench PROPERTIES OUTPUT_NAME deform-methods-bench)
 target_compile_features(deform_methods_bench PRIVATE cxx_std_17)
-target_link_libraries(deform_methods_bench PRIVATE deform_core deform_warnings)
+target_link_libraries(deform_methods_bench PRIVATE
+  deform_bench_support deform_core deform_warnings)
 
 # deform-cutout-bench: meshing pictures (and rendering them).
-add_executable(deform_cutout_bench cutout_bench.cpp bench_support.cpp)
+add_executable(deform_cutout_bench cutout_bench.cpp)
 set_target_properties(deform_cutout_bench PROPERTIES OUTPUT_NAME deform-cutout-bench)
 target_compile_features(deform_cutout_bench PRIVATE cxx_std_17)
-target_link_libraries(deform_cutout_bench PRIVATE deform_cutout deform_image deform_warnings)
-target_compile_definitions(deform_cutout_bench PRIVATE
-  DEFORM_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+target_link_libraries(deform_cutout_bench PRIVATE
+  deform_bench_support deform_cutout deform_image deform_warnings)
+target_compile_definitions(deform_cutout_bench PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
+
+# deform-make-meshes: remakes the planar test meshes of data/ (disk.obj,
+# bump-domain.obj) with the project's CGAL mesher; see data/README.md.
+add_executable(deform_make_meshes make_meshes.cpp)
+set_target_properties(deform_make_meshes PROPERTIES OUTPUT_NAME deform-make-meshes)
+target_compile_features(deform_make_meshes PRIVATE cxx_std_17)
+target_link_libraries(deform_make_meshes PRIVATE deform_bench_support deform_cutout deform_warnings)
 
 # CGAL is optional and kept to one translation unit, so that its headers and
 # definitions reach nothing else.

@@ -352,7 +352,7 @@ std::string tableOf(const std::vector<SizeResult>& results, const SolverBenchOpt
 void printHeader(const std::vector<SizeResult>& results) {
   std::cout << "deform-bench: ARAP on the bar [0,4]×[0,1], left column fixed, right column "
                "swung 90° counter-clockwise about (0, 0.5)\n";
-  std::cout << "machine: " << machineDescription() << "\n";
+  std::cout << machineDescription();
   std::cout << "solver: " << (results.empty() ? "–" : results.front().solver.solverName)
             << " (the project's LDLᵀ); reference: Eigen " << EIGEN_WORLD_VERSION << "."
             << EIGEN_MAJOR_VERSION << "." << EIGEN_MINOR_VERSION

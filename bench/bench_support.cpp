@@ -1,5 +1,9 @@
 #include "bench/bench_support.h"
 
+#include <omp.h>
+#include <sched.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -8,7 +12,11 @@
 #include <iostream>
 #include <limits>
 #include <sstream>
-#include <thread>
+
+// OpenBLAS names the kernel it picked for this processor (or the one
+// OPENBLAS_CORETYPE forced). Weak, so that it is null when the BLAS loaded
+// (through CHOLMOD) is another one, or when there is none.
+extern "C" char* openblas_get_corename(void) __attribute__((weak));
 
 namespace deform::bench {
 namespace {
@@ -31,6 +39,22 @@ std::string printed(const char* format, double value) {
   char text[64];
   std::snprintf(text, sizeof text, format, value);
   return text;
+}
+
+/// The value of environment variable `name`, or "unset".
+std::string environment(const char* name) {
+  const char* value = std::getenv(name);
+  return value ? value : "unset";
+}
+
+std::string compilerName() {
+#if defined(__clang__)
+  return "clang " __clang_version__;
+#elif defined(__GNUC__)
+  return "GCC " __VERSION__;
+#else
+  return "unknown compiler";
+#endif
 }
 
 /// Thrown by parseFlags for --help or -h; benchMain prints the usage.
@@ -74,16 +98,43 @@ std::string formatCount(long value) {
 }
 
 std::string machineDescription() {
-  std::string model = "unknown CPU";
+  std::string model = "unknown CPU", vendor;
   std::ifstream cpuinfo("/proc/cpuinfo");
-  for (std::string line; std::getline(cpuinfo, line);) {
-    if (line.rfind("model name", 0) != 0) continue;
+  for (std::string line;
+       std::getline(cpuinfo, line) && (model == "unknown CPU" || vendor.empty());) {
     const auto colon = line.find(':');
-    if (colon != std::string::npos) model = line.substr(line.find_first_not_of(" \t", colon + 1));
-    break;
+    if (colon == std::string::npos) continue;
+    const auto start = line.find_first_not_of(" \t", colon + 1);
+    const std::string value = start == std::string::npos ? "" : line.substr(start);
+    if (line.rfind("model name", 0) == 0 && model == "unknown CPU") model = value;
+    if (line.rfind("vendor_id", 0) == 0 && vendor.empty()) vendor = value;
   }
-  const unsigned cores = std::thread::hardware_concurrency();
-  return std::to_string(cores) + (cores == 1 ? " core, " : " cores, ") + model;
+  const long online = sysconf(_SC_NPROCESSORS_ONLN);
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  const std::string usable = sched_getaffinity(0, sizeof allowed, &allowed) == 0
+                                 ? std::to_string(CPU_COUNT(&allowed))
+                                 : std::string("unknown");
+  const char* corename = openblas_get_corename ? openblas_get_corename() : nullptr;
+
+  std::string build = compilerName();
+  build += std::string(", ") + DEFORM_BUILD_TYPE + " (" + DEFORM_BUILD_FLAGS + ")";
+  if (*DEFORM_BUILD_SANITIZE) build += std::string(", sanitizers ") + DEFORM_BUILD_SANITIZE;
+#ifndef NDEBUG
+  build += ", assertions on";
+#endif
+
+  std::ostringstream text;
+  text << "machine: " << model << (vendor.empty() ? "" : " (" + vendor + ")") << "; " << online
+       << " logical CPUs online, " << usable << " usable by this process\n";
+  text << "threads: OMP_NUM_THREADS=" << environment("OMP_NUM_THREADS")
+       << " (omp_get_max_threads() " << omp_get_max_threads()
+       << "), OMP_WAIT_POLICY=" << environment("OMP_WAIT_POLICY")
+       << ", OPENBLAS_NUM_THREADS=" << environment("OPENBLAS_NUM_THREADS")
+       << ", OPENBLAS_CORETYPE=" << environment("OPENBLAS_CORETYPE") << ", OpenBLAS kernel "
+       << (corename ? corename : "– (no OpenBLAS in this process)") << "\n";
+  text << "build: " << build << "\n";
+  return text.str();
 }
 
 Table::Table(std::vector<std::string> header) : header_(std::move(header)) {}

@@ -44,7 +44,17 @@ std::string formatEnergy(double energy);
 /// An integer with thousands separators: 99,382.
 std::string formatCount(long value);
 
-/// "n cores, <CPU model>" from the runtime and /proc/cpuinfo.
+/// What a timing depends on besides the code, as lines to print above a
+/// program's first table, each ending in a newline:
+///   machine: the processor model and vendor (/proc/cpuinfo), the logical
+///            CPUs online and those this process may run on (its affinity
+///            mask, which taskset or a container narrows);
+///   threads: OMP_NUM_THREADS and omp_get_max_threads(), OMP_WAIT_POLICY,
+///            OPENBLAS_NUM_THREADS, OPENBLAS_CORETYPE, and the OpenBLAS
+///            kernel in use (none when the process loaded another BLAS, or
+///            none at all, as a client of the server does);
+///   build:   compiler, build type and flags, sanitizers if any.
+/// Unset variables are printed as "unset".
 std::string machineDescription();
 
 /// A markdown table whose columns are padded to a common width, so it reads

@@ -1,4 +1,4 @@
-/// deform-cutout-bench: meshing the shared cut-outs by density, and, with the
+/// deform-cutout-bench: meshing the cut-outs of data/ by density, and, with the
 /// textured rasterizer, rendering them by output size and triangle count.
 ///
 ///   deform-cutout-bench [--data DIR] [--repeats N]
@@ -25,8 +25,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: deform-cutout-bench [--data DIR] [--repeats N]\n"
-    "  --data DIR    folder with puffin.png, caterpillar.png, ballerina.png; default the shared "
-    "data\n"
+    "  --data DIR    folder with puffin.png, caterpillar.png, ballerina.png; default the "
+    "project's data/\n"
     "  --repeats N   repeats of each timing, medians reported; default 5\n";
 const char* const kImages[] = {"puffin.png", "caterpillar.png", "ballerina.png"};
 /// Largest triangle areas, px², from sparse to dense.
@@ -37,6 +37,7 @@ std::string readFile(const std::string& path) {
   if (!in) throw std::runtime_error("cannot read " + path);
   std::ostringstream bytes;
   bytes << in.rdbuf();
+  if (bytes.str().empty()) throw std::runtime_error(path + " is empty");
   return bytes.str();
 }
 
@@ -101,7 +102,7 @@ void renderingTable(const std::string& dataDir, int repeats) {
 }
 
 struct CutoutOptions {
-  std::string dataDir = DEFORM_SHARED_DATA;
+  std::string dataDir = DEFORM_REPO_DATA;
   int repeats = 5;
 };
 
@@ -113,7 +114,8 @@ CutoutOptions parseArguments(int argc, char** argv) {
 }
 
 int run(const CutoutOptions& options) {
-  std::cout << "deform-cutout-bench\nmachine: " << machineDescription() << "\n\n";
+  std::cout << "deform-cutout-bench: meshing the cut-outs by density, rendering by size\n"
+            << machineDescription() << "\n";
   meshingTable(options.dataDir, options.repeats);
   renderingTable(options.dataDir, options.repeats);
   return 0;

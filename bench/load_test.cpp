@@ -575,7 +575,7 @@ void printSetup(const LoadOptions& options, const BarProblem& problem,
       kMixPeriod - kMixPeriod / kRenderEvery - kMixPeriod / kPoseEvery - kMixPeriod / kPinsEvery;
   std::cout << "deform-load: " << options.clients << " clients, each dragging its own session "
             << "over one keep-alive connection, for " << options.durationSeconds << " s\n";
-  std::cout << "machine: " << machineDescription() << "\n";
+  std::cout << machineDescription();
   std::cout << "server: " << serverLine << (options.threads > 0 ? "" : " (its default --threads)")
             << "\n";
   std::cout << "shape: the bar, " << formatCount(problem.mesh.vertexCount()) << " vertices, "

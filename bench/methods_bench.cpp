@@ -465,9 +465,8 @@ MethodsOptions parseArguments(int argc, char** argv) {
 
 int run(const MethodsOptions& options) {
   std::cout << "deform-methods-bench: interpolation, two-step ARAP, MLS and baselines\n"
-            << "machine: " << machineDescription() << "\n"
-            << "samples per timing: " << options.repeats << ", medians reported; calls under "
-            << kMinSampleMs
+            << machineDescription() << "samples per timing: " << options.repeats
+            << ", medians reported; calls under " << kMinSampleMs
             << " ms are repeated within a sample and the time divided; others' CPU: the "
                "share of the machine's CPU time used by other processes while a row was "
                "measured (\"busy\" above "

@@ -103,7 +103,7 @@ SkinningOptions parseArguments(int argc, char** argv) {
 
 int run(const SkinningOptions& options) {
   std::cout << "deform-skinning-bench: bounded biharmonic weights and LBS on the bar [0,4]×[0,1]\n"
-            << "machine: " << machineDescription() << "\n\n";
+            << machineDescription() << "\n";
   Table table({"vertices", "handles", "BBW ms", "unconstrained ms", "BBW / unconstrained",
                "BBW 1-thread ms", "1 thread / BBW", "KKT tolerance", "KKT residual", "QP passes",
                "max error", "min w", "max abs(Σw − 1)", "LBS frame ms"});
