@@ -133,6 +133,7 @@ Eigen::MatrixX3i parseTriangles(const Json& value, const std::string& pointer) {
 
 CreateShapeRequest parseCreateShapeRequest(const Json& body) {
   requireObject(body, "", "the body");
+  requireKnownMembers(body, "", "the body", {"mesh", "obj", "off", "name"});
   CreateShapeRequest request;
 
   int sources = 0;
@@ -145,6 +146,7 @@ CreateShapeRequest parseCreateShapeRequest(const Json& body) {
 
   if (const Json* mesh = find(body, "mesh")) {
     requireObject(*mesh, "/mesh", "\"mesh\"");
+    requireKnownMembers(*mesh, "/mesh", "\"mesh\"", {"vertices", "triangles"});
     request.mesh.vertices = parseVertices(require(*mesh, "vertices", "/mesh"), "/mesh/vertices");
     request.mesh.triangles =
         parseTriangles(require(*mesh, "triangles", "/mesh"), "/mesh/triangles");
@@ -185,12 +187,14 @@ ApiError meshError(const InvalidInput& error, MeshSource source) {
 
 std::vector<PinSpec> parsePinsRequest(const Json& body) {
   requireObject(body, "", "the body");
+  requireKnownMembers(body, "", "the body", {"pins"});
   const Json& pins = requireArray(require(body, "pins", ""), "/pins");
   std::vector<PinSpec> specs(pins.size());
   for (std::size_t i = 0; i < pins.size(); ++i) {
     const std::string pointer = at("/pins", i);
     const Json& entry = pins[i];
     requireObject(entry, pointer, "a pin");
+    requireKnownMembers(entry, pointer, "a pin", {"vertex", "point"});
     const Json* vertex = find(entry, "vertex");
     const Json* point = find(entry, "point");
     if ((vertex == nullptr) == (point == nullptr))
@@ -210,6 +214,9 @@ std::vector<PinSpec> parsePinsRequest(const Json& body) {
 
 DeformRequest parseDeformRequest(const Json& body) {
   requireObject(body, "", "the body");
+  requireKnownMembers(body, "", "the body",
+                      {"method", "targets", "transforms", "iterations", "tolerance", "energy_type",
+                       "acceleration", "alpha", "regularization"});
   DeformRequest request;
   applyDeformParameters(body, request);
   if (request.method == "lbs")
@@ -222,6 +229,10 @@ DeformRequest parseDeformRequest(const Json& body) {
 DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query) {
   DeformRequest request;
   const Json params = queryObject(query);
+  // The targets are the body; the other members are query parameters.
+  requireKnownMembers(params, "", "the query parameters",
+                      {"method", "dtype", "iterations", "tolerance", "energy_type", "acceleration",
+                       "alpha", "regularization"});
   applyDeformParameters(params, request);
   if (request.method == "lbs")
     throw ApiError(415, "unsupported_media_type",
@@ -315,9 +326,13 @@ double finalEnergy(const ArapResult& result) {
 }
 
 Json deformResponse(const ArapResult& result, double totalMs) {
+  // A solve that ran no iteration (the pose was already converged, or
+  // "iterations" was 0) still says what its pose's energy is.
+  const std::vector<double> energy =
+      result.energy.empty() ? std::vector<double>{result.initialEnergy} : result.energy;
   return {{"method", "arap"},
           {"vertices", verticesJson(result.vertices)},
-          {"energy", result.energy},
+          {"energy", energy},
           {"iterations", result.iterations},
           {"converged", result.converged},
           {"timing_ms",

@@ -5,7 +5,9 @@
 /// pointer ("/targets/3/1"); what is left to the core (index ranges, mesh
 /// validity, pins inside the shape) comes back from it as InvalidInput with a
 /// location that the caller puts under the right prefix with `locatedUnder`
-/// (errors.h) or, for a request's mesh, `meshError`. Unknown fields are ignored.
+/// (errors.h) or, for a request's mesh, `meshError`. A member that the
+/// request's schema does not have is a 400 naming it (requireKnownMembers in
+/// json_fields.h), so that a misspelt option is not taken for an absent one.
 ///
 /// Wire forms:
 ///   vertices   [[x, y], ...]         numbers, finite
@@ -195,6 +197,9 @@ double finalEnergy(const ArapResult& result);
 /// `POST /v1/shapes/{id}/deform` with method "arap": {"method": "arap",
 /// "vertices", "energy", "iterations", "converged",
 /// "timing_ms": {"solve", "local", "global", "initial_guess", "total"}}.
+/// "energy" holds the energy after each iteration, or, when none ran, the
+/// one entry initialEnergy: its last entry is always finalEnergy, the
+/// energy of the answered pose (the binary form's X-Energy).
 /// "solve", "local", "global" and "initial_guess" are the core's timings
 /// (ArapTiming; "solve" is its total).
 /// @param totalMs  wall time of the whole request up to serialization

@@ -131,6 +131,9 @@ Json parametersObject(const QueryParams& query, const std::vector<std::string>& 
 
 CutoutRequest parseCutoutParameters(const Json& params) {
   requireObject(params, "", "the parameters");
+  fields::requireKnownMembers(params, "", "the parameters",
+                              {"name", "alpha_threshold", "color_tolerance", "min_speck_area",
+                               "simplify", "expand", "density", "max_area", "min_angle"});
   CutoutRequest request;
   if (const Json* name = find(params, "name")) {
     if (!name->is_string()) throw invalidField("/name", "must be a string");
@@ -173,12 +176,17 @@ Json cutoutParametersJson(const CutoutRequest& request) {
 
 RenderRequest parseRenderRequest(const Json& body) {
   requireObject(body, "", "the body");
+  fields::requireKnownMembers(body, "", "the render request",
+                              {"width", "height", "viewport", "box", "background", "wireframe",
+                               "pins", "handles", "heatmap", "heatmap_opacity", "vertices",
+                               "triangle_depth", "pin_depth"});
   RenderRequest request;
   RenderOptions& options = request.options;
   options.width = renderSide(body, "width");
   options.height = renderSide(body, "height");
   if (const Json* viewport = find(body, "viewport")) {
     if (viewport->is_object()) {
+      fields::requireKnownMembers(*viewport, "/viewport", "an object viewport", {"box"});
       const Json* box = find(*viewport, "box");
       if (!box)
         throw invalidField("/viewport", "an object viewport must be {\"box\": [x0, y0, x1, y1]}");

@@ -1,5 +1,7 @@
 #include "proto/json_fields.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -14,6 +16,111 @@ std::string at(const std::string& pointer, std::size_t index) {
 }
 
 std::string member(const std::string& pointer, const char* key) { return pointer + "/" + key; }
+
+std::string escapedMember(const std::string& pointer, const std::string& key) {
+  std::string escaped = pointer + "/";
+  for (const char c : key) {
+    if (c == '~')
+      escaped += "~0";
+    else if (c == '/')
+      escaped += "~1";
+    else
+      escaped += c;
+  }
+  return escaped;
+}
+
+namespace {
+
+/// Longest member name quoted whole in a message, in bytes.
+constexpr std::size_t kQuotedNameBytes = 64;
+/// Longest name compared with the known ones (the distance is O(n·m)).
+constexpr std::size_t kComparedNameBytes = 64;
+
+/// `name` for a message: cut after kQuotedNameBytes at a character
+/// boundary, so that a long member name cannot make a long error.
+std::string quotedName(const std::string& name) {
+  if (name.size() <= kQuotedNameBytes) return "\"" + name + "\"";
+  std::size_t end = kQuotedNameBytes;
+  while (end > 0 && (static_cast<unsigned char>(name[end]) & 0xC0) == 0x80) --end;
+  return "\"" + name.substr(0, end) + "…\"";
+}
+
+char lower(char c) { return static_cast<char>(std::tolower(static_cast<unsigned char>(c))); }
+
+/// Optimal string alignment distance (Levenshtein with swaps of neighbours),
+/// ignoring ASCII case.
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  const std::size_t n = a.size(), m = b.size();
+  std::vector<std::size_t> previous(m + 1), current(m + 1), beforePrevious(m + 1);
+  for (std::size_t j = 0; j <= m; ++j) previous[j] = j;
+  for (std::size_t i = 1; i <= n; ++i) {
+    current[0] = i;
+    for (std::size_t j = 1; j <= m; ++j) {
+      const bool same = lower(a[i - 1]) == lower(b[j - 1]);
+      current[j] =
+          std::min({previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (same ? 0 : 1)});
+      if (i > 1 && j > 1 && lower(a[i - 1]) == lower(b[j - 2]) &&
+          lower(a[i - 2]) == lower(b[j - 1]))
+        current[j] = std::min(current[j], beforePrevious[j - 2] + 1);
+    }
+    std::swap(beforePrevious, previous);
+    std::swap(previous, current);
+  }
+  return previous[m];
+}
+
+/// Length of the longest common prefix, ignoring ASCII case.
+std::size_t commonPrefix(const std::string& a, const std::string& b) {
+  std::size_t n = 0;
+  while (n < a.size() && n < b.size() && lower(a[n]) == lower(b[n])) ++n;
+  return n;
+}
+
+}  // namespace
+
+std::optional<std::string> nearestName(const std::string& name,
+                                       std::initializer_list<const char*> known) {
+  if (name.empty() || name.size() > kComparedNameBytes) return std::nullopt;
+  std::optional<std::string> best;
+  std::size_t bestDistance = std::numeric_limits<std::size_t>::max();
+  for (const char* candidate : known) {
+    const std::string k = candidate;
+    const std::size_t distance = editDistance(name, k);
+    const std::size_t shorter = std::min(name.size(), k.size());
+    const std::size_t shared = commonPrefix(name, k);
+    const bool close = distance <= 2 && 2 * distance < name.size();
+    // One a prefix of the other ("iter", "targets_"), or a long shared stem
+    // ("rotation" and "rotate").
+    const bool prefix = shared == shorter && shorter >= 3;
+    const bool stem = shared >= 4 && 2 * shared >= shorter;
+    if ((close || prefix || stem) && distance < bestDistance) {
+      bestDistance = distance;
+      best = k;
+    }
+  }
+  return best;
+}
+
+void requireKnownMembers(const Json& object, const std::string& pointer, const char* what,
+                         std::initializer_list<const char*> known) {
+  if (!object.is_object()) return;
+  for (const auto& item : object.items()) {
+    const std::string& key = item.key();
+    const bool listed =
+        std::any_of(known.begin(), known.end(), [&](const char* k) { return key == k; });
+    if (listed) continue;
+    std::string message = quotedName(key) + " is not a known member of " + what;
+    if (const auto nearest = nearestName(key, known)) {
+      message += "; did you mean \"" + *nearest + "\"?";
+    } else {
+      std::string list;
+      for (const char* k : known) list += (list.empty() ? "\"" : ", \"") + std::string(k) + "\"";
+      message += " (known: " + list + ")";
+    }
+    throw invalidField(escapedMember(pointer, key), message);
+  }
+}
 
 const Json& requireArray(const Json& value, const std::string& pointer) {
   if (!value.is_array()) throw invalidField(pointer, "must be an array");

@@ -4,6 +4,7 @@
 /// wire format itself.
 
 #include <Eigen/Core>
+#include <initializer_list>
 #include <optional>
 #include <string>
 #include <vector>
@@ -21,6 +22,32 @@ std::string member(const std::string& pointer, const char* key);
 const Json& requireArray(const Json& value, const std::string& pointer);
 /// @throws ApiError 400 invalid_field `pointer` ("<what> must be a JSON object")
 void requireObject(const Json& value, const std::string& pointer, const char* what);
+
+/// `pointer` + "/" + key with the key escaped as RFC 6901 says ("~" → "~0",
+/// "/" → "~1"), for member names that came from the request.
+std::string escapedMember(const std::string& pointer, const std::string& key);
+
+/// Rejects a member of `object` that is not one of `known`: a misspelt
+/// option ("iteration", "target") would otherwise be answered as if it were
+/// absent. Objects keep their members sorted, so the member named is the
+/// first unknown one in that order. O(#members · #known).
+/// @param object   a JSON object (anything else passes: callers check types)
+/// @param pointer  its JSON pointer ("" for the body, "/pins/3")
+/// @param what     the object in the message ("the body", "a pin")
+/// @throws ApiError 400 invalid_field "<pointer>/<member>", the message
+///         saying it is not a known member of `what` and suggesting the
+///         nearest known name when one is close (or listing them all)
+void requireKnownMembers(const Json& object, const std::string& pointer, const char* what,
+                         std::initializer_list<const char*> known);
+
+/// The known name nearest to `name` (fewest edits: insertions, deletions,
+/// substitutions or swaps of neighbours, ignoring ASCII case) among those
+/// close enough to be a likely misspelling: at most two edits and fewer than
+/// half of `name`'s letters, or one of the two a prefix of the other of at
+/// least three letters, or a shared prefix of at least four letters and half
+/// of the shorter name. Nothing otherwise, or for a name over 64 bytes.
+std::optional<std::string> nearestName(const std::string& name,
+                                       std::initializer_list<const char*> known);
 
 /// The member, or null when absent.
 const Json* find(const Json& object, const char* key);

@@ -41,6 +41,7 @@ PoseRef parsePoseRef(const Json& value, const std::string& pointer) {
     throw invalidField(pointer, expected);
   }
   if (!value.is_object()) throw invalidField(pointer, expected);
+  fields::requireKnownMembers(value, pointer, "a pose", {"pose", "vertices"});
   const Json* pose = find(value, "pose");
   const Json* vertices = find(value, "vertices");
   if ((pose != nullptr) == (vertices != nullptr)) throw invalidField(pointer, expected);
@@ -58,6 +59,7 @@ PoseRef parsePoseRef(const Json& value, const std::string& pointer) {
 
 StorePoseRequest parseStorePoseRequest(const Json& body) {
   requireObject(body, "", "the body");
+  fields::requireKnownMembers(body, "", "the body", {"name", "vertices"});
   StorePoseRequest request;
   const Json& name = require(body, "name", "");
   if (!name.is_string() || !isPoseName(name.get<std::string>()))
@@ -80,6 +82,8 @@ Json poseListResponse(const std::vector<std::string>& names) {
 
 InterpolateRequest parseInterpolateRequest(const Json& body, const InterpolationLimits& limits) {
   requireObject(body, "", "the body");
+  fields::requireKnownMembers(body, "", "the body",
+                              {"from", "to", "t", "method", "anchor", "frame_width", "fps"});
   InterpolateRequest request;
   request.from = parsePoseRef(require(body, "from", ""), "/from");
   request.to = parsePoseRef(require(body, "to", ""), "/to");
@@ -140,6 +144,8 @@ Json interpolateResponse(const std::string& method, const std::vector<double>& t
 
 WarpRequest parseWarpParameters(const Json& params) {
   requireObject(params, "", "the parameters");
+  fields::requireKnownMembers(params, "", "the parameters",
+                              {"rest", "targets", "variant", "alpha", "cell_size", "background"});
   WarpRequest request;
   request.rest = parseVertices(require(params, "rest", ""), "/rest");
   request.targets = parseVertices(require(params, "targets", ""), "/targets");

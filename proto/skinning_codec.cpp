@@ -16,9 +16,16 @@ const char* handleTypeName(HandleType type) { return type == HandleType::Point ?
 
 HandleSpec parseHandle(const Json& entry, const std::string& pointer) {
   requireObject(entry, pointer, "a handle");
+  // First against every handle's members, so that a misspelt "type" is named
+  // as such; then against those of the handle's type.
+  requireKnownMembers(entry, pointer, "a handle", {"type", "vertex", "point", "from", "to"});
   HandleSpec spec;
   const std::size_t type =
       choice(require(entry, "type", pointer), member(pointer, "type"), {"point", "bone"});
+  if (type == 0)
+    requireKnownMembers(entry, pointer, "a point handle", {"type", "vertex", "point"});
+  else
+    requireKnownMembers(entry, pointer, "a bone", {"type", "from", "to"});
   if (type == 0) {
     spec.type = HandleType::Point;
     const Json* vertex = find(entry, "vertex");
@@ -69,6 +76,8 @@ TransformSpec parseTransform(const Json& value, const std::string& pointer) {
     throw invalidField(pointer,
                        "a transform is a 2×3 matrix or an object with \"translate\"/\"rotate\"/"
                        "\"scale\", \"target\", or \"from\"/\"to\"");
+  requireKnownMembers(value, pointer, "a transform",
+                      {"translate", "rotate", "scale", "target", "from", "to", "stretch"});
   const bool similarity = find(value, "translate") || find(value, "rotate") || find(value, "scale");
   const bool target = find(value, "target") != nullptr;
   const bool bone = find(value, "from") || find(value, "to") || find(value, "stretch");
@@ -113,6 +122,7 @@ bool parseFlag(const std::optional<std::string>& text, const char* pointer, bool
 
 std::vector<HandleSpec> parseHandlesRequest(const Json& body) {
   requireObject(body, "", "the body");
+  requireKnownMembers(body, "", "the body", {"handles"});
   const Json& handles = requireArray(require(body, "handles", ""), "/handles");
   if (handles.size() > static_cast<std::size_t>(kMaxHandles))
     throw ApiError(413, "payload_too_large",

@@ -13,7 +13,7 @@
 ///              | {"from": [x, y], "to": [x, y], "stretch": false}
 ///                                                          bones: the dragged end points
 /// As in codec.h, parsers name the offending value with a JSON pointer and
-/// unknown members are ignored.
+/// reject members the schema does not have.
 
 #include <Eigen/Core>
 #include <optional>

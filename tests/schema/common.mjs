@@ -58,6 +58,10 @@ export const RESPONSE_SCHEMAS = Object.freeze([
   "interpolate_response",
 ]);
 
+/// Schemas used inside both requests and responses: neither open nor closed by
+/// themselves (a request that uses one closes it where it refers to it).
+export const SHARED_SCHEMAS = Object.freeze(["mesh", "vertices"]);
+
 export const HTTP_METHODS = Object.freeze(["get", "put", "post", "delete", "options", "head", "patch", "trace"]);
 
 export class LoadError extends Error {}

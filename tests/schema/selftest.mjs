@@ -130,6 +130,10 @@ const breakages = {
     (patch) => patch("schemas/pins_response.json", (s) => void (s.additionalProperties = false)),
     /additionalProperties: false/,
   ],
+  "an open request object": [
+    (patch) => patch("schemas/pins_request.json", (s) => void delete s.$defs.pin.additionalProperties),
+    /\/\$defs\/pin: an object of a request schema must say additionalProperties: false/,
+  ],
   "a missing schema file": [(patch, dir) => fs.rmSync(path.join(dir, "schemas", "mesh.json")), /mesh\.json/],
 };
 for (const [what, [edit, expected]] of Object.entries(breakages)) {

@@ -6,7 +6,8 @@
 //      (unique operationIds, path parameters declared, ...) and this project's
 //      conventions (one error schema, a 500 on every operation, ...);
 //   3. every proto/schemas/*.json compiles under Ajv's draft 2020-12 in strict mode,
-//      is one of the fixed message names, and its examples validate;
+//      is one of the fixed message names, and its examples validate; response
+//      objects are open and request objects closed;
 //   4. every $ref of the document and of the schemas resolves, and every message
 //      schema is used by some operation.
 //
@@ -21,6 +22,7 @@ import {
   LoadError,
   RESPONSE_SCHEMAS,
   SCHEMA_NAMES,
+  SHARED_SCHEMAS,
   derefLocal,
   formatAjvErrors,
   getPointer,
@@ -154,6 +156,25 @@ for (const [name, schema] of schemas) {
         if (node[key] === false) problem(where, `${ptr || "/"}: ${key}: false in a response schema (clients must tolerate extensions)`);
       }
       for (const [k, v] of Object.entries(node)) if (!DATA_KEYS.has(k)) noClosedObjects(v, `${ptr}/${k}`);
+    })(schema, "");
+  } else if (!SHARED_SCHEMAS.includes(name)) {
+    // The server answers a member a request schema does not list with a 400,
+    // so every object it describes is closed. The properties of an if, then
+    // or else only add conditions to the object around them.
+    (function closedObjects(node, ptr) {
+      if (!node || typeof node !== "object") return;
+      if (!Array.isArray(node) && node.properties && typeof node.properties === "object" &&
+          node.additionalProperties !== false && node.unevaluatedProperties !== false) {
+        problem(where, `${ptr || "/"}: an object of a request schema must say additionalProperties: false (the server rejects unknown members)`);
+      }
+      for (const [k, v] of Object.entries(node)) {
+        if (DATA_KEYS.has(k)) continue;
+        if (["if", "then", "else"].includes(k)) {
+          for (const [ck, cv] of Object.entries(v ?? {})) if (ck !== "properties") closedObjects(cv, `${ptr}/${k}/${ck}`);
+        } else {
+          closedObjects(v, `${ptr}/${k}`);
+        }
+      }
     })(schema, "");
   }
 }

@@ -49,6 +49,7 @@ set(SERVER_HTTP_TEST_FILES
   http_shutdown_test.cpp
   http_skinning_errors_test.cpp
   http_skinning_test.cpp
+  http_strict_fields_test.cpp
   http_warp_test.cpp
 )
 add_executable(server_http_tests ${SERVER_HTTP_TEST_FILES} http_test_support.cpp)

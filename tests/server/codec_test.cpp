@@ -12,6 +12,9 @@
 #include "proto_test_support.h"
 #include "proto/documents.h"
 #include "proto/errors.h"
+#include "proto/image_codec.h"
+#include "proto/json_fields.h"
+#include "proto/pose_codec.h"
 
 using namespace deform;
 using namespace deform::proto;
@@ -64,7 +67,7 @@ TEST_CASE("Vertices and triangles are parsed with pointers to bad elements", "[p
 
 TEST_CASE("Create requests take exactly one of mesh, obj and off", "[proto]") {
   const CreateShapeRequest mesh = parseCreateShapeRequest(Json::parse(
-      R"({"mesh": {"vertices": [[0,0],[1,0],[0,1]], "triangles": [[0,1,2]]}, "extra": 1})"));
+      R"({"mesh": {"vertices": [[0,0],[1,0],[0,1]], "triangles": [[0,1,2]]}})"));
   CHECK(mesh.source == MeshSource::Json);
   CHECK(mesh.name == kDefaultShapeName);
   CHECK(mesh.mesh.vertexCount() == 3);
@@ -109,7 +112,7 @@ TEST_CASE("Pin requests take a vertex or a point per pin", "[proto]") {
   CHECK(fieldOf(apiErrorOf([] {
           parsePinsRequest(Json::parse(R"({"pins": [{"vertex": 1}, {"point": [1, "2"]}]})"));
         })) == "/pins/1/point/1");
-  CHECK(fieldOf(apiErrorOf([] { parsePinsRequest(Json::parse(R"({"pin": []})")); })) == "/pins");
+  CHECK(fieldOf(apiErrorOf([] { parsePinsRequest(Json::parse(R"({})")); })) == "/pins");
 }
 
 TEST_CASE("Deform requests have defaults and checked parameters", "[proto]") {
@@ -276,4 +279,134 @@ TEST_CASE("The OpenAPI document and all schemas are embedded", "[proto][document
   }
   CHECK_FALSE(document("schemas/nope.json"));
   CHECK(documentNames().front() == "openapi.json");
+}
+
+TEST_CASE("A deform answer with no iteration holds its pose's energy", "[proto]") {
+  ArapResult result;
+  result.vertices = Eigen::MatrixX2d::Zero(3, 2);
+  result.initialEnergy = 0.375;
+  const Json converged = deformResponse(result, 1);
+  CHECK(converged["iterations"] == 0);
+  CHECK(converged["energy"] == Json::array({0.375}));
+  CHECK(finalEnergy(result) == 0.375);
+
+  result.energy = {0.25, 0.125};
+  result.iterations = 2;
+  CHECK(deformResponse(result, 1)["energy"] == Json::array({0.25, 0.125}));
+  CHECK(finalEnergy(result) == 0.125);
+}
+
+TEST_CASE("nearestName suggests only names close to the one given", "[proto]") {
+  using fields::nearestName;
+  const auto deform = {"method", "targets", "iterations", "tolerance", "energy_type"};
+  CHECK(nearestName("target", deform) == "targets");
+  CHECK(nearestName("iteration", deform) == "iterations");
+  CHECK(nearestName("Iterations", deform) == "iterations");
+  CHECK(nearestName("tolerence", deform) == "tolerance");
+  CHECK(nearestName("mehtod", deform) == "method");
+  CHECK(nearestName("iter", deform) == "iterations");
+  CHECK(nearestName("energy", deform) == "energy_type");
+  CHECK(nearestName("rotation", {"translate", "rotate", "scale"}) == "rotate");
+  CHECK_FALSE(nearestName("colour", deform).has_value());
+  CHECK_FALSE(nearestName("to", {"type", "vertex", "point"}).has_value());
+  CHECK_FALSE(nearestName("", deform).has_value());
+  CHECK_FALSE(nearestName(std::string(100, 't'), deform).has_value());
+}
+
+TEST_CASE("requireKnownMembers names the first unknown member by an escaped pointer", "[proto]") {
+  const auto check = [](const char* body) {
+    return apiErrorOf([&] {
+      fields::requireKnownMembers(Json::parse(body), "/pins/2", "a pin", {"vertex", "point"});
+    });
+  };
+  fields::requireKnownMembers(Json::parse(R"({"vertex": 1})"), "", "a pin", {"vertex", "point"});
+  fields::requireKnownMembers(Json::array(), "", "a pin", {"vertex"});
+
+  const ApiError typo = check(R"({"vertx": 1})");
+  CHECK(typo.status == 400);
+  CHECK(typo.code == "invalid_field");
+  CHECK(fieldOf(typo) == "/pins/2/vertx");
+  CHECK(std::string(typo.what()) ==
+        "\"vertx\" is not a known member of a pin; did you mean \"vertex\"?");
+
+  const ApiError unknown = check(R"({"point": [0, 0], "weight": 1, "colour": 2})");
+  CHECK(fieldOf(unknown) == "/pins/2/colour");  // members are sorted
+  CHECK(std::string(unknown.what()) ==
+        "\"colour\" is not a known member of a pin (known: \"vertex\", \"point\")");
+
+  CHECK(fieldOf(check(R"({"a/b~": 1})")) == "/pins/2/a~1b~0");
+  CHECK(fieldOf(check(R"({"": 1})")) == "/pins/2/");
+
+  // A long name is cut in the message at a character boundary, whole in the pointer.
+  std::string name = std::string(63, 'x') + "é" + std::string(100, 'y');
+  const ApiError longName = check(Json{{name, 1}}.dump().c_str());
+  CHECK(fieldOf(longName) == "/pins/2/" + name);
+  const std::string message = longName.what();
+  CHECK(message.rfind("\"" + std::string(63, 'x') + "…\" is not a known member", 0) == 0);
+  CHECK_NOTHROW(Json(message).dump());
+}
+
+TEST_CASE("Every request parser rejects a member its schema does not have", "[proto]") {
+  const auto field = [](auto&& parse, const char* body) {
+    return fieldOf(apiErrorOf([&] { parse(Json::parse(body)); }));
+  };
+  const auto shape = [](const Json& b) { parseCreateShapeRequest(b); };
+  const auto pins = [](const Json& b) { parsePinsRequest(b); };
+  const auto deform = [](const Json& b) { parseDeformRequest(b); };
+  const auto handles = [](const Json& b) { parseHandlesRequest(b); };
+  const auto pose = [](const Json& b) { parseStorePoseRequest(b); };
+  const auto interpolate = [](const Json& b) { parseInterpolateRequest(b, {}); };
+  const auto render = [](const Json& b) { parseRenderRequest(b); };
+  const auto cutout = [](const Json& b) { parseCutoutParameters(b); };
+  const auto warp = [](const Json& b) { parseWarpParameters(b); };
+
+  CHECK(field(shape, R"({"obj": "v 0 0", "nam": "x"})") == "/nam");
+  CHECK(field(shape, R"({"mesh": {"vertices": [], "triangles": [], "faces": []}})") ==
+        "/mesh/faces");
+  CHECK(field(pins, R"({"pins": [], "clear": true})") == "/clear");
+  CHECK(field(pins, R"({"pins": [{"vertex": 0}, {"pont": [0, 0]}]})") == "/pins/1/pont");
+  CHECK(field(deform, R"({"method": "arap", "target": [[0, 0]]})") == "/target");
+  CHECK(field(deform, R"({"method": "arap", "targets": [[0, 0]], "iteration": 3})") ==
+        "/iteration");
+  CHECK(field(deform, R"({"method": "lbs", "transforms": [{"target": [0, 0], "z": 1}]})") ==
+        "/transforms/0/z");
+  CHECK(field(handles, R"({"handles": [{"type": "bone", "from": [0, 0], "to": [1, 0],
+                                        "stretch": true}]})") == "/handles/0/stretch");
+  CHECK(field(handles, R"({"handles": [{"type": "point", "point": [0, 0], "from": [0, 0]}]})") ==
+        "/handles/0/from");
+  CHECK(field(handles, R"({"handles": [{"type": "bone", "from": [0, 0], "to": [1, 0],
+                                        "point": [0, 0]}]})") == "/handles/0/point");
+  CHECK(field(pose, R"({"name": "A", "vertex": []})") == "/vertex");
+  CHECK(field(interpolate, R"({"from": "rest", "to": "current", "t": 1, "loop": true})") ==
+        "/loop");
+  CHECK(field(interpolate, R"({"from": "rest", "to": {"vertices": [], "t": 1}, "t": 1})") ==
+        "/to/t");
+  CHECK(field(render, R"({"widht": 10})") == "/widht");
+  CHECK(field(render, R"({"viewport": {"box": [0, 0, 1, 1], "fit": true}})") == "/viewport/fit");
+  CHECK(field(cutout, R"({"density": "fine", "max_aera": 4})") == "/max_aera");
+  CHECK(field(warp, R"({"rest": [[0, 0]], "targets": [[0, 0]], "cellsize": 4})") == "/cellsize");
+
+  // Unknown query parameters of a binary deform, "dtype" being one of its own.
+  const std::string block = encodeVertices(Eigen::MatrixX2d::Zero(1, 2), Dtype::Float64);
+  const ApiError binary = apiErrorOf([&] {
+    parseBinaryDeformRequest(block, {{"method", "arap"}, {"tolerence", "0"}});
+  });
+  CHECK(fieldOf(binary) == "/tolerence");
+  CHECK(std::string(binary.what()).find("did you mean \"tolerance\"?") != std::string::npos);
+  CHECK(
+      parseBinaryDeformRequest(block, {{"method", "arap"}, {"dtype", "float64"}}).targets.rows() ==
+      1);
+}
+
+TEST_CASE("A colour needs no '#', in either case, with or without alpha", "[proto]") {
+  using Colour = std::array<std::uint8_t, 4>;
+  CHECK(parseColour(Json("ff8000"), "/background") == Colour{255, 128, 0, 255});
+  CHECK(parseColour(Json("#ff8000"), "/background") == Colour{255, 128, 0, 255});
+  CHECK(parseColour(Json("FF800080"), "/background") == Colour{255, 128, 0, 128});
+  // A query's all-digit colour stays text, not the number 0.
+  const Json params = parametersObject({{"background", "000000"}, {"width", "10"}}, {"background"});
+  CHECK(params["background"] == "000000");
+  CHECK(params["width"] == 10);
+  CHECK(parseRenderRequest(params).options.background == Colour{0, 0, 0, 255});
+  CHECK(fieldOf(apiErrorOf([] { parseColour(Json("fff"), "/background"); })) == "/background");
 }
