@@ -29,6 +29,7 @@
 #include "proto/errors.h"
 #include "proto/pose_codec.h"
 #include "proto/skinning_codec.h"
+#include "server/session_file.h"
 
 namespace deform::server {
 
@@ -389,6 +390,7 @@ SessionStoreOptions App::storeOptions() {
   store.flushInterval = options_.flushInterval;
   store.memoryBudgetBytes = options_.memoryBudgetBytes;
   store.idleExpiry = options_.idleExpiry;
+  store.writeFile = options_.writeFile;
   return store;
 }
 
@@ -526,9 +528,10 @@ Response App::setPins(const Request& request) {
                           "at most " + std::to_string(options_.limits.maxPins) + " pins", "/pins");
   std::vector<int> pins = proto::locatedUnder(
       "/pins", [&] { return resolvePins(session->mesh(), session->report(), specs); });
+  Session::Change change = session->beginChange();
   const auto deformer = proto::locatedUnder("/pins", [&] { return session->setPins(pins); });
   if (deformer) metrics_.observePrecompute("arap", deformer->precomputeMs() / 1000);
-  store_->persist(*session);
+  store_->commit(change);
   return json(200, proto::pinsResponse(session->mesh(), pins, deformer.get()));
 }
 
@@ -630,8 +633,9 @@ Response App::setHandles(const Request& request) {
       return busy;
     }
   }
+  Session::Change stored = session->beginChange();
   const Session::HandlesChange change = session->setHandles(handles);
-  store_->persist(*session);
+  store_->commit(stored);
   if (change.skinning)
     return json(200, proto::handlesResponse(change.skinning->handles, change.skinning->report));
   if (!change.job.empty()) return accepted(change.job, handles);
@@ -681,7 +685,12 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
                           " was deleted while its weights were computed");
   if (!session->finishWeights(generation, skinning)) throw superseded();
   metrics_.observePrecompute("weights", skinning->report.milliseconds / 1000);
-  store_->persist(*session);
+  try {
+    store_->persist(*session);
+  } catch (const StorageError& e) {
+    // The weights can be computed again; the flusher retries the write.
+    spdlog::warn("session {}: its weights could not be stored yet: {}", session->id(), e.what());
+  }
   return proto::handlesResponse(skinning->handles, skinning->report);
 }
 
@@ -799,8 +808,9 @@ Response App::storePose(const Request& request) {
                               std::to_string(options_.limits.maxPoseVertices) +
                               "; delete one first",
                           "/name");
+  Session::Change change = session->beginChange();
   const bool replaced = session->storePose(input.name, pose);
-  store_->persist(*session);
+  store_->commit(change);
   Response response = json(replaced ? 200 : 201, proto::poseResponse(input.name, *pose));
   response.headers.emplace_back("Location", "/v1/shapes/" + session->id() + "/poses/" + input.name);
   return response;
@@ -822,9 +832,10 @@ Response App::getPose(const Request& request) const {
 Response App::deletePose(const Request& request) {
   const auto session = store_->get(request.pathParam("id"));
   const std::string name = request.pathParam("name");
+  Session::Change change = session->beginChange();
   if (!session->removePose(name))
     throw proto::notFound("the shape has no pose named \"" + name + "\"");
-  store_->persist(*session);
+  store_->commit(change);
   Response response;
   response.status = 204;
   return response;
@@ -906,6 +917,11 @@ Response App::interpolate(const Request& request) const {
     throw proto::invalidGeometry(interpolationPointer(e.location()), e.what());
   }
   const double framesMs = millisecondsSince(framesStart);
+  // Poses near the largest double overflow the frames' solve or blend.
+  for (const Eigen::MatrixX2d& frame : frames)
+    if (!frame.allFinite())
+      throw proto::invalidGeometry(
+          "/to", "a frame overflows (a coordinate is not finite): the poses are too far apart");
 
   const auto accepts = [&](const char* type) {
     for (const auto& t : mediaTypes(request.header("Accept")))

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -86,6 +87,9 @@ struct AppOptions {
   /// Sessions unused for this long are deleted; 0: never. The sample shape
   /// is kept.
   std::chrono::seconds idleExpiry{0};
+  /// SessionStoreOptions::writeFile: how the store writes its files (empty:
+  /// atomically to disk); a seam for tests of a full or failing disk.
+  std::function<void(const std::filesystem::path&, const std::string&)> writeFile;
 };
 
 /// Name of the sample shape created at start-up.

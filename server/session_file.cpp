@@ -52,8 +52,8 @@ Handle handleOf(const proto::Json& value) {
   return handle;
 }
 
-std::runtime_error ioError(const std::string& what, const std::filesystem::path& path, int error) {
-  return std::runtime_error(what + " " + path.string() + ": " + std::strerror(error));
+StorageError ioError(const std::string& what, const std::filesystem::path& path, int error) {
+  return StorageError(what + " " + path.string() + ": " + std::strerror(error), error);
 }
 
 }  // namespace
@@ -102,7 +102,13 @@ SessionRecord decodeSessionFile(const std::string& text) {
   record.mesh.vertices = proto::parseVertices(mesh.at("vertices"), "/mesh/vertices");
   record.mesh.triangles = proto::parseTriangles(mesh.at("triangles"), "/mesh/triangles");
   record.pins = file.at("pins").get<std::vector<int>>();
-  record.pose = proto::parseVertices(file.at("pose"), "/pose");
+  try {
+    record.pose = proto::parseVertices(file.at("pose"), "/pose");
+    if (!record.pose.allFinite()) throw std::runtime_error("it holds a non-finite coordinate");
+  } catch (const std::exception& e) {
+    record.pose.resize(0, 2);
+    record.damage.push_back(std::string("the pose (") + e.what() + ")");
+  }
   record.poseFromDeform = file.at("pose_from_deform").get<bool>();
   if (const auto handles = file.find("handles"); handles != file.end())
     for (const proto::Json& handle : *handles) record.handles.push_back(handleOf(handle));
@@ -116,8 +122,15 @@ SessionRecord decodeSessionFile(const std::string& text) {
     record.weights = std::move(stored);
   }
   if (const auto poses = file.find("poses"); poses != file.end())
-    for (const auto& [name, pose] : poses->items())
-      record.poses.emplace(name, proto::parseVertices(pose, "/poses/" + name));
+    for (const auto& [name, pose] : poses->items()) {
+      try {
+        Eigen::MatrixX2d stored = proto::parseVertices(pose, "/poses/" + name);
+        if (!stored.allFinite()) throw std::runtime_error("it holds a non-finite coordinate");
+        record.poses.emplace(name, std::move(stored));
+      } catch (const std::exception& e) {
+        record.damage.push_back("stored pose \"" + name + "\" (" + e.what() + ")");
+      }
+    }
   if (const auto image = file.find("image"); image != file.end())
     record.image = ImageRecord{image->at("checksum").get<std::string>(),
                                image->at("width").get<int>(), image->at("height").get<int>()};

@@ -67,7 +67,8 @@ struct SessionRecord {
   std::string name;
   Mesh2 mesh;
   std::vector<int> pins;
-  /// #V×2.
+  /// #V×2; empty when the file's pose could not be read (it held a null,
+  /// say), for the caller to replace by the rest pose.
   Eigen::MatrixX2d pose;
   bool poseFromDeform = false;
   /// #H skinning handles (possibly none).
@@ -78,6 +79,9 @@ struct SessionRecord {
   std::optional<ImageRecord> image;
   /// Stored poses by name (not yet checked against the mesh).
   std::map<std::string, Eigen::MatrixX2d> poses;
+  /// What could not be read and was left out (the pose, stored poses), for
+  /// the caller to log; the rest of the session is intact.
+  std::vector<std::string> damage;
 };
 
 /// Serializes a session. O(#V + #F + handle vertices).
@@ -91,9 +95,11 @@ std::string encodeSessionFile(const std::string& id, const std::string& name, co
                               const std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>>*
                                   poses = nullptr);
 
-/// Parses a session file.
-/// @throws std::exception (proto::ApiError naming the field) on anything
-///         malformed; the caller decides whether to skip the file
+/// Parses a session file. A pose or stored pose that cannot be read (a null
+/// coordinate written by an earlier version, say) is left out and named in
+/// `damage`, so that one bad pose does not make the whole session unreadable.
+/// @throws std::exception (proto::ApiError naming the field) on anything else
+///         malformed; the caller decides what to do with the file
 SessionRecord decodeSessionFile(const std::string& text);
 
 /// The weights file of #V×#H weights. O(#V·#H).
@@ -108,10 +114,18 @@ Eigen::MatrixXd decodeWeightsFile(std::string_view bytes, Eigen::Index rows, Eig
 /// FNV-1a 64-bit hash of `bytes` as 16 lowercase hex digits. O(size).
 std::string checksumOf(std::string_view bytes);
 
+/// A file of the store could not be written (or removed).
+struct StorageError : std::runtime_error {
+  StorageError(const std::string& message, int error)
+      : std::runtime_error(message), error(error) {}
+  /// The errno of the failure: ENOSPC or EDQUOT for a full disk.
+  int error;
+};
+
 /// Writes `content` to `path` so that readers see the old or the new file,
 /// never a partial one: a temporary file in the same directory is written,
 /// flushed to disk and renamed over `path`.
-/// @throws std::runtime_error on an I/O error (the temporary file is removed)
+/// @throws StorageError on an I/O error (the temporary file is removed)
 void writeFileAtomically(const std::filesystem::path& path, const std::string& content);
 
 /// Reads a whole file.

@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <system_error>
 
@@ -25,6 +27,17 @@ namespace {
 proto::ApiError pinsNotSet(const std::string& id) {
   return proto::ApiError(409, "pins_not_set",
                          "set pins (PUT /v1/shapes/" + id + "/pins) before deforming");
+}
+
+/// A pose about to become the session's: a non-finite coordinate (targets
+/// near the largest double overflow the solve) is refused before anything
+/// changes, instead of becoming a pose that every later request trips on.
+void requireFinite(const Eigen::MatrixX2d& vertices, const std::string& location) {
+  if (!vertices.allFinite())
+    throw InvalidInput(
+        "the deformed shape overflows (a coordinate is not finite): the " + location +
+            " are too far from the shape",
+        location);
 }
 
 }  // namespace
@@ -129,6 +142,14 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   if (!deformer) deformer = rebuildDeformer(generation, pins);
 
   ArapResult result = deformer->solve(targets, options, warmStart.get());
+  requireFinite(result.vertices, "targets");
+  // Finite targets near the largest double also overflow the energy; the
+  // solve then cannot take a step, and its pose means nothing.
+  bool finiteEnergy = std::isfinite(result.initialEnergy);
+  for (const double e : result.energy) finiteEnergy = finiteEnergy && std::isfinite(e);
+  if (!finiteEnergy)
+    throw InvalidInput("the deformation energy overflows: the targets are too far from the shape",
+                       "targets");
 
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
   std::lock_guard lock(mutex_);
@@ -162,6 +183,7 @@ Session::MethodResult Session::deformWith(
   }
   const auto start = std::chrono::steady_clock::now();
   result.vertices = method->deform(targets);
+  requireFinite(result.vertices, "targets");
   result.solveMs =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
@@ -304,9 +326,40 @@ std::shared_ptr<const Skinning> Session::skinning() const {
 }
 
 void Session::setPose(std::shared_ptr<const Eigen::MatrixX2d> pose) {
+  requireFinite(*pose, "transforms");
   std::lock_guard lock(mutex_);
   pose_ = std::move(pose);
   poseFromDeform_ = true;
+  ++version_;
+}
+
+Session::Change::Change(Session& session) : session_(&session), serial_(session.changeMutex_) {
+  std::lock_guard lock(session.mutex_);
+  pins_ = session.pins_;
+  deformer_ = session.deformer_;
+  methods_ = session.methods_;
+  handles_ = session.handles_;
+  skinning_ = session.skinning_;
+  weightsJob_ = session.weightsJob_;
+  poses_ = session.poses_;
+}
+
+Session::Change Session::beginChange() { return Change(*this); }
+
+void Session::undo(const Change& change) {
+  std::lock_guard lock(mutex_);
+  pins_ = change.pins_;
+  deformer_ = change.deformer_;
+  methods_ = change.methods_;
+  handles_ = change.handles_;
+  skinning_ = change.skinning_;
+  weightsJob_ = change.weightsJob_;
+  poses_ = change.poses_;
+  // New generations: a lazy rebuild or a weights job of the undone sets
+  // must not install its result.
+  ++pinGeneration_;
+  ++handlesGeneration_;
+  ++weightsVersion_;
   ++version_;
 }
 
@@ -369,6 +422,13 @@ std::shared_ptr<Session> sessionFromRecord(SessionRecord record,
   std::vector<PinSpec> specs(record.pins.size());
   for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = record.pins[i];
   std::vector<int> pins = resolvePins(record.mesh, report, specs);
+  if (record.pose.rows() == 0 && record.mesh.vertices.rows() > 0) {
+    // Unreadable (see decodeSessionFile): the rest pose keeps the shape usable.
+    record.pose = record.mesh.vertices;
+    record.poseFromDeform = false;
+  }
+  for (const std::string& damage : record.damage)
+    spdlog::warn("session {}: {} could not be read and was left out", record.id, damage);
   if (record.pose.rows() != record.mesh.vertices.rows())
     throw std::runtime_error("the pose has " + std::to_string(record.pose.rows()) + " rows for " +
                              std::to_string(record.mesh.vertices.rows()) + " vertices");
@@ -454,6 +514,59 @@ std::filesystem::path SessionStore::imageFileOf(const std::string& id) const {
   return options_.dataDir / "shapes" / (id + ".image");
 }
 
+std::filesystem::path SessionStore::tombstoneOf(const std::string& id) const {
+  return options_.dataDir / "shapes" / (id + ".deleted");
+}
+
+void SessionStore::write(const std::filesystem::path& path, const std::string& content) const {
+  if (options_.writeFile)
+    options_.writeFile(path, content);
+  else
+    writeFileAtomically(path, content);
+}
+
+bool SessionStore::hasTombstone(const std::string& id) const {
+  std::error_code ignored;
+  return !options_.dataDir.empty() && std::filesystem::exists(tombstoneOf(id), ignored);
+}
+
+void SessionStore::removeOldTombstones(const std::filesystem::path& directory) {
+  // A tombstone is needed while a file of its session may still be written
+  // by a request that was in flight at the deletion; a day is ample. One
+  // whose session files are still there (a write that raced the deletion)
+  // is kept, and those files removed.
+  const auto now = std::filesystem::file_time_type::clock::now();
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(directory, error)) {
+    const std::filesystem::path& path = entry.path();
+    if (path.extension() != ".deleted") continue;
+    const std::string id = path.stem().string();
+    bool leftovers = false;
+    for (const auto& file : {fileOf(id), weightsFileOf(id), imageFileOf(id)}) {
+      std::error_code ignored;
+      if (std::filesystem::remove(file, ignored)) leftovers = true;
+    }
+    const auto written = std::filesystem::last_write_time(path, error);
+    if (!leftovers && !error && now - written > std::chrono::hours(24))
+      std::filesystem::remove(path, error);
+  }
+}
+
+void SessionStore::quarantine(const std::string& id, const std::string& reason) {
+  const std::filesystem::path folder = options_.dataDir / "quarantine";
+  std::error_code error;
+  std::filesystem::create_directories(folder, error);
+  for (const std::filesystem::path& file : {fileOf(id), weightsFileOf(id), imageFileOf(id)}) {
+    if (!std::filesystem::exists(file, error)) continue;
+    std::filesystem::rename(file, folder / file.filename(), error);
+    if (error)
+      spdlog::error("session {}: cannot move {} to {}: {}", id, file.string(), folder.string(),
+                    error.message());
+  }
+  spdlog::error("session {} cannot be read ({}); its files were moved to {} for inspection", id,
+                reason, folder.string());
+}
+
 namespace {
 
 /// The identity of a file: device, inode, size and modification time. A
@@ -476,6 +589,7 @@ std::shared_ptr<Session> SessionStore::loadFile(const std::string& id) {
   SessionRecord record = decodeSessionFile(readFile(path));
   if (!isSessionId(record.id) || record.id != id)
     throw std::runtime_error("the id does not match the file name");
+  const bool damaged = !record.damage.empty();
   const bool storedWeights = record.weights.has_value();
   const std::string checksum = storedWeights ? record.weights->checksum : "";
   const bool storedImage = record.image.has_value();
@@ -489,9 +603,13 @@ std::shared_ptr<Session> SessionStore::loadFile(const std::string& id) {
   session->savedWeightsVersion_ = state.weightsVersion;
   session->savedWeightsChecksum_ = checksum;
   // Rewrite without what could not be used.
-  if ((storedWeights && !state.skinning) || (storedImage && !session->image()))
+  if (damaged || (storedWeights && !state.skinning) || (storedImage && !session->image()))
     session->savedVersion_ = 0;
   recordStamp(*session);
+  // Removed while it was read (deleted meanwhile): a copy with no file must
+  // not pass for a session that was never written.
+  if (session->fileStamp_ == Session::FileStamp{})
+    throw std::runtime_error("its file was removed while it was read");
   return session;
 }
 
@@ -508,13 +626,23 @@ void SessionStore::load() {
       continue;
     }
     if (!entry.is_regular_file() || path.extension() != ".json") continue;
+    const std::string id = path.stem().string();
+    if (!isSessionId(id)) {
+      spdlog::warn("skipping {}: not the file of a session", path.string());
+      continue;
+    }
+    if (hasTombstone(id)) {
+      // Deleted; removeOldTombstones below removes what a racing write left.
+      continue;
+    }
     try {
-      std::shared_ptr<Session> session = loadFile(path.stem().string());
+      std::shared_ptr<Session> session = loadFile(id);
       sessions_.emplace(session->id(), std::move(session));
     } catch (const std::exception& e) {
-      spdlog::warn("skipping stored session {}: {}", path.string(), e.what());
+      quarantine(id, e.what());
     }
   }
+  removeOldTombstones(directory);
   spdlog::info("loaded {} stored session(s) from {}", sessions_.size(), directory.string());
 }
 
@@ -550,14 +678,24 @@ std::shared_ptr<Session> SessionStore::reconcile(const std::string& id,
       return nullptr;
     }
     spdlog::info("session {}: reading it again, another process changed it", id);
-  } else if (!statFile(fileOf(id), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs)) {
-    return nullptr;
+  } else {
+    {
+      std::lock_guard lock(mutex_);
+      if (deleted_.count(id)) return nullptr;
+    }
+    if (hasTombstone(id)) return nullptr;
+    if (!statFile(fileOf(id), stamp.device, stamp.inode, stamp.size, stamp.mtimeNs)) return nullptr;
   }
   std::shared_ptr<Session> fresh;
   try {
     fresh = loadFile(id);
   } catch (const std::exception& e) {
-    spdlog::warn("session {}: cannot read its file: {}", id, e.what());
+    std::error_code ignored;
+    const bool gone = !std::filesystem::exists(fileOf(id), ignored);
+    if (gone)
+      spdlog::info("session {}: its file was removed while it was read", id);
+    else
+      quarantine(id, e.what());
     if (held) {
       std::lock_guard lock(mutex_);
       if (const auto it = sessions_.find(id); it != sessions_.end() && it->second == held)
@@ -567,6 +705,7 @@ std::shared_ptr<Session> SessionStore::reconcile(const std::string& id,
   }
   {
     std::lock_guard lock(mutex_);
+    if (deleted_.count(id)) return nullptr;  // deleted while it was read
     auto& slot = sessions_[id];
     if (slot && slot != held) return slot;  // another request read it first
     slot = fresh;
@@ -580,6 +719,17 @@ bool SessionStore::save(Session& session) {
   if (session.removed_) return false;
   const Session::State state = session.state();
   if (session.savedVersion_ == state.version) return true;
+  if (hasTombstone(session.id())) {
+    std::lock_guard lock(mutex_);
+    {
+      // Deleted by another process: never written again.
+      session.removed_ = true;
+      if (const auto it = sessions_.find(session.id());
+          it != sessions_.end() && it->second.get() == &session)
+        sessions_.erase(it);
+      return false;
+    }
+  }
   if (!(session.fileStamp_ == Session::FileStamp{})) {
     // Another process sharing the directory rewrote (or removed) the file
     // since this one last wrote or read it: its version is newer than this
@@ -604,7 +754,7 @@ bool SessionStore::save(Session& session) {
   if (session.savedWeightsVersion_ != state.weightsVersion) {
     if (state.skinning) {
       const std::string bytes = encodeWeightsFile(state.skinning->weights);
-      writeFileAtomically(weightsFileOf(session.id()), bytes);
+      write(weightsFileOf(session.id()), bytes);
       session.savedWeightsChecksum_ = checksumOf(bytes);
     } else {
       session.savedWeightsChecksum_.clear();
@@ -615,7 +765,7 @@ bool SessionStore::save(Session& session) {
   ImageRecord image;
   if (session.image())
     image = {session.imageChecksum_, session.image()->width, session.image()->height};
-  writeFileAtomically(
+  write(
       fileOf(session.id()),
       encodeSessionFile(session.id(), session.name(), session.mesh(), state.pins, *state.pose,
                         state.poseFromDeform, state.handles, state.skinning ? &weights : nullptr,
@@ -638,6 +788,33 @@ void SessionStore::persist(Session& session) {
     throw proto::ApiError(409, "superseded",
                           "another server changed or deleted the shape " + session.id() +
                               " at the same time; its version was kept: read it and retry");
+}
+
+namespace {
+
+/// A failed write of a stored change as the client is to see it.
+proto::ApiError storageFailure(const StorageError& e) {
+  if (e.error == ENOSPC || e.error == EDQUOT)
+    return proto::ApiError(507, "insufficient_storage",
+                           "the server's disk is full: the change was not stored, and not made (" +
+                               std::string(e.what()) + ")");
+  return proto::ApiError(503, "storage_unavailable",
+                         "the server cannot write to its disk: the change was not stored, and not "
+                         "made (" + std::string(e.what()) + "); retry later");
+}
+
+}  // namespace
+
+void SessionStore::commit(Session::Change& change) {
+  Session& session = change.session();
+  try {
+    persist(session);
+  } catch (const StorageError& e) {
+    session.undo(change);
+    spdlog::error("session {}: a change could not be stored and was undone: {}", session.id(),
+                  e.what());
+    throw storageFailure(e);
+  }
 }
 
 void SessionStore::flush() {
@@ -673,7 +850,7 @@ std::string SessionStore::newId() {
       std::snprintf(word, sizeof word, "%08x", static_cast<unsigned>(random_()));
       id += word;
     }
-    if (!sessions_.count(id)) return id;
+    if (!sessions_.count(id) && !deleted_.count(id)) return id;
   }
 }
 
@@ -689,17 +866,22 @@ std::shared_ptr<Session> SessionStore::create(std::string name, Mesh2 mesh, Mesh
   auto session = std::make_shared<Session>(std::move(id), std::move(name), std::move(mesh),
                                            std::move(report), std::move(image));
   // Written before the session is visible, so a failed write leaves nothing behind.
-  if (withImage && !options_.dataDir.empty()) {
-    session->imageChecksum_ = checksumOf(encodedImage);
-    writeFileAtomically(imageFileOf(session->id()), std::string(encodedImage));
-  }
   try {
-    save(*session);
-  } catch (...) {
-    std::error_code ignored;
-    if (withImage && !options_.dataDir.empty())
-      std::filesystem::remove(imageFileOf(session->id()), ignored);
-    throw;
+    if (withImage && !options_.dataDir.empty()) {
+      session->imageChecksum_ = checksumOf(encodedImage);
+      write(imageFileOf(session->id()), std::string(encodedImage));
+    }
+    try {
+      save(*session);
+    } catch (...) {
+      std::error_code ignored;
+      if (withImage && !options_.dataDir.empty())
+        std::filesystem::remove(imageFileOf(session->id()), ignored);
+      throw;
+    }
+  } catch (const StorageError& e) {
+    spdlog::error("a new shape could not be stored: {}", e.what());
+    throw storageFailure(e);
   }
   std::lock_guard lock(mutex_);
   sessions_.emplace(session->id(), session);
@@ -805,6 +987,8 @@ std::shared_ptr<Session> SessionStore::get(const std::string& id) {
 }
 
 bool SessionStore::remove(const std::string& id) {
+  // Stored by another process and not read here yet: read it, to delete it.
+  if (!options_.dataDir.empty()) find(id);
   std::shared_ptr<Session> session;
   {
     std::lock_guard lock(mutex_);
@@ -812,10 +996,19 @@ bool SessionStore::remove(const std::string& id) {
     if (it == sessions_.end()) return false;
     session = std::move(it->second);
     sessions_.erase(it);
+    // From here on no lookup reads it back and no write in flight stores it.
+    deleted_.insert(id);
   }
   std::lock_guard file(session->fileMutex_);
   session->removed_ = true;
   if (!options_.dataDir.empty()) {
+    // The tombstone first: a process that reads the directory after this
+    // (another replica, or this one restarted) never serves the session again.
+    try {
+      write(tombstoneOf(id), "");
+    } catch (const std::exception& e) {
+      spdlog::warn("session {}: cannot write its tombstone: {}", id, e.what());
+    }
     std::error_code error;
     std::filesystem::remove(fileOf(id), error);
     if (error) spdlog::warn("cannot remove the file of session {}: {}", id, error.message());

@@ -13,6 +13,7 @@
 #include <memory>
 #include <mutex>
 #include <random>
+#include <set>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -202,6 +203,34 @@ class Session : public std::enable_shared_from_this<Session> {
   void setKeep(bool keep) { keep_ = keep; }
   bool kept() const { return keep_; }
 
+  /// A stored change in progress (pins, handles, stored poses): it
+  /// serializes the stored changes of one session and remembers what they
+  /// replace, so that a change that could not be written is undone
+  /// (SessionStore::commit) instead of staying visible in memory. Taken
+  /// before the change is applied; the pose is not part of it (deforms go on
+  /// meanwhile).
+  class Change {
+   public:
+    Session& session() const { return *session_; }
+
+   private:
+    friend class Session;
+    friend class SessionStore;
+    explicit Change(Session& session);
+    Session* session_;
+    std::unique_lock<std::mutex> serial_;
+    std::vector<int> pins_;
+    std::shared_ptr<const ArapDeformer> deformer_;
+    std::map<std::string, std::shared_ptr<const PinMethod>> methods_;
+    std::vector<Handle> handles_;
+    std::shared_ptr<const Skinning> skinning_;
+    std::string weightsJob_;
+    std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses_;
+  };
+  /// Starts a stored change; blocks while another one of this session is in
+  /// progress.
+  Change beginChange();
+
   /// Restores the state read from disk; the deformer is rebuilt by the first
   /// deform (see SessionStore).
   /// @param pose       #V×2
@@ -214,6 +243,10 @@ class Session : public std::enable_shared_from_this<Session> {
 
  private:
   friend class SessionStore;
+
+  /// Undoes the change: pins, handles, weights and stored poses return to
+  /// what they were when it began.
+  void undo(const Change& change);
 
   /// The deformer for the pins of `generation`, building it if no one has.
   std::shared_ptr<const ArapDeformer> rebuildDeformer(std::uint64_t generation,
@@ -247,6 +280,8 @@ class Session : public std::enable_shared_from_this<Session> {
 
   /// Serializes lazy rebuilds, so concurrent first deforms factor once.
   std::mutex rebuildMutex_;
+  /// Serializes stored changes (Change).
+  std::mutex changeMutex_;
 
   /// Serializes writes of this session's file; guards `removed_`.
   std::mutex fileMutex_;
@@ -294,6 +329,9 @@ struct SessionStoreOptions {
   std::size_t memoryBudgetBytes = 0;
   /// The process's resident memory in bytes; /proc/self/statm when empty.
   std::function<std::size_t()> residentBytes{};
+  /// Writes a file atomically; writeFileAtomically when empty. A seam for
+  /// tests of a full or failing disk.
+  std::function<void(const std::filesystem::path&, const std::string&)> writeFile{};
   /// Sessions unused for this long are deleted, files and all; 0: never.
   /// Use is judged by this process's own requests and by the session file's
   /// modification time, which every process serving the session refreshes
@@ -314,8 +352,16 @@ struct SessionStoreOptions {
 /// Weights are written to their own binary file when they change (before the
 /// session file that names them by checksum), not with every pose.
 ///
-/// On construction every stored session is loaded (files that do not parse or
-/// validate are skipped with a warning). Several processes may share one data
+/// On construction every stored session is loaded. A pose that cannot be
+/// read is replaced by the rest pose (with a warning), so that the shape, its
+/// pins, handles and stored poses stay reachable; a file that does not parse
+/// or validate at all is moved to <dataDir>/quarantine/ with an error in the
+/// log, and the rest are served.
+///
+/// A deleted session stays deleted: its id is remembered, and a tombstone
+/// file <id>.deleted tells other processes sharing the directory (and this
+/// one after a restart) never to read or write it again, whatever request
+/// was in flight when it was deleted. Several processes may share one data
 /// directory: find() reads a session it does not hold from its file, and
 /// reads a held one again when its file was rewritten by another process
 /// (one stat per lookup), or forgets it when the file was removed. Deformers of restored pins are
@@ -375,6 +421,14 @@ class SessionStore {
   /// Writes every changed session now.
   void flush();
 
+  /// Writes the session of a stored change now (persist), and undoes the
+  /// change when it cannot be written, so that what could not be stored is
+  /// never visible.
+  /// @throws proto::ApiError 507 insufficient_storage (the disk is full) or
+  ///         503 storage_unavailable (another I/O error), the change undone;
+  ///         409 superseded as persist does
+  void commit(Session::Change& change);
+
   /// Writes this session now if it changed (atomically: temporary file,
   /// fsync, rename), for changes that must be on disk before they are
   /// answered: pin and handle sets, weights, stored poses. Deforms are left
@@ -386,6 +440,17 @@ class SessionStore {
 
  private:
   void load();
+  /// Moves an unreadable session's files to <dataDir>/quarantine/, so that
+  /// they are kept for inspection and not read again.
+  void quarantine(const std::string& id, const std::string& reason);
+  /// Whether another process sharing the directory (or this one before a
+  /// restart) deleted the session: its tombstone file <id>.deleted. One stat.
+  bool hasTombstone(const std::string& id) const;
+  /// Removes the tombstones older than a day (and any file a write that
+  /// raced a deletion left beside one), at start-up.
+  void removeOldTombstones(const std::filesystem::path& directory);
+  std::filesystem::path tombstoneOf(const std::string& id) const;
+  void write(const std::filesystem::path& path, const std::string& content) const;
   /// Reads the session file of `id` into a new session.
   /// @throws std::exception when it cannot be read or does not validate
   std::shared_ptr<Session> loadFile(const std::string& id);
@@ -412,6 +477,9 @@ class SessionStore {
 
   mutable std::mutex mutex_;  // guards sessions_ and random_
   std::map<std::string, std::shared_ptr<Session>> sessions_;
+  /// Ids deleted while this process ran: never read back from disk, nor
+  /// written again by a request that held the session when it was deleted.
+  std::set<std::string> deleted_;
   std::random_device random_;
   std::atomic<std::uint64_t> evictions_{0}, expirations_{0};
 

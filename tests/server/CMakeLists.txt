@@ -26,6 +26,7 @@ set(SERVER_UNIT_TEST_FILES
   router_test.cpp
   session_store_test.cpp
   skinning_codec_test.cpp
+  store_faults_test.cpp
 )
 add_executable(server_unit_tests ${SERVER_UNIT_TEST_FILES})
 target_link_libraries(server_unit_tests PRIVATE
@@ -38,6 +39,7 @@ set(SERVER_HTTP_TEST_FILES
   http_crash_test.cpp
   http_cutout_test.cpp
   http_deform_test.cpp
+  http_delete_race_test.cpp
   http_errors_test.cpp
   http_jobs_test.cpp
   http_methods_test.cpp
