@@ -7,6 +7,7 @@ add_subdirectory(schema)
 add_subdirectory(web)
 add_subdirectory(docker)
 add_subdirectory(deploy)
+add_subdirectory(readme)
 
 # The bounded load test (bench/load_test.cpp, built with the benchmark
 # programs): 32 clients drag 32 sessions of the real server for 30 s. It
