@@ -21,6 +21,9 @@ namespace deform {
 
 namespace {
 
+/// Most channels (samples per pixel) a decoded picture may have.
+constexpr int kMaxChannels = 4;
+
 /// The file name OpenImageIO is given for an in-memory image. It has no
 /// extension, so every reader is tried; readers use the attached proxy, and
 /// one that cannot is refused. No file can exist at this path (/dev/null is
@@ -125,6 +128,28 @@ bool pngChunksComplete(const std::string& bytes) {
   return false;
 }
 
+/// The formats decoded, by their signature: the ones the API promises. Other
+/// formats OpenImageIO could read are refused before any reader sees them,
+/// so that a reader nobody relies on cannot be made to allocate (OpenImageIO
+/// tries every reader it has on bytes without a known extension).
+/// @return OpenImageIO's name of the format, or null
+const char* supportedFormat(const std::string& bytes) {
+  const auto starts = [&](const char* signature, std::size_t size, std::size_t at = 0) {
+    return bytes.size() >= at + size && bytes.compare(at, size, signature, size) == 0;
+  };
+  if (starts("\x89PNG\r\n\x1a\n", 8)) return "png";
+  if (starts("\xff\xd8\xff", 3)) return "jpeg";
+  if (starts("GIF87a", 6) || starts("GIF89a", 6)) return "gif";
+  if (starts("RIFF", 4) && starts("WEBP", 4, 8)) return "webp";
+  if (starts("II*\0", 4) || starts("MM\0*", 4) || starts("II+\0", 4) || starts("MM\0+", 4))
+    return "tiff";
+  for (const char* signature : {"BM", "BA", "CI", "CP", "PT"})
+    if (starts(signature, 2) && bytes.size() >= 26) return "bmp";
+  return nullptr;
+}
+
+constexpr const char* kSupportedFormats = "PNG, JPEG, GIF, BMP, WebP or TIFF";
+
 std::string globalError() {
   std::string message = OIIO::geterror();
   while (!message.empty() && message.back() == '\n') message.pop_back();
@@ -225,6 +250,11 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
                            " pixels; at most " + std::to_string(maxPixels) + " are accepted",
                        "pixels");
 
+  const char* expected = supportedFormat(bytes);
+  if (!expected)
+    throw InvalidInput(std::string("the data is not an image in a supported format (") +
+                       kSupportedFormats + ")");
+
   if (!pngChunksComplete(bytes))
     throw InvalidInput(
         "the png image is truncated or corrupt: a chunk is cut short or IEND is missing");
@@ -254,6 +284,11 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
 
   const OIIO::ImageSpec spec = in->spec();
   const std::string format = in->format_name();
+  if (format != expected) {
+    errorsOf(*in);
+    throw InvalidInput(std::string("the data is not an image in a supported format (") +
+                       kSupportedFormats + ")");
+  }
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
     throw InvalidInput("the " + format + " image is empty (" + std::to_string(spec.width) + "×" +
                        std::to_string(spec.height) + ")");
@@ -263,6 +298,14 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
                            std::to_string(maxPixels) + " are accepted",
                        "pixels");
 
+  // A TIFF header may declare any number of samples per pixel, and the
+  // decoded buffer holds them all: 1000 samples on 2000×2000 pixels are 4 GB
+  // from a 4 KB upload. Colour, gray and alpha need at most four.
+  if (spec.nchannels > kMaxChannels)
+    throw InvalidInput("the " + format + " image has " + std::to_string(spec.nchannels) +
+                           " channels (samples per pixel); at most " +
+                           std::to_string(kMaxChannels) + " (RGBA) are accepted",
+                       "channels");
   const int channels = spec.nchannels;
   const std::size_t pixelCount = std::size_t(spec.width) * std::size_t(spec.height);
   std::vector<std::uint8_t> native(pixelCount * channels);
@@ -273,7 +316,9 @@ ImageRgba8 decodeImage(const std::string& bytes, unsigned long long maxPixels) {
     throw InvalidInput("the " + format + " image is truncated or corrupt: " + e.what() + "; " +
                        errorsOf(*in));
   }
-  if (!read)
+  // Some readers (TIFF's) report a strip cut short as an error but still
+  // return its pixels as zeros.
+  if (!read || in->has_error())
     throw InvalidInput("the " + format + " image is truncated or corrupt: " + errorsOf(*in));
   in->close();
 

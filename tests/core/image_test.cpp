@@ -259,3 +259,104 @@ TEST_CASE("The fast PNG, encoded in strips on several threads, decodes to the sa
     CHECK(decoded.pixels == picture.pixels);
   }
 }
+
+namespace {
+
+/// An uncompressed little-endian TIFF of `width`×`height` with `samples`
+/// 8-bit samples per pixel (RGB, the rest extra samples), one strip whose
+/// byte count says it is whole; `data` are the strip's bytes (may be short).
+std::string tiff(unsigned width, unsigned height, unsigned samples, const std::string& data) {
+  std::string out = std::string("II*\0", 4);
+  const auto put16 = [&](unsigned v) {
+    out += static_cast<char>(v & 0xff);
+    out += static_cast<char>((v >> 8) & 0xff);
+  };
+  const auto put32 = [&](unsigned long v) {
+    for (int k = 0; k < 4; ++k) out += static_cast<char>((v >> (8 * k)) & 0xff);
+  };
+  constexpr unsigned kEntries = 10;
+  const unsigned ifd = 8, ifdBytes = 2 + kEntries * 12 + 4;
+  const unsigned bitsAt = ifd + ifdBytes;                   // samples SHORTs of 8
+  const unsigned extraAt = bitsAt + 2 * samples;            // (samples − 3) SHORTs
+  const unsigned dataAt = extraAt + 2 * (samples > 3 ? samples - 3 : 1);
+  put32(ifd);
+  put16(kEntries);
+  const auto entry = [&](unsigned tag, unsigned type, unsigned long count, unsigned long value) {
+    put16(tag);
+    put16(type);
+    put32(count);
+    if (type == 3 && count == 1) {
+      put16(static_cast<unsigned>(value));
+      put16(0);
+    } else {
+      put32(value);
+    }
+  };
+  entry(256, 4, 1, width);                                   // ImageWidth
+  entry(257, 4, 1, height);                                  // ImageLength
+  if (samples == 1)
+    entry(258, 3, 1, 8);                                     // BitsPerSample
+  else
+    entry(258, 3, samples, bitsAt);
+  entry(259, 3, 1, 1);                                       // no compression
+  entry(262, 3, 1, samples >= 3 ? 2 : 1);                    // RGB or gray
+  entry(273, 4, 1, dataAt);                                  // StripOffsets
+  entry(277, 3, 1, samples);                                 // SamplesPerPixel
+  entry(278, 4, 1, height);                                  // RowsPerStrip
+  entry(279, 4, 1, static_cast<unsigned long>(width) * height * samples);  // StripByteCounts
+  if (samples > 3)
+    entry(338, 3, samples - 3, samples - 3 == 1 ? 2 : extraAt);  // ExtraSamples
+  else
+    entry(284, 3, 1, 1);                                     // PlanarConfiguration
+  put32(0);                                                  // no next IFD
+  for (unsigned s = 0; s < samples; ++s) put16(8);
+  if (samples > 3)
+    for (unsigned s = 3; s < samples; ++s) put16(s == 3 ? 2 : 0);
+  else
+    put16(0);
+  while (out.size() < dataAt) out += '\0';
+  return out + data;
+}
+
+}  // namespace
+
+TEST_CASE("A small TIFF decodes; a TIFF declaring many samples per pixel is refused before decoding",
+          "[image][tiff]") {
+  std::string pixels;
+  for (int p = 0; p < 4 * 3; ++p) pixels += std::string{char(10 * p), char(20), char(30), char(255)};
+  const ImageRgba8 image = decodeImage(tiff(4, 3, 4, pixels));
+  REQUIRE(image.width == 4);
+  REQUIRE(image.height == 3);
+  CHECK(image.pixels[4 * 5] == 50);
+  CHECK(image.pixels[4 * 5 + 3] == 255);
+  // 2000×2000 with 1000 samples per pixel: 4 GB of samples in a 4 KB file.
+  try {
+    decodeImage(tiff(2000, 2000, 1000, std::string(64, '\1')));
+    FAIL("a 1000-sample TIFF was decoded");
+  } catch (const InvalidInput& e) {
+    CHECK(std::string(e.what()).find("channels") != std::string::npos);
+  }
+  CHECK_THROWS_AS(decodeImage(tiff(4000, 4000, 100, "")), InvalidInput);
+}
+
+TEST_CASE("A truncated TIFF is refused, not decoded as zeros", "[image][tiff]") {
+  std::string pixels;
+  for (int p = 0; p < 64 * 64; ++p) pixels += std::string{char(200), char(20), char(30), char(255)};
+  REQUIRE(decodeImage(tiff(64, 64, 4, pixels)).width == 64);
+  CHECK_THROWS_AS(decodeImage(tiff(64, 64, 4, pixels.substr(0, pixels.size() / 3))), InvalidInput);
+  CHECK_THROWS_AS(decodeImage(tiff(64, 64, 4, "")), InvalidInput);
+}
+
+TEST_CASE("Only the promised formats are decoded: PNG, JPEG, GIF, BMP, WebP and TIFF",
+          "[image]") {
+  // A 2×2 binary PGM (netpbm), which OpenImageIO could read.
+  const std::string pgm = std::string("P5\n2 2\n255\n") + std::string("\x01\x02\x03\x04", 4);
+  try {
+    decodeImage(pgm);
+    FAIL("a PGM was decoded");
+  } catch (const InvalidInput& e) {
+    CHECK(std::string(e.what()).find("PNG, JPEG, GIF, BMP, WebP or TIFF") != std::string::npos);
+  }
+  CHECK(decodeImage(std::string(reinterpret_cast<const char*>(kGrayPng), sizeof kGrayPng)).width ==
+        3);
+}
