@@ -32,6 +32,9 @@ PACKAGES=(
 # The sanitizer and fuzzing tree: clang with its sanitizer runtimes and
 # libFuzzer, its OpenMP, and llvm-symbolizer for the reports' stack traces.
 SANITIZER_PACKAGES=(clang-14 libclang-rt-14-dev libomp-14-dev llvm-14)
+# The container test's tools (scripts/container-test.sh: Podman builds the
+# image from the Dockerfile and runs it).
+CONTAINER_PACKAGES=(podman runc debootstrap fuse-overlayfs uidmap jq)
 
 log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
 
@@ -71,6 +74,7 @@ install_test() {
   if ! command -v node >/dev/null || ! command -v npm >/dev/null; then apt_install nodejs npm; fi
   apt_install chromium
   apt_install nginx
+  apt_install "${CONTAINER_PACKAGES[@]}"
   npm_install tests/schema
   npm_install tests/web
   npm_install tests/docker
