@@ -24,6 +24,19 @@ class InvalidInput : public std::runtime_error {
   std::string location_;
 };
 
+/// Input over a size limit the caller set (a mesh text with more vertices
+/// than a server accepts), refused as soon as the limit is passed, before the
+/// rest is read.
+class TooLarge : public std::runtime_error {
+ public:
+  explicit TooLarge(const std::string& message, std::string location = {})
+      : std::runtime_error(message), location_(std::move(location)) {}
+  const std::string& location() const noexcept { return location_; }
+
+ private:
+  std::string location_;
+};
+
 /// A numerical routine failed on input that passed validation
 /// (e.g. a factorization reported a non-positive pivot).
 class NumericalFailure : public std::runtime_error {

@@ -35,7 +35,7 @@ class MeshBuilder {
  public:
   /// @param oneBased  whether the file numbers vertices from 1 (OBJ) or 0
   ///                  (OFF), for the indices that error messages quote
-  explicit MeshBuilder(bool oneBased) : oneBased_(oneBased) {}
+  MeshBuilder(bool oneBased, const MeshTextLimits& limits) : oneBased_(oneBased), limits_(limits) {}
 
   void addVertex(int line, const std::vector<std::string>& coords) {
     if (coords.size() < 2) failAt(line, "a vertex needs at least 2 coordinates");
@@ -53,6 +53,10 @@ class MeshBuilder {
                          std::to_string(z0_) + " and " + std::to_string(xyz[2]) + ")");
       }
     }
+    if (vertexCount() >= limits_.maxVertices)
+      throw TooLarge("line " + std::to_string(line) + ": more than " +
+                         std::to_string(limits_.maxVertices) + " vertices",
+                     "vertices");
     xy_.push_back(xyz[0]);
     xy_.push_back(xyz[1]);
   }
@@ -61,6 +65,10 @@ class MeshBuilder {
   void addPolygon(int line, const std::vector<long>& indices) {
     if (indices.size() < 3) failAt(line, "a face needs at least 3 vertices");
     for (size_t k = 1; k + 1 < indices.size(); ++k) {
+      if (static_cast<long>(tris_.size()) >= limits_.maxTriangles)
+        throw TooLarge("line " + std::to_string(line) + ": more than " +
+                           std::to_string(limits_.maxTriangles) + " triangles",
+                       "triangles");
       tris_.push_back({indices[0], indices[k], indices[k + 1]});
       lines_.push_back(line);
     }
@@ -95,6 +103,7 @@ class MeshBuilder {
   std::vector<std::array<long, 3>> tris_;
   std::vector<int> lines_;
   bool oneBased_;
+  MeshTextLimits limits_;
   bool zSeen_ = false;
   double z0_ = 0;
 };
@@ -108,8 +117,8 @@ std::vector<std::string> tokens(const std::string& line) {
 
 }  // namespace
 
-Mesh2 readObj(const std::string& text) {
-  MeshBuilder builder(/*oneBased=*/true);
+Mesh2 readObj(const std::string& text, const MeshTextLimits& limits) {
+  MeshBuilder builder(/*oneBased=*/true, limits);
   std::istringstream in(text);
   int lineNo = 0;
   for (std::string line; std::getline(in, line);) {
@@ -136,7 +145,7 @@ Mesh2 readObj(const std::string& text) {
   return builder.build();
 }
 
-Mesh2 readOff(const std::string& text) {
+Mesh2 readOff(const std::string& text, const MeshTextLimits& limits) {
   std::istringstream in(text);
   int lineNo = 0;
   std::vector<std::string> tok;
@@ -155,7 +164,17 @@ Mesh2 readOff(const std::string& text) {
   long nv = 0, nf = 0;
   if (tok.size() < 2 || !parseInt(tok[0], nv) || !parseInt(tok[1], nf) || nv < 0 || nf < 0)
     failAt(lineNo, "expected vertex and face counts");
-  MeshBuilder builder(/*oneBased=*/false);
+  if (nv > limits.maxVertices)
+    throw TooLarge("line " + std::to_string(lineNo) + ": the OFF header declares " +
+                       std::to_string(nv) + " vertices; at most " +
+                       std::to_string(limits.maxVertices) + " are accepted",
+                   "vertices");
+  if (nf > limits.maxTriangles)
+    throw TooLarge("line " + std::to_string(lineNo) + ": the OFF header declares " +
+                       std::to_string(nf) + " faces; at most " +
+                       std::to_string(limits.maxTriangles) + " triangles are accepted",
+                   "triangles");
+  MeshBuilder builder(/*oneBased=*/false, limits);
   for (long i = 0; i < nv; ++i) {
     if (!next()) failAt(lineNo, "expected " + std::to_string(nv) + " vertices, found " + std::to_string(i));
     builder.addVertex(lineNo, tok);

@@ -22,16 +22,27 @@ double coordinate(const Json& value, const std::string& pointer, std::size_t row
   return number;
 }
 
-Mesh2 readMeshText(const Json& value, MeshSource source) {
+Mesh2 readMeshText(const Json& value, MeshSource source, const MeshTextLimits& limits) {
   const char* key = source == MeshSource::Obj ? "obj" : "off";
   const std::string pointer = std::string("/") + key;
   if (!value.is_string()) throw invalidField(pointer, "must be a string holding the file text");
   try {
     const auto& text = value.get_ref<const std::string&>();
-    return source == MeshSource::Obj ? readObj(text) : readOff(text);
+    return source == MeshSource::Obj ? readObj(text, limits) : readOff(text, limits);
   } catch (const InvalidInput& e) {
     throw meshError(e, source);
+  } catch (const TooLarge& e) {
+    throw ApiError(413, "payload_too_large", e.what(), pointer);
   }
+}
+
+/// A JSON array of mesh rows longer than `limit`: 413 before it is read.
+void requireAtMost(const Json& rows, long limit, const std::string& pointer, const char* what) {
+  if (rows.is_array() && static_cast<long>(rows.size()) > limit)
+    throw ApiError(413, "payload_too_large",
+                   "the mesh has " + std::to_string(rows.size()) + " " + what + "; at most " +
+                       std::to_string(limit) + " are accepted",
+                   pointer);
 }
 
 /// Applies the optional deform parameters of `params` (a JSON body, or the
@@ -131,7 +142,7 @@ Eigen::MatrixX3i parseTriangles(const Json& value, const std::string& pointer) {
   return triangles;
 }
 
-CreateShapeRequest parseCreateShapeRequest(const Json& body) {
+CreateShapeRequest parseCreateShapeRequest(const Json& body, const MeshTextLimits& limits) {
   requireObject(body, "", "the body");
   requireKnownMembers(body, "", "the body", {"mesh", "obj", "off", "name"});
   CreateShapeRequest request;
@@ -147,16 +158,19 @@ CreateShapeRequest parseCreateShapeRequest(const Json& body) {
   if (const Json* mesh = find(body, "mesh")) {
     requireObject(*mesh, "/mesh", "\"mesh\"");
     requireKnownMembers(*mesh, "/mesh", "\"mesh\"", {"vertices", "triangles"});
-    request.mesh.vertices = parseVertices(require(*mesh, "vertices", "/mesh"), "/mesh/vertices");
-    request.mesh.triangles =
-        parseTriangles(require(*mesh, "triangles", "/mesh"), "/mesh/triangles");
+    const Json& vertices = require(*mesh, "vertices", "/mesh");
+    const Json& triangles = require(*mesh, "triangles", "/mesh");
+    requireAtMost(vertices, limits.maxVertices, "/mesh/vertices", "vertices");
+    requireAtMost(triangles, limits.maxTriangles, "/mesh/triangles", "triangles");
+    request.mesh.vertices = parseVertices(vertices, "/mesh/vertices");
+    request.mesh.triangles = parseTriangles(triangles, "/mesh/triangles");
     request.source = MeshSource::Json;
   } else if (const Json* obj = find(body, "obj")) {
     request.source = MeshSource::Obj;
-    request.mesh = readMeshText(*obj, MeshSource::Obj);
+    request.mesh = readMeshText(*obj, MeshSource::Obj, limits);
   } else {
     request.source = MeshSource::Off;
-    request.mesh = readMeshText(body.at("off"), MeshSource::Off);
+    request.mesh = readMeshText(body.at("off"), MeshSource::Off, limits);
   }
 
   request.name = kDefaultShapeName;

@@ -22,6 +22,7 @@
 
 #include "core/arap.h"
 #include "core/mesh.h"
+#include "core/mesh_io.h"
 #include "core/pins.h"
 #include "proto/binary.h"
 #include "proto/errors.h"
@@ -71,7 +72,10 @@ inline constexpr std::size_t kMaxShapeNameBytes = 200;
 ///         types, a name that is not a string or longer than
 ///         kMaxShapeNameBytes); 422 invalid_geometry "/obj" or "/off" on
 ///         unreadable file text
-CreateShapeRequest parseCreateShapeRequest(const Json& body);
+/// @param limits  the largest mesh accepted: OBJ/OFF text is refused while
+///                it is read (413 payload_too_large at /obj or /off), JSON
+///                arrays by their length (at /mesh/vertices, /mesh/triangles)
+CreateShapeRequest parseCreateShapeRequest(const Json& body, const MeshTextLimits& limits = {});
 
 /// Puts an error from validating a request's mesh under the right pointer:
 /// "/mesh/triangles/12" for a JSON mesh; for file text, "/obj" or "/off" with

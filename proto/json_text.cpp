@@ -24,6 +24,13 @@ std::string escapePointerToken(const std::string& token) {
   return escaped;
 }
 
+/// Largest number of elements of one JSON array: the triangles of the
+/// largest mesh accepted (ApiLimits::maxTriangles).
+constexpr std::size_t kMaxArrayElements = 4'000'000;
+/// Largest number of values in one document: the largest mesh's vertex and
+/// triangle rows with their numbers (22 million), and some room.
+constexpr std::size_t kMaxJsonValues = 32'000'000;
+
 /// Builds the document like nlohmann's own DOM parser, but keeps track of
 /// where it is so that a failure can be reported as a JSON pointer.
 class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
@@ -36,6 +43,10 @@ class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
   std::string failureMessage;
   /// Pointer of the value being read when parsing failed.
   std::string failurePointer;
+  /// Set when the builder itself stopped the parse (a duplicate key, a limit).
+  bool stopped = false;
+  int stopStatus = 0;
+  std::string stopCode, stopMessage, stopPointer;
 
   bool null() override { return put(nullptr); }
   bool boolean(bool value) override { return put(value); }
@@ -47,7 +58,14 @@ class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
 
   bool start_object(std::size_t) override { return open(Json::object()); }
   bool key(string_t& key) override {
-    open_.back().key = key;
+    Frame& top = open_.back();
+    if (top.container->contains(key)) {
+      // nlohmann keeps the last of two equal keys; a body saying two things
+      // at once is refused instead.
+      top.key = key;
+      return stop(400, "invalid_field", "the member \"" + key + "\" appears twice");
+    }
+    top.key = key;
     return true;
   }
   bool end_object() override { return close(); }
@@ -88,14 +106,39 @@ class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
   }
 
   bool put(Json value) {
+    if (!count()) return false;
     place(std::move(value));
     return true;
   }
 
   bool open(Json container) {
+    if (!count()) return false;
     Json* placed = place(std::move(container));
     open_.push_back({placed, {}});
     return true;
+  }
+
+  /// Counts a value against the limits (a DOM costs about 100 bytes per
+  /// small array, so a 62 MB body of 11 million vertex rows would take
+  /// 2.6 GB): the parse stops once one array or the whole document is over.
+  bool count() {
+    if (++values_ > kMaxJsonValues)
+      return stop(413, "payload_too_large",
+                  "the document holds more than " + std::to_string(kMaxJsonValues) + " values");
+    if (!open_.empty() && open_.back().container->is_array() &&
+        open_.back().container->size() >= kMaxArrayElements)
+      return stop(413, "payload_too_large",
+                  "an array holds more than " + std::to_string(kMaxArrayElements) + " elements");
+    return true;
+  }
+
+  bool stop(int status, std::string code, std::string message) {
+    stopped = true;
+    stopStatus = status;
+    stopCode = std::move(code);
+    stopMessage = std::move(message);
+    stopPointer = currentPointer();
+    return false;
   }
 
   bool close() {
@@ -122,6 +165,7 @@ class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
   }
 
   std::vector<Frame> open_;
+  std::size_t values_ = 0;
 };
 
 }  // namespace
@@ -129,6 +173,8 @@ class LocatingDomBuilder final : public nlohmann::json_sax<Json> {
 Json parseJson(std::string_view text) {
   LocatingDomBuilder builder;
   Json::sax_parse(text.begin(), text.end(), &builder);
+  if (builder.stopped)
+    throw ApiError(builder.stopStatus, builder.stopCode, builder.stopMessage, builder.stopPointer);
   if (!builder.failed) return std::move(builder.root);
   if (builder.failureId == kNumberOverflow)
     throw invalidGeometry(builder.failurePointer,

@@ -15,7 +15,10 @@ using Json = nlohmann::json;
 ///         gives line and column) when the text is not JSON, or 422 invalid_geometry
 ///         naming the value (e.g. "/targets/3/1") when a number overflows a
 ///         double (1e999): JSON has no infinities, so such a number can only
-///         mean a non-finite coordinate.
+///         mean a non-finite coordinate; 400 invalid_field at a member whose
+///         key appears twice in its object; 413 payload_too_large at the
+///         array with more than 4 million elements, or past 32 million values
+///         in all (the parse stops there, so memory stays bounded).
 Json parseJson(std::string_view text);
 
 /// Serializes a document for the wire (compact); invalid UTF-8 is replaced,

@@ -453,7 +453,10 @@ Response App::schema(const Request& request) const {
 Response App::createShape(const Request& request) {
   if (const auto upload = pictureUpload(request, kCutoutTextKeys))
     return createCutout(*upload->bytes, upload->params);
-  proto::CreateShapeRequest input = proto::parseCreateShapeRequest(jsonBody(request));
+  MeshTextLimits limits;
+  limits.maxVertices = options_.limits.maxVertices;
+  limits.maxTriangles = options_.limits.maxTriangles;
+  proto::CreateShapeRequest input = proto::parseCreateShapeRequest(jsonBody(request), limits);
   if (input.mesh.vertexCount() > options_.limits.maxVertices)
     throw proto::ApiError(413, "payload_too_large",
                           "the mesh has " + std::to_string(input.mesh.vertexCount()) +

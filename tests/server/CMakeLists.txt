@@ -21,6 +21,7 @@ set(SERVER_UNIT_TEST_FILES
   app_test.cpp
   codec_test.cpp
   config_test.cpp
+  hostile_input_test.cpp
   jobs_test.cpp
   logging_test.cpp
   router_test.cpp
