@@ -29,6 +29,7 @@
 #include "proto/errors.h"
 #include "proto/pose_codec.h"
 #include "proto/skinning_codec.h"
+#include "server/config.h"
 #include "server/session_file.h"
 
 namespace deform::server {
@@ -308,11 +309,82 @@ App::~App() {
   jobs_.reset();
 }
 
+namespace {
+
+/// "Host: example.com:8080" → "example.com"; "[::1]:8080" → "[::1]".
+std::string hostName(const std::string& host) {
+  if (!host.empty() && host.front() == '[') {
+    const std::size_t close = host.find(']');
+    return close == std::string::npos ? host : host.substr(0, close + 1);
+  }
+  return host.substr(0, host.find(':'));
+}
+
+/// "https://app.example.com:8443" → "app.example.com:8443".
+std::string authorityOf(const std::string& origin) {
+  const std::size_t scheme = origin.find("://");
+  return lowercase(scheme == std::string::npos ? origin : origin.substr(scheme + 3));
+}
+
+}  // namespace
+
+bool App::hostAllowed(const Request& request) const {
+  const std::string host = request.header("Host");
+  if (host.empty()) return true;  // HTTP/1.0: no name a page could have used
+  const std::string name = lowercase(hostName(host));
+  if (!options_.allowedHosts.empty())
+    return std::any_of(options_.allowedHosts.begin(), options_.allowedHosts.end(),
+                       [&](const std::string& allowed) {
+                         return allowed == "*" || lowercase(allowed) == name;
+                       });
+  return !options_.loopbackOnly || isLoopbackHost(name);
+}
+
+bool App::forwardedFromElsewhere(const Request& request) {
+  // The proxy's own entry is the last: what came before it, the client may
+  // have written itself.
+  std::string client;
+  const std::string forwardedFor = request.header("X-Forwarded-For");
+  if (!forwardedFor.empty()) client = forwardedFor.substr(forwardedFor.rfind(',') + 1);
+  const std::string forwarded = lowercase(request.header("Forwarded"));
+  if (client.empty() && !forwarded.empty()) {
+    const std::size_t at = forwarded.rfind("for=");
+    if (at == std::string::npos) return true;
+    client = forwarded.substr(at + 4, forwarded.find_first_of(";,", at) - at - 4);
+    client.erase(std::remove(client.begin(), client.end(), '"'), client.end());
+    if (client.rfind('[', 0) == 0) client = hostName(client);
+    else client = client.substr(0, client.find(':'));
+  }
+  if (client.empty()) return !forwarded.empty();
+  client.erase(0, client.find_first_not_of(' '));
+  client.erase(client.find_last_not_of(' ') + 1);
+  return !isLoopbackHost(client);
+}
+
 Response App::guard(const Request& request, const Handler& next) const {
   const std::string origin = request.header("Origin");
   const bool allowedOrigin =
       !origin.empty() && std::any_of(options_.corsOrigins.begin(), options_.corsOrigins.end(),
                                      [&](const std::string& o) { return o == "*" || o == origin; });
+  if (request.path != "/healthz" && !hostAllowed(request))
+    return jsonResponse(
+        403, proto::dumpJson(proto::errorBody(
+                 "forbidden", "this server does not answer to the host \"" +
+                                  hostName(request.header("Host")) +
+                                  "\" (--allowed-hosts; by default only loopback names on a "
+                                  "loopback address)")));
+  // A state-changing request from another site's page: a browser sends
+  // "simple" POSTs (no Content-Type, a form) without asking first, so CORS
+  // alone does not stop them. Pages of the server itself, and of the
+  // --cors-origins, may.
+  const bool changes = request.method != "GET" && request.method != "HEAD" &&
+                       request.method != "OPTIONS";
+  if (changes && !origin.empty() && !allowedOrigin &&
+      authorityOf(origin) != lowercase(request.header("Host")))
+    return jsonResponse(
+        403, proto::dumpJson(proto::errorBody(
+                 "forbidden", "a page on \"" + origin +
+                                  "\" may not change this server's shapes (--cors-origins)")));
   const auto withCors = [&](Response response) {
     if (!allowedOrigin) return response;
     response.headers.emplace_back("Access-Control-Allow-Origin", origin);
@@ -485,11 +557,16 @@ Response App::createShape(const Request& request) {
   return response;
 }
 
-Response App::listShapes(const Request&) const {
+Response App::listShapes(const Request& request) const {
   if (!options_.listShapes)
     throw proto::ApiError(403, "forbidden",
                           "this server does not list shapes: their ids are their only key "
                           "(start it with an API key, or --list-shapes on)");
+  if (options_.listShapesLocalOnly && forwardedFromElsewhere(request))
+    throw proto::ApiError(403, "forbidden",
+                          "this server lists shapes to its own machine only, and this request "
+                          "came through a proxy: their ids are their only key (start it with "
+                          "an API key, or --list-shapes on)");
   std::vector<proto::Json> summaries;
   for (const auto& session : store_->list())
     summaries.push_back(proto::shapeSummary(infoOf(*session)));

@@ -87,6 +87,18 @@ struct AppOptions {
   /// Sessions unused for this long are deleted; 0: never. The sample shape
   /// is kept.
   std::chrono::seconds idleExpiry{0};
+  /// Host names (the Host header without its port) answered; "*" any. When
+  /// empty and `loopbackOnly`, only loopback names are (DNS rebinding: a page
+  /// on a name resolving to 127.0.0.1 would otherwise reach the server as
+  /// its own origin). Other names get 403.
+  std::vector<std::string> allowedHosts;
+  /// The server listens on a loopback address only.
+  bool loopbackOnly = false;
+  /// The listing is for this machine's own clients only: a request that a
+  /// proxy forwarded (X-Forwarded-For or Forwarded naming a client that is
+  /// not the loopback) gets 403 (--list-shapes auto on a loopback address
+  /// without a key, behind nginx).
+  bool listShapesLocalOnly = false;
   /// SessionStoreOptions::writeFile: how the store writes its files (empty:
   /// atomically to disk); a seam for tests of a full or failing disk.
   std::function<void(const std::filesystem::path&, const std::string&)> writeFile;
@@ -166,8 +178,13 @@ class App {
   std::string startWeightsJob(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
                               std::uint64_t generation) const;
 
-  /// Authorization and CORS around every route.
+  /// Host, origin, authorization and CORS around every route.
   Response guard(const Request& request, const Handler& next) const;
+  /// Whether the request's Host is one this server answers to.
+  bool hostAllowed(const Request& request) const;
+  /// Whether a proxy forwarded the request for a client that is not on this
+  /// machine (the last X-Forwarded-For entry, or Forwarded's last for=).
+  static bool forwardedFromElsewhere(const Request& request);
 
   SessionStoreOptions storeOptions();
   void ensureSample();

@@ -1,6 +1,7 @@
 #include "server/config.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <iterator>
 #include <map>
@@ -41,7 +42,10 @@ const Setting kSettings[] = {
      "delete sessions unused for this long, files and all (0: never)"},
     {"--list-shapes", "DEFORM_LIST_SHAPES", "WHEN",
      "GET /v1/shapes lists every session: on, off, or auto (with an API key, or on a loopback "
-     "host)"},
+     "host to a client that is not behind a proxy)"},
+    {"--allowed-hosts", "DEFORM_ALLOWED_HOSTS", "NAMES",
+     "comma-separated host names the server answers to (the Host header), * for any; by "
+     "default loopback names only when listening on a loopback address, else any"},
 };
 
 long long parseInteger(const std::string& text, const std::string& name, long long low,
@@ -55,6 +59,21 @@ long long parseInteger(const std::string& text, const std::string& name, long lo
     throw ConfigError(name + ": " + text + " is outside [" + std::to_string(low) + ", " +
                       std::to_string(high) + "]");
   return value;
+}
+
+/// "a, b,c" → {"a", "b", "c"}, blanks around the items dropped.
+std::vector<std::string> commaList(const std::string& value) {
+  std::vector<std::string> items;
+  std::size_t begin = 0;
+  while (begin <= value.size()) {
+    const std::size_t end = std::min(value.find(',', begin), value.size());
+    std::string item = value.substr(begin, end - begin);
+    item.erase(0, item.find_first_not_of(' '));
+    item.erase(item.find_last_not_of(' ') + 1);
+    if (!item.empty()) items.push_back(item);
+    begin = end + 1;
+  }
+  return items;
 }
 
 void apply(ServerConfig& config, const std::string& flag, const std::string& name,
@@ -102,6 +121,8 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
       config.listShapes = ListShapes::Off;
     else
       throw ConfigError(name + ": \"" + value + "\" is not auto, on or off");
+  } else if (flag == "--allowed-hosts") {
+    config.allowedHosts = commaList(value);
   } else if (flag == "--cors-origins") {
     config.corsOrigins.clear();
     std::size_t begin = 0;
@@ -132,6 +153,7 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--memory-budget-mb") return std::to_string(defaults.memoryBudgetMb);
   if (flag == "--idle-expiry") return std::to_string(defaults.idleExpirySeconds);
   if (flag == "--list-shapes") return "auto";
+  if (flag == "--allowed-hosts") return "auto";
   return std::to_string(defaults.maxBodyMb);
 }
 
@@ -181,9 +203,27 @@ bool listsShapes(const ServerConfig& config) {
     case ListShapes::Auto:
       break;
   }
-  const std::string& host = config.host;
-  const bool loopback = host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
-  return !config.apiKey.empty() || loopback;
+  return !config.apiKey.empty() || isLoopbackHost(config.host);
+}
+
+bool isLoopbackHost(const std::string& host) {
+  std::string name = host;
+  if (name.size() >= 2 && name.front() == '[' && name.back() == ']')
+    name = name.substr(1, name.size() - 2);
+  std::transform(name.begin(), name.end(), name.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (name == "localhost" || name == "::1" || name == "0:0:0:0:0:0:0:1") return true;
+  if (name.size() > 10 && name.compare(name.size() - 10, 10, ".localhost") == 0) return true;
+  // 127.0.0.0/8 as a dotted quad.
+  if (name.rfind("127.", 0) != 0) return false;
+  int dots = 0;
+  for (const char c : name) {
+    if (c == '.')
+      ++dots;
+    else if (c < '0' || c > '9')
+      return false;
+  }
+  return dots == 3;
 }
 
 std::string helpText() {

@@ -48,6 +48,12 @@ struct ServerConfig {
   /// Idle-session expiry, seconds; 0: never.
   long long idleExpirySeconds = 0;
   ListShapes listShapes = ListShapes::Auto;
+  /// Host names (the Host header without its port) the server answers to;
+  /// "*" any. Empty: any when it listens on all addresses, and only
+  /// loopback names (localhost, 127.x.y.z, ::1) when it listens on a
+  /// loopback address, so that a page on another name resolving to
+  /// 127.0.0.1 (DNS rebinding) cannot use it.
+  std::vector<std::string> allowedHosts;
 
   static std::filesystem::path defaultWebDir();
 };
@@ -69,7 +75,7 @@ struct ConfigResult {
 /// default. Flags: --host, --port, --data-dir, --threads, --web-dir,
 /// --max-body-mb, --max-image-mpx, --api-key, --cors-origins, --log-format,
 /// --max-queue, --queue-wait, --io-timeout, --memory-budget-mb, --idle-expiry,
-/// --list-shapes, --help.
+/// --list-shapes, --allowed-hosts, --help.
 /// @param args    the arguments after the program name
 /// @param getenv  environment lookup (returns null when unset)
 /// @throws ConfigError on an unknown flag, a missing or malformed value, or a
@@ -80,6 +86,10 @@ ConfigResult parseConfig(const std::vector<std::string>& args,
 /// Whether GET /v1/shapes lists sessions under this configuration
 /// (ListShapes::Auto resolved: an API key, or a loopback host).
 bool listsShapes(const ServerConfig& config);
+
+/// Whether a host name or address is the loopback: localhost (and names
+/// under .localhost), 127.0.0.0/8, ::1 (with or without brackets).
+bool isLoopbackHost(const std::string& host);
 
 /// Usage text listing every flag, its variable and its default.
 std::string helpText();

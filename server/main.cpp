@@ -66,6 +66,10 @@ int main(int argc, char** argv) {
     appOptions.apiKey = config.apiKey;
     appOptions.corsOrigins = config.corsOrigins;
     appOptions.listShapes = listsShapes(config);
+    appOptions.loopbackOnly = isLoopbackHost(config.host);
+    appOptions.allowedHosts = config.allowedHosts;
+    appOptions.listShapesLocalOnly = config.listShapes == ListShapes::Auto &&
+                                     config.apiKey.empty() && appOptions.loopbackOnly;
     appOptions.memoryBudgetBytes = config.memoryBudgetMb << 20;
     appOptions.idleExpiry = std::chrono::seconds(config.idleExpirySeconds);
     App app(appOptions);

@@ -18,6 +18,7 @@ function(deform_add_test_groups target prefix)
 endfunction()
 
 set(SERVER_UNIT_TEST_FILES
+  app_security_test.cpp
   app_test.cpp
   codec_test.cpp
   config_test.cpp
