@@ -776,10 +776,12 @@ proto::Json App::computeWeights(const std::shared_ptr<Session>& session,
 
 std::string App::startWeightsJob(const std::shared_ptr<Session>& session,
                                  std::vector<Handle> handles, std::uint64_t generation) const {
+  const std::int64_t cost =
+      std::int64_t{session->mesh().vertexCount()} * static_cast<std::int64_t>(handles.size());
   return jobs_->submit([this, session, handles = std::move(handles),
                         generation](const JobRegistry::Progress& progress) {
     return computeWeights(session, handles, generation, progress);
-  }, session->id());
+  }, session->id(), cost);
 }
 
 Response App::getJob(const Request& request) const {
@@ -1073,7 +1075,26 @@ Response App::warp(const Request& request) const {
                           "send the picture as the body (Content-Type image/png, or another "
                           "image type) or as the part \"image\" of a multipart/form-data body");
   const proto::WarpRequest input = proto::parseWarpParameters(upload->params);
+  const auto points = static_cast<std::int64_t>(input.rest.rows());
+  if (points > options_.limits.maxWarpPoints)
+    throw proto::ApiError(413, "payload_too_large",
+                          std::to_string(points) + " control points; at most " +
+                              std::to_string(options_.limits.maxWarpPoints) + " are accepted",
+                          "/rest");
   const ImageRgba8 image = decodePicture(*upload->bytes, options_.limits.maxImagePixels);
+  // Each grid node weighs every control point: bound the product before
+  // the warp starts (a 64-megapixel picture at cell 1 with 200 points took
+  // 80 s and 2.6 GB).
+  const std::int64_t cell = std::max(1, input.options.cellSize);
+  const std::int64_t nodes = (image.width / cell + 2) * (image.height / cell + 2);
+  if (nodes * points > options_.limits.maxWarpWork)
+    throw proto::ApiError(
+        413, "payload_too_large",
+        "the warp would weigh " + std::to_string(points) + " control points at " +
+            std::to_string(nodes) + " grid nodes, over the server's limit of " +
+            std::to_string(options_.limits.maxWarpWork) +
+            " (grid nodes × points): use a larger cell_size or fewer points",
+        "/cell_size");
   ImageRgba8 warped;
   try {
     warped = warpImage(image, input.rest, input.targets, input.options);

@@ -28,9 +28,10 @@ struct ApiLimits {
   /// Most pins in one pin set.
   int maxPins = 100'000;
   /// Largest weight table, in vertices × handles (8 bytes each, in memory
-  /// and on disk: 100M is 800 MB). The handle count itself is limited by the
+  /// and on disk: 32M is 256 MB; 390,625 vertices × 256 handles, 100M,
+  /// made no progress in 75 s). The handle count itself is limited by the
   /// request parser (proto::kMaxHandles).
-  std::int64_t maxWeightEntries = 100'000'000;
+  std::int64_t maxWeightEntries = 32'000'000;
   /// Largest mesh accepted, in triangles.
   int maxTriangles = 4'000'000;
   /// Most background jobs queued or running at once; a handle set that
@@ -52,6 +53,12 @@ struct ApiLimits {
   std::int64_t maxPinDepthWork = 200'000'000;
   /// Largest total size of a session's stored poses, in vertices.
   std::int64_t maxPoseVertices = 16'000'000;
+  /// Most control points of an image warp, and its largest work: grid
+  /// nodes ((width / cell + 1) × (height / cell + 1)) × control points.
+  /// 400M is a 16-megapixel picture at cell 8 with 1,600 points, or
+  /// 1,000 points at cell 4: seconds, not minutes.
+  int maxWarpPoints = 1'000;
+  std::int64_t maxWarpWork = 400'000'000;
 };
 
 struct AppOptions {

@@ -22,8 +22,10 @@ struct JobRegistry::Job {
 };
 
 JobRegistry::JobRegistry(JobRegistryOptions options) : options_(options) {
-  const int workers = std::max(1, options_.workers);
-  for (int i = 0; i < workers; ++i) workers_.emplace_back([this] { workerLoop(); });
+  for (int i = 0; i < std::max(1, options_.workers); ++i)
+    workers_.emplace_back([this] { workerLoop(1); });
+  for (int i = 0; i < std::max(1, options_.smallWorkers); ++i)
+    workers_.emplace_back([this] { workerLoop(0); });
 }
 
 JobRegistry::~JobRegistry() {
@@ -35,7 +37,7 @@ JobRegistry::~JobRegistry() {
   for (std::thread& worker : workers_) worker.join();
 }
 
-std::string JobRegistry::submit(Work work, const std::string& prefix) {
+std::string JobRegistry::submit(Work work, const std::string& prefix, std::int64_t cost) {
   auto job = std::make_shared<Job>();
   job->work = std::move(work);
   {
@@ -49,10 +51,10 @@ std::string JobRegistry::submit(Work work, const std::string& prefix) {
       }
     } while (jobs_.count(job->id));
     jobs_.emplace(job->id, job);
-    queue_.push_back(job);
+    queue_[cost > options_.smallJobCost ? 1 : 0].push_back(job);
     ++submitted_;
   }
-  wake_.notify_one();
+  wake_.notify_all();
   return job->id;
 }
 
@@ -69,15 +71,16 @@ std::uint64_t JobRegistry::submitted() const {
   return submitted_;
 }
 
-void JobRegistry::workerLoop() {
+void JobRegistry::workerLoop(int lane) {
+  std::deque<std::shared_ptr<Job>>& queue = queue_[lane];
   while (true) {
     std::shared_ptr<Job> job;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      wake_.wait(lock, [&] { return stopping_ || !queue.empty(); });
       if (stopping_) return;
-      job = std::move(queue_.front());
-      queue_.pop_front();
+      job = std::move(queue.front());
+      queue.pop_front();
     }
     finish(job);
   }
@@ -86,7 +89,7 @@ void JobRegistry::workerLoop() {
 JobRegistry::Load JobRegistry::load() const {
   std::lock_guard lock(mutex_);
   Load load;
-  load.queued = queue_.size();
+  load.queued = queue_[0].size() + queue_[1].size();
   std::size_t unfinished = 0;
   for (const auto& entry : jobs_) unfinished += entry.second->status == proto::JobStatus::Running;
   load.running = unfinished - std::min(unfinished, load.queued);

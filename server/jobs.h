@@ -21,8 +21,16 @@
 namespace deform::server {
 
 struct JobRegistryOptions {
-  /// Worker threads. One by default: the jobs (BBW) already use every core.
+  /// Worker threads of large jobs. One by default: the jobs (BBW) already
+  /// use every core.
   int workers = 1;
+  /// Jobs whose cost (JobRegistry::submit) is at most this are small: they
+  /// have worker threads of their own (`smallWorkers`), so that a small job
+  /// never waits behind a large one (a 3,600 × 2 weight table behind a
+  /// 390,625 × 256 one waited minutes). Measured in vertices × handles:
+  /// 2M is about 100,000 vertices × 20 handles, tens of seconds at most.
+  std::int64_t smallJobCost = 2'000'000;
+  int smallWorkers = 1;
   /// Finished jobs kept for polling; the oldest are forgotten past this.
   std::size_t keepFinished = 1024;
 };
@@ -40,7 +48,8 @@ struct JobSnapshot {
   proto::Json error;
 };
 
-/// A queue of jobs and the threads that run them, first in first out.
+/// Two queues of jobs, small and large by their cost, each with its own
+/// threads, first in first out within each.
 ///
 /// Thread safety: every member function may be called concurrently.
 class JobRegistry {
@@ -60,7 +69,9 @@ class JobRegistry {
   /// Queues `work`; returns its id: 128 random bits as 32 hex digits, after
   /// `prefix` and a "-" when there is one (a weights job carries its shape's
   /// id, so a load balancer that routes by shape finds the job's server).
-  std::string submit(Work work, const std::string& prefix = "");
+  /// @param cost  the work's estimated cost (vertices × handles for weights);
+  ///               it decides the job's queue (JobRegistryOptions::smallJobCost)
+  std::string submit(Work work, const std::string& prefix = "", std::int64_t cost = 0);
 
   /// The job's state, or nothing for an unknown (or forgotten) id.
   std::optional<JobSnapshot> find(const std::string& id) const;
@@ -75,14 +86,15 @@ class JobRegistry {
 
  private:
   struct Job;
-  void workerLoop();
+  void workerLoop(int lane);
   void finish(const std::shared_ptr<Job>& job);
 
   JobRegistryOptions options_;
   mutable std::mutex mutex_;  // guards everything below
   std::condition_variable wake_;
   std::map<std::string, std::shared_ptr<Job>> jobs_;
-  std::deque<std::shared_ptr<Job>> queue_;
+  /// Waiting jobs: [0] small, [1] large.
+  std::deque<std::shared_ptr<Job>> queue_[2];
   std::deque<std::string> finishedOrder_;
   std::random_device random_;
   std::uint64_t submitted_ = 0;

@@ -1,5 +1,6 @@
 // The stateless moving-least-squares image warp over real HTTP.
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cstdint>
 
 #include "core/image.h"
@@ -115,4 +116,43 @@ TEST_CASE("Bad warps are refused naming the field", "[warp]") {
   expect(warpPath(kRest, kRest), "not a picture", "image/png", 422, "/image");
   const Reply json = client.sendRaw("POST", warpPath(kRest, kRest), "{}", "application/json");
   CHECK(json.status == 415);
+}
+
+TEST_CASE("A warp's work is bounded before it starts: points, and grid nodes × points", "[warp]") {
+  TestServer server;
+  ApiClient client(server.port());
+  const std::string png = pngOf(gradient());
+  std::string many = "[";
+  for (int i = 0; i < 1001; ++i) many += (i ? ",[" : "[") + std::to_string(i % 60) + "," +
+                                         std::to_string(i / 60) + "]";
+  many += "]";
+  // As a form: so many points do not fit in a URL.
+  const std::string boundary = "warp-form-boundary";
+  std::string body;
+  for (const auto& [name, value] : {std::pair<std::string, std::string>{"rest", many},
+                                    {"targets", many}})
+    body += "--" + boundary + "\r\nContent-Disposition: form-data; name=\"" + name + "\"\r\n\r\n" +
+            value + "\r\n";
+  body += "--" + boundary + "\r\nContent-Disposition: form-data; name=\"image\"; filename=\"a.png\"" +
+          "\r\nContent-Type: image/png\r\n\r\n" + png + "\r\n--" + boundary + "--\r\n";
+  const Reply points =
+      client.sendRaw("POST", "/v1/warp", body, "multipart/form-data; boundary=" + boundary);
+  CHECK(points.status == 413);
+  CHECK(points.errorField() == "/rest");
+  // 2,048² pixels at cell 1 with 200 points: 840M node × point weights.
+  ImageRgba8 large{2048, 2048, std::vector<std::uint8_t>(2048 * 2048 * 4, 255)};
+  std::string rest = "[";
+  for (int i = 0; i < 200; ++i)
+    rest += (i ? ",[" : "[") + std::to_string(10 * (i % 20) + 5) + "," +
+            std::to_string(10 * (i / 20) + 5) + "]";
+  rest += "]";
+  const auto start = std::chrono::steady_clock::now();
+  const Reply work =
+      client.sendRaw("POST", warpPath(rest, rest, "&cell_size=1"), pngOf(large), "image/png");
+  CHECK(work.status == 413);
+  CHECK(work.errorField() == "/cell_size");
+  CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(10));
+  // The same warp on a coarser grid is done.
+  CHECK(client.sendRaw("POST", warpPath(rest, rest, "&cell_size=8"), pngOf(large), "image/png").status ==
+        200);
 }

@@ -96,3 +96,28 @@ TEST_CASE("Destroying the registry drops queued jobs and waits for the running o
   }
   CHECK(ran == 1);
 }
+
+TEST_CASE("A small job does not wait behind a large one", "[jobs]") {
+  JobRegistryOptions options;
+  options.smallJobCost = 1000;
+  JobRegistry jobs(options);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  const std::string large = jobs.submit(
+      [released](const JobRegistry::Progress&) {
+        released.wait();
+        return Json("large");
+      },
+      "", 1'000'000);
+  const std::string queuedLarge =
+      jobs.submit([](const JobRegistry::Progress&) { return Json("next large"); }, "", 2000);
+  const std::string small =
+      jobs.submit([](const JobRegistry::Progress&) { return Json("small"); }, "", 500);
+  // The small one finishes while the large one still runs.
+  const JobSnapshot done = waitFor(jobs, small);
+  CHECK(done.result == Json("small"));
+  CHECK(jobs.find(large)->status == proto::JobStatus::Running);
+  CHECK(jobs.find(queuedLarge)->status == proto::JobStatus::Running);  // behind the large one
+  release.set_value();
+  CHECK(waitFor(jobs, queuedLarge).result == Json("next large"));
+}
