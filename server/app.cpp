@@ -969,9 +969,26 @@ Response App::interpolate(const Request& request) const {
                                "; ask for fewer frames",
                            "/t");
   };
+  const auto accepts = [&](const char* type) {
+    for (const auto& t : mediaTypes(request.header("Accept")))
+      if (t == type) return true;
+    return false;
+  };
   const std::int64_t frameVertices = static_cast<std::int64_t>(input.t.size()) * mesh.vertexCount();
   if (frameVertices > options_.limits.maxFrameVertices)
     throw tooLarge("frames × vertices", frameVertices, options_.limits.maxFrameVertices);
+  // A JSON vertex costs about 40 bytes of text and a few times that while
+  // the answer is built: 1,000 frames of 19,881 vertices made a 772 MB
+  // answer and took 3.2 GB. Binary frames are 8 or 16 bytes a vertex.
+  const bool asJson = !accepts("image/png") && !accepts("image/gif") && !acceptsOctetStream(request);
+  if (asJson && frameVertices > options_.limits.maxJsonFrameVertices)
+    throw proto::ApiError(413, "payload_too_large",
+                          "frames × vertices as JSON would be " + std::to_string(frameVertices) +
+                              ", over the server's limit of " +
+                              std::to_string(options_.limits.maxJsonFrameVertices) +
+                              "; ask for binary frames (Accept: application/octet-stream) or "
+                              "fewer frames",
+                          "/t");
   std::vector<Eigen::MatrixX2d> frames;
   double precomputeMs = 0;
   Clock::time_point framesStart;
@@ -1005,11 +1022,6 @@ Response App::interpolate(const Request& request) const {
       throw proto::invalidGeometry(
           "/to", "a frame overflows (a coordinate is not finite): the poses are too far apart");
 
-  const auto accepts = [&](const char* type) {
-    for (const auto& t : mediaTypes(request.header("Accept")))
-      if (t == type) return true;
-    return false;
-  };
   if (accepts("image/png") || accepts("image/gif")) {
     const bool gif = accepts("image/gif") && !accepts("image/png");
     // The frames' height is not known before they are framed: bound it by

@@ -47,6 +47,9 @@ struct ApiLimits {
   /// Largest answer of an interpolation, in frames × vertices (JSON or
   /// binary), and in frames × pixels for its pictures.
   std::int64_t maxFrameVertices = 20'000'000;
+  /// The same for a JSON answer (about 40 bytes of text a vertex: 2M is
+  /// 80 MB).
+  std::int64_t maxJsonFrameVertices = 2'000'000;
   std::int64_t maxFramePixels = 64'000'000;
   /// Largest per-pin depth assignment, in triangles × pins (the nearest pin
   /// of each triangle is found by a scan).

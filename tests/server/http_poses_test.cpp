@@ -1,8 +1,10 @@
 // Stored poses and interpolation between poses over real HTTP.
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cmath>
 
 #include "core/image.h"
+#include "core/shapes.h"
 #include "http_test_support.h"
 #include "proto/binary.h"
 
@@ -269,4 +271,25 @@ TEST_CASE("Stored poses survive a restart", "[poses]") {
   const Reply pose = client.get(shapePath(id, "/poses/turned"));
   REQUIRE(pose.status == 200);
   CHECK(maxDifference(matrixOf(pose.json().at("vertices")), turned) == 0);
+}
+
+TEST_CASE("Many frames of a large shape are refused as JSON but served as binary", "[poses]") {
+  TestServer server;
+  ApiClient client(server.port());
+  const std::string id = createShape(client, makeGrid(150, 150, 0, 0, 149, 149));  // 22,500 vertices
+  // 100 frames: 2.25M vertices, over the JSON limit of 2M.
+  std::string t = "[";
+  for (int k = 0; k < 100; ++k) t += (k ? "," : "") + std::to_string(k / 99.0);
+  t += "]";
+  const std::string body = R"({"from": "rest", "to": "rest", "method": "linear", "t": )" + t + "}";
+  const auto start = std::chrono::steady_clock::now();
+  const Reply json = client.sendRaw("POST", shapePath(id, "/interpolate"), body, "application/json");
+  CHECK(json.status == 413);
+  CHECK(json.errorField() == "/t");
+  CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(5));
+  const Reply binary = ApiClient(server.port())
+                           .sendRaw("POST", shapePath(id, "/interpolate?dtype=float32"), body,
+                                    "application/json", {{"Accept", "application/octet-stream"}});
+  REQUIRE(binary.status == 200);
+  CHECK(binary.body.size() == std::size_t{100} * 22500 * 2 * 4);
 }
