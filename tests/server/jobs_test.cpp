@@ -115,9 +115,9 @@ TEST_CASE("A small job does not wait behind a large one", "[jobs]") {
       jobs.submit([](const JobRegistry::Progress&) { return Json("small"); }, "", 500);
   // The small one finishes while the large one still runs.
   const JobSnapshot done = waitFor(jobs, small);
-  CHECK(done.result == Json("small"));
+  CHECK(done.result.get<std::string>() == "small");
   CHECK(jobs.find(large)->status == proto::JobStatus::Running);
   CHECK(jobs.find(queuedLarge)->status == proto::JobStatus::Running);  // behind the large one
   release.set_value();
-  CHECK(waitFor(jobs, queuedLarge).result == Json("next large"));
+  CHECK(waitFor(jobs, queuedLarge).result.get<std::string>() == "next large");
 }
