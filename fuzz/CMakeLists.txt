@@ -1,6 +1,7 @@
 # libFuzzer targets for the parsers that read what clients send: the JSON
 # payloads and query parameters of proto/, the OBJ and OFF readers with mesh
-# validation, and the image decoder. Built with clang only, normally in the
+# validation, the image decoder, and the HTTP request parser with the
+# multipart splitter. Built with clang only, normally in the
 # sanitizer tree (-DDEFORM_SANITIZE=address,undefined); the parser sources
 # they exercise also carry the coverage instrumentation that guides the
 # fuzzer. scripts/deform.sh fuzz builds and runs them over fuzz/corpus/.
@@ -37,5 +38,12 @@ endfunction()
 deform_add_fuzzer(fuzz_json deform_proto deform_core)
 deform_add_fuzzer(fuzz_mesh_text deform_core)
 deform_add_fuzzer(fuzz_image deform_image)
+# The parser's two sources compiled in, with the fuzzer's coverage: the
+# server library would bring the whole service along.
+deform_add_fuzzer(fuzz_http)
+target_sources(fuzz_http PRIVATE "${PROJECT_SOURCE_DIR}/server/http_parser.cpp"
+                                 "${PROJECT_SOURCE_DIR}/server/multipart.cpp")
+target_include_directories(fuzz_http PRIVATE "${PROJECT_SOURCE_DIR}")
+target_compile_features(fuzz_http PRIVATE cxx_std_17)
 
-add_custom_target(fuzzers DEPENDS fuzz_json fuzz_mesh_text fuzz_image)
+add_custom_target(fuzzers DEPENDS fuzz_json fuzz_mesh_text fuzz_image fuzz_http)

@@ -130,9 +130,9 @@ run_fuzzers() {
   work=$(mktemp -d)
   mkdir -p "$artifacts"
   sanitizer_env
-  log "fuzzing for ${seconds} s: fuzz_json, fuzz_mesh_text, fuzz_image"
+  log "fuzzing for ${seconds} s: fuzz_json, fuzz_mesh_text, fuzz_image, fuzz_http"
   local pids=() names=()
-  for name in fuzz_json fuzz_mesh_text fuzz_image; do
+  for name in fuzz_json fuzz_mesh_text fuzz_image fuzz_http; do
     local dict=()
     [ -f "$ROOT/fuzz/$name.dict" ] && dict=(-dict="$ROOT/fuzz/$name.dict")
     mkdir -p "$work/$name"

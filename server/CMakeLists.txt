@@ -4,9 +4,11 @@ add_library(deform_server_lib STATIC
   app.cpp
   config.cpp
   http.cpp
+  http_parser.cpp
   jobs.cpp
   logging.cpp
   metrics.cpp
+  multipart.cpp
   pin_methods.cpp
   session_file.cpp
   session_store.cpp
@@ -17,7 +19,7 @@ target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_server_lib PUBLIC cxx_std_17)
 target_link_libraries(deform_server_lib
   PUBLIC deform_core deform_proto Threads::Threads
-  PRIVATE deform_image deform_cutout PkgConfig::HTTPLIB spdlog::spdlog deform_warnings)
+  PRIVATE deform_image deform_cutout spdlog::spdlog deform_warnings)
 target_compile_definitions(deform_server_lib PRIVATE
   DEFORM_VERSION="${PROJECT_VERSION}"
   DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")

@@ -30,11 +30,12 @@ const Setting kSettings[] = {
      "origins allowed to call from browsers, comma-separated, or *"},
     {"--log-format", "DEFORM_LOG_FORMAT", "FORMAT", "text, or json for one JSON object per line"},
     {"--max-queue", "DEFORM_MAX_QUEUE", "N",
-     "connections that may wait for a worker; more are answered 503"},
+     "complete requests that may wait for a worker; more are answered 503"},
     {"--queue-wait", "DEFORM_QUEUE_WAIT", "SECONDS",
-     "a connection that waited longer for a worker is answered 503"},
+     "a request that waited longer for a worker is answered 503"},
     {"--io-timeout", "DEFORM_IO_TIMEOUT", "SECONDS",
-     "disconnect a client that sends or reads nothing for this long"},
+     "disconnect a client that reads nothing of its answer for this long (a request's head "
+     "must arrive within 10 s, its body within 20 s plus 1 s per 16 KiB)"},
     {"--memory-budget-mb", "DEFORM_MEMORY_BUDGET_MB", "MIB",
      "resident memory above which the least recently used sessions' factorizations are "
      "dropped (0: none)"},

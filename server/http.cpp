@@ -1,23 +1,33 @@
 #include "server/http.h"
 
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <spdlog/spdlog.h>
+#include <sys/epoll.h>
+#include <sys/eventfd.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/uio.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cctype>
+#include <cerrno>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
+#include <unordered_map>
 
 #include "proto/errors.h"
 #include "proto/json_text.h"
-
-// Last: cpp-httplib pulls in <resolv.h>, whose `_res` macro breaks Eigen
-// headers included after it.
-#include <httplib.h>
+#include "server/http_parser.h"
+#include "server/multipart.h"
 
 namespace deform::server {
 
@@ -174,142 +184,77 @@ std::string Router::matchedPattern(const Request& request) const {
 
 namespace {
 
-// Start of the request being processed on this worker thread: httplib runs a
-// request from routing to logging on one thread, and offers no other place to
-// keep per-request state.
-thread_local std::optional<std::chrono::steady_clock::time_point> requestStart;
+using Clock = std::chrono::steady_clock;
 
-// Why the connection this thread is serving is to be turned away (null: it
-// is not): set by BoundedQueue around the connection's work.
-thread_local const char* rejection = nullptr;
+/// After a response that closes the connection, unread request bytes are
+/// read and dropped for this long before the socket is closed: closing with
+/// unread data sends a reset, which can destroy the response in flight
+/// before the client reads it (a 413 to an upload still being sent).
+constexpr std::chrono::seconds kLingerTime{2};
+/// How often the reactor checks deadlines.
+constexpr std::chrono::milliseconds kSweepInterval{100};
+/// Bytes read per recv call, and at most per connection per wake-up, so
+/// that one fast upload cannot starve the other connections.
+constexpr std::size_t kReadChunk = 64 * 1024;
+constexpr std::size_t kReadsPerWakeUp = 16;
 
-/// httplib's thread pool with a bound: connections past `maxQueued` waiting
-/// ones, or that waited longer than `maxWait`, are served by a separate
-/// thread in rejecting mode (answered 503 at once). httplib 0.11's queue
-/// interface cannot refuse a connection, so it is answered instead.
-class BoundedQueue final : public httplib::TaskQueue {
- public:
-  BoundedQueue(int workers, std::size_t maxQueued, std::chrono::milliseconds maxWait,
-               HttpQueueStats& stats)
-      : maxQueued_(maxQueued), maxWait_(maxWait), stats_(stats) {
-    for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
-    threads_.emplace_back([this] { reject(); });
+const char* reasonPhrase(int status) {
+  switch (status) {
+    case 100:
+      return "Continue";
+    case 200:
+      return "OK";
+    case 201:
+      return "Created";
+    case 202:
+      return "Accepted";
+    case 204:
+      return "No Content";
+    case 301:
+      return "Moved Permanently";
+    case 302:
+      return "Found";
+    case 304:
+      return "Not Modified";
+    case 400:
+      return "Bad Request";
+    case 401:
+      return "Unauthorized";
+    case 403:
+      return "Forbidden";
+    case 404:
+      return "Not Found";
+    case 405:
+      return "Method Not Allowed";
+    case 408:
+      return "Request Timeout";
+    case 409:
+      return "Conflict";
+    case 413:
+      return "Content Too Large";
+    case 414:
+      return "URI Too Long";
+    case 415:
+      return "Unsupported Media Type";
+    case 417:
+      return "Expectation Failed";
+    case 422:
+      return "Unprocessable Content";
+    case 429:
+      return "Too Many Requests";
+    case 431:
+      return "Request Header Fields Too Large";
+    case 500:
+      return "Internal Server Error";
+    case 501:
+      return "Not Implemented";
+    case 503:
+      return "Service Unavailable";
+    case 505:
+      return "HTTP Version Not Supported";
+    default:
+      return status < 300 ? "OK" : status < 500 ? "Client Error" : "Server Error";
   }
-
-  void enqueue(std::function<void()> fn) override {
-    std::lock_guard lock(mutex_);
-    if (!draining_ && waiting_.size() < maxQueued_) {
-      waiting_.push_back({std::move(fn), std::chrono::steady_clock::now()});
-      stats_.queued = waiting_.size();
-      wake_.notify_one();
-    } else {
-      overflow_.push_back({std::move(fn), draining_ ? kShuttingDown : kQueueFull});
-      wakeRejecter_.notify_one();
-    }
-  }
-
-  /// Turns away the connections waiting for a worker, and those accepted
-  /// from now on, then waits (at most `timeout`) until they are answered.
-  /// The ones being served finish.
-  void drain(std::chrono::milliseconds timeout) {
-    std::unique_lock lock(mutex_);
-    draining_ = true;
-    for (Waiting& waiting : waiting_) overflow_.push_back({std::move(waiting.fn), kShuttingDown});
-    waiting_.clear();
-    stats_.queued = 0;
-    wakeRejecter_.notify_one();
-    drained_.wait_for(lock, timeout, [this] { return overflow_.empty() && !rejecting_; });
-  }
-
-  static constexpr const char* kQueueFull = "the server's work queue is full";
-  static constexpr const char* kShuttingDown = "the server is shutting down";
-
-  /// Serves what is queued, then joins.
-  void shutdown() override {
-    {
-      std::lock_guard lock(mutex_);
-      stopping_ = true;
-    }
-    wake_.notify_all();
-    wakeRejecter_.notify_all();
-    for (std::thread& thread : threads_) thread.join();
-  }
-
- private:
-  struct Waiting {
-    std::function<void()> fn;
-    std::chrono::steady_clock::time_point since;
-  };
-  struct Rejected {
-    std::function<void()> fn;
-    const char* reason = nullptr;
-  };
-
-  void work() {
-    while (true) {
-      Waiting next;
-      {
-        std::unique_lock lock(mutex_);
-        wake_.wait(lock, [this] { return stopping_ || !waiting_.empty(); });
-        if (waiting_.empty()) return;
-        next = std::move(waiting_.front());
-        waiting_.pop_front();
-        stats_.queued = waiting_.size();
-      }
-      if (std::chrono::steady_clock::now() - next.since > maxWait_)
-        rejection = "the request waited too long for a worker";
-      next.fn();
-      rejection = nullptr;
-    }
-  }
-
-  void reject() {
-    while (true) {
-      Rejected next;
-      {
-        std::unique_lock lock(mutex_);
-        rejecting_ = false;
-        drained_.notify_all();
-        wakeRejecter_.wait(lock, [this] { return stopping_ || !overflow_.empty(); });
-        if (overflow_.empty()) return;
-        next = std::move(overflow_.front());
-        overflow_.pop_front();
-        rejecting_ = true;
-      }
-      rejection = next.reason;
-      next.fn();
-    }
-  }
-
-  const std::size_t maxQueued_;
-  const std::chrono::milliseconds maxWait_;
-  HttpQueueStats& stats_;
-  std::mutex mutex_;
-  std::condition_variable wake_, wakeRejecter_, drained_;
-  std::deque<Waiting> waiting_;
-  std::deque<Rejected> overflow_;
-  bool stopping_ = false, draining_ = false, rejecting_ = false;
-  std::vector<std::thread> threads_;
-};
-
-Request fromHttplib(httplib::Request& in) {
-  Request request;
-  request.method = in.method;
-  request.path = in.path;
-  request.query.insert(in.params.begin(), in.params.end());
-  for (const auto& [name, value] : in.headers) request.headers.emplace(name, value);
-  // The body can be hundreds of MiB; httplib does not read it after the handler.
-  request.body = std::move(in.body);
-  for (auto& [name, file] : in.files)
-    request.parts.push_back({name, file.filename, file.content_type, std::move(file.content)});
-  return request;
-}
-
-void toHttplib(Response&& out, httplib::Response& res) {
-  res.status = out.status;
-  for (auto& [name, value] : out.headers) res.set_header(name, value);
-  if (!out.contentType.empty()) res.set_header("Content-Type", out.contentType);
-  res.body = std::move(out.body);
 }
 
 const char* errorCodeFor(int status) {
@@ -327,162 +272,778 @@ const char* errorCodeFor(int status) {
   }
 }
 
+bool sameName(const std::string& a, const char* b) {
+  const std::size_t n = std::strlen(b);
+  return a.size() == n && std::equal(a.begin(), a.end(), b, [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+bool hasLineBreak(const std::string& text) {
+  return text.find_first_of("\r\n") != std::string::npos;
+}
+
+/// Statuses whose responses have no body (RFC 9110 §6.4.1).
+bool bodiless(const Response& response) {
+  return response.status < 200 || response.status == 204 || response.status == 304;
+}
+
+/// A response's status line and fields. The body is sent unless the
+/// request was HEAD or the status has none (1xx, 204, 304).
+std::string serializeHead(const Response& response, bool close, bool http10) {
+  std::string head =
+      "HTTP/1.1 " + std::to_string(response.status) + " " + reasonPhrase(response.status) + "\r\n";
+  if (!response.contentType.empty() && !hasLineBreak(response.contentType))
+    head += "Content-Type: " + response.contentType + "\r\n";
+  for (const auto& [name, value] : response.headers) {
+    // Framing is the server's; a field with a line break would split the head.
+    if (sameName(name, "Content-Length") || sameName(name, "Transfer-Encoding") ||
+        sameName(name, "Connection") ||
+        (sameName(name, "Content-Type") && !response.contentType.empty()) || hasLineBreak(name) ||
+        hasLineBreak(value) || name.empty())
+      continue;
+    head += name + ": " + value + "\r\n";
+  }
+  if (!bodiless(response))
+    head += "Content-Length: " + std::to_string(response.body.size()) + "\r\n";
+  if (close) {
+    head += "Connection: close\r\n";
+  } else if (http10) {
+    head += "Connection: keep-alive\r\n";
+  }
+  head += "\r\n";
+  return head;
+}
+
+Response errorAnswer(int status, const std::string& code, const std::string& message) {
+  return jsonResponse(status, proto::dumpJson(proto::errorBody(code, message)));
+}
+
+bool isProbe(const std::string& method, const std::string& path) {
+  return (method == "GET" || method == "HEAD") && (path == "/healthz" || path == "/metrics");
+}
+
+/// Raises the soft limit of open files to the hard one, so that thousands
+/// of connections fit (the soft limit is often 1024).
+void raiseOpenFileLimit() {
+  rlimit limit{};
+  if (::getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur >= limit.rlim_max) return;
+  limit.rlim_cur = limit.rlim_max;
+  if (::setrlimit(RLIMIT_NOFILE, &limit) != 0)
+    spdlog::warn("cannot raise the open file limit: {}", std::strerror(errno));
+}
+
+void logRequest(const std::string& method, const std::string& path, int status,
+                Clock::time_point since) {
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - since).count();
+  spdlog::info("{} {} {} {:.1f} ms", method.empty() ? "-" : method, path.empty() ? "-" : path,
+               status, ms);
+}
+
 }  // namespace
 
 struct HttpServer::Impl {
-  httplib::Server server;
-  std::thread thread;
-  std::atomic<bool> listenReturned{false};
-  /// The listening socket, seen when httplib sets its options.
-  int listenSocket = -1;
-  /// The task queue httplib made (it owns it), while it listens.
-  std::atomic<BoundedQueue*> queue{nullptr};
+  Impl(const Router& router, const HttpServerOptions& options, HttpQueueStats& stats)
+      : router(router), options(options), stats(stats) {
+    limits.maxHeadBytes = options.maxHeaderBytes;
+    limits.maxHeaderFields = options.maxHeaderFields;
+    limits.maxBodyBytes = options.maxBodyBytes;
+  }
+
+  /// A complete request for a worker.
+  struct Job {
+    int fd = -1;
+    std::uint64_t connection = 0;
+    Request request;
+    /// Kept for the log line: the request itself is moved into the router.
+    std::string method, path;
+    bool keepAlive = true, http10 = false, headOnly = false, multipart = false;
+    /// The end of the request's head, and when it was queued.
+    Clock::time_point start, queuedAt;
+  };
+
+  /// A serialized response from a worker, for the reactor to write.
+  struct Done {
+    int fd = -1;
+    std::uint64_t connection = 0;
+    std::string head, body;
+    bool close = false;
+  };
+
+  struct Connection {
+    enum class Phase {
+      /// Reading a request (or waiting for one).
+      Reading,
+      /// A complete request is queued or being served; nothing is read.
+      Busy,
+      /// Writing a response.
+      Writing,
+      /// The response is written and the write side shut down; unread
+      /// bytes are drained until the client closes or kLingerTime passes.
+      Lingering,
+      /// Closed; removed at the end of the reactor's iteration.
+      Closed,
+    };
+
+    Connection(int fd, std::uint64_t id, const http::ParserLimits& limits, Clock::time_point now)
+        : fd(fd), id(id), parser(limits), idleSince(now), headStart(now) {}
+
+    int fd;
+    std::uint64_t id;
+    Phase phase = Phase::Reading;
+    http::RequestParser parser;
+    /// Bytes read but not parsed yet: a pipelined request behind the one
+    /// being served.
+    std::string in;
+    std::deque<std::string> out;
+    std::size_t outOffset = 0;
+    std::uint32_t events = 0;
+    bool peerClosed = false, closeAfterWrite = false, headHandled = false;
+    bool firstRequest = true;
+    Clock::time_point idleSince, headStart, bodyStart, lastWrite, lingerSince;
+    /// The current request, for the log line.
+    std::string method, path;
+  };
+
+  // ------------------------------------------------------------ workers
+
+  /// A worker's loop over `jobs` (the queue, or the probes).
+  void work(std::deque<Job>& jobs, std::condition_variable& signal, bool isQueue) {
+    while (true) {
+      Job job;
+      {
+        std::unique_lock lock(mutex);
+        signal.wait(lock, [&] { return stopping || !jobs.empty(); });
+        if (jobs.empty()) return;
+        job = std::move(jobs.front());
+        jobs.pop_front();
+        if (isQueue) stats.queued = jobs.size();
+      }
+      complete(serve(std::move(job), isQueue));
+    }
+  }
+
+  Done serve(Job job, bool fromQueue) {
+    Response response;
+    bool close = !job.keepAlive;
+    if (fromQueue && Clock::now() - job.queuedAt > options.maxQueueWait) {
+      ++stats.rejected;
+      response = overloaded("the request waited too long for a worker");
+      close = true;
+    } else {
+      try {
+        if (job.multipart) {
+          job.request.parts = parseMultipart(job.request.header("Content-Type"), job.request.body);
+          job.request.body.clear();
+        }
+        response = router.handle(std::move(job.request));
+      } catch (const MultipartError& e) {
+        response = errorResponse(std::make_exception_ptr(proto::ApiError(
+            400, "invalid_field", std::string("malformed multipart/form-data body: ") + e.what())));
+      } catch (...) {
+        response = errorResponse(std::current_exception());
+      }
+    }
+    logRequest(job.method, job.path, response.status, job.start);
+    Done done;
+    done.fd = job.fd;
+    done.connection = job.connection;
+    done.close = close;
+    done.head = serializeHead(response, close, job.http10);
+    if (!job.headOnly && !bodiless(response)) done.body = std::move(response.body);
+    return done;
+  }
+
+  void complete(Done done) {
+    {
+      std::lock_guard lock(doneMutex);
+      finished.push_back(std::move(done));
+    }
+    wakeReactor();
+  }
+
+  void wakeReactor() {
+    const std::uint64_t one = 1;
+    while (::write(wakeFd, &one, sizeof one) < 0 && errno == EINTR) {
+    }
+  }
+
+  Response overloaded(const std::string& reason) const {
+    Response response =
+        errorAnswer(503, "overloaded",
+                    reason + " (" + std::to_string(options.threads) + " workers, at most " +
+                        std::to_string(options.maxQueued) + " waiting); retry after 1 s");
+    response.headers.emplace_back("Retry-After", "1");
+    return response;
+  }
+
+  static Response shuttingDown() {
+    Response response = errorAnswer(503, "shutting_down",
+                                    "the server is shutting down; retry after 1 s (another "
+                                    "replica, or after its restart)");
+    response.headers.emplace_back("Retry-After", "1");
+    return response;
+  }
+
+  // ------------------------------------------------------------ reactor
+
+  void run() {
+    std::array<epoll_event, 256> events;
+    Clock::time_point nextSweep = Clock::now() + kSweepInterval;
+    while (true) {
+      const int n = ::epoll_wait(epollFd, events.data(), static_cast<int>(events.size()),
+                                 static_cast<int>(kSweepInterval.count()));
+      if (n < 0 && errno != EINTR) {
+        spdlog::error("epoll_wait: {}", std::strerror(errno));
+        break;
+      }
+      for (int i = 0; i < n; ++i) {
+        const int fd = events[i].data.fd;
+        if (fd == listenFd) {
+          acceptAll();
+        } else if (fd == wakeFd) {
+          std::uint64_t count;
+          (void)!::read(wakeFd, &count, sizeof count);
+        } else {
+          const auto it = connections.find(fd);
+          if (it != connections.end()) onEvent(*it->second, events[i].events);
+        }
+      }
+      takeFinished();
+      if (stopRequested && !draining) beginDrain();
+      const Clock::time_point now = Clock::now();
+      if (now >= nextSweep) {
+        sweep(now);
+        nextSweep = now + kSweepInterval;
+      }
+      reap();
+      if (draining && connections.empty()) break;
+    }
+  }
+
+  void acceptAll() {
+    for (int k = 0; k < 256; ++k) {
+      const int fd = ::accept4(listenFd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (fd < 0) {
+        if (errno == EMFILE || errno == ENFILE || errno == ENOBUFS || errno == ENOMEM) {
+          // Out of descriptors: stop accepting for a sweep instead of
+          // spinning on a listener that stays readable.
+          if (!acceptPaused) {
+            spdlog::warn("accept: {}; pausing for {} ms", std::strerror(errno),
+                         kSweepInterval.count());
+            setEvents(listenFd, 0);
+            acceptPaused = true;
+          }
+        }
+        return;
+      }
+      const int yes = 1;
+      // Small replies on kept-alive connections would otherwise wait for the
+      // client's delayed ACK (Nagle): about 40 ms per call.
+      ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+      if (connections.size() >= options.maxConnections) {
+        const Response refused = overloaded(
+            "the server has " + std::to_string(options.maxConnections) + " connections open");
+        const std::string text = serializeHead(refused, true, false) + refused.body;
+        (void)!::send(fd, text.data(), text.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+        ++stats.rejected;
+        ::close(fd);
+        continue;
+      }
+      auto connection = std::make_unique<Connection>(fd, ++nextId, limits, Clock::now());
+      epoll_event event{};
+      event.events = EPOLLIN;
+      event.data.fd = fd;
+      if (::epoll_ctl(epollFd, EPOLL_CTL_ADD, fd, &event) != 0) {
+        ::close(fd);
+        continue;
+      }
+      connection->events = EPOLLIN;
+      connections.emplace(fd, std::move(connection));
+    }
+  }
+
+  void onEvent(Connection& c, std::uint32_t events) {
+    if (events & (EPOLLERR | EPOLLHUP)) {
+      markClosed(c);
+      return;
+    }
+    if (events & EPOLLOUT) flush(c);
+    if ((events & EPOLLIN) && c.phase != Connection::Phase::Closed) onReadable(c);
+  }
+
+  void onReadable(Connection& c) {
+    for (std::size_t k = 0; k < kReadsPerWakeUp; ++k) {
+      if (c.phase != Connection::Phase::Reading && c.phase != Connection::Phase::Lingering) break;
+      const ssize_t r = ::recv(c.fd, readBuffer.data(), readBuffer.size(), 0);
+      if (r > 0) {
+        if (c.phase == Connection::Phase::Lingering) continue;  // dropped
+        consume(c, std::string_view(readBuffer.data(), static_cast<std::size_t>(r)));
+        continue;
+      }
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) break;
+      // The client closed its side (or the connection broke). A request
+      // read whole was dispatched before this; a partial one cannot end.
+      c.peerClosed = true;
+      markClosed(c);
+      return;
+    }
+    updateEvents(c);
+  }
+
+  void consume(Connection& c, std::string_view data) {
+    if (c.in.empty()) {
+      const std::size_t used = process(c, data);
+      // The start of the next request, read with this one's end.
+      if (used < data.size() && c.phase == Connection::Phase::Busy)
+        c.in.append(data.data() + used, data.size() - used);
+    } else {
+      c.in.append(data);
+      c.in.erase(0, process(c, c.in));
+    }
+  }
+
+  /// Parses what `data` holds of the current request and acts on it;
+  /// returns the bytes consumed (the rest belongs to a later request).
+  std::size_t process(Connection& c, std::string_view data) {
+    std::size_t used = 0;
+    while (c.phase == Connection::Phase::Reading) {
+      const bool wasStarted = c.parser.started();
+      used += c.parser.feed(data.substr(used));
+      const Clock::time_point now = Clock::now();
+      // The head deadline counts from the accept for a connection's first
+      // request, from its first byte for later ones.
+      if (!wasStarted && c.parser.started() && !c.firstRequest) c.headStart = now;
+      const http::RequestParser::State state = c.parser.state();
+      if (state == http::RequestParser::State::Failed) {
+        const http::ParseError& error = c.parser.error();
+        refuse(c, error.status, error.message);
+        break;
+      }
+      if (state != http::RequestParser::State::Head && !c.headHandled) {
+        c.headHandled = true;
+        c.bodyStart = now;
+        if (!admit(c)) break;
+      }
+      if (state == http::RequestParser::State::Complete) {
+        dispatch(c);
+        break;
+      }
+      if (used == data.size()) break;
+    }
+    return used;
+  }
+
+  /// At the end of a head: turns the request away if the queue is full
+  /// (before reading its body), or tells a client that waits for it to send
+  /// the body. Returns whether the request goes on.
+  bool admit(Connection& c) {
+    const http::RequestHead& head = c.parser.head();
+    c.method = head.method;
+    c.path = http::targetPath(head.target).value_or(head.target);
+    if (!isProbe(c.method, c.path)) {
+      bool full;
+      {
+        std::lock_guard lock(mutex);
+        full = queue.size() >= options.maxQueued;
+      }
+      if (full) {
+        ++stats.rejected;
+        answer(c, overloaded("the server's work queue is full"), true);
+        return false;
+      }
+    }
+    if (head.expectContinue && c.parser.state() == http::RequestParser::State::Body) {
+      c.out.push_back("HTTP/1.1 100 Continue\r\n\r\n");
+      flush(c);
+    }
+    return c.phase == Connection::Phase::Reading;
+  }
+
+  void dispatch(Connection& c) {
+    const http::RequestHead& head = c.parser.head();
+    Job job;
+    job.fd = c.fd;
+    job.connection = c.id;
+    job.method = c.method;
+    job.path = c.path;
+    job.keepAlive = head.keepAlive && !c.peerClosed;
+    job.http10 = head.minorVersion == 0;
+    job.headOnly = head.method == "HEAD";
+    job.start = c.bodyStart;
+    job.queuedAt = Clock::now();
+    Request& request = job.request;
+    request.method = head.method;
+    request.path = c.path;
+    for (auto& [key, value] : http::parseQuery(http::targetQuery(head.target)))
+      request.query.emplace(std::move(key), std::move(value));
+    for (const auto& [name, value] : head.fields) {
+      // Repeated list fields combine into one (RFC 9110 §5.3); the
+      // singletons were refused by the parser when repeated.
+      const auto [it, inserted] = request.headers.emplace(name, value);
+      if (!inserted) it->second += (sameName(name, "Cookie") ? "; " : ", ") + value;
+    }
+    request.body = c.parser.takeBody();
+    job.multipart = isMultipartFormData(request.header("Content-Type"));
+
+    const bool probe = isProbe(c.method, c.path);
+    bool accepted = false;
+    {
+      std::lock_guard lock(mutex);
+      std::deque<Job>& target = probe ? probes : queue;
+      if (target.size() < options.maxQueued) {
+        target.push_back(std::move(job));
+        if (!probe) stats.queued = queue.size();
+        accepted = true;
+      }
+    }
+    if (!accepted) {
+      ++stats.rejected;
+      answer(c, overloaded("the server's work queue is full"), true);
+      return;
+    }
+    (probe ? probeWake : wake).notify_one();
+    c.phase = Connection::Phase::Busy;
+    updateEvents(c);
+  }
+
+  /// Answers a request the parser refused, and closes.
+  void refuse(Connection& c, int status, const std::string& message) {
+    if (c.method.empty() && c.parser.state() != http::RequestParser::State::Head) {
+      c.method = c.parser.head().method;
+      c.path = http::targetPath(c.parser.head().target).value_or("");
+    }
+    answer(c, errorAnswer(status, errorCodeFor(status), message), true);
+  }
+
+  /// A response made by the reactor itself (an error or a 503).
+  void answer(Connection& c, const Response& response, bool close) {
+    logRequest(c.method, c.path, response.status, c.headStart);
+    c.out.push_back(serializeHead(response, close, false));
+    if (c.method != "HEAD") c.out.push_back(response.body);
+    c.closeAfterWrite = close;
+    c.phase = Connection::Phase::Writing;
+    c.lastWrite = Clock::now();
+    flush(c);
+  }
+
+  void takeFinished() {
+    std::vector<Done> batch;
+    {
+      std::lock_guard lock(doneMutex);
+      batch.swap(finished);
+    }
+    for (Done& done : batch) {
+      const auto it = connections.find(done.fd);
+      if (it == connections.end() || it->second->id != done.connection) continue;
+      Connection& c = *it->second;
+      if (c.phase != Connection::Phase::Busy) continue;
+      c.closeAfterWrite = done.close;
+      c.out.push_back(std::move(done.head));
+      if (!done.body.empty()) c.out.push_back(std::move(done.body));
+      c.phase = Connection::Phase::Writing;
+      c.lastWrite = Clock::now();
+      flush(c);
+    }
+  }
+
+  void flush(Connection& c) {
+    while (!c.out.empty()) {
+      std::array<iovec, 8> iov;
+      std::size_t count = 0;
+      for (auto it = c.out.begin(); it != c.out.end() && count < iov.size(); ++it, ++count) {
+        const std::size_t skip = count == 0 ? c.outOffset : 0;
+        iov[count].iov_base = const_cast<char*>(it->data()) + skip;
+        iov[count].iov_len = it->size() - skip;
+      }
+      msghdr message{};
+      message.msg_iov = iov.data();
+      message.msg_iovlen = count;
+      const ssize_t r = ::sendmsg(c.fd, &message, MSG_NOSIGNAL);
+      if (r < 0) {
+        if (errno == EINTR) continue;
+        if (errno == EAGAIN || errno == EWOULDBLOCK) break;
+        markClosed(c);
+        return;
+      }
+      c.lastWrite = Clock::now();
+      auto written = static_cast<std::size_t>(r);
+      while (written > 0) {
+        const std::size_t left = c.out.front().size() - c.outOffset;
+        if (written < left) {
+          c.outOffset += written;
+          written = 0;
+        } else {
+          written -= left;
+          c.out.pop_front();
+          c.outOffset = 0;
+        }
+      }
+      // Empty chunks (an empty body) are dropped too.
+      while (!c.out.empty() && c.out.front().size() == c.outOffset) {
+        c.out.pop_front();
+        c.outOffset = 0;
+      }
+    }
+    if (c.out.empty() && c.phase == Connection::Phase::Writing) onWritten(c);
+    updateEvents(c);
+  }
+
+  /// The response is out: close, or read the next request (perhaps
+  /// already buffered behind this one).
+  void onWritten(Connection& c) {
+    if (c.closeAfterWrite || draining || c.peerClosed) {
+      linger(c);
+      return;
+    }
+    c.parser.reset();
+    c.headHandled = false;
+    c.firstRequest = false;
+    c.method.clear();
+    c.path.clear();
+    c.phase = Connection::Phase::Reading;
+    c.idleSince = c.headStart = Clock::now();
+    if (!c.in.empty()) {
+      const std::string pending = std::move(c.in);
+      c.in.clear();
+      const std::size_t used = process(c, pending);
+      if (c.phase == Connection::Phase::Busy) c.in.assign(pending, used, std::string::npos);
+    }
+  }
+
+  void linger(Connection& c) {
+    ::shutdown(c.fd, SHUT_WR);
+    c.phase = Connection::Phase::Lingering;
+    c.lingerSince = Clock::now();
+    c.in.clear();
+    updateEvents(c);
+  }
+
+  void updateEvents(Connection& c) {
+    using Phase = Connection::Phase;
+    if (c.phase == Phase::Closed) return;
+    std::uint32_t wanted = 0;
+    if (c.phase == Phase::Lingering || (c.phase == Phase::Reading && !c.peerClosed))
+      wanted |= EPOLLIN;
+    if (!c.out.empty()) wanted |= EPOLLOUT;
+    if (wanted != c.events) {
+      setEvents(c.fd, wanted);
+      c.events = wanted;
+    }
+  }
+
+  void setEvents(int fd, std::uint32_t wanted) {
+    epoll_event event{};
+    event.events = wanted;
+    event.data.fd = fd;
+    ::epoll_ctl(epollFd, EPOLL_CTL_MOD, fd, &event);
+  }
+
+  /// Closes at the end of the iteration, so that no caller up the stack
+  /// holds a dangling connection.
+  void markClosed(Connection& c) {
+    if (c.phase == Connection::Phase::Closed) return;
+    ::epoll_ctl(epollFd, EPOLL_CTL_DEL, c.fd, nullptr);
+    c.phase = Connection::Phase::Closed;
+    closed.push_back(c.fd);
+  }
+
+  void reap() {
+    for (const int fd : closed) {
+      ::close(fd);
+      connections.erase(fd);
+    }
+    closed.clear();
+  }
+
+  void sweep(Clock::time_point now) {
+    using Phase = Connection::Phase;
+    using State = http::RequestParser::State;
+    if (acceptPaused && !draining) {
+      setEvents(listenFd, EPOLLIN);
+      acceptPaused = false;
+    }
+    for (auto& [fd, connection] : connections) {
+      Connection& c = *connection;
+      switch (c.phase) {
+        case Phase::Reading:
+          if (!c.parser.started()) {
+            // Idle: from the accept (the head deadline), or between requests.
+            const auto limit =
+                c.firstRequest
+                    ? options.headerTimeout
+                    : std::chrono::duration_cast<std::chrono::milliseconds>(options.keepAlive);
+            if (now - c.idleSince > limit) markClosed(c);
+          } else if (c.parser.state() == State::Head) {
+            if (now - c.headStart > options.headerTimeout)
+              refuse(c, 408,
+                     "the request head did not arrive within " +
+                         std::to_string(options.headerTimeout.count()) + " ms");
+          } else {
+            const double allowed =
+                std::chrono::duration<double>(options.bodyTimeout).count() +
+                static_cast<double>(c.parser.bodyBytes()) /
+                    static_cast<double>(std::max<std::size_t>(1, options.minBodyBytesPerSecond));
+            if (std::chrono::duration<double>(now - c.bodyStart).count() > allowed)
+              refuse(c, 408,
+                     "the request body arrived slower than " +
+                         std::to_string(options.minBodyBytesPerSecond) + " bytes/s");
+          }
+          break;
+        case Phase::Writing:
+          if (now - c.lastWrite > options.ioTimeout) markClosed(c);
+          break;
+        case Phase::Lingering:
+          if (now - c.lingerSince > kLingerTime) markClosed(c);
+          break;
+        case Phase::Busy:
+        case Phase::Closed:
+          break;
+      }
+    }
+  }
+
+  /// stop(): no more connections; the queued requests are answered 503,
+  /// idle and half-read connections closed; the ones being served finish.
+  void beginDrain() {
+    draining = true;
+    ::epoll_ctl(epollFd, EPOLL_CTL_DEL, listenFd, nullptr);
+    ::close(listenFd);
+    listenFd = -1;
+    std::deque<Job> turnedAway;
+    {
+      std::lock_guard lock(mutex);
+      turnedAway.swap(queue);
+      stats.queued = 0;
+    }
+    for (Job& job : turnedAway) {
+      const auto it = connections.find(job.fd);
+      if (it == connections.end() || it->second->id != job.connection) continue;
+      ++stats.rejected;
+      answer(*it->second, shuttingDown(), true);
+    }
+    for (auto& [fd, connection] : connections) {
+      Connection& c = *connection;
+      if (c.phase == Connection::Phase::Reading) markClosed(c);
+      if (c.phase == Connection::Phase::Writing) c.closeAfterWrite = true;
+    }
+  }
+
+  const Router& router;
+  const HttpServerOptions& options;
+  HttpQueueStats& stats;
+  http::ParserLimits limits;
+
+  int listenFd = -1, epollFd = -1, wakeFd = -1;
+  std::thread reactor;
+  std::vector<std::thread> workers;
+  std::thread prober;
+  std::atomic<bool> stopRequested{false};
+
+  // Shared with the workers, under `mutex`.
+  std::mutex mutex;
+  std::condition_variable wake, probeWake;
+  std::deque<Job> queue, probes;
+  bool stopping = false;
+  std::mutex doneMutex;
+  std::vector<Done> finished;
+
+  // The reactor's own.
+  std::unordered_map<int, std::unique_ptr<Connection>> connections;
+  std::vector<int> closed;
+  std::uint64_t nextId = 0;
+  bool draining = false, acceptPaused = false;
+  std::array<char, kReadChunk> readBuffer{};
 };
 
 HttpServer::HttpServer(const Router& router, HttpServerOptions options)
-    : impl_(std::make_unique<Impl>()), options_(std::move(options)) {
-  httplib::Server& server = impl_->server;
-  const int threads = std::max(1, options_.threads);
-  server.new_task_queue = [this, threads] {
-    auto* queue = new BoundedQueue(threads, options_.maxQueued, options_.maxQueueWait, stats_);
-    impl_->queue = queue;
-    return queue;
-  };
-  server.set_payload_max_length(options_.maxBodyBytes);
-  const auto io = static_cast<time_t>(options_.ioTimeout.count());
-  server.set_read_timeout(io, 0);
-  server.set_write_timeout(io, 0);
-  server.set_keep_alive_timeout(options_.keepAlive.count());
-  // A connection serves at most this many requests, then its worker moves on
-  // to the next waiting connection; more would starve those (with 32
-  // clients on 8 workers, 100 left some waiting past --queue-wait).
-  server.set_keep_alive_max_count(5);
-  // Instead of httplib's defaults, SO_REUSEADDR alone: with SO_REUSEPORT a
-  // second server started on a port in use would silently share it.
-  server.set_socket_options([impl = impl_.get()](int socket) {
-    const int yes = 1;
-    ::setsockopt(socket, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
-    impl->listenSocket = socket;
-  });
-  // Small replies on kept-alive connections would otherwise wait for the
-  // client's delayed ACK (Nagle): about 40 ms per call.
-  server.set_tcp_nodelay(true);
-
-  server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    requestStart = std::chrono::steady_clock::now();
-    // Turned away before the body is read; the cheap probes are still answered.
-    if (rejection && req.path != "/healthz" && req.path != "/metrics") {
-      ++stats_.rejected;
-      res.status = 503;
-      res.set_header("Retry-After", "1");
-      res.set_header("Content-Type", "application/json");
-      const bool stopping = rejection == BoundedQueue::kShuttingDown;
-      res.body = proto::dumpJson(
-          stopping ? proto::errorBody("shutting_down", "the server is shutting down; retry after "
-                                                       "1 s (another replica, or after its restart)")
-                   : proto::errorBody("overloaded",
-                                      std::string(rejection) + " (" +
-                                          std::to_string(options_.threads) + " workers, at most " +
-                                          std::to_string(options_.maxQueued) +
-                                          " waiting); retry after 1 s"));
-      // The body was not read: the connection cannot carry another request.
-      const_cast<httplib::Request&>(req).set_header("Connection", "close");
-      return httplib::Server::HandlerResponse::Handled;
-    }
-    // A request with neither Content-Length nor Transfer-Encoding has no body
-    // (RFC 9112 §6.3), but httplib 0.11 reads a POST/PUT/PATCH body until the
-    // connection closes, stalling `curl -X POST` for the read timeout. Saying
-    // so explicitly makes it read nothing.
-    if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
-      const_cast<httplib::Request&>(req).set_header("Content-Length", "0");
-    return httplib::Server::HandlerResponse::Unhandled;
-  });
-
-  const auto dispatch = [&router](const httplib::Request& req, httplib::Response& res) {
-    try {
-      // httplib owns a non-const Request and hands it out as const only by
-      // convention; taking its body avoids copying large uploads.
-      toHttplib(router.handle(fromHttplib(const_cast<httplib::Request&>(req))), res);
-    } catch (...) {
-      toHttplib(errorResponse(std::current_exception()), res);
-    }
-  };
-  server.Get(".*", dispatch);
-  server.Post(".*", dispatch);
-  server.Put(".*", dispatch);
-  server.Patch(".*", dispatch);
-  server.Delete(".*", dispatch);
-  server.Options(".*", dispatch);
-
-  // Errors httplib produces itself (413 past the body limit, 400 on a broken
-  // request line) arrive here with an empty body; ours already have one.
-  // Wrapped explicitly: a lambda returning HandlerResponse also converts to the
-  // void-returning overload.
-  server.set_error_handler(
-      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
-        if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
-        const std::string message =
-            res.status == 413
-                ? "the request body exceeds the size limit"
-                : "the request could not be processed (HTTP " + std::to_string(res.status) + ")";
-        res.body = proto::dumpJson(proto::errorBody(errorCodeFor(res.status), message));
-        res.set_header("Content-Type", "application/json");
-        return httplib::Server::HandlerResponse::Handled;
-      }));
-  server.set_exception_handler(
-      [](const httplib::Request&, httplib::Response& res, std::exception_ptr error) {
-        toHttplib(errorResponse(error), res);
-      });
-
-  server.set_logger([](const httplib::Request& req, const httplib::Response& res) {
-    double ms = 0;
-    if (requestStart) {
-      ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
-                                                     *requestStart)
-               .count();
-      requestStart.reset();
-    }
-    spdlog::info("{} {} {} {:.1f} ms", req.method, req.path, res.status, ms);
-  });
+    : options_(std::move(options)) {
+  options_.threads = std::max(1, options_.threads);
+  impl_ = std::make_unique<Impl>(router, options_, stats_);
 }
 
 HttpServer::~HttpServer() { stop(); }
 
 void HttpServer::start() {
-  httplib::Server& server = impl_->server;
-  if (options_.port == 0) {
-    port_ = server.bind_to_any_port(options_.host);
-  } else {
-    port_ = server.bind_to_port(options_.host, options_.port) ? options_.port : -1;
+  Impl& impl = *impl_;
+  raiseOpenFileLimit();
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE;
+  addrinfo* found = nullptr;
+  const std::string service = std::to_string(options_.port);
+  const std::string where = options_.host + ":" + service;
+  if (const int error = ::getaddrinfo(options_.host.c_str(), service.c_str(), &hints, &found))
+    throw std::runtime_error("cannot listen on " + where + ": " + ::gai_strerror(error));
+  std::string failure = "no address";
+  for (addrinfo* a = found; a && impl.listenFd < 0; a = a->ai_next) {
+    const int fd =
+        ::socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
+    if (fd < 0) continue;
+    // SO_REUSEADDR alone: with SO_REUSEPORT a second server started on a
+    // port in use would silently share it.
+    const int yes = 1;
+    ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    if (::bind(fd, a->ai_addr, a->ai_addrlen) == 0 && ::listen(fd, SOMAXCONN) == 0) {
+      impl.listenFd = fd;
+    } else {
+      failure = std::strerror(errno);
+      ::close(fd);
+    }
   }
-  if (port_ < 0)
-    throw std::runtime_error("cannot listen on " + options_.host + ":" +
-                             std::to_string(options_.port));
-  // httplib listens with a backlog of 5: a burst of new connections (32
-  // clients at once) overflowed it, and the kernel dropped some before the
-  // queue could serve or refuse them. listen() again raises it.
-  if (impl_->listenSocket >= 0) ::listen(impl_->listenSocket, SOMAXCONN);
-  impl_->thread = std::thread([this] {
-    impl_->server.listen_after_bind();
-    impl_->listenReturned = true;
-  });
-  // httplib 0.11 has no wait_until_ready().
-  while (!server.is_running() && !impl_->listenReturned)
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  if (!server.is_running()) {
-    impl_->thread.join();
-    throw std::runtime_error("the HTTP server failed to start");
+  ::freeaddrinfo(found);
+  if (impl.listenFd < 0) throw std::runtime_error("cannot listen on " + where + ": " + failure);
+  sockaddr_storage bound{};
+  socklen_t length = sizeof bound;
+  ::getsockname(impl.listenFd, reinterpret_cast<sockaddr*>(&bound), &length);
+  port_ = bound.ss_family == AF_INET6
+              ? ntohs(reinterpret_cast<const sockaddr_in6&>(bound).sin6_port)
+              : ntohs(reinterpret_cast<const sockaddr_in&>(bound).sin_port);
+
+  impl.epollFd = ::epoll_create1(EPOLL_CLOEXEC);
+  impl.wakeFd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (impl.epollFd < 0 || impl.wakeFd < 0) {
+    ::close(impl.listenFd);
+    throw std::runtime_error("the HTTP server failed to start: " +
+                             std::string(std::strerror(errno)));
   }
+  for (const int fd : {impl.listenFd, impl.wakeFd}) {
+    epoll_event event{};
+    event.events = EPOLLIN;
+    event.data.fd = fd;
+    ::epoll_ctl(impl.epollFd, EPOLL_CTL_ADD, fd, &event);
+  }
+  for (int i = 0; i < options_.threads; ++i)
+    impl.workers.emplace_back([&impl] { impl.work(impl.queue, impl.wake, true); });
+  impl.prober = std::thread([&impl] { impl.work(impl.probes, impl.probeWake, false); });
+  impl.reactor = std::thread([&impl] { impl.run(); });
 }
 
 void HttpServer::stop() {
-  if (!impl_->thread.joinable()) return;
-  // httplib's stop() closes the connections still waiting for a worker
-  // unanswered; they are answered 503 first, while the listener still runs.
-  if (BoundedQueue* queue = impl_->queue) queue->drain(std::chrono::seconds(5));
-  impl_->server.stop();
-  impl_->thread.join();
-  impl_->queue = nullptr;
+  Impl& impl = *impl_;
+  if (!impl.reactor.joinable()) return;
+  impl.stopRequested = true;
+  impl.wakeReactor();
+  impl.reactor.join();
+  {
+    std::lock_guard lock(impl.mutex);
+    impl.stopping = true;
+  }
+  impl.wake.notify_all();
+  impl.probeWake.notify_all();
+  for (std::thread& worker : impl.workers) worker.join();
+  impl.workers.clear();
+  impl.prober.join();
+  for (auto& [fd, connection] : impl.connections) ::close(fd);
+  impl.connections.clear();
+  if (impl.listenFd >= 0) ::close(impl.listenFd);
+  impl.listenFd = -1;
+  ::close(impl.epollFd);
+  ::close(impl.wakeFd);
+  impl.epollFd = impl.wakeFd = -1;
 }
 
 }  // namespace deform::server

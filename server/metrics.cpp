@@ -103,7 +103,7 @@ std::string Metrics::render(const Gauges& gauges) const {
                 "Sessions whose precomputations were dropped for the memory budget.", gauges.evictions);
   out += single("deform_sessions_expired_total", "counter",
                 "Sessions deleted after the idle expiry.", gauges.expirations);
-  out += single("deform_http_queue_depth", "gauge", "Connections waiting for a worker thread.",
+  out += single("deform_http_queue_depth", "gauge", "Requests waiting for a worker thread.",
                 gauges.httpQueued);
   out += single("deform_http_rejected_total", "counter",
                 "Requests answered 503 because the work queue was full or they waited in it too long.",

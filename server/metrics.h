@@ -48,7 +48,7 @@ class Metrics {
     std::uint64_t jobsSubmitted = 0;
     /// Precomputations dropped for the memory budget; sessions expired idle.
     std::uint64_t evictions = 0, expirations = 0;
-    /// Connections waiting for a worker thread, and those answered 503
+    /// Requests waiting for a worker thread, and those answered 503
     /// because the queue was full or they waited too long.
     std::size_t httpQueued = 0;
     std::uint64_t httpRejected = 0;

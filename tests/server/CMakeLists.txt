@@ -23,8 +23,10 @@ set(SERVER_UNIT_TEST_FILES
   codec_test.cpp
   config_test.cpp
   hostile_input_test.cpp
+  http_parser_test.cpp
   jobs_test.cpp
   logging_test.cpp
+  multipart_test.cpp
   router_test.cpp
   session_store_test.cpp
   skinning_codec_test.cpp
@@ -43,6 +45,7 @@ set(SERVER_HTTP_TEST_FILES
   http_deform_test.cpp
   http_delete_race_test.cpp
   http_errors_test.cpp
+  http_hostile_test.cpp
   http_jobs_test.cpp
   http_methods_test.cpp
   http_metrics_test.cpp

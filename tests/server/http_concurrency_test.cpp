@@ -1,12 +1,8 @@
 // Concurrency over real HTTP: sessions deform in parallel without disturbing
 // each other, and a deform never sees half of a pin update.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <functional>
 #include <future>
 #include <thread>
 
@@ -127,29 +123,43 @@ TEST_CASE("A deform racing a pin update sees the old pins or the new ones, never
 
 namespace {
 
-/// A connection that sends half a request line and holds it: the worker
-/// thread serving it waits for the rest (until the socket's read timeout).
-class StalledConnection {
+/// Holds every request carrying `X-Test-Hold` on its worker until release().
+/// The server cannot stop while a request is held: a ReleaseOnExit declared
+/// after the server and the held requests' futures releases it first.
+class WorkerHold {
  public:
-  explicit StalledConnection(int port) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_port = htons(static_cast<std::uint16_t>(port));
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
-    const char partial[] = "GET /healthz HTTP/1.1\r\nHost: x";
-    if (connected_) connected_ = ::send(fd_, partial, sizeof partial - 1, 0) > 0;
+  WorkerHold() : released_(promise_.get_future().share()) {}
+  ~WorkerHold() { release(); }
+  /// For TestServerOptions::beforeHandling.
+  std::function<void(const server::Request&)> hook() const {
+    return [released = released_](const server::Request& request) {
+      if (!request.header("X-Test-Hold").empty()) released.wait();
+    };
   }
-  ~StalledConnection() { ::close(fd_); }
-  bool connected() const { return connected_; }
+  void release() {
+    if (!done_) promise_.set_value();
+    done_ = true;
+  }
 
  private:
-  int fd_ = -1;
-  bool connected_ = false;
+  std::promise<void> promise_;
+  std::shared_future<void> released_;
+  bool done_ = false;
 };
 
-/// Waits until the server's queue holds `depth` connections.
+struct ReleaseOnExit {
+  WorkerHold& hold;
+  ~ReleaseOnExit() { hold.release(); }
+};
+
+/// Sends a held request from its own thread (GET /v1/shapes).
+std::future<Reply> heldRequest(int port) {
+  return std::async(std::launch::async, [port] {
+    return ApiClient(port).get("/v1/shapes", {{"X-Test-Hold", "1"}});
+  });
+}
+
+/// Waits until the server's queue holds `depth` requests.
 bool queueReaches(server::HttpQueueStats const& stats, std::size_t depth) {
   for (int i = 0; i < 500; ++i) {
     if (stats.queued >= depth) return true;
@@ -162,17 +172,19 @@ bool queueReaches(server::HttpQueueStats const& stats, std::size_t depth) {
 
 TEST_CASE("Past the bounded queue requests get 503 with Retry-After; probes still answer",
           "[http][concurrency][overload]") {
+  WorkerHold hold;
   TestServerOptions options;
   options.threads = 1;
   options.maxQueued = 1;
+  options.beforeHandling = hold.hook();
   TestServer server(options);
   const server::HttpQueueStats& stats = server.queueStats();
 
-  StalledConnection busy(server.port());  // holds the one worker
-  REQUIRE(busy.connected());
+  std::future<Reply> busy, waiting;
+  const ReleaseOnExit releaseFirst{hold};
+  busy = heldRequest(server.port());  // holds the one worker
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  StalledConnection waiting(server.port());  // fills the queue
-  REQUIRE(waiting.connected());
+  waiting = heldRequest(server.port());  // fills the queue
   REQUIRE(queueReaches(stats, 1));
 
   ApiClient client(server.port());
@@ -191,23 +203,28 @@ TEST_CASE("Past the bounded queue requests get 503 with Retry-After; probes stil
   CHECK(metrics.body.find("deform_http_rejected_total 1\n") != std::string::npos);
   CHECK(metrics.body.find("deform_http_queue_depth 1\n") != std::string::npos);
   CHECK(stats.rejected == 1);
+  hold.release();
+  CHECK(busy.get().status == 200);
+  CHECK(waiting.get().status == 200);
 }
 
 TEST_CASE("A request that waited too long for a worker gets 503", "[http][concurrency][overload]") {
+  WorkerHold hold;
   TestServerOptions options;
   options.threads = 1;
   options.maxQueueWait = std::chrono::milliseconds(300);
+  options.beforeHandling = hold.hook();
   TestServer server(options);
 
-  auto busy = std::make_unique<StalledConnection>(server.port());
-  REQUIRE(busy->connected());
+  std::future<Reply> busy, late;
+  const ReleaseOnExit releaseFirst{hold};
+  busy = heldRequest(server.port());
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  auto late = std::async(std::launch::async, [&] {
-    return ApiClient(server.port()).get("/v1/shapes");
-  });
+  late = std::async(std::launch::async, [&] { return ApiClient(server.port()).get("/v1/shapes"); });
   REQUIRE(queueReaches(server.queueStats(), 1));
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
-  busy.reset();  // the worker is free again: the waiting request is turned away
+  hold.release();  // the worker is free again: the waiting request is turned away
+  CHECK(busy.get().status == 200);
   const Reply reply = late.get();
   CHECK(reply.status == 503);
   CHECK(reply.errorCode() == "overloaded");

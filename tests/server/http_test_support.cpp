@@ -144,7 +144,22 @@ TestServer::TestServer(TestServerOptions options) {
   http.maxBodyBytes = options.maxBodyBytes;
   http.maxQueued = options.maxQueued;
   http.maxQueueWait = options.maxQueueWait;
-  http_ = std::make_unique<server::HttpServer>(app_->router(), http);
+  http.headerTimeout = options.headerTimeout;
+  http.bodyTimeout = options.bodyTimeout;
+  http.minBodyBytesPerSecond = options.minBodyBytesPerSecond;
+  http.maxHeaderBytes = options.maxHeaderBytes;
+  http.maxHeaderFields = options.maxHeaderFields;
+  http.maxConnections = options.maxConnections;
+  const server::Router* router = &app_->router();
+  if (options.beforeHandling) {
+    hooked_.setMiddleware([hook = options.beforeHandling, router](const server::Request& request,
+                                                                  const server::Handler&) {
+      hook(request);
+      return router->handle(request);
+    });
+    router = &hooked_;
+  }
+  http_ = std::make_unique<server::HttpServer>(*router, http);
   app_->setHttpQueueStats(&http_->queueStats());
   http_->start();
 }

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <future>
 #include <map>
 #include <memory>
@@ -68,6 +69,17 @@ struct TestServerOptions {
   /// HttpServerOptions::maxQueued and maxQueueWait.
   std::size_t maxQueued = server::HttpServerOptions{}.maxQueued;
   std::chrono::milliseconds maxQueueWait = server::HttpServerOptions{}.maxQueueWait;
+  /// HttpServerOptions::headerTimeout, bodyTimeout, minBodyBytesPerSecond,
+  /// maxHeaderBytes, maxHeaderFields and maxConnections.
+  std::chrono::milliseconds headerTimeout = server::HttpServerOptions{}.headerTimeout;
+  std::chrono::milliseconds bodyTimeout = server::HttpServerOptions{}.bodyTimeout;
+  std::size_t minBodyBytesPerSecond = server::HttpServerOptions{}.minBodyBytesPerSecond;
+  std::size_t maxHeaderBytes = server::HttpServerOptions{}.maxHeaderBytes;
+  std::size_t maxHeaderFields = server::HttpServerOptions{}.maxHeaderFields;
+  std::size_t maxConnections = server::HttpServerOptions{}.maxConnections;
+  /// Called on the worker thread with each request before the App sees it
+  /// (a test holds a worker busy with it); none by default.
+  std::function<void(const server::Request&)> beforeHandling;
 };
 
 /// An App served on 127.0.0.1 at an ephemeral port. RAII: the destructor
@@ -84,6 +96,8 @@ class TestServer {
  private:
   std::optional<TempDir> ownDir_;
   std::unique_ptr<server::App> app_;
+  /// The App's router behind TestServerOptions::beforeHandling, when given.
+  server::Router hooked_;
   std::unique_ptr<server::HttpServer> http_;
 };
 
