@@ -63,8 +63,11 @@ RUN ldconfig \
  && chown deform:deform /data
 ENV DEFORM_HOST=0.0.0.0 DEFORM_PORT=8080 DEFORM_DATA_DIR=/data DEFORM_WEB_DIR=/usr/share/deform/web
 # OpenMP threads that wait sleep instead of spinning: with more request
-# threads than cores, spinning waits made solves 10-40x slower.
-ENV OMP_WAIT_POLICY=PASSIVE
+# threads than cores, spinning waits made solves 10-40x slower. Two malloc
+# arenas instead of one per thread: after 16 uploads of 2.4 MB meshes, all
+# deleted, the server kept 403 MiB resident with glibc's default and
+# 233 MiB with two (129 MiB at start).
+ENV OMP_WAIT_POLICY=PASSIVE MALLOC_ARENA_MAX=2
 VOLUME /data
 EXPOSE 8080
 USER deform

@@ -184,7 +184,10 @@ case "$cmd" in
     build deform-server
     # OpenMP's waiting threads sleep rather than spin (as in the Dockerfile):
     # with more request threads than cores, spinning made solves far slower.
-    OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} exec "$BUILD_DIR/server/deform-server" "$@"
+    # Two malloc arenas give memory back to the system far better than one
+    # per thread (see the Dockerfile).
+    OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} MALLOC_ARENA_MAX=${MALLOC_ARENA_MAX:-2} \
+      exec "$BUILD_DIR/server/deform-server" "$@"
     ;;
   test)
     install_build
