@@ -252,7 +252,8 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
     CHECK((far.status == 422 || far.status == 200));
     if (far.status == 200) {
       // Finite after all: every coordinate is a number.
-      for (const auto& row : json(far)["vertices"]) CHECK(row[0].is_number());
+      const Json answer = json(far);
+      for (const auto& row : answer["vertices"]) CHECK(row[0].is_number());
     } else {
       CHECK(json(far)["error"]["field"] == "/targets");
     }
@@ -288,5 +289,6 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
                               R"({"from": "rest", "to": )" + far + R"(, "t": [0.5], "method": "arap"})");
   CHECK((rigid.status == 422 || rigid.status == 200));
   CHECK(rigid.body.find("null") == std::string::npos);
-  for (const auto& row : json(call(app, "GET", shape))["pose"]) CHECK(row[0].is_number());
+  const Json after = json(call(app, "GET", shape));
+  for (const auto& row : after["pose"]) CHECK(row[0].is_number());
 }
