@@ -125,16 +125,7 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
   } else if (flag == "--allowed-hosts") {
     config.allowedHosts = commaList(value);
   } else if (flag == "--cors-origins") {
-    config.corsOrigins.clear();
-    std::size_t begin = 0;
-    while (begin <= value.size()) {
-      const std::size_t end = std::min(value.find(',', begin), value.size());
-      std::string origin = value.substr(begin, end - begin);
-      origin.erase(0, origin.find_first_not_of(' '));
-      origin.erase(origin.find_last_not_of(' ') + 1);
-      if (!origin.empty()) config.corsOrigins.push_back(origin);
-      begin = end + 1;
-    }
+    config.corsOrigins = commaList(value);
   }
 }
 
