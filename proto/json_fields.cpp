@@ -18,16 +18,7 @@ std::string at(const std::string& pointer, std::size_t index) {
 std::string member(const std::string& pointer, const char* key) { return pointer + "/" + key; }
 
 std::string escapedMember(const std::string& pointer, const std::string& key) {
-  std::string escaped = pointer + "/";
-  for (const char c : key) {
-    if (c == '~')
-      escaped += "~0";
-    else if (c == '/')
-      escaped += "~1";
-    else
-      escaped += c;
-  }
-  return escaped;
+  return pointer + "/" + escapePointerToken(key);
 }
 
 namespace {

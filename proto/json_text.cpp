@@ -6,10 +6,6 @@
 #include "proto/errors.h"
 
 namespace deform::proto {
-namespace {
-
-/// nlohmann's id for "number overflow parsing '1e999'".
-constexpr int kNumberOverflow = 406;
 
 std::string escapePointerToken(const std::string& token) {
   std::string escaped;
@@ -23,6 +19,12 @@ std::string escapePointerToken(const std::string& token) {
   }
   return escaped;
 }
+
+namespace {
+
+/// nlohmann's id for "number overflow parsing '1e999'".
+constexpr int kNumberOverflow = 406;
+
 
 /// Largest number of elements of one JSON array: the triangles of the
 /// largest mesh accepted (ApiLimits::maxTriangles).

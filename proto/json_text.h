@@ -21,6 +21,9 @@ using Json = nlohmann::json;
 ///         in all (the parse stops there, so memory stays bounded).
 Json parseJson(std::string_view text);
 
+/// A key as one JSON-pointer token: "~" → "~0", "/" → "~1" (RFC 6901).
+std::string escapePointerToken(const std::string& token);
+
 /// Serializes a document for the wire (compact); invalid UTF-8 is replaced,
 /// never thrown on.
 std::string dumpJson(const Json& value);
