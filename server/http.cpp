@@ -1,5 +1,6 @@
 #include "server/http.h"
 
+#include <malloc.h>
 #include <netdb.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
@@ -197,6 +198,59 @@ constexpr std::chrono::milliseconds kSweepInterval{100};
 /// that one fast upload cannot starve the other connections.
 constexpr std::size_t kReadChunk = 64 * 1024;
 constexpr std::size_t kReadsPerWakeUp = 16;
+/// After a request or response body at least this large is freed, the heap
+/// is trimmed: glibc keeps freed memory inside its arenas (a parsed 8 MB mesh
+/// leaves hundreds of MB of small free blocks), and only malloc_trim hands
+/// the free pages in the middle of a heap back.
+constexpr std::size_t kTrimAfterBytes = std::size_t{1} << 20;
+/// Trims run at most this often; requests in between share the next one.
+constexpr std::chrono::milliseconds kTrimPause{200};
+
+/// Returns free heap memory to the system on a thread of its own: a trim
+/// takes 10–90 ms on a heap of a few hundred MB, which neither the reactor
+/// nor a worker should spend.
+class HeapTrimmer {
+ public:
+  HeapTrimmer() : thread_([this] { loop(); }) {}
+  ~HeapTrimmer() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_one();
+    thread_.join();
+  }
+  HeapTrimmer(const HeapTrimmer&) = delete;
+  HeapTrimmer& operator=(const HeapTrimmer&) = delete;
+
+  /// Asks for a trim soon.
+  void request() {
+    {
+      std::lock_guard lock(mutex_);
+      wanted_ = true;
+    }
+    wake_.notify_one();
+  }
+
+ private:
+  void loop() {
+    std::unique_lock lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [this] { return wanted_ || stop_; });
+      if (stop_) return;
+      wanted_ = false;
+      lock.unlock();
+      ::malloc_trim(0);
+      lock.lock();
+      wake_.wait_for(lock, kTrimPause, [this] { return stop_; });
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool wanted_ = false, stop_ = false;
+  std::thread thread_;
+};
 
 const char* reasonPhrase(int status) {
   switch (status) {
@@ -420,7 +474,10 @@ struct HttpServer::Impl {
         jobs.pop_front();
         if (isQueue) stats.queued = jobs.size();
       }
-      complete(serve(std::move(job), isQueue));
+      const bool largeRequest = job.request.body.size() >= kTrimAfterBytes;
+      Done done = serve(std::move(job), isQueue);
+      if (largeRequest) trimmer.request();
+      complete(std::move(done));
     }
   }
 
@@ -777,6 +834,7 @@ struct HttpServer::Impl {
           written = 0;
         } else {
           written -= left;
+          if (c.out.front().size() >= kTrimAfterBytes) trimmer.request();
           c.out.pop_front();
           c.outOffset = 0;
         }
@@ -941,6 +999,8 @@ struct HttpServer::Impl {
   std::vector<std::thread> workers;
   std::thread prober;
   std::atomic<bool> stopRequested{false};
+  /// Trims the heap after large bodies are freed (kTrimAfterBytes).
+  HeapTrimmer trimmer;
 
   // Shared with the workers, under `mutex`.
   std::mutex mutex;
