@@ -10,15 +10,20 @@
 // use); touching the handles goes back to their pose.
 //
 // Handles are pins (point handles; every method uses them) and bones (LBS
-// only). A "grip" is what the pointer or the keyboard takes hold of: a pin,
+// only); handles.js holds them and their edits, hit.js finds them under the
+// pointer. A "grip" is what the pointer or the keyboard takes hold of: a pin,
 // or one end of a bone. Under LBS a grip can also be turned (wheel,
 // Alt+arrow keys): a pin's transform gains a rotation about its rest point,
 // and a bone's tip swings about its root.
 import * as api from './api.js';
-import { History } from './state.js';
+import { History } from './history.js';
 import { Latest } from './latest.js';
 import { METHODS, methodById } from './methods.js';
-import { View, boundsOf, locate, segmentDistance, PIN_RADIUS, BONE_WIDTH, BONE_END_RADIUS } from './view.js';
+import { View } from './view.js';
+import { boundsOf, carryPoint, distance, nearestPoint, segmentInside } from './geometry.js';
+import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, removeHandle, resetHandles,
+         sameGrip, turnGrip } from './handles.js';
+import { gripAt, handleAt } from './hit.js';
 import { download, meshToObj, meshToJson } from './export.js';
 import { TexturedMesh } from './texture.js';
 
@@ -41,7 +46,6 @@ const WHEEL_STEP = 5;       // degrees one wheel notch turns a handle
 const KEY_TURN_STEP = 5;    // degrees Alt+arrow turns the selected handle
 const WHEEL_GESTURE_MS = 800; // wheel turns closer than this make one undo step
 const MIN_BONE_PX = 12;     // CSS pixels, the shortest bone one can draw
-const GRIP_SLACK = 3;       // CSS pixels around a dot or a bone that still hit it
 
 const page = {
   shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null}
@@ -166,8 +170,13 @@ function fillWeightHandles({ pins, bones }) {
   if (previous && Number(previous) < labels.length) el.weightsHandle.value = previous;
 }
 
-/// The handles as they are now, for the history and the requests.
+/// The handles as they are now (the page's own arrays, which the edits of
+/// handles.js change), for the edits, the history and the requests.
 const snapshot = () => ({ pins: page.pins, bones: page.bones });
+
+/// The handles the pointer and the keyboard can take hold of: the bones only
+/// under a method that uses them.
+const gripped = () => ({ pins: page.pins, bones: page.method.bones ? page.bones : [] });
 
 /// What the server's set-up depends on: the shape, the kind of set-up and
 /// the handles' rest positions.
@@ -221,11 +230,6 @@ async function deformOnce() {
   const note = unusedBones ? ` · bones unused (LBS only)` : '';
   setStatus(`${method.short}: ${parts.join(' · ')}${setup}${note}`);
 }
-
-/// The handle set of a snapshot, whatever the method: which vertices are
-/// pinned and where the bones rest.
-const handleSetKey = ({ pins, bones }) =>
-  JSON.stringify([pins.map((p) => p.vertex), bones.map((b) => [b.restFrom, b.restTo])]);
 
 /// After the server refused the handle set (a 422 naming /handles/i: a bone
 /// leaving the shape, two handles on one vertex, ...): when the newest step
@@ -373,144 +377,37 @@ function pointerPosition(event) {
   return [event.clientX - rect.left, event.clientY - rect.top];
 }
 
-const distance = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
-const sameGrip = (a, b) => Boolean(a && b) && a.kind === b.kind && a.index === b.index && a.end === b.end;
+/// Mesh units → CSS pixels of the canvas, for the hit tests.
+const toScreen = (p) => view.toScreen(p);
 
-/// Where a grip is now (mesh units).
-const gripPoint = (grip) => (grip.kind === 'pin' ? page.pins[grip.index].target : page.bones[grip.index][grip.end]);
-
-/// Every grip in order: the pins, then both ends of each bone (when the
-/// method uses bones).
-function allGrips() {
-  const grips = page.pins.map((_, index) => ({ kind: 'pin', index }));
-  if (page.method.bones) {
-    page.bones.forEach((_, index) => grips.push({ kind: 'bone', index, end: 'from' }, { kind: 'bone', index, end: 'to' }));
-  }
-  return grips;
-}
-
-/// The grip nearest to a screen point within reach of its dot, or null.
-function gripAt(screen) {
-  let best = null;
-  let bestD = Infinity;
-  for (const grip of allGrips()) {
-    const reach = (grip.kind === 'pin' ? PIN_RADIUS : BONE_END_RADIUS + 1) + GRIP_SLACK;
-    const d = distance(view.toScreen(gripPoint(grip)), screen);
-    if (d <= reach && d < bestD) { best = grip; bestD = d; }
-  }
-  return best;
-}
-
-/// The bone whose segment passes under a screen point (when the method uses
-/// bones), or -1.
-function boneAt(screen) {
-  if (!page.method.bones) return -1;
-  return page.bones.findIndex((b) =>
-    segmentDistance(screen, view.toScreen(b.from), view.toScreen(b.to)) <= BONE_WIDTH / 2 + GRIP_SLACK);
-}
-
-/// The grip under a screen point, or else the nearer end of the bone under it.
-function handleAt(screen) {
-  const grip = gripAt(screen);
-  if (grip) return grip;
-  const i = boneAt(screen);
-  if (i < 0) return null;
-  const b = page.bones[i];
-  const end = distance(view.toScreen(b.from), screen) <= distance(view.toScreen(b.to), screen) ? 'from' : 'to';
-  return { kind: 'bone', index: i, end };
-}
-
-/// A point of the shape as drawn, carried back to the rest shape through its
-/// triangle; null off the shape. O(#F) per call.
-function restPointOf(p) {
-  const { shape } = page;
-  const hit = locate(p, page.vertices, shape.triangles);
-  if (!hit) return null;
-  const tri = shape.triangles[hit.triangle];
-  return [0, 1].map((k) => tri.reduce((s, v, i) => s + hit.bary[i] * shape.rest[v][k], 0));
-}
+/// A point of the shape as drawn, carried back to the rest shape; null off
+/// the shape. O(#F) per call.
+const restPointOf = (p) => carryPoint(p, page.vertices, page.shape.rest, page.shape.triangles);
 
 /// Whether the segment a–b of the rest shape stays inside it, tested at
 /// points about two screen pixels apart. O(#F) per point.
 function insideRest(a, b) {
-  const { shape } = page;
   const steps = Math.min(400, Math.ceil((distance(a, b) * view.scale) / 2) + 1);
-  for (let k = 0; k <= steps; k++) {
-    const t = k / steps;
-    if (!locate([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])], shape.rest, shape.triangles)) return false;
-  }
-  return true;
+  return segmentInside(a, b, page.shape.rest, page.shape.triangles, steps);
 }
 
 /// Adds a pin at a screen point on the shape as drawn: the point is carried
 /// back to the rest shape and snapped to the nearest rest vertex, which is
-/// what the server pins.
+/// what the server pins. A vertex already pinned selects its pin.
 function addPinAt(screen) {
   const { shape } = page;
   const rest = restPointOf(view.toWorld(screen));
   if (!rest) return false;
-  let vertex = -1;
-  let bestD = Infinity;
-  shape.rest.forEach((q, i) => { // O(#V) per click
-    const d = (q[0] - rest[0]) ** 2 + (q[1] - rest[1]) ** 2;
-    if (d < bestD) { bestD = d; vertex = i; }
-  });
-  const existing = page.pins.findIndex((pin) => pin.vertex === vertex);
-  if (existing >= 0) {
-    page.selected = { kind: 'pin', index: existing };
-    redraw();
-    return true;
-  }
-  page.pins.push({ vertex, rest: [...shape.rest[vertex]], target: [...page.vertices[vertex]], rotate: 0 });
-  page.selected = { kind: 'pin', index: page.pins.length - 1 };
-  commit();
+  const vertex = nearestPoint(shape.rest, rest); // O(#V) per click
+  const { index, added } = addPin(snapshot(), vertex, shape.rest[vertex], page.vertices[vertex]);
+  page.selected = { kind: 'pin', index };
+  if (added) commit();
+  else redraw();
   return true;
 }
 
-const restLength = (bone) => distance(bone.restFrom, bone.restTo);
-
-/// Without stretching a bone keeps its rest length, as the server's
-/// transform does: the tip is put on the line towards `toward`.
-function rigidTip(from, toward, length, fallback) {
-  const d = distance(from, toward);
-  if (d === 0) return fallback;
-  return [from[0] + ((toward[0] - from[0]) * length) / d, from[1] + ((toward[1] - from[1]) * length) / d];
-}
-
-/// Moves a bone's end to p. A bone that may stretch moves that end alone;
-/// a rigid one moves whole with its root and swings about the root with its tip.
-function moveBoneEnd(bone, end, p) {
-  if (el.boneStretch.checked) {
-    bone[end] = [...p];
-  } else if (end === 'from') {
-    const d = [p[0] - bone.from[0], p[1] - bone.from[1]];
-    bone.from = [...p];
-    bone.to = [bone.to[0] + d[0], bone.to[1] + d[1]];
-  } else {
-    bone.to = rigidTip(bone.from, p, restLength(bone), bone.to);
-  }
-}
-
-/// Moves a grip to p (mesh units).
-function moveGrip(grip, p) {
-  if (grip.kind === 'pin') page.pins[grip.index].target = [...p];
-  else moveBoneEnd(page.bones[grip.index], grip.end, p);
-}
-
-/// Turns a grip's handle by `degrees` (clockwise on screen, y being down):
-/// a pin's rotation about its rest point; a bone's tip about its root.
-function turnGrip(grip, degrees) {
-  if (grip.kind === 'pin') {
-    const pin = page.pins[grip.index];
-    pin.rotate = ((((pin.rotate || 0) + degrees + 180) % 360) + 360) % 360 - 180;
-    return;
-  }
-  const bone = page.bones[grip.index];
-  const a = (degrees * Math.PI) / 180;
-  const d = [bone.to[0] - bone.from[0], bone.to[1] - bone.from[1]];
-  bone.to = [bone.from[0] + Math.cos(a) * d[0] - Math.sin(a) * d[1],
-             bone.from[1] + Math.sin(a) * d[0] + Math.cos(a) * d[1]];
-}
+/// Moves a grip to p (mesh units), as the "Bones stretch" box says.
+const moveGripTo = (grip, p) => moveGrip(snapshot(), grip, p, el.boneStretch.checked);
 
 /// Starts drawing a bone at a screen point on the shape; false off the shape.
 function startBone(screen) {
@@ -548,9 +445,8 @@ function finishBone() {
     return;
   }
   const bone = { restFrom: draft.restFrom, restTo, from: draft.from, to: draft.to };
-  if (!el.boneStretch.checked) bone.to = rigidTip(bone.from, bone.to, restLength(bone), bone.to);
-  page.bones.push(bone);
-  page.selected = { kind: 'bone', index: page.bones.length - 1, end: 'to' };
+  const index = addBone(snapshot(), bone, el.boneStretch.checked);
+  page.selected = { kind: 'bone', index, end: 'to' };
   commit();
 }
 
@@ -562,10 +458,9 @@ function cancelBone() {
 }
 
 /// Removes the handle of a grip: a pin, or a whole bone.
-function removeHandle(grip) {
+function deleteHandle(grip) {
   if (!grip) return;
-  if (grip.kind === 'pin') page.pins.splice(grip.index, 1);
-  else page.bones.splice(grip.index, 1);
+  removeHandle(snapshot(), grip);
   page.selected = null;
   commit();
 }
@@ -608,7 +503,7 @@ el.canvas.addEventListener('pointerdown', (event) => {
     if (startBone(screen)) el.canvas.setPointerCapture(event.pointerId);
     return;
   }
-  const grip = gripAt(screen);
+  const grip = gripAt(gripped(), screen, toScreen);
   if (grip) {
     page.selected = grip;
     page.dragging = grip;
@@ -616,7 +511,7 @@ el.canvas.addEventListener('pointerdown', (event) => {
     redraw();
     return;
   }
-  const onBone = handleAt(screen); // the bone's body selects it rather than pinning under it
+  const onBone = handleAt(gripped(), screen, toScreen); // the bone's body selects it rather than pinning under it
   if (onBone) {
     page.selected = onBone;
     redraw();
@@ -636,7 +531,7 @@ el.canvas.addEventListener('pointermove', (event) => {
     return;
   }
   if (!page.dragging) return;
-  moveGrip(page.dragging, view.toWorld(pointerPosition(event)));
+  moveGripTo(page.dragging, view.toWorld(pointerPosition(event)));
   redraw();
   requestUpdate();
 });
@@ -659,18 +554,18 @@ el.canvas.addEventListener('pointercancel', () => {
 
 el.canvas.addEventListener('contextmenu', (event) => {
   event.preventDefault();
-  removeHandle(handleAt(pointerPosition(event))); // leaves an interpolated frame if a handle goes
+  deleteHandle(handleAt(gripped(), pointerPosition(event), toScreen)); // leaves an interpolated frame if a handle goes
 });
 
 // The wheel over a handle turns it, under LBS; elsewhere, and under the
 // methods whose pins are bare points, it scrolls the page as usual.
 el.canvas.addEventListener('wheel', (event) => {
   if (!page.shape || !page.method.rotates || event.deltaY === 0 || page.dragging || page.draft) return;
-  const grip = handleAt(pointerPosition(event));
+  const grip = handleAt(gripped(), pointerPosition(event), toScreen);
   if (!grip) return;
   event.preventDefault();
   leaveBlend();
-  turnGrip(grip, Math.sign(event.deltaY) * WHEEL_STEP);
+  turnGrip(snapshot(), grip, Math.sign(event.deltaY) * WHEEL_STEP);
   page.selected = grip;
   const now = performance.now();
   const sameGesture = page.wheel && sameGrip(page.wheel.grip, grip) && now - page.wheel.time < WHEEL_GESTURE_MS;
@@ -693,13 +588,10 @@ el.canvas.addEventListener('keydown', (event) => {
   if (event.key === 'Escape' && (page.draft || page.boneMode)) {
     cancelBone();
   } else if (event.key === 'Delete' || event.key === 'Backspace') {
-    removeHandle(grip);
+    deleteHandle(grip);
   } else if (event.key === 'n' || event.key === 'N') {
-    const grips = allGrips();
-    if (grips.length) {
-      const i = grips.findIndex((g) => sameGrip(g, grip));
-      page.selected = grips[(i + 1) % grips.length];
-    }
+    const next = nextGrip(gripped(), grip);
+    if (next) page.selected = next;
     redraw();
   } else if ((event.key === 'b' || event.key === 'B') && !el.drawBone.disabled) {
     el.drawBone.click();
@@ -707,14 +599,14 @@ el.canvas.addEventListener('keydown', (event) => {
     // Taken even when it does nothing: Alt+Left would otherwise go back a page.
     if (grip && page.method.rotates) {
       leaveBlend();
-      turnGrip(grip, turns[event.key] * KEY_TURN_STEP);
+      turnGrip(snapshot(), grip, turns[event.key] * KEY_TURN_STEP);
       commit();
     } else if (grip) {
       setStatus(`${page.method.short} pins are points, with no orientation to turn: pick LBS to turn handles.`);
     }
   } else if (moves[event.key] && grip) {
-    const s = view.toScreen(gripPoint(grip));
-    moveGrip(grip, view.toWorld([s[0] + KEY_STEP * moves[event.key][0], s[1] + KEY_STEP * moves[event.key][1]]));
+    const s = view.toScreen(gripPoint(snapshot(), grip));
+    moveGripTo(grip, view.toWorld([s[0] + KEY_STEP * moves[event.key][0], s[1] + KEY_STEP * moves[event.key][1]]));
     commit();
   } else {
     return;
@@ -734,14 +626,7 @@ document.addEventListener('keydown', (event) => {
 el.undo.addEventListener('click', () => applySnapshot(history.undo()));
 el.redo.addEventListener('click', () => applySnapshot(history.redo()));
 el.reset.addEventListener('click', () => {
-  for (const pin of page.pins) {
-    pin.target = [...pin.rest];
-    pin.rotate = 0;
-  }
-  for (const bone of page.bones) {
-    bone.from = [...bone.restFrom];
-    bone.to = [...bone.restTo];
-  }
+  resetHandles(snapshot());
   commit();
 });
 el.clear.addEventListener('click', () => {
@@ -765,7 +650,7 @@ el.drawBone.addEventListener('click', () => {
 el.boneStretch.addEventListener('change', () => {
   if (!page.bones.length) return;
   if (!el.boneStretch.checked) {
-    for (const bone of page.bones) bone.to = rigidTip(bone.from, bone.to, restLength(bone), bone.to);
+    keepBoneLengths(snapshot());
     commit();
   } else {
     requestUpdate();

@@ -16,7 +16,9 @@ export class Latest {
 
   get idle() { return !this.busy && !this.dirty; }
 
-  /// Asks for a run; resolves when the runs this call joined have finished.
+  /// Asks for a run. The call that starts the runs resolves when they have
+  /// all finished; a call made while they go on resolves at once, its
+  /// request being folded into the next run.
   async request() {
     this.dirty = true;
     if (this.busy) return;

@@ -1,5 +1,5 @@
 // The deformation methods the page offers. Each one turns the page's handles
-// ({pins, bones}, see state.js) into a server-side set-up (`prepare`, run once
+// ({pins, bones}, see handles.js) into a server-side set-up (`prepare`, run once
 // per handle set, which `setupKey` names) and a per-drag request (`deform`,
 // run for every new set of targets). Adding a method is adding an entry here.
 //
@@ -8,6 +8,7 @@
 // use the pins alone; LBS also takes the bones (`bones`) and each point
 // handle's rotation (`rotates`).
 import * as api from './api.js';
+import { handleSetKey, handlesJson, pinSetKey, pinsJson, targetsJson, transformsJson } from './handles.js';
 
 const JOB_POLL_MS = 150;
 
@@ -28,10 +29,8 @@ async function waitForJob(jobId, onProgress, isStale) {
   }
 }
 
-const pinKey = ({ pins }) => pins.map((p) => p.vertex).join(',');
-
-async function setPins(shapeId, { pins }) {
-  await api.setPins(shapeId, pins.map((p) => ({ vertex: p.vertex })));
+async function setPins(shapeId, handles) {
+  await api.setPins(shapeId, pinsJson(handles));
   return true;
 }
 
@@ -44,22 +43,15 @@ function pinMethod(id, label, short, options = {}) {
     label,
     short,
     setup: 'pins',
-    setupKey: pinKey,
+    setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, { pins }) {
-      const r = await api.deform(shapeId, { method: id, targets: pins.map((p) => p.target), ...options });
+    async deform(shapeId, handles) {
+      const r = await api.deform(shapeId, { method: id, targets: targetsJson(handles), ...options });
       const pre = r.timing_ms && r.timing_ms.precompute;
       return { vertices: r.vertices, timing: r.timing_ms, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
     },
   };
-}
-
-/// A point handle's LBS transform: a translation onto its target, turned by
-/// its rotation about its rest point when it has one.
-function pointTransform(pin) {
-  if (!pin.rotate) return { target: pin.target };
-  return { translate: [pin.target[0] - pin.rest[0], pin.target[1] - pin.rest[1]], rotate: pin.rotate };
 }
 
 export const METHODS = [
@@ -68,11 +60,11 @@ export const METHODS = [
     label: 'ARAP (as-rigid-as-possible)',
     short: 'ARAP',
     setup: 'pins',
-    setupKey: pinKey,
+    setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, { pins }) {
-      const r = await api.deform(shapeId, { method: 'arap', targets: pins.map((p) => p.target), iterations: 10 });
+    async deform(shapeId, handles) {
+      const r = await api.deform(shapeId, { method: 'arap', targets: targetsJson(handles), iterations: 10 });
       return { vertices: r.vertices, timing: r.timing_ms, detail: `${r.iterations} iterations` };
     },
   },
@@ -86,21 +78,16 @@ export const METHODS = [
     bones: true,
     rotates: true,
     // Handles go in the order pins, then bones: the weights' order too.
-    setupKey: ({ pins, bones }) => [...pins.map((p) => p.vertex),
-                                    ...bones.map((b) => [...b.restFrom, ...b.restTo].join(' '))].join(','),
+    setupKey: handleSetKey,
     handleCount: ({ pins, bones }) => pins.length + bones.length,
-    async prepare(shapeId, { pins, bones }, onProgress, isStale) {
-      const handles = [...pins.map((p) => ({ type: 'point', point: p.rest })),
-                       ...bones.map((b) => ({ type: 'bone', from: b.restFrom, to: b.restTo }))];
-      const { status, body } = await api.setHandles(shapeId, handles);
+    async prepare(shapeId, handles, onProgress, isStale) {
+      const { status, body } = await api.setHandles(shapeId, handlesJson(handles));
       if (status !== 202) return true;
       onProgress(0);
       return waitForJob(body.job, onProgress, isStale);
     },
-    async deform(shapeId, { pins, bones }, { stretch = false } = {}) {
-      const transforms = [...pins.map(pointTransform),
-                          ...bones.map((b) => ({ from: b.from, to: b.to, stretch }))];
-      const r = await api.deform(shapeId, { method: 'lbs', transforms });
+    async deform(shapeId, handles, { stretch = false } = {}) {
+      const r = await api.deform(shapeId, { method: 'lbs', transforms: transformsJson(handles, stretch) });
       return { vertices: r.vertices, timing: r.timing_ms, detail: 'linear blend' };
     },
   },

@@ -2,8 +2,8 @@
 // drawn x to the right and y down (the server's pixel convention); the view
 // fits a square around the rest shape's bounding box, so dragging does not
 // rescale the picture.
+import { Viewport } from './viewport.js';
 
-const MARGIN = 0.05;          // fraction of the canvas left around the fitted square
 export const PIN_RADIUS = 7;  // CSS pixels
 export const BONE_WIDTH = 7;  // CSS pixels, the thick segment of a bone
 export const BONE_END_RADIUS = 6; // CSS pixels
@@ -20,12 +20,12 @@ export const COLORS = {
   tick: '#1b1b1b',
 };
 
-export class View {
+/// A Viewport (toScreen, toWorld, scale) that draws on its canvas.
+export class View extends Viewport {
   constructor(canvas) {
+    super();
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
-    this.scale = 1;
-    this.offset = [0, 0];
     this.bounds = null;
     this.ratio = 1;
   }
@@ -43,28 +43,12 @@ export class View {
     this.fit(this.bounds);
   }
 
-  /// Fits the box {min: [x, y], max: [x, y]} (mesh units) into the canvas.
+  /// Fits the box {min: [x, y], max: [x, y]} (mesh units) into the canvas,
+  /// and again after each resize (see Viewport.fitBox).
   fit(bounds) {
     this.bounds = bounds;
     if (!bounds) return;
-    const w = this.canvas.width / this.ratio;
-    const h = this.canvas.height / this.ratio;
-    // Fit a square around the box rather than the box itself, so that a long
-    // thin shape keeps room on screen to be bent or turned.
-    const side = Math.max(bounds.max[0] - bounds.min[0], bounds.max[1] - bounds.min[1], 1e-12);
-    const centre = [(bounds.min[0] + bounds.max[0]) / 2, (bounds.min[1] + bounds.max[1]) / 2];
-    this.scale = (Math.min(w, h) * (1 - 2 * MARGIN)) / side;
-    this.offset = [w / 2 - centre[0] * this.scale, h / 2 - centre[1] * this.scale];
-  }
-
-  /// Mesh coordinates → CSS pixels in the canvas.
-  toScreen(p) {
-    return [p[0] * this.scale + this.offset[0], p[1] * this.scale + this.offset[1]];
-  }
-
-  /// CSS pixels in the canvas → mesh coordinates.
-  toWorld(s) {
-    return [(s[0] - this.offset[0]) / this.scale, (s[1] - this.offset[1]) / this.scale];
+    this.fitBox(bounds, this.canvas.width / this.ratio, this.canvas.height / this.ratio);
   }
 
   /// Draws the mesh (vertices #V×2, triangles #F×3) and the handles; with a
@@ -177,40 +161,4 @@ export class View {
       ctx.stroke();
     }
   }
-}
-
-/// The bounding box of a #V×2 list of points.
-export function boundsOf(vertices) {
-  const min = [Infinity, Infinity];
-  const max = [-Infinity, -Infinity];
-  for (const [x, y] of vertices) {
-    min[0] = Math.min(min[0], x); min[1] = Math.min(min[1], y);
-    max[0] = Math.max(max[0], x); max[1] = Math.max(max[1], y);
-  }
-  return { min, max };
-}
-
-/// The triangle of `triangles` containing point p under `vertices`, with p's
-/// barycentric coordinates, or null. O(#F) per call.
-export function locate(p, vertices, triangles) {
-  for (let t = 0; t < triangles.length; ++t) {
-    const [a, b, c] = triangles[t];
-    const A = vertices[a], B = vertices[b], C = vertices[c];
-    const d = (B[1] - C[1]) * (A[0] - C[0]) + (C[0] - B[0]) * (A[1] - C[1]);
-    if (d === 0) continue;
-    const u = ((B[1] - C[1]) * (p[0] - C[0]) + (C[0] - B[0]) * (p[1] - C[1])) / d;
-    const v = ((C[1] - A[1]) * (p[0] - C[0]) + (A[0] - C[0]) * (p[1] - C[1])) / d;
-    const w = 1 - u - v;
-    const eps = -1e-9;
-    if (u >= eps && v >= eps && w >= eps) return { triangle: t, bary: [u, v, w] };
-  }
-  return null;
-}
-
-/// Distance from point p to the segment a–b (any units, the same for all three).
-export function segmentDistance(p, a, b) {
-  const d = [b[0] - a[0], b[1] - a[1]];
-  const len2 = d[0] * d[0] + d[1] * d[1];
-  const t = len2 > 0 ? Math.max(0, Math.min(1, ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2)) : 0;
-  return Math.hypot(p[0] - a[0] - t * d[0], p[1] - a[1] - t * d[1]);
 }

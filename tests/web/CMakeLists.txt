@@ -3,6 +3,17 @@
 # test that says what to install, so the suite never passes without it.
 find_program(NODE_EXECUTABLE NAMES node nodejs)
 find_program(CHROMIUM_EXECUTABLE NAMES chromium PATHS /usr/bin)
+
+# The page's pure modules (handles, hit tests, history, the request queue, ...)
+# under node's own test runner: no browser, no server. Run from unit/, where
+# `node --test` finds every *.test.mjs itself (a folder argument is read as a
+# glob pattern by newer node).
+if(NODE_EXECUTABLE)
+  add_test(NAME web_units COMMAND "${NODE_EXECUTABLE}" --test
+           WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/unit")
+  set_tests_properties(web_units PROPERTIES LABELS "web" TIMEOUT 60)
+endif()
+
 set(_web_missing "")
 if(NOT NODE_EXECUTABLE)
   set(_web_missing "node was not found")

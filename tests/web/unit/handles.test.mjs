@@ -1,0 +1,204 @@
+// The handle model (web/handles.js): grips, edits and the API's JSON.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import {
+  addBone, addPin, allGrips, gripPoint, handleSetKey, handlesJson, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
+  pinsJson, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson, turnGrip,
+} from '../../../web/handles.js';
+
+const CLOSE = 1e-9; // mesh units within which two points count as equal
+
+function assertNear(actual, expected, message) {
+  assert.ok(Math.hypot(actual[0] - expected[0], actual[1] - expected[1]) < CLOSE,
+            `${message}: ${JSON.stringify(actual)} ≠ ${JSON.stringify(expected)}`);
+}
+
+const pin = (vertex, rest, target = rest, rotate = 0) => ({ vertex, rest, target, rotate });
+const bone = (restFrom, restTo, from = restFrom, to = restTo) => ({ restFrom, restTo, from, to });
+/// Two pins and a bone of rest length 10 along x, its tip moved.
+const sample = () => ({
+  pins: [pin(4, [0, 0], [1, 2]), pin(9, [20, 0], [20, 5], 30)],
+  bones: [bone([0, 10], [10, 10], [0, 10], [0, 20])],
+});
+const PIN0 = { kind: 'pin', index: 0 };
+const PIN1 = { kind: 'pin', index: 1 };
+const ROOT = { kind: 'bone', index: 0, end: 'from' };
+const TIP = { kind: 'bone', index: 0, end: 'to' };
+
+test('grips are the same only with the same kind, index and end', () => {
+  assert.equal(sameGrip(PIN0, { kind: 'pin', index: 0 }), true);
+  assert.equal(sameGrip(PIN0, PIN1), false);
+  assert.equal(sameGrip(ROOT, TIP), false);
+  assert.equal(sameGrip({ kind: 'bone', index: 0 }, PIN0), false);
+  assert.equal(sameGrip(null, PIN0), false);
+  assert.equal(sameGrip(null, null), false);
+});
+
+test('the grips are the pins, then the root and the tip of each bone', () => {
+  assert.deepEqual(allGrips(sample()), [PIN0, PIN1, ROOT, TIP]);
+  assert.deepEqual(allGrips({ pins: [], bones: [] }), []);
+});
+
+test('nextGrip walks the grips in order and wraps round', () => {
+  const h = sample();
+  assert.deepEqual(nextGrip(h, null), PIN0, 'nothing selected: the first');
+  assert.deepEqual(nextGrip(h, PIN0), PIN1);
+  assert.deepEqual(nextGrip(h, PIN1), ROOT);
+  assert.deepEqual(nextGrip(h, TIP), PIN0, 'the last wraps to the first');
+  assert.deepEqual(nextGrip(h, { kind: 'pin', index: 7 }), PIN0, 'a grip not among them: the first');
+  assert.equal(nextGrip({ pins: [], bones: [] }, PIN0), null, 'no grips at all');
+});
+
+test('gripPoint is where a pin or a bone end is now', () => {
+  const h = sample();
+  assert.deepEqual(gripPoint(h, PIN1), [20, 5]);
+  assert.deepEqual(gripPoint(h, ROOT), [0, 10]);
+  assert.deepEqual(gripPoint(h, TIP), [0, 20]);
+});
+
+test('addPin pins a vertex once, with copies of its points', () => {
+  const h = { pins: [], bones: [] };
+  const rest = [3, 4];
+  const target = [5, 6];
+  assert.deepEqual(addPin(h, 7, rest, target), { index: 0, added: true });
+  assert.deepEqual(h.pins, [{ vertex: 7, rest: [3, 4], target: [5, 6], rotate: 0 }]);
+  rest[0] = target[0] = -1; // the shape's arrays, which the pin must not share
+  assert.deepEqual(h.pins[0].rest, [3, 4]);
+  assert.deepEqual(h.pins[0].target, [5, 6]);
+  assert.deepEqual(addPin(h, 2, [0, 0], [0, 0]), { index: 1, added: true });
+  assert.deepEqual(addPin(h, 7, [9, 9], [9, 9]), { index: 0, added: false }, 'a vertex already pinned');
+  assert.equal(h.pins.length, 2);
+  assert.deepEqual(h.pins[0].target, [5, 6], 'and its pin is left as it was');
+});
+
+test('addBone keeps a stretchy bone as drawn and brings a rigid one to its rest length', () => {
+  const drawn = { restFrom: [0, 0], restTo: [10, 0], from: [0, 0], to: [0, 30] };
+  const h = { pins: [], bones: [] };
+  assert.equal(addBone(h, { ...drawn }, true), 0);
+  assert.deepEqual(h.bones[0].to, [0, 30]);
+  assert.equal(addBone(h, { ...drawn }, false), 1);
+  assertNear(h.bones[1].to, [0, 10], 'rigid: rest length along the drawn direction');
+  assert.deepEqual(h.bones[1].from, [0, 0]);
+});
+
+test('removeHandle takes off a pin, or the whole bone of either end', () => {
+  const h = sample();
+  removeHandle(h, PIN0);
+  assert.deepEqual(h.pins.map((p) => p.vertex), [9]);
+  removeHandle(h, TIP);
+  assert.deepEqual(h.bones, []);
+  assert.equal(h.pins.length, 1);
+});
+
+test('moveGrip puts a pin\'s target on the point, as a copy', () => {
+  const h = sample();
+  const p = [7, 8];
+  moveGrip(h, PIN1, p, false);
+  p[0] = 0;
+  assert.deepEqual(h.pins[1].target, [7, 8]);
+  assert.deepEqual(h.pins[1].rest, [20, 0], 'the rest point stays');
+});
+
+test('moveGrip on a stretchy bone moves the end taken alone', () => {
+  const h = sample();
+  moveGrip(h, TIP, [30, 40], true);
+  assert.deepEqual(h.bones[0], bone([0, 10], [10, 10], [0, 10], [30, 40]));
+  moveGrip(h, ROOT, [5, 5], true);
+  assert.deepEqual(h.bones[0].from, [5, 5]);
+  assert.deepEqual(h.bones[0].to, [30, 40]);
+});
+
+test('moveGrip on a rigid bone carries it by its root and swings it by its tip', () => {
+  const h = sample();
+  moveGrip(h, ROOT, [3, 14], false);
+  assert.deepEqual(h.bones[0].from, [3, 14]);
+  assert.deepEqual(h.bones[0].to, [3, 24], 'the tip moved with the root');
+  moveGrip(h, TIP, [103, 14], false);
+  assertNear(h.bones[0].to, [13, 14], 'the tip points at the pointer, the rest length away');
+  assert.ok(Math.abs(restLength(h.bones[0]) - 10) < CLOSE);
+  moveGrip(h, TIP, [3, 14], false);
+  assertNear(h.bones[0].to, [13, 14], 'a pointer on the root gives no direction: the tip stays');
+});
+
+test('turnGrip turns a pin within [-180, 180) and swings a bone\'s tip clockwise on screen', () => {
+  const h = sample();
+  turnGrip(h, PIN0, 15);
+  assert.equal(h.pins[0].rotate, 15);
+  turnGrip(h, PIN1, 160); // 30 + 160 = 190
+  assert.equal(h.pins[1].rotate, -170, 'past 180 it wraps');
+  turnGrip(h, PIN1, -10);
+  assert.equal(h.pins[1].rotate, -180, 'the range holds -180, not 180');
+  turnGrip(h, PIN1, -1);
+  assert.equal(h.pins[1].rotate, 179);
+  const unturned = { pins: [{ vertex: 0, rest: [0, 0], target: [0, 0] }], bones: [] };
+  turnGrip(unturned, PIN0, -5);
+  assert.equal(unturned.pins[0].rotate, -5, 'a pin without a rotation starts from 0');
+
+  const b = { pins: [], bones: [bone([0, 0], [10, 0])] };
+  turnGrip(b, TIP, 90);
+  assertNear(b.bones[0].to, [0, 10], 'a quarter turn clockwise with y down');
+  turnGrip(b, ROOT, -90); // either end turns the bone about its root
+  assertNear(b.bones[0].to, [10, 0], 'and back');
+  assert.deepEqual(b.bones[0].from, [0, 0]);
+});
+
+test('resetHandles puts every handle back at rest, unturned', () => {
+  const h = sample();
+  h.bones[0].from = [4, 4];
+  resetHandles(h);
+  assert.deepEqual(h.pins.map((p) => [p.target, p.rotate]), [[[0, 0], 0], [[20, 0], 0]]);
+  assert.deepEqual(h.bones[0], bone([0, 10], [10, 10]));
+  h.pins[0].target[0] = 5;
+  assert.deepEqual(h.pins[0].rest, [0, 0], 'the targets are copies of the rest points');
+});
+
+test('keepBoneLengths brings each tip back to the rest length along its bone', () => {
+  const h = { pins: [], bones: [bone([0, 0], [3, 4], [1, 1], [1, 21]), bone([0, 0], [1, 0], [2, 2], [2, 2])] };
+  keepBoneLengths(h);
+  assertNear(h.bones[0].to, [1, 6], 'length 5 from the root');
+  assert.deepEqual(h.bones[1].to, [2, 2], 'a bone of no length now has no direction: left as it is');
+});
+
+test('the set keys name which handles there are, not where they are now', () => {
+  const a = sample();
+  const moved = sample();
+  moveGrip(moved, PIN0, [50, 50], false);
+  turnGrip(moved, TIP, 40);
+  assert.equal(pinSetKey(moved), pinSetKey(a));
+  assert.equal(handleSetKey(moved), handleSetKey(a));
+  assert.equal(pinSetKey(a), '4,9');
+
+  const rebound = sample();
+  rebound.bones[0].restTo = [10, 11];
+  assert.equal(pinSetKey(rebound), pinSetKey(a), 'the pin methods leave the bones out');
+  assert.notEqual(handleSetKey(rebound), handleSetKey(a), 'a bone resting elsewhere is another set');
+  const reordered = sample();
+  reordered.pins.reverse();
+  assert.notEqual(pinSetKey(reordered), pinSetKey(a), 'the order is the order of the handles');
+  assert.notEqual(handleSetKey(reordered), handleSetKey(a));
+  assert.notEqual(handleSetKey({ pins: [], bones: [] }), handleSetKey({ pins: [pin(0, [0, 0])], bones: [] }));
+});
+
+test('the pin methods get the pinned vertices and one target per pin', () => {
+  const h = sample();
+  assert.deepEqual(pinsJson(h), [{ vertex: 4 }, { vertex: 9 }]);
+  assert.deepEqual(targetsJson(h), [[1, 2], [20, 5]]);
+  assert.deepEqual(pinsJson({ pins: [], bones: [] }), []);
+});
+
+test('LBS gets the handles at rest, pins first, then their transforms in the same order', () => {
+  const h = sample();
+  h.bones[0].from = [2, 10]; // the root moved too
+  assert.deepEqual(handlesJson(h), [
+    { type: 'point', point: [0, 0] },
+    { type: 'point', point: [20, 0] },
+    { type: 'bone', from: [0, 10], to: [10, 10] },
+  ]);
+  assert.deepEqual(transformsJson(h, false), [
+    { target: [1, 2] },                           // unturned: a target alone
+    { translate: [0, 5], rotate: 30 },            // turned: about its rest point
+    { from: [2, 10], to: [0, 20], stretch: false },
+  ]);
+  assert.equal(transformsJson(h, true)[2].stretch, true);
+  assert.deepEqual(JSON.parse(JSON.stringify(transformsJson(h, false))), transformsJson(h, false), 'plain JSON');
+});
