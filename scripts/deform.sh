@@ -28,6 +28,7 @@ PACKAGES=(
   cmake g++ make pkg-config ca-certificates curl
   libeigen3-dev libcpp-httplib-dev nlohmann-json3-dev libspdlog-dev catch2
   libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev zlib1g-dev
+  prometheus-cpp-dev
 )
 # The sanitizer and fuzzing tree: clang with its sanitizer runtimes and
 # libFuzzer, its OpenMP, and llvm-symbolizer for the reports' stack traces.

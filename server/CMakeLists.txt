@@ -1,3 +1,8 @@
+# prometheus-cpp's core library only (registry, metric families, text
+# serializer): the server's own HTTP front answers GET /metrics. Debian's
+# package ships no version file, so no version is asked for.
+find_package(prometheus-cpp CONFIG REQUIRED)
+
 # Sessions, routes, the store and the HTTP front; everything but main() is in
 # deform_server_lib so that tests link it.
 add_library(deform_server_lib STATIC
@@ -19,7 +24,7 @@ target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_server_lib PUBLIC cxx_std_17)
 target_link_libraries(deform_server_lib
   PUBLIC deform_core deform_proto Threads::Threads
-  PRIVATE deform_image deform_cutout spdlog::spdlog deform_warnings)
+  PRIVATE deform_image deform_cutout spdlog::spdlog prometheus-cpp::core deform_warnings)
 target_compile_definitions(deform_server_lib PRIVATE
   DEFORM_VERSION="${PROJECT_VERSION}"
   DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")

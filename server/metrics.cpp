@@ -1,114 +1,140 @@
 #include "server/metrics.h"
 
+#include <prometheus/client_metric.h>
+#include <prometheus/family.h>
+#include <prometheus/histogram.h>
+#include <prometheus/metric_family.h>
+#include <prometheus/metric_type.h>
+#include <prometheus/registry.h>
+#include <prometheus/text_serializer.h>
 #include <unistd.h>
 
-#include <cstdio>
 #include <fstream>
+#include <map>
+#include <mutex>
+#include <tuple>
+#include <vector>
 
 namespace deform::server {
 
 namespace {
 
-std::string number(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.9g", value);
-  return text;
+prometheus::Histogram::BucketBoundaries latencyBounds() {
+  return {Metrics::kLatencyBounds.begin(), Metrics::kLatencyBounds.end()};
 }
 
-/// A label value with \\, " and newlines escaped.
-std::string escaped(const std::string& value) {
-  std::string out;
-  for (const char c : value) {
-    if (c == '\\' || c == '"') out += '\\';
-    if (c == '\n') {
-      out += "\\n";
-      continue;
-    }
-    out += c;
+/// A family of samples read at scrape time: (labels, value) pairs.
+prometheus::MetricFamily scraped(
+    const std::string& name, prometheus::MetricType type, const std::string& help,
+    const std::vector<std::pair<prometheus::ClientMetric::Label, double>>& samples) {
+  prometheus::MetricFamily family;
+  family.name = name;
+  family.help = help;
+  family.type = type;
+  for (const auto& [label, value] : samples) {
+    prometheus::ClientMetric metric;
+    if (!label.name.empty()) metric.label.push_back(label);
+    if (type == prometheus::MetricType::Counter)
+      metric.counter.value = value;
+    else
+      metric.gauge.value = value;
+    family.metric.push_back(std::move(metric));
   }
-  return out;
-}
-
-std::string braces(const std::string& labels) { return labels.empty() ? "" : "{" + labels + "}"; }
-
-/// The HELP and TYPE lines of a metric family.
-std::string header(const std::string& name, const std::string& type, const std::string& help) {
-  return "# HELP " + name + " " + help + "\n# TYPE " + name + " " + type + "\n";
+  return family;
 }
 
 /// A family of one unlabelled sample.
-std::string single(const std::string& name, const std::string& type, const std::string& help,
-                   std::uint64_t value) {
-  return header(name, type, help) + name + " " + std::to_string(value) + "\n";
+prometheus::MetricFamily single(const std::string& name, prometheus::MetricType type,
+                                const std::string& help, double value) {
+  return scraped(name, type, help, {{{}, value}});
 }
 
 }  // namespace
 
-void Histogram::observe(double seconds) {
-  for (std::size_t k = 0; k < kBounds.size(); ++k)
-    if (seconds <= kBounds[k]) ++counts_[k];
-  ++total_;
-  sum_ += seconds;
-}
+/// The registry and its two histogram families. Family::Add builds a label
+/// map and a histogram before it looks the series up, so each series'
+/// histogram is also kept here by its key: the request path then costs a map
+/// look-up and the histogram's own lock. Families never drop a series, so the
+/// pointers stay valid.
+struct Metrics::State {
+  prometheus::Registry registry;
+  prometheus::Family<prometheus::Histogram>& requests =
+      prometheus::BuildHistogram()
+          .Name("deform_http_request_duration_seconds")
+          .Help("Time to answer a request, by route pattern, method and status.")
+          .Register(registry);
+  prometheus::Family<prometheus::Histogram>& precompute =
+      prometheus::BuildHistogram()
+          .Name("deform_precompute_duration_seconds")
+          .Help("Precomputations: pin factorizations, pin methods, weights, interpolators.")
+          .Register(registry);
+  std::mutex mutex;
+  std::map<std::tuple<std::string, std::string, int>, prometheus::Histogram*> requestSeries;
+  std::map<std::string, prometheus::Histogram*> precomputeSeries;
+};
 
-std::string Histogram::render(const std::string& name, const std::string& labels) const {
-  std::string out;
-  const std::string sep = labels.empty() ? "" : ",";
-  for (std::size_t k = 0; k < kBounds.size(); ++k)
-    out += name + "_bucket{" + labels + sep + "le=\"" + number(kBounds[k]) + "\"} " +
-           std::to_string(counts_[k]) + "\n";
-  out += name + "_bucket{" + labels + sep + "le=\"+Inf\"} " + std::to_string(total_) + "\n";
-  out += name + "_sum" + braces(labels) + " " + number(sum_) + "\n";
-  out += name + "_count" + braces(labels) + " " + std::to_string(total_) + "\n";
-  return out;
-}
+Metrics::Metrics() : state_(std::make_unique<State>()) {}
+
+Metrics::~Metrics() = default;
 
 void Metrics::observeRequest(const std::string& route, const std::string& method, int status,
                              double seconds) {
-  std::lock_guard lock(mutex_);
-  requests_[{route, method, status}].observe(seconds);
+  prometheus::Histogram* histogram;
+  {
+    std::lock_guard lock(state_->mutex);
+    auto [it, inserted] = state_->requestSeries.try_emplace({route, method, status}, nullptr);
+    if (inserted)
+      it->second = &state_->requests.Add(
+          {{"route", route}, {"method", method}, {"status", std::to_string(status)}},
+          latencyBounds());
+    histogram = it->second;
+  }
+  histogram->Observe(seconds);
 }
 
 void Metrics::observePrecompute(const std::string& kind, double seconds) {
-  std::lock_guard lock(mutex_);
-  precompute_[kind].observe(seconds);
+  prometheus::Histogram* histogram;
+  {
+    std::lock_guard lock(state_->mutex);
+    auto [it, inserted] = state_->precomputeSeries.try_emplace(kind, nullptr);
+    if (inserted) it->second = &state_->precompute.Add({{"kind", kind}}, latencyBounds());
+    histogram = it->second;
+  }
+  histogram->Observe(seconds);
 }
 
 std::string Metrics::render(const Gauges& gauges) const {
-  std::string out = header("deform_http_request_duration_seconds", "histogram",
-                           "Time to answer a request, by route pattern, method and status.");
-  {
-    std::lock_guard lock(mutex_);
-    for (const auto& [key, histogram] : requests_) {
-      const auto& [route, method, status] = key;
-      out += histogram.render("deform_http_request_duration_seconds",
-                              "route=\"" + escaped(route) + "\",method=\"" + escaped(method) +
-                                  "\",status=\"" + std::to_string(status) + "\"");
-    }
-    out += header("deform_precompute_duration_seconds", "histogram",
-                  "Precomputations: pin factorizations, pin methods, weights, interpolators.");
-    for (const auto& [kind, histogram] : precompute_)
-      out +=
-          histogram.render("deform_precompute_duration_seconds", "kind=\"" + escaped(kind) + "\"");
-  }
-  out += single("deform_sessions", "gauge", "Shape sessions held.", gauges.sessions);
-  out += single("deform_resident_memory_bytes", "gauge", "Resident set size of the process.",
-                gauges.residentBytes);
-  out += header("deform_jobs", "gauge", "Background jobs by state.");
-  out += "deform_jobs{state=\"queued\"} " + std::to_string(gauges.jobsQueued) + "\n";
-  out += "deform_jobs{state=\"running\"} " + std::to_string(gauges.jobsRunning) + "\n";
-  out += single("deform_jobs_submitted_total", "counter", "Background jobs submitted.",
-                gauges.jobsSubmitted);
-  out += single("deform_precompute_evictions_total", "counter",
-                "Sessions whose precomputations were dropped for the memory budget.", gauges.evictions);
-  out += single("deform_sessions_expired_total", "counter",
-                "Sessions deleted after the idle expiry.", gauges.expirations);
-  out += single("deform_http_queue_depth", "gauge", "Requests waiting for a worker thread.",
-                gauges.httpQueued);
-  out += single("deform_http_rejected_total", "counter",
-                "Requests answered 503 because the work queue was full or they waited in it too long.",
-                gauges.httpRejected);
-  return out;
+  using prometheus::MetricType;
+  // The scrape-time values are families of their own, made for this scrape
+  // only: they are totals kept elsewhere, which a registered Counter (that
+  // can only be incremented) could not take, and concurrent scrapes share
+  // nothing but the registry.
+  std::vector<prometheus::MetricFamily> families = state_->registry.Collect();
+  families.push_back(single("deform_sessions", MetricType::Gauge, "Shape sessions held.",
+                            static_cast<double>(gauges.sessions)));
+  families.push_back(single("deform_resident_memory_bytes", MetricType::Gauge,
+                            "Resident set size of the process.",
+                            static_cast<double>(gauges.residentBytes)));
+  families.push_back(scraped("deform_jobs", MetricType::Gauge, "Background jobs by state.",
+                             {{{"state", "queued"}, static_cast<double>(gauges.jobsQueued)},
+                              {{"state", "running"}, static_cast<double>(gauges.jobsRunning)}}));
+  families.push_back(single("deform_jobs_submitted_total", MetricType::Counter,
+                            "Background jobs submitted.",
+                            static_cast<double>(gauges.jobsSubmitted)));
+  families.push_back(single("deform_precompute_evictions_total", MetricType::Counter,
+                            "Sessions whose precomputations were dropped for the memory budget.",
+                            static_cast<double>(gauges.evictions)));
+  families.push_back(single("deform_sessions_expired_total", MetricType::Counter,
+                            "Sessions deleted after the idle expiry.",
+                            static_cast<double>(gauges.expirations)));
+  families.push_back(single("deform_http_queue_depth", MetricType::Gauge,
+                            "Requests waiting for a worker thread.",
+                            static_cast<double>(gauges.httpQueued)));
+  families.push_back(
+      single("deform_http_rejected_total", MetricType::Counter,
+             "Requests answered 503 because the work queue was full or they waited in it too long.",
+             static_cast<double>(gauges.httpRejected)));
+  return prometheus::TextSerializer().Serialize(families);
 }
 
 std::uint64_t residentBytes() {

@@ -1,37 +1,31 @@
 #pragma once
 /// Counters and histograms of the service, rendered in the Prometheus text
-/// exposition format (version 0.0.4) for `GET /metrics`.
+/// exposition format (version 0.0.4) for `GET /metrics` by prometheus-cpp's
+/// core library (its registry and text serializer; the server's own HTTP
+/// front serves the text).
 
 #include <array>
 #include <cstdint>
-#include <map>
-#include <mutex>
+#include <memory>
 #include <string>
-#include <tuple>
 
 namespace deform::server {
 
-/// A latency histogram with fixed buckets, in seconds.
-class Histogram {
- public:
-  /// Upper bounds of the buckets, seconds (+Inf is implied).
-  static constexpr std::array<double, 10> kBounds = {0.001, 0.0025, 0.005, 0.01, 0.025,
-                                                     0.05,  0.1,    0.25,  1,    5};
-  void observe(double seconds);
-  /// The _bucket, _sum and _count lines of `name` with `labels` ("" or
-  /// `a="b",c="d"`).
-  std::string render(const std::string& name, const std::string& labels) const;
-
- private:
-  std::array<std::uint64_t, kBounds.size()> counts_{};
-  std::uint64_t total_ = 0;
-  double sum_ = 0;
-};
-
 /// What the service counts. Thread safety: every member function may be
-/// called concurrently (one mutex; each call is O(1) or O(series)).
+/// called concurrently. Recording is O(log #series) under one mutex plus the
+/// series' own lock; rendering is O(#series).
 class Metrics {
  public:
+  /// Upper bounds of the latency histograms' buckets, seconds (+Inf is
+  /// implied).
+  static constexpr std::array<double, 10> kLatencyBounds = {0.001, 0.0025, 0.005, 0.01, 0.025,
+                                                            0.05,  0.1,    0.25,  1,    5};
+
+  Metrics();
+  ~Metrics();
+  Metrics(const Metrics&) = delete;
+  Metrics& operator=(const Metrics&) = delete;
+
   /// A request, by the route pattern it matched ("/v1/shapes/{id}/deform",
   /// or "static", "unmatched"), its method and status.
   void observeRequest(const std::string& route, const std::string& method, int status,
@@ -53,13 +47,13 @@ class Metrics {
     std::size_t httpQueued = 0;
     std::uint64_t httpRejected = 0;
   };
-  /// The whole exposition.
+  /// The whole exposition: the histograms' series that have been observed,
+  /// then `gauges`.
   std::string render(const Gauges& gauges) const;
 
  private:
-  mutable std::mutex mutex_;
-  std::map<std::tuple<std::string, std::string, int>, Histogram> requests_;
-  std::map<std::string, Histogram> precompute_;
+  struct State;
+  std::unique_ptr<State> state_;
 };
 
 /// The process's resident set size in bytes (Linux /proc/self/statm), 0 when

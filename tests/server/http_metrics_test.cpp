@@ -1,7 +1,8 @@
 // GET /metrics: the Prometheus text exposition over real HTTP.
 #include <catch2/catch.hpp>
-#include <regex>
+#include <map>
 #include <sstream>
+#include <string>
 
 #include "http_test_support.h"
 #include "server/metrics.h"
@@ -11,29 +12,85 @@ using namespace deform::test;
 
 namespace {
 
-/// The value of the sample line `name` (with its labels, as written), or -1.
+/// A series: its name and its labels (the exposition may write them in any
+/// order).
+struct Series {
+  std::string name;
+  std::map<std::string, std::string> labels;
+  bool operator==(const Series& other) const {
+    return name == other.name && labels == other.labels;
+  }
+};
+
+/// `name{a="b",c="d"}` read up to the end of its labels, with \\, \" and
+/// \n unescaped; `rest` gets what follows.
+Series parseSeries(const std::string& text, std::string* rest = nullptr) {
+  Series series;
+  std::size_t k = text.find_first_of("{ ");
+  series.name = text.substr(0, k);
+  if (k != std::string::npos && text[k] == '{') {
+    ++k;
+    while (k < text.size() && text[k] != '}') {
+      const std::size_t eq = text.find("=\"", k);
+      if (eq == std::string::npos) break;
+      const std::string label = text.substr(k, eq - k);
+      std::string value;
+      for (k = eq + 2; k < text.size() && text[k] != '"'; ++k) {
+        if (text[k] == '\\' && k + 1 < text.size()) {
+          ++k;
+          value += text[k] == 'n' ? '\n' : text[k];
+        } else {
+          value += text[k];
+        }
+      }
+      series.labels[label] = value;
+      ++k;  // the closing quote
+      if (k < text.size() && text[k] == ',') ++k;
+    }
+    ++k;  // the closing brace
+  }
+  if (rest) *rest = k < text.size() ? text.substr(k) : "";
+  return series;
+}
+
+/// The value of the sample `series` (a name with its labels, in any order),
+/// or -1.
 double sample(const std::string& exposition, const std::string& series) {
+  const Series wanted = parseSeries(series);
   std::istringstream lines(exposition);
-  for (std::string line; std::getline(lines, line);)
-    if (line.rfind(series + " ", 0) == 0) return std::stod(line.substr(series.size() + 1));
+  for (std::string line; std::getline(lines, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::string rest;
+    if (parseSeries(line, &rest) == wanted && !rest.empty() && rest[0] == ' ')
+      return std::stod(rest.substr(1));
+  }
   return -1;
 }
 
 }  // namespace
 
 TEST_CASE("Histograms count cumulatively per bucket", "[metrics]") {
-  server::Histogram histogram;
-  histogram.observe(0.0005);
-  histogram.observe(0.03);
-  histogram.observe(7);
-  const std::string text = histogram.render("t", "a=\"b\"");
-  CHECK(sample(text, R"(t_bucket{a="b",le="0.001"})") == 1);
-  CHECK(sample(text, R"(t_bucket{a="b",le="0.025"})") == 1);
-  CHECK(sample(text, R"(t_bucket{a="b",le="0.05"})") == 2);
-  CHECK(sample(text, R"(t_bucket{a="b",le="5"})") == 2);
-  CHECK(sample(text, R"(t_bucket{a="b",le="+Inf"})") == 3);
-  CHECK(sample(text, R"(t_count{a="b"})") == 3);
-  CHECK(sample(text, R"(t_sum{a="b"})") == Approx(7.0305));
+  server::Metrics metrics;
+  metrics.observePrecompute("t", 0.0005);
+  metrics.observePrecompute("t", 0.03);
+  metrics.observePrecompute("t", 7);
+  const std::string text = metrics.render({});
+  const std::string name = "deform_precompute_duration_seconds";
+  CHECK(sample(text, name + R"(_bucket{kind="t",le="0.001"})") == 1);
+  CHECK(sample(text, name + R"(_bucket{kind="t",le="0.025"})") == 1);
+  CHECK(sample(text, name + R"(_bucket{kind="t",le="0.05"})") == 2);
+  CHECK(sample(text, name + R"(_bucket{kind="t",le="5"})") == 2);
+  CHECK(sample(text, name + R"(_bucket{kind="t",le="+Inf"})") == 3);
+  CHECK(sample(text, name + R"(_count{kind="t"})") == 3);
+  CHECK(sample(text, name + R"(_sum{kind="t"})") == Approx(7.0305));
+}
+
+TEST_CASE("A series is found whatever the order of its labels", "[metrics]") {
+  const std::string text = "x{b=\"2\",a=\"q\\\"1\"} 4\ny 5\n";
+  CHECK(sample(text, R"(x{a="q\"1",b="2"})") == 4);
+  CHECK(sample(text, R"(x{a="q\"1"})") == -1);
+  CHECK(sample(text, "y") == 5);
+  CHECK(sample(text, "x") == -1);
 }
 
 TEST_CASE("The metrics count requests by route and status, precomputations and sessions",
