@@ -63,7 +63,7 @@ add_executable(deform_cutout_bench cutout_bench.cpp)
 set_target_properties(deform_cutout_bench PROPERTIES OUTPUT_NAME deform-cutout-bench)
 target_compile_features(deform_cutout_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_cutout_bench PRIVATE
-  deform_bench_support deform_cutout deform_image deform_warnings)
+  deform_bench_support deform_cutout deform_render deform_image deform_warnings)
 target_compile_definitions(deform_cutout_bench PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
 # deform-make-meshes: remakes the planar test meshes of data/ (disk.obj,

@@ -1,4 +1,4 @@
-/// deform-bench: the ARAP benchmark on the bars of core/shapes.h (left column
+/// deform-bench: the ARAP benchmark on the bars of core/mesh/shapes.h (left column
 /// held, right column swung 90°). Per bar size it measures precomputation,
 /// per-iteration cost against one Eigen SimplicialLDLT back-substitution,
 /// energies and time to converge for each iteration scheme, deform calls over
@@ -25,7 +25,7 @@
 #include "bench/bench_support.h"
 #include "bench/http_bench.h"
 #include "bench/solver_bench.h"
-#include "core/arap.h"
+#include "core/methods/arap.h"
 
 #ifdef DEFORM_BENCH_HAVE_CGAL
 #include "bench/cgal_bench.h"

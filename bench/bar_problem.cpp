@@ -3,7 +3,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 
 namespace deform::bench {
 

@@ -1,11 +1,11 @@
 #pragma once
-/// The benchmark problem: the bar of core/shapes.h with its left column held
+/// The benchmark problem: the bar of core/mesh/shapes.h with its left column held
 /// at rest and its right column swung about (0, 0.5).
 
 #include <Eigen/Core>
 #include <vector>
 
-#include "core/mesh.h"
+#include "core/mesh/mesh.h"
 
 namespace deform::bench {
 

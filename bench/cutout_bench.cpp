@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "bench/bench_support.h"
-#include "core/cgal_mesher.h"
-#include "core/cutout.h"
-#include "core/image.h"
-#include "core/raster.h"
+#include "core/cutout/cgal_mesher.h"
+#include "core/cutout/cutout.h"
+#include "core/image/image.h"
+#include "core/render/raster.h"
 
 namespace deform::bench {
 namespace {

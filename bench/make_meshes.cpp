@@ -1,6 +1,6 @@
 /// deform-make-meshes: writes the planar test meshes of data/ (disk.obj and
 /// bump-domain.obj), meshed by the project's own CGAL mesher
-/// (core/cgal_mesher.h) from outlines given here, so that they can be remade
+/// (core/cutout/cgal_mesher.h) from outlines given here, so that they can be remade
 /// and checked against their description in data/README.md.
 ///
 ///   deform-make-meshes DIR     writes DIR/disk.obj and DIR/bump-domain.obj
@@ -17,10 +17,10 @@
 #include <vector>
 
 #include "bench/bench_support.h"
-#include "core/cgal_mesher.h"
-#include "core/cutout.h"
-#include "core/mesh.h"
-#include "core/mesh_io.h"
+#include "core/cutout/cgal_mesher.h"
+#include "core/cutout/cutout.h"
+#include "core/mesh/mesh.h"
+#include "core/mesh/mesh_io.h"
 
 namespace deform::bench {
 namespace {

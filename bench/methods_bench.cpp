@@ -38,13 +38,13 @@
 
 #include "bench/bar_problem.h"
 #include "bench/bench_support.h"
-#include "core/arap.h"
-#include "core/arap_interpolation.h"
-#include "core/baselines.h"
-#include "core/image.h"
-#include "core/mls.h"
-#include "core/shapes.h"
-#include "core/two_step_arap.h"
+#include "core/image/image.h"
+#include "core/mesh/shapes.h"
+#include "core/methods/arap.h"
+#include "core/methods/arap_interpolation.h"
+#include "core/methods/baselines.h"
+#include "core/methods/mls.h"
+#include "core/methods/two_step_arap.h"
 
 namespace deform::bench {
 namespace {

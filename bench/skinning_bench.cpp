@@ -19,12 +19,12 @@
 #include <vector>
 
 #include "bench/bench_support.h"
-#include "core/bbw.h"
-#include "core/cotangent.h"
-#include "core/handles.h"
-#include "core/lbs.h"
-#include "core/shapes.h"
-#include "core/spd_solver.h"
+#include "core/mesh/cotangent.h"
+#include "core/mesh/shapes.h"
+#include "core/numeric/spd_solver.h"
+#include "core/skinning/bbw.h"
+#include "core/skinning/handles.h"
+#include "core/skinning/lbs.h"
 
 namespace deform::bench {
 namespace {

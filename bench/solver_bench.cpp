@@ -7,8 +7,8 @@
 #include <stdexcept>
 
 #include "bench/bench_support.h"
-#include "core/cotangent.h"
-#include "core/spd_solver.h"
+#include "core/mesh/cotangent.h"
+#include "core/numeric/spd_solver.h"
 
 namespace deform::bench {
 namespace {

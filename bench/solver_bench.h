@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "bench/bar_problem.h"
-#include "core/arap.h"
+#include "core/methods/arap.h"
 
 namespace deform::bench {
 

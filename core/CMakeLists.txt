@@ -1,49 +1,38 @@
-# Geometry and numerics: no HTTP, JSON or logging.
-add_library(deform_core STATIC
-  arap.cpp
-  arap_interpolation.cpp
-  baselines.cpp
-  bbw.cpp
-  colormap.cpp
-  cotangent.cpp
-  decimate.cpp
-  handles.cpp
-  heatmap.cpp
-  lbs.cpp
-  locator.cpp
-  mesh.cpp
-  mesh_io.cpp
-  mls.cpp
-  pin_roles.cpp
-  pins.cpp
-  raster.cpp
-  shapes.cpp
-  spd_solver.cpp
-  two_step_arap.cpp
-)
-target_include_directories(deform_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_features(deform_core PUBLIC cxx_std_17)
-target_link_libraries(deform_core
-  PUBLIC Eigen3::Eigen
-  PRIVATE OpenMP::OpenMP_CXX deform_warnings $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
-set_target_properties(deform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Geometry and numerics: no HTTP, JSON or logging. One folder per library;
+# each links only what its own code needs.
+#
+#   base      vocabulary types: typed errors, the RGBA picture (header-only)
+#   numeric   the sparse SPD solver (CHOLMOD or Eigen)
+#   mesh      triangle meshes, their text formats, cotangent Laplacians,
+#             decimation, point location, pins, sample shapes
+#   methods   ARAP, two-step ARAP, ARAP interpolation, MLS and the baselines
+#   skinning  bounded biharmonic weights, handles, linear blend skinning
+#   render    rasterizing textured shapes and weight heat maps
+#   image     PNG/GIF encoding and picture decoding (OpenImageIO)
+#   cutout    outlines traced from pictures, meshed with CGAL (GPL)
 
-# Image encoding and decoding: OpenImageIO loads about 260 shared libraries,
-# so it stays in this library, linked only by what needs pictures.
-pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
-find_package(ZLIB REQUIRED)
-add_library(deform_image STATIC image.cpp png_strips.cpp)
-target_include_directories(deform_image PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_features(deform_image PUBLIC cxx_std_17)
-target_link_libraries(deform_image PUBLIC deform_core
-  PRIVATE PkgConfig::OIIO ZLIB::ZLIB OpenMP::OpenMP_CXX deform_warnings)
-set_target_properties(deform_image PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Common properties of the folders' static libraries.
+function(deform_core_library name)
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_features(${name} PUBLIC cxx_std_17)
+  target_link_libraries(${name} PRIVATE deform_warnings)
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endfunction()
 
-# Cut-outs: outlines traced from pictures, meshed with CGAL's Delaunay mesher
-# (GPL-3.0-or-later; CGAL is included only by cgal_mesher.cpp).
-find_package(CGAL 5.5 REQUIRED)
-add_library(deform_cutout STATIC cutout.cpp cgal_mesher.cpp)
-target_include_directories(deform_cutout PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_features(deform_cutout PUBLIC cxx_std_17)
-target_link_libraries(deform_cutout PUBLIC deform_core PRIVATE CGAL::CGAL deform_warnings)
-set_target_properties(deform_cutout PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(deform_base INTERFACE)
+target_include_directories(deform_base INTERFACE ${PROJECT_SOURCE_DIR})
+target_compile_features(deform_base INTERFACE cxx_std_17)
+
+add_subdirectory(numeric)
+add_subdirectory(mesh)
+add_subdirectory(methods)
+add_subdirectory(skinning)
+add_subdirectory(render)
+add_subdirectory(image)
+add_subdirectory(cutout)
+
+# Everything but pictures' codecs and cut-outs: what the deformation
+# methods' users link.
+add_library(deform_core INTERFACE)
+target_link_libraries(deform_core INTERFACE
+  deform_numeric deform_mesh deform_methods deform_skinning deform_render)

@@ -1,4 +1,4 @@
-// libFuzzer target for the picture decoder (core/image.h), which reads every
+// libFuzzer target for the picture decoder (core/image/image.h), which reads every
 // upload of a cut-out or a warp through OpenImageIO.
 //
 // The whole input is the file. The pixel limit is small so that each run
@@ -10,8 +10,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "core/errors.h"
-#include "core/image.h"
+#include "core/base/errors.h"
+#include "core/image/image.h"
 
 namespace {
 

@@ -19,8 +19,8 @@
 #include <string>
 #include <string_view>
 
-#include "core/errors.h"
-#include "core/mesh.h"
+#include "core/base/errors.h"
+#include "core/mesh/mesh.h"
 #include "proto/binary.h"
 #include "proto/codec.h"
 #include "proto/errors.h"

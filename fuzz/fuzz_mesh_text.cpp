@@ -1,5 +1,5 @@
-// libFuzzer target for the mesh file readers (core/mesh_io.h) and the
-// validation every uploaded mesh goes through (core/mesh.h).
+// libFuzzer target for the mesh file readers (core/mesh/mesh_io.h) and the
+// validation every uploaded mesh goes through (core/mesh/mesh.h).
 //
 // The first byte picks the reader: even ('0') OBJ, odd ('1') OFF; the rest
 // is the file text. A mesh that is read (with a vertex) must survive
@@ -10,9 +10,9 @@
 #include <cstdlib>
 #include <string>
 
-#include "core/errors.h"
-#include "core/mesh.h"
-#include "core/mesh_io.h"
+#include "core/base/errors.h"
+#include "core/mesh/mesh.h"
+#include "core/mesh/mesh_io.h"
 
 namespace {
 

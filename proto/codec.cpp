@@ -3,8 +3,8 @@
 #include <cmath>
 #include <optional>
 
-#include "core/errors.h"
-#include "core/mesh_io.h"
+#include "core/base/errors.h"
+#include "core/mesh/mesh_io.h"
 #include "proto/errors.h"
 #include "proto/json_fields.h"
 

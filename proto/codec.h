@@ -20,10 +20,10 @@
 #include <string_view>
 #include <vector>
 
-#include "core/arap.h"
-#include "core/mesh.h"
-#include "core/mesh_io.h"
-#include "core/pins.h"
+#include "core/mesh/mesh.h"
+#include "core/mesh/mesh_io.h"
+#include "core/mesh/pins.h"
+#include "core/methods/arap.h"
 #include "proto/binary.h"
 #include "proto/errors.h"
 #include "proto/json_text.h"

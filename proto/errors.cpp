@@ -2,7 +2,7 @@
 
 #include <new>
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 namespace deform::proto {
 

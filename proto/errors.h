@@ -43,7 +43,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 namespace deform::proto {
 

@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "core/cgal_mesher.h"
-#include "core/cutout.h"
-#include "core/raster.h"
+#include "core/cutout/cgal_mesher.h"
+#include "core/cutout/cutout.h"
+#include "core/render/raster.h"
 #include "proto/codec.h"
 #include "proto/json_text.h"
 

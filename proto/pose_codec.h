@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "core/mls.h"
+#include "core/methods/mls.h"
 #include "proto/json_text.h"
 
 namespace deform::proto {

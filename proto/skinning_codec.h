@@ -20,9 +20,9 @@
 #include <string>
 #include <vector>
 
-#include "core/handles.h"
-#include "core/heatmap.h"
-#include "core/lbs.h"
+#include "core/render/heatmap.h"
+#include "core/skinning/handles.h"
+#include "core/skinning/lbs.h"
 #include "proto/errors.h"
 #include "proto/json_text.h"
 

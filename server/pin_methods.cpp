@@ -5,9 +5,9 @@
 #include <stdexcept>
 #include <type_traits>
 
-#include "core/baselines.h"
-#include "core/mls.h"
-#include "core/two_step_arap.h"
+#include "core/methods/baselines.h"
+#include "core/methods/mls.h"
+#include "core/methods/two_step_arap.h"
 
 namespace deform::server {
 

@@ -41,8 +41,8 @@
 #include <string_view>
 #include <vector>
 
-#include "core/handles.h"
-#include "core/mesh.h"
+#include "core/mesh/mesh.h"
+#include "core/skinning/handles.h"
 #include "proto/skinning_codec.h"
 
 namespace deform::server {

@@ -12,8 +12,8 @@
 #include <cstdio>
 #include <system_error>
 
-#include "core/errors.h"
-#include "core/pins.h"
+#include "core/base/errors.h"
+#include "core/mesh/pins.h"
 #include "proto/errors.h"
 #include "server/metrics.h"
 #include "server/session_file.h"

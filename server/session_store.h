@@ -19,11 +19,11 @@
 #include <thread>
 #include <vector>
 
-#include "core/arap.h"
-#include "core/arap_interpolation.h"
-#include "core/handles.h"
-#include "core/image.h"
-#include "core/mesh.h"
+#include "core/image/image.h"
+#include "core/mesh/mesh.h"
+#include "core/methods/arap.h"
+#include "core/methods/arap_interpolation.h"
+#include "core/skinning/handles.h"
 #include "server/pin_methods.h"
 #include "server/skinning.h"
 

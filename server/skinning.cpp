@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "core/bbw.h"
+#include "core/skinning/bbw.h"
 
 namespace deform::server {
 

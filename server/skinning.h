@@ -7,9 +7,9 @@
 #include <memory>
 #include <vector>
 
-#include "core/handles.h"
-#include "core/lbs.h"
-#include "core/mesh.h"
+#include "core/mesh/mesh.h"
+#include "core/skinning/handles.h"
+#include "core/skinning/lbs.h"
 #include "proto/skinning_codec.h"
 
 namespace deform::server {

@@ -1,6 +1,6 @@
 #include "test_support.h"
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 
 namespace deform::test {
 

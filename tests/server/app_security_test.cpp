@@ -3,7 +3,7 @@
 // router, without sockets.
 #include <catch2/catch.hpp>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 #include "proto/codec.h"
 #include "server/app.h"
 #include "server/config.h"

@@ -3,7 +3,7 @@
 
 #include <catch2/catch.hpp>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 #include "proto/binary.h"
 #include "proto/codec.h"
 

@@ -6,15 +6,15 @@
 #include <cstring>
 #include <limits>
 
-#include "core/errors.h"
-#include "core/shapes.h"
+#include "core/base/errors.h"
+#include "core/mesh/shapes.h"
 #include "proto/binary.h"
-#include "proto_test_support.h"
 #include "proto/documents.h"
 #include "proto/errors.h"
 #include "proto/image_codec.h"
 #include "proto/json_fields.h"
 #include "proto/pose_codec.h"
+#include "proto_test_support.h"
 
 using namespace deform;
 using namespace deform::proto;

@@ -3,8 +3,8 @@
 #include <catch2/catch.hpp>
 #include <string>
 
-#include "core/errors.h"
-#include "core/mesh_io.h"
+#include "core/base/errors.h"
+#include "core/mesh/mesh_io.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
 #include "proto/json_text.h"

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <filesystem>
 
-#include "core/image.h"
-#include "core/mesh.h"
+#include "core/image/image.h"
+#include "core/mesh/mesh.h"
 #include "http_test_support.h"
 #include "tests/data_files.h"
 

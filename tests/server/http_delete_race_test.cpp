@@ -6,7 +6,7 @@
 #include <catch2/catch.hpp>
 #include <thread>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 #include "http_test_support.h"
 
 using namespace deform;

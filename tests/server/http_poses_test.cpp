@@ -3,8 +3,8 @@
 #include <chrono>
 #include <cmath>
 
-#include "core/image.h"
-#include "core/shapes.h"
+#include "core/image/image.h"
+#include "core/mesh/shapes.h"
 #include "http_test_support.h"
 #include "proto/binary.h"
 

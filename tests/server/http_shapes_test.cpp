@@ -3,7 +3,7 @@
 #include <catch2/catch.hpp>
 #include <fstream>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 #include "http_test_support.h"
 #include "proto/documents.h"
 

@@ -11,7 +11,7 @@
 #include <optional>
 #include <thread>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 #include "http_test_support.h"
 
 using namespace deform;

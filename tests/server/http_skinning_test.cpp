@@ -3,7 +3,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 
-#include "core/image.h"
+#include "core/image/image.h"
 #include "http_test_support.h"
 #include "proto/binary.h"
 

@@ -17,7 +17,7 @@
 #include <random>
 #include <thread>
 
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
 
 // Last: see ApiClient.
 #include <httplib.h>

@@ -3,7 +3,7 @@
 #include <chrono>
 #include <cstdint>
 
-#include "core/image.h"
+#include "core/image/image.h"
 #include "http_test_support.h"
 
 using namespace deform;

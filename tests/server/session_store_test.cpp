@@ -7,8 +7,8 @@
 #include <set>
 #include <thread>
 
-#include "core/handles.h"
-#include "core/shapes.h"
+#include "core/mesh/shapes.h"
+#include "core/skinning/handles.h"
 #include "proto/errors.h"
 #include "server/session_file.h"
 #include "server/skinning.h"

@@ -5,8 +5,8 @@
 #include <fstream>
 #include <random>
 
-#include "core/errors.h"
-#include "core/shapes.h"
+#include "core/base/errors.h"
+#include "core/mesh/shapes.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
 #include "server/app.h"

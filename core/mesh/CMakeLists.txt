@@ -1,0 +1,12 @@
+# Triangle meshes and what is computed on them alone.
+add_library(deform_mesh STATIC
+  cotangent.cpp
+  decimate.cpp
+  locator.cpp
+  mesh.cpp
+  mesh_io.cpp
+  pins.cpp
+  shapes.cpp
+)
+deform_core_library(deform_mesh)
+target_link_libraries(deform_mesh PUBLIC deform_base Eigen3::Eigen)

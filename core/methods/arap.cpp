@@ -1,0 +1,801 @@
+#include "core/methods/arap.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <string>
+
+#include "core/base/errors.h"
+#include "core/mesh/cotangent.h"
+#include "core/mesh/decimate.h"
+#include "core/mesh/locator.h"
+#include "core/methods/pin_roles.h"
+#include "core/numeric/spd_solver.h"
+
+namespace deform {
+namespace {
+
+using pinning::Clock;
+using pinning::kParallelThreshold;
+using pinning::msSince;
+
+/// Multi-resolution cold starts: meshes with at least this many free vertices
+/// get a coarse level with about 1/kCoarsening of the vertices (but no fewer
+/// than kCoarseMinimum), solved first and interpolated as the starting pose.
+constexpr int kMultiresMinFree = 2000;
+constexpr int kCoarsening = 8;
+constexpr int kCoarseMinimum = 500;
+constexpr int kCoarseIterations = 100;
+constexpr double kCoarseTolerance = 1e-5;
+
+/// Best-fit rotation of a cell as (cos, sin).
+struct Rotation {
+  double c = 1, s = 0;
+};
+
+/// The rotation maximising Σ w uᵀ R v, from a = Σ w v·u and b = Σ w v×u.
+inline Rotation fitRotation(double a, double b) {
+  const double norm = std::sqrt(a * a + b * b);
+  if (!(norm > 0)) return {};
+  return {a / norm, b / norm};
+}
+
+/// One triangle of the elements energy: corners, half-cotangent weights and
+/// rest edge vectors (edge k runs from corner k+1 to corner k+2), packed for
+/// the local step.
+struct Cell {
+  int v[3];
+  double w[3];
+  double ex[3], ey[3];
+};
+
+/// Records an accepted iteration that lowered the energy from E to next;
+/// returns true when the relative decrease meets the tolerance (converged).
+bool recordIteration(ArapResult& result, double& E, double next, double tolerance) {
+  const double decrease = E - next;
+  E = next;
+  result.energy.push_back(E);
+  ++result.iterations;
+  result.converged = decrease <= tolerance * (E + decrease);
+  return result.converged;
+}
+
+/// Anderson acceleration of x ← G(x) over a window of m previous iterates,
+/// with the Gram matrix of the residual differences kept up to date
+/// incrementally: O(m·n) per step.
+class Anderson {
+ public:
+  Anderson(Eigen::Index n, int window) : m_(std::max(1, window)) {
+    dG_.resize(n, m_);
+    dF_.resize(n, m_);
+    gram_.setZero(m_, m_);
+  }
+
+  /// Takes g = G(x) and f = g − x; returns the next iterate.
+  Eigen::VectorXd step(const Eigen::VectorXd& g, const Eigen::VectorXd& f) {
+    if (hasPrevious_) {
+      const int slot = next_;
+      dG_.col(slot) = g - gPrev_;
+      dF_.col(slot) = f - fPrev_;
+      next_ = (next_ + 1) % m_;
+      count_ = std::min(count_ + 1, m_);
+      for (int j = 0; j < m_; ++j)
+        if (j == slot || isUsed(j)) gram_(slot, j) = gram_(j, slot) = dF_.col(slot).dot(dF_.col(j));
+    }
+    gPrev_ = g;
+    fPrev_ = f;
+    hasPrevious_ = true;
+    if (count_ == 0) return g;
+    // θ = argmin ‖f − ΔF θ‖ over the used columns, lightly regularised.
+    Eigen::MatrixXd A(count_, count_);
+    Eigen::VectorXd rhs(count_);
+    std::vector<int> cols;
+    for (int j = 0; j < m_; ++j)
+      if (isUsed(j)) cols.push_back(j);
+    for (int a = 0; a < count_; ++a) {
+      rhs[a] = dF_.col(cols[a]).dot(f);
+      for (int b = 0; b < count_; ++b) A(a, b) = gram_(cols[a], cols[b]);
+    }
+    const double scale = A.diagonal().maxCoeff();
+    if (!(scale > 0)) return g;
+    A.diagonal().array() += 1e-10 * scale;
+    const Eigen::VectorXd theta = A.ldlt().solve(rhs);
+    if (!theta.allFinite()) return g;
+    Eigen::VectorXd x = g;
+    for (int a = 0; a < count_; ++a) x -= theta[a] * dG_.col(cols[a]);
+    return x;
+  }
+
+ private:
+  bool isUsed(int j) const {
+    // The used slots are the `count_` most recently written ones.
+    const int age = (next_ - 1 - j + 2 * m_) % m_;
+    return age < count_;
+  }
+
+  int m_;
+  int count_ = 0, next_ = 0;
+  bool hasPrevious_ = false;
+  Eigen::MatrixXd dG_, dF_, gram_;
+  Eigen::VectorXd gPrev_, fPrev_;
+};
+
+}  // namespace
+
+/// The pin roles (free vertices, positions of the others) and what the
+/// solves need besides.
+struct ArapDeformer::Impl : pinning::PinRoles {
+  using PinRoles::PinRoles;
+
+  // Elements energy: the triangles of solved components, their half-cotangent
+  // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
+  // corner the vector A with b_i = Σ_corners R_t A.
+  std::vector<int> cellTriangles;
+  std::vector<Cell> cells;
+  // Vertex → (cell triangle, corner) incidences for free vertices, compressed.
+  std::vector<int> cornerStart;               // #free+1
+  std::vector<int> cornerCell;                // cell triangle index
+  std::vector<Eigen::Vector2d> cornerVector;  // A for that corner
+
+  // Spokes energy: the cotangent Laplacian's off-diagonal, by row (symmetric).
+  std::vector<int> spokeVertices;                  // vertices of solved components
+  Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
+
+  // Global step.
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Lfk;  // free rows, all columns (free ones zeroed)
+  std::unique_ptr<SpdSolver> solver;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Lff;  // full symmetric free block
+
+  void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
+             Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
+
+  /// Local step: best-fit rotation per cell for pose X; returns the energy.
+  double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
+    double energy = 0;
+    if (type == ArapEnergy::Elements) {
+      const int nc = static_cast<int>(cells.size());
+      R.resize(nc);
+      const double* x = X.col(0).data();
+      const double* y = X.col(1).data();
+#pragma omp parallel for schedule(static) reduction(+ : energy) if (nc > kParallelThreshold)
+      for (int c = 0; c < nc; ++c) {
+        const Cell& cell = cells[c];
+        double ux[3], uy[3], a = 0, b = 0;
+        for (int k = 0; k < 3; ++k) {
+          const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
+          ux[k] = x[j] - x[i];
+          uy[k] = y[j] - y[i];
+          a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
+          b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
+        }
+        const Rotation r = fitRotation(a, b);
+        R[c] = r;
+        double e = 0;
+        for (int k = 0; k < 3; ++k) {
+          const double dx = ux[k] - (r.c * cell.ex[k] - r.s * cell.ey[k]);
+          const double dy = uy[k] - (r.s * cell.ex[k] + r.c * cell.ey[k]);
+          e += cell.w[k] * (dx * dx + dy * dy);
+        }
+        energy += e;
+      }
+    } else {
+      R.assign(nv, Rotation{});
+      const int ns = static_cast<int>(spokeVertices.size());
+      const auto& P = rest->vertices;
+#pragma omp parallel for schedule(static) reduction(+ : energy) if (ns > kParallelThreshold)
+      for (int s = 0; s < ns; ++s) {
+        const int i = spokeVertices[s];
+        double a = 0, b = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
+          a += it.value() * v.dot(u);
+          b += it.value() * (v.x() * u.y() - v.y() * u.x());
+        }
+        const Rotation r = fitRotation(a, b);
+        R[i] = r;
+        double e = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
+          const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()),
+                                  u.y() - (r.s * v.x() + r.c * v.y()));
+          e += it.value() * d.squaredNorm();
+        }
+        energy += e;
+      }
+    }
+    return energy;
+  }
+
+  /// Global step: free positions minimising the energy for rotations R,
+  /// given bKnown = L_fk X_known. Returns #free×2.
+  Eigen::MatrixX2d global(ArapEnergy type, const std::vector<Rotation>& R,
+                          const Eigen::MatrixX2d& bKnown) const {
+    Eigen::MatrixX2d rhs = rightHandSide(type, R, bKnown);
+    solver->solveInPlace(rhs);
+    return rhs;
+  }
+
+  /// b_f(R) − L_fk X_known: the global step solves L_ff x_f = this.
+  Eigen::MatrixX2d rightHandSide(ArapEnergy type, const std::vector<Rotation>& R,
+                                 const Eigen::MatrixX2d& bKnown) const {
+    const int nf = static_cast<int>(freeVertex.size());
+    Eigen::MatrixX2d rhs(nf, 2);
+    if (type == ArapEnergy::Elements) {
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+      for (int f = 0; f < nf; ++f) {
+        double x = 0, y = 0;
+        for (int p = cornerStart[f]; p < cornerStart[f + 1]; ++p) {
+          const Rotation& r = R[cornerCell[p]];
+          const Eigen::Vector2d& A = cornerVector[p];
+          x += r.c * A.x() - r.s * A.y();
+          y += r.s * A.x() + r.c * A.y();
+        }
+        rhs(f, 0) = x - bKnown(f, 0);
+        rhs(f, 1) = y - bKnown(f, 1);
+      }
+    } else {
+      const auto& P = rest->vertices;
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+      for (int f = 0; f < nf; ++f) {
+        const int i = freeVertex[f];
+        double x = 0, y = 0;
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+          const int j = static_cast<int>(it.col());
+          const double c = 0.5 * it.value() * (R[i].c + R[j].c);
+          const double s = 0.5 * it.value() * (R[i].s + R[j].s);
+          const double vx = P(i, 0) - P(j, 0), vy = P(i, 1) - P(j, 1);
+          x += c * vx - s * vy;
+          y += s * vx + c * vy;
+        }
+        rhs(f, 0) = x - bKnown(f, 0);
+        rhs(f, 1) = y - bKnown(f, 1);
+      }
+    }
+    return rhs;
+  }
+
+  /// The rigid motion that best fits a set of pins to their targets
+  /// (Procrustes): x ↦ targetMean + R (x − restMean).
+  struct PinFit {
+    Eigen::Vector2d restMean, targetMean;
+    Rotation rotation;
+  };
+  PinFit fitPins(const std::vector<int>& pinIndices, const Eigen::MatrixX2d& targets) const {
+    PinFit fit{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), {}};
+    for (int p : pinIndices) {
+      fit.restMean += rest->vertices.row(pins[p]).transpose();
+      fit.targetMean += targets.row(p).transpose();
+    }
+    fit.restMean /= static_cast<double>(pinIndices.size());
+    fit.targetMean /= static_cast<double>(pinIndices.size());
+    double a = 0, b = 0;
+    for (int p : pinIndices) {
+      const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - fit.restMean;
+      const Eigen::Vector2d u = targets.row(p).transpose() - fit.targetMean;
+      a += v.dot(u);
+      b += v.x() * u.y() - v.y() * u.x();
+    }
+    fit.rotation = fitRotation(a, b);
+    return fit;
+  }
+
+  /// Cold-start pose: each solved component moved by the rigid motion that
+  /// best fits its pins, so a rigid drag is reproduced at once.
+  void rigidGuess(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+    for (size_t c = 0; c < componentPins.size(); ++c) {
+      if (componentPins[c].size() < 2) continue;
+      const PinFit fit = fitPins(componentPins[c], targets);
+      const Rotation& r = fit.rotation;
+      for (int v : componentFree[c]) {
+        const Eigen::Vector2d d = rest->vertices.row(v).transpose() - fit.restMean;
+        X(v, 0) = fit.targetMean.x() + r.c * d.x() - r.s * d.y();
+        X(v, 1) = fit.targetMean.y() + r.s * d.x() + r.c * d.y();
+      }
+    }
+  }
+  /// Candidate starting poses for a cold start, besides the rigid fit: for
+  /// each of the largest groups of mesh-adjacent pins, the global step with
+  /// every cell turned by that group's best-fit rotation (the pose the shape
+  /// would take if it all turned like that part of it). The lowest-energy
+  /// candidate wins. Costs one solve and one local step per group.
+  void bestGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, const Eigen::MatrixX2d& bKnown,
+                 Eigen::MatrixX2d& X, double& E, std::vector<Rotation>& R) const {
+    std::vector<Rotation> trialR;
+    Eigen::MatrixX2d trial = X;
+    for (const std::vector<int>& group : pinGroups) {
+      const Rotation r = fitPins(group, targets).rotation;
+      const std::vector<Rotation> uniform(type == ArapEnergy::Elements ? cells.size() : nv, r);
+      scatterFree(global(type, uniform, bKnown), trial);
+      const double trialE = local(trial, type, trialR);
+      if (trialE < E) {
+        E = trialE;
+        X = trial;
+        std::swap(R, trialR);
+      }
+    }
+  }
+  /// The coarse level of a multi-resolution cold start: a decimated copy of
+  /// the mesh with the same pins, and where each fine vertex lies in it.
+  struct CoarseLevel {
+    std::unique_ptr<ArapDeformer> deformer;
+    std::vector<MeshLocation> where;  // per free vertex, in the coarse rest mesh
+  };
+  /// Built on the first cold start (once, thread-safe), so that setting pins
+  /// pays only for the factorization; null when the mesh is too small to gain.
+  const CoarseLevel* coarseLevel() const {
+    std::call_once(coarseOnce, [this] { coarse = buildCoarseLevel(); });
+    return coarse.get();
+  }
+  std::unique_ptr<const CoarseLevel> buildCoarseLevel() const {
+    if (static_cast<int>(freeVertex.size()) < kMultiresMinFree) return nullptr;
+    CoarseMesh c = decimate(*rest, pins, std::max(kCoarseMinimum, nv / kCoarsening));
+    if (c.mesh.vertexCount() > nv / 2) return nullptr;
+    std::vector<int> coarseIndex(nv, -1);
+    for (size_t i = 0; i < c.fineVertex.size(); ++i)
+      coarseIndex[c.fineVertex[i]] = static_cast<int>(i);
+    std::vector<int> coarsePins;
+    for (int v : pins) coarsePins.push_back(coarseIndex[v]);
+    auto level = std::make_unique<CoarseLevel>();
+    try {
+      level->deformer = std::make_unique<ArapDeformer>(std::move(c.mesh), std::move(coarsePins));
+    } catch (const std::exception&) {
+      return nullptr;  // a coarse mesh the solver cannot use: solve without it
+    }
+    const PointLocator locator(level->deformer->rest());
+    level->where.reserve(freeVertex.size());
+    for (int v : freeVertex) level->where.push_back(locator.locate(rest->vertices.row(v)));
+    return level;
+  }
+  /// Candidate start from the coarse level's solution, interpolated.
+  bool coarseGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, double& E,
+                   std::vector<Rotation>& R) const {
+    const CoarseLevel* level = coarseLevel();
+    if (!level) return false;
+    ArapSolveOptions options;
+    options.energy = type;
+    options.maxIterations = kCoarseIterations;
+    options.tolerance = kCoarseTolerance;
+    const ArapResult coarseResult = level->deformer->solve(targets, options);
+    const auto& CF = level->deformer->rest().triangles;
+    Eigen::MatrixX2d trial = X;
+    for (size_t f = 0; f < freeVertex.size(); ++f) {
+      const MeshLocation& at = level->where[f];
+      trial.row(freeVertex[f]) = at.barycentric[0] * coarseResult.vertices.row(CF(at.triangle, 0)) +
+                                 at.barycentric[1] * coarseResult.vertices.row(CF(at.triangle, 1)) +
+                                 at.barycentric[2] * coarseResult.vertices.row(CF(at.triangle, 2));
+    }
+    std::vector<Rotation> trialR;
+    const double trialE = local(trial, type, trialR);
+    if (!(trialE < E)) return false;
+    E = trialE;
+    X = std::move(trial);
+    std::swap(R, trialR);
+    return true;
+  }
+  mutable std::once_flag coarseOnce;
+  mutable std::unique_ptr<const CoarseLevel> coarse;
+
+  std::vector<std::vector<int>> pinGroups;      // largest groups of mesh-adjacent pins
+  std::vector<std::vector<int>> componentPins;  // pin indices per component
+  std::vector<std::vector<int>> componentFree;  // free vertices per component
+
+  void scatterFree(const Eigen::MatrixX2d& xf, Eigen::MatrixX2d& X) const {
+    for (size_t f = 0; f < freeVertex.size(); ++f) X.row(freeVertex[f]) = xf.row(f);
+  }
+  Eigen::MatrixX2d gatherFree(const Eigen::MatrixX2d& X) const {
+    Eigen::MatrixX2d xf(freeVertex.size(), 2);
+    for (size_t f = 0; f < freeVertex.size(); ++f) xf.row(f) = X.row(freeVertex[f]);
+    return xf;
+  }
+};
+
+ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
+    : rest_(std::move(rest)), pins_(std::move(pins)) {
+  const auto start = Clock::now();
+  const MeshReport report = validateMesh(rest_);
+  // Checks the pins; roles by component: no pin → held at rest; one pin →
+  // translated; more → solved.
+  auto impl = std::make_unique<Impl>(rest_, report, pins_);
+  Impl& s = *impl;
+  const int nv = s.nv;
+
+  s.componentPins.assign(report.componentCount, {});
+  s.componentFree.assign(report.componentCount, {});
+  for (size_t p = 0; p < pins_.size(); ++p) {
+    const int c = report.vertexComponent[pins_[p]];
+    if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
+  }
+  for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
+
+  // Elements cells.
+  const auto& F = rest_.triangles;
+  const auto& P = rest_.vertices;
+  const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
+  for (int t = 0; t < rest_.triangleCount(); ++t)
+    if (s.solved(F(t, 0))) s.cellTriangles.push_back(t);
+  const int nc = static_cast<int>(s.cellTriangles.size());
+  s.cells.resize(nc);
+  const int nf = static_cast<int>(s.freeVertex.size());
+  s.cornerStart.assign(nf + 1, 0);
+  for (int c = 0; c < nc; ++c) {
+    const int t = s.cellTriangles[c];
+    Cell& cell = s.cells[c];
+    for (int k = 0; k < 3; ++k) {
+      cell.v[k] = F(t, k);
+      cell.w[k] = halfCot(t, k);
+      cell.ex[k] = P(F(t, (k + 2) % 3), 0) - P(F(t, (k + 1) % 3), 0);
+      cell.ey[k] = P(F(t, (k + 2) % 3), 1) - P(F(t, (k + 1) % 3), 1);
+      const int f = s.freeIndex[F(t, k)];
+      if (f >= 0) ++s.cornerStart[f + 1];
+    }
+  }
+  for (int f = 0; f < nf; ++f) s.cornerStart[f + 1] += s.cornerStart[f];
+  s.cornerCell.resize(s.cornerStart[nf]);
+  s.cornerVector.resize(s.cornerStart[nf]);
+  {
+    std::vector<int> fill(s.cornerStart.begin(), s.cornerStart.end() - 1);
+    for (int c = 0; c < nc; ++c) {
+      const int t = s.cellTriangles[c];
+      // Edge k (corner k+1 → k+2) adds +w R v to its head and −w R v to its tail.
+      Eigen::Vector2d A[3] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(),
+                              Eigen::Vector2d::Zero()};
+      for (int k = 0; k < 3; ++k) {
+        const Cell& cell = s.cells[c];
+        const Eigen::Vector2d wv = cell.w[k] * Eigen::Vector2d(cell.ex[k], cell.ey[k]);
+        A[(k + 2) % 3] += wv;
+        A[(k + 1) % 3] -= wv;
+      }
+      for (int k = 0; k < 3; ++k) {
+        const int f = s.freeIndex[F(t, k)];
+        if (f < 0) continue;
+        s.cornerCell[fill[f]] = c;
+        s.cornerVector[fill[f]] = A[k];
+        ++fill[f];
+      }
+    }
+  }
+
+  // Laplacian, spokes and the global system.
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
+  {
+    std::vector<Eigen::Triplet<double>> w, ff, fk;
+    for (int col = 0; col < L.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it) {
+        const int i = static_cast<int>(it.row()), j = col;
+        if (i != j) w.emplace_back(i, j, -it.value());
+        const int fi = s.freeIndex[i];
+        if (fi < 0) continue;
+        const int fj = s.freeIndex[j];
+        if (fj >= 0) {
+          if (fj <= fi) ff.emplace_back(fi, fj, it.value());
+        } else {
+          fk.emplace_back(fi, j, it.value());
+        }
+      }
+    s.W.resize(nv, nv);
+    s.W.setFromTriplets(w.begin(), w.end());
+    Eigen::SparseMatrix<double> Lff(nf, nf);
+    Lff.setFromTriplets(ff.begin(), ff.end());
+    s.Lfk.resize(nf, nv);
+    s.Lfk.setFromTriplets(fk.begin(), fk.end());
+    s.solver = std::make_unique<SpdSolver>(Lff);
+    s.Lff = Lff.selfadjointView<Eigen::Lower>();
+  }
+  for (int v = 0; v < nv; ++v)
+    if (s.solved(v)) s.spokeVertices.push_back(v);
+
+  // Groups of pins joined by mesh edges, largest first; isolated pins carry no
+  // rotation of their own.
+  {
+    constexpr size_t kMaxGroups = 4;
+    std::vector<char> seen(pins_.size(), 0);
+    for (size_t p = 0; p < pins_.size(); ++p) {
+      if (seen[p] || !s.solved(pins_[p])) continue;
+      std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
+      seen[p] = 1;
+      while (!stack.empty()) {
+        const int q = stack.back();
+        stack.pop_back();
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(s.W, pins_[q]); it;
+             ++it) {
+          const int o = s.pinOfVertex[it.col()];
+          if (o >= 0 && !seen[o]) {
+            seen[o] = 1;
+            group.push_back(o);
+            stack.push_back(o);
+          }
+        }
+      }
+      if (group.size() >= 2) s.pinGroups.push_back(std::move(group));
+    }
+    std::sort(s.pinGroups.begin(), s.pinGroups.end(),
+              [](const auto& a, const auto& b) { return a.size() > b.size(); });
+    if (s.pinGroups.size() > kMaxGroups) s.pinGroups.resize(kMaxGroups);
+  }
+
+  impl_ = std::move(impl);
+  precomputeMs_ = msSince(start);
+}
+
+ArapDeformer::~ArapDeformer() = default;
+
+int ArapDeformer::freeCount() const { return static_cast<int>(impl_->freeVertex.size()); }
+
+std::string ArapDeformer::solverName() const { return impl_->solver->ordering() + "+ldlt"; }
+
+double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type) const {
+  if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
+    throw InvalidInput("the pose needs one finite position per vertex", "pose");
+  std::vector<Rotation> R;
+  return impl_->local(pose, type, R);
+}
+
+namespace {
+
+/// Vector kernels for the L-BFGS recursion, parallel on long vectors.
+constexpr Eigen::Index kParallelVector = 1 << 15;
+
+double dot(const double* a, const double* b, Eigen::Index n) {
+  double sum = 0;
+#pragma omp parallel for schedule(static) reduction(+ : sum) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) sum += a[i] * b[i];
+  return sum;
+}
+
+/// y += alpha x
+void axpy(double* y, double alpha, const double* x, Eigen::Index n) {
+#pragma omp parallel for schedule(static) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) y[i] += alpha * x[i];
+}
+
+/// y += alpha x, then returns z·y: one pass instead of two.
+double axpyDot(double* y, double alpha, const double* x, const double* z, Eigen::Index n) {
+  double sum = 0;
+#pragma omp parallel for schedule(static) reduction(+ : sum) if (n > kParallelVector)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    y[i] += alpha * x[i];
+    sum += z[i] * y[i];
+  }
+  return sum;
+}
+
+}  // namespace
+
+void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
+                               const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
+                               std::vector<Rotation>& R, double& E, ArapResult& result) const {
+  const int nf = static_cast<int>(freeVertex.size());
+  const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
+  constexpr double kArmijo = 1e-4;
+  constexpr int kMaxHalvings = 8;
+  const int m = std::max(1, options.history);
+
+  // ∇E = 2 (L_ff x_f − rhs(R(x))), by the envelope theorem over the rotations.
+  const auto gradient = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
+                            Eigen::MatrixX2d& g) {
+    const Eigen::MatrixX2d rhs = rightHandSide(type, rot, bKnown);
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+    for (int f = 0; f < nf; ++f) {
+      double gx = -rhs(f, 0), gy = -rhs(f, 1);
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Lff, f); it; ++it) {
+        gx += it.value() * x(it.col(), 0);
+        gy += it.value() * x(it.col(), 1);
+      }
+      g(f, 0) = 2 * gx;
+      g(f, 1) = 2 * gy;
+    }
+  };
+
+  // Curvature pairs in a ring buffer: column (first + i) % m is the i-th oldest.
+  Eigen::MatrixXd S(n, m), Y(n, m);
+  std::vector<double> rho(m), alpha(m);
+  int pairs = 0, first = 0;
+
+  Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
+  gradient(xf, R, g);
+  std::vector<Rotation> trialR;
+  Eigen::MatrixX2d trialX = X;
+  for (int k = 0; k < options.maxIterations && E > 0; ++k) {
+    auto t0 = Clock::now();
+    // Two-loop recursion, r = H g, with H0 = (2 L_ff)⁻¹: with no history this
+    // is exactly the local/global step.
+    // Each update is fused with the next product, so the recursion makes
+    // one pass over the vectors per pair and loop.
+    r = g;
+    const auto column = [&](int i) { return (first + i) % m; };
+    if (pairs > 0)
+      alpha[column(pairs - 1)] =
+          rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
+    for (int i = pairs - 1; i >= 0; --i) {
+      const int c = column(i);
+      if (i > 0) {
+        const int next = column(i - 1);
+        alpha[next] =
+            rho[next] * axpyDot(r.data(), -alpha[c], Y.col(c).data(), S.col(next).data(), n);
+      } else {
+        axpy(r.data(), -alpha[c], Y.col(c).data(), n);
+      }
+    }
+    r *= 0.5;
+    solver->solveInPlace(r);
+    double product = pairs > 0 ? dot(Y.col(column(0)).data(), r.data(), n) : 0;
+    for (int i = 0; i < pairs; ++i) {
+      const int c = column(i);
+      const double beta = rho[c] * product;
+      if (i + 1 < pairs)
+        product =
+            axpyDot(r.data(), alpha[c] - beta, S.col(c).data(), Y.col(column(i + 1)).data(), n);
+      else
+        axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
+    }
+    const double slope = -dot(g.data(), r.data(), n);  // along the direction −r
+    result.timing.global += msSince(t0);
+
+    t0 = Clock::now();
+    double trialE = INFINITY;
+    bool accepted = false;
+    double step = 1.0;
+    for (int halving = 0; slope < 0 && halving < kMaxHalvings; ++halving, step *= 0.5) {
+      trial = xf - step * r;
+      scatterFree(trial, trialX);
+      trialE = local(trialX, type, trialR);
+      if (trialE <= E + kArmijo * step * slope) {
+        accepted = true;
+        break;
+      }
+      ++result.rejectedAccelerations;
+    }
+    if (!accepted) {
+      // Fall back to the plain step, which cannot raise the energy, and start
+      // the curvature history afresh.
+      pairs = 0;
+      trial = global(type, R, bKnown);
+      scatterFree(trial, trialX);
+      trialE = local(trialX, type, trialR);
+    }
+    result.timing.local += msSince(t0);
+    if (trialE > E) {
+      // Rounding at convergence: keep the current pose so the energy stays monotone.
+      result.converged = true;
+      break;
+    }
+    gradient(trial, trialR, gNew);
+    // New pair s = trial − x, y = gNew − g, kept when the curvature is positive.
+    const int c = pairs < m ? (first + pairs) % m : first;
+    Eigen::Map<Eigen::VectorXd> sCol(S.col(c).data(), n), yCol(Y.col(c).data(), n);
+    sCol = Eigen::Map<const Eigen::VectorXd>(trial.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(xf.data(), n);
+    yCol = Eigen::Map<const Eigen::VectorXd>(gNew.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(g.data(), n);
+    const double sy = dot(sCol.data(), yCol.data(), n);
+    if (sy > 1e-16 * dot(sCol.data(), sCol.data(), n)) {
+      rho[c] = 1.0 / sy;
+      if (pairs < m)
+        ++pairs;
+      else
+        first = (first + 1) % m;
+    }
+    std::swap(xf, trial);
+    std::swap(g, gNew);
+    std::swap(X, trialX);  // both hold the same known rows
+    std::swap(R, trialR);
+    if (recordIteration(result, E, trialE, options.tolerance)) break;
+  }
+  if (E <= 0) result.converged = true;
+}
+
+ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
+                               const Eigen::MatrixX2d* warmStart) const {
+  const auto start = Clock::now();
+  const Impl& s = *impl_;
+  s.checkTargets(targets);
+  if (options.maxIterations < 0)
+    throw InvalidInput("the iteration count must be ≥ 0", "iterations");
+  if (!(options.tolerance >= 0)) throw InvalidInput("the tolerance must be ≥ 0", "tolerance");
+  if (warmStart && (warmStart->rows() != s.nv || !warmStart->allFinite()))
+    throw InvalidInput("the warm start needs one finite position per vertex", "warmStart");
+
+  ArapResult result;
+  Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
+  if (!warmStart) s.rigidGuess(targets, X);
+  s.placeKnown(targets, X);
+  // Contribution of the known vertices to the free rows: fixed for this solve.
+  const Eigen::MatrixX2d bKnown = s.Lfk * X;
+  const int nf = static_cast<int>(s.freeVertex.size());
+
+  const ArapEnergy type = options.energy;
+  std::vector<Rotation> R, trialR;
+  auto t0 = Clock::now();
+  double E = s.local(X, type, R);
+  result.timing.local += msSince(t0);
+  if (!warmStart && nf > 0) {
+    t0 = Clock::now();
+    if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
+    result.timing.initialGuess = msSince(t0);
+  } else if (nf > 0) {
+    // A warm start competes with the rest pose moved by the pins' best rigid
+    // fit (one local step): when the pins go back to rest, or move rigidly,
+    // that pose is the exact answer, which iterating from a far pose would
+    // only approach.
+    t0 = Clock::now();
+    Eigen::MatrixX2d rigid = rest_.vertices;
+    s.rigidGuess(targets, rigid);
+    s.placeKnown(targets, rigid);
+    std::vector<Rotation> rigidR;
+    const double rigidE = s.local(rigid, type, rigidR);
+    if (rigidE < E) {
+      E = rigidE;
+      X = std::move(rigid);
+      std::swap(R, rigidR);
+    }
+    result.timing.initialGuess = msSince(t0);
+  }
+  result.initialEnergy = E;
+  // Below this the pose is rigid to rounding error.
+  const double negligible =
+      1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));
+
+  if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
+    s.lbfgs(type, options, bKnown, X, R, E, result);
+    result.vertices = std::move(X);
+    result.timing.total = msSince(start);
+    return result;
+  }
+  const bool accelerate = options.acceleration == ArapAcceleration::Anderson;
+  Anderson anderson(2 * static_cast<Eigen::Index>(nf), options.history);
+  Eigen::MatrixX2d xf = s.gatherFree(X);
+  Eigen::MatrixX2d previous = X;
+  for (int k = 0; k < options.maxIterations && nf > 0; ++k) {
+    if (E <= negligible) {
+      result.converged = true;
+      break;
+    }
+    t0 = Clock::now();
+    const Eigen::MatrixX2d g = s.global(type, R, bKnown);
+    result.timing.global += msSince(t0);
+    previous = X;
+    double trialE = INFINITY;
+    t0 = Clock::now();
+    if (accelerate) {
+      const Eigen::Map<const Eigen::VectorXd> gv(g.data(), g.size());
+      const Eigen::Map<const Eigen::VectorXd> xv(xf.data(), xf.size());
+      const Eigen::VectorXd next = anderson.step(gv, gv - xv);
+      Eigen::MatrixX2d candidate = Eigen::Map<const Eigen::MatrixX2d>(next.data(), nf, 2);
+      s.scatterFree(candidate, X);
+      trialE = s.local(X, type, trialR);
+      if (trialE <= E) {
+        xf = std::move(candidate);
+      } else {
+        // The history is kept: it still describes the iteration well, and
+        // dropping it was measured to slow convergence on the bench bar.
+        ++result.rejectedAccelerations;
+      }
+    }
+    if (!(trialE <= E)) {
+      // The plain step: never raises the energy (up to rounding).
+      xf = g;
+      s.scatterFree(xf, X);
+      trialE = s.local(X, type, trialR);
+    }
+    result.timing.local += msSince(t0);
+    if (trialE > E) {
+      // Rounding at convergence: keep the previous pose so the energy stays monotone.
+      X = previous;
+      result.converged = true;
+      break;
+    }
+    std::swap(R, trialR);
+    if (recordIteration(result, E, trialE, options.tolerance)) break;
+  }
+  if (nf == 0) result.converged = true;
+  result.vertices = std::move(X);
+  result.timing.total = msSince(start);
+  return result;
+}
+
+}  // namespace deform

@@ -1,0 +1,135 @@
+#pragma once
+/// As-rigid-as-possible manipulation of planar meshes
+/// [Igarashi, Moscovich & Hughes 2005; Sorkine & Alexa 2007].
+///
+/// Minimises, over deformed positions U (#V×2) and per-cell rotations R,
+///
+///   elements: E(U) = Σ_t Σ_{e∈t} ½ cot θ_e ‖u_e − R_t v_e‖²
+///   spokes:   E(U) = Σ_i Σ_{j∈N(i)} w_ij ‖u_ij − R_i v_ij‖²,  w_ij = ½(cot α_ij + cot β_ij)
+///
+/// where v_e / u_e are an edge's rest / deformed vectors and θ_e is the rest
+/// angle opposite e, subject to U(pins) = targets. Local step: the closed-form
+/// 2-D rotation that best fits each cell. Global step: one solve with the
+/// cotangent Laplacian restricted to the free vertices, factored once in the
+/// constructor, for both coordinates at once.
+///
+/// Components are treated separately: one with no pin stays at rest, one with
+/// a single pin translates with it, the others are solved.
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/mesh/mesh.h"
+
+namespace deform {
+
+enum class ArapEnergy { Elements, Spokes };
+enum class ArapAcceleration { None, Anderson, Lbfgs };
+
+/// Options of one solve.
+struct ArapSolveOptions {
+  ArapEnergy energy = ArapEnergy::Elements;
+  /// Maximum number of local/global iterations (global solves), ≥ 0.
+  int maxIterations = 10;
+  /// Stop when the relative energy decrease (E_{k-1} − E_k) / E_{k-1} of an
+  /// iteration falls below this.
+  double tolerance = 1e-6;
+  /// How the local/global fixed-point iteration is sped up; every variant
+  /// keeps the energy monotone:
+  /// - None: plain alternation of local and global steps.
+  /// - Anderson: Anderson acceleration of the iteration [Peng et al. 2018],
+  ///   falling back to the plain step when the mixed point would raise the energy.
+  /// - Lbfgs (default): L-BFGS on E(x) = min_R E(x, R) with the prefactored
+  ///   Laplacian as initial Hessian [Liu et al. 2017], so that with no history
+  ///   its step is exactly the local/global step; Armijo backtracking, and the
+  ///   plain step as fall-back. Measured fastest on the bench bars.
+  ArapAcceleration acceleration = ArapAcceleration::Lbfgs;
+  /// Number of previous iterates used by Anderson or L-BFGS.
+  int history = 5;
+};
+
+/// Wall time spent in the parts of a solve, in milliseconds.
+struct ArapTiming {
+  /// Choosing the starting pose of a cold start (no warm start given).
+  double initialGuess = 0;
+  double local = 0;
+  double global = 0;
+  double total = 0;
+};
+
+struct ArapResult {
+  /// #V×2 deformed positions; pins sit exactly on their targets.
+  Eigen::MatrixX2d vertices;
+  /// Energy after each iteration (best-fit rotations for that iteration's
+  /// positions); energy.size() == iterations. Non-increasing.
+  std::vector<double> energy;
+  /// Energy of the starting pose (before the first iteration).
+  double initialEnergy = 0;
+  int iterations = 0;
+  /// True when the tolerance was met before maxIterations.
+  bool converged = false;
+  /// Accelerated trial points that were rejected (Anderson: for the plain
+  /// step; L-BFGS: line-search halvings).
+  int rejectedAccelerations = 0;
+  ArapTiming timing;
+};
+
+class SpdSolver;
+
+/// Precomputation for one mesh and one pin set; immutable, so `solve` may be
+/// called from several threads at once. (The coarse levels of a
+/// multi-resolution cold start are built on the first cold start, once,
+/// behind std::call_once; meshes with fewer than 2,000 free vertices have none.)
+class ArapDeformer {
+ public:
+  /// Validates the mesh, builds cotangent weights and factors the free block.
+  /// O(factorization); about 10–400 ms for 10k–100k vertices.
+  /// @param rest  rest mesh (validated again here; a clockwise one is flipped)
+  /// @param pins  #P distinct vertex indices held at their targets
+  /// @throws InvalidInput on an invalid mesh ("triangles/t", ...) or pins
+  ///         ("i": out of range, repeated)
+  /// @throws NumericalFailure if the factorization fails
+  ArapDeformer(Mesh2 rest, std::vector<int> pins);
+  ~ArapDeformer();
+  ArapDeformer(const ArapDeformer&) = delete;
+  ArapDeformer& operator=(const ArapDeformer&) = delete;
+
+  /// Deforms the mesh so the pins reach their targets.
+  /// @param targets    #P×2 target positions, in pin order
+  /// @param options    iteration limits, energy, acceleration
+  /// @param warmStart  #V×2 starting pose (e.g. the previous result), unless
+  ///                   the rest pose moved by the pins' best rigid fit has a
+  ///                   lower energy (so pins sent back to rest, or moved
+  ///                   rigidly, give that pose exactly); when
+  ///                   null, the lowest-energy of a few cheap candidates:
+  ///                   the rest pose moved by the rigid motion that best fits
+  ///                   the pins, and one global step per large group of
+  ///                   adjacent pins with every cell turned like that group
+  /// @throws InvalidInput ("targets", "targets/i": wrong size or not finite;
+  ///         "warmStart": wrong size or not finite)
+  ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options = {},
+                   const Eigen::MatrixX2d* warmStart = nullptr) const;
+
+  /// The energy of a pose with its best-fit rotations.
+  double energy(const Eigen::MatrixX2d& pose, ArapEnergy energy = ArapEnergy::Elements) const;
+
+  const Mesh2& rest() const { return rest_; }
+  const std::vector<int>& pins() const { return pins_; }
+  /// Number of vertices solved for (not pinned, not held by a component rule).
+  int freeCount() const;
+  /// Name of the sparse factorization in use (e.g. "cholmod-ordering+ldlt").
+  std::string solverName() const;
+  /// Wall time of the constructor's precomputation, ms.
+  double precomputeMs() const { return precomputeMs_; }
+
+ private:
+  struct Impl;
+  Mesh2 rest_;
+  std::vector<int> pins_;
+  std::unique_ptr<const Impl> impl_;
+  double precomputeMs_ = 0;
+};
+
+}  // namespace deform

@@ -1,0 +1,384 @@
+#include "core/methods/arap_interpolation.h"
+
+#include <Eigen/LU>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <queue>
+#include <string>
+#include <tuple>
+#include <utility>
+
+#include "core/base/errors.h"
+#include "core/mesh/cotangent.h"
+#include "core/numeric/spd_solver.h"
+
+namespace deform {
+namespace {
+
+constexpr double kTwoPi = 2 * M_PI;
+/// Same degeneracy test as validateMesh's default MeshLimits.
+constexpr double kRelativeAreaTolerance = 1e-12;
+/// A map whose conformal (rotation-and-scale) part is below this fraction of
+/// its norm has no meaningful rotation; it inherits its neighbour's angle.
+constexpr double kUndeterminedRotation = 1e-12;
+
+Eigen::Matrix2d rotation(double c, double s) {
+  Eigen::Matrix2d R;
+  R << c, -s, s, c;
+  return R;
+}
+
+void checkPose(const Eigen::MatrixX2d& pose, Eigen::Index rows, const std::string& name) {
+  if (pose.rows() != rows)
+    throw InvalidInput("pose '" + name + "' has " + std::to_string(pose.rows()) +
+                           " vertices, but the mesh has " + std::to_string(rows),
+                       name);
+  for (Eigen::Index i = 0; i < pose.rows(); ++i)
+    if (!std::isfinite(pose(i, 0)) || !std::isfinite(pose(i, 1)))
+      throw InvalidInput("vertex " + std::to_string(i) + " of pose '" + name + "' is not finite",
+                         name + "/" + std::to_string(i));
+}
+
+/// Pairs of triangles sharing an edge, as a compressed adjacency list.
+struct EdgeAdjacency {
+  std::vector<int> start;  // #F+1
+  std::vector<int> neighbours;
+
+  explicit EdgeAdjacency(const Eigen::MatrixX3i& F) : start(F.rows() + 1, 0) {
+    const std::int64_t nv = F.maxCoeff() + 1;
+    std::vector<std::pair<std::int64_t, int>> edges;
+    edges.reserve(3 * F.rows());
+    for (Eigen::Index t = 0; t < F.rows(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const std::int64_t a = F(t, k), b = F(t, (k + 1) % 3);
+        edges.emplace_back(std::min(a, b) * nv + std::max(a, b), static_cast<int>(t));
+      }
+    std::sort(edges.begin(), edges.end());
+    std::vector<std::pair<int, int>> pairs;  // validated meshes are edge-manifold
+    for (size_t e = 0; e + 1 < edges.size(); ++e)
+      if (edges[e].first == edges[e + 1].first)
+        pairs.emplace_back(edges[e].second, edges[e + 1].second);
+    for (const auto& [s, u] : pairs) {
+      ++start[s + 1];
+      ++start[u + 1];
+    }
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    neighbours.resize(start.back());
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (const auto& [s, u] : pairs) {
+      neighbours[fill[s]++] = u;
+      neighbours[fill[u]++] = s;
+    }
+  }
+};
+
+/// One triangle of the energy, packed for the per-frame right-hand side.
+struct Cell {
+  int v[3];
+  /// Area in pose A.
+  double area;
+  /// Gradients (in pose A) of the three barycentric coordinates: the linear
+  /// part of the map onto X is Σ_k X_k g_kᵀ.
+  Eigen::Vector2d g[3];
+  /// Consistent rotation angle and symmetric stretch: J_B = R(theta) S.
+  double theta;
+  Eigen::Matrix2d S;
+  /// The linear part of the A→B map itself.
+  Eigen::Matrix2d JB;
+};
+
+}  // namespace
+
+struct ArapInterpolator::Impl {
+  std::vector<Cell> cells;
+  std::vector<int> freeIndex;        // #V, −1 unless solved for
+  std::vector<int> freeVertex;       // inverse of freeIndex
+  std::vector<int> vertexComponent;  // #V, −1 if unreferenced
+  std::vector<int> unreferenced;
+  Eigen::VectorXd weight;  // #V centroid weights (lumped areas of pose A)
+  /// Per component: what moves on a straight line (centroid or anchor) in A
+  /// and in B, and the anchor vertex (−1: centroid).
+  std::vector<Eigen::Vector2d> keyA, keyB;
+  std::vector<int> anchor;
+  std::vector<double> weightSum;
+  std::unique_ptr<SpdSolver> solver;
+};
+
+ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::MatrixX2d to,
+                                   ArapInterpolationOptions options)
+    : mesh_(std::move(mesh)), from_(std::move(from)), to_(std::move(to)), options_(options) {
+  const MeshReport report = validateMesh(mesh_);
+  const int nv = mesh_.vertexCount(), nf = mesh_.triangleCount();
+  checkPose(from_, nv, "from");
+  checkPose(to_, nv, "to");
+  const auto& F = mesh_.triangles;
+  componentCount_ = report.componentCount;
+
+  auto impl = std::make_unique<Impl>();
+  Impl& s = *impl;
+  s.vertexComponent.assign(report.vertexComponent.data(),
+                           report.vertexComponent.data() + report.vertexComponent.size());
+  s.unreferenced = report.unreferencedVertices;
+  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex &&
+      (options.anchorVertex < 0 || options.anchorVertex >= nv ||
+       s.vertexComponent[options.anchorVertex] < 0))
+    throw InvalidInput("the anchor vertex " + std::to_string(options.anchorVertex) +
+                           " is out of range or referenced by no triangle",
+                       "anchorVertex");
+
+  // Per triangle: gradients in A, the A→B map and its polar decomposition.
+  s.cells.resize(nf);
+  std::vector<double> rawCos(nf), rawSin(nf);
+  std::vector<char> determined(nf);
+  for (int t = 0; t < nf; ++t) {
+    Cell& cell = s.cells[t];
+    for (int k = 0; k < 3; ++k) cell.v[k] = F(t, k);
+    const Eigen::Vector2d a = from_.row(cell.v[0]), b = from_.row(cell.v[1]),
+                          c = from_.row(cell.v[2]);
+    Eigen::Matrix2d P;  // edge vectors of A as columns
+    P << b - a, c - a;
+    const double det = P.determinant();
+    const double longest =
+        std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
+    if (!(std::abs(0.5 * det) > kRelativeAreaTolerance * longest))
+      throw InvalidInput("triangle " + std::to_string(t) + " is degenerate in pose 'from'",
+                         "triangles/" + std::to_string(t));
+    cell.area = 0.5 * std::abs(det);
+    const Eigen::Matrix2d Pinv = P.inverse();
+    cell.g[1] = Pinv.row(0).transpose();
+    cell.g[2] = Pinv.row(1).transpose();
+    cell.g[0] = -cell.g[1] - cell.g[2];
+    Eigen::Matrix2d Q;  // edge vectors of B as columns
+    Q.col(0) = (to_.row(cell.v[1]) - to_.row(cell.v[0])).transpose();
+    Q.col(1) = (to_.row(cell.v[2]) - to_.row(cell.v[0])).transpose();
+    cell.JB = Q * Pinv;
+    // J = [p −q; q p] + [r s; s −r]: the rotation is that of the conformal part.
+    const double p = 0.5 * (cell.JB(0, 0) + cell.JB(1, 1));
+    const double q = 0.5 * (cell.JB(1, 0) - cell.JB(0, 1));
+    const double h = std::hypot(p, q);
+    determined[t] = h > kUndeterminedRotation * cell.JB.norm();
+    rawCos[t] = determined[t] ? p / h : 1.0;
+    rawSin[t] = determined[t] ? q / h : 0.0;
+  }
+
+  // Consistent angles, propagated over edge-adjacent triangles: each triangle
+  // takes the θ + 2πk nearest the neighbour it is reached from. Where the A→B
+  // rotations wind around a vertex (a pinched, strongly sheared spot in B, as
+  // at the inner corner of a sharply bent bar) no choice is consistent on
+  // every edge, and the search leaves a cut where its fronts meet. Plain
+  // breadth-first search puts that cut anywhere; growing a minimum spanning
+  // tree of the wrapped angle differences (Prim, quality-guided phase
+  // unwrapping) crosses the smoothest edges first and leaves the cut on the
+  // roughest ones: on the 9,850-vertex bar bent by 90°, 13 triangles inverted
+  // at t = ½ instead of 29. With no winding every spanning tree gives the same
+  // angles. Where a component's triangles meet only at a vertex, the search
+  // continues through that vertex. O(#F log #F).
+  const EdgeAdjacency adjacency(F);
+  const VertexTriangles incident(mesh_);
+  auto rawAngle = [&](int t) { return std::atan2(rawSin[t], rawCos[t]); };
+  angles_.resize(nf);
+  std::vector<char> assigned(nf, 0);
+  std::vector<int> order;  // triangles in the order they were assigned
+  order.reserve(nf);
+  using Step = std::tuple<double, int, int>;  // (wrapped |Δθ|, triangle, from)
+  std::priority_queue<Step, std::vector<Step>, std::greater<Step>> front;
+  auto assign = [&](int t, int parent) {
+    const double raw = rawAngle(t);
+    if (parent < 0)
+      angles_[t] = determined[t] ? raw : 0.0;
+    else if (!determined[t])
+      angles_[t] = angles_[parent];
+    else
+      angles_[t] = raw + kTwoPi * std::round((angles_[parent] - raw) / kTwoPi);
+    assigned[t] = 1;
+    order.push_back(t);
+    for (int p = adjacency.start[t]; p < adjacency.start[t + 1]; ++p) {
+      const int u = adjacency.neighbours[p];
+      if (assigned[u]) continue;
+      const double jump = determined[t] && determined[u]
+                              ? std::abs(std::remainder(rawAngle(u) - raw, kTwoPi))
+                              : M_PI;  // no rotation to compare: cross last
+      front.emplace(jump, u, t);
+    }
+  };
+  size_t bridgeScan = 0;
+  int nextRoot = 0;
+  while (order.size() < static_cast<size_t>(nf)) {
+    if (!front.empty()) {
+      const auto [jump, t, parent] = front.top();
+      front.pop();
+      if (!assigned[t]) assign(t, parent);
+      continue;
+    }
+    // The edge-connected part is done: bridge through a shared vertex, or
+    // start the next component at its lowest-numbered triangle.
+    int bridged = -1, parent = -1;
+    for (; bridgeScan < order.size(); ++bridgeScan) {
+      const Cell& cell = s.cells[order[bridgeScan]];
+      for (int k = 0; k < 3 && bridged < 0; ++k)
+        for (int p = incident.start[cell.v[k]]; p < incident.start[cell.v[k] + 1]; ++p)
+          if (!assigned[incident.triangles[p]]) {
+            bridged = incident.triangles[p];
+            parent = order[bridgeScan];
+            break;
+          }
+      if (bridged >= 0) break;  // this triangle may have more unassigned neighbours
+    }
+    if (bridged < 0) {
+      while (assigned[nextRoot]) ++nextRoot;
+      bridged = nextRoot;
+    }
+    assign(bridged, parent);
+  }
+  // One 2πk per component: its area-weighted mean angle into (−π, π].
+  std::vector<double> angleSum(componentCount_, 0), areaSum(componentCount_, 0);
+  for (int t = 0; t < nf; ++t) {
+    const int c = report.triangleComponent[t];
+    angleSum[c] += s.cells[t].area * angles_[t];
+    areaSum[c] += s.cells[t].area;
+  }
+  std::vector<double> offset(componentCount_);
+  for (int c = 0; c < componentCount_; ++c) {
+    const double mean = angleSum[c] / areaSum[c];
+    double k = std::round(-mean / kTwoPi);
+    if (mean + kTwoPi * k <= -M_PI) ++k;
+    if (mean + kTwoPi * k > M_PI) --k;
+    offset[c] = kTwoPi * k;
+  }
+  for (int t = 0; t < nf; ++t) {
+    Cell& cell = s.cells[t];
+    angles_[t] += offset[report.triangleComponent[t]];
+    cell.theta = angles_[t];
+    // S = R(θ)ᵀ J, taking R from the exact cosine and sine where they exist.
+    const Eigen::Matrix2d R = determined[t] ? rotation(rawCos[t], rawSin[t])
+                                            : rotation(std::cos(cell.theta), std::sin(cell.theta));
+    cell.S = R.transpose() * cell.JB;
+  }
+
+  // Translations: per component, one vertex (the anchor, else its first
+  // vertex) is removed from the system, which makes the Laplacian definite;
+  // the component is translated afterwards.
+  s.anchor.assign(componentCount_, -1);
+  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex)
+    s.anchor[s.vertexComponent[options.anchorVertex]] = options.anchorVertex;
+  std::vector<int> pivot(componentCount_, -1);
+  for (int c = 0; c < componentCount_; ++c) pivot[c] = s.anchor[c];
+  for (int v = 0; v < nv; ++v) {
+    const int c = s.vertexComponent[v];
+    if (c >= 0 && pivot[c] < 0) pivot[c] = v;
+  }
+  s.freeIndex.assign(nv, -1);
+  for (int v = 0; v < nv; ++v) {
+    const int c = s.vertexComponent[v];
+    if (c < 0 || pivot[c] == v) continue;
+    s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
+    s.freeVertex.push_back(v);
+  }
+
+  const Mesh2 poseA{from_, F};
+  s.weight = lumpedMass(poseA);
+  s.keyA.assign(componentCount_, Eigen::Vector2d::Zero());
+  s.keyB.assign(componentCount_, Eigen::Vector2d::Zero());
+  s.weightSum.assign(componentCount_, 0);
+  for (int v = 0; v < nv; ++v) {
+    const int c = s.vertexComponent[v];
+    if (c < 0 || s.anchor[c] >= 0) continue;
+    s.keyA[c] += s.weight[v] * from_.row(v).transpose();
+    s.keyB[c] += s.weight[v] * to_.row(v).transpose();
+    s.weightSum[c] += s.weight[v];
+  }
+  for (int c = 0; c < componentCount_; ++c) {
+    if (s.anchor[c] >= 0) {
+      s.keyA[c] = from_.row(s.anchor[c]).transpose();
+      s.keyB[c] = to_.row(s.anchor[c]).transpose();
+    } else {
+      s.keyA[c] /= s.weightSum[c];
+      s.keyB[c] /= s.weightSum[c];
+    }
+  }
+
+  // Σ_t area_t ‖Σ_k X_k g_kᵀ − J‖²_F has the cotangent Laplacian of A as its
+  // Hessian (up to a factor 2).
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(poseA);
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(L.nonZeros());
+  for (int col = 0; col < L.outerSize(); ++col) {
+    const int fc = s.freeIndex[col];
+    if (fc < 0) continue;
+    for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it) {
+      const int fr = s.freeIndex[it.row()];
+      if (fr >= 0) entries.emplace_back(fr, fc, it.value());
+    }
+  }
+  const int nFree = static_cast<int>(s.freeVertex.size());
+  Eigen::SparseMatrix<double> Lff(nFree, nFree);
+  Lff.setFromTriplets(entries.begin(), entries.end());
+  s.solver = std::make_unique<SpdSolver>(Lff);
+  impl_ = std::move(impl);
+}
+
+ArapInterpolator::~ArapInterpolator() = default;
+
+Eigen::MatrixX2d ArapInterpolator::frame(double t) const {
+  if (!std::isfinite(t)) throw InvalidInput("the interpolation time is not finite", "t");
+  const Impl& s = *impl_;
+  const int nv = mesh_.vertexCount();
+  // The least-squares problem is linear, so it may be solved for the offset
+  // from either key pose; taking the nearer one keeps rounding errors
+  // proportional to the distance from it, so A and B come out to rounding.
+  const bool fromB = t >= 0.5;
+  const Eigen::MatrixX2d& key = fromB ? to_ : from_;
+
+  // Right-hand side Σ_t area_t (J_t(t) − J_key) g_k per corner: O(#F).
+  Eigen::MatrixX2d rhs = Eigen::MatrixX2d::Zero(nv, 2);
+  const Eigen::Matrix2d I = Eigen::Matrix2d::Identity();
+  for (const Cell& cell : s.cells) {
+    const double angle = t * cell.theta;
+    const Eigen::Matrix2d Jt =
+        rotation(std::cos(angle), std::sin(angle)) * ((1 - t) * I + t * cell.S);
+    const Eigen::Matrix2d M = cell.area * (Jt - (fromB ? cell.JB : I));
+    for (int k = 0; k < 3; ++k) rhs.row(cell.v[k]) += (M * cell.g[k]).transpose();
+  }
+  Eigen::MatrixX2d d(s.freeVertex.size(), 2);
+  for (size_t f = 0; f < s.freeVertex.size(); ++f) d.row(f) = rhs.row(s.freeVertex[f]);
+  s.solver->solveInPlace(d);
+
+  Eigen::MatrixX2d X = key;
+  Eigen::MatrixX2d offset = Eigen::MatrixX2d::Zero(nv, 2);
+  for (size_t f = 0; f < s.freeVertex.size(); ++f) offset.row(s.freeVertex[f]) = d.row(f);
+
+  // Per component, the translation that puts the centroid (or anchor) on its
+  // straight line: its displacement from the key pose, minus that of the solve.
+  std::vector<Eigen::Vector2d> moved(componentCount_, Eigen::Vector2d::Zero());
+  for (int v = 0; v < nv; ++v) {
+    const int c = s.vertexComponent[v];
+    if (c >= 0 && s.anchor[c] < 0) moved[c] += s.weight[v] * offset.row(v).transpose();
+  }
+  std::vector<Eigen::RowVector2d> shift(componentCount_);
+  for (int c = 0; c < componentCount_; ++c) {
+    const Eigen::Vector2d line = fromB ? Eigen::Vector2d((1 - t) * (s.keyA[c] - s.keyB[c]))
+                                       : Eigen::Vector2d(t * (s.keyB[c] - s.keyA[c]));
+    const Eigen::Vector2d solved = s.anchor[c] >= 0
+                                       ? Eigen::Vector2d(offset.row(s.anchor[c]).transpose())
+                                       : Eigen::Vector2d(moved[c] / s.weightSum[c]);
+    shift[c] = (line - solved).transpose();
+  }
+  for (int v = 0; v < nv; ++v) {
+    const int c = s.vertexComponent[v];
+    if (c >= 0) X.row(v) += offset.row(v) + shift[c];
+  }
+  for (int v : s.unreferenced) X.row(v) = (1 - t) * from_.row(v) + t * to_.row(v);
+  return X;
+}
+
+Eigen::MatrixX2d linearBlend(const Eigen::MatrixX2d& from, const Eigen::MatrixX2d& to, double t) {
+  checkPose(from, from.rows(), "from");
+  checkPose(to, from.rows(), "to");
+  if (!std::isfinite(t)) throw InvalidInput("the interpolation time is not finite", "t");
+  return (1 - t) * from + t * to;
+}
+
+}  // namespace deform

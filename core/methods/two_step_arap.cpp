@@ -1,0 +1,437 @@
+#include "core/methods/two_step_arap.h"
+
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <numeric>
+#include <string>
+#include <utility>
+
+#include "core/base/errors.h"
+#include "core/mesh/cotangent.h"
+#include "core/methods/pin_roles.h"
+#include "core/numeric/spd_solver.h"
+
+namespace deform {
+namespace {
+
+using pinning::kParallelThreshold;
+
+/// Pins closer than this times the bounding diagonal share a rest position.
+constexpr double kCoincidentPins = 1e-12;
+
+/// Step 1 works with complex coordinates z = x + i y: a rotation by 90° is a
+/// multiplication by i, so each 2×2 block α I + β R90 of E1 is the complex
+/// number α + iβ, and E1 = zᴴ H z with H Hermitian, of the Laplacian's
+/// sparsity: half the unknowns and a quarter of the fill of the equivalent
+/// real 2·#free system.
+using Complex = std::complex<double>;
+
+/// One weighted squared residual of E1: weight · |Σ_c m_c z_c|².
+struct Term {
+  int count = 0;
+  int v[6];
+  Complex m[6];
+  double weight = 1;
+
+  void add(int vertex, Complex coefficient) {
+    v[count] = vertex;
+    m[count] = coefficient;
+    ++count;
+  }
+  double value(const Eigen::MatrixX2d& U) const {
+    Complex r = 0;
+    for (int c = 0; c < count; ++c) r += m[c] * Complex(U(v[c], 0), U(v[c], 1));
+    return weight * std::norm(r);
+  }
+};
+
+/// The term of corner k of triangle t: its distance from where the opposite
+/// edge (i, j) puts it, z_k − (z_i + (x + iy)(z_j − z_i)), with (x, y) the
+/// rest corner's coordinates in the edge's frame.
+Term cornerTerm(const Mesh2& mesh, int t, int k) {
+  const int vk = mesh.triangles(t, k), vi = mesh.triangles(t, (k + 1) % 3),
+            vj = mesh.triangles(t, (k + 2) % 3);
+  const Complex pi(mesh.vertices(vi, 0), mesh.vertices(vi, 1)),
+      pj(mesh.vertices(vj, 0), mesh.vertices(vj, 1)),
+      pk(mesh.vertices(vk, 0), mesh.vertices(vk, 1));
+  // pj ≠ pi: validation rejects degenerate triangles.
+  const Complex xy = (pk - pi) / (pj - pi);
+  Term term;
+  term.add(vk, 1.0);
+  term.add(vi, xy - 1.0);
+  term.add(vj, -xy);
+  return term;
+}
+
+/// Adds to `term` the best-fit similarity a + ib of triangle t (the complex
+/// s minimising Σ |s p̄_k − z̄_k|² with bars about the centroids), scaled by
+/// `sign`: s = Σ conj(p̄_k) z_k / N, N = Σ |p̄_k|². Returns N.
+double addSimilarity(const Mesh2& mesh, int t, double sign, Term& term) {
+  Complex p[3], centroid = 0;
+  for (int k = 0; k < 3; ++k)
+    centroid += (p[k] = Complex(mesh.vertices(mesh.triangles(t, k), 0),
+                                mesh.vertices(mesh.triangles(t, k), 1)));
+  centroid /= 3.0;
+  double N = 0;
+  for (int k = 0; k < 3; ++k) N += std::norm(p[k] -= centroid);
+  for (int k = 0; k < 3; ++k) term.add(mesh.triangles(t, k), (sign / N) * std::conj(p[k]));
+  return N;
+}
+
+/// The joint term between triangles a and b that share only a vertex: their
+/// best-fit similarities should agree. Weighted by their mean N so that it is
+/// measured like the corner terms (squared length).
+Term jointTerm(const Mesh2& mesh, int a, int b) {
+  Term term;
+  const double Na = addSimilarity(mesh, a, +1, term), Nb = addSimilarity(mesh, b, -1, term);
+  term.weight = 0.5 * (Na + Nb);
+  return term;
+}
+
+/// For each vertex where the incident triangles form more than one fan
+/// (triangles around the vertex joined through edges at it), pairs
+/// (a triangle of the first fan, a triangle of each other fan).
+std::vector<std::pair<int, int>> findJoints(const Mesh2& mesh, int& jointVertices) {
+  const int nv = mesh.vertexCount(), nt = mesh.triangleCount();
+  std::vector<int> start(nv + 1, 0);
+  for (int t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) ++start[mesh.triangles(t, k) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  std::vector<int> incident(start[nv]);
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) incident[fill[mesh.triangles(t, k)]++] = t;
+  }
+  std::vector<std::pair<int, int>> joints;
+  jointVertices = 0;
+  std::vector<int> parent;
+  std::vector<std::pair<int, int>> spokes;  // (other vertex, local triangle)
+  for (int s = 0; s < nv; ++s) {
+    const int n = start[s + 1] - start[s];
+    if (n < 2) continue;
+    parent.resize(n);
+    std::iota(parent.begin(), parent.end(), 0);
+    const auto root = [&](int i) {
+      while (parent[i] != i) i = parent[i] = parent[parent[i]];
+      return i;
+    };
+    spokes.clear();
+    for (int l = 0; l < n; ++l) {
+      const int t = incident[start[s] + l];
+      for (int k = 0; k < 3; ++k)
+        if (mesh.triangles(t, k) != s) spokes.emplace_back(mesh.triangles(t, k), l);
+    }
+    std::sort(spokes.begin(), spokes.end());
+    for (size_t q = 1; q < spokes.size(); ++q)
+      if (spokes[q].first == spokes[q - 1].first)
+        parent[root(spokes[q].second)] = root(spokes[q - 1].second);
+    const int first = root(0);
+    bool joint = false;
+    for (int l = 1; l < n; ++l)
+      if (root(l) == l && l != first) {
+        joints.emplace_back(incident[start[s]], incident[start[s] + l]);
+        joint = true;
+      }
+    jointVertices += joint;
+  }
+  return joints;
+}
+
+/// The rotation maximising Σ uᵀ R v, from a = Σ v·u and b = Σ v×u, as (cos, sin).
+inline Eigen::Vector2d fitRotation(double a, double b) {
+  const double norm = std::sqrt(a * a + b * b);
+  if (!(norm > 0)) return {1, 0};
+  return {a / norm, b / norm};
+}
+
+/// A triangle of step 2: corners, rest corners about the centroid (for the
+/// fit), and per corner the weighted sum of its rest edges A_k =
+/// Σ_j w_kj (p_k − p_j), so that corner k adds R_t A_k to the right side.
+struct Cell {
+  int v[3];
+  double px[3], py[3];
+  double ax[3], ay[3];
+};
+
+}  // namespace
+
+/// The pin roles (free vertices, positions of the others) and both steps'
+/// factored systems.
+struct TwoStepArapDeformer::Impl : pinning::PinRoles {
+  using PinRoles::PinRoles;
+
+  std::vector<std::pair<int, int>> joints;  // triangle pairs of joint terms (all components)
+  int jointVertices = 0;
+
+  // Step 1: H_ff z_f = −H_fp z_p in complex coordinates, z_p the pins' targets.
+  Eigen::SparseMatrix<Complex, Eigen::RowMajor> Hfp;  // #free × #P
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<Complex>, Eigen::Lower, Eigen::AMDOrdering<int>>
+      similarity;  // LDLᴴ of H_ff; solve() is const and keeps no state
+
+  // Step 2: L_ff X_f = b_f(R) − L_fp T.
+  std::vector<Cell> cells;                           // triangles of solved components
+  std::vector<int> cornerStart, cornerCell;          // free vertex → its cells, compressed
+  std::vector<unsigned char> cornerCorner;           // ... and its corner in each
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Lfp;  // #free × #P
+  std::unique_ptr<SpdSolver> fitting;
+
+  /// Step 1: the pose minimising E1. O(fill of H_ff's factor).
+  Eigen::MatrixX2d similarityPose(const Eigen::MatrixX2d& targets) const {
+    Eigen::MatrixX2d X(nv, 2);
+    placeKnown(targets, X);
+    const int nf = static_cast<int>(freeVertex.size());
+    if (nf == 0) return X;
+    Eigen::VectorXcd zp(targets.rows());
+    for (Eigen::Index p = 0; p < targets.rows(); ++p) zp[p] = Complex(targets(p, 0), targets(p, 1));
+    const Eigen::VectorXcd zf = similarity.solve(-(Hfp * zp));
+    for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
+    return X;
+  }
+
+  /// Step 2 from the step-1 pose X (overwritten with the result).
+  void fit(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+    const int nf = static_cast<int>(freeVertex.size());
+    if (nf == 0) return;
+    // Rotation of each rest triangle fitted to its step-1 triangle.
+    const int nc = static_cast<int>(cells.size());
+    std::vector<Eigen::Vector2d> R(nc);
+#pragma omp parallel for schedule(static) if (nc > kParallelThreshold)
+    for (int c = 0; c < nc; ++c) {
+      const Cell& cell = cells[c];
+      double a = 0, b = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double ux = X(cell.v[k], 0), uy = X(cell.v[k], 1);
+        a += cell.px[k] * ux + cell.py[k] * uy;
+        b += cell.px[k] * uy - cell.py[k] * ux;
+      }
+      R[c] = fitRotation(a, b);
+    }
+    Eigen::MatrixX2d rhs = -(Lfp * targets);
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+    for (int f = 0; f < nf; ++f) {
+      double x = 0, y = 0;
+      for (int q = cornerStart[f]; q < cornerStart[f + 1]; ++q) {
+        const Eigen::Vector2d& r = R[cornerCell[q]];
+        const Cell& cell = cells[cornerCell[q]];
+        const int k = cornerCorner[q];
+        const double ax = cell.ax[k], ay = cell.ay[k];
+        x += r.x() * ax - r.y() * ay;
+        y += r.y() * ax + r.x() * ay;
+      }
+      rhs(f, 0) += x;
+      rhs(f, 1) += y;
+    }
+    fitting->solveInPlace(rhs);
+    for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) = rhs.row(f);
+  }
+};
+
+TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
+                                         TwoStepArapOptions options)
+    : rest_(std::move(rest)), pins_(std::move(pins)) {
+  const auto start = pinning::Clock::now();
+  const MeshReport report = validateMesh(rest_);
+  // Checks the pins; roles by component: no pin → held at rest; one pin →
+  // translated; more → solved.
+  auto impl = std::make_unique<Impl>(rest_, report, pins_);
+  Impl& s = *impl;
+  const int np = static_cast<int>(pins_.size());
+  const auto& F = rest_.triangles;
+  const auto& P = rest_.vertices;
+
+  // A solved component needs pins at two rest positions at least, or its
+  // rotation is left free; the error names the component's second pin.
+  {
+    const int ncomp = report.componentCount;
+    std::vector<int> secondPin(ncomp, -1);
+    std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
+    const double coincident = kCoincidentPins * boundingDiagonal(rest_);
+    for (int p = 0; p < np; ++p) {
+      const int c = s.component[pins_[p]];
+      if (c < 0 || p == s.firstPin[c]) continue;
+      if (secondPin[c] < 0) secondPin[c] = p;
+      if ((P.row(pins_[p]) - P.row(pins_[s.firstPin[c]])).norm() > coincident) spread[c] = 1;
+    }
+    for (int c = 0; c < ncomp; ++c)
+      if (s.pinsInComponent[c] >= 2 && !spread[c])
+        throw InvalidInput(
+            "all pins of a component share one rest position, which leaves its rotation free",
+            std::to_string(secondPin[c]));
+  }
+  const int nf = static_cast<int>(s.freeVertex.size());
+  s.joints = findJoints(rest_, s.jointVertices);
+
+  // Step 1: H = Σ_terms w m mᴴ (entry (a, b) = w conj(m_a) m_b), summed per
+  // triangle first to keep the triplet list short, split into free and pinned
+  // columns; lower triangle of the free block only.
+  {
+    std::vector<Eigen::Triplet<Complex>> ff, fp;
+    ff.reserve(6 * static_cast<size_t>(rest_.triangleCount()));
+    const auto assemble = [&](const Term* terms, int count) {
+      const Term& shape = terms[0];  // all terms share the vertices, in order
+      for (int a = 0; a < shape.count; ++a) {
+        const int fa = s.freeIndex[shape.v[a]];
+        if (fa < 0) continue;
+        for (int b = 0; b < shape.count; ++b) {
+          const int fb = s.freeIndex[shape.v[b]];
+          if (fb > fa) continue;
+          Complex h = 0;
+          for (int q = 0; q < count; ++q)
+            h += terms[q].weight * std::conj(terms[q].m[a]) * terms[q].m[b];
+          if (fb >= 0)
+            ff.emplace_back(fa, fb, h);
+          else
+            fp.emplace_back(fa, s.pinOfVertex[shape.v[b]], h);
+        }
+      }
+    };
+    for (int t = 0; t < rest_.triangleCount(); ++t) {
+      if (!s.solved(F(t, 0))) continue;
+      // The three corner terms, each re-indexed to corners (0, 1, 2).
+      Term terms[3];
+      for (int k = 0; k < 3; ++k) {
+        const Term corner = cornerTerm(rest_, t, k);
+        terms[k].count = 3;
+        for (int c = 0; c < 3; ++c) {
+          const int at = (k + c) % 3;  // corner term lists corners k, k+1, k+2
+          terms[k].v[at] = corner.v[c];
+          terms[k].m[at] = corner.m[c];
+        }
+      }
+      assemble(terms, 3);
+    }
+    for (const auto& [a, b] : s.joints)
+      if (s.solved(F(a, 0))) {
+        const Term joint = jointTerm(rest_, a, b);
+        assemble(&joint, 1);
+      }
+    Eigen::SparseMatrix<Complex> Hff(nf, nf);
+    Hff.setFromTriplets(ff.begin(), ff.end());
+    s.Hfp.resize(nf, np);
+    s.Hfp.setFromTriplets(fp.begin(), fp.end());
+    if (nf > 0) {
+      s.similarity.compute(Hff);
+      if (s.similarity.info() != Eigen::Success)
+        throw NumericalFailure("the step-1 LDLᴴ factorization failed");
+      // A pivot at rounding level relative to the matrix means a singular matrix.
+      const double largest = Hff.diagonal().cwiseAbs().maxCoeff();
+      const Eigen::VectorXcd D = s.similarity.vectorD();
+      for (int f = 0; f < nf; ++f)
+        if (!(D[f].real() > 1e-13 * largest))
+          throw NumericalFailure("the step-1 matrix is not positive definite (pivot " +
+                                 std::to_string(f) + ")");
+    }
+  }
+
+  // Step 2: the Laplacian of E2's edge weights (an edge shared by two
+  // triangles counts twice), and the cells whose rotations feed its right side.
+  {
+    std::vector<Eigen::Triplet<double>> ff, fp;
+    // Weight of the edge opposite corner k of triangle t.
+    const Eigen::MatrixX3d weight = options.fittingWeights == TwoStepWeights::Cotangent
+                                        ? halfCotangents(rest_)
+                                        : Eigen::MatrixX3d::Ones(rest_.triangleCount(), 3);
+    s.cornerStart.assign(nf + 1, 0);
+    for (int t = 0; t < rest_.triangleCount(); ++t) {
+      if (!s.solved(F(t, 0))) continue;
+      Cell cell;
+      double cx = 0, cy = 0;
+      for (int k = 0; k < 3; ++k) {
+        cell.v[k] = F(t, k);
+        cx += P(F(t, k), 0) / 3;
+        cy += P(F(t, k), 1) / 3;
+      }
+      for (int k = 0; k < 3; ++k) {
+        cell.px[k] = P(F(t, k), 0) - cx;
+        cell.py[k] = P(F(t, k), 1) - cy;
+        cell.ax[k] = cell.ay[k] = 0;
+        const int fi = s.freeIndex[F(t, k)];
+        if (fi >= 0) ++s.cornerStart[fi + 1];
+      }
+      // Edge k joins corners k+1 and k+2: w (u_i − u_j − R (p_i − p_j)) on both ends.
+      for (int k = 0; k < 3; ++k) {
+        const int a = (k + 1) % 3, b = (k + 2) % 3;
+        const double w = weight(t, k);
+        const double ex = P(F(t, a), 0) - P(F(t, b), 0), ey = P(F(t, a), 1) - P(F(t, b), 1);
+        cell.ax[a] += w * ex;
+        cell.ay[a] += w * ey;
+        cell.ax[b] -= w * ex;
+        cell.ay[b] -= w * ey;
+        for (const auto& [i, j] : {std::pair{a, b}, std::pair{b, a}}) {
+          const int fi = s.freeIndex[F(t, i)], fj = s.freeIndex[F(t, j)];
+          if (fi < 0) continue;
+          ff.emplace_back(fi, fi, w);
+          if (fj >= 0) {
+            if (fj < fi) ff.emplace_back(fi, fj, -w);
+          } else {
+            fp.emplace_back(fi, s.pinOfVertex[F(t, j)], -w);
+          }
+        }
+      }
+      s.cells.push_back(cell);
+    }
+    std::partial_sum(s.cornerStart.begin(), s.cornerStart.end(), s.cornerStart.begin());
+    s.cornerCell.resize(s.cornerStart[nf]);
+    s.cornerCorner.resize(s.cornerStart[nf]);
+    std::vector<int> fill(s.cornerStart.begin(), s.cornerStart.end() - 1);
+    for (size_t c = 0; c < s.cells.size(); ++c) {
+      const Cell& cell = s.cells[c];
+      for (int k = 0; k < 3; ++k) {
+        const int fi = s.freeIndex[cell.v[k]];
+        if (fi < 0) continue;
+        s.cornerCell[fill[fi]] = static_cast<int>(c);
+        s.cornerCorner[fill[fi]] = static_cast<unsigned char>(k);
+        ++fill[fi];
+      }
+    }
+    Eigen::SparseMatrix<double> Lff(nf, nf);
+    Lff.setFromTriplets(ff.begin(), ff.end());
+    s.Lfp.resize(nf, np);
+    s.Lfp.setFromTriplets(fp.begin(), fp.end());
+    s.fitting = std::make_unique<SpdSolver>(Lff);
+  }
+
+  impl_ = std::move(impl);
+  precomputeMs_ = pinning::msSince(start);
+}
+
+TwoStepArapDeformer::~TwoStepArapDeformer() = default;
+
+Eigen::MatrixX2d TwoStepArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
+  impl_->checkTargets(targets);
+  Eigen::MatrixX2d X = impl_->similarityPose(targets);
+  impl_->fit(targets, X);
+  return X;
+}
+
+Eigen::MatrixX2d TwoStepArapDeformer::similarityStep(const Eigen::MatrixX2d& targets) const {
+  impl_->checkTargets(targets);
+  return impl_->similarityPose(targets);
+}
+
+double TwoStepArapDeformer::similarityEnergy(const Eigen::MatrixX2d& pose) const {
+  if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
+    throw InvalidInput("the pose needs one finite position per vertex", "pose");
+  const int nt = rest_.triangleCount();
+  double energy = 0;
+#pragma omp parallel for schedule(static) reduction(+ : energy) if (nt > kParallelThreshold)
+  for (int t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) energy += cornerTerm(rest_, t, k).value(pose);
+  for (const auto& [a, b] : impl_->joints) energy += jointTerm(rest_, a, b).value(pose);
+  return energy;
+}
+
+int TwoStepArapDeformer::freeCount() const { return static_cast<int>(impl_->freeVertex.size()); }
+
+int TwoStepArapDeformer::jointCount() const { return impl_->jointVertices; }
+
+std::string TwoStepArapDeformer::solverName() const {
+  return "eigen-amd+ldlt(complex), " + impl_->fitting->ordering() + "+ldlt";
+}
+
+}  // namespace deform

@@ -1,0 +1,174 @@
+#include "core/numeric/spd_solver.h"
+
+#include <Eigen/OrderingMethods>
+#include <Eigen/SparseCholesky>
+#include <vector>
+
+#include "core/base/errors.h"
+
+#ifdef DEFORM_HAVE_CHOLMOD
+#include <cholmod.h>
+#endif
+
+namespace deform {
+namespace {
+
+using SparseMatrix = Eigen::SparseMatrix<double>;
+
+#ifdef DEFORM_HAVE_CHOLMOD
+/// Fill-reducing permutation from CHOLMOD's analysis (it tries AMD and, when
+/// the fill is high, METIS, and keeps the better). perm[k] = original index of
+/// the k-th pivot.
+std::vector<int> cholmodOrdering(const SparseMatrix& lower, std::string& name) {
+  cholmod_common common;
+  cholmod_start(&common);
+  common.supernodal = CHOLMOD_SIMPLICIAL;
+  cholmod_sparse A{};
+  A.nrow = A.ncol = static_cast<size_t>(lower.rows());
+  A.nzmax = static_cast<size_t>(lower.nonZeros());
+  A.p = const_cast<int*>(lower.outerIndexPtr());
+  A.i = const_cast<int*>(lower.innerIndexPtr());
+  A.x = const_cast<double*>(lower.valuePtr());
+  A.stype = -1;  // symmetric, lower triangle stored
+  A.itype = CHOLMOD_INT;
+  A.xtype = CHOLMOD_REAL;
+  A.dtype = CHOLMOD_DOUBLE;
+  A.sorted = 1;
+  A.packed = 1;
+  cholmod_factor* L = cholmod_analyze(&A, &common);
+  if (!L) {
+    cholmod_finish(&common);
+    return {};
+  }
+  std::vector<int> perm(static_cast<const int*>(L->Perm), static_cast<const int*>(L->Perm) + L->n);
+  switch (L->ordering) {
+    case CHOLMOD_AMD: name = "cholmod-amd"; break;
+    case CHOLMOD_METIS: name = "cholmod-metis"; break;
+    case CHOLMOD_NESDIS: name = "cholmod-nesdis"; break;
+    default: name = "cholmod"; break;
+  }
+  cholmod_free_factor(&L, &common);
+  cholmod_finish(&common);
+  return perm;
+}
+#endif
+
+/// Eigen's AMD ordering, in the same convention as cholmodOrdering.
+std::vector<int> eigenOrdering(const SparseMatrix& lower) {
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P;
+  Eigen::AMDOrdering<int> amd;
+  const SparseMatrix full = lower.selfadjointView<Eigen::Lower>();
+  amd(full, P);
+  // Eigen's AMD returns the inverse convention: P.indices()[old] = new.
+  std::vector<int> perm(P.size());
+  for (int old = 0; old < P.size(); ++old) perm[P.indices()[old]] = old;
+  return perm;
+}
+
+}  // namespace
+
+struct SpdSolver::Impl {
+  int n = 0;
+  std::vector<int> perm;  // perm[k] = original index of pivot k
+  // Unit lower-triangular factor of the permuted matrix, strictly lower part,
+  // compressed by columns; and the diagonal D.
+  std::vector<int> Lp, Li;
+  std::vector<double> Lx, D;
+  std::string ordering;
+
+  /// Solves in place for K interleaved right-hand sides stored row-major in y
+  /// (y[k*K + c] = column c of pivot k). One sweep over L for all columns.
+  template <int K>
+  void solvePermuted(double* y) const {
+    for (int j = 0; j < n; ++j) {
+      const double* yj = y + j * K;
+      for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
+        double* yi = y + Li[p] * K;
+        const double l = Lx[p];
+        for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
+      }
+    }
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
+    for (int j = n - 1; j >= 0; --j) {
+      double acc[K] = {};
+      for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
+        const double* yi = y + Li[p] * K;
+        const double l = Lx[p];
+        for (int c = 0; c < K; ++c) acc[c] += l * yi[c];
+      }
+      for (int c = 0; c < K; ++c) y[j * K + c] -= acc[c];
+    }
+  }
+};
+
+SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
+  if (A.rows() != A.cols()) throw InvalidInput("the system matrix is not square");
+  Impl& s = *impl_;
+  s.n = static_cast<int>(A.rows());
+  if (s.n == 0) return;
+  SparseMatrix lower = A.triangularView<Eigen::Lower>();
+  lower.makeCompressed();
+#ifdef DEFORM_HAVE_CHOLMOD
+  s.perm = cholmodOrdering(lower, s.ordering);
+#endif
+  if (s.perm.empty()) {
+    s.perm = eigenOrdering(lower);
+    s.ordering = "eigen-amd";
+  }
+  // Eigen's twistedBy(P) maps row i to P.indices()[i], so P.indices()[old] = new.
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(s.n);
+  for (int k = 0; k < s.n; ++k) P.indices()[s.perm[k]] = k;
+  SparseMatrix permuted(s.n, s.n);
+  permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
+
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt(permuted);
+  if (ldlt.info() != Eigen::Success) throw NumericalFailure("the sparse LDLᵀ factorization failed");
+  const SparseMatrix& L = ldlt.matrixL().nestedExpression();
+  s.Lp.assign(L.outerIndexPtr(), L.outerIndexPtr() + s.n + 1);
+  s.Li.assign(L.innerIndexPtr(), L.innerIndexPtr() + L.nonZeros());
+  s.Lx.assign(L.valuePtr(), L.valuePtr() + L.nonZeros());
+  const Eigen::VectorXd d = ldlt.vectorD();
+  s.D.assign(d.data(), d.data() + s.n);
+  // A pivot at rounding level relative to the matrix means a singular matrix.
+  const double tiny = 1e-13 * lower.diagonal().cwiseAbs().maxCoeff();
+  for (int k = 0; k < s.n; ++k)
+    if (!(s.D[k] > tiny))
+      throw NumericalFailure("the system matrix is not positive definite (pivot " +
+                             std::to_string(k) + ")");
+}
+
+SpdSolver::~SpdSolver() = default;
+
+int SpdSolver::size() const { return impl_->n; }
+long SpdSolver::factorNonZeros() const { return static_cast<long>(impl_->Lx.size()); }
+std::string SpdSolver::ordering() const { return impl_->ordering; }
+
+void SpdSolver::solveInPlace(Eigen::MatrixX2d& B) const {
+  const Impl& s = *impl_;
+  std::vector<double> y(2 * static_cast<size_t>(s.n));
+  for (int k = 0; k < s.n; ++k) {
+    y[2 * k] = B(s.perm[k], 0);
+    y[2 * k + 1] = B(s.perm[k], 1);
+  }
+  s.solvePermuted<2>(y.data());
+  for (int k = 0; k < s.n; ++k) {
+    B(s.perm[k], 0) = y[2 * k];
+    B(s.perm[k], 1) = y[2 * k + 1];
+  }
+}
+
+Eigen::MatrixXd SpdSolver::solve(const Eigen::MatrixXd& B) const {
+  const Impl& s = *impl_;
+  if (B.rows() != s.n) throw InvalidInput("right-hand side has the wrong number of rows");
+  Eigen::MatrixXd X(B.rows(), B.cols());
+  std::vector<double> y(static_cast<size_t>(s.n));
+  for (Eigen::Index c = 0; c < B.cols(); ++c) {
+    for (int k = 0; k < s.n; ++k) y[k] = B(s.perm[k], c);
+    s.solvePermuted<1>(y.data());
+    for (int k = 0; k < s.n; ++k) X(s.perm[k], c) = y[k];
+  }
+  return X;
+}
+
+}  // namespace deform

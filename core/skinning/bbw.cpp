@@ -1,0 +1,437 @@
+#include "core/skinning/bbw.h"
+
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#ifdef DEFORM_HAVE_CHOLMOD
+#include <Eigen/CholmodSupport>
+#endif
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <omp.h>
+
+#include "core/base/errors.h"
+#include "core/mesh/cotangent.h"
+#include "core/mesh/decimate.h"
+#include "core/mesh/locator.h"
+#include "core/numeric/spd_solver.h"
+
+#ifdef DEFORM_HAVE_CHOLMOD
+// OpenBLAS's thread count, when OpenBLAS is the BLAS CHOLMOD runs on (a weak
+// reference: null with any other BLAS).
+extern "C" void openblas_set_num_threads(int threads) __attribute__((weak));
+#endif
+
+namespace deform {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+/// The shared part of all handles' QPs: Q restricted to the free vertices
+/// and its coupling to the fixed ones.
+struct System {
+  std::vector<int> freeVertex;           // free index → vertex
+  std::vector<int> freeIndex;            // vertex → free index or −1
+  RowMatrix Qff;                         // symmetric, both triangles
+  Eigen::SparseMatrix<double> QffLower;  // its lower triangle, column-major
+  RowMatrix Qfk;                         // free rows × all columns (free columns zero)
+  Eigen::VectorXd diagonal;              // Q_ii over the free vertices
+};
+
+#ifdef DEFORM_HAVE_CHOLMOD
+using BlockFactor = Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>;
+#else
+using BlockFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower>;
+#endif
+
+/// One handle's box-constrained QP
+///   min f(w) = ½ wᵀ Q_ff w + cᵀ w  subject to 0 ≤ w ≤ 1,
+/// by a primal-dual active-set iteration [Hintermüller, Ito & Kunisch 2003]
+/// safeguarded by a line search. Each pass predicts the vertices at a bound
+/// from the unconstrained step (wᵢ − gᵢ/Qᵢᵢ outside [0, 1]), moves them to
+/// it and solves the Newton system of the others exactly: their block of
+/// Q_ff is factored (it is smaller than Q_ff by the bound vertices; a
+/// pattern shared across passes would keep the bound ones in the fill). The
+/// projected step must lower f; when it does not (Q is not an M-matrix, so
+/// the plain iteration can cycle), the pass falls back to the projected
+/// Newton step of Bertsekas (1982), which holds only the vertices within ε of
+/// a bound whose gradient points outward. Few passes from a good start: the
+/// caller starts from the weights of a coarser mesh.
+class ActiveSetSolver {
+ public:
+  ActiveSetSolver(const System& system, const Eigen::VectorXd& c) : s_(system), c_(c) {}
+
+  struct Outcome {
+    int passes = 0;
+    double kkt = 0;
+  };
+
+  Outcome solve(Eigen::VectorXd& w, double tolerance, int maxPasses,
+                const std::function<bool()>& cancelled) {
+    Outcome out;
+    const Eigen::Index n = w.size();
+    w = w.cwiseMax(0.0).cwiseMin(1.0);
+    Eigen::VectorXd g = s_.Qff * w + c_;
+    std::vector<char> held(n);
+    double best = std::numeric_limits<double>::infinity();
+    int stalled = 0;
+    for (; out.passes < maxPasses; ++out.passes) {
+      if (cancelled && cancelled()) break;
+      out.kkt = residual(w, g);
+      if (out.kkt <= tolerance) break;
+      // Below a tolerance that rounding cannot reach, the steps still lower f
+      // by rounding noise: stop once the residual has not fallen for
+      // kStallPasses passes (BbwResult::converged then says so).
+      if (out.kkt < best) {
+        best = out.kkt;
+        stalled = 0;
+      } else if (++stalled >= kStallPasses) {
+        break;
+      }
+      // The primal-dual prediction of the bound set, moved to its bounds.
+      Eigen::VectorXd move = Eigen::VectorXd::Zero(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const double trial = w[i] - g[i] / s_.diagonal[i];
+        held[i] = trial <= 0 || trial >= 1;
+        if (held[i]) move[i] = (trial <= 0 ? 0.0 : 1.0) - w[i];
+      }
+      Eigen::VectorXd d = newtonStep(g + s_.Qff * move, held);
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (held[i]) d[i] = move[i];
+      if (lineSearch(w, g, d)) continue;
+      // Fallback: the ε-active projected Newton step.
+      const double epsilon = std::min(1e-2, out.kkt);
+      for (Eigen::Index i = 0; i < n; ++i)
+        held[i] = (w[i] <= epsilon && g[i] > 0) || (w[i] >= 1 - epsilon && g[i] < 0);
+      d = newtonStep(g, held);
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (held[i]) d[i] = -g[i] / s_.diagonal[i];
+      // No descent left that rounding can resolve: stop, and the residual
+      // says how far from the tolerance (BbwResult::converged is false).
+      if (!lineSearch(w, g, d)) break;
+    }
+    out.kkt = residual(w, g);
+    return out;
+  }
+
+ private:
+  double residual(const Eigen::VectorXd& w, const Eigen::VectorXd& g) const {
+    double worst = 0;
+    for (Eigen::Index i = 0; i < w.size(); ++i)
+      worst = std::max(worst, std::abs(w[i] - std::clamp(w[i] - g[i] / s_.diagonal[i], 0.0, 1.0)));
+    return worst;
+  }
+
+  /// Projected backtracking along d: the first of 1, ½, ¼, … whose projected
+  /// point lowers f is taken. O(nnz(Q)) per trial.
+  ///
+  /// The decrease is computed from the step s = trial − w itself,
+  /// f(w + s) − f(w) = sᵀg + ½ sᵀQs, not as the difference of two values of f:
+  /// near the optimum a Newton step lowers f (about 10⁴ on a 25,000-vertex
+  /// bar) by less than f's own rounding error, so comparing the two values
+  /// rejected good steps depending on the BLAS kernel's rounding, and the
+  /// solve stalled at a KKT residual of about 3e-9 on some processors while
+  /// it reached 1e-16 on others.
+  bool lineSearch(Eigen::VectorXd& w, Eigen::VectorXd& g, const Eigen::VectorXd& d) {
+    constexpr int kMaxHalvings = 30;
+    double step = 1.0;
+    for (int h = 0; h < kMaxHalvings; ++h, step *= 0.5) {
+      const Eigen::VectorXd trial = (w + step * d).cwiseMax(0.0).cwiseMin(1.0);
+      const Eigen::VectorXd s = trial - w;
+      const Eigen::VectorXd Qs = s_.Qff * s;
+      const double change = s.dot(g) + 0.5 * s.dot(Qs);
+      if (change < 0) {
+        w = trial;
+        g = s_.Qff * w + c_;  // afresh, so that rounding does not accumulate
+        return true;
+      }
+    }
+    return false;
+  }
+
+  /// Solves Q_FF d_F = −g_F on the vertices F not held (d is 0 on the held).
+  /// O(factorization of the free block).
+  Eigen::VectorXd newtonStep(const Eigen::VectorXd& g, const std::vector<char>& held) {
+    const Eigen::Index n = g.size();
+    std::vector<int> local(n, -1);
+    int m = 0;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) local[i] = m++;
+    Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+    if (m == 0) return d;
+    std::vector<Eigen::Triplet<double>> entries;
+    entries.reserve(static_cast<std::size_t>(s_.QffLower.nonZeros()));
+    for (Eigen::Index col = 0; col < n; ++col) {
+      if (held[col]) continue;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(s_.QffLower, col); it; ++it)
+        if (!held[it.row()]) entries.emplace_back(local[it.row()], local[col], it.value());
+    }
+    Eigen::SparseMatrix<double> block(m, m);
+    block.setFromTriplets(entries.begin(), entries.end());
+    factor_.compute(block);
+    if (factor_.info() != Eigen::Success)
+      throw NumericalFailure("the biharmonic system of the free vertices could not be factored");
+    Eigen::VectorXd r(m);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) r[local[i]] = -g[i];
+    const Eigen::VectorXd x = factor_.solve(r);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!held[i]) d[i] = x[local[i]];
+    return d;
+  }
+
+  /// Passes without a lower KKT residual after which the solve stops. Late
+  /// passes on large meshes lower it by only a few percent each, but every
+  /// one of them does.
+  static constexpr int kStallPasses = 5;
+
+  const System& s_;
+  const Eigen::VectorXd& c_;
+  BlockFactor factor_;
+};
+
+/// Largest |wᵢ − clamp(wᵢ − gᵢ/Qᵢᵢ, 0, 1)| over the free vertices.
+double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::VectorXd& c) {
+  const Eigen::VectorXd g = s.Qff * w + c;
+  double worst = 0;
+  for (Eigen::Index i = 0; i < w.size(); ++i) {
+    const double projected = std::clamp(w[i] - g[i] / s.diagonal[i], 0.0, 1.0);
+    worst = std::max(worst, std::abs(w[i] - projected));
+  }
+  return worst;
+}
+
+/// Meshes with more free vertices than this start from the weights of a
+/// coarser copy (a few times fewer passes on the fine mesh); below it the
+/// unconstrained solve is the start.
+constexpr int kCoarseStartMinimum = 1200;
+/// The coarse copy has this many times fewer vertices.
+constexpr int kCoarsening = 10;
+/// The coarse weights only need to find where the bounds hold: they are
+/// solved to 1.5 times the fine tolerance, within these limits.
+constexpr double kCoarseToleranceMin = 3e-6, kCoarseToleranceMax = 3e-5;
+
+/// The default KKT tolerance: 1e-5 up to kToleranceScaleFrom free vertices,
+/// then falling as 1/#free (see BbwOptions::tolerance).
+constexpr double kDefaultTolerance = 1e-5;
+constexpr double kToleranceScaleFrom = 20000;
+double defaultTolerance(int freeVertices) {
+  return kDefaultTolerance * std::min(1.0, kToleranceScaleFrom / std::max(1, freeVertices));
+}
+
+/// The weights of a decimated copy of the mesh (handle vertices kept),
+/// interpolated at the free vertices: #free×#H, or empty when the mesh is
+/// too small to be worth it or the copy is not coarser.
+Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                const System& s, const BbwOptions& options);
+
+}  // namespace
+
+BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                   const BbwOptions& requested) {
+  const auto start = Clock::now();
+  BbwOptions options = requested;
+  const int nv = mesh.vertexCount(), nh = static_cast<int>(handles.size());
+  if (nh == 0) throw InvalidInput("at least one handle is needed", "handles");
+
+  // Fixed: handle vertices, and every vertex of a component without a handle
+  // (those keep weight 0 and stay at rest).
+  std::vector<int> owner(nv, -1);
+  for (int j = 0; j < nh; ++j)
+    for (int v : handles[j].vertices) {
+      if (v < 0 || v >= nv)
+        throw InvalidInput("handle vertex out of range", "handles/" + std::to_string(j));
+      if (owner[v] >= 0)
+        throw InvalidInput("handles share a vertex", "handles/" + std::to_string(j));
+      owner[v] = j;
+    }
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(mesh);
+  const Eigen::VectorXd mass = lumpedMass(mesh);
+  // A vertex is in a handled component when the Laplacian's graph joins it to a handle.
+  std::vector<char> handled(nv, 0);
+  {
+    std::vector<int> stack;
+    for (int v = 0; v < nv; ++v)
+      if (owner[v] >= 0) {
+        handled[v] = 1;
+        stack.push_back(v);
+      }
+    while (!stack.empty()) {
+      const int v = stack.back();
+      stack.pop_back();
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, v); it; ++it)
+        if (!handled[it.row()]) {
+          handled[it.row()] = 1;
+          stack.push_back(static_cast<int>(it.row()));
+        }
+    }
+  }
+  System s;
+  s.freeIndex.assign(nv, -1);
+  for (int v = 0; v < nv; ++v)
+    if (handled[v] && owner[v] < 0 && mass[v] > 0) {
+      s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
+      s.freeVertex.push_back(v);
+    }
+  const int nf = static_cast<int>(s.freeVertex.size());
+  if (!(options.tolerance > 0)) options.tolerance = defaultTolerance(nf);
+
+  // Q = L M⁻¹ L, split into its free block and the coupling to fixed vertices.
+  Eigen::VectorXd inverseMass = Eigen::VectorXd::Zero(nv);
+  for (int v = 0; v < nv; ++v)
+    if (mass[v] > 0) inverseMass[v] = 1.0 / mass[v];
+  const Eigen::SparseMatrix<double> Q = L * inverseMass.asDiagonal() * L;
+  {
+    std::vector<Eigen::Triplet<double>> ff, fk;
+    for (int col = 0; col < Q.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(Q, col); it; ++it) {
+        const int fi = s.freeIndex[it.row()];
+        if (fi < 0) continue;
+        const int fj = s.freeIndex[col];
+        if (fj >= 0)
+          ff.emplace_back(fi, fj, it.value());
+        else
+          fk.emplace_back(fi, col, it.value());
+      }
+    s.Qff.resize(nf, nf);
+    s.Qff.setFromTriplets(ff.begin(), ff.end());
+    s.Qfk.resize(nf, nv);
+    s.Qfk.setFromTriplets(fk.begin(), fk.end());
+  }
+  s.diagonal = s.Qff.diagonal();
+  s.QffLower = Eigen::SparseMatrix<double>(s.Qff).triangularView<Eigen::Lower>();
+  BbwResult result;
+  result.tolerance = options.tolerance;
+  result.weights = Eigen::MatrixXd::Zero(nv, nh);
+  for (int v = 0; v < nv; ++v)
+    if (owner[v] >= 0) result.weights(v, owner[v]) = 1.0;
+
+  if (nf > 0) {
+    // c_j = Q_fk w_k for handle j's boundary values; the warm starts are the
+    // weights of a coarser copy, or the unconstrained solutions.
+    Eigen::MatrixXd C(nf, nh);
+    for (int j = 0; j < nh; ++j) C.col(j) = s.Qfk * result.weights.col(j);
+    Eigen::MatrixXd W = coarseWarmStart(mesh, handles, s, options);
+    if (W.size() == 0) W = SpdSolver(Eigen::SparseMatrix<double>(s.Qff)).solve(-C);
+    if (options.progress) options.progress(0.1);
+
+#ifdef DEFORM_HAVE_CHOLMOD
+    // The handles are solved in parallel, one factorization each: BLAS
+    // threads inside each factorization would only compete with them.
+    if (openblas_set_num_threads) openblas_set_num_threads(1);
+#endif
+    // CHOLMOD's supernodal factorization opens OpenMP teams of its own
+    // (CHOLMOD_OMP_NUM_THREADS = 4 threads, for loops over single
+    // supernodes) unless it runs inside an active parallel region; on two
+    // cores those teams made each factorization about 4× slower. So the
+    // handles always run in a team of at least two threads, of which
+    // `workers` take handles: with one worker the second thread leaves at
+    // once, and CHOLMOD's teams are still nested, hence serial.
+    const int workers = std::max(1, options.threads > 0 ? options.threads : omp_get_max_threads());
+    std::atomic<int> next{0}, steps{0};
+    int done = 0;  // guarded by progressMutex
+    std::mutex progressMutex;
+    std::exception_ptr failure;  // an exception may not leave the parallel region
+    std::vector<double> residuals(nh, 0.0);
+    const auto solveHandle = [&](int j) {
+      Eigen::VectorXd w = W.col(j);
+      const Eigen::VectorXd c = C.col(j);
+      const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance,
+                                                       options.maxIterations, options.cancelled);
+      steps += outcome.passes;
+      residuals[j] = kktResidual(s, w, c);
+      W.col(j) = w;
+      // Counted under the lock: counted outside it, a thread could report
+      // its count after another thread's larger one (0.55 after 1.0).
+      std::lock_guard lock(progressMutex);
+      const int finished = ++done;
+      if (options.progress) options.progress(0.1 + 0.9 * finished / nh);
+    };
+    // Largest supports first (their blocks are the costliest to factor), so
+    // that no thread is left with a large handle after the others finish.
+    std::vector<int> order(nh);
+    std::vector<long> support(nh);
+    for (int j = 0; j < nh; ++j) {
+      order[j] = j;
+      support[j] = (W.col(j).array() > 0).count();
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return support[a] > support[b]; });
+#pragma omp parallel num_threads(std::max(2, workers))
+    if (omp_get_thread_num() < workers) {
+      for (int k = next++; k < nh; k = next++) {
+        try {
+          solveHandle(order[k]);
+        } catch (...) {
+          std::lock_guard lock(progressMutex);
+          if (!failure) failure = std::current_exception();
+        }
+      }
+    }
+    if (failure) std::rethrow_exception(failure);
+    if (options.cancelled && options.cancelled()) throw Cancelled();
+    const double worst = *std::max_element(residuals.begin(), residuals.end());
+    result.kktResidual = worst;
+    result.converged = worst <= options.tolerance;
+    result.iterations = steps;
+    for (int f = 0; f < nf; ++f) result.weights.row(s.freeVertex[f]) = W.row(f);
+  }
+  // Partition of unity: each handled row is divided by its sum.
+  for (int v = 0; v < nv; ++v) {
+    const double sum = result.weights.row(v).sum();
+    if (sum > 0) result.weights.row(v) /= sum;
+  }
+  result.milliseconds = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  return result;
+}
+
+namespace {
+
+Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                const System& s, const BbwOptions& options) {
+  const int nf = static_cast<int>(s.freeVertex.size());
+  if (nf < kCoarseStartMinimum) return {};
+  std::vector<int> locked;
+  for (const Handle& h : handles) locked.insert(locked.end(), h.vertices.begin(), h.vertices.end());
+  const CoarseMesh coarse = decimate(mesh, locked, mesh.vertexCount() / kCoarsening);
+  if (coarse.mesh.vertexCount() * 2 > mesh.vertexCount()) return {};
+  std::vector<int> coarseOf(mesh.vertexCount(), -1);
+  for (int c = 0; c < coarse.mesh.vertexCount(); ++c) coarseOf[coarse.fineVertex[c]] = c;
+  std::vector<Handle> coarseHandles = handles;
+  for (Handle& h : coarseHandles)
+    for (int& v : h.vertices) {
+      v = coarseOf[v];
+      if (v < 0) return {};  // a handle vertex did not survive: start from scratch
+    }
+  BbwOptions coarseOptions;
+  coarseOptions.tolerance =
+      std::clamp(1.5 * options.tolerance, kCoarseToleranceMin, kCoarseToleranceMax);
+  coarseOptions.maxIterations = options.maxIterations;
+  coarseOptions.cancelled = options.cancelled;
+  coarseOptions.threads = options.threads;
+  const BbwResult coarseResult =
+      boundedBiharmonicWeights(coarse.mesh, coarseHandles, coarseOptions);
+  const PointLocator locator(coarse.mesh);
+  Eigen::MatrixXd W(nf, static_cast<Eigen::Index>(handles.size()));
+  for (int f = 0; f < nf; ++f) {
+    const int v = s.freeVertex[f];
+    const MeshLocation where = locator.locate(mesh.vertices.row(v).transpose());
+    Eigen::Vector3d b = where.barycentric.cwiseMax(0.0);
+    b /= b.sum();
+    W.row(f).setZero();
+    for (int k = 0; k < 3; ++k)
+      W.row(f) += b[k] * coarseResult.weights.row(coarse.mesh.triangles(where.triangle, k));
+  }
+  return W;
+}
+
+}  // namespace
+
+}  // namespace deform

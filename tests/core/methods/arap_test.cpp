@@ -1,0 +1,234 @@
+#include "core/methods/arap.h"
+
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <thread>
+
+#include "core/base/errors.h"
+#include "core/mesh/shapes.h"
+#include "tests/core/test_support.h"
+
+using namespace deform;
+using test::barProblem;
+using test::rigidMotion;
+
+namespace {
+
+constexpr double kRigidTolerance = 1e-9;
+
+Eigen::MatrixX2d restOf(const Mesh2& mesh, const std::vector<int>& pins) {
+  Eigen::MatrixX2d out(pins.size(), 2);
+  for (size_t p = 0; p < pins.size(); ++p) out.row(p) = mesh.vertices.row(pins[p]);
+  return out;
+}
+
+void checkMonotone(const ArapResult& r) {
+  REQUIRE(r.energy.size() == static_cast<size_t>(r.iterations));
+  double previous = r.initialEnergy;
+  for (double e : r.energy) {
+    CHECK(e <= previous);
+    previous = e;
+  }
+}
+
+ArapSolveOptions options(ArapEnergy energy, ArapAcceleration acceleration, int iterations) {
+  ArapSolveOptions o;
+  o.energy = energy;
+  o.acceleration = acceleration;
+  o.maxIterations = iterations;
+  o.tolerance = 0;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("ARAP with unmoved pins returns the rest shape", "[arap]") {
+  const Mesh2 mesh = makeGrid(9, 5, 0, 0, 8, 4);
+  const std::vector<int> pins = {0, 8, 44};
+  const ArapDeformer deformer(mesh, pins);
+  const ArapResult r = deformer.solve(restOf(mesh, pins));
+  CHECK((r.vertices - mesh.vertices).cwiseAbs().maxCoeff() <= kRigidTolerance);
+  CHECK(r.converged);
+}
+
+TEST_CASE("ARAP reproduces a rigid motion of all pins exactly, for both energies", "[arap]") {
+  const Mesh2 mesh = makeGrid(21, 6, 0, 0, 4, 1);
+  const std::vector<int> pins = {0, 20, 105, 125, 60};
+  const ArapDeformer deformer(mesh, pins);
+  const double angle = GENERATE(0.3, 2.5, -1.7);
+  const Eigen::Vector2d centre(1, 0.5), shift(3, -2);
+  const Eigen::MatrixX2d expected = rigidMotion(mesh.vertices, angle, centre, shift);
+  for (ArapEnergy energy : {ArapEnergy::Elements, ArapEnergy::Spokes})
+    for (ArapAcceleration acc :
+         {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
+      const ArapResult r = deformer.solve(rigidMotion(restOf(mesh, pins), angle, centre, shift),
+                                          options(energy, acc, 50));
+      CHECK((r.vertices - expected).cwiseAbs().maxCoeff() <= kRigidTolerance);
+      const double last = r.energy.empty() ? r.initialEnergy : r.energy.back();
+      CHECK(last <= 1e-18);
+      // The warm start from the rigid answer stays put.
+      const ArapResult again = deformer.solve(rigidMotion(restOf(mesh, pins), angle, centre, shift),
+                                              options(energy, acc, 5), &r.vertices);
+      CHECK((again.vertices - expected).cwiseAbs().maxCoeff() <= kRigidTolerance);
+    }
+}
+
+TEST_CASE("ARAP energy never increases and pins land exactly on their targets", "[arap]") {
+  const auto problem = barProblem(8);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  for (ArapEnergy energy : {ArapEnergy::Elements, ArapEnergy::Spokes})
+    for (ArapAcceleration acc :
+         {ArapAcceleration::None, ArapAcceleration::Anderson, ArapAcceleration::Lbfgs}) {
+      const ArapResult r = deformer.solve(problem.targets, options(energy, acc, 60));
+      checkMonotone(r);
+      CHECK(r.energy.back() < r.initialEnergy);
+      for (size_t p = 0; p < problem.pins.size(); ++p)
+        CHECK(r.vertices.row(problem.pins[p]) == problem.targets.row(p));
+      CHECK(deformer.energy(r.vertices, energy) == Approx(r.energy.back()).epsilon(1e-12));
+    }
+}
+
+TEST_CASE("ARAP stops at the tolerance and warm starts from a previous pose", "[arap]") {
+  const auto problem = barProblem(8);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  ArapSolveOptions o;
+  o.maxIterations = 500;
+  o.tolerance = 1e-4;
+  const ArapResult cold = deformer.solve(problem.targets, o);
+  CHECK(cold.converged);
+  CHECK(cold.iterations < 500);
+  const ArapResult warm = deformer.solve(problem.targets, o, &cold.vertices);
+  CHECK(warm.iterations < cold.iterations);
+  CHECK(warm.energy.back() <= cold.energy.back());
+}
+
+TEST_CASE("A component without pins stays put and one with a single pin translates", "[arap]") {
+  const Mesh2 a = makeGrid(5, 3, 0, 0, 4, 2), b = makeGrid(4, 3, 6, 0, 9, 2),
+              c = makeGrid(3, 3, 0, 5, 2, 7);
+  Mesh2 mesh;
+  mesh.vertices.resize(a.vertexCount() + b.vertexCount() + c.vertexCount(), 2);
+  mesh.vertices << a.vertices, b.vertices, c.vertices;
+  mesh.triangles.resize(a.triangleCount() + b.triangleCount() + c.triangleCount(), 3);
+  const int ob = a.vertexCount(), oc = ob + b.vertexCount();
+  mesh.triangles << a.triangles, (b.triangles.array() + ob).matrix(),
+      (c.triangles.array() + oc).matrix();
+  // Two pins on a (solved), one on b (translated), none on c (held).
+  const std::vector<int> pins = {0, 14, ob + 5};
+  const ArapDeformer deformer(mesh, pins);
+  CHECK(deformer.freeCount() == a.vertexCount() - 2);
+  Eigen::MatrixX2d targets = restOf(mesh, pins);
+  targets.row(1) += Eigen::RowVector2d(0.5, 1.0);
+  targets.row(2) += Eigen::RowVector2d(-2.0, 3.0);
+  const ArapResult r = deformer.solve(targets);
+  const Eigen::MatrixX2d movedB =
+      mesh.vertices.middleRows(ob, b.vertexCount()).rowwise() + Eigen::RowVector2d(-2.0, 3.0);
+  CHECK((r.vertices.middleRows(ob, b.vertexCount()) - movedB).cwiseAbs().maxCoeff() == 0);
+  CHECK(r.vertices.bottomRows(c.vertexCount()) == mesh.vertices.bottomRows(c.vertexCount()));
+  CHECK((r.vertices.topRows(a.vertexCount()) - mesh.vertices.topRows(a.vertexCount())).norm() >
+        0.1);
+}
+
+TEST_CASE("ARAP rejects bad pins and targets, naming them", "[arap]") {
+  const Mesh2 mesh = makeGrid(4, 4, 0, 0, 3, 3);
+  CHECK_THROWS_AS(ArapDeformer(mesh, {0, 99}), InvalidInput);
+  CHECK_THROWS_AS(ArapDeformer(mesh, {3, 3}), InvalidInput);
+  const ArapDeformer deformer(mesh, {0, 15});
+  try {
+    deformer.solve(Eigen::MatrixX2d::Zero(3, 2));
+    FAIL("a wrong target count was accepted");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "targets");
+  }
+  Eigen::MatrixX2d nan = Eigen::MatrixX2d::Zero(2, 2);
+  nan(1, 0) = std::nan("");
+  try {
+    deformer.solve(nan);
+    FAIL("a NaN target was accepted");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "targets/1");
+  }
+}
+
+TEST_CASE("ARAP solves concurrently from several threads with identical results", "[arap]") {
+  const auto problem = barProblem(10);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult reference =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30));
+  std::vector<ArapResult> results(4);
+  std::vector<std::thread> threads;
+  for (auto& r : results)
+    threads.emplace_back([&] {
+      r = deformer.solve(problem.targets,
+                         options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 30));
+    });
+  for (auto& t : threads) t.join();
+  for (const auto& r : results) CHECK(r.vertices == reference.vertices);
+}
+
+TEST_CASE(
+    "On the 9,850-vertex bar, 200 iterations reach libigl's elements energy and 1,000 leave no "
+    "triangle inverted",
+    "[arap][slow]") {
+  const auto problem = barProblem(50);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  constexpr double kLibiglEnergyAfter200 = 0.15118;
+  const ArapResult r200 = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
+  const ArapResult plain =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::None, 200));
+  std::printf("bar 9,850: energy after 200 iterations %.7f by default, %.7f plain (libigl %.5f)\n",
+              r200.energy.back(), plain.energy.back(), kLibiglEnergyAfter200);
+  CHECK(r200.energy.back() <= kLibiglEnergyAfter200);
+  const ArapResult r1000 = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 1000));
+  CHECK(r1000.energy.back() <= r200.energy.back());
+  CHECK(test::invertedTriangles(problem.mesh, r1000.vertices) == 0);
+  // Edge-length spread: the pins force a stretch, so lengths cannot all be kept.
+  double lo = INFINITY, hi = 0;
+  for (int t = 0; t < problem.mesh.triangleCount(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int i = problem.mesh.triangles(t, k), j = problem.mesh.triangles(t, (k + 1) % 3);
+      const double ratio = (r1000.vertices.row(i) - r1000.vertices.row(j)).norm() /
+                           (problem.mesh.vertices.row(i) - problem.mesh.vertices.row(j)).norm();
+      lo = std::min(lo, ratio);
+      hi = std::max(hi, ratio);
+    }
+  std::printf("bar 9,850: after 1,000 iterations energy %.7f, edge length ratio in [%.3f, %.3f]\n",
+              r1000.energy.back(), lo, hi);
+}
+
+TEST_CASE(
+    "A cold start on the 9,850-vertex bar is within 1% of the converged energy in 12 iterations",
+    "[arap][slow]") {
+  const auto problem = barProblem(50);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult converged = deformer.solve(
+      problem.targets, options(ArapEnergy::Elements, ArapSolveOptions{}.acceleration, 200));
+  ArapSolveOptions defaults;
+  defaults.maxIterations = 12;
+  defaults.tolerance = 0;
+  const ArapResult r = deformer.solve(problem.targets, defaults);
+  std::printf("bar 9,850: cold start, energy after %d iterations %.7f, converged %.7f\n",
+              r.iterations, r.energy.back(), converged.energy.back());
+  CHECK(r.energy.back() <= 1.01 * converged.energy.back());
+}
+
+TEST_CASE("ARAP from a far warm start returns exactly to rest when the pins do", "[arap]") {
+  const auto problem = barProblem(16);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult bent =
+      deformer.solve(problem.targets, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10));
+  const Eigen::MatrixX2d rest = restOf(problem.mesh, problem.pins);
+  const ArapResult back = deformer.solve(
+      rest, options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10), &bent.vertices);
+  CHECK((back.vertices - problem.mesh.vertices).cwiseAbs().maxCoeff() <= kRigidTolerance);
+  // And to a rigid motion of the rest pose when the pins move rigidly.
+  const Eigen::MatrixX2d moved =
+      rigidMotion(problem.mesh.vertices, 0.7, Eigen::Vector2d(2, 0.5), Eigen::Vector2d(1, -2));
+  Mesh2 movedMesh = problem.mesh;
+  movedMesh.vertices = moved;
+  const ArapResult rigid =
+      deformer.solve(restOf(movedMesh, problem.pins),
+                     options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10), &bent.vertices);
+  CHECK((rigid.vertices - moved).cwiseAbs().maxCoeff() <= kRigidTolerance);
+}
