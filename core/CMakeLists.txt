@@ -2,7 +2,7 @@
 # each links only what its own code needs.
 #
 #   base      vocabulary types: typed errors, the RGBA picture (header-only)
-#   numeric   the sparse SPD solver (CHOLMOD or Eigen)
+#   numeric   the sparse SPD solver (CHOLMOD or Eigen) and fixed-row solves
 #   mesh      triangle meshes, their text formats, cotangent Laplacians,
 #             decimation, point location, pins, sample shapes
 #   methods   ARAP, two-step ARAP, ARAP interpolation, MLS and the baselines

@@ -13,7 +13,7 @@
 #include "core/mesh/decimate.h"
 #include "core/mesh/locator.h"
 #include "core/methods/pin_roles.h"
-#include "core/numeric/spd_solver.h"
+#include "core/numeric/fixed_rows.h"
 
 namespace deform {
 namespace {
@@ -145,9 +145,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
 
   // Global step.
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Lfk;  // free rows, all columns (free ones zeroed)
-  std::unique_ptr<SpdSolver> solver;
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Lff;  // full symmetric free block
+  // L split by free and pinned vertices, L_ff factored.
+  std::unique_ptr<FixedRowsSolver> system;
 
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
@@ -216,7 +215,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   Eigen::MatrixX2d global(ArapEnergy type, const std::vector<Rotation>& R,
                           const Eigen::MatrixX2d& bKnown) const {
     Eigen::MatrixX2d rhs = rightHandSide(type, R, bKnown);
-    solver->solveInPlace(rhs);
+    system->solveInPlace(rhs);
     return rhs;
   }
 
@@ -463,28 +462,13 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   // Laplacian, spokes and the global system.
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
   {
-    std::vector<Eigen::Triplet<double>> w, ff, fk;
+    std::vector<Eigen::Triplet<double>> w;
     for (int col = 0; col < L.outerSize(); ++col)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it) {
-        const int i = static_cast<int>(it.row()), j = col;
-        if (i != j) w.emplace_back(i, j, -it.value());
-        const int fi = s.freeIndex[i];
-        if (fi < 0) continue;
-        const int fj = s.freeIndex[j];
-        if (fj >= 0) {
-          if (fj <= fi) ff.emplace_back(fi, fj, it.value());
-        } else {
-          fk.emplace_back(fi, j, it.value());
-        }
-      }
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it)
+        if (it.row() != col) w.emplace_back(static_cast<int>(it.row()), col, -it.value());
     s.W.resize(nv, nv);
     s.W.setFromTriplets(w.begin(), w.end());
-    Eigen::SparseMatrix<double> Lff(nf, nf);
-    Lff.setFromTriplets(ff.begin(), ff.end());
-    s.Lfk.resize(nf, nv);
-    s.Lfk.setFromTriplets(fk.begin(), fk.end());
-    s.solver = std::make_unique<SpdSolver>(Lff);
-    s.Lff = Lff.selfadjointView<Eigen::Lower>();
+    s.system = std::make_unique<FixedRowsSolver>(L, s.freeIndex);
   }
   for (int v = 0; v < nv; ++v)
     if (s.solved(v)) s.spokeVertices.push_back(v);
@@ -526,7 +510,9 @@ ArapDeformer::~ArapDeformer() = default;
 
 int ArapDeformer::freeCount() const { return static_cast<int>(impl_->freeVertex.size()); }
 
-std::string ArapDeformer::solverName() const { return impl_->solver->ordering() + "+ldlt"; }
+std::string ArapDeformer::solverName() const {
+  return impl_->system->factor().ordering() + "+ldlt";
+}
 
 double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type) const {
   if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
@@ -582,7 +568,8 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
 #pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
     for (int f = 0; f < nf; ++f) {
       double gx = -rhs(f, 0), gy = -rhs(f, 1);
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Lff, f); it; ++it) {
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(system->freeBlock(), f);
+           it; ++it) {
         gx += it.value() * x(it.col(), 0);
         gy += it.value() * x(it.col(), 1);
       }
@@ -622,7 +609,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       }
     }
     r *= 0.5;
-    solver->solveInPlace(r);
+    system->solveInPlace(r);
     double product = pairs > 0 ? dot(Y.col(column(0)).data(), r.data(), n) : 0;
     for (int i = 0; i < pairs; ++i) {
       const int c = column(i);
@@ -705,7 +692,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   if (!warmStart) s.rigidGuess(targets, X);
   s.placeKnown(targets, X);
   // Contribution of the known vertices to the free rows: fixed for this solve.
-  const Eigen::MatrixX2d bKnown = s.Lfk * X;
+  const Eigen::MatrixX2d bKnown = s.system->coupling() * X;
   const int nf = static_cast<int>(s.freeVertex.size());
 
   const ArapEnergy type = options.energy;

@@ -13,7 +13,7 @@
 
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
-#include "core/numeric/spd_solver.h"
+#include "core/numeric/fixed_rows.h"
 
 namespace deform {
 namespace {
@@ -104,7 +104,7 @@ struct ArapInterpolator::Impl {
   std::vector<Eigen::Vector2d> keyA, keyB;
   std::vector<int> anchor;
   std::vector<double> weightSum;
-  std::unique_ptr<SpdSolver> solver;
+  std::unique_ptr<FixedRowsSolver> system;  // L split by the free vertices
 };
 
 ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::MatrixX2d to,
@@ -302,21 +302,7 @@ ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::Mat
 
   // Σ_t area_t ‖Σ_k X_k g_kᵀ − J‖²_F has the cotangent Laplacian of A as its
   // Hessian (up to a factor 2).
-  const Eigen::SparseMatrix<double> L = cotangentLaplacian(poseA);
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(L.nonZeros());
-  for (int col = 0; col < L.outerSize(); ++col) {
-    const int fc = s.freeIndex[col];
-    if (fc < 0) continue;
-    for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it) {
-      const int fr = s.freeIndex[it.row()];
-      if (fr >= 0) entries.emplace_back(fr, fc, it.value());
-    }
-  }
-  const int nFree = static_cast<int>(s.freeVertex.size());
-  Eigen::SparseMatrix<double> Lff(nFree, nFree);
-  Lff.setFromTriplets(entries.begin(), entries.end());
-  s.solver = std::make_unique<SpdSolver>(Lff);
+  s.system = std::make_unique<FixedRowsSolver>(cotangentLaplacian(poseA), s.freeIndex);
   impl_ = std::move(impl);
 }
 
@@ -344,7 +330,7 @@ Eigen::MatrixX2d ArapInterpolator::frame(double t) const {
   }
   Eigen::MatrixX2d d(s.freeVertex.size(), 2);
   for (size_t f = 0; f < s.freeVertex.size(); ++f) d.row(f) = rhs.row(s.freeVertex[f]);
-  s.solver->solveInPlace(d);
+  s.system->solveInPlace(d);
 
   Eigen::MatrixX2d X = key;
   Eigen::MatrixX2d offset = Eigen::MatrixX2d::Zero(nv, 2);

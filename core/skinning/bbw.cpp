@@ -21,6 +21,7 @@
 #include "core/mesh/cotangent.h"
 #include "core/mesh/decimate.h"
 #include "core/mesh/locator.h"
+#include "core/numeric/fixed_rows.h"
 #include "core/numeric/spd_solver.h"
 
 #ifdef DEFORM_HAVE_CHOLMOD
@@ -290,21 +291,9 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     if (mass[v] > 0) inverseMass[v] = 1.0 / mass[v];
   const Eigen::SparseMatrix<double> Q = L * inverseMass.asDiagonal() * L;
   {
-    std::vector<Eigen::Triplet<double>> ff, fk;
-    for (int col = 0; col < Q.outerSize(); ++col)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(Q, col); it; ++it) {
-        const int fi = s.freeIndex[it.row()];
-        if (fi < 0) continue;
-        const int fj = s.freeIndex[col];
-        if (fj >= 0)
-          ff.emplace_back(fi, fj, it.value());
-        else
-          fk.emplace_back(fi, col, it.value());
-      }
-    s.Qff.resize(nf, nf);
-    s.Qff.setFromTriplets(ff.begin(), ff.end());
-    s.Qfk.resize(nf, nv);
-    s.Qfk.setFromTriplets(fk.begin(), fk.end());
+    FixedRowsSplit split = splitFixedRows(Q, s.freeIndex);
+    s.Qff = std::move(split.freeBlock);
+    s.Qfk = std::move(split.coupling);
   }
   s.diagonal = s.Qff.diagonal();
   s.QffLower = Eigen::SparseMatrix<double>(s.Qff).triangularView<Eigen::Lower>();
@@ -344,8 +333,8 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     const auto solveHandle = [&](int j) {
       Eigen::VectorXd w = W.col(j);
       const Eigen::VectorXd c = C.col(j);
-      const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance,
-                                                       options.maxIterations, options.cancelled);
+      const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance, options.maxIterations,
+                                                       options.cancelled);
       steps += outcome.passes;
       residuals[j] = kktResidual(s, w, c);
       W.col(j) = w;
@@ -363,7 +352,8 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
       order[j] = j;
       support[j] = (W.col(j).array() > 0).count();
     }
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return support[a] > support[b]; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](int a, int b) { return support[a] > support[b]; });
 #pragma omp parallel num_threads(std::max(2, workers))
     if (omp_get_thread_num() < workers) {
       for (int k = next++; k < nh; k = next++) {
