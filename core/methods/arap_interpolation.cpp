@@ -105,39 +105,35 @@ struct ArapInterpolator::Impl {
   std::vector<int> anchor;
   std::vector<double> weightSum;
   std::unique_ptr<FixedRowsSolver> system;  // L split by the free vertices
+
+  /// Anchors, and the vertices solved for (all but one per component).
+  void chooseFreeVertices(const ArapInterpolationOptions& options, int componentCount);
+  /// What moves on a straight line per component: the anchor, or the
+  /// centroid weighted by the lumped areas of A.
+  void placeKeys(Eigen::VectorXd lumpedAreas, const Eigen::MatrixX2d& from,
+                 const Eigen::MatrixX2d& to, int componentCount);
 };
 
-ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::MatrixX2d to,
-                                   ArapInterpolationOptions options)
-    : mesh_(std::move(mesh)), from_(std::move(from)), to_(std::move(to)), options_(options) {
-  const MeshReport report = validateMesh(mesh_);
-  const int nv = mesh_.vertexCount(), nf = mesh_.triangleCount();
-  checkPose(from_, nv, "from");
-  checkPose(to_, nv, "to");
-  const auto& F = mesh_.triangles;
-  componentCount_ = report.componentCount;
+namespace {
 
-  auto impl = std::make_unique<Impl>();
-  Impl& s = *impl;
-  s.vertexComponent.assign(report.vertexComponent.data(),
-                           report.vertexComponent.data() + report.vertexComponent.size());
-  s.unreferenced = report.unreferencedVertices;
-  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex &&
-      (options.anchorVertex < 0 || options.anchorVertex >= nv ||
-       s.vertexComponent[options.anchorVertex] < 0))
-    throw InvalidInput("the anchor vertex " + std::to_string(options.anchorVertex) +
-                           " is out of range or referenced by no triangle",
-                       "anchorVertex");
+/// The rotation of each triangle's A→B map, as a unit cosine and sine;
+/// `determined` is false where the map has no meaningful rotation.
+struct RawRotations {
+  std::vector<double> cos, sin;
+  std::vector<char> determined;
+  double angle(int t) const { return std::atan2(sin[t], cos[t]); }
+};
 
-  // Per triangle: gradients in A, the A→B map and its polar decomposition.
-  s.cells.resize(nf);
-  std::vector<double> rawCos(nf), rawSin(nf);
-  std::vector<char> determined(nf);
+/// Per triangle: gradients in A, the A→B map and its polar rotation.
+RawRotations polarCells(const Eigen::MatrixX3i& F, const Eigen::MatrixX2d& from,
+                        const Eigen::MatrixX2d& to, std::vector<Cell>& cells) {
+  const int nf = static_cast<int>(F.rows());
+  cells.resize(nf);
+  RawRotations raw{std::vector<double>(nf), std::vector<double>(nf), std::vector<char>(nf)};
   for (int t = 0; t < nf; ++t) {
-    Cell& cell = s.cells[t];
+    Cell& cell = cells[t];
     for (int k = 0; k < 3; ++k) cell.v[k] = F(t, k);
-    const Eigen::Vector2d a = from_.row(cell.v[0]), b = from_.row(cell.v[1]),
-                          c = from_.row(cell.v[2]);
+    const Eigen::Vector2d a = from.row(cell.v[0]), b = from.row(cell.v[1]), c = from.row(cell.v[2]);
     Eigen::Matrix2d P;  // edge vectors of A as columns
     P << b - a, c - a;
     const double det = P.determinant();
@@ -152,54 +148,58 @@ ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::Mat
     cell.g[2] = Pinv.row(1).transpose();
     cell.g[0] = -cell.g[1] - cell.g[2];
     Eigen::Matrix2d Q;  // edge vectors of B as columns
-    Q.col(0) = (to_.row(cell.v[1]) - to_.row(cell.v[0])).transpose();
-    Q.col(1) = (to_.row(cell.v[2]) - to_.row(cell.v[0])).transpose();
+    Q.col(0) = (to.row(cell.v[1]) - to.row(cell.v[0])).transpose();
+    Q.col(1) = (to.row(cell.v[2]) - to.row(cell.v[0])).transpose();
     cell.JB = Q * Pinv;
     // J = [p −q; q p] + [r s; s −r]: the rotation is that of the conformal part.
     const double p = 0.5 * (cell.JB(0, 0) + cell.JB(1, 1));
     const double q = 0.5 * (cell.JB(1, 0) - cell.JB(0, 1));
     const double h = std::hypot(p, q);
-    determined[t] = h > kUndeterminedRotation * cell.JB.norm();
-    rawCos[t] = determined[t] ? p / h : 1.0;
-    rawSin[t] = determined[t] ? q / h : 0.0;
+    raw.determined[t] = h > kUndeterminedRotation * cell.JB.norm();
+    raw.cos[t] = raw.determined[t] ? p / h : 1.0;
+    raw.sin[t] = raw.determined[t] ? q / h : 0.0;
   }
+  return raw;
+}
 
-  // Consistent angles, propagated over edge-adjacent triangles: each triangle
-  // takes the θ + 2πk nearest the neighbour it is reached from. Where the A→B
-  // rotations wind around a vertex (a pinched, strongly sheared spot in B, as
-  // at the inner corner of a sharply bent bar) no choice is consistent on
-  // every edge, and the search leaves a cut where its fronts meet. Plain
-  // breadth-first search puts that cut anywhere; growing a minimum spanning
-  // tree of the wrapped angle differences (Prim, quality-guided phase
-  // unwrapping) crosses the smoothest edges first and leaves the cut on the
-  // roughest ones: on the 9,850-vertex bar bent by 90°, 13 triangles inverted
-  // at t = ½ instead of 29. With no winding every spanning tree gives the same
-  // angles. Where a component's triangles meet only at a vertex, the search
-  // continues through that vertex. O(#F log #F).
-  const EdgeAdjacency adjacency(F);
-  const VertexTriangles incident(mesh_);
-  auto rawAngle = [&](int t) { return std::atan2(rawSin[t], rawCos[t]); };
-  angles_.resize(nf);
+/// Consistent angles, propagated over edge-adjacent triangles: each triangle
+/// takes the θ + 2πk nearest the neighbour it is reached from. Where the A→B
+/// rotations wind around a vertex (a pinched, strongly sheared spot in B, as
+/// at the inner corner of a sharply bent bar) no choice is consistent on
+/// every edge, and the search leaves a cut where its fronts meet. Plain
+/// breadth-first search puts that cut anywhere; growing a minimum spanning
+/// tree of the wrapped angle differences (Prim, quality-guided phase
+/// unwrapping) crosses the smoothest edges first and leaves the cut on the
+/// roughest ones: on the 9,850-vertex bar bent by 90°, 13 triangles inverted
+/// at t = ½ instead of 29. With no winding every spanning tree gives the same
+/// angles. Where a component's triangles meet only at a vertex, the search
+/// continues through that vertex. O(#F log #F).
+Eigen::VectorXd unwrapAngles(const Mesh2& mesh, const std::vector<Cell>& cells,
+                             const RawRotations& raw) {
+  const int nf = mesh.triangleCount();
+  const EdgeAdjacency adjacency(mesh.triangles);
+  const VertexTriangles incident(mesh);
+  Eigen::VectorXd angles(nf);
   std::vector<char> assigned(nf, 0);
   std::vector<int> order;  // triangles in the order they were assigned
   order.reserve(nf);
   using Step = std::tuple<double, int, int>;  // (wrapped |Δθ|, triangle, from)
   std::priority_queue<Step, std::vector<Step>, std::greater<Step>> front;
   auto assign = [&](int t, int parent) {
-    const double raw = rawAngle(t);
+    const double angle = raw.angle(t);
     if (parent < 0)
-      angles_[t] = determined[t] ? raw : 0.0;
-    else if (!determined[t])
-      angles_[t] = angles_[parent];
+      angles[t] = raw.determined[t] ? angle : 0.0;
+    else if (!raw.determined[t])
+      angles[t] = angles[parent];
     else
-      angles_[t] = raw + kTwoPi * std::round((angles_[parent] - raw) / kTwoPi);
+      angles[t] = angle + kTwoPi * std::round((angles[parent] - angle) / kTwoPi);
     assigned[t] = 1;
     order.push_back(t);
     for (int p = adjacency.start[t]; p < adjacency.start[t + 1]; ++p) {
       const int u = adjacency.neighbours[p];
       if (assigned[u]) continue;
-      const double jump = determined[t] && determined[u]
-                              ? std::abs(std::remainder(rawAngle(u) - raw, kTwoPi))
+      const double jump = raw.determined[t] && raw.determined[u]
+                              ? std::abs(std::remainder(raw.angle(u) - angle, kTwoPi))
                               : M_PI;  // no rotation to compare: cross last
       front.emplace(jump, u, t);
     }
@@ -217,7 +217,7 @@ ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::Mat
     // start the next component at its lowest-numbered triangle.
     int bridged = -1, parent = -1;
     for (; bridgeScan < order.size(); ++bridgeScan) {
-      const Cell& cell = s.cells[order[bridgeScan]];
+      const Cell& cell = cells[order[bridgeScan]];
       for (int k = 0; k < 3 && bridged < 0; ++k)
         for (int p = incident.start[cell.v[k]]; p < incident.start[cell.v[k] + 1]; ++p)
           if (!assigned[incident.triangles[p]]) {
@@ -233,77 +233,126 @@ ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::Mat
     }
     assign(bridged, parent);
   }
-  // One 2πk per component: its area-weighted mean angle into (−π, π].
-  std::vector<double> angleSum(componentCount_, 0), areaSum(componentCount_, 0);
+  return angles;
+}
+
+/// One 2πk per component: its area-weighted mean angle into (−π, π].
+void centerAngles(const std::vector<Cell>& cells, const Eigen::VectorXi& triangleComponent,
+                  int componentCount, Eigen::VectorXd& angles) {
+  const int nf = static_cast<int>(cells.size());
+  std::vector<double> angleSum(componentCount, 0), areaSum(componentCount, 0);
   for (int t = 0; t < nf; ++t) {
-    const int c = report.triangleComponent[t];
-    angleSum[c] += s.cells[t].area * angles_[t];
-    areaSum[c] += s.cells[t].area;
+    const int c = triangleComponent[t];
+    angleSum[c] += cells[t].area * angles[t];
+    areaSum[c] += cells[t].area;
   }
-  std::vector<double> offset(componentCount_);
-  for (int c = 0; c < componentCount_; ++c) {
+  std::vector<double> offset(componentCount);
+  for (int c = 0; c < componentCount; ++c) {
     const double mean = angleSum[c] / areaSum[c];
     double k = std::round(-mean / kTwoPi);
     if (mean + kTwoPi * k <= -M_PI) ++k;
     if (mean + kTwoPi * k > M_PI) --k;
     offset[c] = kTwoPi * k;
   }
-  for (int t = 0; t < nf; ++t) {
-    Cell& cell = s.cells[t];
-    angles_[t] += offset[report.triangleComponent[t]];
-    cell.theta = angles_[t];
-    // S = R(θ)ᵀ J, taking R from the exact cosine and sine where they exist.
-    const Eigen::Matrix2d R = determined[t] ? rotation(rawCos[t], rawSin[t])
-                                            : rotation(std::cos(cell.theta), std::sin(cell.theta));
+  for (int t = 0; t < nf; ++t) angles[t] += offset[triangleComponent[t]];
+}
+
+/// Each cell's angle and stretch S = R(θ)ᵀ J, taking R from the exact cosine
+/// and sine where they exist.
+void setStretches(const RawRotations& raw, const Eigen::VectorXd& angles,
+                  std::vector<Cell>& cells) {
+  for (size_t t = 0; t < cells.size(); ++t) {
+    Cell& cell = cells[t];
+    cell.theta = angles[t];
+    const Eigen::Matrix2d R = raw.determined[t]
+                                  ? rotation(raw.cos[t], raw.sin[t])
+                                  : rotation(std::cos(cell.theta), std::sin(cell.theta));
     cell.S = R.transpose() * cell.JB;
   }
+}
 
-  // Translations: per component, one vertex (the anchor, else its first
-  // vertex) is removed from the system, which makes the Laplacian definite;
-  // the component is translated afterwards.
-  s.anchor.assign(componentCount_, -1);
-  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex)
-    s.anchor[s.vertexComponent[options.anchorVertex]] = options.anchorVertex;
-  std::vector<int> pivot(componentCount_, -1);
-  for (int c = 0; c < componentCount_; ++c) pivot[c] = s.anchor[c];
-  for (int v = 0; v < nv; ++v) {
-    const int c = s.vertexComponent[v];
-    if (c >= 0 && pivot[c] < 0) pivot[c] = v;
-  }
-  s.freeIndex.assign(nv, -1);
-  for (int v = 0; v < nv; ++v) {
-    const int c = s.vertexComponent[v];
-    if (c < 0 || pivot[c] == v) continue;
-    s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
-    s.freeVertex.push_back(v);
-  }
+}  // namespace
 
-  const Mesh2 poseA{from_, F};
-  s.weight = lumpedMass(poseA);
-  s.keyA.assign(componentCount_, Eigen::Vector2d::Zero());
-  s.keyB.assign(componentCount_, Eigen::Vector2d::Zero());
-  s.weightSum.assign(componentCount_, 0);
-  for (int v = 0; v < nv; ++v) {
-    const int c = s.vertexComponent[v];
-    if (c < 0 || s.anchor[c] >= 0) continue;
-    s.keyA[c] += s.weight[v] * from_.row(v).transpose();
-    s.keyB[c] += s.weight[v] * to_.row(v).transpose();
-    s.weightSum[c] += s.weight[v];
-  }
-  for (int c = 0; c < componentCount_; ++c) {
-    if (s.anchor[c] >= 0) {
-      s.keyA[c] = from_.row(s.anchor[c]).transpose();
-      s.keyB[c] = to_.row(s.anchor[c]).transpose();
-    } else {
-      s.keyA[c] /= s.weightSum[c];
-      s.keyB[c] /= s.weightSum[c];
-    }
-  }
+ArapInterpolator::ArapInterpolator(Mesh2 mesh, Eigen::MatrixX2d from, Eigen::MatrixX2d to,
+                                   ArapInterpolationOptions options)
+    : mesh_(std::move(mesh)), from_(std::move(from)), to_(std::move(to)), options_(options) {
+  const MeshReport report = validateMesh(mesh_);
+  const int nv = mesh_.vertexCount();
+  checkPose(from_, nv, "from");
+  checkPose(to_, nv, "to");
+  componentCount_ = report.componentCount;
 
+  auto impl = std::make_unique<Impl>();
+  Impl& s = *impl;
+  s.vertexComponent.assign(report.vertexComponent.data(),
+                           report.vertexComponent.data() + report.vertexComponent.size());
+  s.unreferenced = report.unreferencedVertices;
+  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex &&
+      (options.anchorVertex < 0 || options.anchorVertex >= nv ||
+       s.vertexComponent[options.anchorVertex] < 0))
+    throw InvalidInput("the anchor vertex " + std::to_string(options.anchorVertex) +
+                           " is out of range or referenced by no triangle",
+                       "anchorVertex");
+
+  const RawRotations raw = polarCells(mesh_.triangles, from_, to_, s.cells);
+  angles_ = unwrapAngles(mesh_, s.cells, raw);
+  centerAngles(s.cells, report.triangleComponent, componentCount_, angles_);
+  setStretches(raw, angles_, s.cells);
+
+  const Mesh2 poseA{from_, mesh_.triangles};
+  s.chooseFreeVertices(options, componentCount_);
+  s.placeKeys(lumpedMass(poseA), from_, to_, componentCount_);
   // Σ_t area_t ‖Σ_k X_k g_kᵀ − J‖²_F has the cotangent Laplacian of A as its
   // Hessian (up to a factor 2).
   s.system = std::make_unique<FixedRowsSolver>(cotangentLaplacian(poseA), s.freeIndex);
   impl_ = std::move(impl);
+}
+
+void ArapInterpolator::Impl::chooseFreeVertices(const ArapInterpolationOptions& options,
+                                                int componentCount) {
+  // Translations: per component, one vertex (the anchor, else its first
+  // vertex) is removed from the system, which makes the Laplacian definite;
+  // the component is translated afterwards.
+  const int nv = static_cast<int>(vertexComponent.size());
+  anchor.assign(componentCount, -1);
+  if (options.anchor == ArapInterpolationOptions::Anchor::Vertex)
+    anchor[vertexComponent[options.anchorVertex]] = options.anchorVertex;
+  std::vector<int> pivot(anchor);
+  for (int v = 0; v < nv; ++v) {
+    const int c = vertexComponent[v];
+    if (c >= 0 && pivot[c] < 0) pivot[c] = v;
+  }
+  freeIndex.assign(nv, -1);
+  for (int v = 0; v < nv; ++v) {
+    const int c = vertexComponent[v];
+    if (c < 0 || pivot[c] == v) continue;
+    freeIndex[v] = static_cast<int>(freeVertex.size());
+    freeVertex.push_back(v);
+  }
+}
+
+void ArapInterpolator::Impl::placeKeys(Eigen::VectorXd lumpedAreas, const Eigen::MatrixX2d& from,
+                                       const Eigen::MatrixX2d& to, int componentCount) {
+  weight = std::move(lumpedAreas);
+  keyA.assign(componentCount, Eigen::Vector2d::Zero());
+  keyB.assign(componentCount, Eigen::Vector2d::Zero());
+  weightSum.assign(componentCount, 0);
+  for (Eigen::Index v = 0; v < from.rows(); ++v) {
+    const int c = vertexComponent[v];
+    if (c < 0 || anchor[c] >= 0) continue;
+    keyA[c] += weight[v] * from.row(v).transpose();
+    keyB[c] += weight[v] * to.row(v).transpose();
+    weightSum[c] += weight[v];
+  }
+  for (int c = 0; c < componentCount; ++c) {
+    if (anchor[c] >= 0) {
+      keyA[c] = from.row(anchor[c]).transpose();
+      keyB[c] = to.row(anchor[c]).transpose();
+    } else {
+      keyA[c] /= weightSum[c];
+      keyB[c] /= weightSum[c];
+    }
+  }
 }
 
 ArapInterpolator::~ArapInterpolator() = default;
