@@ -229,6 +229,15 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     fitting->solveInPlace(rhs);
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) = rhs.row(f);
   }
+
+  /// A solved component needs pins at two rest positions at least, or its
+  /// rotation is left free; the error names the component's second pin.
+  void checkPinSpread(const Mesh2& rest, const MeshReport& report,
+                      const std::vector<int>& pins) const;
+  /// Step 1's Hermitian matrix, split by free and pinned columns, factored.
+  void buildSimilarityStep(const Mesh2& rest, int np);
+  /// Step 2's Laplacian and the cells that feed its right-hand side.
+  void buildFittingStep(const Mesh2& rest, int np, const TwoStepArapOptions& options);
 };
 
 TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
@@ -241,166 +250,177 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
   auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
   const int np = static_cast<int>(pins_.size());
-  const auto& F = rest_.triangles;
-  const auto& P = rest_.vertices;
-
-  // A solved component needs pins at two rest positions at least, or its
-  // rotation is left free; the error names the component's second pin.
-  {
-    const int ncomp = report.componentCount;
-    std::vector<int> secondPin(ncomp, -1);
-    std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
-    const double coincident = kCoincidentPins * boundingDiagonal(rest_);
-    for (int p = 0; p < np; ++p) {
-      const int c = s.component[pins_[p]];
-      if (c < 0 || p == s.firstPin[c]) continue;
-      if (secondPin[c] < 0) secondPin[c] = p;
-      if ((P.row(pins_[p]) - P.row(pins_[s.firstPin[c]])).norm() > coincident) spread[c] = 1;
-    }
-    for (int c = 0; c < ncomp; ++c)
-      if (s.pinsInComponent[c] >= 2 && !spread[c])
-        throw InvalidInput(
-            "all pins of a component share one rest position, which leaves its rotation free",
-            std::to_string(secondPin[c]));
-  }
-  const int nf = static_cast<int>(s.freeVertex.size());
+  s.checkPinSpread(rest_, report, pins_);
   s.joints = findJoints(rest_, s.jointVertices);
 
-  // Step 1: H = Σ_terms w m mᴴ (entry (a, b) = w conj(m_a) m_b), summed per
-  // triangle first to keep the triplet list short, split into free and pinned
-  // columns; lower triangle of the free block only.
-  {
-    std::vector<Eigen::Triplet<Complex>> ff, fp;
-    ff.reserve(6 * static_cast<size_t>(rest_.triangleCount()));
-    const auto assemble = [&](const Term* terms, int count) {
-      const Term& shape = terms[0];  // all terms share the vertices, in order
-      for (int a = 0; a < shape.count; ++a) {
-        const int fa = s.freeIndex[shape.v[a]];
-        if (fa < 0) continue;
-        for (int b = 0; b < shape.count; ++b) {
-          const int fb = s.freeIndex[shape.v[b]];
-          if (fb > fa) continue;
-          Complex h = 0;
-          for (int q = 0; q < count; ++q)
-            h += terms[q].weight * std::conj(terms[q].m[a]) * terms[q].m[b];
-          if (fb >= 0)
-            ff.emplace_back(fa, fb, h);
-          else
-            fp.emplace_back(fa, s.pinOfVertex[shape.v[b]], h);
-        }
-      }
-    };
-    for (int t = 0; t < rest_.triangleCount(); ++t) {
-      if (!s.solved(F(t, 0))) continue;
-      // The three corner terms, each re-indexed to corners (0, 1, 2).
-      Term terms[3];
-      for (int k = 0; k < 3; ++k) {
-        const Term corner = cornerTerm(rest_, t, k);
-        terms[k].count = 3;
-        for (int c = 0; c < 3; ++c) {
-          const int at = (k + c) % 3;  // corner term lists corners k, k+1, k+2
-          terms[k].v[at] = corner.v[c];
-          terms[k].m[at] = corner.m[c];
-        }
-      }
-      assemble(terms, 3);
-    }
-    for (const auto& [a, b] : s.joints)
-      if (s.solved(F(a, 0))) {
-        const Term joint = jointTerm(rest_, a, b);
-        assemble(&joint, 1);
-      }
-    Eigen::SparseMatrix<Complex> Hff(nf, nf);
-    Hff.setFromTriplets(ff.begin(), ff.end());
-    s.Hfp.resize(nf, np);
-    s.Hfp.setFromTriplets(fp.begin(), fp.end());
-    if (nf > 0) {
-      s.similarity.compute(Hff);
-      if (s.similarity.info() != Eigen::Success)
-        throw NumericalFailure("the step-1 LDLᴴ factorization failed");
-      // A pivot at rounding level relative to the matrix means a singular matrix.
-      const double largest = Hff.diagonal().cwiseAbs().maxCoeff();
-      const Eigen::VectorXcd D = s.similarity.vectorD();
-      for (int f = 0; f < nf; ++f)
-        if (!(D[f].real() > 1e-13 * largest))
-          throw NumericalFailure("the step-1 matrix is not positive definite (pivot " +
-                                 std::to_string(f) + ")");
-    }
-  }
-
-  // Step 2: the Laplacian of E2's edge weights (an edge shared by two
-  // triangles counts twice), and the cells whose rotations feed its right side.
-  {
-    std::vector<Eigen::Triplet<double>> ff, fp;
-    // Weight of the edge opposite corner k of triangle t.
-    const Eigen::MatrixX3d weight = options.fittingWeights == TwoStepWeights::Cotangent
-                                        ? halfCotangents(rest_)
-                                        : Eigen::MatrixX3d::Ones(rest_.triangleCount(), 3);
-    s.cornerStart.assign(nf + 1, 0);
-    for (int t = 0; t < rest_.triangleCount(); ++t) {
-      if (!s.solved(F(t, 0))) continue;
-      Cell cell;
-      double cx = 0, cy = 0;
-      for (int k = 0; k < 3; ++k) {
-        cell.v[k] = F(t, k);
-        cx += P(F(t, k), 0) / 3;
-        cy += P(F(t, k), 1) / 3;
-      }
-      for (int k = 0; k < 3; ++k) {
-        cell.px[k] = P(F(t, k), 0) - cx;
-        cell.py[k] = P(F(t, k), 1) - cy;
-        cell.ax[k] = cell.ay[k] = 0;
-        const int fi = s.freeIndex[F(t, k)];
-        if (fi >= 0) ++s.cornerStart[fi + 1];
-      }
-      // Edge k joins corners k+1 and k+2: w (u_i − u_j − R (p_i − p_j)) on both ends.
-      for (int k = 0; k < 3; ++k) {
-        const int a = (k + 1) % 3, b = (k + 2) % 3;
-        const double w = weight(t, k);
-        const double ex = P(F(t, a), 0) - P(F(t, b), 0), ey = P(F(t, a), 1) - P(F(t, b), 1);
-        cell.ax[a] += w * ex;
-        cell.ay[a] += w * ey;
-        cell.ax[b] -= w * ex;
-        cell.ay[b] -= w * ey;
-        for (const auto& [i, j] : {std::pair{a, b}, std::pair{b, a}}) {
-          const int fi = s.freeIndex[F(t, i)], fj = s.freeIndex[F(t, j)];
-          if (fi < 0) continue;
-          ff.emplace_back(fi, fi, w);
-          if (fj >= 0) {
-            if (fj < fi) ff.emplace_back(fi, fj, -w);
-          } else {
-            fp.emplace_back(fi, s.pinOfVertex[F(t, j)], -w);
-          }
-        }
-      }
-      s.cells.push_back(cell);
-    }
-    std::partial_sum(s.cornerStart.begin(), s.cornerStart.end(), s.cornerStart.begin());
-    s.cornerCell.resize(s.cornerStart[nf]);
-    s.cornerCorner.resize(s.cornerStart[nf]);
-    std::vector<int> fill(s.cornerStart.begin(), s.cornerStart.end() - 1);
-    for (size_t c = 0; c < s.cells.size(); ++c) {
-      const Cell& cell = s.cells[c];
-      for (int k = 0; k < 3; ++k) {
-        const int fi = s.freeIndex[cell.v[k]];
-        if (fi < 0) continue;
-        s.cornerCell[fill[fi]] = static_cast<int>(c);
-        s.cornerCorner[fill[fi]] = static_cast<unsigned char>(k);
-        ++fill[fi];
-      }
-    }
-    Eigen::SparseMatrix<double> Lff(nf, nf);
-    Lff.setFromTriplets(ff.begin(), ff.end());
-    s.Lfp.resize(nf, np);
-    s.Lfp.setFromTriplets(fp.begin(), fp.end());
-    s.fitting = std::make_unique<SpdSolver>(Lff);
-  }
+  s.buildSimilarityStep(rest_, np);
+  s.buildFittingStep(rest_, np, options);
 
   impl_ = std::move(impl);
   precomputeMs_ = pinning::msSince(start);
 }
 
 TwoStepArapDeformer::~TwoStepArapDeformer() = default;
+
+void TwoStepArapDeformer::Impl::checkPinSpread(const Mesh2& rest, const MeshReport& report,
+                                               const std::vector<int>& pins) const {
+  const Impl& s = *this;
+  const int np = static_cast<int>(pins.size());
+  const auto& P = rest.vertices;
+  const int ncomp = report.componentCount;
+  std::vector<int> secondPin(ncomp, -1);
+  std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
+  const double coincident = kCoincidentPins * boundingDiagonal(rest);
+  for (int p = 0; p < np; ++p) {
+    const int c = s.component[pins[p]];
+    if (c < 0 || p == s.firstPin[c]) continue;
+    if (secondPin[c] < 0) secondPin[c] = p;
+    if ((P.row(pins[p]) - P.row(pins[s.firstPin[c]])).norm() > coincident) spread[c] = 1;
+  }
+  for (int c = 0; c < ncomp; ++c)
+    if (s.pinsInComponent[c] >= 2 && !spread[c])
+      throw InvalidInput(
+          "all pins of a component share one rest position, which leaves its rotation free",
+          std::to_string(secondPin[c]));
+}
+
+void TwoStepArapDeformer::Impl::buildSimilarityStep(const Mesh2& rest, int np) {
+  // Step 1: H = Σ_terms w m mᴴ (entry (a, b) = w conj(m_a) m_b), summed per
+  // triangle first to keep the triplet list short, split into free and pinned
+  // columns; lower triangle of the free block only.
+  Impl& s = *this;
+  const int nf = static_cast<int>(freeVertex.size());
+  const auto& F = rest.triangles;
+  std::vector<Eigen::Triplet<Complex>> ff, fp;
+  ff.reserve(6 * static_cast<size_t>(rest.triangleCount()));
+  const auto assemble = [&](const Term* terms, int count) {
+    const Term& shape = terms[0];  // all terms share the vertices, in order
+    for (int a = 0; a < shape.count; ++a) {
+      const int fa = s.freeIndex[shape.v[a]];
+      if (fa < 0) continue;
+      for (int b = 0; b < shape.count; ++b) {
+        const int fb = s.freeIndex[shape.v[b]];
+        if (fb > fa) continue;
+        Complex h = 0;
+        for (int q = 0; q < count; ++q)
+          h += terms[q].weight * std::conj(terms[q].m[a]) * terms[q].m[b];
+        if (fb >= 0)
+          ff.emplace_back(fa, fb, h);
+        else
+          fp.emplace_back(fa, s.pinOfVertex[shape.v[b]], h);
+      }
+    }
+  };
+  for (int t = 0; t < rest.triangleCount(); ++t) {
+    if (!s.solved(F(t, 0))) continue;
+    // The three corner terms, each re-indexed to corners (0, 1, 2).
+    Term terms[3];
+    for (int k = 0; k < 3; ++k) {
+      const Term corner = cornerTerm(rest, t, k);
+      terms[k].count = 3;
+      for (int c = 0; c < 3; ++c) {
+        const int at = (k + c) % 3;  // corner term lists corners k, k+1, k+2
+        terms[k].v[at] = corner.v[c];
+        terms[k].m[at] = corner.m[c];
+      }
+    }
+    assemble(terms, 3);
+  }
+  for (const auto& [a, b] : s.joints)
+    if (s.solved(F(a, 0))) {
+      const Term joint = jointTerm(rest, a, b);
+      assemble(&joint, 1);
+    }
+  Eigen::SparseMatrix<Complex> Hff(nf, nf);
+  Hff.setFromTriplets(ff.begin(), ff.end());
+  s.Hfp.resize(nf, np);
+  s.Hfp.setFromTriplets(fp.begin(), fp.end());
+  if (nf > 0) {
+    s.similarity.compute(Hff);
+    if (s.similarity.info() != Eigen::Success)
+      throw NumericalFailure("the step-1 LDLᴴ factorization failed");
+    // A pivot at rounding level relative to the matrix means a singular matrix.
+    const double largest = Hff.diagonal().cwiseAbs().maxCoeff();
+    const Eigen::VectorXcd D = s.similarity.vectorD();
+    for (int f = 0; f < nf; ++f)
+      if (!(D[f].real() > 1e-13 * largest))
+        throw NumericalFailure("the step-1 matrix is not positive definite (pivot " +
+                               std::to_string(f) + ")");
+  }
+}
+
+void TwoStepArapDeformer::Impl::buildFittingStep(const Mesh2& rest, int np,
+                                                 const TwoStepArapOptions& options) {
+  // Step 2: the Laplacian of E2's edge weights (an edge shared by two
+  // triangles counts twice), and the cells whose rotations feed its right side.
+  Impl& s = *this;
+  const int nf = static_cast<int>(freeVertex.size());
+  const auto& F = rest.triangles;
+  const auto& P = rest.vertices;
+  std::vector<Eigen::Triplet<double>> ff, fp;
+  // Weight of the edge opposite corner k of triangle t.
+  const Eigen::MatrixX3d weight = options.fittingWeights == TwoStepWeights::Cotangent
+                                      ? halfCotangents(rest)
+                                      : Eigen::MatrixX3d::Ones(rest.triangleCount(), 3);
+  s.cornerStart.assign(nf + 1, 0);
+  for (int t = 0; t < rest.triangleCount(); ++t) {
+    if (!s.solved(F(t, 0))) continue;
+    Cell cell;
+    double cx = 0, cy = 0;
+    for (int k = 0; k < 3; ++k) {
+      cell.v[k] = F(t, k);
+      cx += P(F(t, k), 0) / 3;
+      cy += P(F(t, k), 1) / 3;
+    }
+    for (int k = 0; k < 3; ++k) {
+      cell.px[k] = P(F(t, k), 0) - cx;
+      cell.py[k] = P(F(t, k), 1) - cy;
+      cell.ax[k] = cell.ay[k] = 0;
+      const int fi = s.freeIndex[F(t, k)];
+      if (fi >= 0) ++s.cornerStart[fi + 1];
+    }
+    // Edge k joins corners k+1 and k+2: w (u_i − u_j − R (p_i − p_j)) on both ends.
+    for (int k = 0; k < 3; ++k) {
+      const int a = (k + 1) % 3, b = (k + 2) % 3;
+      const double w = weight(t, k);
+      const double ex = P(F(t, a), 0) - P(F(t, b), 0), ey = P(F(t, a), 1) - P(F(t, b), 1);
+      cell.ax[a] += w * ex;
+      cell.ay[a] += w * ey;
+      cell.ax[b] -= w * ex;
+      cell.ay[b] -= w * ey;
+      for (const auto& [i, j] : {std::pair{a, b}, std::pair{b, a}}) {
+        const int fi = s.freeIndex[F(t, i)], fj = s.freeIndex[F(t, j)];
+        if (fi < 0) continue;
+        ff.emplace_back(fi, fi, w);
+        if (fj >= 0) {
+          if (fj < fi) ff.emplace_back(fi, fj, -w);
+        } else {
+          fp.emplace_back(fi, s.pinOfVertex[F(t, j)], -w);
+        }
+      }
+    }
+    s.cells.push_back(cell);
+  }
+  std::partial_sum(s.cornerStart.begin(), s.cornerStart.end(), s.cornerStart.begin());
+  s.cornerCell.resize(s.cornerStart[nf]);
+  s.cornerCorner.resize(s.cornerStart[nf]);
+  std::vector<int> fill(s.cornerStart.begin(), s.cornerStart.end() - 1);
+  for (size_t c = 0; c < s.cells.size(); ++c) {
+    const Cell& cell = s.cells[c];
+    for (int k = 0; k < 3; ++k) {
+      const int fi = s.freeIndex[cell.v[k]];
+      if (fi < 0) continue;
+      s.cornerCell[fill[fi]] = static_cast<int>(c);
+      s.cornerCorner[fill[fi]] = static_cast<unsigned char>(k);
+      ++fill[fi];
+    }
+  }
+  Eigen::SparseMatrix<double> Lff(nf, nf);
+  Lff.setFromTriplets(ff.begin(), ff.end());
+  s.Lfp.resize(nf, np);
+  s.Lfp.setFromTriplets(fp.begin(), fp.end());
+  s.fitting = std::make_unique<SpdSolver>(Lff);
+}
 
 Eigen::MatrixX2d TwoStepArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
   impl_->checkTargets(targets);
