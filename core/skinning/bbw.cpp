@@ -5,6 +5,8 @@
 #ifdef DEFORM_HAVE_CHOLMOD
 #include <Eigen/CholmodSupport>
 #endif
+#include <omp.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -14,8 +16,6 @@
 #include <mutex>
 #include <string>
 #include <vector>
-
-#include <omp.h>
 
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
@@ -236,17 +236,12 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
 
 }  // namespace
 
-BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
-                                   const BbwOptions& requested) {
-  const auto start = Clock::now();
-  BbwOptions options = requested;
-  const int nv = mesh.vertexCount(), nh = static_cast<int>(handles.size());
-  if (nh == 0) throw InvalidInput("at least one handle is needed", "handles");
+namespace {
 
-  // Fixed: handle vertices, and every vertex of a component without a handle
-  // (those keep weight 0 and stay at rest).
+/// Per vertex, the handle it belongs to, or −1.
+std::vector<int> handleOwners(const std::vector<Handle>& handles, int nv) {
   std::vector<int> owner(nv, -1);
-  for (int j = 0; j < nh; ++j)
+  for (int j = 0; j < static_cast<int>(handles.size()); ++j)
     for (int v : handles[j].vertices) {
       if (v < 0 || v >= nv)
         throw InvalidInput("handle vertex out of range", "handles/" + std::to_string(j));
@@ -254,27 +249,41 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
         throw InvalidInput("handles share a vertex", "handles/" + std::to_string(j));
       owner[v] = j;
     }
+  return owner;
+}
+
+/// Whether the Laplacian's graph joins each vertex to a handle.
+std::vector<char> handledVertices(const Eigen::SparseMatrix<double>& L,
+                                  const std::vector<int>& owner) {
+  const int nv = static_cast<int>(owner.size());
+  std::vector<char> handled(nv, 0);
+  std::vector<int> stack;
+  for (int v = 0; v < nv; ++v)
+    if (owner[v] >= 0) {
+      handled[v] = 1;
+      stack.push_back(v);
+    }
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    for (Eigen::SparseMatrix<double>::InnerIterator it(L, v); it; ++it)
+      if (!handled[it.row()]) {
+        handled[it.row()] = 1;
+        stack.push_back(static_cast<int>(it.row()));
+      }
+  }
+  return handled;
+}
+
+/// Free: the vertices of handled components that are not handles (and have
+/// mass). Fixed: handle vertices, and every vertex of a component without a
+/// handle (those keep weight 0 and stay at rest). Q = L M⁻¹ L, split into its
+/// free block and the coupling to fixed vertices.
+System biharmonicSystem(const Mesh2& mesh, const std::vector<int>& owner) {
+  const int nv = mesh.vertexCount();
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(mesh);
   const Eigen::VectorXd mass = lumpedMass(mesh);
-  // A vertex is in a handled component when the Laplacian's graph joins it to a handle.
-  std::vector<char> handled(nv, 0);
-  {
-    std::vector<int> stack;
-    for (int v = 0; v < nv; ++v)
-      if (owner[v] >= 0) {
-        handled[v] = 1;
-        stack.push_back(v);
-      }
-    while (!stack.empty()) {
-      const int v = stack.back();
-      stack.pop_back();
-      for (Eigen::SparseMatrix<double>::InnerIterator it(L, v); it; ++it)
-        if (!handled[it.row()]) {
-          handled[it.row()] = 1;
-          stack.push_back(static_cast<int>(it.row()));
-        }
-    }
-  }
+  const std::vector<char> handled = handledVertices(L, owner);
   System s;
   s.freeIndex.assign(nv, -1);
   for (int v = 0; v < nv; ++v)
@@ -282,27 +291,105 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
       s.freeIndex[v] = static_cast<int>(s.freeVertex.size());
       s.freeVertex.push_back(v);
     }
-  const int nf = static_cast<int>(s.freeVertex.size());
-  if (!(options.tolerance > 0)) options.tolerance = defaultTolerance(nf);
-
-  // Q = L M⁻¹ L, split into its free block and the coupling to fixed vertices.
   Eigen::VectorXd inverseMass = Eigen::VectorXd::Zero(nv);
   for (int v = 0; v < nv; ++v)
     if (mass[v] > 0) inverseMass[v] = 1.0 / mass[v];
   const Eigen::SparseMatrix<double> Q = L * inverseMass.asDiagonal() * L;
-  {
-    FixedRowsSplit split = splitFixedRows(Q, s.freeIndex);
-    s.Qff = std::move(split.freeBlock);
-    s.Qfk = std::move(split.coupling);
-  }
+  FixedRowsSplit split = splitFixedRows(Q, s.freeIndex);
+  s.Qff = std::move(split.freeBlock);
+  s.Qfk = std::move(split.coupling);
   s.diagonal = s.Qff.diagonal();
   s.QffLower = Eigen::SparseMatrix<double>(s.Qff).triangularView<Eigen::Lower>();
+  return s;
+}
+
+/// What solving every handle's column came to.
+struct HandleSolves {
+  int passes = 0;
+  double worstResidual = 0;
+};
+
+/// Solves each handle's column of W (warm starts in, weights out) with the
+/// active-set method, in parallel over handles.
+HandleSolves solveHandles(const System& s, const Eigen::MatrixXd& C, const BbwOptions& options,
+                          Eigen::MatrixXd& W) {
+  const int nh = static_cast<int>(C.cols());
+#ifdef DEFORM_HAVE_CHOLMOD
+  // The handles are solved in parallel, one factorization each: BLAS
+  // threads inside each factorization would only compete with them.
+  if (openblas_set_num_threads) openblas_set_num_threads(1);
+#endif
+  // CHOLMOD's supernodal factorization opens OpenMP teams of its own
+  // (CHOLMOD_OMP_NUM_THREADS = 4 threads, for loops over single
+  // supernodes) unless it runs inside an active parallel region; on two
+  // cores those teams made each factorization about 4× slower. So the
+  // handles always run in a team of at least two threads, of which
+  // `workers` take handles: with one worker the second thread leaves at
+  // once, and CHOLMOD's teams are still nested, hence serial.
+  const int workers = std::max(1, options.threads > 0 ? options.threads : omp_get_max_threads());
+  std::atomic<int> next{0}, steps{0};
+  int done = 0;  // guarded by progressMutex
+  std::mutex progressMutex;
+  std::exception_ptr failure;  // an exception may not leave the parallel region
+  std::vector<double> residuals(nh, 0.0);
+  const auto solveHandle = [&](int j) {
+    Eigen::VectorXd w = W.col(j);
+    const Eigen::VectorXd c = C.col(j);
+    const auto outcome =
+        ActiveSetSolver(s, c).solve(w, options.tolerance, options.maxIterations, options.cancelled);
+    steps += outcome.passes;
+    residuals[j] = kktResidual(s, w, c);
+    W.col(j) = w;
+    // Counted under the lock: counted outside it, a thread could report
+    // its count after another thread's larger one (0.55 after 1.0).
+    std::lock_guard lock(progressMutex);
+    const int finished = ++done;
+    if (options.progress) options.progress(0.1 + 0.9 * finished / nh);
+  };
+  // Largest supports first (their blocks are the costliest to factor), so
+  // that no thread is left with a large handle after the others finish.
+  std::vector<int> order(nh);
+  std::vector<long> support(nh);
+  for (int j = 0; j < nh; ++j) {
+    order[j] = j;
+    support[j] = (W.col(j).array() > 0).count();
+  }
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return support[a] > support[b]; });
+#pragma omp parallel num_threads(std::max(2, workers))
+  if (omp_get_thread_num() < workers) {
+    for (int k = next++; k < nh; k = next++) {
+      try {
+        solveHandle(order[k]);
+      } catch (...) {
+        std::lock_guard lock(progressMutex);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  if (options.cancelled && options.cancelled()) throw Cancelled();
+  return {steps.load(), *std::max_element(residuals.begin(), residuals.end())};
+}
+
+}  // namespace
+
+BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                   const BbwOptions& requested) {
+  const auto start = Clock::now();
+  BbwOptions options = requested;
+  const int nv = mesh.vertexCount(), nh = static_cast<int>(handles.size());
+  if (nh == 0) throw InvalidInput("at least one handle is needed", "handles");
+  const std::vector<int> owner = handleOwners(handles, nv);
+  const System s = biharmonicSystem(mesh, owner);
+  const int nf = static_cast<int>(s.freeVertex.size());
+  if (!(options.tolerance > 0)) options.tolerance = defaultTolerance(nf);
+
   BbwResult result;
   result.tolerance = options.tolerance;
   result.weights = Eigen::MatrixXd::Zero(nv, nh);
   for (int v = 0; v < nv; ++v)
     if (owner[v] >= 0) result.weights(v, owner[v]) = 1.0;
-
   if (nf > 0) {
     // c_j = Q_fk w_k for handle j's boundary values; the warm starts are the
     // weights of a coarser copy, or the unconstrained solutions.
@@ -311,66 +398,10 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
     Eigen::MatrixXd W = coarseWarmStart(mesh, handles, s, options);
     if (W.size() == 0) W = SpdSolver(Eigen::SparseMatrix<double>(s.Qff)).solve(-C);
     if (options.progress) options.progress(0.1);
-
-#ifdef DEFORM_HAVE_CHOLMOD
-    // The handles are solved in parallel, one factorization each: BLAS
-    // threads inside each factorization would only compete with them.
-    if (openblas_set_num_threads) openblas_set_num_threads(1);
-#endif
-    // CHOLMOD's supernodal factorization opens OpenMP teams of its own
-    // (CHOLMOD_OMP_NUM_THREADS = 4 threads, for loops over single
-    // supernodes) unless it runs inside an active parallel region; on two
-    // cores those teams made each factorization about 4× slower. So the
-    // handles always run in a team of at least two threads, of which
-    // `workers` take handles: with one worker the second thread leaves at
-    // once, and CHOLMOD's teams are still nested, hence serial.
-    const int workers = std::max(1, options.threads > 0 ? options.threads : omp_get_max_threads());
-    std::atomic<int> next{0}, steps{0};
-    int done = 0;  // guarded by progressMutex
-    std::mutex progressMutex;
-    std::exception_ptr failure;  // an exception may not leave the parallel region
-    std::vector<double> residuals(nh, 0.0);
-    const auto solveHandle = [&](int j) {
-      Eigen::VectorXd w = W.col(j);
-      const Eigen::VectorXd c = C.col(j);
-      const auto outcome = ActiveSetSolver(s, c).solve(w, options.tolerance, options.maxIterations,
-                                                       options.cancelled);
-      steps += outcome.passes;
-      residuals[j] = kktResidual(s, w, c);
-      W.col(j) = w;
-      // Counted under the lock: counted outside it, a thread could report
-      // its count after another thread's larger one (0.55 after 1.0).
-      std::lock_guard lock(progressMutex);
-      const int finished = ++done;
-      if (options.progress) options.progress(0.1 + 0.9 * finished / nh);
-    };
-    // Largest supports first (their blocks are the costliest to factor), so
-    // that no thread is left with a large handle after the others finish.
-    std::vector<int> order(nh);
-    std::vector<long> support(nh);
-    for (int j = 0; j < nh; ++j) {
-      order[j] = j;
-      support[j] = (W.col(j).array() > 0).count();
-    }
-    std::stable_sort(order.begin(), order.end(),
-                     [&](int a, int b) { return support[a] > support[b]; });
-#pragma omp parallel num_threads(std::max(2, workers))
-    if (omp_get_thread_num() < workers) {
-      for (int k = next++; k < nh; k = next++) {
-        try {
-          solveHandle(order[k]);
-        } catch (...) {
-          std::lock_guard lock(progressMutex);
-          if (!failure) failure = std::current_exception();
-        }
-      }
-    }
-    if (failure) std::rethrow_exception(failure);
-    if (options.cancelled && options.cancelled()) throw Cancelled();
-    const double worst = *std::max_element(residuals.begin(), residuals.end());
-    result.kktResidual = worst;
-    result.converged = worst <= options.tolerance;
-    result.iterations = steps;
+    const HandleSolves solves = solveHandles(s, C, options, W);
+    result.kktResidual = solves.worstResidual;
+    result.converged = solves.worstResidual <= options.tolerance;
+    result.iterations = solves.passes;
     for (int f = 0; f < nf; ++f) result.weights.row(s.freeVertex[f]) = W.row(f);
   }
   // Partition of unity: each handled row is divided by its sum.
