@@ -148,6 +148,10 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   // L split by free and pinned vertices, L_ff factored.
   std::unique_ptr<FixedRowsSolver> system;
 
+  /// The cells of the solved components' triangles (cotangent weights and
+  /// rest edges), and per free vertex the cells' corners that touch it.
+  void buildCells(const Mesh2& rest);
+
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
 
@@ -393,29 +397,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   }
 };
 
-ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
-    : rest_(std::move(rest)), pins_(std::move(pins)) {
-  const auto start = Clock::now();
-  const MeshReport report = validateMesh(rest_);
-  // Checks the pins; roles by component: no pin → held at rest; one pin →
-  // translated; more → solved.
-  auto impl = std::make_unique<Impl>(rest_, report, pins_);
-  Impl& s = *impl;
-  const int nv = s.nv;
-
-  s.componentPins.assign(report.componentCount, {});
-  s.componentFree.assign(report.componentCount, {});
-  for (size_t p = 0; p < pins_.size(); ++p) {
-    const int c = report.vertexComponent[pins_[p]];
-    if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
-  }
-  for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
-
-  // Elements cells.
-  const auto& F = rest_.triangles;
-  const auto& P = rest_.vertices;
-  const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
-  for (int t = 0; t < rest_.triangleCount(); ++t)
+void ArapDeformer::Impl::buildCells(const Mesh2& rest) {
+  Impl& s = *this;
+  const auto& F = rest.triangles;
+  const auto& P = rest.vertices;
+  const Eigen::MatrixX3d halfCot = halfCotangents(rest);
+  for (int t = 0; t < rest.triangleCount(); ++t)
     if (s.solved(F(t, 0))) s.cellTriangles.push_back(t);
   const int nc = static_cast<int>(s.cellTriangles.size());
   s.cells.resize(nc);
@@ -458,6 +445,27 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
       }
     }
   }
+}
+
+ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
+    : rest_(std::move(rest)), pins_(std::move(pins)) {
+  const auto start = Clock::now();
+  const MeshReport report = validateMesh(rest_);
+  // Checks the pins; roles by component: no pin → held at rest; one pin →
+  // translated; more → solved.
+  auto impl = std::make_unique<Impl>(rest_, report, pins_);
+  Impl& s = *impl;
+  const int nv = s.nv;
+
+  s.componentPins.assign(report.componentCount, {});
+  s.componentFree.assign(report.componentCount, {});
+  for (size_t p = 0; p < pins_.size(); ++p) {
+    const int c = report.vertexComponent[pins_[p]];
+    if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
+  }
+  for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
+
+  s.buildCells(rest_);
 
   // Laplacian, spokes and the global system.
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
