@@ -180,13 +180,21 @@ const Premul kMarkerDot{0.10f, 0.10f, 0.12f, 1.0f};
 
 }  // namespace
 
-ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
-                          const ImageRgba8* texture, const RenderOptions& options) {
-  validate(rest, pose, texture, options);
-  const int triangleCount = rest.triangleCount();
+namespace {
 
-  // The rectangle shown and the output size.
+/// The rectangle of the pose plane shown, and the picture's size.
+struct Frame {
   double x0, y0, x1, y1;
+  int width, height;
+  Eigen::Vector2d toPixel(const Eigen::Vector2d& p) const {
+    return {(p.x() - x0) * (width / (x1 - x0)), (p.y() - y0) * (height / (y1 - y0))};
+  }
+};
+
+Frame frameOf(const Mesh2& rest, const Eigen::MatrixX2d& pose, const ImageRgba8* texture,
+              const RenderOptions& options) {
+  Frame f;
+  double &x0 = f.x0, &y0 = f.y0, &x1 = f.x1, &y1 = f.y1;
   const Viewport& view = options.viewport;
   if (view.kind == Viewport::Kind::Box) {
     x0 = view.x0, y0 = view.y0, x1 = view.x1, y1 = view.y1;
@@ -194,7 +202,7 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
     x0 = 0, y0 = 0, x1 = texture->width, y1 = texture->height;
   } else {
     Eigen::Vector2d lo = Eigen::Vector2d::Constant(INFINITY), hi = -lo;
-    for (int t = 0; t < triangleCount; ++t)
+    for (int t = 0; t < rest.triangleCount(); ++t)
       for (int k = 0; k < 3; ++k) {
         const Eigen::Vector2d p = pose.row(rest.triangles(t, k)).transpose();
         lo = lo.cwiseMin(p);
@@ -230,23 +238,16 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
       x0 -= grow, x1 += grow;
     }
   }
-  const double scaleX = width / (x1 - x0), scaleY = height / (y1 - y0);
-  const auto toPixel = [&](const Eigen::Vector2d& p) -> Eigen::Vector2d {
-    return {(p.x() - x0) * scaleX, (p.y() - y0) * scaleY};
-  };
+  f.width = width;
+  f.height = height;
+  return f;
+}
 
-  std::vector<Eigen::Vector2d> pixel(rest.vertexCount());
-  for (int v = 0; v < rest.vertexCount(); ++v) pixel[v] = toPixel(pose.row(v).transpose());
-
-  // Triangles in drawing order: depth ascending, then index (a strict total
-  // order, so the picture is the same on every run).
-  std::vector<int> order(triangleCount);
-  std::iota(order.begin(), order.end(), 0);
-  if (options.triangleDepth) {
-    const Eigen::VectorXd& depth = *options.triangleDepth;
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return depth[a] < depth[b]; });
-  }
-
+/// Edge functions, sample reaches and the interpolated attributes of each
+/// triangle in output pixels.
+std::vector<Prepared> prepareTriangles(const Mesh2& rest, const std::vector<Eigen::Vector2d>& pixel,
+                                       const RenderOptions& options, int width, int height) {
+  const int triangleCount = rest.triangleCount();
   std::vector<Prepared> prepared(triangleCount);
   for (int t = 0; t < triangleCount; ++t) {
     Prepared& tri = prepared[t];
@@ -285,45 +286,296 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
     tri.u0 = u0, tri.ux = ux, tri.uy = uy, tri.v0 = v0, tri.vx = vx, tri.vy = vy;
     tri.w0 = w0, tri.wx = wx, tri.wy = wy;
   }
+  return prepared;
+}
 
+/// The wireframe's edges, each once, bucketed by the rows they cross.
+struct WireEdges {
+  static constexpr double kLineHalfWidth = 0.5, kLineReach = kLineHalfWidth + 0.5;
+  std::vector<std::pair<int, int>> edges;
+  RowBuckets rows;
+};
+
+WireEdges wireEdges(const Mesh2& rest, const std::vector<Eigen::Vector2d>& pixel, int height) {
+  WireEdges wire;
+  auto& edges = wire.edges;
+  const int triangleCount = rest.triangleCount();
+  edges.reserve(3 * triangleCount);
+  for (int t = 0; t < triangleCount; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int a = rest.triangles(t, k), b = rest.triangles(t, (k + 1) % 3);
+      edges.emplace_back(std::min(a, b), std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());  // O(#F log #F)
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  std::vector<int> edgeOrder(edges.size());
+  std::iota(edgeOrder.begin(), edgeOrder.end(), 0);
+  constexpr double kLineReach = WireEdges::kLineReach;
+  wire.rows = bucketByRow(height, edgeOrder, [&](int e) {
+    const double ya = pixel[edges[e].first].y(), yb = pixel[edges[e].second].y();
+    return std::pair<int, int>(static_cast<int>(std::floor(std::min(ya, yb) - kLineReach)),
+                               static_cast<int>(std::floor(std::max(ya, yb) + kLineReach)));
+  });
+  return wire;
+}
+
+/// One output row being drawn. A pixel is either uniform (all its samples
+/// equal `colour[i]`) or split into per-sample colours, once a triangle
+/// covers only part of it.
+struct RowCanvas {
+  std::vector<Premul> colour;
+  std::vector<std::uint8_t> split;
+  std::vector<Premul> samples;
+  std::vector<float> lineCoverage;
+  RowCanvas(int width, bool wireframe)
+      : colour(width),
+        split(width),
+        samples(static_cast<std::size_t>(width) * kSamples),
+        lineCoverage(wireframe ? width : 0) {}
+
+  /// Composites `c` over the samples of pixel i in `mask`.
+  void paint(int i, std::uint32_t mask, const Premul& c) {
+    Premul* pixelSamples = &samples[static_cast<std::size_t>(i) * kSamples];
+    if (mask == kFullMask && !split[i]) {
+      colour[i] = over(c, colour[i]);
+    } else {
+      if (!split[i]) {
+        std::fill(pixelSamples, pixelSamples + kSamples, colour[i]);
+        split[i] = 1;
+      }
+      for (int s = 0; s < kSamples; ++s)
+        if (mask >> s & 1) pixelSamples[s] = over(c, pixelSamples[s]);
+    }
+  }
+
+  /// The mean of each split pixel's samples.
+  void resolve() {
+    for (std::size_t i = 0; i < colour.size(); ++i) {
+      if (!split[i]) continue;
+      const Premul* pixelSamples = &samples[i * kSamples];
+      Premul sum;
+      for (int s = 0; s < kSamples; ++s) {
+        sum.r += pixelSamples[s].r;
+        sum.g += pixelSamples[s].g;
+        sum.b += pixelSamples[s].b;
+        sum.a += pixelSamples[s].a;
+      }
+      colour[i] = {sum.r / kSamples, sum.g / kSamples, sum.b / kSamples, sum.a / kSamples};
+    }
+  }
+};
+
+/// The columns of `tri` within row j's sample band (its edges clipped to the
+/// band), widened by a pixel; false when it has none.
+bool bandColumns(const Prepared& tri, double sampleTop, double sampleBottom, int width, int& i0,
+                 int& i1) {
+  double left = INFINITY, right = -INFINITY;
+  for (int e = 0; e < 3; ++e) {
+    const Eigen::Vector2d& a = tri.p[e];
+    const Eigen::Vector2d& b = tri.p[(e + 1) % 3];
+    double ta = 0, tb = 1;
+    const double dy = b.y() - a.y();
+    if (dy != 0) {
+      double s0 = (sampleTop - a.y()) / dy, s1 = (sampleBottom - a.y()) / dy;
+      if (s0 > s1) std::swap(s0, s1);
+      ta = std::max(ta, s0);
+      tb = std::min(tb, s1);
+    } else if (a.y() < sampleTop || a.y() > sampleBottom) {
+      continue;
+    }
+    if (ta > tb) continue;
+    const double xa = a.x() + ta * (b.x() - a.x()), xb = a.x() + tb * (b.x() - a.x());
+    left = std::min({left, xa, xb});
+    right = std::max({right, xa, xb});
+  }
+  if (!(left <= right)) return false;
+  i0 = std::max(0, static_cast<int>(std::floor(left - 0.5)) - 1);
+  i1 = std::min(width - 1, static_cast<int>(std::floor(right)) + 1);
+  return true;
+}
+
+/// Near an edge: every sample of pixel (i, j) tested exactly. Only the edges
+/// near the pixel can exclude a sample: one the whole pixel is inside of by
+/// more than its samples' reach cannot, so it is not evaluated. Each near
+/// edge is evaluated exactly (edgeFunction), so that a sample on an edge
+/// shared by two triangles belongs to exactly one of them.
+std::uint32_t edgeSampleMask(const Prepared& tri, const bool near[3], int i, int j) {
+  std::uint32_t mask = kFullMask;
+  for (int e = 0; e < 3; ++e) {
+    if (!near[e]) continue;
+    const Eigen::Vector2d& q = tri.p[(e + 1) % 3];
+    const Eigen::Vector2d& r = tri.p[(e + 2) % 3];
+    std::uint32_t edgeMask = 0;
+    for (int sy = 0; sy < kSub; ++sy)
+      for (int sx = 0; sx < kSub; ++sx) {
+        const Eigen::Vector2d p(i + (sx + 0.5) / kSub, j + (sy + 0.5) / kSub);
+        const double w = edgeFunction(p, q, r);
+        if (w > 0 || (w == 0 && tri.owns[e])) edgeMask |= 1u << (sy * kSub + sx);
+      }
+    mask &= edgeMask;
+  }
+  return mask;
+}
+
+/// The nearest point of the triangle to a pixel centre outside it.
+Eigen::Vector2d nearestOnTriangle(const Prepared& tri, const Eigen::Vector2d& centre) {
+  Eigen::Vector2d read = centre;
+  double best = INFINITY;
+  for (int e = 0; e < 3; ++e) {
+    const Eigen::Vector2d& a = tri.p[(e + 1) % 3];
+    const Eigen::Vector2d& b = tri.p[(e + 2) % 3];
+    const Eigen::Vector2d d = b - a;
+    const double s = std::clamp((centre - a).dot(d) / d.squaredNorm(), 0.0, 1.0);
+    const Eigen::Vector2d q = a + s * d;
+    const double distance2 = (q - centre).squaredNorm();
+    if (distance2 < best) best = distance2, read = q;
+  }
+  return read;
+}
+
+/// What fills the triangles: the texture or a flat colour, with the values'
+/// colour map mixed in.
+struct Shading {
+  const ImageRgba8* texture;
+  const RenderOptions& options;
+  Premul flat;
+  float valueOpacity;
+
+  Premul at(const Prepared& tri, const Eigen::Vector2d& read) const {
+    Premul c = texture ? sampleTexture(*texture, tri.u0 + tri.ux * read.x() + tri.uy * read.y(),
+                                       tri.v0 + tri.vx * read.x() + tri.vy * read.y())
+                       : flat;
+    if (options.vertexValues) {
+      // The colour map mixed into the shape's colour, keeping its alpha.
+      const std::array<float, 3> m = viridis(tri.w0 + tri.wx * read.x() + tri.wy * read.y());
+      const float k = valueOpacity * c.a;
+      c = {c.r * (1 - valueOpacity) + k * m[0], c.g * (1 - valueOpacity) + k * m[1],
+           c.b * (1 - valueOpacity) + k * m[2], c.a};
+    }
+    return c;
+  }
+};
+
+/// Draws the part of `tri` in row j.
+void drawTriangleRow(const Prepared& tri, int j, int width, const Shading& shading,
+                     RowCanvas& row) {
+  const double sampleTop = j + 0.5 / kSub, sampleBottom = j + 1 - 0.5 / kSub;
+  const double yc = j + 0.5;
+  if (tri.bottom < sampleTop || tri.top > sampleBottom) return;
+  int i0, i1;
+  if (!bandColumns(tri, sampleTop, sampleBottom, width, i0, i1)) return;
+  double rowValue[3];  // edge functions at this row's pixel centres, less ea·x
+  for (int e = 0; e < 3; ++e) rowValue[e] = tri.eb[e] * yc + tri.ec[e];
+  for (int i = i0; i <= i1; ++i) {
+    const double xc = i + 0.5;
+    bool inside = true, outside = false;
+    bool near[3];  // the samples may fall on either side of edge e
+    for (int e = 0; e < 3; ++e) {
+      const double value = tri.ea[e] * xc + rowValue[e];
+      outside = outside || value < -tri.reach[e];
+      near[e] = !(value > tri.reach[e]);
+      inside = inside && !near[e];
+    }
+    if (outside) continue;
+    std::uint32_t mask = kFullMask;
+    Eigen::Vector2d read(xc, yc);  // where the triangle's colour is read
+    if (!inside) {
+      mask = edgeSampleMask(tri, near, i, j);
+      if (!mask) continue;
+      // The colour is read at the pixel centre, or at the nearest point
+      // of the triangle when the centre lies outside it: the texture
+      // coordinate then stays within the triangle's rest image (no
+      // extrapolation past a silhouette or a fold), while pixels that an
+      // interior edge splits read both sides at (nearly) the same point.
+      bool centreInside = true;
+      for (int e = 0; e < 3; ++e) centreInside = centreInside && tri.ea[e] * xc + rowValue[e] >= 0;
+      if (!centreInside) read = nearestOnTriangle(tri, Eigen::Vector2d(xc, yc));
+    }
+    row.paint(i, mask, shading.at(tri, read));
+  }
+}
+
+/// The wireframe's lines of about one pixel in row j.
+void drawWireRow(const WireEdges& wire, const std::vector<Eigen::Vector2d>& pixel, int j, int width,
+                 RowCanvas& row) {
+  constexpr double kLineReach = WireEdges::kLineReach;
+  const double yc = j + 0.5;
+  std::fill(row.lineCoverage.begin(), row.lineCoverage.end(), 0.0f);
+  for (int k = wire.rows.start[j]; k < wire.rows.start[j + 1]; ++k)
+    raster::forSegmentRow(
+        pixel[wire.edges[wire.rows.items[k]].first], pixel[wire.edges[wire.rows.items[k]].second],
+        yc, kLineReach, width, [&](int i, double d) {
+          row.lineCoverage[i] = std::max(row.lineCoverage[i],
+                                         static_cast<float>(std::clamp(kLineReach - d, 0.0, 1.0)));
+        });
+  for (int i = 0; i < width; ++i) {
+    const float w = row.lineCoverage[i];
+    if (w <= 0) continue;
+    row.colour[i] =
+        over({w * kLineColour.r, w * kLineColour.g, w * kLineColour.b, w * kLineColour.a},
+             row.colour[i]);
+  }
+}
+
+/// Row j's colours back to straight alpha, into the picture.
+void writeRow(const RowCanvas& row, int j, ImageRgba8& image) {
+  const int width = image.width;
+  std::uint8_t* out = &image.pixels[static_cast<std::size_t>(j) * width * 4];
+  for (int i = 0; i < width; ++i, out += 4) {
+    const Premul& c = row.colour[i];
+    const std::uint8_t alpha = toByte(c.a);
+    if (alpha == 0) {
+      out[0] = out[1] = out[2] = out[3] = 0;
+      continue;
+    }
+    const float inverse = 1.0f / c.a;
+    out[0] = toByte(c.r * inverse);
+    out[1] = toByte(c.g * inverse);
+    out[2] = toByte(c.b * inverse);
+    out[3] = alpha;
+  }
+}
+
+}  // namespace
+
+ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
+                          const ImageRgba8* texture, const RenderOptions& options) {
+  validate(rest, pose, texture, options);
+  const int triangleCount = rest.triangleCount();
+  const Frame frame = frameOf(rest, pose, texture, options);
+  const int width = frame.width, height = frame.height;
+  std::vector<Eigen::Vector2d> pixel(rest.vertexCount());
+  for (int v = 0; v < rest.vertexCount(); ++v) pixel[v] = frame.toPixel(pose.row(v).transpose());
+
+  // Triangles in drawing order: depth ascending, then index (a strict total
+  // order, so the picture is the same on every run).
+  std::vector<int> order(triangleCount);
+  std::iota(order.begin(), order.end(), 0);
+  if (options.triangleDepth) {
+    const Eigen::VectorXd& depth = *options.triangleDepth;
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return depth[a] < depth[b]; });
+  }
+  const std::vector<Prepared> prepared = prepareTriangles(rest, pixel, options, width, height);
   const RowBuckets triangleRows = bucketByRow(height, order, [&](int t) {
     if (!prepared[t].drawn) return std::pair<int, int>(0, -1);
     return std::pair<int, int>(static_cast<int>(std::floor(prepared[t].top)),
                                static_cast<int>(std::floor(prepared[t].bottom)));
   });
 
-  // Overlays: each edge once, as a line of about one pixel.
-  std::vector<std::pair<int, int>> edges;
-  constexpr double kLineHalfWidth = 0.5, kLineReach = kLineHalfWidth + 0.5;
-  RowBuckets edgeRows;
-  if (options.wireframe) {
-    edges.reserve(3 * triangleCount);
-    for (int t = 0; t < triangleCount; ++t)
-      for (int k = 0; k < 3; ++k) {
-        const int a = rest.triangles(t, k), b = rest.triangles(t, (k + 1) % 3);
-        edges.emplace_back(std::min(a, b), std::max(a, b));
-      }
-    std::sort(edges.begin(), edges.end());  // O(#F log #F)
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-    std::vector<int> edgeOrder(edges.size());
-    std::iota(edgeOrder.begin(), edgeOrder.end(), 0);
-    edgeRows = bucketByRow(height, edgeOrder, [&](int e) {
-      const double ya = pixel[edges[e].first].y(), yb = pixel[edges[e].second].y();
-      return std::pair<int, int>(static_cast<int>(std::floor(std::min(ya, yb) - kLineReach)),
-                                 static_cast<int>(std::floor(std::max(ya, yb) + kLineReach)));
-    });
-  }
+  // Overlays: each edge once, then segments and markers.
+  const WireEdges wire = options.wireframe ? wireEdges(rest, pixel, height) : WireEdges{};
   const double markerRadius = std::max(3.5, 0.011 * std::max(width, height));
   std::vector<Eigen::Vector2d> markers;
-  for (const Eigen::Vector2d& m : options.markers) markers.push_back(toPixel(m));
+  for (const Eigen::Vector2d& m : options.markers) markers.push_back(frame.toPixel(m));
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
-  for (const auto& [from, to] : options.segments) segments.emplace_back(toPixel(from), toPixel(to));
-  const std::vector<raster::Capsule> capsules = raster::markCapsules(markers, segments, markerRadius);
+  for (const auto& [from, to] : options.segments)
+    segments.emplace_back(frame.toPixel(from), frame.toPixel(to));
+  const std::vector<raster::Capsule> capsules =
+      raster::markCapsules(markers, segments, markerRadius);
 
   const Premul background = premultiplied(options.background);
-  const Premul flat = premultiplied(options.flatColor);
-  const float valueOpacity = static_cast<float>(options.valueOpacity);
-
+  const Shading shading{texture, options, premultiplied(options.flatColor),
+                        static_cast<float>(options.valueOpacity)};
   ImageRgba8 image;
   image.width = width;
   image.height = height;
@@ -331,187 +583,25 @@ ImageRgba8 renderTextured(const Mesh2& rest, const Eigen::MatrixX2d& pose,
 
 #pragma omp parallel
   {
-    // A pixel is either uniform (all its samples equal `colour[i]`) or split
-    // into per-sample colours, once a triangle covers only part of it.
-    std::vector<Premul> colour(width);
-    std::vector<std::uint8_t> split(width);
-    std::vector<Premul> samples(static_cast<std::size_t>(width) * kSamples);
-    std::vector<float> lineCoverage(options.wireframe ? width : 0);
-
+    RowCanvas row(width, options.wireframe);
 #pragma omp for schedule(dynamic, 4)
     for (int j = 0; j < height; ++j) {
-      std::fill(colour.begin(), colour.end(), background);
-      std::fill(split.begin(), split.end(), 0);
-      const double sampleTop = j + 0.5 / kSub, sampleBottom = j + 1 - 0.5 / kSub;
-      const double yc = j + 0.5;
-
-      for (int k = triangleRows.start[j]; k < triangleRows.start[j + 1]; ++k) {
-        const Prepared& tri = prepared[triangleRows.items[k]];
-        if (tri.bottom < sampleTop || tri.top > sampleBottom) continue;
-        // Columns of the triangle within this row's sample band: its edges
-        // clipped to the band.
-        double left = INFINITY, right = -INFINITY;
-        for (int e = 0; e < 3; ++e) {
-          const Eigen::Vector2d& a = tri.p[e];
-          const Eigen::Vector2d& b = tri.p[(e + 1) % 3];
-          double ta = 0, tb = 1;
-          const double dy = b.y() - a.y();
-          if (dy != 0) {
-            double s0 = (sampleTop - a.y()) / dy, s1 = (sampleBottom - a.y()) / dy;
-            if (s0 > s1) std::swap(s0, s1);
-            ta = std::max(ta, s0);
-            tb = std::min(tb, s1);
-          } else if (a.y() < sampleTop || a.y() > sampleBottom) {
-            continue;
-          }
-          if (ta > tb) continue;
-          const double xa = a.x() + ta * (b.x() - a.x()), xb = a.x() + tb * (b.x() - a.x());
-          left = std::min({left, xa, xb});
-          right = std::max({right, xa, xb});
-        }
-        if (!(left <= right)) continue;
-        const int i0 = std::max(0, static_cast<int>(std::floor(left - 0.5)) - 1);
-        const int i1 = std::min(width - 1, static_cast<int>(std::floor(right)) + 1);
-
-        double rowValue[3];  // edge functions at this row's pixel centres, less ea·x
-        for (int e = 0; e < 3; ++e) rowValue[e] = tri.eb[e] * yc + tri.ec[e];
-        for (int i = i0; i <= i1; ++i) {
-          const double xc = i + 0.5;
-          bool inside = true, outside = false;
-          bool near[3];  // the samples may fall on either side of edge e
-          for (int e = 0; e < 3; ++e) {
-            const double value = tri.ea[e] * xc + rowValue[e];
-            outside = outside || value < -tri.reach[e];
-            near[e] = !(value > tri.reach[e]);
-            inside = inside && !near[e];
-          }
-          if (outside) continue;
-          std::uint32_t mask = kFullMask;
-          Eigen::Vector2d read(xc, yc);  // where the triangle's colour is read
-          if (!inside) {
-            // Near an edge: test every sample exactly.
-            // Only the edges near the pixel can exclude a sample: one the
-            // whole pixel is inside of by more than its samples' reach
-            // cannot, so it is not evaluated. Each near edge is evaluated
-            // exactly (edgeFunction), so that a sample on an edge shared by
-            // two triangles belongs to exactly one of them.
-            mask = kFullMask;
-            for (int e = 0; e < 3; ++e) {
-              if (!near[e]) continue;
-              const Eigen::Vector2d& q = tri.p[(e + 1) % 3];
-              const Eigen::Vector2d& r = tri.p[(e + 2) % 3];
-              std::uint32_t edgeMask = 0;
-              for (int sy = 0; sy < kSub; ++sy)
-                for (int sx = 0; sx < kSub; ++sx) {
-                  const Eigen::Vector2d p(i + (sx + 0.5) / kSub, j + (sy + 0.5) / kSub);
-                  const double w = edgeFunction(p, q, r);
-                  if (w > 0 || (w == 0 && tri.owns[e])) edgeMask |= 1u << (sy * kSub + sx);
-                }
-              mask &= edgeMask;
-            }
-            if (!mask) continue;
-            // The colour is read at the pixel centre, or at the nearest point
-            // of the triangle when the centre lies outside it: the texture
-            // coordinate then stays within the triangle's rest image (no
-            // extrapolation past a silhouette or a fold), while pixels that an
-            // interior edge splits read both sides at (nearly) the same point.
-            bool centreInside = true;
-            for (int e = 0; e < 3; ++e)
-              centreInside = centreInside && tri.ea[e] * xc + rowValue[e] >= 0;
-            if (!centreInside) {
-              const Eigen::Vector2d centre(xc, yc);
-              double best = INFINITY;
-              for (int e = 0; e < 3; ++e) {
-                const Eigen::Vector2d& a = tri.p[(e + 1) % 3];
-                const Eigen::Vector2d& b = tri.p[(e + 2) % 3];
-                const Eigen::Vector2d d = b - a;
-                const double s = std::clamp((centre - a).dot(d) / d.squaredNorm(), 0.0, 1.0);
-                const Eigen::Vector2d q = a + s * d;
-                const double distance2 = (q - centre).squaredNorm();
-                if (distance2 < best) best = distance2, read = q;
-              }
-            }
-          }
-          Premul c = texture
-                         ? sampleTexture(*texture, tri.u0 + tri.ux * read.x() + tri.uy * read.y(),
-                                         tri.v0 + tri.vx * read.x() + tri.vy * read.y())
-                         : flat;
-          if (options.vertexValues) {
-            // The colour map mixed into the shape's colour, keeping its alpha.
-            const std::array<float, 3> m = viridis(tri.w0 + tri.wx * read.x() + tri.wy * read.y());
-            const float k = valueOpacity * c.a;
-            c = {c.r * (1 - valueOpacity) + k * m[0], c.g * (1 - valueOpacity) + k * m[1],
-                 c.b * (1 - valueOpacity) + k * m[2], c.a};
-          }
-          Premul* pixelSamples = &samples[static_cast<std::size_t>(i) * kSamples];
-          if (mask == kFullMask && !split[i]) {
-            colour[i] = over(c, colour[i]);
-          } else {
-            if (!split[i]) {
-              std::fill(pixelSamples, pixelSamples + kSamples, colour[i]);
-              split[i] = 1;
-            }
-            for (int s = 0; s < kSamples; ++s)
-              if (mask >> s & 1) pixelSamples[s] = over(c, pixelSamples[s]);
-          }
-        }
-      }
-
-      // Resolve: the mean of each split pixel's samples.
-      for (int i = 0; i < width; ++i) {
-        if (!split[i]) continue;
-        const Premul* pixelSamples = &samples[static_cast<std::size_t>(i) * kSamples];
-        Premul sum;
-        for (int s = 0; s < kSamples; ++s) {
-          sum.r += pixelSamples[s].r;
-          sum.g += pixelSamples[s].g;
-          sum.b += pixelSamples[s].b;
-          sum.a += pixelSamples[s].a;
-        }
-        colour[i] = {sum.r / kSamples, sum.g / kSamples, sum.b / kSamples, sum.a / kSamples};
-      }
-
-      if (options.wireframe) {
-        std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
-        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k)
-          raster::forSegmentRow(pixel[edges[edgeRows.items[k]].first],
-                                pixel[edges[edgeRows.items[k]].second], yc, kLineReach, width,
-                                [&](int i, double d) {
-                                  lineCoverage[i] = std::max(
-                                      lineCoverage[i], static_cast<float>(std::clamp(kLineReach - d, 0.0, 1.0)));
-                                });
-        for (int i = 0; i < width; ++i) {
-          const float w = lineCoverage[i];
-          if (w <= 0) continue;
-          colour[i] =
-              over({w * kLineColour.r, w * kLineColour.g, w * kLineColour.b, w * kLineColour.a},
-                   colour[i]);
-        }
-      }
-
+      std::fill(row.colour.begin(), row.colour.end(), background);
+      std::fill(row.split.begin(), row.split.end(), 0);
+      for (int k = triangleRows.start[j]; k < triangleRows.start[j + 1]; ++k)
+        drawTriangleRow(prepared[triangleRows.items[k]], j, width, shading, row);
+      row.resolve();
+      if (options.wireframe) drawWireRow(wire, pixel, j, width, row);
       // Segments, then markers: a dark core in a white casing.
       for (const raster::Capsule& c : capsules)
         raster::paintCapsuleRow(c, j, width, [&](int i, float casing, float core) {
-          colour[i] = over({casing * kMarkerRing.r, casing * kMarkerRing.g, casing * kMarkerRing.b, casing},
-                           colour[i]);
-          colour[i] = over({core * kMarkerDot.r, core * kMarkerDot.g, core * kMarkerDot.b, core}, colour[i]);
+          row.colour[i] =
+              over({casing * kMarkerRing.r, casing * kMarkerRing.g, casing * kMarkerRing.b, casing},
+                   row.colour[i]);
+          row.colour[i] = over(
+              {core * kMarkerDot.r, core * kMarkerDot.g, core * kMarkerDot.b, core}, row.colour[i]);
         });
-
-      // Back to straight alpha.
-      std::uint8_t* out = &image.pixels[static_cast<std::size_t>(j) * width * 4];
-      for (int i = 0; i < width; ++i, out += 4) {
-        const Premul& c = colour[i];
-        const std::uint8_t alpha = toByte(c.a);
-        if (alpha == 0) {
-          out[0] = out[1] = out[2] = out[3] = 0;
-          continue;
-        }
-        const float inverse = 1.0f / c.a;
-        out[0] = toByte(c.r * inverse);
-        out[1] = toByte(c.g * inverse);
-        out[2] = toByte(c.b * inverse);
-        out[3] = alpha;
-      }
+      writeRow(row, j, image);
     }
   }
   return image;
