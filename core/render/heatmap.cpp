@@ -233,191 +233,178 @@ void validate(const Mesh2& mesh, const Eigen::VectorXd& values, const HeatmapOpt
 
 }  // namespace
 
-ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
-                         const HeatmapOptions& options) {
-  validate(mesh, values, options);
-  const int width = options.width;
+namespace {
 
+/// Where the shape and the legend go: the shape fills the width less a
+/// margin on each side (room for markers on the outline); the legend strip
+/// follows below.
+struct HeatmapLayout {
+  Eigen::Vector2d lo, hi;
+  bool yUp = false;
+  int width = 0, fontScale = 1, margin = 0, plotRows = 0;
+  double markerRadius = 0, scale = 0, originX = 0;
+  int padTop = 0, barHeight = 0, tickLength = 0, labelGap = 0, padBottom = 0, legendRows = 0;
+
+  Eigen::Vector2d toPixel(const Eigen::Vector2d& p) const {
+    const double y = yUp ? hi.y() - p.y() : p.y() - lo.y();
+    return {originX + (p.x() - lo.x()) * scale, margin + y * scale};
+  }
+};
+
+HeatmapLayout layoutOf(const Mesh2& mesh, const HeatmapOptions& options) {
+  HeatmapLayout l;
+  l.width = options.width;
+  l.yUp = options.yUp;
   // Bounding box of the drawn (referenced) vertices.
-  Eigen::Vector2d lo = Eigen::Vector2d::Constant(INFINITY), hi = -lo;
+  l.lo = Eigen::Vector2d::Constant(INFINITY);
+  l.hi = -l.lo;
   for (int t = 0; t < mesh.triangleCount(); ++t)
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector2d p = mesh.vertices.row(mesh.triangles(t, k)).transpose();
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
+      l.lo = l.lo.cwiseMin(p);
+      l.hi = l.hi.cwiseMax(p);
     }
-  const Eigen::Vector2d extent = hi - lo;
+  const Eigen::Vector2d extent = l.hi - l.lo;
   if (!(extent.x() > 0) || !(extent.y() > 0))
     throw InvalidInput("the mesh's bounding box has zero width or height", "mesh");
+  const int width = l.width;
+  l.fontScale = std::max(1, (width + 200) / 400);
+  l.markerRadius = std::max(3.5, 0.011 * width);
+  l.margin = std::max({4, static_cast<int>(std::lround(0.03 * width)),
+                       static_cast<int>(std::ceil(l.markerRadius)) + 2});
+  const double available = width - 2.0 * l.margin;
+  l.scale = std::min(available / extent.x(), kMaxAspect * available / extent.y());
+  l.originX = l.margin + (available - extent.x() * l.scale) / 2;
+  l.plotRows = static_cast<int>(std::ceil(extent.y() * l.scale)) + 2 * l.margin;
+  const int fontScale = l.fontScale;
+  l.padTop = 6 * fontScale, l.barHeight = 8 * fontScale, l.tickLength = 3 * fontScale,
+  l.labelGap = 2 * fontScale, l.padBottom = 5 * fontScale;
+  l.legendRows =
+      l.padTop + l.barHeight + l.tickLength + l.labelGap + kGlyphHeight * fontScale + l.padBottom;
+  return l;
+}
 
-  // Layout: the shape fills the width less a margin on each side (room for
-  // markers on the outline); the legend strip follows below.
-  const int fontScale = std::max(1, (width + 200) / 400);
-  const double markerRadius = std::max(3.5, 0.011 * width);
-  const int margin = std::max({4, static_cast<int>(std::lround(0.03 * width)),
-                               static_cast<int>(std::ceil(markerRadius)) + 2});
-  const double available = width - 2.0 * margin;
-  const double scale = std::min(available / extent.x(), kMaxAspect * available / extent.y());
-  const double originX = margin + (available - extent.x() * scale) / 2;
-  const int plotRows = static_cast<int>(std::ceil(extent.y() * scale)) + 2 * margin;
-  const auto toPixel = [&](const Eigen::Vector2d& p) -> Eigen::Vector2d {
-    const double y = options.yUp ? hi.y() - p.y() : p.y() - lo.y();
-    return {originX + (p.x() - lo.x()) * scale, margin + y * scale};
-  };
-
-  const int padTop = 6 * fontScale, barHeight = 8 * fontScale, tickLength = 3 * fontScale,
-            labelGap = 2 * fontScale, padBottom = 5 * fontScale;
-  const int legendRows =
-      padTop + barHeight + tickLength + labelGap + kGlyphHeight * fontScale + padBottom;
-
-  ImageRgba8 image;
-  image.width = width;
-  image.height = plotRows + legendRows;
-  image.pixels.assign(static_cast<std::size_t>(image.width) * image.height * 4, 0);
-
-  const int vertexCount = mesh.vertexCount();
-  std::vector<Eigen::Vector2d> pixel(vertexCount);
-  std::vector<double> level(vertexCount);  // values mapped to [0,1] (unclamped)
-  for (int v = 0; v < vertexCount; ++v) {
-    pixel[v] = toPixel(mesh.vertices.row(v).transpose());
-    level[v] = (values[v] - options.low) / (options.high - options.low);
-  }
-
-  const int triangleCount = mesh.triangleCount();
-  const RowBuckets triangleRows = bucketByRow(plotRows, allIndices(triangleCount), [&](int t) {
-    double top = INFINITY, bottom = -INFINITY;
-    for (int k = 0; k < 3; ++k) {
-      top = std::min(top, pixel[mesh.triangles(t, k)].y());
-      bottom = std::max(bottom, pixel[mesh.triangles(t, k)].y());
-    }
-    return std::pair<int, int>(static_cast<int>(std::floor(top)),
-                               static_cast<int>(std::floor(bottom)));
-  });
-
-  // Wireframe: each edge once, as a thin line faded on dense meshes so that
-  // it textures rather than hides the field.
+/// The wireframe: each edge once, as a thin line faded on dense meshes so
+/// that it textures rather than hides the field.
+struct HeatmapWire {
   std::vector<std::pair<int, int>> edges;
-  double lineAlpha = 0;
-  const double lineHalfWidth = std::max(0.5, width / 1600.0);
-  const double lineReach = lineHalfWidth + 0.5;  // no coverage beyond this distance
-  RowBuckets edgeRows;
-  if (options.wireframe) {
-    edges = uniqueEdges(mesh);
-    double totalLength = 0;
-    for (const auto& [a, b] : edges) totalLength += (pixel[a] - pixel[b]).norm();
-    const double meanLength = totalLength / edges.size();
-    lineAlpha = 0.45 * std::clamp(meanLength / 8.0, 0.2, 1.0);
-    edgeRows = bucketByRow(plotRows, allIndices(static_cast<int>(edges.size())), [&](int e) {
-      const double y0 = pixel[edges[e].first].y(), y1 = pixel[edges[e].second].y();
-      return std::pair<int, int>(static_cast<int>(std::floor(std::min(y0, y1) - lineReach)),
-                                 static_cast<int>(std::floor(std::max(y0, y1) + lineReach)));
-    });
+  double lineAlpha = 0, lineHalfWidth = 0, lineReach = 0;
+  RowBuckets rows;
+};
+
+HeatmapWire heatmapWire(const Mesh2& mesh, const std::vector<Eigen::Vector2d>& pixel, int width,
+                        int plotRows, bool wireframe) {
+  HeatmapWire wire;
+  wire.lineHalfWidth = std::max(0.5, width / 1600.0);
+  wire.lineReach = wire.lineHalfWidth + 0.5;  // no coverage beyond this distance
+  if (!wireframe) return wire;
+  const auto& edges = wire.edges = uniqueEdges(mesh);
+  double totalLength = 0;
+  for (const auto& [a, b] : edges) totalLength += (pixel[a] - pixel[b]).norm();
+  const double meanLength = totalLength / edges.size();
+  wire.lineAlpha = 0.45 * std::clamp(meanLength / 8.0, 0.2, 1.0);
+  const double lineReach = wire.lineReach;
+  wire.rows = bucketByRow(plotRows, allIndices(static_cast<int>(edges.size())), [&](int e) {
+    const double y0 = pixel[edges[e].first].y(), y1 = pixel[edges[e].second].y();
+    return std::pair<int, int>(static_cast<int>(std::floor(std::min(y0, y1) - lineReach)),
+                               static_cast<int>(std::floor(std::max(y0, y1) + lineReach)));
+  });
+  return wire;
+}
+
+/// One row's samples: which are covered, and the value level at each.
+struct HeatmapRow {
+  std::vector<float> sampleLevel;
+  std::vector<std::uint8_t> sampleHit;
+  std::vector<Rgba> colour;
+  std::vector<float> lineCoverage;
+  explicit HeatmapRow(int width)
+      : sampleLevel(static_cast<std::size_t>(width) * kSamples),
+        sampleHit(static_cast<std::size_t>(width) * kSamples),
+        colour(width),
+        lineCoverage(width) {}
+};
+
+/// Samples triangle t in row j: O(samples in its bounding box).
+void sampleTriangleRow(const Mesh2& mesh, const std::vector<Eigen::Vector2d>& pixel,
+                       const std::vector<double>& level, int t, int j, int width, HeatmapRow& row) {
+  const int ia = mesh.triangles(t, 0), ib = mesh.triangles(t, 1), ic = mesh.triangles(t, 2);
+  const Eigen::Vector2d &a = pixel[ia], &b = pixel[ib], &c = pixel[ic];
+  const double area2 = edgeFunction(a, b, c);
+  if (area2 == 0) return;
+  const double left = std::min({a.x(), b.x(), c.x()}), right = std::max({a.x(), b.x(), c.x()});
+  const double top = std::min({a.y(), b.y(), c.y()}), bottom = std::max({a.y(), b.y(), c.y()});
+  const int i0 = std::max(0, static_cast<int>(std::floor(left)));
+  const int i1 = std::min(width - 1, static_cast<int>(std::floor(right)));
+  for (int sy = 0; sy < kSub; ++sy) {
+    const double y = j + (sy + 0.5) / kSub;
+    if (y < top || y > bottom) continue;
+    for (int i = i0; i <= i1; ++i)
+      for (int sx = 0; sx < kSub; ++sx) {
+        const std::size_t s = static_cast<std::size_t>(i) * kSamples + sy * kSub + sx;
+        if (row.sampleHit[s]) continue;  // a sample on a shared edge counts once
+        const Eigen::Vector2d p(i + (sx + 0.5) / kSub, y);
+        // Edge functions of a shared edge are exact negatives in the
+        // two triangles, so no sample falls between them.
+        const double wa = edgeFunction(p, b, c) / area2;
+        const double wb = edgeFunction(p, c, a) / area2;
+        const double wc = edgeFunction(p, a, b) / area2;
+        if (wa < 0 || wb < 0 || wc < 0) continue;
+        row.sampleHit[s] = 1;
+        row.sampleLevel[s] = static_cast<float>(wa * level[ia] + wb * level[ib] + wc * level[ic]);
+      }
   }
+}
 
-  std::vector<Eigen::Vector2d> markers;
-  for (const Eigen::Vector2d& m : options.markers) markers.push_back(toPixel(m));
-  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
-  for (const auto& [from, to] : options.segments) segments.emplace_back(toPixel(from), toPixel(to));
-  const std::vector<Capsule> capsules = markCapsules(markers, segments, markerRadius);
-
-  // The shape, row by row, rows in parallel: O(samples in each triangle's
-  // bounding box) per triangle and row it touches.
-#pragma omp parallel
-  {
-    std::vector<float> sampleLevel(static_cast<std::size_t>(width) * kSamples);
-    std::vector<std::uint8_t> sampleHit(static_cast<std::size_t>(width) * kSamples);
-    std::vector<Rgba> row(width);
-    std::vector<float> lineCoverage(width);
-
-#pragma omp for schedule(dynamic, 4)
-    for (int j = 0; j < plotRows; ++j) {
-      std::fill(sampleHit.begin(), sampleHit.end(), 0);
-      for (int k = triangleRows.start[j]; k < triangleRows.start[j + 1]; ++k) {
-        const int t = triangleRows.items[k];
-        const int ia = mesh.triangles(t, 0), ib = mesh.triangles(t, 1), ic = mesh.triangles(t, 2);
-        const Eigen::Vector2d &a = pixel[ia], &b = pixel[ib], &c = pixel[ic];
-        const double area2 = edgeFunction(a, b, c);
-        if (area2 == 0) continue;
-        const double left = std::min({a.x(), b.x(), c.x()}),
-                     right = std::max({a.x(), b.x(), c.x()});
-        const double top = std::min({a.y(), b.y(), c.y()}),
-                     bottom = std::max({a.y(), b.y(), c.y()});
-        const int i0 = std::max(0, static_cast<int>(std::floor(left)));
-        const int i1 = std::min(width - 1, static_cast<int>(std::floor(right)));
-        for (int sy = 0; sy < kSub; ++sy) {
-          const double y = j + (sy + 0.5) / kSub;
-          if (y < top || y > bottom) continue;
-          for (int i = i0; i <= i1; ++i)
-            for (int sx = 0; sx < kSub; ++sx) {
-              const std::size_t s = static_cast<std::size_t>(i) * kSamples + sy * kSub + sx;
-              if (sampleHit[s]) continue;  // a sample on a shared edge counts once
-              const Eigen::Vector2d p(i + (sx + 0.5) / kSub, y);
-              // Edge functions of a shared edge are exact negatives in the
-              // two triangles, so no sample falls between them.
-              const double wa = edgeFunction(p, b, c) / area2;
-              const double wb = edgeFunction(p, c, a) / area2;
-              const double wc = edgeFunction(p, a, b) / area2;
-              if (wa < 0 || wb < 0 || wc < 0) continue;
-              sampleHit[s] = 1;
-              sampleLevel[s] = static_cast<float>(wa * level[ia] + wb * level[ib] + wc * level[ic]);
-            }
-        }
-      }
-
-      // Coverage-weighted colour: the mean colour of the covered samples,
-      // alpha the covered fraction (anti-aliased outline).
-      for (int i = 0; i < width; ++i) {
-        Rgba sum;
-        int hits = 0;
-        for (int s = i * kSamples; s < (i + 1) * kSamples; ++s) {
-          if (!sampleHit[s]) continue;
-          const Rgba c = viridisColour(sampleLevel[s]);
-          sum.r += c.r;
-          sum.g += c.g;
-          sum.b += c.b;
-          ++hits;
-        }
-        row[i] = hits ? Rgba{sum.r / hits, sum.g / hits, sum.b / hits,
-                             static_cast<float>(hits) / kSamples}
-                      : Rgba{};
-      }
-
-      if (options.wireframe) {
-        std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
-        for (int k = edgeRows.start[j]; k < edgeRows.start[j + 1]; ++k)
-          forSegmentRow(pixel[edges[edgeRows.items[k]].first], pixel[edges[edgeRows.items[k]].second],
-                        j + 0.5, lineReach, width, [&](int i, double d) {
-                          const float coverage =
-                              static_cast<float>(std::clamp(lineHalfWidth + 0.5 - d, 0.0, 1.0));
-                          lineCoverage[i] = std::max(lineCoverage[i], coverage);
-                        });
-        // Lines are drawn only on the shape: they darken its colour and leave
-        // its alpha (and the outline's smoothness) alone.
-        for (int i = 0; i < width; ++i) {
-          const float w = static_cast<float>(lineAlpha) * lineCoverage[i];
-          if (w <= 0 || row[i].a <= 0) continue;
-          row[i].r += w * (kLineColour.r - row[i].r);
-          row[i].g += w * (kLineColour.g - row[i].g);
-          row[i].b += w * (kLineColour.b - row[i].b);
-        }
-      }
-
-      // Segments, then markers: a dark core in a white casing.
-      for (const Capsule& c : capsules)
-        paintCapsuleRow(c, j, width, [&](int i, float casing, float core) {
-          Rgba ring = kMarkerRing, dot = kMarkerDot;
-          ring.a = casing;
-          dot.a = core;
-          row[i] = over(dot, over(ring, row[i]));
-        });
-
-      for (int i = 0; i < width; ++i) setPixel(image, i, j, row[i]);
+/// Coverage-weighted colour: the mean colour of the covered samples, alpha
+/// the covered fraction (anti-aliased outline).
+void resolveCoverage(int width, HeatmapRow& row) {
+  for (int i = 0; i < width; ++i) {
+    Rgba sum;
+    int hits = 0;
+    for (int s = i * kSamples; s < (i + 1) * kSamples; ++s) {
+      if (!row.sampleHit[s]) continue;
+      const Rgba c = viridisColour(row.sampleLevel[s]);
+      sum.r += c.r;
+      sum.g += c.g;
+      sum.b += c.b;
+      ++hits;
     }
+    row.colour[i] =
+        hits ? Rgba{sum.r / hits, sum.g / hits, sum.b / hits, static_cast<float>(hits) / kSamples}
+             : Rgba{};
   }
+}
 
-  // Legend: an opaque strip with the colour bar, ticks at low, middle and
-  // high, and their values.
-  for (int y = plotRows; y < image.height; ++y)
+/// Lines are drawn only on the shape: they darken its colour and leave its
+/// alpha (and the outline's smoothness) alone.
+void drawWireRow(const HeatmapWire& wire, const std::vector<Eigen::Vector2d>& pixel, int j,
+                 int width, HeatmapRow& row) {
+  auto& lineCoverage = row.lineCoverage;
+  std::fill(lineCoverage.begin(), lineCoverage.end(), 0.0f);
+  for (int k = wire.rows.start[j]; k < wire.rows.start[j + 1]; ++k)
+    forSegmentRow(pixel[wire.edges[wire.rows.items[k]].first],
+                  pixel[wire.edges[wire.rows.items[k]].second], j + 0.5, wire.lineReach, width,
+                  [&](int i, double d) {
+                    const float coverage =
+                        static_cast<float>(std::clamp(wire.lineHalfWidth + 0.5 - d, 0.0, 1.0));
+                    lineCoverage[i] = std::max(lineCoverage[i], coverage);
+                  });
+  for (int i = 0; i < width; ++i) {
+    Rgba& c = row.colour[i];
+    const float w = static_cast<float>(wire.lineAlpha) * lineCoverage[i];
+    if (w <= 0 || c.a <= 0) continue;
+    c.r += w * (kLineColour.r - c.r);
+    c.g += w * (kLineColour.g - c.g);
+    c.b += w * (kLineColour.b - c.b);
+  }
+}
+
+/// The legend: an opaque strip with the colour bar, ticks at low, middle and
+/// high, and their values.
+void drawLegend(const HeatmapLayout& l, const HeatmapOptions& options, ImageRgba8& image) {
+  const int width = l.width, margin = l.margin, fontScale = l.fontScale;
+  for (int y = l.plotRows; y < image.height; ++y)
     for (int x = 0; x < width; ++x) setPixel(image, x, y, kLegendBackground);
   const std::array<std::string, 3> labels = {formatTick(options.low),
                                              formatTick((options.low + options.high) / 2),
@@ -429,7 +416,7 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
     barLeft = margin;
     barRight = width - margin;
   }
-  const int barTop = plotRows + padTop;
+  const int barTop = l.plotRows + l.padTop, barHeight = l.barHeight;
   for (int x = barLeft - 1; x <= barRight; ++x) {
     setPixel(image, x, barTop - 1, kLegendFrame);
     setPixel(image, x, barTop + barHeight, kLegendFrame);
@@ -442,15 +429,77 @@ ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
   }
   const std::array<int, 3> tickX = {barLeft - 1, (barLeft + barRight) / 2, barRight};
   const int tickWidth = std::max(1, fontScale - 1);
-  const int labelTop = barTop + barHeight + tickLength + labelGap;
+  const int labelTop = barTop + barHeight + l.tickLength + l.labelGap;
   for (int k = 0; k < 3; ++k) {
-    for (int y = barTop + barHeight; y < barTop + barHeight + tickLength; ++y)
+    for (int y = barTop + barHeight; y < barTop + barHeight + l.tickLength; ++y)
       for (int dx = 0; dx < tickWidth; ++dx)
         setPixel(image, tickX[k] - tickWidth / 2 + dx, y, kLegendInk);
     const int w = textWidth(labels[k], fontScale);
     const int x = std::clamp(tickX[k] - w / 2, 1, std::max(1, width - 1 - w));
     drawText(image, x, labelTop, labels[k], fontScale, kLegendInk);
   }
+}
+
+}  // namespace
+
+ImageRgba8 renderHeatmap(const Mesh2& mesh, const Eigen::VectorXd& values,
+                         const HeatmapOptions& options) {
+  validate(mesh, values, options);
+  const HeatmapLayout layout = layoutOf(mesh, options);
+  const int width = layout.width, plotRows = layout.plotRows;
+  ImageRgba8 image;
+  image.width = width;
+  image.height = plotRows + layout.legendRows;
+  image.pixels.assign(static_cast<std::size_t>(image.width) * image.height * 4, 0);
+
+  const int vertexCount = mesh.vertexCount();
+  std::vector<Eigen::Vector2d> pixel(vertexCount);
+  std::vector<double> level(vertexCount);  // values mapped to [0,1] (unclamped)
+  for (int v = 0; v < vertexCount; ++v) {
+    pixel[v] = layout.toPixel(mesh.vertices.row(v).transpose());
+    level[v] = (values[v] - options.low) / (options.high - options.low);
+  }
+  const RowBuckets triangleRows =
+      bucketByRow(plotRows, allIndices(mesh.triangleCount()), [&](int t) {
+        double top = INFINITY, bottom = -INFINITY;
+        for (int k = 0; k < 3; ++k) {
+          top = std::min(top, pixel[mesh.triangles(t, k)].y());
+          bottom = std::max(bottom, pixel[mesh.triangles(t, k)].y());
+        }
+        return std::pair<int, int>(static_cast<int>(std::floor(top)),
+                                   static_cast<int>(std::floor(bottom)));
+      });
+  const HeatmapWire wire = heatmapWire(mesh, pixel, width, plotRows, options.wireframe);
+  std::vector<Eigen::Vector2d> markers;
+  for (const Eigen::Vector2d& m : options.markers) markers.push_back(layout.toPixel(m));
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segments;
+  for (const auto& [from, to] : options.segments)
+    segments.emplace_back(layout.toPixel(from), layout.toPixel(to));
+  const std::vector<Capsule> capsules = markCapsules(markers, segments, layout.markerRadius);
+
+  // The shape, row by row, rows in parallel.
+#pragma omp parallel
+  {
+    HeatmapRow row(width);
+#pragma omp for schedule(dynamic, 4)
+    for (int j = 0; j < plotRows; ++j) {
+      std::fill(row.sampleHit.begin(), row.sampleHit.end(), 0);
+      for (int k = triangleRows.start[j]; k < triangleRows.start[j + 1]; ++k)
+        sampleTriangleRow(mesh, pixel, level, triangleRows.items[k], j, width, row);
+      resolveCoverage(width, row);
+      if (options.wireframe) drawWireRow(wire, pixel, j, width, row);
+      // Segments, then markers: a dark core in a white casing.
+      for (const Capsule& c : capsules)
+        paintCapsuleRow(c, j, width, [&](int i, float casing, float core) {
+          Rgba ring = kMarkerRing, dot = kMarkerDot;
+          ring.a = casing;
+          dot.a = core;
+          row.colour[i] = over(dot, over(ring, row.colour[i]));
+        });
+      for (int i = 0; i < width; ++i) setPixel(image, i, j, row.colour[i]);
+    }
+  }
+  drawLegend(layout, options, image);
   return image;
 }
 
