@@ -8,7 +8,13 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 add_library(deform_server_lib STATIC
   app.cpp
   config.cpp
-  http.cpp
+  http/connection.cpp
+  http/heap_trimmer.cpp
+  http/message.cpp
+  http/reactor.cpp
+  http/router.cpp
+  http/server.cpp
+  http/workers.cpp
   http_parser.cpp
   jobs.cpp
   logging.cpp
