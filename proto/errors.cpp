@@ -1,10 +1,22 @@
 #include "proto/errors.h"
 
+#include <map>
 #include <new>
 
 #include "core/base/errors.h"
 
 namespace deform::proto {
+
+int statusOfCode(const std::string& code) {
+  static const std::map<std::string, int> statuses = {
+      {"pins_not_set", 409},        {"handles_not_set", 409},
+      {"weights_pending", 409},     {"superseded", 409},
+      {"too_many_poses", 409},      {"storage_unavailable", 503},
+      {"insufficient_storage", 507},
+  };
+  const auto it = statuses.find(code);
+  return it == statuses.end() ? 500 : it->second;
+}
 
 ApiError invalidField(const std::string& field, const std::string& message) {
   return ApiError(400, "invalid_field", message, field);
@@ -42,6 +54,8 @@ ErrorReply describeError(std::exception_ptr error) noexcept {
       std::rethrow_exception(error);
     } catch (const ApiError& e) {
       return {e.status, errorBody(e.code, e.what(), e.field)};
+    } catch (const CodedError& e) {
+      return {statusOfCode(e.code), errorBody(e.code, e.what(), e.field)};
     } catch (const InvalidInput& e) {
       std::optional<std::string> field;
       if (!e.location().empty()) field = pointerUnder("", e.location());

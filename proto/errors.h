@@ -22,7 +22,8 @@
 ///   pins_not_set            409  deform before pins are set
 ///   handles_not_set         409  lbs deform or weights before handles are set
 ///   weights_pending         409  lbs deform or weights while the weights are computed
-///   superseded              409  (a job's error) a newer handle set replaced the job's
+///   superseded              409  (a job's error) a newer handle set replaced the job's;
+///                                another server changed or deleted the shape meanwhile
 ///   too_many_poses          409  a shape stores the most poses it may
 ///   too_many_jobs           429  the background job queue is full (Retry-After)
 ///   payload_too_large       413  body or mesh over the configured limits
@@ -32,6 +33,8 @@
 ///                                image, truncated, empty, nothing opaque)
 ///   numerical_failure       422  a solver failed on input that passed validation
 ///   internal                500  anything unforeseen (a bug, out of memory)
+///   storage_unavailable     503  a change could not be written to the server's disk
+///   insufficient_storage    507  a change could not be written: the disk is full
 ///   overloaded              503  the HTTP work queue is full, or the request
 ///                                waited in it too long (Retry-After)
 ///   shutting_down           503  the server is stopping (Retry-After); also the
@@ -62,6 +65,23 @@ struct ApiError : std::runtime_error {
   /// no input is to blame.
   std::optional<std::string> field;
 };
+
+/// An error of a layer above this one (a session's state, the store) that
+/// names its code from the table above but not its status: describeError
+/// looks the status up, so that the code-to-status table is written once,
+/// here, and domain code says what went wrong, not what HTTP makes of it.
+struct CodedError : std::runtime_error {
+  CodedError(std::string code, const std::string& message,
+             std::optional<std::string> field = std::nullopt)
+      : std::runtime_error(message), code(std::move(code)), field(std::move(field)) {}
+
+  std::string code;
+  /// As ApiError::field.
+  std::optional<std::string> field;
+};
+
+/// The status of a code that CodedError may carry; 500 for any other.
+int statusOfCode(const std::string& code);
 
 /// 400 invalid_field at `field`.
 ApiError invalidField(const std::string& field, const std::string& message);
@@ -100,6 +120,7 @@ struct ErrorReply {
 
 /// Maps any exception to its reply:
 ///   ApiError                   → its own status, code and field
+///   CodedError                 → statusOfCode(code), its code and field
 ///   deform::InvalidInput       → 422 invalid_geometry, field "/" + location()
 ///                                (none when the location is empty)
 ///   deform::NumericalFailure   → 422 numerical_failure

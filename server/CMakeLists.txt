@@ -21,8 +21,16 @@ add_library(deform_server_lib STATIC
   metrics.cpp
   multipart.cpp
   pin_methods.cpp
+  session.cpp
+  session_errors.cpp
   session_file.cpp
   session_store.cpp
+  store/expiry.cpp
+  store/file_store.cpp
+  store/flusher.cpp
+  store/memory_budget.cpp
+  store/restore_session.cpp
+  store/store.cpp
   skinning.cpp
   static_files.cpp
 )

@@ -31,6 +31,7 @@ set(SERVER_UNIT_TEST_FILES
   session_store_test.cpp
   skinning_codec_test.cpp
   store_faults_test.cpp
+  store_parts_test.cpp
 )
 add_executable(server_unit_tests ${SERVER_UNIT_TEST_FILES})
 target_link_libraries(server_unit_tests PRIVATE

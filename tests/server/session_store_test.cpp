@@ -10,6 +10,7 @@
 #include "core/mesh/shapes.h"
 #include "core/skinning/handles.h"
 #include "proto/errors.h"
+#include "server/session_errors.h"
 #include "server/session_file.h"
 #include "server/skinning.h"
 
@@ -58,12 +59,12 @@ TEST_CASE("A deform before pins is refused, and pins can be cleared", "[store]")
   SessionStore store({});
   const auto session = addBar(store);
   const Eigen::MatrixX2d targets = Eigen::MatrixX2d::Zero(1, 2);
-  CHECK_THROWS_AS(session->deform(targets, {}), proto::ApiError);
+  CHECK_THROWS_AS(session->deform(targets, {}), SessionConflict);
   CHECK(session->setPins({0}) != nullptr);
   CHECK_NOTHROW(session->deform(targets, {}));
   CHECK(session->state().poseFromDeform);
   CHECK(session->setPins({}) == nullptr);
-  CHECK_THROWS_AS(session->deform(targets, {}), proto::ApiError);
+  CHECK_THROWS_AS(session->deform(targets, {}), SessionConflict);
 }
 
 TEST_CASE("Deforms racing pin updates always use a whole pin set", "[store][concurrency]") {
@@ -217,7 +218,7 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
         session->mesh(), session->report(),
         {HandleSpec{HandleType::Point, 0, {}}, HandleSpec{HandleType::Point, 26, {}}});
     const auto first = session->setHandles(handles);
-    CHECK_THROWS_AS(session->skinning(), proto::ApiError);  // pending
+    CHECK_THROWS_AS(session->skinning(), SessionConflict);  // pending
     const auto skinning = computeSkinning(session->mesh(), handles, {}, {});
     weights = skinning->weights;
     // Another handle set came meanwhile: these weights are not for it.
@@ -276,7 +277,7 @@ TEST_CASE("Stores sharing a data directory serve each other's sessions, and see 
   // The stale copy is never written over the newer file: a change that must
   // be stored is refused.
   created->setPins({1});
-  CHECK_THROWS_AS(a.persist(*created), proto::ApiError);
+  CHECK_THROWS_AS(a.persist(*created), SessionConflict);
   a.flush();
   CHECK(pinsOnDisk() == std::vector<int>{0, 26});
 
@@ -292,7 +293,7 @@ TEST_CASE("Stores sharing a data directory serve each other's sessions, and see 
   seen->deform(targets, {});
   b.flush();
   seen->setPins({5, 20});
-  CHECK_THROWS_AS(b.persist(*seen), proto::ApiError);
+  CHECK_THROWS_AS(b.persist(*seen), SessionConflict);
   CHECK(pinsOnDisk() == std::vector<int>{0, 26});
   CHECK(b.get(id) != seen);  // b reads a's version
   CHECK(b.get(id)->state().pins == std::vector<int>{0, 26});

@@ -10,6 +10,7 @@
 #include "proto/codec.h"
 #include "proto/errors.h"
 #include "server/app.h"
+#include "server/session_errors.h"
 #include "server/session_file.h"
 #include "server/session_store.h"
 
@@ -87,7 +88,7 @@ TEST_CASE("A deleted session is never read back nor written again, also after a 
     // Its change is refused, and nothing reaches the disk.
     Session::Change change = held->beginChange();
     held->setPins({0, 1});
-    CHECK_THROWS_AS(store.commit(change), proto::ApiError);
+    CHECK_THROWS_AS(store.commit(change), SessionConflict);
     store.flush();
     CHECK_FALSE(std::filesystem::exists(dir.shapes() / (id + ".json")));
     CHECK_FALSE(store.find(id));
@@ -119,7 +120,7 @@ TEST_CASE("Another store's deletion is seen through the tombstone", "[store][fau
   // b still holds its copy; its next write must not bring the file back.
   Session::Change change = copy->beginChange();
   copy->setPins({0});
-  CHECK_THROWS_AS(b.commit(change), proto::ApiError);
+  CHECK_THROWS_AS(b.commit(change), SessionConflict);
   b.flush();
   CHECK_FALSE(std::filesystem::exists(dir.shapes() / (id + ".json")));
   CHECK_FALSE(b.find(id));
