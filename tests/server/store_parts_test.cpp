@@ -1,7 +1,7 @@
 // The store's parts apart: the flusher, idle expiry and the memory budget,
 // on a store of their own (which also shows what a second Store takes).
-#include <atomic>
 #include <catch2/catch.hpp>
+#include <cerrno>
 #include <map>
 #include <mutex>
 #include <random>
@@ -9,6 +9,8 @@
 #include <thread>
 
 #include "core/mesh/shapes.h"
+#include "proto/errors.h"
+#include "server/session_errors.h"
 #include "server/session_store.h"
 #include "server/store/expiry.h"
 #include "server/store/memory_budget.h"
@@ -145,4 +147,39 @@ TEST_CASE("Over the memory budget, all but the most recently used session lose t
   CHECK_FALSE(sessions[2]->hasPrecomputed());
   CHECK(over.evictions() == 2);
   CHECK(over.trim(store) == 0);  // nothing left to drop
+}
+
+TEST_CASE("Session and store errors get their statuses from the one error table", "[store]") {
+  const auto reply = [](const auto& e, int status, const std::string& code) {
+    const proto::ErrorReply r = proto::describeError(std::make_exception_ptr(e));
+    CHECK(r.status == status);
+    CHECK(r.body["error"]["code"] == code);
+    CHECK(r.body["error"]["message"] == e.what());
+    return r;
+  };
+  using Kind = SessionConflict::Kind;
+  reply(SessionConflict(Kind::PinsNotSet, "no pins"), 409, "pins_not_set");
+  reply(SessionConflict(Kind::HandlesNotSet, "no handles"), 409, "handles_not_set");
+  reply(SessionConflict(Kind::WeightsPending, "pending"), 409, "weights_pending");
+  reply(SessionConflict(Kind::Superseded, "newer"), 409, "superseded");
+  const auto poses = reply(SessionConflict(Kind::TooManyPoses, "full", "/name"), 409,
+                           "too_many_poses");
+  CHECK(poses.body["error"]["field"] == "/name");
+  reply(StorageFailure(StorageFailure::Kind::DiskFull, "full"), 507, "insufficient_storage");
+  reply(StorageFailure(StorageFailure::Kind::Unavailable, "io"), 503, "storage_unavailable");
+  CHECK(storageFailureOf(StorageError("x", ENOSPC)).kind() == StorageFailure::Kind::DiskFull);
+  CHECK(storageFailureOf(StorageError("x", EIO)).kind() == StorageFailure::Kind::Unavailable);
+
+  Mesh2 mesh = makeBar(3);
+  MeshReport report = validateMesh(mesh);
+  Session session("s", "s", std::move(mesh), std::move(report));
+  const auto full = std::make_shared<const Eigen::MatrixX2d>(session.mesh().vertices);
+  for (std::size_t i = 0; i < Session::kMaxPoses; ++i) session.storePose(std::to_string(i), full);
+  try {
+    session.storePose("one more", full);
+    FAIL("a pose past the most a session keeps was stored");
+  } catch (const SessionConflict& e) {
+    CHECK(e.kind() == Kind::TooManyPoses);
+    CHECK(e.field == std::optional<std::string>("/name"));
+  }
 }
