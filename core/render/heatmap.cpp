@@ -16,20 +16,16 @@ namespace deform {
 
 namespace {
 
+using raster::allIndices;
 using raster::bucketByRow;
+using raster::bucketEdgesByRow;
 using raster::Capsule;
 using raster::edgeFunction;
 using raster::forSegmentRow;
 using raster::markCapsules;
 using raster::paintCapsuleRow;
 using raster::RowBuckets;
-
-/// 0, 1, …, n − 1: every item, in index order.
-std::vector<int> allIndices(int n) {
-  std::vector<int> indices(n);
-  std::iota(indices.begin(), indices.end(), 0);
-  return indices;
-}
+using raster::uniqueEdges;
 
 /// A colour with straight alpha, channels in [0,1].
 struct Rgba {
@@ -160,34 +156,6 @@ std::string formatTick(double value) {
 // ---------------------------------------------------------------------------
 // Rasterization.
 
-/// Each edge of the triangles once, as (smaller, larger) vertex index, grouped
-/// by the smaller one. O(#F + #V).
-std::vector<std::pair<int, int>> uniqueEdges(const Mesh2& mesh) {
-  const int vertexCount = mesh.vertexCount();
-  std::vector<int> start(vertexCount + 1, 0);
-  const auto forEachEdge = [&](const auto& visit) {
-    for (int t = 0; t < mesh.triangleCount(); ++t)
-      for (int k = 0; k < 3; ++k) {
-        const int a = mesh.triangles(t, k), b = mesh.triangles(t, (k + 1) % 3);
-        visit(std::min(a, b), std::max(a, b));
-      }
-  };
-  forEachEdge([&](int low, int) { ++start[low + 1]; });
-  for (int v = 0; v < vertexCount; ++v) start[v + 1] += start[v];
-  std::vector<int> other(start[vertexCount]);
-  std::vector<int> next(start.begin(), start.end() - 1);
-  forEachEdge([&](int low, int high) { other[next[low]++] = high; });
-  std::vector<std::pair<int, int>> edges;
-  edges.reserve(other.size() / 2 + 1);
-  for (int v = 0; v < vertexCount; ++v) {
-    const auto first = other.begin() + start[v], last = other.begin() + start[v + 1];
-    std::sort(first, last);
-    for (auto it = first; it != last; ++it)
-      if (it == first || *it != *(it - 1)) edges.emplace_back(v, *it);
-  }
-  return edges;
-}
-
 /// Coverage samples per pixel side: 4×4 = 16 samples per pixel.
 constexpr int kSub = 4;
 constexpr int kSamples = kSub * kSub;
@@ -303,12 +271,7 @@ HeatmapWire heatmapWire(const Mesh2& mesh, const std::vector<Eigen::Vector2d>& p
   for (const auto& [a, b] : edges) totalLength += (pixel[a] - pixel[b]).norm();
   const double meanLength = totalLength / edges.size();
   wire.lineAlpha = 0.45 * std::clamp(meanLength / 8.0, 0.2, 1.0);
-  const double lineReach = wire.lineReach;
-  wire.rows = bucketByRow(plotRows, allIndices(static_cast<int>(edges.size())), [&](int e) {
-    const double y0 = pixel[edges[e].first].y(), y1 = pixel[edges[e].second].y();
-    return std::pair<int, int>(static_cast<int>(std::floor(std::min(y0, y1) - lineReach)),
-                               static_cast<int>(std::floor(std::max(y0, y1) + lineReach)));
-  });
+  wire.rows = bucketEdgesByRow(plotRows, edges, pixel, wire.lineReach);
   return wire;
 }
 

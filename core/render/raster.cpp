@@ -298,24 +298,8 @@ struct WireEdges {
 
 WireEdges wireEdges(const Mesh2& rest, const std::vector<Eigen::Vector2d>& pixel, int height) {
   WireEdges wire;
-  auto& edges = wire.edges;
-  const int triangleCount = rest.triangleCount();
-  edges.reserve(3 * triangleCount);
-  for (int t = 0; t < triangleCount; ++t)
-    for (int k = 0; k < 3; ++k) {
-      const int a = rest.triangles(t, k), b = rest.triangles(t, (k + 1) % 3);
-      edges.emplace_back(std::min(a, b), std::max(a, b));
-    }
-  std::sort(edges.begin(), edges.end());  // O(#F log #F)
-  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-  std::vector<int> edgeOrder(edges.size());
-  std::iota(edgeOrder.begin(), edgeOrder.end(), 0);
-  constexpr double kLineReach = WireEdges::kLineReach;
-  wire.rows = bucketByRow(height, edgeOrder, [&](int e) {
-    const double ya = pixel[edges[e].first].y(), yb = pixel[edges[e].second].y();
-    return std::pair<int, int>(static_cast<int>(std::floor(std::min(ya, yb) - kLineReach)),
-                               static_cast<int>(std::floor(std::max(ya, yb) + kLineReach)));
-  });
+  wire.edges = raster::uniqueEdges(rest);
+  wire.rows = raster::bucketEdgesByRow(height, wire.edges, pixel, WireEdges::kLineReach);
   return wire;
 }
 

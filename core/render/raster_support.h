@@ -1,7 +1,7 @@
 #pragma once
 /// Pieces shared by the project's rasterizers (heatmap.cpp, raster.cpp):
 /// row bucketing, edge functions, segment distance, markers and the check of
-/// a mesh that is about to be drawn. Internal to core.
+/// a mesh that is about to be drawn. Internal to the render library.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -47,6 +47,18 @@ RowBuckets bucketByRow(int rows, const std::vector<int>& order, const RowsOf& ro
   return buckets;
 }
 
+/// 0, 1, …, n − 1: every item, in index order.
+std::vector<int> allIndices(int n);
+
+/// Each edge of the triangles once, as (smaller, larger) vertex index, in
+/// increasing order. O(#F + #V).
+std::vector<std::pair<int, int>> uniqueEdges(const Mesh2& mesh);
+
+/// Edges (vertex index pairs, drawn between their `pixel` positions)
+/// bucketed by the rows within `reach` of them.
+RowBuckets bucketEdgesByRow(int rows, const std::vector<std::pair<int, int>>& edges,
+                            const std::vector<Eigen::Vector2d>& pixel, double reach);
+
 /// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
 /// Swapping q and r negates it exactly, so the two triangles of a shared
 /// edge see exactly opposite values there.
@@ -75,9 +87,9 @@ struct Capsule {
 /// The capsules of point markers (dot radius about 1.1% of the picture's
 /// larger side, at least 3.5 px) and of segments (thinner), segments first
 /// so that the markers at their ends are drawn over them.
-inline std::vector<Capsule> markCapsules(const std::vector<Eigen::Vector2d>& points,
-                                         const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& segments,
-                                         double markerRadius) {
+inline std::vector<Capsule> markCapsules(
+    const std::vector<Eigen::Vector2d>& points,
+    const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& segments, double markerRadius) {
   const double pointCore = markerRadius - std::max(1.5, 0.3 * markerRadius);
   const double segmentRadius = std::max(2.5, 0.6 * markerRadius);
   const double segmentCore = segmentRadius - std::max(1.2, 0.45 * segmentRadius);
@@ -119,7 +131,8 @@ void paintCapsuleRow(const Capsule& c, int j, int width, const Paint& paint) {
   forSegmentRow(c.a, c.b, j + 0.5, c.outer + 1, width, [&](int i, double d) {
     const double casing = std::clamp(c.outer + 0.5 - d, 0.0, 1.0);
     if (casing > 0)
-      paint(i, static_cast<float>(casing), static_cast<float>(std::clamp(c.inner + 0.5 - d, 0.0, 1.0)));
+      paint(i, static_cast<float>(casing),
+            static_cast<float>(std::clamp(c.inner + 0.5 - d, 0.0, 1.0)));
   });
 }
 
