@@ -8,6 +8,7 @@ add_subdirectory(web)
 add_subdirectory(docker)
 add_subdirectory(deploy)
 add_subdirectory(readme)
+add_subdirectory(audit)
 
 # The bounded load test (bench/load_test.cpp, built with the benchmark
 # programs): 32 clients drag 32 sessions of the real server for 30 s. It

@@ -293,3 +293,38 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
   const Json after = json(call(app, "GET", shape));
   for (const auto& row : after["pose"]) CHECK(row[0].is_number());
 }
+
+TEST_CASE("A pose far from the shape, left by an LBS blend, does not make later drags fail",
+          "[store][faults][app]") {
+  AppOptions options;
+  options.createSample = false;
+  App app(options);
+  const std::string strip =
+      R"({"name": "strip", "mesh": {"vertices": [[0,0],[1,0],[2,0],[3,0],[0,1],[1,1],[2,1],[3,1]],
+          "triangles": [[0,1,5],[0,5,4],[1,2,6],[1,6,5],[2,3,7],[2,7,6]]}})";
+  const std::string id = json(call(app, "POST", "/v1/shapes", strip))["id"];
+  const std::string shape = "/v1/shapes/" + id;
+  REQUIRE(call(app, "PUT", shape + "/pins",
+               R"({"pins": [{"vertex": 0}, {"vertex": 4}, {"vertex": 3}, {"vertex": 7}]})")
+              .status == 200);
+  const std::string good = R"({"method": "arap", "targets": [[0,0],[0,1],[2,2],[1.5,2.8]]})";
+  const Response first = call(app, "POST", shape + "/deform", good);
+  REQUIRE(first.status == 200);
+  REQUIRE(call(app, "PUT", shape + "/handles",
+               R"({"handles": [{"type": "point", "vertex": 0}, {"type": "point", "vertex": 3}]})")
+              .status == 200);
+  // Finite, but near the largest double: the blend is answered, and becomes
+  // the pose the next ARAP drag would start from.
+  const Response huge = call(
+      app, "POST", shape + "/deform",
+      R"({"method": "lbs", "transforms": [{"scale": 1e308, "translate": [1e308, 1e308]},
+                                          {"target": [1e308, -1e308]}]})");
+  REQUIRE((huge.status == 200 || huge.status == 422));
+  INFO("the blend answered " << huge.status);
+  const Response drag = call(app, "POST", shape + "/deform", good);
+  CHECK(drag.status == 200);
+  // Solved afresh from the rest pose, as the first drag was: the same answer.
+  CHECK(json(drag)["vertices"] == json(first)["vertices"]);
+  // And the drags after it go on from there.
+  CHECK(call(app, "POST", shape + "/deform", good).status == 200);
+}
