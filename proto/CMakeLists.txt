@@ -32,6 +32,7 @@ set_source_files_properties("${CMAKE_CURRENT_BINARY_DIR}/embedded_documents.cpp"
 
 add_library(deform_proto STATIC
   binary.cpp
+  binary_reply.cpp
   codec.cpp
   documents.cpp
   errors.cpp

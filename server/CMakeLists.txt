@@ -6,6 +6,13 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 # Sessions, routes, the store and the HTTP front; everything but main() is in
 # deform_server_lib so that tests link it.
 add_library(deform_server_lib STATIC
+  api/deform.cpp
+  api/guard.cpp
+  api/meta.cpp
+  api/poses.cpp
+  api/render.cpp
+  api/shapes.cpp
+  api/skinning.cpp
   app.cpp
   config.cpp
   http/connection.cpp
@@ -16,6 +23,8 @@ add_library(deform_server_lib STATIC
   http/server.cpp
   http/workers.cpp
   http_parser.cpp
+  http/negotiation.cpp
+  http/replies.cpp
   jobs.cpp
   logging.cpp
   metrics.cpp
@@ -33,6 +42,7 @@ add_library(deform_server_lib STATIC
   store/store.cpp
   skinning.cpp
   static_files.cpp
+  weights_service.cpp
 )
 target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_server_lib PUBLIC cxx_std_17)

@@ -30,6 +30,39 @@ void blockStopSignals(int, char**, char**) {
 using InitFunction = void (*)(int, char**, char**);
 [[gnu::section(".preinit_array"), gnu::used]] InitFunction blockStopSignalsEarly = blockStopSignals;
 
+/// The App's options from the command line and environment.
+deform::server::AppOptions appOptionsOf(const deform::server::ServerConfig& config) {
+  using namespace deform::server;
+  AppOptions appOptions;
+  appOptions.dataDir = config.dataDir;
+  appOptions.webDir = config.webDir;
+  appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
+  appOptions.apiKey = config.apiKey;
+  appOptions.corsOrigins = config.corsOrigins;
+  appOptions.listShapes = listsShapes(config);
+  appOptions.loopbackOnly = isLoopbackHost(config.host);
+  appOptions.allowedHosts = config.allowedHosts;
+  appOptions.listShapesLocalOnly = config.listShapes == ListShapes::Auto &&
+                                   config.apiKey.empty() && appOptions.loopbackOnly;
+  appOptions.memoryBudgetBytes = config.memoryBudgetMb << 20;
+  appOptions.idleExpiry = std::chrono::seconds(config.idleExpirySeconds);
+  return appOptions;
+}
+
+/// The HTTP front's options from the command line and environment.
+deform::server::HttpServerOptions httpOptionsOf(const deform::server::ServerConfig& config) {
+  using namespace deform::server;
+  HttpServerOptions httpOptions;
+  httpOptions.host = config.host;
+  httpOptions.port = config.port;
+  httpOptions.threads = config.threads;
+  httpOptions.maxBodyBytes = config.maxBodyMb << 20;
+  httpOptions.maxQueued = config.maxQueue;
+  httpOptions.maxQueueWait = std::chrono::seconds(config.queueWaitSeconds);
+  httpOptions.ioTimeout = std::chrono::seconds(config.ioTimeoutSeconds);
+  return httpOptions;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -59,30 +92,8 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stopSignals, nullptr);
 
   try {
-    AppOptions appOptions;
-    appOptions.dataDir = config.dataDir;
-    appOptions.webDir = config.webDir;
-    appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
-    appOptions.apiKey = config.apiKey;
-    appOptions.corsOrigins = config.corsOrigins;
-    appOptions.listShapes = listsShapes(config);
-    appOptions.loopbackOnly = isLoopbackHost(config.host);
-    appOptions.allowedHosts = config.allowedHosts;
-    appOptions.listShapesLocalOnly = config.listShapes == ListShapes::Auto &&
-                                     config.apiKey.empty() && appOptions.loopbackOnly;
-    appOptions.memoryBudgetBytes = config.memoryBudgetMb << 20;
-    appOptions.idleExpiry = std::chrono::seconds(config.idleExpirySeconds);
-    App app(appOptions);
-
-    HttpServerOptions httpOptions;
-    httpOptions.host = config.host;
-    httpOptions.port = config.port;
-    httpOptions.threads = config.threads;
-    httpOptions.maxBodyBytes = config.maxBodyMb << 20;
-    httpOptions.maxQueued = config.maxQueue;
-    httpOptions.maxQueueWait = std::chrono::seconds(config.queueWaitSeconds);
-    httpOptions.ioTimeout = std::chrono::seconds(config.ioTimeoutSeconds);
-    HttpServer server(app.router(), httpOptions);
+    App app(appOptionsOf(config));
+    HttpServer server(app.router(), httpOptionsOf(config));
     app.setHttpQueueStats(&server.queueStats());
     server.start();
     std::printf("deform-server listening on http://%s:%d/%s\n", config.host.c_str(), server.port(),

@@ -23,7 +23,9 @@ target_compile_definitions(core_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE
 
 # Tests that need pictures link OpenImageIO; they are few, in their own binary.
 add_executable(core_image_tests
+  render/frames_test.cpp
   render/heatmap_test.cpp
+  render/markers_test.cpp
   render/raster_test.cpp
   image/image_test.cpp
 )

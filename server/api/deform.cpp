@@ -1,0 +1,122 @@
+#include "server/api/deform.h"
+
+#include "core/mesh/pins.h"
+#include "proto/binary_reply.h"
+#include "proto/errors.h"
+#include "proto/skinning_codec.h"
+#include "server/http/negotiation.h"
+#include "server/pin_methods.h"
+#include "server/skinning.h"
+
+namespace deform::server {
+
+namespace {
+
+/// Runs `f`, putting the core's locations of a pin method's control points
+/// ("rest", "rest/i") and targets under "/targets": the pins are the
+/// control points, and the targets are what the request sent for them.
+template <class F>
+decltype(auto) asPinMethod(const std::string& method, F&& f) {
+  try {
+    return f();
+  } catch (const InvalidInput& e) {
+    std::string location = e.location();
+    if (location.rfind("rest", 0) == 0) location = "targets" + location.substr(4);
+    if (location.rfind("targets", 0) != 0) location = "targets";
+    throw proto::invalidGeometry("/" + location,
+                                 method + ": " + e.what() + " (the pins are its control points)");
+  }
+}
+
+proto::Dtype dtypeOf(const Request& request) {
+  return proto::parseDtype(request.queryParam("dtype"));
+}
+
+}  // namespace
+
+Response DeformApi::setPins(const Request& request) const {
+  const auto session = context_.store.get(request.pathParam("id"));
+  const std::vector<PinSpec> specs = proto::parsePinsRequest(jsonBody(request));
+  if (specs.size() > static_cast<std::size_t>(context_.limits.maxPins))
+    throw proto::ApiError(413, "payload_too_large",
+                          "at most " + std::to_string(context_.limits.maxPins) + " pins", "/pins");
+  std::vector<int> pins = proto::locatedUnder(
+      "/pins", [&] { return resolvePins(session->mesh(), session->report(), specs); });
+  Session::Change change = session->beginChange();
+  const auto deformer = proto::locatedUnder("/pins", [&] { return session->setPins(pins); });
+  if (deformer) context_.metrics.observePrecompute("arap", deformer->precomputeMs() / 1000);
+  context_.store.commit(change);
+  return json(200, proto::pinsResponse(session->mesh(), pins, deformer.get()));
+}
+
+Response DeformApi::deform(const Request& request) const {
+  const Clock::time_point start = Clock::now();
+  const auto session = context_.store.get(request.pathParam("id"));
+  const proto::DeformRequest input =
+      isOctetStream(request) ? proto::parseBinaryDeformRequest(request.body, request.query)
+                             : proto::parseDeformRequest(jsonBody(request));
+  if (input.method == "lbs") return deformLbs(request, *session, input.transforms, start);
+  if (input.method != "arap") return deformPinMethod(request, *session, input, start);
+  return deformArap(request, *session, input, start);
+}
+
+Response DeformApi::deformArap(const Request& request, Session& session,
+                               const proto::DeformRequest& input, Clock::time_point start) const {
+  const proto::Dtype dtype = dtypeOf(request);
+  const ArapResult result = session.deform(input.targets, input.options);
+  const double totalMs = millisecondsSince(start);
+  if (acceptsOctetStream(request)) return binary(proto::arapVerticesReply(result, dtype, totalMs));
+  return json(200, proto::deformResponse(result, totalMs));
+}
+
+Response DeformApi::deformPinMethod(const Request& request, Session& session,
+                                    const proto::DeformRequest& input,
+                                    Clock::time_point start) const {
+  const proto::Dtype dtype = dtypeOf(request);
+  const PinMethodParameters parameters{input.alpha, input.regularization};
+  const bool dense = input.method.rfind("mls-", 0) == 0 || input.method == "tps";
+  const std::int64_t entries = std::int64_t{session.mesh().vertexCount()} *
+                               (static_cast<std::int64_t>(input.targets.rows()) + 3);
+  if (dense && entries > context_.limits.maxDenseEntries)
+    throw proto::ApiError(413, "payload_too_large",
+                          input.method + " keeps a dense table of vertices × pins: " +
+                              std::to_string(entries) + " entries, over the server's limit of " +
+                              std::to_string(context_.limits.maxDenseEntries) +
+                              "; use fewer pins, or arap / arap-two-step",
+                          "/targets");
+  const Session::MethodResult result = asPinMethod(input.method, [&] {
+    return session.deformWith(
+        pinMethodKey(input.method, parameters),
+        [&](const Mesh2& mesh, const std::vector<int>& pins) {
+          return makePinMethod(input.method, parameters, mesh, pins);
+        },
+        input.targets);
+  });
+  if (result.precomputeMs > 0)
+    context_.metrics.observePrecompute(input.method, result.precomputeMs / 1000);
+  const double totalMs = millisecondsSince(start);
+  if (acceptsOctetStream(request))
+    return binary(proto::pinMethodVerticesReply(result.vertices, dtype, totalMs, result.solveMs,
+                                                result.precomputeMs));
+  return json(200, proto::pinMethodDeformResponse(input.method, result.vertices,
+                                                  result.precomputeMs, result.solveMs, totalMs));
+}
+
+Response DeformApi::deformLbs(const Request& request, Session& session,
+                              const std::vector<proto::TransformSpec>& transforms,
+                              Clock::time_point start) const {
+  const proto::Dtype dtype = dtypeOf(request);
+  const auto skinning = context_.weights.weightsOf(session);
+  const std::vector<Affine2> affine = proto::handleTransforms(transforms, skinning->handles);
+  const Clock::time_point blendStart = Clock::now();
+  const auto pose = std::make_shared<const Eigen::MatrixX2d>(
+      proto::locatedUnder("", [&] { return skinning->blend.deform(affine); }));
+  const double blendMs = millisecondsSince(blendStart);
+  session.setPose(pose);
+  const double totalMs = millisecondsSince(start);
+  if (acceptsOctetStream(request))
+    return binary(proto::blendVerticesReply(*pose, dtype, totalMs, blendMs));
+  return json(200, proto::lbsDeformResponse(*pose, blendMs, totalMs));
+}
+
+}  // namespace deform::server

@@ -1,0 +1,153 @@
+#include "server/api/shapes.h"
+
+#include <algorithm>
+
+#include "core/base/errors.h"
+#include "core/cutout/cgal_mesher.h"
+#include "core/cutout/cutout.h"
+#include "core/image/image.h"
+#include "proto/codec.h"
+#include "proto/errors.h"
+#include "proto/image_codec.h"
+#include "proto/skinning_codec.h"
+#include "server/http/negotiation.h"
+#include "server/http/replies.h"
+
+namespace deform::server {
+
+namespace {
+
+/// Parameters of a cut-out upload that are text even when they look like numbers.
+const std::vector<std::string> kCutoutTextKeys = {"name", "density"};
+
+/// Where a mesh of `source` keeps its vertices or triangles.
+std::string meshPointer(proto::MeshSource source, const char* json) {
+  return source == proto::MeshSource::Json  ? std::string(json)
+         : source == proto::MeshSource::Obj ? "/obj"
+                                            : "/off";
+}
+
+proto::ApiError tooLarge(const std::string& what, int count, int limit, std::string pointer) {
+  return proto::ApiError(413, "payload_too_large",
+                         "the mesh has " + std::to_string(count) + " " + what + "; at most " +
+                             std::to_string(limit) + " are accepted",
+                         std::move(pointer));
+}
+
+/// Outlines of the picture's opaque (or foreground) regions.
+std::vector<Polygon> outlinesOf(const ImageRgba8& image, const proto::CutoutRequest& input) {
+  try {
+    return traceOutlines(image, input.cutout);
+  } catch (const InvalidInput& e) {
+    throw proto::ApiError(422, "invalid_image",
+                          std::string(e.what()) + "; lower alpha_threshold or color_tolerance",
+                          "/image");
+  }
+}
+
+Mesh2 meshOf(const std::vector<Polygon>& polygons, const MeshingOptions& meshing) {
+  try {
+    return meshPolygons(polygons, meshing);
+  } catch (const NumericalFailure& e) {
+    throw proto::ApiError(422, "numerical_failure",
+                          std::string("the picture could not be meshed: ") + e.what() +
+                              " (at most " + std::to_string(meshing.maxVertices) +
+                              " vertices; a larger max_area or a coarser density needs fewer)",
+                          "/max_area");
+  }
+}
+
+proto::ShapeInfo infoOf(const Session& session) {
+  return {session.id(), session.name(), session.mesh(), session.report()};
+}
+
+}  // namespace
+
+Response ShapesApi::create(const Request& request) const {
+  if (const auto upload = pictureUpload(request, kCutoutTextKeys))
+    return createCutout(*upload->bytes, upload->params);
+  const ApiLimits& limits = context_.limits;
+  MeshTextLimits textLimits;
+  textLimits.maxVertices = limits.maxVertices;
+  textLimits.maxTriangles = limits.maxTriangles;
+  proto::CreateShapeRequest input = proto::parseCreateShapeRequest(jsonBody(request), textLimits);
+  if (input.mesh.vertexCount() > limits.maxVertices)
+    throw tooLarge("vertices", input.mesh.vertexCount(), limits.maxVertices,
+                   meshPointer(input.source, "/mesh/vertices"));
+  if (input.mesh.triangleCount() > limits.maxTriangles)
+    throw tooLarge("triangles", input.mesh.triangleCount(), limits.maxTriangles,
+                   meshPointer(input.source, "/mesh/triangles"));
+  MeshReport report;
+  try {
+    report = validateMesh(input.mesh);
+  } catch (const InvalidInput& e) {
+    throw proto::meshError(e, input.source);
+  }
+  auto session =
+      context_.store.create(std::move(input.name), std::move(input.mesh), std::move(report));
+  return created(proto::createShapeResponse(infoOf(*session)), "/v1/shapes/" + session->id());
+}
+
+Response ShapesApi::createCutout(const std::string& bytes, const proto::Json& params) const {
+  proto::CutoutRequest input = proto::parseCutoutParameters(params);
+  const Clock::time_point start = Clock::now();
+  ImageRgba8 image = decodePicture(bytes, context_.limits.maxImagePixels);
+  const std::vector<Polygon> polygons = outlinesOf(image, input);
+  MeshingOptions meshing = input.meshing;
+  meshing.maxVertices = std::max(3, context_.limits.maxVertices);
+  Mesh2 mesh = meshOf(polygons, meshing);
+  MeshReport report = proto::locatedUnder("/image", [&] { return validateMesh(mesh); });
+  const double meshMs = millisecondsSince(start);
+  const auto picture = std::make_shared<const ImageRgba8>(std::move(image));
+  auto session =
+      context_.store.create(input.name, std::move(mesh), std::move(report), picture, bytes);
+  proto::Json body = proto::createShapeResponse(infoOf(*session));
+  body["image"] = {{"width", picture->width}, {"height", picture->height}};
+  body["cutout"] = proto::cutoutParametersJson(input);
+  body["cutout"]["milliseconds"] = meshMs;
+  return created(body, "/v1/shapes/" + session->id());
+}
+
+Response ShapesApi::list(const Request& request) const {
+  context_.guard.checkListing(request);
+  std::vector<proto::Json> summaries;
+  for (const auto& session : context_.store.list())
+    summaries.push_back(proto::shapeSummary(infoOf(*session)));
+  return json(200, proto::shapeListResponse(std::move(summaries)));
+}
+
+Response ShapesApi::sample(const Request&) const {
+  const auto session =
+      context_.sampleId.empty() ? nullptr : context_.store.find(context_.sampleId);
+  if (!session) throw proto::notFound("this server has no sample shape");
+  const Session::State state = session->state();
+  return json(200, proto::shapeResponse(infoOf(*session), state.pins, *state.pose));
+}
+
+Response ShapesApi::get(const Request& request) const {
+  const auto session = context_.store.get(request.pathParam("id"));
+  const Session::State state = session->state();
+  proto::Json body = proto::shapeResponse(infoOf(*session), state.pins, *state.pose);
+  if (const auto& image = session->image())
+    body["image"] = {{"width", image->width}, {"height", image->height}};
+  if (!state.handles.empty())
+    proto::addHandles(body, state.handles, state.skinning ? &state.skinning->report : nullptr,
+                      state.weightsJob);
+  return json(200, body);
+}
+
+Response ShapesApi::remove(const Request& request) const {
+  const std::string id = request.pathParam("id");
+  if (!context_.store.remove(id)) throw proto::notFound("no shape with id \"" + id + "\"");
+  return noContent();
+}
+
+Response ShapesApi::sourceImage(const Request& request) const {
+  const auto session = context_.store.get(request.pathParam("id"));
+  if (!session->image())
+    throw proto::notFound("the shape " + session->id() +
+                          " was made from a mesh and has no picture");
+  return picture("image/png", encodePng(*session->image(), kFastPng));
+}
+
+}  // namespace deform::server
