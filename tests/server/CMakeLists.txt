@@ -20,6 +20,7 @@ endfunction()
 set(SERVER_UNIT_TEST_FILES
   app_security_test.cpp
   app_test.cpp
+  binary_reply_test.cpp
   codec_test.cpp
   config_test.cpp
   hostile_input_test.cpp
