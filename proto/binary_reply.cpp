@@ -58,6 +58,13 @@ class HeaderList {
   ReplyHeaders headers_;
 };
 
+/// A vertex block's headers: its rows and dtype, to which the caller adds.
+HeaderList blockHeaders(Eigen::Index rows, Dtype dtype) {
+  HeaderList headers;
+  headers.count(ReplyHeader::VertexCount, rows).add(ReplyHeader::Dtype, dtypeName(dtype));
+  return headers;
+}
+
 }  // namespace
 
 const char* replyHeaderName(ReplyHeader header) {
@@ -78,9 +85,7 @@ const std::string& exposedReplyHeaders() {
 
 BinaryReply arapVerticesReply(const ArapResult& result, Dtype dtype, double totalMs) {
   return {encodeVertices(result.vertices, dtype),
-          HeaderList()
-              .count(ReplyHeader::VertexCount, result.vertices.rows())
-              .add(ReplyHeader::Dtype, dtypeName(dtype))
+          blockHeaders(result.vertices.rows(), dtype)
               .count(ReplyHeader::Iterations, result.iterations)
               .add(ReplyHeader::Energy, finalEnergy(result))
               .add(ReplyHeader::Converged, result.converged ? "true" : "false")
@@ -91,9 +96,7 @@ BinaryReply arapVerticesReply(const ArapResult& result, Dtype dtype, double tota
 
 BinaryReply pinMethodVerticesReply(const Eigen::MatrixX2d& vertices, Dtype dtype, double totalMs,
                                    double solveMs, double precomputeMs) {
-  return {encodeVertices(vertices, dtype), HeaderList()
-                                               .count(ReplyHeader::VertexCount, vertices.rows())
-                                               .add(ReplyHeader::Dtype, dtypeName(dtype))
+  return {encodeVertices(vertices, dtype), blockHeaders(vertices.rows(), dtype)
                                                .add(ReplyHeader::TimingMs, totalMs)
                                                .add(ReplyHeader::SolveMs, solveMs)
                                                .add(ReplyHeader::PrecomputeMs, precomputeMs)
@@ -102,9 +105,7 @@ BinaryReply pinMethodVerticesReply(const Eigen::MatrixX2d& vertices, Dtype dtype
 
 BinaryReply blendVerticesReply(const Eigen::MatrixX2d& vertices, Dtype dtype, double totalMs,
                                double blendMs) {
-  return {encodeVertices(vertices, dtype), HeaderList()
-                                               .count(ReplyHeader::VertexCount, vertices.rows())
-                                               .add(ReplyHeader::Dtype, dtypeName(dtype))
+  return {encodeVertices(vertices, dtype), blockHeaders(vertices.rows(), dtype)
                                                .add(ReplyHeader::TimingMs, totalMs)
                                                .add(ReplyHeader::SolveMs, blendMs)
                                                .take()};
@@ -118,25 +119,22 @@ BinaryReply weightsReply(const Eigen::MatrixXd& weights, Dtype dtype) {
                                             .take()};
 }
 
-std::pair<std::string, std::string> encodeFrames(const std::vector<Eigen::MatrixX2d>& frames,
-                                                 const std::vector<double>& t, Dtype dtype) {
+BinaryReply framesReply(const std::vector<Eigen::MatrixX2d>& frames, const std::vector<double>& t,
+                        Eigen::Index vertexCount, Dtype dtype,
+                        const std::function<double()>& elapsedMs) {
   std::string body, times;
   for (std::size_t f = 0; f < frames.size(); ++f) {
     body += encodeVertices(frames[f], dtype);
     times += (f ? "," : "") + number(t[f]);
   }
-  return {std::move(body), std::move(times)};
-}
-
-ReplyHeaders framesHeaders(std::size_t frameCount, Eigen::Index vertexCount, Dtype dtype,
-                           std::string times, double totalMs) {
-  return HeaderList()
-      .count(ReplyHeader::FrameCount, static_cast<long long>(frameCount))
-      .count(ReplyHeader::VertexCount, vertexCount)
-      .add(ReplyHeader::Dtype, dtypeName(dtype))
-      .add(ReplyHeader::T, std::move(times))
-      .add(ReplyHeader::TimingMs, totalMs)
-      .take();
+  return {std::move(body),
+          HeaderList()
+              .count(ReplyHeader::FrameCount, static_cast<long long>(frames.size()))
+              .count(ReplyHeader::VertexCount, vertexCount)
+              .add(ReplyHeader::Dtype, dtypeName(dtype))
+              .add(ReplyHeader::T, std::move(times))
+              .add(ReplyHeader::TimingMs, elapsedMs())
+              .take()};
 }
 
 ReplyHeaders framePicturesHeaders(std::size_t frameCount, double totalMs) {

@@ -8,6 +8,7 @@
 /// that a client reads back the double that was sent; times are milliseconds.
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -76,10 +77,10 @@ BinaryReply weightsReply(const Eigen::MatrixXd& weights, Dtype dtype);
 /// @param t            #T times of the frames
 /// @param vertexCount  #V
 /// @param elapsedMs    called once the blocks are encoded: the request's time
-/// Headers: frame count, vertex count, dtype, times, timing.
-template <class ElapsedMs>
+/// Headers: frame count, vertex count, dtype, times (X-T, "0,0.5,1"), timing.
 BinaryReply framesReply(const std::vector<Eigen::MatrixX2d>& frames, const std::vector<double>& t,
-                        Eigen::Index vertexCount, Dtype dtype, ElapsedMs&& elapsedMs);
+                        Eigen::Index vertexCount, Dtype dtype,
+                        const std::function<double()>& elapsedMs);
 
 /// Headers of an interpolation answered as a PNG strip or a GIF.
 ReplyHeaders framePicturesHeaders(std::size_t frameCount, double totalMs);
@@ -87,20 +88,5 @@ ReplyHeaders framePicturesHeaders(std::size_t frameCount, double totalMs);
 ReplyHeaders warpHeaders(double warpMs, double totalMs);
 /// Headers of a rendered picture.
 ReplyHeaders renderHeaders(double renderMs, double totalMs, int width, int height);
-
-/// The frames' blocks and their X-T list ("0,0.5,1"); framesReply's parts.
-std::pair<std::string, std::string> encodeFrames(const std::vector<Eigen::MatrixX2d>& frames,
-                                                 const std::vector<double>& t, Dtype dtype);
-/// framesReply's headers.
-ReplyHeaders framesHeaders(std::size_t frameCount, Eigen::Index vertexCount, Dtype dtype,
-                           std::string times, double totalMs);
-
-template <class ElapsedMs>
-BinaryReply framesReply(const std::vector<Eigen::MatrixX2d>& frames, const std::vector<double>& t,
-                        Eigen::Index vertexCount, Dtype dtype, ElapsedMs&& elapsedMs) {
-  auto [body, times] = encodeFrames(frames, t, dtype);
-  return {std::move(body),
-          framesHeaders(frames.size(), vertexCount, dtype, std::move(times), elapsedMs())};
-}
 
 }  // namespace deform::proto

@@ -31,8 +31,7 @@ App::~App() {
 }
 
 void App::registerRoutes() {
-  const auto route = [this](const char* method, const char* pattern, const auto& api,
-                            auto member) {
+  const auto route = [this](const char* method, const char* pattern, const auto& api, auto member) {
     router_.add(method, pattern, [&api, member](const Request& r) { return (api.*member)(r); });
   };
   route("GET", "/healthz", meta_, &MetaApi::health);

@@ -42,8 +42,8 @@ deform::server::AppOptions appOptionsOf(const deform::server::ServerConfig& conf
   appOptions.listShapes = listsShapes(config);
   appOptions.loopbackOnly = isLoopbackHost(config.host);
   appOptions.allowedHosts = config.allowedHosts;
-  appOptions.listShapesLocalOnly = config.listShapes == ListShapes::Auto &&
-                                   config.apiKey.empty() && appOptions.loopbackOnly;
+  appOptions.listShapesLocalOnly =
+      config.listShapes == ListShapes::Auto && config.apiKey.empty() && appOptions.loopbackOnly;
   appOptions.memoryBudgetBytes = config.memoryBudgetMb << 20;
   appOptions.idleExpiry = std::chrono::seconds(config.idleExpirySeconds);
   return appOptions;

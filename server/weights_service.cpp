@@ -67,10 +67,12 @@ std::string WeightsService::startJob(const std::shared_ptr<Session>& session,
                                      std::vector<Handle> handles, std::uint64_t generation) const {
   const std::int64_t cost =
       std::int64_t{session->mesh().vertexCount()} * static_cast<std::int64_t>(handles.size());
-  return jobs_.submit([this, session, handles = std::move(handles),
-                       generation](const JobRegistry::Progress& progress) {
-    return compute(session, handles, generation, progress);
-  }, session->id(), cost);
+  return jobs_.submit(
+      [this, session, handles = std::move(handles),
+       generation](const JobRegistry::Progress& progress) {
+        return compute(session, handles, generation, progress);
+      },
+      session->id(), cost);
 }
 
 void WeightsService::resumeAll() {

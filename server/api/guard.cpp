@@ -60,11 +60,10 @@ Response preflightAnswer() {
 }
 
 Response unauthorized(const Request& request) {
-  Response response =
-      refusal(401, "unauthorized",
-              request.header("Authorization").empty()
-                  ? "this server needs an API key: send Authorization: Bearer <key>"
-                  : "the API key is not valid");
+  Response response = refusal(401, "unauthorized",
+                              request.header("Authorization").empty()
+                                  ? "this server needs an API key: send Authorization: Bearer <key>"
+                                  : "the API key is not valid");
   response.headers.emplace_back("WWW-Authenticate", "Bearer");
   return response;
 }
@@ -78,10 +77,9 @@ bool AccessGuard::hostAllowed(const Request& request) const {
   if (host.empty()) return true;  // HTTP/1.0: no name a page could have used
   const std::string name = lowercase(hostName(host));
   if (!options_.allowedHosts.empty())
-    return std::any_of(options_.allowedHosts.begin(), options_.allowedHosts.end(),
-                       [&](const std::string& allowed) {
-                         return allowed == "*" || lowercase(allowed) == name;
-                       });
+    return std::any_of(
+        options_.allowedHosts.begin(), options_.allowedHosts.end(),
+        [&](const std::string& allowed) { return allowed == "*" || lowercase(allowed) == name; });
   return !options_.loopbackOnly || isLoopbackHost(name);
 }
 
@@ -104,17 +102,16 @@ Response AccessGuard::admit(const Request& request, const Handler& next) const {
                                      [&](const std::string& o) { return o == "*" || o == origin; });
   if (request.path != "/healthz" && !hostAllowed(request))
     return refusal(403, "forbidden",
-                   "this server does not answer to the host \"" +
-                       hostName(request.header("Host")) +
+                   "this server does not answer to the host \"" + hostName(request.header("Host")) +
                        "\" (--allowed-hosts; by default only loopback names on a "
                        "loopback address)");
   // A state-changing request from another site's page: CORS alone does not
   // stop it. Pages of the server itself, and of the --cors-origins, may.
   if (changesState(request) && !origin.empty() && !allowedOrigin &&
       authorityOf(origin) != lowercase(request.header("Host")))
-    return refusal(403, "forbidden",
-                   "a page on \"" + origin +
-                       "\" may not change this server's shapes (--cors-origins)");
+    return refusal(
+        403, "forbidden",
+        "a page on \"" + origin + "\" may not change this server's shapes (--cors-origins)");
   const auto cors = [&](Response response) {
     return allowedOrigin ? withCors(std::move(response), origin) : response;
   };
@@ -153,8 +150,10 @@ bool forwardedFromElsewhere(const Request& request) {
     if (at == std::string::npos) return true;
     client = forwarded.substr(at + 4, forwarded.find_first_of(";,", at) - at - 4);
     client.erase(std::remove(client.begin(), client.end(), '"'), client.end());
-    if (client.rfind('[', 0) == 0) client = hostName(client);
-    else client = client.substr(0, client.find(':'));
+    if (client.rfind('[', 0) == 0)
+      client = hostName(client);
+    else
+      client = client.substr(0, client.find(':'));
   }
   if (client.empty()) return !forwarded.empty();
   client.erase(0, client.find_first_not_of(' '));

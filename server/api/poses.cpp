@@ -28,8 +28,8 @@ std::string interpolationPointer(const std::string& location) {
 
 proto::ApiError wrongVertexCount(const std::string& pointer, Eigen::Index expected,
                                  Eigen::Index given) {
-  return proto::invalidGeometry(pointer, "expected " + std::to_string(expected) +
-                                             " vertices, got " + std::to_string(given));
+  return proto::invalidGeometry(
+      pointer, "expected " + std::to_string(expected) + " vertices, got " + std::to_string(given));
 }
 
 /// A stored pose of the state, by name.
@@ -40,9 +40,9 @@ Eigen::MatrixX2d storedPose(const Session::State& state, const std::string& name
   if (it != state.poses.end()) return *it->second;
   std::string names;
   for (const auto& entry : state.poses) names += (names.empty() ? "" : ", ") + entry.first;
-  throw proto::invalidGeometry(pointer + "/pose",
-                               "the shape has no pose named \"" + name + "\" (stored: " +
-                                   (names.empty() ? std::string("none") : names) + ")");
+  throw proto::invalidGeometry(
+      pointer + "/pose", "the shape has no pose named \"" + name +
+                             "\" (stored: " + (names.empty() ? std::string("none") : names) + ")");
 }
 
 /// The positions a pose reference of the request stands for.
@@ -187,9 +187,9 @@ Response PosesApi::interpolate(const Request& request) const {
     return binary(proto::framesReply(frames.poses, input.t, mesh.vertexCount(),
                                      proto::parseDtype(request.queryParam("dtype")),
                                      [&] { return millisecondsSince(start); }));
-  return json(200, proto::interpolateResponse(input.method, input.t, frames.poses,
-                                              frames.precomputeMs, frames.framesMs,
-                                              millisecondsSince(start)));
+  return json(200,
+              proto::interpolateResponse(input.method, input.t, frames.poses, frames.precomputeMs,
+                                         frames.framesMs, millisecondsSince(start)));
 }
 
 PosesApi::Frames PosesApi::computeFrames(Session& session, const proto::InterpolateRequest& input,

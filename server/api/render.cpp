@@ -42,8 +42,7 @@ void markHandles(const Mesh2& mesh, const Eigen::MatrixX2d& pose,
 Eigen::VectorXd heatmapValues(const Skinning& skinning, int heatmap) {
   const auto j = static_cast<std::size_t>(heatmap);
   if (j >= skinning.handles.size())
-    throw proto::invalidGeometry("/heatmap", "no handle " + std::to_string(j) +
-                                                 "; the shape has " +
+    throw proto::invalidGeometry("/heatmap", "no handle " + std::to_string(j) + "; the shape has " +
                                                  std::to_string(skinning.handles.size()));
   return skinning.weights.col(static_cast<Eigen::Index>(j));
 }
@@ -65,13 +64,12 @@ void checkWarpWork(const ImageRgba8& image, int cellSize, std::int64_t points,
   const std::int64_t cell = std::max(1, cellSize);
   const std::int64_t nodes = (image.width / cell + 2) * (image.height / cell + 2);
   if (nodes * points > limits.maxWarpWork)
-    throw proto::ApiError(
-        413, "payload_too_large",
-        "the warp would weigh " + std::to_string(points) + " control points at " +
-            std::to_string(nodes) + " grid nodes, over the server's limit of " +
-            std::to_string(limits.maxWarpWork) +
-            " (grid nodes × points): use a larger cell_size or fewer points",
-        "/cell_size");
+    throw proto::ApiError(413, "payload_too_large",
+                          "the warp would weigh " + std::to_string(points) + " control points at " +
+                              std::to_string(nodes) + " grid nodes, over the server's limit of " +
+                              std::to_string(limits.maxWarpWork) +
+                              " (grid nodes × points): use a larger cell_size or fewer points",
+                          "/cell_size");
 }
 
 ImageRgba8 warped(const ImageRgba8& image, const proto::WarpRequest& input) {
@@ -122,13 +120,14 @@ Response RenderApi::renderPng(Session& session, const proto::RenderRequest& inpu
       "", [&] { return renderTextured(mesh, pose, session.image().get(), options); });
   const double renderMs = millisecondsSince(start);
   const std::vector<std::uint8_t> png = encodePng(drawn, kFastPng);
-  return picture("image/png", png,
-                 proto::renderHeaders(renderMs, millisecondsSince(start), drawn.width,
-                                      drawn.height));
+  return picture(
+      "image/png", png,
+      proto::renderHeaders(renderMs, millisecondsSince(start), drawn.width, drawn.height));
 }
 
-std::optional<Eigen::VectorXd> RenderApi::triangleDepthOf(
-    const Mesh2& mesh, const Session::State& state, const proto::RenderRequest& input) const {
+std::optional<Eigen::VectorXd> RenderApi::triangleDepthOf(const Mesh2& mesh,
+                                                          const Session::State& state,
+                                                          const proto::RenderRequest& input) const {
   if (input.triangleDepth) {
     if (input.triangleDepth->size() != mesh.triangleCount())
       throw proto::invalidGeometry("/triangle_depth",

@@ -25,7 +25,7 @@ class RenderApi {
   /// The per-triangle depths a render asks for (given, or from the pins'),
   /// none when it asks for none.
   std::optional<Eigen::VectorXd> triangleDepthOf(const Mesh2& mesh, const Session::State& state,
-                                  const proto::RenderRequest& input) const;
+                                                 const proto::RenderRequest& input) const;
 
   const ApiContext& context_;
 };

@@ -117,8 +117,7 @@ Response ShapesApi::list(const Request& request) const {
 }
 
 Response ShapesApi::sample(const Request&) const {
-  const auto session =
-      context_.sampleId.empty() ? nullptr : context_.store.find(context_.sampleId);
+  const auto session = context_.sampleId.empty() ? nullptr : context_.store.find(context_.sampleId);
   if (!session) throw proto::notFound("this server has no sample shape");
   const Session::State state = session->state();
   return json(200, proto::shapeResponse(infoOf(*session), state.pins, *state.pose));

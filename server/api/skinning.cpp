@@ -46,13 +46,13 @@ Response SkinningApi::setHandles(const Request& request) const {
   const std::vector<HandleSpec> specs = proto::parseHandlesRequest(jsonBody(request));
   const std::int64_t entries = weightWork(*session, specs.size());
   if (entries > context_.limits.maxWeightEntries)
-    throw proto::ApiError(
-        413, "payload_too_large",
-        std::to_string(specs.size()) + " handles on " +
-            std::to_string(session->mesh().vertexCount()) + " vertices need " +
-            std::to_string(entries) + " weights, over the server's limit of " +
-            std::to_string(context_.limits.maxWeightEntries) + " (vertices × handles)",
-        "/handles");
+    throw proto::ApiError(413, "payload_too_large",
+                          std::to_string(specs.size()) + " handles on " +
+                              std::to_string(session->mesh().vertexCount()) + " vertices need " +
+                              std::to_string(entries) + " weights, over the server's limit of " +
+                              std::to_string(context_.limits.maxWeightEntries) +
+                              " (vertices × handles)",
+                          "/handles");
   std::vector<Handle> handles = proto::locatedUnder(
       "/handles", [&] { return resolveHandles(session->mesh(), session->report(), specs); });
   const std::int64_t work = weightWork(*session, handles.size());
@@ -68,8 +68,7 @@ Response SkinningApi::setHandles(const Request& request) const {
   if (!change.job.empty()) return accepted(change.job, handles);
   if (handles.empty()) return json(200, proto::handlesResponse({}, {}));
   if (work <= context_.options.backgroundWeightsWork)
-    return json(200,
-                context_.weights.compute(session, std::move(handles), change.generation, {}));
+    return json(200, context_.weights.compute(session, std::move(handles), change.generation, {}));
   const std::string job = context_.weights.startJob(session, handles, change.generation);
   session->setWeightsJob(change.generation, job);
   return accepted(job, handles);
@@ -104,13 +103,13 @@ Response SkinningApi::weightsImage(const Request& request) const {
                           std::to_string(skinning->handles.size()));
   // A point handle is marked at its vertex, a bone by its segment and ends.
   const Handle& handle = skinning->handles[j];
-  if (handle.type == HandleType::Bone) options.segments.emplace_back(handle.restFrom, handle.restTo);
+  if (handle.type == HandleType::Bone)
+    options.segments.emplace_back(handle.restFrom, handle.restTo);
   options.markers.push_back(handle.restFrom);
   if (handle.type == HandleType::Bone) options.markers.push_back(handle.restTo);
-  return picture("image/png",
-                 encodePng(renderHeatmap(session->mesh(),
-                                         skinning->weights.col(static_cast<Eigen::Index>(j)),
-                                         options)));
+  return picture("image/png", encodePng(renderHeatmap(
+                                  session->mesh(),
+                                  skinning->weights.col(static_cast<Eigen::Index>(j)), options)));
 }
 
 }  // namespace deform::server

@@ -60,8 +60,8 @@ TEST_CASE("an ARAP reply carries the block and its solve's headers", "[binary_re
   CHECK(valueOf(reply.headers, "X-Converged") == "true");
   CHECK(valueOf(reply.headers, "X-Timing-Ms") == "12.5");
   // 17 significant digits: the double reads back exactly.
-  CHECK(std::stod(valueOf(arapVerticesReply(result, Dtype::Float64, 0.1).headers,
-                          "X-Timing-Ms")) == 0.1);
+  CHECK(std::stod(valueOf(arapVerticesReply(result, Dtype::Float64, 0.1).headers, "X-Timing-Ms")) ==
+        0.1);
 }
 
 TEST_CASE("a weights reply gives the matrix's rows and columns", "[binary_reply]") {
@@ -82,8 +82,8 @@ TEST_CASE("a frames reply lays the blocks end to end and lists their times", "[b
     return 4.0;
   });
   CHECK(calls == 1);
-  CHECK(reply.body == encodeVertices(frames[0], Dtype::Float64) +
-                          encodeVertices(frames[1], Dtype::Float64));
+  CHECK(reply.body ==
+        encodeVertices(frames[0], Dtype::Float64) + encodeVertices(frames[1], Dtype::Float64));
   CHECK(namesOf(reply.headers) == std::vector<std::string>{"X-Frame-Count", "X-Vertex-Count",
                                                            "X-Dtype", "X-T", "X-Timing-Ms"});
   CHECK(valueOf(reply.headers, "X-Frame-Count") == "2");
@@ -93,8 +93,7 @@ TEST_CASE("a frames reply lays the blocks end to end and lists their times", "[b
 
 TEST_CASE("picture replies' headers come in a fixed order", "[binary_reply]") {
   CHECK(namesOf(renderHeaders(1, 2, 640, 480)) ==
-        std::vector<std::string>{"X-Render-Ms", "X-Timing-Ms", "X-Image-Width",
-                                 "X-Image-Height"});
+        std::vector<std::string>{"X-Render-Ms", "X-Timing-Ms", "X-Image-Width", "X-Image-Height"});
   CHECK(valueOf(renderHeaders(1, 2, 640, 480), "X-Image-Width") == "640");
   CHECK(namesOf(warpHeaders(1, 2)) == std::vector<std::string>{"X-Warp-Ms", "X-Timing-Ms"});
   CHECK(valueOf(framePicturesHeaders(5, 2), "X-Frame-Count") == "5");

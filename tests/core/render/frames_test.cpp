@@ -83,11 +83,11 @@ TEST_CASE("composeStrip lays pictures side by side, left to right", "[frames]") 
 TEST_CASE("composeStrip keeps each picture's rows in place", "[frames]") {
   ImageRgba8 picture = filled(2, 3, 0);
   for (int y = 0; y < 3; ++y)
-    for (int x = 0; x < 2; ++x) picture.pixels[(std::size_t(y) * 2 + x) * 4] = std::uint8_t(10 * y + x);
+    for (int x = 0; x < 2; ++x)
+      picture.pixels[(std::size_t(y) * 2 + x) * 4] = std::uint8_t(10 * y + x);
   const ImageRgba8 strip = composeStrip({picture, picture});
   for (int y = 0; y < 3; ++y)
-    for (int x = 0; x < 4; ++x)
-      CHECK(strip.pixels[(std::size_t(y) * 4 + x) * 4] == 10 * y + x % 2);
+    for (int x = 0; x < 4; ++x) CHECK(strip.pixels[(std::size_t(y) * 4 + x) * 4] == 10 * y + x % 2);
 }
 
 TEST_CASE("composeStrip refuses no pictures or pictures of different sizes", "[frames]") {
