@@ -18,13 +18,13 @@ add_library(deform_server_lib STATIC
   http/connection.cpp
   http/heap_trimmer.cpp
   http/message.cpp
+  http/negotiation.cpp
   http/reactor.cpp
+  http/replies.cpp
   http/router.cpp
   http/server.cpp
   http/workers.cpp
   http_parser.cpp
-  http/negotiation.cpp
-  http/replies.cpp
   jobs.cpp
   logging.cpp
   metrics.cpp
@@ -34,14 +34,14 @@ add_library(deform_server_lib STATIC
   session_errors.cpp
   session_file.cpp
   session_store.cpp
+  skinning.cpp
+  static_files.cpp
   store/expiry.cpp
   store/file_store.cpp
   store/flusher.cpp
   store/memory_budget.cpp
   store/restore_session.cpp
   store/store.cpp
-  skinning.cpp
-  static_files.cpp
   weights_service.cpp
 )
 target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
