@@ -18,10 +18,12 @@ endif()
 # the numerics, which the sanitized tests also run, stay without the
 # comparison hooks.
 # (Relative paths would name files of this folder, hence absolute ones.)
-set(DEFORM_FUZZED_CORE_SOURCES mesh.cpp mesh_io.cpp image.cpp)
-list(TRANSFORM DEFORM_FUZZED_CORE_SOURCES PREPEND "${PROJECT_SOURCE_DIR}/core/")
-set_source_files_properties(${DEFORM_FUZZED_CORE_SOURCES}
-  DIRECTORY "${PROJECT_SOURCE_DIR}/core" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+# A source's properties are set in the folder of the target that builds it.
+foreach(fuzzed mesh/mesh.cpp mesh/mesh_io.cpp image/image.cpp)
+  get_filename_component(folder "${PROJECT_SOURCE_DIR}/core/${fuzzed}" DIRECTORY)
+  set_source_files_properties("${PROJECT_SOURCE_DIR}/core/${fuzzed}"
+    DIRECTORY "${folder}" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endforeach()
 get_target_property(DEFORM_PROTO_SOURCES deform_proto SOURCES)
 list(FILTER DEFORM_PROTO_SOURCES INCLUDE REGEX "^[^/]")
 list(TRANSFORM DEFORM_PROTO_SOURCES PREPEND "${PROJECT_SOURCE_DIR}/proto/")
