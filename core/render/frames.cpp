@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "core/base/errors.h"
 #include "core/render/raster.h"
@@ -11,6 +12,12 @@ namespace deform {
 std::vector<ImageRgba8> renderFrames(const Mesh2& mesh, const ImageRgba8* texture,
                                      const std::vector<Eigen::MatrixX2d>& frames, int frameWidth,
                                      std::array<std::uint8_t, 4> background) {
+  for (std::size_t f = 0; f < frames.size(); ++f)
+    if (frames[f].rows() != mesh.vertexCount())
+      throw InvalidInput("frame " + std::to_string(f) + " has " +
+                             std::to_string(frames[f].rows()) + " vertices, but the mesh has " +
+                             std::to_string(mesh.vertexCount()),
+                         std::to_string(f));
   Eigen::Vector2d low = Eigen::Vector2d::Constant(INFINITY), high = -low;
   for (const Eigen::MatrixX2d& frame : frames)
     for (int t = 0; t < mesh.triangleCount(); ++t)

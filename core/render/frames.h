@@ -23,8 +23,9 @@ namespace deform {
 /// @param frameWidth  width of every picture in pixels (renderTextured's range)
 /// @param background  straight-alpha RGBA under the shape
 /// @return #T pictures of equal size, in the order of `frames`
-/// @throws InvalidInput as renderTextured (e.g. a pose that is not #V×2 or
-///         not finite, a mesh without triangles, a zero-size box)
+/// @throws InvalidInput ("i") if frame i is not #V×2, checked before any is
+///         read; else as renderTextured (a pose that is not finite, a mesh
+///         without triangles, a zero-size box)
 std::vector<ImageRgba8> renderFrames(const Mesh2& mesh, const ImageRgba8* texture,
                                      const std::vector<Eigen::MatrixX2d>& frames, int frameWidth,
                                      std::array<std::uint8_t, 4> background);
