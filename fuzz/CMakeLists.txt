@@ -40,10 +40,11 @@ endfunction()
 deform_add_fuzzer(fuzz_json deform_proto deform_core)
 deform_add_fuzzer(fuzz_mesh_text deform_core)
 deform_add_fuzzer(fuzz_image deform_image)
-# The parser's two sources compiled in, with the fuzzer's coverage: the
+# The parser's sources compiled in, with the fuzzer's coverage: the
 # server library would bring the whole service along.
 deform_add_fuzzer(fuzz_http)
 target_sources(fuzz_http PRIVATE "${PROJECT_SOURCE_DIR}/server/http_parser.cpp"
+                                 "${PROJECT_SOURCE_DIR}/server/http/target.cpp"
                                  "${PROJECT_SOURCE_DIR}/server/multipart.cpp")
 target_include_directories(fuzz_http PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_features(fuzz_http PRIVATE cxx_std_17)

@@ -20,6 +20,7 @@
 #include <string_view>
 #include <vector>
 
+#include "server/http/target.h"
 #include "server/http_parser.h"
 #include "server/multipart.h"
 

@@ -23,6 +23,7 @@ add_library(deform_server_lib STATIC
   http/replies.cpp
   http/router.cpp
   http/server.cpp
+  http/target.cpp
   http/workers.cpp
   http_parser.cpp
   jobs.cpp

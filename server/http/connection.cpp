@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <utility>
 
+#include "server/http/target.h"
 #include "server/multipart.h"
 
 namespace deform::server::http {

@@ -8,6 +8,7 @@
 
 #include "proto/errors.h"
 #include "proto/json_text.h"
+#include "server/http/ascii.h"
 
 namespace deform::server {
 
@@ -125,13 +126,7 @@ const char* errorCodeFor(int status) {
   }
 }
 
-bool sameFieldName(const std::string& a, const char* b) {
-  const std::size_t n = std::strlen(b);
-  return a.size() == n && std::equal(a.begin(), a.end(), b, [](char x, char y) {
-           return std::tolower(static_cast<unsigned char>(x)) ==
-                  std::tolower(static_cast<unsigned char>(y));
-         });
-}
+bool sameFieldName(const std::string& a, const char* b) { return sameName(a, b); }
 
 namespace {
 

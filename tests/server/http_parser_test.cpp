@@ -1,5 +1,6 @@
 // The HTTP/1.1 request parser on bytes, without sockets: framing (RFC 9112),
 // its limits, and what it refuses.
+#include "server/http/target.h"
 #include "server/http_parser.h"
 
 #include <catch2/catch.hpp>
