@@ -223,22 +223,4 @@ RenderRequest parseRenderRequest(const Json& body) {
   return request;
 }
 
-Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<int>& pins,
-                                      const Eigen::VectorXd& pinDepth) {
-  Eigen::VectorXd depth = Eigen::VectorXd::Zero(mesh.triangleCount());
-  if (pins.empty()) return depth;
-  for (int t = 0; t < mesh.triangleCount(); ++t) {
-    const Eigen::RowVector2d centroid =
-        (mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
-         mesh.vertices.row(mesh.triangles(t, 2))) /
-        3.0;
-    double best = std::numeric_limits<double>::infinity();
-    for (std::size_t p = 0; p < pins.size(); ++p) {
-      const double distance = (mesh.vertices.row(pins[p]) - centroid).squaredNorm();
-      if (distance < best) best = distance, depth[t] = pinDepth[static_cast<Eigen::Index>(p)];
-    }
-  }
-  return depth;
-}
-
 }  // namespace deform::proto

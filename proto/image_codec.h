@@ -107,10 +107,4 @@ struct RenderRequest {
 /// @throws ApiError 400 invalid_field / 422 invalid_geometry naming the member
 RenderRequest parseRenderRequest(const Json& body);
 
-/// Per-triangle depths from per-pin depths: each triangle takes the depth of
-/// the pin nearest (in the rest pose) to its centroid. O(#F·#P).
-/// @param pins  #P pinned vertex indices, matching pinDepth
-Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<int>& pins,
-                                      const Eigen::VectorXd& pinDepth);
-
 }  // namespace deform::proto

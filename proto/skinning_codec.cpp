@@ -230,38 +230,7 @@ std::vector<TransformSpec> parseTransforms(const Json& value, const std::string&
 
 std::vector<Affine2> handleTransforms(const std::vector<TransformSpec>& specs,
                                       const std::vector<Handle>& handles) {
-  if (specs.size() != handles.size())
-    throw invalidGeometry("/transforms", "expected " + std::to_string(handles.size()) +
-                                             " transforms (one per handle), got " +
-                                             std::to_string(specs.size()));
-  std::vector<Affine2> transforms;
-  transforms.reserve(specs.size());
-  for (std::size_t i = 0; i < specs.size(); ++i) {
-    const TransformSpec& spec = specs[i];
-    const Handle& handle = handles[i];
-    const std::string pointer = at("/transforms", i);
-    switch (spec.form) {
-      case TransformSpec::Form::Matrix:
-        transforms.push_back(spec.matrix);
-        break;
-      case TransformSpec::Form::Similarity:
-        transforms.push_back(similarityAbout(handle, spec.translate, spec.degrees, spec.scale));
-        break;
-      case TransformSpec::Form::Target:
-        if (handle.type != HandleType::Point)
-          throw invalidGeometry(pointer, "handle " + std::to_string(i) +
-                                             " is a bone: move it by \"from\" and \"to\"");
-        transforms.push_back(similarityAbout(handle, spec.target - handle.restFrom, 0, 1));
-        break;
-      case TransformSpec::Form::Bone:
-        if (handle.type != HandleType::Bone)
-          throw invalidGeometry(
-              pointer, "handle " + std::to_string(i) + " is a point: move it by \"target\"");
-        transforms.push_back(boneTransform(handle, spec.from, spec.to, spec.stretch));
-        break;
-    }
-  }
-  return transforms;
+  return locatedUnder("/transforms", [&] { return transformsOf(specs, handles); });
 }
 
 Json lbsDeformResponse(const Eigen::MatrixX2d& vertices, double blendMs, double totalMs) {

@@ -110,22 +110,8 @@ HeatmapOptions parseHeatmapOptions(const std::optional<std::string>& width,
 
 // ------------------------------------------------------------- transforms
 
-/// One handle transform as the client wrote it, not yet tied to a handle.
-struct TransformSpec {
-  enum class Form { Matrix, Similarity, Target, Bone };
-  Form form = Form::Similarity;
-  /// Form::Matrix: [A | t].
-  Affine2 matrix = Affine2::Identity();
-  /// Form::Similarity: rotation (degrees, counter-clockwise for y up) and
-  /// uniform scale about the handle's rest point, then the translation.
-  Eigen::Vector2d translate = Eigen::Vector2d::Zero();
-  double degrees = 0, scale = 1;
-  /// Form::Target: where a point handle goes.
-  Eigen::Vector2d target = Eigen::Vector2d::Zero();
-  /// Form::Bone: where a bone's ends go, and whether it may change length.
-  Eigen::Vector2d from = Eigen::Vector2d::Zero(), to = Eigen::Vector2d::Zero();
-  bool stretch = false;
-};
+/// One handle transform as the client wrote it (core's HandleMotion).
+using TransformSpec = HandleMotion;
 
 /// Parses the `transforms` member of an lbs deform request.
 /// @param pointer  its JSON pointer ("/transforms")

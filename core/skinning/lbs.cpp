@@ -74,4 +74,39 @@ Affine2 similarityAbout(const Handle& handle, const Eigen::Vector2d& translate, 
   return T;
 }
 
+std::vector<Affine2> transformsOf(const std::vector<HandleMotion>& motions,
+                                  const std::vector<Handle>& handles) {
+  if (motions.size() != handles.size())
+    throw InvalidInput("expected " + std::to_string(handles.size()) +
+                       " transforms (one per handle), got " + std::to_string(motions.size()));
+  std::vector<Affine2> transforms;
+  transforms.reserve(motions.size());
+  for (std::size_t i = 0; i < motions.size(); ++i) {
+    const HandleMotion& motion = motions[i];
+    const Handle& handle = handles[i];
+    const std::string location = std::to_string(i);
+    switch (motion.form) {
+      case HandleMotion::Form::Matrix:
+        transforms.push_back(motion.matrix);
+        break;
+      case HandleMotion::Form::Similarity:
+        transforms.push_back(similarityAbout(handle, motion.translate, motion.degrees, motion.scale));
+        break;
+      case HandleMotion::Form::Target:
+        if (handle.type != HandleType::Point)
+          throw InvalidInput("handle " + location + " is a bone: move it by \"from\" and \"to\"",
+                             location);
+        transforms.push_back(similarityAbout(handle, motion.target - handle.restFrom, 0, 1));
+        break;
+      case HandleMotion::Form::Bone:
+        if (handle.type != HandleType::Bone)
+          throw InvalidInput("handle " + location + " is a point: move it by \"target\"",
+                             location);
+        transforms.push_back(boneTransform(handle, motion.from, motion.to, motion.stretch));
+        break;
+    }
+  }
+  return transforms;
+}
+
 }  // namespace deform

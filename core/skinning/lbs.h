@@ -37,6 +37,30 @@ class LinearBlendSkinning {
   Eigen::VectorXd remainder_;  // 1 − Σ_j w_j per vertex
 };
 
+/// How a client moves one handle, not yet tied to the handle.
+struct HandleMotion {
+  enum class Form { Matrix, Similarity, Target, Bone };
+  Form form = Form::Similarity;
+  /// Form::Matrix: [A | t].
+  Affine2 matrix = Affine2::Identity();
+  /// Form::Similarity: rotation (degrees, counter-clockwise for y up) and
+  /// uniform scale about the handle's rest point, then the translation.
+  Eigen::Vector2d translate = Eigen::Vector2d::Zero();
+  double degrees = 0, scale = 1;
+  /// Form::Target: where a point handle goes.
+  Eigen::Vector2d target = Eigen::Vector2d::Zero();
+  /// Form::Bone: where a bone's ends go, and whether it may change length.
+  Eigen::Vector2d from = Eigen::Vector2d::Zero(), to = Eigen::Vector2d::Zero();
+  bool stretch = false;
+};
+
+/// The affine map of each handle, in handle order.
+/// @param motions  #H motions, one per handle
+/// @throws InvalidInput, location "" (not one motion per handle) or "i" (a
+///         target for a bone, or a bone's ends for a point)
+std::vector<Affine2> transformsOf(const std::vector<HandleMotion>& motions,
+                                  const std::vector<Handle>& handles);
+
 /// Handle transforms as clients give them.
 /// The rotation and translation that carry a bone's rest segment onto the
 /// dragged end points; with `stretch`, also the scale along the bone that

@@ -4,6 +4,7 @@
 
 #include "core/image/image.h"
 #include "core/methods/mls.h"
+#include "core/render/depth.h"
 #include "core/render/markers.h"
 #include "core/render/raster.h"
 #include "proto/binary_reply.h"
@@ -149,7 +150,7 @@ std::optional<Eigen::VectorXd> RenderApi::triangleDepthOf(const Mesh2& mesh,
     throw proto::invalidGeometry("/pin_depth", "expected " + std::to_string(state.pins.size()) +
                                                    " depths (one per pin), got " +
                                                    std::to_string(input.pinDepth->size()));
-  return proto::triangleDepthFromPins(mesh, state.pins, *input.pinDepth);
+  return triangleDepthFromPins(mesh, state.pins, *input.pinDepth);
 }
 
 Response RenderApi::warp(const Request& request) const {

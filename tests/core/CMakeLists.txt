@@ -15,6 +15,7 @@ add_executable(core_tests
   skinning/bbw_test.cpp
   skinning/handles_test.cpp
   skinning/lbs_test.cpp
+  render/depth_test.cpp
   test_support.cpp
 )
 target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)

@@ -88,3 +88,45 @@ TEST_CASE("LBS rejects a wrong number of transforms or non-finite ones", "[lbs]"
   bad(0, 2) = std::nan("");
   CHECK_THROWS_AS(lbs.deform({bad, bad}), InvalidInput);
 }
+
+TEST_CASE("Handle motions become one affine map per handle, in handle order", "[lbs]") {
+  Handle point;
+  point.type = HandleType::Point;
+  point.restFrom = point.restTo = Eigen::Vector2d(1, 2);
+  Handle bone;
+  bone.type = HandleType::Bone;
+  bone.restFrom = Eigen::Vector2d(0, 0);
+  bone.restTo = Eigen::Vector2d(1, 0);
+  HandleMotion target;
+  target.form = HandleMotion::Form::Target;
+  target.target = Eigen::Vector2d(4, 6);
+  HandleMotion turn;
+  turn.form = HandleMotion::Form::Bone;
+  turn.from = Eigen::Vector2d(0, 0);
+  turn.to = Eigen::Vector2d(0, 1);
+  const std::vector<Affine2> maps = transformsOf({target, turn}, {point, bone});
+  REQUIRE(maps.size() == 2);
+  // The point handle is carried onto its target; the bone turned by 90°.
+  CHECK((maps[0] * Eigen::Vector3d(1, 2, 1) - Eigen::Vector2d(4, 6)).norm() < 1e-12);
+  CHECK((maps[1] * Eigen::Vector3d(1, 0, 1) - Eigen::Vector2d(0, 1)).norm() < 1e-12);
+
+  // A motion of the other kind names its handle; a wrong count names none.
+  try {
+    transformsOf({turn, turn}, {point, bone});
+    FAIL("a bone's ends were accepted for a point handle");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "0");
+  }
+  try {
+    transformsOf({target, target}, {point, bone});
+    FAIL("a target was accepted for a bone");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "1");
+  }
+  try {
+    transformsOf({target}, {point, bone});
+    FAIL("one motion for two handles was accepted");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location().empty());
+  }
+}

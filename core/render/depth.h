@@ -1,0 +1,18 @@
+#pragma once
+/// Drawing order of a shape's triangles where it overlaps itself.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "core/mesh/mesh.h"
+
+namespace deform {
+
+/// Per-triangle depths from per-pin depths: each triangle takes the depth of
+/// the pin nearest (in the rest pose) to its centroid; all 0 without pins.
+/// O(#F·#P).
+/// @param pins  #P pinned vertex indices, matching pinDepth
+Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<int>& pins,
+                                      const Eigen::VectorXd& pinDepth);
+
+}  // namespace deform
