@@ -283,13 +283,13 @@ BarMeasurements measureBar(int ny, int repeats) {
   out.affinePrecomputeMs = medianBuildMs(
       repeats, affine, [&] { return std::make_unique<AffineInterpolant>(pinRest, mesh.vertices); });
   out.affineFrameMs = medianPerCallMs(
-      repeats, [&] { checkFinite(affine->deform(problem.targets), "AffineInterpolant::deform"); });
+      repeats, [&] { checkFinite(affine->solve(problem.targets), "AffineInterpolant::solve"); });
   affine.reset();
   std::unique_ptr<ThinPlateSpline> tps;
   out.tpsPrecomputeMs = medianBuildMs(
       repeats, tps, [&] { return std::make_unique<ThinPlateSpline>(pinRest, mesh.vertices); });
   out.tpsFrameMs = medianPerCallMs(
-      repeats, [&] { checkFinite(tps->deform(problem.targets), "ThinPlateSpline::deform"); });
+      repeats, [&] { checkFinite(tps->solve(problem.targets), "ThinPlateSpline::solve"); });
   out.otherShare = watch.otherShare();
   std::fprintf(stderr, " done\n");
   return out;
@@ -340,7 +340,7 @@ void baselineTable(const std::vector<BarMeasurements>& bars) {
                   shareCell(m.otherShare)});
   std::cout << "5. Baselines through the bar problem's pins (both end columns), times in ms:\n\n"
             << table.toMarkdown()
-            << "\nframe: one deform(targets) of all vertices; two-step solve: table 2's.\n\n";
+            << "\nframe: one solve(targets) of all vertices; two-step solve: table 2's.\n\n";
 }
 
 const char* variantName(MlsVariant variant) {
@@ -373,7 +373,7 @@ void mlsTable(int repeats) {
       const double buildMs = medianBuildMs(
           repeats, deformer, [&] { return std::make_unique<MlsDeformer>(rest, points, options); });
       const double deformMs = medianPerCallMs(
-          repeats, [&] { checkFinite(deformer->deform(targets), "MlsDeformer::deform"); });
+          repeats, [&] { checkFinite(deformer->solve(targets), "MlsDeformer::solve"); });
       deformer.reset();
       const double oneOffMs = medianPerCallMs(
           repeats, [&] { checkFinite(mlsDeform(rest, targets, points, options), "mlsDeform"); });
@@ -386,7 +386,7 @@ void mlsTable(int repeats) {
   std::cout << "3. MLS on the " << formatCount(points.rows())
             << " bar vertices (α = 1), per 1,000 points:\n\n"
             << table.toMarkdown()
-            << "\nprecompute: MlsDeformer's constructor; deform: MlsDeformer::deform(targets); "
+            << "\nprecompute: MlsDeformer's constructor; deform: MlsDeformer::solve(targets); "
                "one-off: mlsDeform(rest, targets, points). Handles evenly on the bar's boundary, "
                "dragged by a bend turning the right end "
             << kMlsBarBendDegrees << "° about (0, ½).\n\n";

@@ -38,6 +38,9 @@ function(deform_add_fuzzer name)
 endfunction()
 
 deform_add_fuzzer(fuzz_json deform_proto deform_core)
+# The table of deform methods, which the deform request parser is given.
+target_sources(fuzz_json PRIVATE "${PROJECT_SOURCE_DIR}/server/methods.cpp")
+target_include_directories(fuzz_json PRIVATE "${PROJECT_SOURCE_DIR}")
 deform_add_fuzzer(fuzz_mesh_text deform_core)
 deform_add_fuzzer(fuzz_image deform_image)
 # The parser's sources compiled in, with the fuzzer's coverage: the

@@ -28,11 +28,13 @@
 #include "proto/json_text.h"
 #include "proto/pose_codec.h"
 #include "proto/skinning_codec.h"
+#include "server/methods.h"
 
 namespace {
 
 using namespace deform;
 using namespace deform::proto;
+using deform::server::deformMethodSyntax;
 
 /// Runs a parser: its result is dropped, the errors it may throw on bad
 /// input are checked and serialized as the server would answer them.
@@ -102,7 +104,7 @@ void binaryDeform(std::string_view text) {
   const std::string_view body =
       split == std::string_view::npos ? std::string_view() : text.substr(split + 2);
   const QueryParams query = queryLines(head);
-  expectParsedOrRejected([&] { parseBinaryDeformRequest(body, query); });
+  expectParsedOrRejected([&] { parseBinaryDeformRequest(body, query, deformMethodSyntax()); });
   expectParsedOrRejected([&] { decodeVertices(body, Dtype::Float32, "/targets"); });
   const Eigen::Index columns = 1 + static_cast<Eigen::Index>(head.size() % 7);
   expectParsedOrRejected([&] { decodeMatrix(body, columns, Dtype::Float64, "/weights"); });
@@ -122,7 +124,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       expectParsedOrRejected([&] { parsePinsRequest(parseJson(text)); });
       break;
     case 2:
-      expectParsedOrRejected([&] { parseDeformRequest(parseJson(text)); });
+      expectParsedOrRejected([&] { parseDeformRequest(parseJson(text), deformMethodSyntax()); });
       break;
     case 3:
       expectParsedOrRejected([&] { parseHandlesRequest(parseJson(text)); });

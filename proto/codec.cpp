@@ -1,5 +1,6 @@
 #include "proto/codec.h"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
@@ -47,15 +48,21 @@ void requireAtMost(const Json& rows, long limit, const std::string& pointer, con
 
 /// Applies the optional deform parameters of `params` (a JSON body, or the
 /// query string turned into an object) to `request`.
-void applyDeformParameters(const Json& params, DeformRequest& request) {
+/// @return the entry of `methods` that the request names
+const DeformMethodSyntax& applyDeformParameters(const Json& params,
+                                                const std::vector<DeformMethodSyntax>& methods,
+                                                DeformRequest& request) {
   const Json& method = require(params, "method", "");
   if (!method.is_string()) throw invalidField("/method", "must be a string");
   request.method = method.get<std::string>();
-  bool known = false;
-  for (const auto& name : kSupportedMethods) known = known || name == request.method;
-  if (!known)
-    throw invalidField("/method", "unknown method \"" + request.method +
-                                      "\"; supported: " + quotedList(kSupportedMethods));
+  const auto known = std::find_if(methods.begin(), methods.end(),
+                                  [&](const auto& entry) { return entry.name == request.method; });
+  if (known == methods.end()) {
+    std::vector<std::string> names;
+    for (const DeformMethodSyntax& entry : methods) names.push_back(entry.name);
+    throw invalidField(
+        "/method", "unknown method \"" + request.method + "\"; supported: " + quotedList(names));
+  }
   if (const Json* iterations = find(params, "iterations")) {
     const std::optional<int> count =
         iterations->is_number_integer() ? asInt(*iterations) : std::nullopt;
@@ -92,6 +99,7 @@ void applyDeformParameters(const Json& params, DeformRequest& request) {
       throw invalidField("/regularization", "must be a finite number >= 0");
     request.regularization = regularization->get<double>();
   }
+  return *known;
 }
 
 /// The query string as a JSON object: numbers where the text is a JSON
@@ -226,31 +234,31 @@ std::vector<PinSpec> parsePinsRequest(const Json& body) {
   return specs;
 }
 
-DeformRequest parseDeformRequest(const Json& body) {
+DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMethodSyntax>& methods) {
   requireObject(body, "", "the body");
   requireKnownMembers(body, "", "the body",
                       {"method", "targets", "transforms", "iterations", "tolerance", "energy_type",
                        "acceleration", "alpha", "regularization"});
   DeformRequest request;
-  applyDeformParameters(body, request);
-  if (request.method == "lbs")
+  if (applyDeformParameters(body, methods, request).takesTransforms)
     request.transforms = parseTransforms(require(body, "transforms", ""), "/transforms");
   else
     request.targets = parseVertices(require(body, "targets", ""), "/targets");
   return request;
 }
 
-DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query) {
+DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query,
+                                       const std::vector<DeformMethodSyntax>& methods) {
   DeformRequest request;
   const Json params = queryObject(query);
   // The targets are the body; the other members are query parameters.
   requireKnownMembers(params, "", "the query parameters",
                       {"method", "dtype", "iterations", "tolerance", "energy_type", "acceleration",
                        "alpha", "regularization"});
-  applyDeformParameters(params, request);
-  if (request.method == "lbs")
+  if (applyDeformParameters(params, methods, request).takesTransforms)
     throw ApiError(415, "unsupported_media_type",
-                   "method \"lbs\" takes its transforms as JSON (Content-Type application/json)");
+                   "method \"" + request.method +
+                       "\" takes its transforms as JSON (Content-Type application/json)");
   std::optional<std::string> dtype;
   if (const auto it = query.find("dtype"); it != query.end()) dtype = it->second;
   request.targets = decodeVertices(body, parseDtype(dtype), "/targets");

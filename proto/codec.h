@@ -90,8 +90,10 @@ ApiError meshError(const InvalidInput& error, MeshSource source);
 ///         vertex index outside the int range
 std::vector<PinSpec> parsePinsRequest(const Json& body);
 
-/// Deformation methods the service offers. "lbs" blends one transform per
-/// skinning handle; every other method moves the pins to targets:
+/// A deformation method a deform request may name, as the parser needs to
+/// know it. The server's table of methods (server/methods.h) supplies the
+/// list: "lbs" blends one transform per skinning handle; every other method
+/// moves the pins to targets:
 ///   arap            as-rigid-as-possible, iterative (Sorkine & Alexa 2007)
 ///   arap-two-step   the closed-form two-step variant (Igarashi et al. 2005)
 ///   mls-rigid, mls-similarity, mls-affine   moving least squares, mesh-free
@@ -99,25 +101,24 @@ std::vector<PinSpec> parsePinsRequest(const Json& body);
 ///   affine          the least-squares affine map through the pins (baseline)
 ///   tps             the thin-plate spline through the pins (baseline),
 ///                   smoothed by `regularization`
-inline const std::vector<std::string> kSupportedMethods = {
-    "arap",       "arap-two-step", "lbs",   "mls-rigid", "mls-similarity",
-    "mls-affine", "affine",        "tps"};
-
-/// Whether `method` moves pins to targets (all but "lbs").
-inline bool isPinMethod(const std::string& method) { return method != "lbs"; }
+struct DeformMethodSyntax {
+  std::string name;
+  /// Whether its request carries "transforms" (JSON only) instead of "targets".
+  bool takesTransforms = false;
+};
 
 /// `POST /v1/shapes/{id}/deform`.
 struct DeformRequest {
-  /// One of kSupportedMethods.
+  /// One of the names the parser was given.
   std::string method;
-  /// "arap": #P×2 target positions, in pin order.
+  /// Methods driven by pins: #P×2 target positions, in pin order.
   Eigen::MatrixX2d targets;
   ArapSolveOptions options;
   /// MLS weight exponent α (w = 1/|p − v|^2α), > 0.
   double alpha = 1;
   /// Thin-plate spline smoothing λ ≥ 0 (0 interpolates the pins exactly).
   double regularization = 0;
-  /// "lbs": #H handle transforms, in handle order.
+  /// Methods driven by transforms ("lbs"): #H handle transforms, in handle order.
   std::vector<TransformSpec> transforms;
 };
 
@@ -128,27 +129,32 @@ inline constexpr double kMaxAlpha = 8;
 
 /// Parses the JSON form `{"method", "targets", "iterations", "tolerance",
 /// "energy_type", "acceleration"}` (ARAP) or `{"method": "lbs",
-/// "transforms"}`. The method is required, and so are "targets" for "arap"
-/// and "transforms" (parseTransforms) for "lbs"; the rest default to 10
+/// "transforms"}`. The method is required, and so are "transforms"
+/// (parseTransforms) for a method that takes them, "targets" for the others;
+/// the rest default to 10
 /// iterations, tolerance 1e-6, energy "elements" and the core's default
 /// acceleration (ArapSolveOptions). Accelerations: "lbfgs", "anderson", "none".
 /// "alpha" (MLS, a number in (0, 8], default 1) and "regularization" (tps,
 /// a finite number ≥ 0, default 0) are read for every method.
-/// @throws ApiError 400 invalid_field ("/method": missing or not in
-///         kSupportedMethods, the message listing them; "/targets";
+/// @param methods  the methods offered (server::deformMethodSyntax), in the
+///                 order the unknown-method error lists them
+/// @throws ApiError 400 invalid_field ("/method": missing or not one of
+///         `methods`, the message listing them; "/targets";
 ///         "/transforms" and below (parseTransforms);
 ///         "/iterations": not an integer in [0, kMaxIterations];
 ///         "/tolerance": not a finite number ≥ 0; "/energy_type",
 ///         "/acceleration": not one of the names)
-DeformRequest parseDeformRequest(const Json& body);
+DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMethodSyntax>& methods);
 
 /// Parses the binary form: targets as a vertex block (dtype from the `dtype`
 /// parameter), the other parameters from the query string under the same
 /// names as the JSON fields (and errors naming them the same way,
 /// "/iterations").
 /// @throws as parseDeformRequest and decodeVertices; ApiError 415
-///         unsupported_media_type for method "lbs", whose transforms travel as JSON
-DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query);
+///         unsupported_media_type for a method that takes transforms ("lbs"),
+///         which travel as JSON
+DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams& query,
+                                       const std::vector<DeformMethodSyntax>& methods);
 
 // ---------------------------------------------------------- serializing
 

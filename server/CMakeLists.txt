@@ -28,9 +28,9 @@ add_library(deform_server_lib STATIC
   http_parser.cpp
   jobs.cpp
   logging.cpp
+  methods.cpp
   metrics.cpp
   multipart.cpp
-  pin_methods.cpp
   session.cpp
   session_errors.cpp
   session_file.cpp

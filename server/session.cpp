@@ -1,6 +1,7 @@
 #include "server/session.h"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "core/base/errors.h"
 
@@ -21,6 +22,11 @@ void requireFinite(const Eigen::MatrixX2d& vertices, const std::string& location
         "the deformed shape overflows (a coordinate is not finite): the " + location +
             " are too far from the shape",
         location);
+}
+
+double elapsedMs(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
 }
 
 }  // namespace
@@ -49,7 +55,7 @@ std::chrono::steady_clock::time_point Session::lastUsed() const {
 bool Session::dropPrecomputed() {
   // Released after the lock: freeing a large factorization takes a while.
   std::shared_ptr<const ArapDeformer> deformer;
-  std::map<std::string, std::shared_ptr<const PinMethod>> methods;
+  std::map<std::string, std::shared_ptr<const PinDeformer>> methods;
   std::list<std::shared_ptr<const ArapInterpolator>> interpolators;
   {
     std::lock_guard lock(mutex_);
@@ -149,33 +155,34 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   return result;
 }
 
-Session::MethodResult Session::deformWith(
-    const std::string& key,
-    const std::function<std::shared_ptr<const PinMethod>(const Mesh2&, const std::vector<int>&)>&
-        make,
-    const Eigen::MatrixX2d& targets) {
-  std::shared_ptr<const PinMethod> method;
+Session::MethodResult Session::deformWith(const DeformMethod& method,
+                                          const MethodParameters& parameters,
+                                          const Eigen::MatrixX2d& targets) {
+  const std::string key = precomputationKey(method, parameters);
+  std::shared_ptr<const PinDeformer> deformer;
   std::vector<int> pins;
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
     if (pins_.empty()) throw pinsNotSet(id_);
-    if (const auto it = methods_.find(key); it != methods_.end()) method = it->second;
+    if (const auto it = methods_.find(key); it != methods_.end()) deformer = it->second;
     pins = pins_;
     generation = pinGeneration_;
   }
   MethodResult result;
-  if (!method) {
-    method = make(mesh_, pins);
-    result.precomputeMs = method->precomputeMs();
+  if (!deformer) {
+    if (!method.make)
+      throw std::invalid_argument(std::string(method.name) + " has no pin deformer");
+    const auto start = std::chrono::steady_clock::now();
+    deformer = method.make(mesh_, pins, parameters);
+    result.precomputeMs = elapsedMs(start);
     std::lock_guard lock(mutex_);
-    if (pinGeneration_ == generation) methods_.emplace(key, method);
+    if (pinGeneration_ == generation) methods_.emplace(key, deformer);
   }
   const auto start = std::chrono::steady_clock::now();
-  result.vertices = method->deform(targets);
+  result.vertices = deformer->solve(targets);
   requireFinite(result.vertices, "targets");
-  result.solveMs =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  result.solveMs = elapsedMs(start);
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
   std::lock_guard lock(mutex_);
   pose_ = std::move(pose);

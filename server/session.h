@@ -4,8 +4,8 @@
 #include <Eigen/Core>
 #include <atomic>
 #include <chrono>
-#include <functional>
 #include <cstdint>
+#include <functional>
 #include <list>
 #include <map>
 #include <memory>
@@ -18,7 +18,7 @@
 #include "core/methods/arap.h"
 #include "core/methods/arap_interpolation.h"
 #include "core/skinning/handles.h"
-#include "server/pin_methods.h"
+#include "server/methods.h"
 #include "server/session_errors.h"
 #include "server/skinning.h"
 
@@ -103,15 +103,14 @@ class Session : public std::enable_shared_from_this<Session> {
     double precomputeMs = 0, solveMs = 0;
   };
 
-  /// Deforms with a pin method other than ARAP (server/pin_methods.h). Its
-  /// precomputation for the current pins is built on first use, outside the
-  /// lock, and kept under `key` until the pins change. The result becomes the
-  /// pose, but not the warm start of the next ARAP deform (a baseline's pose
-  /// may be folded).
+  /// Deforms with a method driven by a PinDeformer (MethodDriver::Pins). Its
+  /// precomputation for the current pins is built on first use by
+  /// `method.make`, outside the lock, and kept under precomputationKey until
+  /// the pins change. The result becomes the pose, but not the warm start of
+  /// the next ARAP deform (a baseline's pose may be folded).
+  /// @param targets  #P×2, in pin order
   /// @throws SessionConflict PinsNotSet; InvalidInput from the method
-  MethodResult deformWith(const std::string& key,
-                          const std::function<std::shared_ptr<const PinMethod>(
-                              const Mesh2&, const std::vector<int>&)>& make,
+  MethodResult deformWith(const DeformMethod& method, const MethodParameters& parameters,
                           const Eigen::MatrixX2d& targets);
 
   /// The ARAP interpolator between `from` and `to` (#V×2 each) with the
@@ -215,7 +214,7 @@ class Session : public std::enable_shared_from_this<Session> {
     std::unique_lock<std::mutex> serial_;
     std::vector<int> pins_;
     std::shared_ptr<const ArapDeformer> deformer_;
-    std::map<std::string, std::shared_ptr<const PinMethod>> methods_;
+    std::map<std::string, std::shared_ptr<const PinDeformer>> methods_;
     std::vector<Handle> handles_;
     std::shared_ptr<const Skinning> skinning_;
     std::string weightsJob_;
@@ -261,8 +260,8 @@ class Session : public std::enable_shared_from_this<Session> {
   std::string weightsJob_;
   std::uint64_t handlesGeneration_ = 0;
   std::uint64_t weightsVersion_ = 0;
-  /// Precomputations of the other pin methods for pins_, by pinMethodKey.
-  std::map<std::string, std::shared_ptr<const PinMethod>> methods_;
+  /// Precomputations of the PinDeformer methods for pins_, by precomputationKey.
+  std::map<std::string, std::shared_ptr<const PinDeformer>> methods_;
   std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses_;
   /// Most recently used first.
   std::list<std::shared_ptr<const ArapInterpolator>> interpolators_;

@@ -1,7 +1,9 @@
 // The deformation methods the page offers. Each one turns the page's handles
 // ({pins, bones}, see handles.js) into a server-side set-up (`prepare`, run once
 // per handle set, which `setupKey` names) and a per-drag request (`deform`,
-// run for every new set of targets). Adding a method is adding an entry here.
+// run for every new set of targets). A new method gets an entry here, in the
+// order of the server's table of methods (see the README's "Adding a deform
+// method"; tests/server/methods_test.cpp reads this list).
 //
 // `setup` names the kind of set-up: methods with the same kind share it, so
 // switching between them sends only the new deform request. The pin methods

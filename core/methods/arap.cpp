@@ -684,6 +684,10 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
   if (E <= 0) result.converged = true;
 }
 
+Eigen::MatrixX2d ArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
+  return solve(targets, ArapSolveOptions{}, nullptr).vertices;
+}
+
 ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d* warmStart) const {
   const auto start = Clock::now();

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/methods/pin_deformer.h"
 
 namespace deform {
 
@@ -82,7 +83,7 @@ class SpdSolver;
 /// called from several threads at once. (The coarse levels of a
 /// multi-resolution cold start are built on the first cold start, once,
 /// behind std::call_once; meshes with fewer than 2,000 free vertices have none.)
-class ArapDeformer {
+class ArapDeformer final : public PinDeformer {
  public:
   /// Validates the mesh, builds cotangent weights and factors the free block.
   /// O(factorization); about 10–400 ms for 10k–100k vertices.
@@ -109,8 +110,12 @@ class ArapDeformer {
   ///                   adjacent pins with every cell turned like that group
   /// @throws InvalidInput ("targets", "targets/i": wrong size or not finite;
   ///         "warmStart": wrong size or not finite)
-  ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options = {},
+  ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
                    const Eigen::MatrixX2d* warmStart = nullptr) const;
+
+  /// PinDeformer's verb: `solve(targets, {}, nullptr).vertices`, a cold
+  /// start with the default options.
+  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
 
   /// The energy of a pose with its best-fit rotations.
   double energy(const Eigen::MatrixX2d& pose, ArapEnergy energy = ArapEnergy::Elements) const;

@@ -95,7 +95,7 @@ AffineInterpolant::AffineInterpolant(const Eigen::MatrixX2d& rest, const Eigen::
   points_.col(2).setOnes();
 }
 
-Eigen::MatrixX2d AffineInterpolant::deform(const Eigen::MatrixX2d& targets) const {
+Eigen::MatrixX2d AffineInterpolant::solve(const Eigen::MatrixX2d& targets) const {
   checkTargets(targets, solve_.cols());
   const Eigen::Matrix<double, 3, 2> X = solve_ * targets;  // O(#P)
   return points_ * X;                                      // O(#V)
@@ -180,7 +180,7 @@ Eigen::MatrixX2d ThinPlateSpline::coefficients(const Eigen::MatrixX2d& targets) 
   return x;
 }
 
-Eigen::MatrixX2d ThinPlateSpline::deform(const Eigen::MatrixX2d& targets) const {
+Eigen::MatrixX2d ThinPlateSpline::solve(const Eigen::MatrixX2d& targets) const {
   return product(kernel_, coefficients(targets));  // O(#V·#P)
 }
 

@@ -7,10 +7,12 @@
 /// Both take the pins' rest positions and the points to move (mesh vertices,
 /// pixel centres, ...) once, precompute everything that depends on them, and
 /// then map each new set of pin targets with one small fit and one product.
-/// Objects are immutable; `deform` may be called from several threads.
+/// Objects are immutable; `solve` may be called from several threads.
 
 #include <Eigen/Core>
 #include <Eigen/LU>
+
+#include "core/methods/pin_deformer.h"
 
 namespace deform {
 
@@ -19,7 +21,7 @@ namespace deform {
 /// Needs at least three pins that are not collinear (else the fit is not
 /// unique). There is deliberately no fallback to a translation or a
 /// similarity for fewer pins: callers who want those should ask for them.
-class AffineInterpolant {
+class AffineInterpolant final : public PinDeformer {
  public:
   /// O(#P + #V).
   /// @param rest    #P×2 rest positions of the pins
@@ -32,13 +34,13 @@ class AffineInterpolant {
   /// @param targets  #P×2 dragged pin positions, in the order of `rest`
   /// @return #V×2 deformed points
   /// @throws InvalidInput ("targets": wrong row count; "targets/i": not finite)
-  Eigen::MatrixX2d deform(const Eigen::MatrixX2d& targets) const;
+  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
 
-  /// The fitted map [M | t] for `targets` (x ↦ M x + t). Same errors as `deform`.
+  /// The fitted map [M | t] for `targets` (x ↦ M x + t). Same errors as `solve`.
   Eigen::Matrix<double, 2, 3> transform(const Eigen::MatrixX2d& targets) const;
 
   /// One-off fit without precomputation. Same errors as the constructor and
-  /// `deform` ("rest", "rest/i", "targets", "targets/i").
+  /// `solve` ("rest", "rest/i", "targets", "targets/i").
   /// @param rest     #P×2 rest positions, P ≥ 3, not all collinear
   /// @param targets  #P×2 target positions
   static Eigen::Matrix<double, 2, 3> fit(const Eigen::MatrixX2d& rest,
@@ -73,7 +75,7 @@ class AffineInterpolant {
 /// radius) before φ is applied, so λ does not depend on the pixel scale; with
 /// λ = 0 the normalisation does not change the map. An affine map of the pins
 /// is reproduced exactly (w = 0).
-class ThinPlateSpline {
+class ThinPlateSpline final : public PinDeformer {
  public:
   /// O(#P³ + #V·#P); keeps a #V×(#P+3) kernel matrix (8·#V·(#P+3) bytes).
   /// @param rest            #P×2 rest positions of the pins, P ≥ 3, not all collinear
@@ -90,11 +92,11 @@ class ThinPlateSpline {
   /// @param targets  #P×2 dragged pin positions, in the order of `rest`
   /// @return #V×2 deformed points
   /// @throws InvalidInput ("targets": wrong row count; "targets/i": not finite)
-  Eigen::MatrixX2d deform(const Eigen::MatrixX2d& targets) const;
+  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
 
   /// (#P+3)×2 coefficients for `targets`: rows 0..P−1 are the w_i, then the
   /// constant, x and y rows of the affine part, all in normalised coordinates
-  /// (x̃ = (x − mean) / scale). Same errors as `deform`.
+  /// (x̃ = (x − mean) / scale). Same errors as `solve`.
   Eigen::MatrixX2d coefficients(const Eigen::MatrixX2d& targets) const;
 
   int pinCount() const { return static_cast<int>(pins_.rows()); }

@@ -363,7 +363,7 @@ MlsDeformer::MlsDeformer(Eigen::MatrixX2d restHandles, Eigen::MatrixX2d points, 
   }
 }
 
-Eigen::MatrixX2d MlsDeformer::deform(const Eigen::MatrixX2d& targets) const {
+Eigen::MatrixX2d MlsDeformer::solve(const Eigen::MatrixX2d& targets) const {
   const Eigen::Index nv = points_.rows(), nh = rest_.rows();
   checkTargets(targets, nh);
   Eigen::MatrixX2d out(nv, 2);

@@ -39,6 +39,7 @@
 #include <vector>
 
 #include "core/base/image_rgba8.h"
+#include "core/methods/pin_deformer.h"
 
 namespace deform {
 
@@ -59,10 +60,10 @@ struct MlsOptions {
 int minimumHandles(MlsVariant variant);
 
 /// MLS precomputation for fixed rest control points and fixed evaluation
-/// points. Immutable; `deform` may be called from several threads at once.
+/// points. Immutable; `solve` may be called from several threads at once.
 /// Memory: 2 (Affine) or 3 (Similarity, Rigid) doubles per point per control
 /// point, plus two doubles and an int per point.
-class MlsDeformer {
+class MlsDeformer final : public PinDeformer {
  public:
   /// Computes the weights and A_j of every point. O(#V·#H), parallel over points.
   /// @param restHandles  #H×2 rest positions p_j of the control points:
@@ -81,7 +82,7 @@ class MlsDeformer {
   ///                 (finite; may coincide)
   /// @return #V×2 deformed points, in point order
   /// @throws InvalidInput ("targets": not #H rows; "targets/i": not finite)
-  Eigen::MatrixX2d deform(const Eigen::MatrixX2d& targets) const;
+  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
 
   int handleCount() const { return static_cast<int>(rest_.rows()); }
   int pointCount() const { return static_cast<int>(points_.rows()); }
@@ -107,7 +108,7 @@ class MlsDeformer {
 /// @param targets  #H×2 dragged control points
 /// @param points   #V×2 points to deform
 /// @return #V×2 deformed points
-/// @throws InvalidInput as MlsDeformer's constructor and deform
+/// @throws InvalidInput as MlsDeformer's constructor and solve
 Eigen::MatrixX2d mlsDeform(const Eigen::MatrixX2d& rest, const Eigen::MatrixX2d& targets,
                            const Eigen::MatrixX2d& points, const MlsOptions& options = {});
 

@@ -52,6 +52,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/methods/pin_deformer.h"
 
 namespace deform {
 
@@ -81,7 +82,7 @@ struct TwoStepArapOptions {
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
 /// called from several threads at once.
-class TwoStepArapDeformer {
+class TwoStepArapDeformer final : public PinDeformer {
  public:
   /// Validates the mesh and pins and factors both systems.
   /// O(factorizations): a complex LDLᴴ with #free unknowns (about 3× the time
@@ -105,7 +106,7 @@ class TwoStepArapDeformer {
   /// @param targets  #P×2 target positions, in pin order
   /// @return #V×2 deformed positions; pins sit exactly on their targets
   /// @throws InvalidInput ("targets": wrong row count; "targets/i": not finite)
-  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const;
+  Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
 
   /// Step 1 alone: the pose minimising E1, in which every triangle is as close
   /// to a similar copy of its rest self as possible (triangles may grow or

@@ -5,7 +5,6 @@
 #include "proto/errors.h"
 #include "proto/skinning_codec.h"
 #include "server/http/negotiation.h"
-#include "server/pin_methods.h"
 #include "server/skinning.h"
 
 namespace deform::server {
@@ -53,10 +52,18 @@ Response DeformApi::deform(const Request& request) const {
   const Clock::time_point start = Clock::now();
   const auto session = context_.store.get(request.pathParam("id"));
   const proto::DeformRequest input =
-      isOctetStream(request) ? proto::parseBinaryDeformRequest(request.body, request.query)
-                             : proto::parseDeformRequest(jsonBody(request));
-  if (input.method == "lbs") return deformLbs(request, *session, input.transforms, start);
-  if (input.method != "arap") return deformPinMethod(request, *session, input, start);
+      isOctetStream(request)
+          ? proto::parseBinaryDeformRequest(request.body, request.query, deformMethodSyntax())
+          : proto::parseDeformRequest(jsonBody(request), deformMethodSyntax());
+  const DeformMethod& method = deformMethod(input.method);
+  switch (method.driver) {
+    case MethodDriver::Handles:
+      return deformLbs(request, *session, input.transforms, start);
+    case MethodDriver::Pins:
+      return deformPinMethod(request, *session, method, input, start);
+    case MethodDriver::SessionArap:
+      break;
+  }
   return deformArap(request, *session, input, start);
 }
 
@@ -70,14 +77,12 @@ Response DeformApi::deformArap(const Request& request, Session& session,
 }
 
 Response DeformApi::deformPinMethod(const Request& request, Session& session,
-                                    const proto::DeformRequest& input,
+                                    const DeformMethod& method, const proto::DeformRequest& input,
                                     Clock::time_point start) const {
   const proto::Dtype dtype = dtypeOf(request);
-  const PinMethodParameters parameters{input.alpha, input.regularization};
-  const bool dense = input.method.rfind("mls-", 0) == 0 || input.method == "tps";
   const std::int64_t entries = std::int64_t{session.mesh().vertexCount()} *
                                (static_cast<std::int64_t>(input.targets.rows()) + 3);
-  if (dense && entries > context_.limits.maxDenseEntries)
+  if (method.dense && entries > context_.limits.maxDenseEntries)
     throw proto::ApiError(413, "payload_too_large",
                           input.method + " keeps a dense table of vertices × pins: " +
                               std::to_string(entries) + " entries, over the server's limit of " +
@@ -85,12 +90,7 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
                               "; use fewer pins, or arap / arap-two-step",
                           "/targets");
   const Session::MethodResult result = asPinMethod(input.method, [&] {
-    return session.deformWith(
-        pinMethodKey(input.method, parameters),
-        [&](const Mesh2& mesh, const std::vector<int>& pins) {
-          return makePinMethod(input.method, parameters, mesh, pins);
-        },
-        input.targets);
+    return session.deformWith(method, {input.alpha, input.regularization}, input.targets);
   });
   if (result.precomputeMs > 0)
     context_.metrics.observePrecompute(input.method, result.precomputeMs / 1000);

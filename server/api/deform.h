@@ -8,6 +8,7 @@
 #include "proto/codec.h"
 #include "server/api/context.h"
 #include "server/http/replies.h"
+#include "server/methods.h"
 
 namespace deform::server {
 
@@ -23,8 +24,8 @@ class DeformApi {
  private:
   Response deformArap(const Request& request, Session& session, const proto::DeformRequest& input,
                       Clock::time_point start) const;
-  /// MLS, tps and the other methods driven by the pins' targets.
-  Response deformPinMethod(const Request& request, Session& session,
+  /// MLS, tps and the other methods driven by a PinDeformer of the pins.
+  Response deformPinMethod(const Request& request, Session& session, const DeformMethod& method,
                            const proto::DeformRequest& input, Clock::time_point start) const;
   /// Linear blend skinning by the handles' transforms; the pose becomes the
   /// session's current one.

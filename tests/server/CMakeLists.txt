@@ -27,6 +27,7 @@ set(SERVER_UNIT_TEST_FILES
   http_parser_test.cpp
   jobs_test.cpp
   logging_test.cpp
+  methods_test.cpp
   multipart_test.cpp
   router_test.cpp
   session_store_test.cpp
@@ -37,6 +38,8 @@ set(SERVER_UNIT_TEST_FILES
 add_executable(server_unit_tests ${SERVER_UNIT_TEST_FILES})
 target_link_libraries(server_unit_tests PRIVATE
   deform_server_lib Catch2::Catch2WithMain deform_warnings)
+# methods_test reads the schemas and the page's method list from the source tree.
+target_compile_definitions(server_unit_tests PRIVATE DEFORM_REPO_ROOT="${PROJECT_SOURCE_DIR}")
 deform_add_test_groups(server_unit_tests "server: " FILES ${SERVER_UNIT_TEST_FILES}
   PROPERTIES TIMEOUT 300)
 

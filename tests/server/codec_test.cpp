@@ -15,9 +15,11 @@
 #include "proto/json_fields.h"
 #include "proto/pose_codec.h"
 #include "proto_test_support.h"
+#include "server/methods.h"
 
 using namespace deform;
 using namespace deform::proto;
+using deform::server::deformMethodSyntax;
 
 namespace {
 
@@ -116,8 +118,8 @@ TEST_CASE("Pin requests take a vertex or a point per pin", "[proto]") {
 }
 
 TEST_CASE("Deform requests have defaults and checked parameters", "[proto]") {
-  const DeformRequest defaults =
-      parseDeformRequest(Json::parse(R"({"method": "arap", "targets": [[0, 0]]})"));
+  const DeformRequest defaults = parseDeformRequest(
+      Json::parse(R"({"method": "arap", "targets": [[0, 0]]})"), deformMethodSyntax());
   CHECK(defaults.method == "arap");
   CHECK(defaults.targets.rows() == 1);
   CHECK(defaults.options.maxIterations == 10);
@@ -125,16 +127,19 @@ TEST_CASE("Deform requests have defaults and checked parameters", "[proto]") {
   CHECK(defaults.options.energy == ArapEnergy::Elements);
   CHECK(defaults.options.acceleration == ArapSolveOptions{}.acceleration);
 
-  const DeformRequest full = parseDeformRequest(Json::parse(
-      R"({"method": "arap", "targets": [], "iterations": 0, "tolerance": 0,
-          "energy_type": "spokes", "acceleration": "none"})"));
+  const DeformRequest full =
+      parseDeformRequest(Json::parse(
+                             R"({"method": "arap", "targets": [], "iterations": 0, "tolerance": 0,
+          "energy_type": "spokes", "acceleration": "none"})"),
+                         deformMethodSyntax());
   CHECK(full.options.maxIterations == 0);
   CHECK(full.options.tolerance == 0);
   CHECK(full.options.energy == ArapEnergy::Spokes);
   CHECK(full.options.acceleration == ArapAcceleration::None);
 
   const auto field = [](const char* text) {
-    return fieldOf(apiErrorOf([&] { parseDeformRequest(Json::parse(text)); }));
+    return fieldOf(
+        apiErrorOf([&] { parseDeformRequest(Json::parse(text), deformMethodSyntax()); }));
   };
   CHECK(field(R"({"targets": []})") == "/method");
   CHECK(field(R"({"method": "mls", "targets": []})") == "/method");
@@ -154,8 +159,8 @@ TEST_CASE("Binary deform requests read their parameters from the query", "[proto
                              {"tolerance", "0.5"},
                              {"energy_type", "spokes"},
                              {"dtype", "float32"}};
-  const DeformRequest request =
-      parseBinaryDeformRequest(encodeVertices(targets, Dtype::Float32), query);
+  const DeformRequest request = parseBinaryDeformRequest(encodeVertices(targets, Dtype::Float32),
+                                                         query, deformMethodSyntax());
   CHECK(request.targets == targets);
   CHECK(request.options.maxIterations == 25);
   CHECK(request.options.tolerance == 0.5);
@@ -163,9 +168,11 @@ TEST_CASE("Binary deform requests read their parameters from the query", "[proto
 
   const std::string block = encodeVertices(targets, Dtype::Float64);
   CHECK(fieldOf(apiErrorOf([&] {
-          parseBinaryDeformRequest(block, {{"method", "arap"}, {"iterations", "ten"}});
+          parseBinaryDeformRequest(block, {{"method", "arap"}, {"iterations", "ten"}},
+                                   deformMethodSyntax());
         })) == "/iterations");
-  CHECK(fieldOf(apiErrorOf([&] { parseBinaryDeformRequest(block, {}); })) == "/method");
+  CHECK(fieldOf(apiErrorOf([&] { parseBinaryDeformRequest(block, {}, deformMethodSyntax()); })) ==
+        "/method");
 }
 
 TEST_CASE("Vertex blocks are little-endian, row-major and round-trip", "[proto][binary]") {
@@ -352,7 +359,7 @@ TEST_CASE("Every request parser rejects a member its schema does not have", "[pr
   };
   const auto shape = [](const Json& b) { parseCreateShapeRequest(b); };
   const auto pins = [](const Json& b) { parsePinsRequest(b); };
-  const auto deform = [](const Json& b) { parseDeformRequest(b); };
+  const auto deform = [](const Json& b) { parseDeformRequest(b, deformMethodSyntax()); };
   const auto handles = [](const Json& b) { parseHandlesRequest(b); };
   const auto pose = [](const Json& b) { parseStorePoseRequest(b); };
   const auto interpolate = [](const Json& b) { parseInterpolateRequest(b, {}); };
@@ -389,13 +396,13 @@ TEST_CASE("Every request parser rejects a member its schema does not have", "[pr
   // Unknown query parameters of a binary deform, "dtype" being one of its own.
   const std::string block = encodeVertices(Eigen::MatrixX2d::Zero(1, 2), Dtype::Float64);
   const ApiError binary = apiErrorOf([&] {
-    parseBinaryDeformRequest(block, {{"method", "arap"}, {"tolerence", "0"}});
+    parseBinaryDeformRequest(block, {{"method", "arap"}, {"tolerence", "0"}}, deformMethodSyntax());
   });
   CHECK(fieldOf(binary) == "/tolerence");
   CHECK(std::string(binary.what()).find("did you mean \"tolerance\"?") != std::string::npos);
-  CHECK(
-      parseBinaryDeformRequest(block, {{"method", "arap"}, {"dtype", "float64"}}).targets.rows() ==
-      1);
+  CHECK(parseBinaryDeformRequest(block, {{"method", "arap"}, {"dtype", "float64"}},
+                                 deformMethodSyntax())
+            .targets.rows() == 1);
 }
 
 TEST_CASE("A colour needs no '#', in either case, with or without alpha", "[proto]") {

@@ -6,11 +6,13 @@
 #include <cmath>
 
 #include "proto/binary.h"
-#include "proto_test_support.h"
 #include "proto/codec.h"
+#include "proto_test_support.h"
+#include "server/methods.h"
 
 using namespace deform;
 using namespace deform::proto;
+using deform::server::deformMethodSyntax;
 
 namespace {
 
@@ -116,13 +118,16 @@ TEST_CASE("Transforms parse each form and fit the handles' types", "[proto][skin
 }
 
 TEST_CASE("LBS deform requests need transforms and JSON", "[proto][skinning][lbs]") {
-  const DeformRequest request =
-      parseDeformRequest(Json::parse(R"({"method": "lbs", "transforms": [{}]})"));
+  const DeformRequest request = parseDeformRequest(
+      Json::parse(R"({"method": "lbs", "transforms": [{}]})"), deformMethodSyntax());
   CHECK(request.method == "lbs");
   CHECK(request.transforms.size() == 1);
-  CHECK(fieldOf(apiErrorOf([] { parseDeformRequest(Json::parse(R"({"method": "lbs"})")); })) ==
-        "/transforms");
-  CHECK(apiErrorOf([] { parseBinaryDeformRequest("", {{"method", "lbs"}}); }).status == 415);
+  CHECK(fieldOf(apiErrorOf([] {
+          parseDeformRequest(Json::parse(R"({"method": "lbs"})"), deformMethodSyntax());
+        })) == "/transforms");
+  CHECK(apiErrorOf([] {
+          parseBinaryDeformRequest("", {{"method", "lbs"}}, deformMethodSyntax());
+        }).status == 415);
 }
 
 TEST_CASE("Heat-map options come from the query with checked ranges", "[proto][skinning]") {

@@ -139,7 +139,7 @@ TEST_CASE(
     "[interpolation]") {
   const auto problem = test::barProblem(8);
   const ArapDeformer deformer(problem.mesh, problem.pins);
-  const Eigen::MatrixX2d deformed = deformer.solve(problem.targets).vertices;
+  const Eigen::MatrixX2d deformed = deformer.solve(problem.targets);
   const Anchor anchor = GENERATE(Anchor::Centroid, Anchor::Vertex);
   ArapInterpolationOptions options;
   options.anchor = anchor;
@@ -394,7 +394,7 @@ TEST_CASE("ARAP interpolation frames are identical from several threads", "[inte
   const auto problem = test::barProblem(8);
   const ArapDeformer deformer(problem.mesh, problem.pins);
   const ArapInterpolator interp(problem.mesh, problem.mesh.vertices,
-                                deformer.solve(problem.targets).vertices);
+                                deformer.solve(problem.targets));
   const std::vector<double> times = {0.1, 0.3, 0.6, 0.9};
   std::vector<Eigen::MatrixX2d> frames(times.size());
   std::vector<std::thread> threads;

@@ -46,7 +46,7 @@ TEST_CASE("ARAP with unmoved pins returns the rest shape", "[arap]") {
   const Mesh2 mesh = makeGrid(9, 5, 0, 0, 8, 4);
   const std::vector<int> pins = {0, 8, 44};
   const ArapDeformer deformer(mesh, pins);
-  const ArapResult r = deformer.solve(restOf(mesh, pins));
+  const ArapResult r = deformer.solve(restOf(mesh, pins), {});
   CHECK((r.vertices - mesh.vertices).cwiseAbs().maxCoeff() <= kRigidTolerance);
   CHECK(r.converged);
 }
@@ -119,7 +119,7 @@ TEST_CASE("A component without pins stays put and one with a single pin translat
   Eigen::MatrixX2d targets = restOf(mesh, pins);
   targets.row(1) += Eigen::RowVector2d(0.5, 1.0);
   targets.row(2) += Eigen::RowVector2d(-2.0, 3.0);
-  const ArapResult r = deformer.solve(targets);
+  const ArapResult r = deformer.solve(targets, {});
   const Eigen::MatrixX2d movedB =
       mesh.vertices.middleRows(ob, b.vertexCount()).rowwise() + Eigen::RowVector2d(-2.0, 3.0);
   CHECK((r.vertices.middleRows(ob, b.vertexCount()) - movedB).cwiseAbs().maxCoeff() == 0);

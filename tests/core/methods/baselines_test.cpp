@@ -62,7 +62,7 @@ TEST_CASE("The affine interpolant reproduces an affine map of the pins exactly",
   CHECK(affine.pointCount() == 500);
   const Eigen::MatrixX2d targets = apply(A, rest);
   const double tolerance = kExactTolerance * 1000;
-  CHECK(maxDifference(affine.deform(targets), apply(A, points)) <= tolerance);
+  CHECK(maxDifference(affine.solve(targets), apply(A, points)) <= tolerance);
   CHECK((affine.transform(targets) - A).cwiseAbs().maxCoeff() <= kExactTolerance);
   CHECK((AffineInterpolant::fit(rest, targets) - A).cwiseAbs().maxCoeff() <= kExactTolerance);
 }
@@ -73,7 +73,7 @@ TEST_CASE("The affine interpolant is the least-squares fit: its residual is orth
   const Eigen::MatrixX2d rest = randomPoints(rng, 12, 0, 10);
   const Eigen::MatrixX2d targets = randomPoints(rng, 12, -5, 20);
   const AffineInterpolant affine(rest, rest);
-  const Eigen::MatrixX2d residual = affine.deform(targets) - targets;
+  const Eigen::MatrixX2d residual = affine.solve(targets) - targets;
   Eigen::Matrix<double, Eigen::Dynamic, 3> Q(12, 3);
   Q << rest, Eigen::VectorXd::Ones(12);
   CHECK((Q.transpose() * residual).cwiseAbs().maxCoeff() <= 1e-10);
@@ -87,7 +87,7 @@ TEST_CASE("The thin-plate spline passes exactly through its pins", "[baselines]"
   const Eigen::MatrixX2d targets = randomPoints(rng, pins, 150, 500);
   const ThinPlateSpline spline(rest, rest);
   CHECK(spline.pinCount() == pins);
-  CHECK(maxDifference(spline.deform(targets), targets) <= kExactTolerance * 500);
+  CHECK(maxDifference(spline.solve(targets), targets) <= kExactTolerance * 500);
 }
 
 TEST_CASE("The thin-plate spline reproduces an affine map exactly", "[baselines]") {
@@ -97,7 +97,7 @@ TEST_CASE("The thin-plate spline reproduces an affine map exactly", "[baselines]
   const Eigen::MatrixX2d points = randomPoints(rng, 5000, 900, 800);
   const Eigen::Matrix<double, 2, 3> A = someAffine();
   const ThinPlateSpline spline(rest, points);
-  CHECK(maxDifference(spline.deform(apply(A, rest)), apply(A, points)) <= kExactTolerance * 1000);
+  CHECK(maxDifference(spline.solve(apply(A, rest)), apply(A, points)) <= kExactTolerance * 1000);
   // No bending: the kernel weights vanish.
   const Eigen::MatrixX2d c = spline.coefficients(apply(A, rest));
   CHECK(c.topRows(20).cwiseAbs().maxCoeff() <= kExactTolerance * 1000);
@@ -109,18 +109,17 @@ TEST_CASE("Regularised thin-plate splines stop interpolating and tend to the aff
   const Eigen::MatrixX2d rest = randomPoints(rng, 15, 0, 100);
   const Eigen::MatrixX2d targets = rest + randomPoints(rng, 15, -10, 20);
   const Eigen::MatrixX2d points = randomPoints(rng, 200, 0, 100);
-  const double exactMiss = maxDifference(ThinPlateSpline(rest, rest).deform(targets), targets);
+  const double exactMiss = maxDifference(ThinPlateSpline(rest, rest).solve(targets), targets);
   const double slightMiss =
-      maxDifference(ThinPlateSpline(rest, rest, 1e-3).deform(targets), targets);
-  const double strongMiss =
-      maxDifference(ThinPlateSpline(rest, rest, 1.0).deform(targets), targets);
+      maxDifference(ThinPlateSpline(rest, rest, 1e-3).solve(targets), targets);
+  const double strongMiss = maxDifference(ThinPlateSpline(rest, rest, 1.0).solve(targets), targets);
   CHECK(exactMiss <= kExactTolerance * 100);
   CHECK(slightMiss > 1e3 * exactMiss);
   CHECK(slightMiss < 1.0);  // close: the displacements are up to 10
   CHECK(strongMiss > slightMiss);
   // As λ grows, the bending part is priced out and the least-squares affine fit remains.
-  const Eigen::MatrixX2d stiff = ThinPlateSpline(rest, points, 1e9).deform(targets);
-  CHECK(maxDifference(stiff, AffineInterpolant(rest, points).deform(targets)) <= 1e-4);
+  const Eigen::MatrixX2d stiff = ThinPlateSpline(rest, points, 1e9).solve(targets);
+  CHECK(maxDifference(stiff, AffineInterpolant(rest, points).solve(targets)) <= 1e-4);
 }
 
 TEST_CASE("The baselines reject too few, collinear, coincident or non-finite pins, naming them",
@@ -156,10 +155,10 @@ TEST_CASE("The baselines reject too few, collinear, coincident or non-finite pin
   const ThinPlateSpline spline(good, points);
   Eigen::MatrixX2d nanTargets = good;
   nanTargets(2, 0) = std::nan("");
-  CHECK(location([&] { affine.deform(two); }) == "targets");
+  CHECK(location([&] { affine.solve(two); }) == "targets");
   CHECK(location([&] { affine.transform(nanTargets); }) == "targets/2");
-  CHECK(location([&] { spline.deform(two); }) == "targets");
-  CHECK(location([&] { spline.deform(nanTargets); }) == "targets/2");
+  CHECK(location([&] { spline.solve(two); }) == "targets");
+  CHECK(location([&] { spline.solve(nanTargets); }) == "targets/2");
 }
 
 TEST_CASE("The baselines deform concurrently from several threads with identical results",
@@ -168,10 +167,10 @@ TEST_CASE("The baselines deform concurrently from several threads with identical
   const Eigen::MatrixX2d rest = randomPoints(rng, 30, 0, 100);
   const Eigen::MatrixX2d targets = rest + randomPoints(rng, 30, -10, 20);
   const ThinPlateSpline spline(rest, randomPoints(rng, 20000, 0, 100));
-  const Eigen::MatrixX2d reference = spline.deform(targets);
+  const Eigen::MatrixX2d reference = spline.solve(targets);
   std::vector<Eigen::MatrixX2d> results(4);
   std::vector<std::thread> threads;
-  for (auto& r : results) threads.emplace_back([&] { r = spline.deform(targets); });
+  for (auto& r : results) threads.emplace_back([&] { r = spline.solve(targets); });
   for (auto& t : threads) t.join();
   for (const auto& r : results) CHECK(r == reference);
 }

@@ -114,7 +114,7 @@ TEST_CASE("MLS with unmoved handles is the identity", "[mls]") {
     for (double alpha : {0.5, 1.0, 2.0}) {
       INFO(name(variant) << ", alpha " << alpha);
       const MlsOptions options{variant, alpha};
-      CHECK(maxDifference(MlsDeformer(rest, points, options).deform(rest), points) <= kExact);
+      CHECK(maxDifference(MlsDeformer(rest, points, options).solve(rest), points) <= kExact);
       CHECK(maxDifference(mlsDeform(rest, rest, points, options), points) <= kExact);
     }
 }
@@ -128,7 +128,7 @@ TEST_CASE("Rigid MLS reproduces a rigid motion of all handles exactly", "[mls]")
   // Every variant contains the rigid motions.
   for (MlsVariant variant : kVariants) {
     INFO(name(variant));
-    CHECK(maxDifference(MlsDeformer(rest, points, {variant}).deform(targets), expected) <= kExact);
+    CHECK(maxDifference(MlsDeformer(rest, points, {variant}).solve(targets), expected) <= kExact);
   }
 }
 
@@ -142,13 +142,12 @@ TEST_CASE("Similarity MLS reproduces a similarity of all handles exactly", "[mls
   A *= scale;
   const Eigen::Vector2d t(3, -9);
   const Eigen::MatrixX2d targets = affineMap(rest, A, t), expected = affineMap(points, A, t);
-  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Similarity}).deform(targets),
+  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Similarity}).solve(targets),
                       expected) <= kExact);
-  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Affine}).deform(targets), expected) <=
+  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Affine}).solve(targets), expected) <=
         kExact);
   // Rigid keeps lengths, so it cannot: far from the handles it is off by much.
-  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Rigid}).deform(targets), expected) >
-        1);
+  CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Rigid}).solve(targets), expected) > 1);
 }
 
 TEST_CASE("Affine MLS reproduces an affine map of all handles exactly", "[mls]") {
@@ -161,7 +160,7 @@ TEST_CASE("Affine MLS reproduces an affine map of all handles exactly", "[mls]")
   const Eigen::MatrixX2d targets = affineMap(rest, A, t);
   for (double alpha : {0.75, 1.0, 1.5}) {
     INFO("alpha " << alpha);
-    CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Affine, alpha}).deform(targets),
+    CHECK(maxDifference(MlsDeformer(rest, points, {MlsVariant::Affine, alpha}).solve(targets),
                         affineMap(points, A, t)) <= kExact);
   }
 }
@@ -209,11 +208,10 @@ TEST_CASE("Precomputed MLS deform equals the one-off mlsDeform", "[mls]") {
       CHECK(deformer.handleCount() == 8);
       CHECK(deformer.pointCount() == 5000);
       const Eigen::MatrixX2d once = mlsDeform(rest, targets, points, options);
-      CHECK(maxDifference(deformer.deform(targets), once) <= kSame);
+      CHECK(maxDifference(deformer.solve(targets), once) <= kSame);
       // A second drag of the same object: nothing is left over from the first.
       const Eigen::MatrixX2d other = rest + randomPoints(rng, 8, -15, 15);
-      CHECK(maxDifference(deformer.deform(other), mlsDeform(rest, other, points, options)) <=
-            kSame);
+      CHECK(maxDifference(deformer.solve(other), mlsDeform(rest, other, points, options)) <= kSame);
     }
 }
 
@@ -225,7 +223,7 @@ TEST_CASE("A point on a rest handle maps exactly to its target", "[mls]") {
     for (double alpha : {0.5, 1.0, 3.0}) {
       INFO(name(variant) << ", alpha " << alpha);
       const MlsOptions options{variant, alpha};
-      const Eigen::MatrixX2d out = MlsDeformer(rest, rest, options).deform(targets);
+      const Eigen::MatrixX2d out = MlsDeformer(rest, rest, options).solve(targets);
       CHECK(out == targets);
       CHECK(mlsDeform(rest, targets, rest, options) == targets);
       // Very close to a handle the map is continuous: it tends to the target.
@@ -295,10 +293,10 @@ TEST_CASE("MLS rejects bad control points, targets, points and alpha with their 
   }
 
   const MlsDeformer deformer(rest, points);
-  CHECK(locationOf([&] { deformer.deform(rest.topRows(7)); }) == "targets");
+  CHECK(locationOf([&] { deformer.solve(rest.topRows(7)); }) == "targets");
   Eigen::MatrixX2d badTargets = rest;
   badTargets(5, 0) = std::nan("");
-  CHECK(locationOf([&] { deformer.deform(badTargets); }) == "targets/5");
+  CHECK(locationOf([&] { deformer.solve(badTargets); }) == "targets/5");
   CHECK(locationOf([&] { mlsDeform(rest, badTargets, points); }) == "targets/5");
   CHECK(locationOf([&] { mlsDeform(rest, rest, badPoints); }) == "points/3");
   CHECK(locationOf([&] { mlsDeform(coincident, coincident, points); }) == "rest/6");

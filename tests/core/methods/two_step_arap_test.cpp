@@ -4,11 +4,14 @@
 #include <cmath>
 #include <cstdio>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "core/base/errors.h"
 #include "core/mesh/shapes.h"
 #include "core/methods/arap.h"
 #include "core/methods/baselines.h"
+#include "core/methods/mls.h"
 #include "tests/core/test_support.h"
 
 using namespace deform;
@@ -262,9 +265,9 @@ TEST_CASE("Two-step ARAP is close to converged iterative ARAP on the bar, unlike
   const Eigen::MatrixX2d result = twoStep.solve(problem.targets);
   const Eigen::MatrixX2d pinRest = restOf(problem.mesh, problem.pins);
   const Eigen::MatrixX2d affine =
-      AffineInterpolant(pinRest, problem.mesh.vertices).deform(problem.targets);
+      AffineInterpolant(pinRest, problem.mesh.vertices).solve(problem.targets);
   const Eigen::MatrixX2d spline =
-      ThinPlateSpline(pinRest, problem.mesh.vertices).deform(problem.targets);
+      ThinPlateSpline(pinRest, problem.mesh.vertices).solve(problem.targets);
   const double eArap = converged.energy.back(), eTwoStep = arap.energy(result);
   const double eAffine = arap.energy(affine), eSpline = arap.energy(spline);
   std::printf(
@@ -388,4 +391,38 @@ TEST_CASE("Two-step ARAP rejects bad meshes, pins and targets, naming them", "[t
   }
   CHECK(location([&] { TwoStepArapDeformer(ring, {0, 2 * segments}); }) == "1");
   CHECK_NOTHROW(TwoStepArapDeformer(ring, {0, 2 * segments, 7}));
+}
+
+TEST_CASE("every pin method reproduces a rigid motion of its pins through PinDeformer",
+          "[two-step-arap][pin-deformer]") {
+  const auto problem = barProblem(4);
+  const Eigen::MatrixX2d pinRest = restOf(problem.mesh, problem.pins);
+  const Eigen::Vector2d centre(0.5, 0.25), shift(3, -2);
+  const double angle = 0.7;
+  const Eigen::MatrixX2d expected = rigidMotion(problem.mesh.vertices, angle, centre, shift);
+  const Eigen::MatrixX2d targets = rigidMotion(pinRest, angle, centre, shift);
+  const ArapDeformer arap(problem.mesh, problem.pins);
+  const TwoStepArapDeformer twoStep(problem.mesh, problem.pins);
+  const MlsDeformer mls(pinRest, problem.mesh.vertices);
+  const AffineInterpolant affine(pinRest, problem.mesh.vertices);
+  const ThinPlateSpline spline(pinRest, problem.mesh.vertices);
+  const std::vector<std::pair<const char*, const PinDeformer*>> methods = {
+      {"arap", &arap}, {"two-step", &twoStep}, {"mls", &mls}, {"affine", &affine}, {"tps", &spline},
+  };
+  const double scale = problem.mesh.vertices.cwiseAbs().maxCoeff();
+  for (const auto& [name, method] : methods) {
+    INFO(name);
+    CHECK(maxDifference(method->solve(targets), expected) <= 1e-6 * scale);
+  }
+}
+
+TEST_CASE("ARAP's one-argument solve is a cold start with the default options",
+          "[arap][pin-deformer]") {
+  const auto problem = barProblem(4);
+  const ArapDeformer arap(problem.mesh, problem.pins);
+  const PinDeformer& pinDeformer = arap;
+  const double scale = problem.mesh.vertices.cwiseAbs().maxCoeff();
+  CHECK(maxDifference(pinDeformer.solve(problem.targets),
+                      arap.solve(problem.targets, ArapSolveOptions{}, nullptr).vertices) <=
+        kExactTolerance * scale);
 }
