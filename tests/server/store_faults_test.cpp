@@ -182,9 +182,8 @@ TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store]
   options.writeFile = disk.writer();
   App app(options);
   Mesh2 bar = makeBar(3);
-  const Response created =
-      call(app, "POST", "/v1/shapes",
-           proto::dumpJson({{"mesh", proto::meshJson(bar)}, {"name", "bar"}}));
+  const Response created = call(app, "POST", "/v1/shapes",
+                                proto::dumpJson({{"mesh", proto::meshJson(bar)}, {"name", "bar"}}));
   REQUIRE(created.status == 201);
   const std::string id = json(created)["id"];
   const std::string shape = "/v1/shapes/" + id;
@@ -222,27 +221,31 @@ TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store]
   CHECK(poses[0]["name"] == "A");
   CHECK(json(call(app, "GET", "/v1/shapes"))["shapes"].size() == 1);
   // The old pins still deform; with the disk back the same change is made.
-  CHECK(call(app, "POST", shape + "/deform",
-             R"({"method": "arap", "targets": [[0, 0], [4, 1]]})")
+  CHECK(call(app, "POST", shape + "/deform", R"({"method": "arap", "targets": [[0, 0], [4, 1]]})")
             .status == 200);
   disk.error = 0;
   CHECK(call(app, "PUT", shape + "/pins", R"({"pins": [{"vertex": 1}]})").status == 200);
   CHECK(json(call(app, "GET", shape))["pins"].size() == 1);
 }
 
+/// The README's strip, pinned at 0, 4, 3 and 7: its path under /v1/shapes.
+std::string pinnedStrip(App& app) {
+  const std::string strip =
+      R"({"name": "strip", "mesh": {"vertices": [[0,0],[1,0],[2,0],[3,0],[0,1],[1,1],[2,1],[3,1]],
+          "triangles": [[0,1,5],[0,5,4],[1,2,6],[1,6,5],[2,3,7],[2,7,6]]}})";
+  const std::string shape =
+      "/v1/shapes/" + json(call(app, "POST", "/v1/shapes", strip))["id"].get<std::string>();
+  REQUIRE(call(app, "PUT", shape + "/pins",
+               R"({"pins": [{"vertex": 0}, {"vertex": 4}, {"vertex": 3}, {"vertex": 7}]})")
+              .status == 200);
+  return shape;
+}
+
 TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[store][faults][app]") {
   AppOptions options;
   options.createSample = false;
   App app(options);
-  // The README's strip, pinned at 0, 4, 3 and 7.
-  const std::string strip =
-      R"({"name": "strip", "mesh": {"vertices": [[0,0],[1,0],[2,0],[3,0],[0,1],[1,1],[2,1],[3,1]],
-          "triangles": [[0,1,5],[0,5,4],[1,2,6],[1,6,5],[2,3,7],[2,7,6]]}})";
-  const std::string id = json(call(app, "POST", "/v1/shapes", strip))["id"];
-  const std::string shape = "/v1/shapes/" + id;
-  REQUIRE(call(app, "PUT", shape + "/pins",
-               R"({"pins": [{"vertex": 0}, {"vertex": 4}, {"vertex": 3}, {"vertex": 7}]})")
-              .status == 200);
+  const std::string shape = pinnedStrip(app);
   const std::string good = R"({"method": "arap", "targets": [[0,0],[0,1],[2,2],[1.5,2.8]]})";
   REQUIRE(call(app, "POST", shape + "/deform", good).status == 200);
   for (const char* method : {"arap", "arap-two-step", "tps", "affine", "mls-rigid"}) {
@@ -262,8 +265,9 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
   // The ARAP overflow specifically is refused, and the pose is untouched.
   REQUIRE(call(app, "POST", shape + "/deform", good).status == 200);
   const Json before = json(call(app, "GET", shape))["pose"];
-  const Response arap = call(app, "POST", shape + "/deform",
-                             R"({"method": "arap", "targets": [[0,0],[0,1],[1e308,1e308],[-1e308,1e308]]})");
+  const Response arap =
+      call(app, "POST", shape + "/deform",
+           R"({"method": "arap", "targets": [[0,0],[0,1],[1e308,1e308],[-1e308,1e308]]})");
   CHECK(arap.status == 422);
   CHECK(json(call(app, "GET", shape))["pose"] == before);
   CHECK(call(app, "POST", shape + "/deform", good).status == 200);
@@ -273,8 +277,9 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
                R"({"handles": [{"type": "point", "vertex": 0}, {"type": "point", "vertex": 7}]})")
               .status == 200);
   const Json beforeLbs = json(call(app, "GET", shape))["pose"];
-  const Response lbs = call(app, "POST", shape + "/deform",
-                            R"({"method": "lbs", "transforms": [[[1e308, 1e308, 1e308], [1e308, 1e308, 1e308]],
+  const Response lbs =
+      call(app, "POST", shape + "/deform",
+           R"({"method": "lbs", "transforms": [[[1e308, 1e308, 1e308], [1e308, 1e308, 1e308]],
                                                                   [[1, 0, 0], [0, 1, 0]]]})");
   CHECK(lbs.status == 422);
   CHECK(json(call(app, "GET", shape))["pose"] == beforeLbs);
@@ -283,11 +288,13 @@ TEST_CASE("A drag or blend that overflows is a 422 that changes nothing", "[stor
   // as rigidly as possible.
   const std::string far =
       R"({"vertices": [[0,0],[1e308,0],[2,0],[3,0],[0,1],[1,1],[2,1],[-1e308,1e308]]})";
-  const Response linear = call(app, "POST", shape + "/interpolate",
-                               R"({"from": "rest", "to": )" + far + R"(, "t": [2], "method": "linear"})");
+  const Response linear =
+      call(app, "POST", shape + "/interpolate",
+           R"({"from": "rest", "to": )" + far + R"(, "t": [2], "method": "linear"})");
   CHECK(linear.status == 422);
-  const Response rigid = call(app, "POST", shape + "/interpolate",
-                              R"({"from": "rest", "to": )" + far + R"(, "t": [0.5], "method": "arap"})");
+  const Response rigid =
+      call(app, "POST", shape + "/interpolate",
+           R"({"from": "rest", "to": )" + far + R"(, "t": [0.5], "method": "arap"})");
   CHECK((rigid.status == 422 || rigid.status == 200));
   CHECK(rigid.body.find("null") == std::string::npos);
   const Json after = json(call(app, "GET", shape));
@@ -299,14 +306,7 @@ TEST_CASE("A pose far from the shape, left by an LBS blend, does not make later 
   AppOptions options;
   options.createSample = false;
   App app(options);
-  const std::string strip =
-      R"({"name": "strip", "mesh": {"vertices": [[0,0],[1,0],[2,0],[3,0],[0,1],[1,1],[2,1],[3,1]],
-          "triangles": [[0,1,5],[0,5,4],[1,2,6],[1,6,5],[2,3,7],[2,7,6]]}})";
-  const std::string id = json(call(app, "POST", "/v1/shapes", strip))["id"];
-  const std::string shape = "/v1/shapes/" + id;
-  REQUIRE(call(app, "PUT", shape + "/pins",
-               R"({"pins": [{"vertex": 0}, {"vertex": 4}, {"vertex": 3}, {"vertex": 7}]})")
-              .status == 200);
+  const std::string shape = pinnedStrip(app);
   const std::string good = R"({"method": "arap", "targets": [[0,0],[0,1],[2,2],[1.5,2.8]]})";
   const Response first = call(app, "POST", shape + "/deform", good);
   REQUIRE(first.status == 200);
@@ -315,9 +315,9 @@ TEST_CASE("A pose far from the shape, left by an LBS blend, does not make later 
               .status == 200);
   // Finite, but near the largest double: the blend is answered, and becomes
   // the pose the next ARAP drag would start from.
-  const Response huge = call(
-      app, "POST", shape + "/deform",
-      R"({"method": "lbs", "transforms": [{"scale": 1e308, "translate": [1e308, 1e308]},
+  const Response huge =
+      call(app, "POST", shape + "/deform",
+           R"({"method": "lbs", "transforms": [{"scale": 1e308, "translate": [1e308, 1e308]},
                                           {"target": [1e308, -1e308]}]})");
   REQUIRE((huge.status == 200 || huge.status == 422));
   INFO("the blend answered " << huge.status);
