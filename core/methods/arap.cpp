@@ -154,6 +154,10 @@ struct ArapDeformer::Impl : pinning::PinRoles {
 
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
+  /// ∇E = 2 (L_ff x_f − rhs(R(x))) at free positions x with their rotations,
+  /// by the envelope theorem over the rotations.
+  void gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
+                const std::vector<Rotation>& rot, Eigen::MatrixX2d& g) const;
 
   /// Local step: best-fit rotation per cell for pose X; returns the energy.
   double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
@@ -558,51 +562,30 @@ double axpyDot(double* y, double alpha, const double* x, const double* z, Eigen:
   return sum;
 }
 
-}  // namespace
-
-void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
-                               const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
-                               std::vector<Rotation>& R, double& E, ArapResult& result) const {
-  const int nf = static_cast<int>(freeVertex.size());
-  const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
-  constexpr double kArmijo = 1e-4;
-  constexpr int kMaxHalvings = 8;
-  const int m = std::max(1, options.history);
-
-  // ∇E = 2 (L_ff x_f − rhs(R(x))), by the envelope theorem over the rotations.
-  const auto gradient = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
-                            Eigen::MatrixX2d& g) {
-    const Eigen::MatrixX2d rhs = rightHandSide(type, rot, bKnown);
-#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
-    for (int f = 0; f < nf; ++f) {
-      double gx = -rhs(f, 0), gy = -rhs(f, 1);
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(system->freeBlock(), f);
-           it; ++it) {
-        gx += it.value() * x(it.col(), 0);
-        gy += it.value() * x(it.col(), 1);
-      }
-      g(f, 0) = 2 * gx;
-      g(f, 1) = 2 * gy;
-    }
-  };
-
-  // Curvature pairs in a ring buffer: column (first + i) % m is the i-th oldest.
-  Eigen::MatrixXd S(n, m), Y(n, m);
-  std::vector<double> rho(m), alpha(m);
+/// L-BFGS curvature pairs (s, y) in a ring buffer: column (first + i) % m is
+/// the i-th oldest.
+struct LbfgsHistory {
+  Eigen::Index n;
+  int m;
+  Eigen::MatrixXd S, Y;
+  std::vector<double> rho, alpha;
   int pairs = 0, first = 0;
 
-  Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
-  gradient(xf, R, g);
-  std::vector<Rotation> trialR;
-  Eigen::MatrixX2d trialX = X;
-  for (int k = 0; k < options.maxIterations && E > 0; ++k) {
-    auto t0 = Clock::now();
-    // Two-loop recursion, r = H g, with H0 = (2 L_ff)⁻¹: with no history this
-    // is exactly the local/global step.
-    // Each update is fused with the next product, so the recursion makes
-    // one pass over the vectors per pair and loop.
-    r = g;
-    const auto column = [&](int i) { return (first + i) % m; };
+  LbfgsHistory(Eigen::Index size, int capacity)
+      : n(size),
+        m(capacity),
+        S(size, capacity),
+        Y(size, capacity),
+        rho(capacity),
+        alpha(capacity) {}
+
+  int column(int i) const { return (first + i) % m; }
+
+  /// Two-loop recursion, r = H g in place, with H0 = (2 L_ff)⁻¹: with no
+  /// history this is exactly the local/global step. Each update is fused
+  /// with the next product, so the recursion makes one pass over the
+  /// vectors per pair and loop.
+  void apply(Eigen::MatrixX2d& r, const FixedRowsSolver& system) {
     if (pairs > 0)
       alpha[column(pairs - 1)] =
           rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
@@ -617,7 +600,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       }
     }
     r *= 0.5;
-    system->solveInPlace(r);
+    system.solveInPlace(r);
     double product = pairs > 0 ? dot(Y.col(column(0)).data(), r.data(), n) : 0;
     for (int i = 0; i < pairs; ++i) {
       const int c = column(i);
@@ -628,6 +611,67 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       else
         axpy(r.data(), alpha[c] - beta, S.col(c).data(), n);
     }
+  }
+
+  /// The new pair s = x1 − x0, y = g1 − g0, kept when the curvature is positive.
+  void record(const Eigen::MatrixX2d& x1, const Eigen::MatrixX2d& x0, const Eigen::MatrixX2d& g1,
+              const Eigen::MatrixX2d& g0) {
+    const int c = pairs < m ? (first + pairs) % m : first;
+    Eigen::Map<Eigen::VectorXd> sCol(S.col(c).data(), n), yCol(Y.col(c).data(), n);
+    sCol = Eigen::Map<const Eigen::VectorXd>(x1.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(x0.data(), n);
+    yCol = Eigen::Map<const Eigen::VectorXd>(g1.data(), n) -
+           Eigen::Map<const Eigen::VectorXd>(g0.data(), n);
+    const double sy = dot(sCol.data(), yCol.data(), n);
+    if (sy > 1e-16 * dot(sCol.data(), sCol.data(), n)) {
+      rho[c] = 1.0 / sy;
+      if (pairs < m)
+        ++pairs;
+      else
+        first = (first + 1) % m;
+    }
+  }
+};
+
+}  // namespace
+
+void ArapDeformer::Impl::gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown,
+                                  const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
+                                  Eigen::MatrixX2d& g) const {
+  const int nf = static_cast<int>(freeVertex.size());
+  const Eigen::MatrixX2d rhs = rightHandSide(type, rot, bKnown);
+#pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
+  for (int f = 0; f < nf; ++f) {
+    double gx = -rhs(f, 0), gy = -rhs(f, 1);
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(system->freeBlock(), f); it;
+         ++it) {
+      gx += it.value() * x(it.col(), 0);
+      gy += it.value() * x(it.col(), 1);
+    }
+    g(f, 0) = 2 * gx;
+    g(f, 1) = 2 * gy;
+  }
+}
+
+void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
+                               const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
+                               std::vector<Rotation>& R, double& E, ArapResult& result) const {
+  const int nf = static_cast<int>(freeVertex.size());
+  const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
+  constexpr double kArmijo = 1e-4;
+  constexpr int kMaxHalvings = 8;
+  const int m = std::max(1, options.history);
+
+  LbfgsHistory history(n, m);
+
+  Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
+  gradient(type, bKnown, xf, R, g);
+  std::vector<Rotation> trialR;
+  Eigen::MatrixX2d trialX = X;
+  for (int k = 0; k < options.maxIterations && E > 0; ++k) {
+    auto t0 = Clock::now();
+    r = g;
+    history.apply(r, *system);
     const double slope = -dot(g.data(), r.data(), n);  // along the direction −r
     result.timing.global += msSince(t0);
 
@@ -648,7 +692,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     if (!accepted) {
       // Fall back to the plain step, which cannot raise the energy, and start
       // the curvature history afresh.
-      pairs = 0;
+      history.pairs = 0;
       trial = global(type, R, bKnown);
       scatterFree(trial, trialX);
       trialE = local(trialX, type, trialR);
@@ -659,22 +703,8 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       result.converged = true;
       break;
     }
-    gradient(trial, trialR, gNew);
-    // New pair s = trial − x, y = gNew − g, kept when the curvature is positive.
-    const int c = pairs < m ? (first + pairs) % m : first;
-    Eigen::Map<Eigen::VectorXd> sCol(S.col(c).data(), n), yCol(Y.col(c).data(), n);
-    sCol = Eigen::Map<const Eigen::VectorXd>(trial.data(), n) -
-           Eigen::Map<const Eigen::VectorXd>(xf.data(), n);
-    yCol = Eigen::Map<const Eigen::VectorXd>(gNew.data(), n) -
-           Eigen::Map<const Eigen::VectorXd>(g.data(), n);
-    const double sy = dot(sCol.data(), yCol.data(), n);
-    if (sy > 1e-16 * dot(sCol.data(), sCol.data(), n)) {
-      rho[c] = 1.0 / sy;
-      if (pairs < m)
-        ++pairs;
-      else
-        first = (first + 1) % m;
-    }
+    gradient(type, bKnown, trial, trialR, gNew);
+    history.record(trial, xf, gNew, g);
     std::swap(xf, trial);
     std::swap(g, gNew);
     std::swap(X, trialX);  // both hold the same known rows
