@@ -146,6 +146,24 @@ inline constexpr double kMaxAlpha = 8;
 ///         "/acceleration": not one of the names)
 DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMethodSyntax>& methods);
 
+/// Runs `f` (a pin method's precomputation or solve), putting the core's
+/// locations of its control points ("rest", "rest/i") and targets under
+/// "/targets": the pins are the control points, and the targets are what the
+/// request sent for them. An InvalidInput comes out as 422 invalid_geometry
+/// naming the method.
+template <class F>
+decltype(auto) locatedAsPinMethod(const std::string& method, F&& f) {
+  try {
+    return f();
+  } catch (const InvalidInput& e) {
+    std::string location = e.location();
+    if (location.rfind("rest", 0) == 0) location = "targets" + location.substr(4);
+    if (location.rfind("targets", 0) != 0) location = "targets";
+    throw invalidGeometry("/" + location,
+                          method + ": " + e.what() + " (the pins are its control points)");
+  }
+}
+
 /// Parses the binary form: targets as a vertex block (dtype from the `dtype`
 /// parameter), the other parameters from the query string under the same
 /// names as the JSON fields (and errors naming them the same way,

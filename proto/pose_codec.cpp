@@ -175,4 +175,14 @@ WarpRequest parseWarpParameters(const Json& params) {
   return request;
 }
 
+std::string interpolationPointer(const std::string& location) {
+  if (location.rfind("from", 0) == 0)
+    return location.size() > 4 ? "/from/vertices" + location.substr(4) : "/from";
+  if (location.rfind("to", 0) == 0)
+    return location.size() > 2 ? "/to/vertices" + location.substr(2) : "/to";
+  if (location == "anchorVertex") return "/anchor";
+  if (location == "t") return "/t";
+  return "/from";  // a triangle degenerate in the first pose
+}
+
 }  // namespace deform::proto

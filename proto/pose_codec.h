@@ -89,6 +89,10 @@ struct InterpolateRequest {
 ///         "/frame_width", "/fps")
 InterpolateRequest parseInterpolateRequest(const Json& body, const InterpolationLimits& limits);
 
+/// The core's locations in an interpolation ("from/3", "triangles/7",
+/// "anchorVertex", "t") as pointers into the interpolate request.
+std::string interpolationPointer(const std::string& location);
+
 /// {"method", "frames": [{"t", "vertices"}, ...], "timing_ms": {"precompute",
 /// "frames", "per_frame", "total"}}.
 Json interpolateResponse(const std::string& method, const std::vector<double>& t,

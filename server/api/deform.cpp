@@ -11,22 +11,6 @@ namespace deform::server {
 
 namespace {
 
-/// Runs `f`, putting the core's locations of a pin method's control points
-/// ("rest", "rest/i") and targets under "/targets": the pins are the
-/// control points, and the targets are what the request sent for them.
-template <class F>
-decltype(auto) asPinMethod(const std::string& method, F&& f) {
-  try {
-    return f();
-  } catch (const InvalidInput& e) {
-    std::string location = e.location();
-    if (location.rfind("rest", 0) == 0) location = "targets" + location.substr(4);
-    if (location.rfind("targets", 0) != 0) location = "targets";
-    throw proto::invalidGeometry("/" + location,
-                                 method + ": " + e.what() + " (the pins are its control points)");
-  }
-}
-
 proto::Dtype dtypeOf(const Request& request) {
   return proto::parseDtype(request.queryParam("dtype"));
 }
@@ -89,7 +73,7 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
                               std::to_string(context_.limits.maxDenseEntries) +
                               "; use fewer pins, or arap / arap-two-step",
                           "/targets");
-  const Session::MethodResult result = asPinMethod(input.method, [&] {
+  const Session::MethodResult result = proto::locatedAsPinMethod(input.method, [&] {
     return session.deformWith(method, {input.alpha, input.regularization}, input.targets);
   });
   if (result.precomputeMs > 0)

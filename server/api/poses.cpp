@@ -14,18 +14,6 @@ namespace deform::server {
 
 namespace {
 
-/// The core's locations in an interpolation ("from/3", "triangles/7",
-/// "anchorVertex") as request pointers.
-std::string interpolationPointer(const std::string& location) {
-  if (location.rfind("from", 0) == 0)
-    return location.size() > 4 ? "/from/vertices" + location.substr(4) : "/from";
-  if (location.rfind("to", 0) == 0)
-    return location.size() > 2 ? "/to/vertices" + location.substr(2) : "/to";
-  if (location == "anchorVertex") return "/anchor";
-  if (location == "t") return "/t";
-  return "/from";  // a triangle degenerate in the first pose
-}
-
 proto::ApiError wrongVertexCount(const std::string& pointer, Eigen::Index expected,
                                  Eigen::Index given) {
   return proto::invalidGeometry(
@@ -219,7 +207,7 @@ PosesApi::Frames PosesApi::computeFrames(Session& session, const proto::Interpol
       for (double t : input.t) frames.poses.push_back(linearBlend(from, to, t));
     }
   } catch (const InvalidInput& e) {
-    throw proto::invalidGeometry(interpolationPointer(e.location()), e.what());
+    throw proto::invalidGeometry(proto::interpolationPointer(e.location()), e.what());
   }
   frames.framesMs = millisecondsSince(framesStart);
   // Poses near the largest double overflow the frames' solve or blend.

@@ -68,8 +68,8 @@ TEST_CASE("Vertices and triangles are parsed with pointers to bad elements", "[p
 }
 
 TEST_CASE("Create requests take exactly one of mesh, obj and off", "[proto]") {
-  const CreateShapeRequest mesh = parseCreateShapeRequest(Json::parse(
-      R"({"mesh": {"vertices": [[0,0],[1,0],[0,1]], "triangles": [[0,1,2]]}})"));
+  const CreateShapeRequest mesh = parseCreateShapeRequest(
+      Json::parse(R"({"mesh": {"vertices": [[0,0],[1,0],[0,1]], "triangles": [[0,1,2]]}})"));
   CHECK(mesh.source == MeshSource::Json);
   CHECK(mesh.name == kDefaultShapeName);
   CHECK(mesh.mesh.vertexCount() == 3);
@@ -416,4 +416,33 @@ TEST_CASE("A colour needs no '#', in either case, with or without alpha", "[prot
   CHECK(params["width"] == 10);
   CHECK(parseRenderRequest(params).options.background == Colour{0, 0, 0, 255});
   CHECK(fieldOf(apiErrorOf([] { parseColour(Json("fff"), "/background"); })) == "/background");
+}
+
+TEST_CASE("An interpolation's core locations become pointers into its request", "[codec]") {
+  CHECK(interpolationPointer("from/3") == "/from/vertices/3");
+  CHECK(interpolationPointer("from") == "/from");
+  CHECK(interpolationPointer("to/0") == "/to/vertices/0");
+  CHECK(interpolationPointer("to") == "/to");
+  CHECK(interpolationPointer("anchorVertex") == "/anchor");
+  CHECK(interpolationPointer("t") == "/t");
+  // A triangle degenerate in the first pose.
+  CHECK(interpolationPointer("triangles/7") == "/from");
+}
+
+TEST_CASE("A pin method's errors point at the targets, naming the method", "[codec]") {
+  const auto failing = [](const char* location) {
+    return apiErrorOf([&] {
+      locatedAsPinMethod("tps",
+                         [&]() -> int { throw InvalidInput("two pins coincide", location); });
+    });
+  };
+  const ApiError control = failing("rest/2");
+  CHECK(control.status == 422);
+  CHECK(fieldOf(control) == "/targets/2");
+  CHECK(std::string(control.what()) == "tps: two pins coincide (the pins are its control points)");
+  CHECK(fieldOf(failing("targets/1")) == "/targets/1");
+  CHECK(fieldOf(failing("rest")) == "/targets");
+  CHECK(fieldOf(failing("")) == "/targets");
+  // What is not an InvalidInput passes through.
+  CHECK(locatedAsPinMethod("tps", [] { return 7; }) == 7);
 }
