@@ -347,12 +347,12 @@ double finalEnergy(const ArapResult& result) {
   return result.energy.empty() ? result.initialEnergy : result.energy.back();
 }
 
-Json deformResponse(const ArapResult& result, double totalMs) {
+Json deformResponse(const std::string& method, const ArapResult& result, double totalMs) {
   // A solve that ran no iteration (the pose was already converged, or
   // "iterations" was 0) still says what its pose's energy is.
   const std::vector<double> energy =
       result.energy.empty() ? std::vector<double>{result.initialEnergy} : result.energy;
-  return {{"method", "arap"},
+  return {{"method", method},
           {"vertices", verticesJson(result.vertices)},
           {"energy", energy},
           {"iterations", result.iterations},

@@ -230,8 +230,9 @@ double finalEnergy(const ArapResult& result);
 /// energy of the answered pose (the binary form's X-Energy).
 /// "solve", "local", "global" and "initial_guess" are the core's timings
 /// (ArapTiming; "solve" is its total).
+/// @param method   the request's method, echoed
 /// @param totalMs  wall time of the whole request up to serialization
-Json deformResponse(const ArapResult& result, double totalMs);
+Json deformResponse(const std::string& method, const ArapResult& result, double totalMs);
 
 /// `POST /v1/shapes/{id}/deform` with a pin method other than "arap":
 /// {"method", "vertices", "timing_ms": {"precompute", "solve", "total"}};

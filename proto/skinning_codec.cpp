@@ -233,8 +233,9 @@ std::vector<Affine2> handleTransforms(const std::vector<TransformSpec>& specs,
   return locatedUnder("/transforms", [&] { return transformsOf(specs, handles); });
 }
 
-Json lbsDeformResponse(const Eigen::MatrixX2d& vertices, double blendMs, double totalMs) {
-  return {{"method", "lbs"},
+Json lbsDeformResponse(const std::string& method, const Eigen::MatrixX2d& vertices, double blendMs,
+                       double totalMs) {
+  return {{"method", method},
           {"vertices", verticesJson(vertices)},
           {"timing_ms", {{"blend", blendMs}, {"total", totalMs}}}};
 }

@@ -132,7 +132,9 @@ std::vector<Affine2> handleTransforms(const std::vector<TransformSpec>& specs,
 
 /// `POST /v1/shapes/{id}/deform` with method "lbs": {"method": "lbs",
 /// "vertices", "timing_ms": {"blend", "total"}}.
+/// @param method   the request's method, echoed
 /// @param blendMs  the blend product alone; @param totalMs  the whole request
-Json lbsDeformResponse(const Eigen::MatrixX2d& vertices, double blendMs, double totalMs);
+Json lbsDeformResponse(const std::string& method, const Eigen::MatrixX2d& vertices, double blendMs,
+                       double totalMs);
 
 }  // namespace deform::proto

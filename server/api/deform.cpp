@@ -42,7 +42,7 @@ Response DeformApi::deform(const Request& request) const {
   const DeformMethod& method = deformMethod(input.method);
   switch (method.driver) {
     case MethodDriver::Handles:
-      return deformLbs(request, *session, input.transforms, start);
+      return deformLbs(request, *session, method, input.transforms, start);
     case MethodDriver::Pins:
       return deformPinMethod(request, *session, method, input, start);
     case MethodDriver::SessionArap:
@@ -57,7 +57,7 @@ Response DeformApi::deformArap(const Request& request, Session& session,
   const ArapResult result = session.deform(input.targets, input.options);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request)) return binary(proto::arapVerticesReply(result, dtype, totalMs));
-  return json(200, proto::deformResponse(result, totalMs));
+  return json(200, proto::deformResponse(input.method, result, totalMs));
 }
 
 Response DeformApi::deformPinMethod(const Request& request, Session& session,
@@ -86,7 +86,7 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
                                                   result.precomputeMs, result.solveMs, totalMs));
 }
 
-Response DeformApi::deformLbs(const Request& request, Session& session,
+Response DeformApi::deformLbs(const Request& request, Session& session, const DeformMethod& method,
                               const std::vector<proto::TransformSpec>& transforms,
                               Clock::time_point start) const {
   const proto::Dtype dtype = dtypeOf(request);
@@ -100,7 +100,7 @@ Response DeformApi::deformLbs(const Request& request, Session& session,
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request))
     return binary(proto::blendVerticesReply(*pose, dtype, totalMs, blendMs));
-  return json(200, proto::lbsDeformResponse(*pose, blendMs, totalMs));
+  return json(200, proto::lbsDeformResponse(method.name, *pose, blendMs, totalMs));
 }
 
 }  // namespace deform::server

@@ -233,7 +233,7 @@ TEST_CASE("Responses are serialized with the contract's field names", "[proto]")
   result.timing.local = 1;
   result.timing.global = 1.5;
   result.timing.initialGuess = 0.25;
-  const Json deformed = deformResponse(result, 4);
+  const Json deformed = deformResponse("arap", result, 4);
   CHECK(deformed["energy"] == Json::array({2.0, 1.0}));
   CHECK(deformed["converged"] == false);
   CHECK(deformed["timing_ms"]["solve"] == 3.0);
@@ -292,14 +292,14 @@ TEST_CASE("A deform answer with no iteration holds its pose's energy", "[proto]"
   ArapResult result;
   result.vertices = Eigen::MatrixX2d::Zero(3, 2);
   result.initialEnergy = 0.375;
-  const Json converged = deformResponse(result, 1);
+  const Json converged = deformResponse("arap", result, 1);
   CHECK(converged["iterations"] == 0);
   CHECK(converged["energy"] == Json::array({0.375}));
   CHECK(finalEnergy(result) == 0.375);
 
   result.energy = {0.25, 0.125};
   result.iterations = 2;
-  CHECK(deformResponse(result, 1)["energy"] == Json::array({0.25, 0.125}));
+  CHECK(deformResponse("arap", result, 1)["energy"] == Json::array({0.25, 0.125}));
   CHECK(finalEnergy(result) == 0.125);
 }
 

@@ -156,7 +156,8 @@ TEST_CASE("Skinning responses use the contract's field names", "[proto][skinning
           R"({"type": "point", "vertices": [0], "rest_from": [1.0, 2.0], "rest_to": [1.0, 2.0]})"));
   CHECK(response["handles"][1]["type"] == "bone");
   CHECK(response["weights"] ==
-        Json::parse(R"({"kkt_residual": 1e-7, "iterations": 12, "converged": true, "milliseconds": 3.5})"));
+        Json::parse(
+            R"({"kkt_residual": 1e-7, "iterations": 12, "converged": true, "milliseconds": 3.5})"));
 
   const Json done = jobResponse("j", JobStatus::Done, 1, &response, nullptr);
   CHECK(done["status"] == "done");
@@ -176,7 +177,7 @@ TEST_CASE("Skinning responses use the contract's field names", "[proto][skinning
 
   Eigen::MatrixX2d V(1, 2);
   V << 1, 2;
-  const Json lbs = lbsDeformResponse(V, 0.5, 1.5);
+  const Json lbs = lbsDeformResponse("lbs", V, 0.5, 1.5);
   CHECK(lbs["method"] == "lbs");
   CHECK(lbs["timing_ms"] == Json::parse(R"({"blend": 0.5, "total": 1.5})"));
 }
