@@ -188,14 +188,7 @@ void validate(const Mesh2& mesh, const Eigen::VectorXd& values, const HeatmapOpt
                        "width");
   if (!std::isfinite(options.low) || !std::isfinite(options.high) || !(options.high > options.low))
     throw InvalidInput("the value range needs finite low < high", "high");
-  for (std::size_t k = 0; k < options.markers.size(); ++k)
-    if (!options.markers[k].allFinite())
-      throw InvalidInput("marker " + std::to_string(k) + " is not finite",
-                         "markers/" + std::to_string(k));
-  for (std::size_t k = 0; k < options.segments.size(); ++k)
-    if (!options.segments[k].first.allFinite() || !options.segments[k].second.allFinite())
-      throw InvalidInput("segment " + std::to_string(k) + " has an end that is not finite",
-                         "segments/" + std::to_string(k));
+  raster::checkOverlays(options.markers, options.segments);
   raster::checkDrawable(mesh);
 }
 

@@ -155,14 +155,7 @@ void validate(const Mesh2& rest, const Eigen::MatrixX2d& pose, const ImageRgba8*
   }
   if (!(options.valueOpacity >= 0 && options.valueOpacity <= 1))
     throw InvalidInput("valueOpacity must be in [0, 1]", "valueOpacity");
-  for (std::size_t k = 0; k < options.markers.size(); ++k)
-    if (!options.markers[k].allFinite())
-      throw InvalidInput("marker " + std::to_string(k) + " is not finite",
-                         "markers/" + std::to_string(k));
-  for (std::size_t k = 0; k < options.segments.size(); ++k)
-    if (!options.segments[k].first.allFinite() || !options.segments[k].second.allFinite())
-      throw InvalidInput("segment " + std::to_string(k) + " has an end that is not finite",
-                         "segments/" + std::to_string(k));
+  raster::checkOverlays(options.markers, options.segments);
 }
 
 /// An output size checked against the limit.

@@ -45,4 +45,16 @@ RowBuckets bucketEdgesByRow(int rows, const std::vector<std::pair<int, int>>& ed
   });
 }
 
+void checkOverlays(const std::vector<Eigen::Vector2d>& markers,
+                   const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& segments) {
+  for (std::size_t k = 0; k < markers.size(); ++k)
+    if (!markers[k].allFinite())
+      throw InvalidInput("marker " + std::to_string(k) + " is not finite",
+                         "markers/" + std::to_string(k));
+  for (std::size_t k = 0; k < segments.size(); ++k)
+    if (!segments[k].first.allFinite() || !segments[k].second.allFinite())
+      throw InvalidInput("segment " + std::to_string(k) + " has an end that is not finite",
+                         "segments/" + std::to_string(k));
+}
+
 }  // namespace deform::raster

@@ -59,6 +59,11 @@ std::vector<std::pair<int, int>> uniqueEdges(const Mesh2& mesh);
 RowBuckets bucketEdgesByRow(int rows, const std::vector<std::pair<int, int>>& edges,
                             const std::vector<Eigen::Vector2d>& pixel, double reach);
 
+/// Checks the markers and segments drawn over a shape.
+/// @throws InvalidInput ("markers/k", "segments/k") on a non-finite point
+void checkOverlays(const std::vector<Eigen::Vector2d>& markers,
+                   const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& segments);
+
 /// Cross product of (q - p) and (r - p): twice the signed area of p, q, r.
 /// Swapping q and r negates it exactly, so the two triangles of a shared
 /// edge see exactly opposite values there.
