@@ -130,20 +130,16 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   }
   if (!deformer) deformer = rebuildDeformer(generation, pins);
 
+  // A current pose far from the shape (an LBS blend with huge transforms
+  // leaves one) is no warm start: the core then solves afresh, so no earlier
+  // answer can make later drags fail.
+  const ArapResult result = deformer->solve(targets, options, warmStart.get());
+  requireFinite(result.vertices, "targets");
   // Finite targets near the largest double also overflow the energy; the
   // solve then cannot take a step, and its pose means nothing.
-  const auto usable = [](const ArapResult& r) {
-    bool finite = r.vertices.allFinite() && std::isfinite(r.initialEnergy);
-    for (const double e : r.energy) finite = finite && std::isfinite(e);
-    return finite;
-  };
-  ArapResult result = deformer->solve(targets, options, warmStart.get());
-  // The current pose may be far from the shape (an LBS blend with huge
-  // transforms leaves one): then the drag starts afresh from the rest pose,
-  // so that no earlier answer can make later drags fail.
-  if (warmStart && !usable(result)) result = deformer->solve(targets, options, nullptr);
-  requireFinite(result.vertices, "targets");
-  if (!usable(result))
+  bool finiteEnergy = std::isfinite(result.initialEnergy);
+  for (const double e : result.energy) finiteEnergy = finiteEnergy && std::isfinite(e);
+  if (!finiteEnergy)
     throw InvalidInput("the deformation energy overflows: the targets are too far from the shape",
                        "targets");
 

@@ -742,6 +742,9 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   auto t0 = Clock::now();
   double E = s.local(X, type, R);
   result.timing.local += msSince(t0);
+  // A warm start far from the shape (near the largest double) overflows the
+  // energy: it says nothing, so the solve starts as if none were given.
+  if (warmStart && !std::isfinite(E)) return solve(targets, options, nullptr);
   if (!warmStart && nf > 0) {
     t0 = Clock::now();
     if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);

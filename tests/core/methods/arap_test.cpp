@@ -232,3 +232,18 @@ TEST_CASE("ARAP from a far warm start returns exactly to rest when the pins do",
                      options(ArapEnergy::Elements, ArapAcceleration::Lbfgs, 10), &bent.vertices);
   CHECK((rigid.vertices - moved).cwiseAbs().maxCoeff() <= kRigidTolerance);
 }
+
+TEST_CASE("A warm start whose energy overflows is ignored", "[arap]") {
+  const Mesh2 mesh = makeGrid(6, 3, 0, 0, 5, 2);
+  const std::vector<int> pins = {0, 5, 12, 17};
+  const ArapDeformer deformer(mesh, pins);
+  Eigen::MatrixX2d targets(4, 2);
+  targets << 0, 0, 5, 1, 0, 2, 5, 3;
+  const ArapSolveOptions options;
+  const ArapResult fresh = deformer.solve(targets, options, nullptr);
+  // Finite, but near the largest double: its energy is not a number.
+  const Eigen::MatrixX2d far = Eigen::MatrixX2d::Constant(mesh.vertexCount(), 2, 1e308);
+  const ArapResult warm = deformer.solve(targets, options, &far);
+  CHECK(warm.vertices == fresh.vertices);
+  CHECK(std::isfinite(warm.initialEnergy));
+}
