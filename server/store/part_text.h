@@ -1,0 +1,34 @@
+#pragma once
+/// The text form of a session's small parts (pins, handles, the weights'
+/// report), the same in every medium: compact JSON.
+///
+///   pins      [i, ...]
+///   handles   [{"type": "point"|"bone", "vertices": [i, ...],
+///               "rest_from": [x, y], "rest_to": [x, y]}, ...]
+///   report    {"kkt_residual", "iterations", "converged", "milliseconds"}
+///
+/// Numbers are written with round-trip precision.
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/skinning/handles.h"
+#include "proto/skinning_codec.h"
+
+namespace deform::server {
+
+std::string encodePinsText(const std::vector<int>& pins);
+/// @throws std::exception when it is not an array of integers
+std::vector<int> decodePinsText(std::string_view text);
+
+std::string encodeHandlesText(const std::vector<Handle>& handles);
+/// Not yet checked against a mesh (restoreSession does that).
+/// @throws std::exception when it is malformed
+std::vector<Handle> decodeHandlesText(std::string_view text);
+
+std::string encodeWeightsReportText(const proto::WeightsReport& report);
+/// @throws std::exception when it is malformed
+proto::WeightsReport decodeWeightsReportText(std::string_view text);
+
+}  // namespace deform::server
