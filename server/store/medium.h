@@ -166,10 +166,13 @@ class Medium {
   /// How many sessions are stored.
   virtual std::size_t count() = 0;
 
-  /// Stores `value` under `key` unless a value is stored there already.
-  /// @return the value stored under `key` after the call (so concurrent
-  ///         claims agree on one winner)
-  virtual std::string claim(const std::string& key, const std::string& value) = 0;
+  /// Stores `value` under `key` if nothing is stored there, or if what is
+  /// stored equals a non-empty `expected` (replacing a stale value); an
+  /// empty `value` only reads.
+  /// @return the value stored under `key` after the call ("" when none), so
+  ///         that concurrent claims agree on one winner
+  virtual std::string claim(const std::string& key, const std::string& value,
+                            const std::string& expected = "") = 0;
 
   /// Takes or renews the lease `key` for `owner` until `ttl` from now,
   /// unless another owner holds it and it has not run out.
