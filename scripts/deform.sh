@@ -28,7 +28,7 @@ PACKAGES=(
   cmake g++ make pkg-config ca-certificates curl
   libeigen3-dev libcpp-httplib-dev nlohmann-json3-dev libspdlog-dev catch2
   libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev zlib1g-dev
-  prometheus-cpp-dev
+  prometheus-cpp-dev libpq-dev
 )
 # The sanitizer and fuzzing tree: clang with its sanitizer runtimes and
 # libFuzzer, its OpenMP, and llvm-symbolizer for the reports' stack traces.
@@ -70,10 +70,12 @@ npm_install() {
 }
 
 # Test tools: Node.js for the protocol validators and the browser tests (the
-# machine's own node is used when present), Debian's Chromium for the page.
+# machine's own node is used when present), Debian's Chromium for the page,
+# PostgreSQL for the session store's database tests (tests/postgres).
 install_test() {
   if ! command -v node >/dev/null || ! command -v npm >/dev/null; then apt_install nodejs npm; fi
   apt_install chromium
+  apt_install postgresql-15
   apt_install nginx
   apt_install "${CONTAINER_PACKAGES[@]}"
   npm_install tests/schema

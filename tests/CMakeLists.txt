@@ -1,6 +1,8 @@
 # Test sources only; the libraries they test keep the build's flags.
 add_compile_options(${DEFORM_TEST_COMPILE_OPTIONS})
 
+# First: it defines deform_needs_postgres() for the others.
+add_subdirectory(postgres)
 add_subdirectory(core)
 add_subdirectory(server)
 add_subdirectory(schema)
