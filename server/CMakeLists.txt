@@ -3,6 +3,11 @@
 # package ships no version file, so no version is asked for.
 find_package(prometheus-cpp CONFIG REQUIRED)
 
+# libpq for the PostgreSQL medium (store/pg_medium.cpp); its headers stay
+# inside the library's sources.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+
 # Sessions, routes, the store and the HTTP front; everything but main() is in
 # deform_server_lib so that tests link it.
 add_library(deform_server_lib STATIC
@@ -41,6 +46,8 @@ add_library(deform_server_lib STATIC
   store/file_store.cpp
   store/flusher.cpp
   store/memory_budget.cpp
+  store/pg_connection.cpp
+  store/pg_medium.cpp
   store/restore_session.cpp
   store/store.cpp
   weights_service.cpp
@@ -49,7 +56,8 @@ target_include_directories(deform_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(deform_server_lib PUBLIC cxx_std_17)
 target_link_libraries(deform_server_lib
   PUBLIC deform_core deform_proto Threads::Threads
-  PRIVATE deform_image deform_cutout spdlog::spdlog prometheus-cpp::core deform_warnings)
+  PRIVATE deform_image deform_cutout spdlog::spdlog prometheus-cpp::core PkgConfig::LIBPQ
+    deform_warnings)
 target_compile_definitions(deform_server_lib PRIVATE
   DEFORM_VERSION="${PROJECT_VERSION}"
   DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")

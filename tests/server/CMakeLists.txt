@@ -29,6 +29,7 @@ set(SERVER_UNIT_TEST_FILES
   logging_test.cpp
   methods_test.cpp
   multipart_test.cpp
+  pg_medium_test.cpp
   router_test.cpp
   session_store_test.cpp
   skinning_codec_test.cpp
