@@ -220,10 +220,10 @@ void PgMedium::listen() {
       }
       PQfinish(conn);
     }
+    // Also after a connection that broke: a server that keeps dropping
+    // connections is not met with a busy loop.
     std::unique_lock<std::mutex> lock(mutex_);
-    if (stopped_.wait_for(lock, conn ? std::chrono::milliseconds(0) : kReconnectDelay,
-                          [&] { return stop_; }))
-      return;
+    if (stopped_.wait_for(lock, kReconnectDelay, [&] { return stop_; })) return;
   }
 }
 
