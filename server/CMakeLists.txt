@@ -42,10 +42,16 @@ add_library(deform_server_lib STATIC
   session_store.cpp
   skinning.cpp
   static_files.cpp
+  store/blob.cpp
   store/expiry.cpp
+  store/file_medium.cpp
+  store/file_medium_io.cpp
+  store/file_medium_upkeep.cpp
   store/file_store.cpp
   store/flusher.cpp
+  store/legacy_sessions.cpp
   store/memory_budget.cpp
+  store/part_text.cpp
   store/pg_connection.cpp
   store/pg_medium.cpp
   store/restore_session.cpp

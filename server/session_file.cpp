@@ -15,6 +15,8 @@
 #include "proto/binary.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
+#include "server/store/blob.h"
+#include "server/store/part_text.h"
 
 namespace deform::server {
 namespace {
@@ -23,34 +25,6 @@ constexpr const char* kFormat = "deform-session";
 constexpr int kVersion = 1;
 constexpr std::string_view kWeightsMagic = "DFWGHT01";
 constexpr std::size_t kWeightsHeaderBytes = 24;
-
-void putUint64(std::uint64_t value, char* out) {
-  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((value >> (8 * i)) & 0xff);
-}
-
-std::uint64_t getUint64(const char* in) {
-  std::uint64_t value = 0;
-  for (int i = 0; i < 8; ++i)
-    value |= static_cast<std::uint64_t>(static_cast<unsigned char>(in[i])) << (8 * i);
-  return value;
-}
-
-Eigen::Vector2d pointOf(const proto::Json& value) {
-  const auto xy = value.get<std::vector<double>>();
-  if (xy.size() != 2) throw std::runtime_error("a handle's rest point is not [x, y]");
-  return {xy[0], xy[1]};
-}
-
-Handle handleOf(const proto::Json& value) {
-  Handle handle;
-  const std::string type = value.at("type").get<std::string>();
-  if (type != "point" && type != "bone") throw std::runtime_error("unknown handle type " + type);
-  handle.type = type == "point" ? HandleType::Point : HandleType::Bone;
-  handle.vertices = value.at("vertices").get<std::vector<int>>();
-  handle.restFrom = pointOf(value.at("rest_from"));
-  handle.restTo = pointOf(value.at("rest_to"));
-  return handle;
-}
 
 StorageError ioError(const std::string& what, const std::filesystem::path& path, int error) {
   return StorageError(what + " " + path.string() + ": " + std::strerror(error), error);
@@ -101,7 +75,7 @@ SessionRecord decodeSessionFile(const std::string& text) {
   const proto::Json& mesh = file.at("mesh");
   record.mesh.vertices = proto::parseVertices(mesh.at("vertices"), "/mesh/vertices");
   record.mesh.triangles = proto::parseTriangles(mesh.at("triangles"), "/mesh/triangles");
-  record.pins = file.at("pins").get<std::vector<int>>();
+  record.pins = pinsOf(file.at("pins"));
   try {
     record.pose = proto::parseVertices(file.at("pose"), "/pose");
     if (!record.pose.allFinite()) throw std::runtime_error("it holds a non-finite coordinate");
@@ -111,15 +85,10 @@ SessionRecord decodeSessionFile(const std::string& text) {
   }
   record.poseFromDeform = file.at("pose_from_deform").get<bool>();
   if (const auto handles = file.find("handles"); handles != file.end())
-    for (const proto::Json& handle : *handles) record.handles.push_back(handleOf(handle));
+    record.handles = handlesOf(*handles);
   if (const auto weights = file.find("weights"); weights != file.end()) {
-    WeightsRecord stored;
-    stored.checksum = weights->at("checksum").get<std::string>();
-    stored.report.kktResidual = weights->at("kkt_residual").get<double>();
-    stored.report.iterations = weights->at("iterations").get<int>();
-    stored.report.converged = weights->value("converged", true);
-    stored.report.milliseconds = weights->at("milliseconds").get<double>();
-    record.weights = std::move(stored);
+    record.weights =
+        WeightsRecord{weights->at("checksum").get<std::string>(), weightsReportOf(*weights)};
   }
   if (const auto poses = file.find("poses"); poses != file.end())
     for (const auto& [name, pose] : poses->items()) {
@@ -164,13 +133,8 @@ Eigen::MatrixXd decodeWeightsFile(std::string_view bytes, Eigen::Index rows, Eig
 }
 
 std::string checksumOf(std::string_view bytes) {
-  std::uint64_t hash = 0xcbf29ce484222325ull;
-  for (const char c : bytes) {
-    hash ^= static_cast<unsigned char>(c);
-    hash *= 0x100000001b3ull;
-  }
   char text[17];
-  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(hash));
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(fnv1a64(bytes)));
   return text;
 }
 

@@ -13,6 +13,7 @@
 /// numbers.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -35,7 +36,13 @@ Eigen::MatrixX2d decodePoseBlob(std::string_view bytes, Eigen::Index rows);
 /// Skinning weights, #V×#H. O(#V·#H).
 std::string encodeWeightsBlob(const Eigen::MatrixXd& weights);
 /// @throws std::runtime_error as decodePoseBlob
-Eigen::MatrixXd decodeWeightsBlob(std::string_view bytes, Eigen::Index rows,
-                                  Eigen::Index columns);
+Eigen::MatrixXd decodeWeightsBlob(std::string_view bytes, Eigen::Index rows, Eigen::Index columns);
+
+/// The pieces of the layout, shared with the session file's weights
+/// (server/session_file.h): a little-endian uint64 at `out` / from `in`, and
+/// the FNV-1a 64-bit hash. O(size).
+void putUint64(std::uint64_t value, char* out);
+std::uint64_t getUint64(const char* in);
+std::uint64_t fnv1a64(std::string_view bytes);
 
 }  // namespace deform::server

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/skinning/handles.h"
+#include "proto/json_text.h"
 #include "proto/skinning_codec.h"
 
 namespace deform::server {
@@ -30,5 +31,12 @@ std::vector<Handle> decodeHandlesText(std::string_view text);
 std::string encodeWeightsReportText(const proto::WeightsReport& report);
 /// @throws std::exception when it is malformed
 proto::WeightsReport decodeWeightsReportText(std::string_view text);
+
+/// The same parts inside a larger document (a session file): the parsed
+/// values. The encoders are proto::handlesJson and proto::weightsReportJson.
+/// @throws std::exception as the decoders above
+std::vector<int> pinsOf(const proto::Json& value);
+std::vector<Handle> handlesOf(const proto::Json& value);
+proto::WeightsReport weightsReportOf(const proto::Json& value);
 
 }  // namespace deform::server
