@@ -23,6 +23,7 @@ set(SERVER_UNIT_TEST_FILES
   binary_reply_test.cpp
   codec_test.cpp
   config_test.cpp
+  file_medium_test.cpp
   hostile_input_test.cpp
   http_parser_test.cpp
   jobs_test.cpp
