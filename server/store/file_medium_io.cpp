@@ -60,18 +60,19 @@ std::optional<std::string> readIfExists(const std::filesystem::path& path, FileI
   struct stat st {};
   int error = ::fstat(fd, &st) == 0 ? 0 : errno;
   std::string content;
-  if (error == 0) {
-    content.resize(static_cast<std::size_t>(st.st_size));
-    std::size_t done = 0;
-    while (error == 0) {
-      if (done == content.size()) content.resize(content.size() + 65536);
-      const ssize_t got = ::read(fd, content.data() + done, content.size() - done);
-      if (got < 0 && errno != EINTR) error = errno;
-      if (got == 0) break;
-      if (got > 0) done += static_cast<std::size_t>(got);
-    }
-    content.resize(done);
+  if (error == 0) content.resize(static_cast<std::size_t>(st.st_size));
+  std::size_t done = 0;
+  char more[4096];  // past the size stat gave: a file that grew meanwhile
+  while (error == 0) {
+    const bool full = done == content.size();
+    const ssize_t got = full ? ::read(fd, more, sizeof more)
+                             : ::read(fd, content.data() + done, content.size() - done);
+    if (got < 0 && errno != EINTR) error = errno;
+    if (got == 0) break;
+    if (got > 0 && full) content.append(more, static_cast<std::size_t>(got));
+    if (got > 0) done += static_cast<std::size_t>(got);
   }
+  content.resize(done);
   ::close(fd);
   if (error != 0) throw storageError("cannot read", path, error);
   if (identity) *identity = identityOfStat(st);
