@@ -66,6 +66,21 @@ target_link_libraries(deform_cutout_bench PRIVATE
   deform_bench_support deform_cutout deform_render deform_image deform_warnings)
 target_compile_definitions(deform_cutout_bench PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
+# deform-store-bench: per-change writes and start-up of the session store, in
+# a directory and in PostgreSQL, against rewriting whole JSON files. libpq
+# directly for the run's own database; the PostgreSQL server comes from
+# tests/postgres/pg-server.sh unless --postgres names one.
+if(NOT TARGET PkgConfig::LIBPQ)
+  pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+endif()
+add_executable(deform_store_bench store_bench.cpp postgres_scratch.cpp)
+set_target_properties(deform_store_bench PROPERTIES OUTPUT_NAME deform-store-bench)
+target_compile_features(deform_store_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_store_bench PRIVATE
+  deform_bench_support deform_server_lib deform_core PkgConfig::LIBPQ Threads::Threads
+  deform_warnings)
+target_compile_definitions(deform_store_bench PRIVATE DEFORM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # deform-make-meshes: remakes the planar test meshes of data/ (disk.obj,
 # bump-domain.obj) with the project's CGAL mesher; see data/README.md.
 add_executable(deform_make_meshes make_meshes.cpp)
