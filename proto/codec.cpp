@@ -300,12 +300,42 @@ Json healthResponse(std::size_t sessions, const std::string& version) {
   return {{"status", "ok"}, {"sessions", sessions}, {"version", version}};
 }
 
+Json shapeSummary(const std::string& id, const std::string& name, int vertexCount,
+                  int triangleCount, int components) {
+  return {{"id", id},
+          {"name", name},
+          {"vertex_count", vertexCount},
+          {"triangle_count", triangleCount},
+          {"components", components}};
+}
+
 Json shapeSummary(const ShapeInfo& shape) {
-  return {{"id", shape.id},
-          {"name", shape.name},
-          {"vertex_count", shape.mesh.vertexCount()},
-          {"triangle_count", shape.mesh.triangleCount()},
-          {"components", shape.report.componentCount}};
+  return shapeSummary(shape.id, shape.name, shape.mesh.vertexCount(), shape.mesh.triangleCount(),
+                      shape.report.componentCount);
+}
+
+ShapePageQuery parseShapePageQuery(const std::optional<std::string>& limit,
+                                   const std::optional<std::string>& after) {
+  ShapePageQuery query;
+  if (limit) {
+    const Json value = Json::parse(*limit, nullptr, /*allow_exceptions=*/false);
+    const std::optional<int> count =
+        value.is_number_integer() ? asInt(value) : std::optional<int>();
+    if (!count || *count < 1 || *count > kMaxShapePage)
+      throw invalidField("/limit",
+                         "must be an integer in [1, " + std::to_string(kMaxShapePage) + "]");
+    query.limit = *count;
+  }
+  if (after) {
+    const bool isId = after->size() == 32 && std::all_of(after->begin(), after->end(), [](char c) {
+                        return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+                      });
+    if (!isId)
+      throw invalidField("/after", "must be a shape id (32 lowercase hex digits), the \"next\" "
+                                   "of the previous page");
+    query.after = *after;
+  }
+  return query;
 }
 
 Json createShapeResponse(const ShapeInfo& shape) {
@@ -315,8 +345,10 @@ Json createShapeResponse(const ShapeInfo& shape) {
   return response;
 }
 
-Json shapeListResponse(std::vector<Json> summaries) {
-  return {{"shapes", Json(std::move(summaries))}};
+Json shapeListResponse(std::vector<Json> summaries, const std::string& next) {
+  Json body = {{"shapes", Json(std::move(summaries))}};
+  if (!next.empty()) body["next"] = next;
+  return body;
 }
 
 Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins) {

@@ -200,9 +200,28 @@ Json createShapeResponse(const ShapeInfo& shape);
 
 /// One entry of `GET /v1/shapes`: {"id", "name", "vertex_count", "triangle_count", "components"}.
 Json shapeSummary(const ShapeInfo& shape);
+Json shapeSummary(const std::string& id, const std::string& name, int vertexCount,
+                  int triangleCount, int components);
 
-/// `GET /v1/shapes`: {"shapes": [summaries]}.
-Json shapeListResponse(std::vector<Json> summaries);
+/// Default and largest page of `GET /v1/shapes`.
+inline constexpr int kDefaultShapePage = 100, kMaxShapePage = 1000;
+
+/// Where a page of `GET /v1/shapes` starts and how long it is.
+struct ShapePageQuery {
+  int limit = kDefaultShapePage;
+  /// The page holds the shapes whose ids sort after this one ("": from the first).
+  std::string after;
+};
+
+/// The `limit` (an integer in [1, kMaxShapePage]) and `after` (a shape id)
+/// query parameters of `GET /v1/shapes`.
+/// @throws ApiError 400 invalid_field "/limit" or "/after"
+ShapePageQuery parseShapePageQuery(const std::optional<std::string>& limit,
+                                   const std::optional<std::string>& after);
+
+/// `GET /v1/shapes`: {"shapes": [summaries], "next": id}, "next" (the
+/// `after` of the next page) only when there are more.
+Json shapeListResponse(std::vector<Json> summaries, const std::string& next = "");
 
 /// `[{"vertex": i, "rest": [x, y]}, ...]`.
 Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins);

@@ -47,7 +47,6 @@ add_library(deform_server_lib STATIC
   store/file_medium.cpp
   store/file_medium_io.cpp
   store/file_medium_upkeep.cpp
-  store/file_store.cpp
   store/flusher.cpp
   store/legacy_sessions.cpp
   store/memory_budget.cpp

@@ -21,11 +21,14 @@ App::App(AppOptions options)
       poses_(context_),
       render_(context_) {
   registerRoutes();
+  // Handles stored without weights get their job back when their session
+  // is first read (nothing is read at start-up).
+  store_->setLoadHook([this](const std::shared_ptr<Session>& session) { weights_.resume(session); });
   if (options_.createSample) ensureSample();
-  weights_.resumeAll();
 }
 
 App::~App() {
+  store_->setLoadHook({});
   weights_.stop();
   jobs_.reset();
 }
@@ -85,18 +88,27 @@ SessionStoreOptions App::storeOptions() const {
 }
 
 void App::ensureSample() {
-  for (const auto& session : store_->list())
-    if (session->name() == kSampleShapeName) {
+  // The sample's id is a setting of the store, so that a start reads no
+  // other session and replicas sharing a store agree on one sample.
+  const std::string recorded = store_->claim(kSampleKey, "");
+  if (!recorded.empty())
+    if (const auto session = store_->find(recorded)) {
       context_.sampleId = session->id();
-      session->setKeep(true);
       return;
     }
   // A 400×100 bar in pixel units with 10-pixel cells, placed to show in an
   // 800×600 view (y down).
   Mesh2 bar = makeGrid(41, 11, 200, 250, 600, 350);
   MeshReport report = validateMesh(bar);
-  const auto sample = store_->create(kSampleShapeName, std::move(bar), std::move(report));
-  sample->setKeep(true);
+  auto sample = store_->create(kSampleShapeName, std::move(bar), std::move(report), nullptr, {},
+                               /*keep=*/true);
+  const std::string winner = store_->claim(kSampleKey, sample->id(), recorded);
+  if (winner != sample->id())
+    if (auto theirs = store_->find(winner)) {
+      // Another replica made one at the same time.
+      store_->remove(sample->id());
+      sample = std::move(theirs);
+    }
   context_.sampleId = sample->id();
 }
 

@@ -25,14 +25,18 @@ namespace deform::server {
 
 /// Name of the sample shape created at start-up.
 inline constexpr const char* kSampleShapeName = "sample-bar";
+/// The store setting that names the sample shape's id.
+inline constexpr const char* kSampleKey = "sample-shape";
 
 class App {
  public:
-  /// Opens the store (loading stored sessions) and creates the sample shape.
+  /// Opens the store (reading no session but the sample) and creates the
+  /// sample shape if the store has none.
   explicit App(AppOptions options);
   /// Stops the weight jobs: queued ones are dropped, running ones stop at
-  /// their next cancellation check. Their handles are on disk without
-  /// weights, and the next start computes them again (WeightsService::resumeAll).
+  /// their next cancellation check. Their handles are stored without
+  /// weights, which are computed again when the session is next read
+  /// (WeightsService::resume).
   ~App();
   App(const App&) = delete;
   App& operator=(const App&) = delete;

@@ -9,10 +9,10 @@
 namespace deform::server {
 
 SessionStore::SessionStore(SessionStoreOptions options)
-    : store_(openStore(options)),
+    : store_(std::make_unique<Store>(openMedium(options), options.idleExpiry)),
       budget_(options.memoryBudgetBytes, options.residentBytes),
       expiry_(options.idleExpiry) {
-  if (!options.dataDir.empty() || options.memoryBudgetBytes > 0 || options.idleExpiry.count() > 0)
+  if (store_->persistent() || options.memoryBudgetBytes > 0 || options.idleExpiry.count() > 0)
     flusher_ = std::make_unique<Flusher>(*store_, options.flushInterval, [this] {
       expireIdle();
       trimToBudget();
@@ -26,9 +26,9 @@ SessionStore::~SessionStore() {
 
 std::shared_ptr<Session> SessionStore::create(std::string name, Mesh2 mesh, MeshReport report,
                                               std::shared_ptr<const ImageRgba8> image,
-                                              std::string_view encodedImage) {
+                                              std::string_view encodedImage, bool keep) {
   return store_->create(std::move(name), std::move(mesh), std::move(report), std::move(image),
-                        encodedImage);
+                        encodedImage, keep);
 }
 
 std::shared_ptr<Session> SessionStore::get(const std::string& id) {

@@ -2,6 +2,7 @@
 /// The sessions the server serves: a Store (server/store/store.h) with its
 /// background flusher, memory budget and idle expiry.
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -17,7 +18,7 @@
 
 namespace deform::server {
 
-/// The table of sessions, and their stored copies (openStore picks where).
+/// The table of sessions, and their stored copies (openMedium picks where).
 ///
 /// Creating a session stores it before returning, and so does persist()
 /// (which the server calls for pin and handle sets and stored poses) and
@@ -38,7 +39,7 @@ class SessionStore {
   /// @throws StorageFailure when a file cannot be written
   std::shared_ptr<Session> create(std::string name, Mesh2 mesh, MeshReport report,
                                   std::shared_ptr<const ImageRgba8> image = nullptr,
-                                  std::string_view encodedImage = {});
+                                  std::string_view encodedImage = {}, bool keep = false);
   /// Store::find: the session, or null; marks it used.
   std::shared_ptr<Session> find(const std::string& id) { return store_->find(id); }
   /// The session.
@@ -48,9 +49,26 @@ class SessionStore {
   bool holds(const std::shared_ptr<Session>& session) const { return store_->holds(session); }
   /// Removes the session and its stored copy; false when there was none.
   bool remove(const std::string& id) { return store_->remove(id); }
-  /// All sessions held, ordered by name then id.
+  /// The sessions this process holds, in id order.
   std::vector<std::shared_ptr<Session>> list() const { return store_->list(); }
   std::size_t size() const { return store_->size(); }
+  /// Store::page: every stored session, a page at a time.
+  SummaryPage page(std::size_t limit, const std::string& after) {
+    return store_->page(limit, after);
+  }
+  /// Store::claim, lease and release.
+  std::string claim(const std::string& key, const std::string& value,
+                    const std::string& expected = "") {
+    return store_->claim(key, value, expected);
+  }
+  bool lease(const std::string& key, const std::string& owner, std::chrono::seconds ttl) {
+    return store_->lease(key, owner, ttl);
+  }
+  void release(const std::string& key, const std::string& owner) { store_->release(key, owner); }
+  /// Whether sessions outlive this process (a directory or a database).
+  bool persistent() const { return store_->persistent(); }
+  /// Store::setLoadHook.
+  void setLoadHook(Store::LoadHook hook) { store_->setLoadHook(std::move(hook)); }
 
   /// MemoryBudget::trim.
   std::size_t trimToBudget() { return budget_.trim(*store_); }

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,13 +39,11 @@ class WeightsService {
   /// @throws what JobRegistry::submit throws when its queue is full
   std::string startJob(const std::shared_ptr<Session>& session, std::vector<Handle> handles,
                        std::uint64_t generation) const;
-  /// Starts jobs for every stored session's handles whose weights were not
-  /// stored (after a restart).
-  void resumeAll();
   /// Starts the job for handles without weights and without a job here (the
   /// weights were not stored, or another server sharing the store was
-  /// computing them when this one read the session). A full queue is logged
-  /// and left for the next change or restart.
+  /// computing them when this one read the session); the store calls this for
+  /// every session it reads. A full queue is logged and left for the next
+  /// change or read.
   void resume(const std::shared_ptr<Session>& session) const;
   /// The session's weights (Session::skinning), restarting their job first
   /// when no one here is computing them.
@@ -53,9 +52,17 @@ class WeightsService {
   void stop() { stopping_ = true; }
 
  private:
+  /// Waits until this process holds the lease `key` of handle set
+  /// `generation`'s weights, or until another replica that held it stored
+  /// them (its answer is returned).
+  std::optional<proto::Json> awaitLease(const std::shared_ptr<Session>& session,
+                                        const std::string& key, std::uint64_t generation) const;
+
   SessionStore& store_;
   JobRegistry& jobs_;
   Metrics& metrics_;
+  /// This process's name as a lease owner.
+  const std::string owner_;
   std::atomic<bool> stopping_{false};
 };
 

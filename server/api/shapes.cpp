@@ -110,10 +110,15 @@ Response ShapesApi::createCutout(const std::string& bytes, const proto::Json& pa
 
 Response ShapesApi::list(const Request& request) const {
   context_.guard.checkListing(request);
+  const proto::ShapePageQuery query =
+      proto::parseShapePageQuery(request.queryParam("limit"), request.queryParam("after"));
+  const SummaryPage page = context_.store.page(static_cast<std::size_t>(query.limit), query.after);
   std::vector<proto::Json> summaries;
-  for (const auto& session : context_.store.list())
-    summaries.push_back(proto::shapeSummary(infoOf(*session)));
-  return json(200, proto::shapeListResponse(std::move(summaries)));
+  summaries.reserve(page.sessions.size());
+  for (const SessionSummary& s : page.sessions)
+    summaries.push_back(
+        proto::shapeSummary(s.id, s.name, s.vertexCount, s.triangleCount, s.components));
+  return json(200, proto::shapeListResponse(std::move(summaries), page.next));
 }
 
 Response ShapesApi::sample(const Request&) const {

@@ -15,9 +15,8 @@ class IdleExpiry {
   /// @param idleExpiry  how long a session may go unused; 0: forever
   explicit IdleExpiry(std::chrono::seconds idleExpiry) : idleExpiry_(idleExpiry) {}
 
-  /// Removes from `store` the sessions that neither this process
-  /// (Session::lastUsed) nor another replica (Store::usedElsewhereWithin)
-  /// used within the expiry, except the kept ones (Session::kept).
+  /// Store::expireIdle: removes the sessions no replica used within the
+  /// expiry, except the kept ones (Session::kept).
   /// @return how many were removed
   std::size_t expire(Store& store);
 

@@ -255,13 +255,16 @@ StoredSession sessionOf(const Json& manifest, const PartReader& part) {
         },
         damage);
   }
-  for (const auto& [name, file] : manifest.at("poses").items())
+  for (const auto& [name, file] : manifest.at("poses").items()) {
+    const std::size_t before = damage.size();
     readOptionalPart(
         "stored pose \"" + name + "\"", file.get<std::string>(), part,
         [&, name = name](const std::string& bytes) {
           session.poses.emplace(name, decodePoseBlob(bytes, rows));
         },
         damage);
+    if (damage.size() != before) session.damagedPoses.push_back(name);
+  }
   return session;
 }
 
@@ -441,17 +444,23 @@ bool FileMedium::removeSession(const std::string& id, const std::function<bool()
 bool FileMedium::remove(const std::string& id) { return removeSession(id, {}); }
 
 bool FileMedium::changedSince(const std::string& id, std::uint64_t version) {
-  std::pair<std::uint64_t, FileIdentity> seen;
+  std::pair<std::uint64_t, FileIdentity> seen{0, {}};
   {
     std::lock_guard lock(mutex_);
-    const auto it = seen_.find(id);
-    if (it == seen_.end()) return true;
-    seen = it->second;
+    if (const auto it = seen_.find(id); it != seen_.end()) seen = it->second;
   }
-  if (seen.first != version || !usableId(id)) return true;
+  if (!usableId(id)) return true;
   try {
-    return identityOf(directoryOf(id) / kManifest) != seen.second;
-  } catch (const StorageError&) {
+    const std::filesystem::path manifestFile = directoryOf(id) / kManifest;
+    if (seen.first == version && identityOf(manifestFile) == seen.second) return false;
+    // Not the version this process last saw: read the manifest's revision.
+    FileIdentity identity;
+    const std::optional<std::string> text = readIfExists(manifestFile, &identity);
+    if (!text) return true;
+    if (parseManifest(*text).at("revision").get<std::uint64_t>() != version) return true;
+    remember(id, version, identity);
+    return false;
+  } catch (const std::exception&) {
     return true;  // the read that follows reports it
   }
 }

@@ -64,7 +64,8 @@ class FileMedium final : public Medium {
   std::optional<StoredSession> read(const std::string& id) override;
   Outcome write(const std::string& id, std::uint64_t version, const SessionDelta& delta) override;
   bool remove(const std::string& id) override;
-  /// One stat of the manifest.
+  /// One stat of the manifest for the version this process last read or
+  /// wrote; a read of the manifest for another.
   bool changedSince(const std::string& id, std::uint64_t version) override;
   void touch(const std::string& id) override;
   /// Scans the directory. O(sessions).

@@ -77,6 +77,8 @@ struct StoredSession {
   std::map<std::string, Eigen::MatrixX2d> poses;
   /// What could not be read and was left out, for the caller to log.
   std::vector<std::string> damage;
+  /// The names of the stored poses among it, for the caller to remove.
+  std::vector<std::string> damagedPoses;
 };
 
 /// What a write changes. Null members are left as stored; the others replace

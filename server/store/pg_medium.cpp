@@ -113,6 +113,7 @@ StoredSession decodeSession(const std::string& id, const Result& row, const Resu
       session.poses[name] = decodePoseBlob(poses.bytes(i, 1), rows);
     } catch (const std::exception& e) {
       session.damage.push_back("stored pose \"" + name + "\" (" + e.what() + ")");
+      session.damagedPoses.push_back(name);
     }
   }
   return session;

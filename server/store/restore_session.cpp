@@ -25,46 +25,32 @@ void checkHandles(const std::vector<Handle>& handles, int vertexCount) {
   }
 }
 
-/// The record's stored weights, or null when it has none or they cannot be
-/// used (warned about: the session keeps its handles, without weights).
-std::shared_ptr<const Skinning> readWeights(const SessionRecord& record,
-                                            const std::filesystem::path& weightsFile) {
-  if (record.handles.empty() || !record.weights) return nullptr;
-  try {
-    const std::string bytes = readFile(weightsFile);
-    if (checksumOf(bytes) != record.weights->checksum)
-      throw std::runtime_error("its checksum does not match the session file");
-    Eigen::MatrixXd weights = decodeWeightsFile(bytes, record.mesh.vertices.rows(),
-                                                static_cast<Eigen::Index>(record.handles.size()));
-    return std::make_shared<const Skinning>(record.mesh, record.handles, std::move(weights),
-                                            record.weights->report);
-  } catch (const std::exception& e) {
-    spdlog::warn("session {}: ignoring the stored weights {}: {}", record.id,
-                 weightsFile.string(), e.what());
+/// The stored weights as a skinning of `handles`, or null when there are
+/// none or they cannot be used (warned about: the session keeps its handles,
+/// without weights, for them to be computed again).
+std::shared_ptr<const Skinning> skinningOf(const StoredSession& stored) {
+  if (stored.handles.empty() || !stored.weights) return nullptr;
+  const Eigen::MatrixXd& weights = stored.weights->weights;
+  if (weights.rows() != stored.mesh.vertices.rows() ||
+      weights.cols() != static_cast<Eigen::Index>(stored.handles.size())) {
+    spdlog::warn("session {}: ignoring its stored weights: they are {}×{} for {} vertices and {} "
+                 "handles",
+                 stored.summary.id, weights.rows(), weights.cols(), stored.mesh.vertices.rows(),
+                 stored.handles.size());
     return nullptr;
   }
+  return std::make_shared<const Skinning>(stored.mesh, stored.handles, weights,
+                                          stored.weights->report);
 }
 
-/// The record's stored image, or null when it has none or it cannot be used
-/// (warned about: the shape is then drawn flat); `checksum` is set to its
-/// checksum ("" without one).
-std::shared_ptr<const ImageRgba8> readImage(const SessionRecord& record,
-                                            const std::filesystem::path& imageFile,
-                                            std::string& checksum) {
-  checksum.clear();
-  if (!record.image) return nullptr;
+/// The stored picture, or null when there is none or it cannot be decoded
+/// (warned about: the shape is then drawn flat).
+std::shared_ptr<const ImageRgba8> imageOf(const StoredSession& stored) {
+  if (stored.image.empty()) return nullptr;
   try {
-    const std::string bytes = readFile(imageFile);
-    if (checksumOf(bytes) != record.image->checksum)
-      throw std::runtime_error("its checksum does not match the session file");
-    ImageRgba8 decoded = decodeImage(bytes);
-    if (decoded.width != record.image->width || decoded.height != record.image->height)
-      throw std::runtime_error("its size does not match the session file");
-    checksum = record.image->checksum;
-    return std::make_shared<const ImageRgba8>(std::move(decoded));
+    return std::make_shared<const ImageRgba8>(decodeImage(stored.image));
   } catch (const std::exception& e) {
-    spdlog::warn("session {}: ignoring the stored image {}: {}", record.id, imageFile.string(),
-                 e.what());
+    spdlog::warn("session {}: ignoring its stored picture: {}", stored.summary.id, e.what());
     return nullptr;
   }
 }
@@ -77,37 +63,36 @@ bool isSessionId(const std::string& text) {
          });
 }
 
-std::shared_ptr<Session> restoreSession(SessionRecord record,
-                                        const std::filesystem::path& weightsFile,
-                                        const std::filesystem::path& imageFile,
-                                        std::string& imageChecksum) {
-  MeshReport report = validateMesh(record.mesh);
-  std::vector<PinSpec> specs(record.pins.size());
-  for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = record.pins[i];
-  std::vector<int> pins = resolvePins(record.mesh, report, specs);
-  if (record.pose.rows() == 0 && record.mesh.vertices.rows() > 0) {
-    // Unreadable (see decodeSessionFile): the rest pose keeps the shape usable.
-    record.pose = record.mesh.vertices;
-    record.poseFromDeform = false;
+std::shared_ptr<Session> restoreSession(StoredSession stored) {
+  const std::string& id = stored.summary.id;
+  MeshReport report = validateMesh(stored.mesh);
+  std::vector<PinSpec> specs(stored.pins.size());
+  for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = stored.pins[i];
+  std::vector<int> pins = resolvePins(stored.mesh, report, specs);
+  if (stored.pose.rows() == 0 && stored.mesh.vertices.rows() > 0) {
+    // None stored yet, or unreadable: the rest pose keeps the shape usable.
+    stored.pose = stored.mesh.vertices;
+    stored.poseFromDeform = false;
   }
-  for (const std::string& damage : record.damage)
-    spdlog::warn("session {}: {} could not be read and was left out", record.id, damage);
-  if (record.pose.rows() != record.mesh.vertices.rows())
-    throw std::runtime_error("the pose has " + std::to_string(record.pose.rows()) + " rows for " +
-                             std::to_string(record.mesh.vertices.rows()) + " vertices");
-  checkHandles(record.handles, record.mesh.vertexCount());
-  for (const auto& [name, stored] : record.poses)
-    if (stored.rows() != record.mesh.vertices.rows())
-      throw std::runtime_error("stored pose \"" + name + "\" has " + std::to_string(stored.rows()) +
+  for (const std::string& damage : stored.damage)
+    spdlog::warn("session {}: {} could not be read and was left out", id, damage);
+  if (stored.pose.rows() != stored.mesh.vertices.rows())
+    throw std::runtime_error("the pose has " + std::to_string(stored.pose.rows()) + " rows for " +
+                             std::to_string(stored.mesh.vertices.rows()) + " vertices");
+  checkHandles(stored.handles, stored.mesh.vertexCount());
+  for (const auto& [name, pose] : stored.poses)
+    if (pose.rows() != stored.mesh.vertices.rows())
+      throw std::runtime_error("stored pose \"" + name + "\" has " + std::to_string(pose.rows()) +
                                " rows");
 
-  std::shared_ptr<const Skinning> skinning = readWeights(record, weightsFile);
-  std::shared_ptr<const ImageRgba8> image = readImage(record, imageFile, imageChecksum);
-  auto session =
-      std::make_shared<Session>(std::move(record.id), std::move(record.name),
-                                std::move(record.mesh), std::move(report), std::move(image));
-  session->restore(std::move(pins), std::move(record.pose), record.poseFromDeform,
-                   std::move(record.handles), std::move(skinning), std::move(record.poses));
+  std::shared_ptr<const Skinning> skinning = skinningOf(stored);
+  std::shared_ptr<const ImageRgba8> image = imageOf(stored);
+  auto session = std::make_shared<Session>(id, std::move(stored.summary.name),
+                                           std::move(stored.mesh), std::move(report),
+                                           std::move(image));
+  session->setKeep(stored.keep);
+  session->restore(std::move(pins), std::move(stored.pose), stored.poseFromDeform,
+                   std::move(stored.handles), std::move(skinning), std::move(stored.poses));
   return session;
 }
 

@@ -4,7 +4,8 @@
 # deform_needs_postgres(name...), which gives it
 #   DEFORM_TEST_POSTGRES        the server's URL (database "postgres", superuser "postgres")
 #   DEFORM_TEST_POSTGRES_DATA   its data directory
-#   DEFORM_TEST_POSTGRES_CTL    "pg-server.sh DIR": append restart, pause or resume
+#   DEFORM_TEST_POSTGRES_CTL    "pg-server.sh DIR": run the script with restart, pause or
+#                               resume before DIR (stop would remove the data)
 set(DEFORM_PG_SCRIPT "${CMAKE_CURRENT_SOURCE_DIR}/pg-server.sh")
 set(DEFORM_PG_DIR "${CMAKE_CURRENT_BINARY_DIR}/server")
 # A Unix socket's path is limited to 107 bytes, so the socket sits in a
@@ -26,12 +27,14 @@ set_property(GLOBAL PROPERTY DEFORM_PG_ENVIRONMENT
 
 # Gives the tests the server: they run after postgres_start (which ctest
 # adds to any selection of them) and get its URL in their environment, added
-# to the ENVIRONMENT they already have.
+# to the ENVIRONMENT they already have. They run one at a time, since some
+# stop and restart the server under the others' feet.
 function(deform_needs_postgres)
   get_property(_pg_environment GLOBAL PROPERTY DEFORM_PG_ENVIRONMENT)
   foreach(_test IN LISTS ARGN)
     set_property(TEST "${_test}" APPEND PROPERTY FIXTURES_REQUIRED postgres)
     set_property(TEST "${_test}" APPEND PROPERTY ENVIRONMENT ${_pg_environment})
     set_property(TEST "${_test}" APPEND PROPERTY LABELS postgres)
+    set_property(TEST "${_test}" APPEND PROPERTY RESOURCE_LOCK postgres_server)
   endforeach()
 endfunction()

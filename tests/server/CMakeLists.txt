@@ -31,6 +31,7 @@ set(SERVER_UNIT_TEST_FILES
   methods_test.cpp
   multipart_test.cpp
   pg_medium_test.cpp
+  replica_weights_test.cpp
   router_test.cpp
   session_store_test.cpp
   skinning_codec_test.cpp
@@ -94,20 +95,17 @@ deform_add_test_groups(server_http_tests "server http: " FILES ${SERVER_HTTP_TES
 
 # The Medium contract on both mediums (medium_suite_test.cpp), as two tests:
 # the files part needs nothing, the PostgreSQL part the server of the
-# "postgres" fixture (tests/postgres). Built once both mediums are there.
-if(EXISTS "${PROJECT_SOURCE_DIR}/server/store/file_medium.h" AND
-   EXISTS "${PROJECT_SOURCE_DIR}/server/store/pg_medium.h")
-  if(NOT TARGET PkgConfig::LIBPQ)
-    pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
-  endif()
-  add_executable(server_medium_tests medium_suite_test.cpp postgres_test_support.cpp)
-  target_link_libraries(server_medium_tests PRIVATE
-    deform_server_lib PkgConfig::LIBPQ Threads::Threads Catch2::Catch2WithMain deform_warnings)
-  add_test(NAME "server: medium_suite_test files"
-           COMMAND server_medium_tests "[medium][files]" -w NoTests)
-  add_test(NAME "server: medium_suite_test postgres"
-           COMMAND server_medium_tests "[medium][postgres]" -w NoTests)
-  set_tests_properties("server: medium_suite_test files" "server: medium_suite_test postgres"
-    PROPERTIES TIMEOUT 300)
-  deform_needs_postgres("server: medium_suite_test postgres")
+# "postgres" fixture (tests/postgres).
+if(NOT TARGET PkgConfig::LIBPQ)
+  pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 endif()
+add_executable(server_medium_tests medium_suite_test.cpp postgres_test_support.cpp)
+target_link_libraries(server_medium_tests PRIVATE
+  deform_server_lib PkgConfig::LIBPQ Threads::Threads Catch2::Catch2WithMain deform_warnings)
+add_test(NAME "server: medium_suite_test files"
+         COMMAND server_medium_tests "[medium][files]" -w NoTests)
+add_test(NAME "server: medium_suite_test postgres"
+         COMMAND server_medium_tests "[medium][postgres]" -w NoTests)
+set_tests_properties("server: medium_suite_test files" "server: medium_suite_test postgres"
+  PROPERTIES TIMEOUT 300)
+deform_needs_postgres("server: medium_suite_test postgres" "server: pg_medium_test")

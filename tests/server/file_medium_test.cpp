@@ -497,7 +497,9 @@ TEST_CASE("changedSince is one stat against what the medium last read or wrote",
   medium.insert(newSession(id, mesh));
   CHECK_FALSE(medium.changedSince(id, 1));
   CHECK(medium.changedSince(id, 2));
-  CHECK(other.changedSince(id, 1));  // never read by it
+  // Never read by it: the manifest's revision decides.
+  CHECK_FALSE(other.changedSince(id, 1));
+  CHECK(other.changedSince(id, 2));
   REQUIRE(other.read(id));
   CHECK_FALSE(other.changedSince(id, 1));
   REQUIRE(writePins(other, id, 1, {1}) == Medium::Outcome::Written);

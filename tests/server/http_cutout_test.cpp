@@ -7,6 +7,7 @@
 #include "core/image/image.h"
 #include "core/mesh/mesh.h"
 #include "http_test_support.h"
+#include "server/session_file.h"
 #include "tests/data_files.h"
 
 using namespace deform;
@@ -384,7 +385,9 @@ TEST_CASE("A cut-out keeps its picture through a restart and loses it on delete"
     ApiClient client(server.port());
     id = client.sendRaw("POST", "/v1/shapes", png, "image/png").json().at("id");
     before = client.get(shapePath(id, "/render.png?viewport=source")).body;
-    REQUIRE(std::filesystem::exists(data.path() / "shapes" / (id + ".image")));
+    const std::filesystem::path directory = data.path() / "shapes" / id;
+    const Json manifest = Json::parse(server::readFile(directory / "session.json"));
+    REQUIRE(std::filesystem::exists(directory / manifest.at("image").get<std::string>()));
   }
   TestServer server(options);
   ApiClient client(server.port());
@@ -393,6 +396,5 @@ TEST_CASE("A cut-out keeps its picture through a restart and loses it on delete"
   CHECK(after.body == before);
   CHECK(client.get(shapePath(id)).json().at("image").at("width") == decoded(png).width);
   REQUIRE(client.del(shapePath(id)).status == 204);
-  CHECK(!std::filesystem::exists(data.path() / "shapes" / (id + ".image")));
-  CHECK(!std::filesystem::exists(data.path() / "shapes" / (id + ".json")));
+  CHECK(!std::filesystem::exists(data.path() / "shapes" / id));
 }

@@ -54,8 +54,7 @@ TEST_CASE("A shape deleted while pins are put and poses read stays deleted, also
       // Past the flusher's next write (once a second).
       std::this_thread::sleep_for(std::chrono::milliseconds(1200));
       CHECK(client.get(shapePath(id)).status == 404);
-      CHECK_FALSE(std::filesystem::exists(data.path() / "shapes" / (id + ".json")));
-      CHECK_FALSE(std::filesystem::exists(data.path() / "shapes" / (id + ".weights")));
+      CHECK_FALSE(std::filesystem::exists(data.path() / "shapes" / id));
       deleted.push_back(id);
     }
   }

@@ -8,6 +8,25 @@
 using namespace deform;
 using namespace deform::test;
 
+namespace {
+
+/// The directory of a stored session (server/store/file_medium.h).
+std::filesystem::path sessionDir(const TempDir& data, const std::string& id) {
+  return data.path() / "shapes" / id;
+}
+
+/// The stored session's manifest.
+Json manifestOf(const TempDir& data, const std::string& id) {
+  return Json::parse(server::readFile(sessionDir(data, id) / "session.json"));
+}
+
+/// The file of the weights the manifest names.
+std::filesystem::path weightsFileOf(const TempDir& data, const std::string& id) {
+  return sessionDir(data, id) / manifestOf(data, id).at("weights").at("file").get<std::string>();
+}
+
+}  // namespace
+
 TEST_CASE("A server restarted on the same data dir has the shape, pins and pose back",
           "[http][persistence]") {
   TempDir data;
@@ -54,9 +73,10 @@ TEST_CASE("Deleting a shape removes it from the store for good", "[http][persist
     ApiClient client(server.port());
     kept = createShape(client, bar(), "kept");
     removed = createShape(client, bar(), "removed");
-    CHECK(std::filesystem::exists(data.path() / "shapes" / (removed + ".json")));
+    CHECK(std::filesystem::exists(sessionDir(data, removed) / "session.json"));
     REQUIRE(client.del(shapePath(removed)).status == 204);
-    CHECK_FALSE(std::filesystem::exists(data.path() / "shapes" / (removed + ".json")));
+    CHECK_FALSE(std::filesystem::exists(sessionDir(data, removed)));
+    CHECK(std::filesystem::exists(sessionDir(data, kept) / "session.json"));
   }
   TestServer server(options);
   ApiClient client(server.port());
@@ -86,7 +106,8 @@ TEST_CASE("Handles and weights come back after a restart without being recompute
     weights = client.get(shapePath(id, "/weights"), binary).body;
     REQUIRE(server.app().jobs().submitted() == 1);
   }
-  const std::filesystem::path weightsFile = data.path() / "shapes" / (id + ".weights");
+  const Json stored = manifestOf(data, id);
+  const std::filesystem::path weightsFile = weightsFileOf(data, id);
   REQUIRE(std::filesystem::exists(weightsFile));
   const auto written = std::filesystem::last_write_time(weightsFile);
 
@@ -107,7 +128,11 @@ TEST_CASE("Handles and weights come back after a restart without being recompute
     CHECK(maxDifference(matrixOf(deformed.json()["vertices"]), bar().vertices) <= 1e-9);
     CHECK(server.app().jobs().submitted() == 0);
   }
-  // Deforms rewrite the session file, not the weights.
+  // Deforms rewrite the manifest and the pose, not the weights.
+  const Json after = manifestOf(data, id);
+  CHECK(after.at("revision").get<std::uint64_t>() > stored.at("revision").get<std::uint64_t>());
+  CHECK(after.at("pose") != stored.value("pose", Json()));
+  CHECK(after.at("weights") == stored.at("weights"));
   CHECK(std::filesystem::last_write_time(weightsFile) == written);
 
   // Deleting the shape removes its weights too.
@@ -115,9 +140,10 @@ TEST_CASE("Handles and weights come back after a restart without being recompute
   ApiClient client(server.port());
   REQUIRE(client.del(shapePath(id)).status == 204);
   CHECK_FALSE(std::filesystem::exists(weightsFile));
+  CHECK_FALSE(std::filesystem::exists(sessionDir(data, id)));
 }
 
-TEST_CASE("Weights that do not match their session file are recomputed at start-up",
+TEST_CASE("Weights that do not match their checksum are recomputed when the shape is read",
           "[http][persistence][skinning]") {
   TempDir data;
   TestServerOptions options;
@@ -130,7 +156,7 @@ TEST_CASE("Weights that do not match their session file are recomputed at start-
     id = createShape(client, bar(), "skinned");
     result = setHandles(client, id, pointHandlesBody({34, 50}));
   }
-  const std::filesystem::path weightsFile = data.path() / "shapes" / (id + ".weights");
+  const std::filesystem::path weightsFile = weightsFileOf(data, id);
   {
     // Same size, other bytes: only the checksum can tell.
     std::string bytes = server::readFile(weightsFile);
@@ -139,14 +165,20 @@ TEST_CASE("Weights that do not match their session file are recomputed at start-
   }
   TestServer server(options);
   ApiClient client(server.port());
-  CHECK(server.app().jobs().submitted() == 1);
+  CHECK(server.app().jobs().submitted() == 0);  // nothing is read at start-up
   const Json shape = client.get(shapePath(id)).json();
   CHECK(shape["handles"] == result["handles"]);
-  if (shape.contains("weights_job"))
-    CHECK(waitForJob(client, shape["weights_job"].get<std::string>())["status"] == "done");
-  const Reply weights = client.get(shapePath(id, "/weights"));
+  // The first use of the weights starts their job.
+  Reply weights = client.get(shapePath(id, "/weights"));
+  if (weights.status == 409) {
+    const Json pending = client.get(shapePath(id)).json();
+    REQUIRE(pending.contains("weights_job"));
+    CHECK(waitForJob(client, pending["weights_job"].get<std::string>())["status"] == "done");
+    weights = client.get(shapePath(id, "/weights"));
+  }
   REQUIRE(weights.status == 200);
   CHECK(weights.json()["weights"][34] == Json::array({1.0, 0.0}));
+  CHECK(server.app().jobs().submitted() == 1);
 }
 
 TEST_CASE("Pin sets and stored poses are on disk before they are answered", "[http][persistence]") {
@@ -157,17 +189,17 @@ TEST_CASE("Pin sets and stored poses are on disk before they are answered", "[ht
   TestServer server(options);
   ApiClient client(server.port());
   const std::string id = createShape(client, bar());
-  const auto file = data.path() / "shapes" / (id + ".json");
-  const auto stored = [&] { return Json::parse(server::readFile(file)); };
+  const auto stored = [&] { return manifestOf(data, id); };
 
   setPins(client, id, barEndPins());
   CHECK(stored().at("pins").get<std::vector<int>>() == barEndPins());
   REQUIRE(client.post(shapePath(id, "/poses"), {{"name", "kept"}}).status == 201);
   CHECK(stored().at("poses").contains("kept"));
   REQUIRE(client.del(shapePath(id, "/poses/kept")).status == 204);
-  CHECK(!stored().contains("poses"));
+  CHECK(stored().at("poses").empty());
   // A deform is written back later, off the drag path.
-  const Json before = stored().at("pose");
+  const Json before = stored();
   REQUIRE(client.post(shapePath(id, "/deform"), deformBody(barSwingTargets(), 5, 0)).status == 200);
-  CHECK(stored().at("pose") == before);
+  CHECK(stored().value("pose", Json()) == before.value("pose", Json()));
+  CHECK(stored().at("revision") == before.at("revision"));
 }

@@ -1,5 +1,6 @@
 // Shapes over real HTTP: create (mesh, OBJ, OFF), get, list, delete, pins,
 // and the service documents.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <fstream>
 
@@ -112,27 +113,54 @@ TEST_CASE("A clockwise mesh is flipped and unreferenced vertices are reported", 
   CHECK(created.json()["unreferenced_vertices"] == Json::array({4}));
 }
 
-TEST_CASE("Shapes are listed and deleted", "[http]") {
+TEST_CASE("Shapes are listed in id order, a page at a time, and deleted", "[http]") {
   TestServer server;
   ApiClient client(server.port());
-  const std::string a = createShape(client, bar(), "a");
-  const std::string b = createShape(client, bar(), "b");
+  std::vector<std::string> ids;
+  for (const char* name : {"a", "b", "c", "d", "e"}) ids.push_back(createShape(client, bar(), name));
+  std::sort(ids.begin(), ids.end());
 
   Json list = client.get("/v1/shapes").json();
-  REQUIRE(list["shapes"].size() == 2);
-  CHECK(list["shapes"][0]["id"] == a);
-  CHECK(list["shapes"][1]["name"] == "b");
-  CHECK(list["shapes"][1]["vertex_count"] == bar().vertexCount());
+  REQUIRE(list["shapes"].size() == 5);
+  CHECK_FALSE(list.contains("next"));
+  for (std::size_t i = 0; i < ids.size(); ++i) CHECK(list["shapes"][i]["id"] == ids[i]);
+  CHECK(list["shapes"][0]["vertex_count"] == bar().vertexCount());
+  CHECK(list["shapes"][0]["triangle_count"] == bar().triangleCount());
+  CHECK(list["shapes"][0]["components"] == 1);
 
+  // Pages of two: every shape exactly once, in order, then no "next".
+  std::vector<std::string> paged;
+  std::string after;
+  for (int page = 0; page < 5; ++page) {
+    const Json body =
+        client.get("/v1/shapes?limit=2" + (after.empty() ? "" : "&after=" + after)).json();
+    CHECK(body["shapes"].size() <= 2);
+    for (const Json& shape : body["shapes"]) paged.push_back(shape["id"].get<std::string>());
+    if (!body.contains("next")) break;
+    after = body["next"].get<std::string>();
+    CHECK(after == paged.back());
+  }
+  CHECK(paged == ids);
+
+  for (const char* query : {"limit=0", "limit=1001", "limit=x", "limit=2.5"}) {
+    const Reply bad = client.get(std::string("/v1/shapes?") + query);
+    CHECK(bad.status == 400);
+    CHECK(bad.json()["error"]["field"] == "/limit");
+  }
+  const Reply badAfter = client.get("/v1/shapes?after=../etc");
+  CHECK(badAfter.status == 400);
+  CHECK(badAfter.json()["error"]["field"] == "/after");
+
+  const std::string a = ids[0];
   const Reply deleted = client.del(shapePath(a));
   CHECK(deleted.status == 204);
   CHECK(deleted.body.empty());
   CHECK(client.get(shapePath(a)).status == 404);
   CHECK(client.del(shapePath(a)).status == 404);
   list = client.get("/v1/shapes").json();
-  REQUIRE(list["shapes"].size() == 1);
-  CHECK(list["shapes"][0]["id"] == b);
-  CHECK(client.get("/healthz").json()["sessions"] == 1);
+  REQUIRE(list["shapes"].size() == 4);
+  CHECK(list["shapes"][0]["id"] == ids[1]);
+  CHECK(client.get("/healthz").json()["sessions"] == 4);
 }
 
 TEST_CASE("Pins are set by vertex and by point and read back resolved", "[http]") {

@@ -10,6 +10,7 @@
 #include "core/mesh/shapes.h"
 #include "core/skinning/handles.h"
 #include "proto/errors.h"
+#include "proto/json_text.h"
 #include "server/session_errors.h"
 #include "server/session_file.h"
 #include "server/skinning.h"
@@ -24,12 +25,37 @@ struct DataDir {
   std::filesystem::path path = std::filesystem::temp_directory_path() /
                                ("deform-store-test-" + std::to_string(std::random_device()()));
   ~DataDir() { std::filesystem::remove_all(path); }
+  std::filesystem::path shapes() const { return path / "shapes"; }
+  /// The directory of a stored session.
+  std::filesystem::path of(const std::string& id) const { return shapes() / id; }
+  /// The stored session's manifest (server/store/file_medium.h).
+  proto::Json manifest(const std::string& id) const {
+    return proto::parseJson(readFile(of(id) / "session.json"));
+  }
 };
 
-std::shared_ptr<Session> addBar(SessionStore& store, const std::string& name = "bar") {
+/// A store keeping its sessions in `dataDir`.
+SessionStoreOptions stored(const std::filesystem::path& dataDir,
+                           std::chrono::milliseconds flushInterval = std::chrono::seconds(1)) {
+  SessionStoreOptions options;
+  options.dataDir = dataDir;
+  options.flushInterval = flushInterval;
+  return options;
+}
+
+/// The names in a directory.
+std::set<std::string> entriesOf(const std::filesystem::path& directory) {
+  std::set<std::string> names;
+  for (const auto& entry : std::filesystem::directory_iterator(directory))
+    names.insert(entry.path().filename().string());
+  return names;
+}
+
+std::shared_ptr<Session> addBar(SessionStore& store, const std::string& name = "bar",
+                                bool keep = false) {
   Mesh2 mesh = makeBar(3);  // 9×3 vertices
   MeshReport report = validateMesh(mesh);
-  return store.create(name, std::move(mesh), std::move(report));
+  return store.create(name, std::move(mesh), std::move(report), nullptr, {}, keep);
 }
 
 Eigen::MatrixX2d rowsOf(const Eigen::MatrixX2d& V, const std::vector<int>& rows) {
@@ -98,37 +124,47 @@ TEST_CASE("The store writes sessions and reads them back", "[store][persistence]
   std::string id;
   Eigen::MatrixX2d pose;
   {
-    SessionStore store({dir.path, std::chrono::milliseconds(20)});
+    SessionStore store(stored(dir.path, std::chrono::milliseconds(20)));
     const auto session = addBar(store, "kept");
     id = session->id();
-    CHECK(std::filesystem::exists(dir.path / "shapes" / (id + ".json")));
+    CHECK(dir.manifest(id)["name"] == "kept");
     session->setPins({0, 26});
     Eigen::MatrixX2d targets(2, 2);
     targets << 0, 0, 4, 2;
     pose = session->deform(targets, {}).vertices;
 
     // The flusher writes the change on its own, soon.
-    const auto stored = [&] {
-      return decodeSessionFile(readFile(dir.path / "shapes" / (id + ".json"))).poseFromDeform;
-    };
-    for (int wait = 0; wait < 200 && !stored(); ++wait)
+    const auto written = [&] { return dir.manifest(id).value("pose_from_deform", false); };
+    for (int wait = 0; wait < 200 && !written(); ++wait)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    CHECK(stored());
+    CHECK(written());
   }
-  // Junk next to the real file is skipped with a warning.
-  std::ofstream(dir.path / "shapes" / "0123456789abcdef0123456789abcdef.json") << "{not json";
-  std::ofstream(dir.path / "shapes" / (id + ".json.tmp")) << "half";
+  // Junk beside the session is skipped with a warning: a session file of the
+  // earlier layout that does not parse (set aside for inspection), what an
+  // interrupted write and an interrupted creation left.
+  const std::string junk = "0123456789abcdef0123456789abcdef";
+  std::ofstream(dir.shapes() / (junk + ".json")) << "{not json";
+  std::ofstream(dir.of(id) / "session.json.tmp") << "half";
+  std::filesystem::create_directory(dir.shapes() / (".new-" + junk + "-0123456789abcdef"));
 
-  SessionStore store({dir.path});
-  CHECK(store.size() == 1);
+  SessionStore store(stored(dir.path));
+  CHECK(store.size() == 0);  // nothing is read at start-up
+  const SummaryPage listed = store.page(10, "");
+  REQUIRE(listed.sessions.size() == 1);
+  CHECK(listed.sessions[0].id == id);
+  CHECK(listed.sessions[0].name == "kept");
+  CHECK(listed.sessions[0].vertexCount == 27);
+  CHECK(listed.next.empty());
+  CHECK(store.find(junk) == nullptr);
+  CHECK(std::filesystem::exists(dir.path / "quarantine" / (junk + ".json")));
   const auto session = store.get(id);
+  CHECK(store.size() == 1);
   CHECK(session->name() == "kept");
   const Session::State state = session->state();
   CHECK(state.pins == std::vector<int>{0, 26});
   CHECK(*state.pose == pose);
   CHECK(state.poseFromDeform);
   CHECK(state.deformer == nullptr);  // rebuilt by the first deform
-  CHECK_FALSE(std::filesystem::exists(dir.path / "shapes" / (id + ".json.tmp")));
 
   Eigen::MatrixX2d targets(2, 2);
   targets << 0, 0, 4, 2;
@@ -137,18 +173,22 @@ TEST_CASE("The store writes sessions and reads them back", "[store][persistence]
   CHECK(rowsOf(again.vertices, {0, 26}) == targets);
 }
 
-TEST_CASE("Removing a session deletes its file", "[store][persistence]") {
+TEST_CASE("Removing a session deletes its directory", "[store][persistence]") {
   DataDir dir;
-  SessionStore store({dir.path});
+  SessionStore store(stored(dir.path));
   const auto session = addBar(store);
-  const auto file = dir.path / "shapes" / (session->id() + ".json");
-  REQUIRE(std::filesystem::exists(file));
-  CHECK(store.remove(session->id()));
-  CHECK_FALSE(std::filesystem::exists(file));
-  CHECK_FALSE(store.remove(session->id()));
-  session->setPins({0});  // a change after removal is never written back
+  const std::string id = session->id();
+  REQUIRE(std::filesystem::exists(dir.of(id) / "session.json"));
+  CHECK(store.remove(id));
+  // Renamed away and deleted: nothing of it is left.
+  CHECK(entriesOf(dir.shapes()).empty());
+  CHECK_FALSE(store.remove(id));
+  // A change after removal is never written back, nor does it make a directory.
+  session->setPins({0});
+  CHECK_THROWS_AS(store.persist(*session), SessionConflict);
   store.flush();
-  CHECK_FALSE(std::filesystem::exists(file));
+  CHECK(entriesOf(dir.shapes()).empty());
+  CHECK(store.find(id) == nullptr);
 }
 
 TEST_CASE("Session files round-trip exactly", "[store][persistence]") {
@@ -210,8 +250,9 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
   DataDir dir;
   std::string id;
   Eigen::MatrixXd weights;
+  std::filesystem::path weightsFile;
   {
-    SessionStore store({dir.path, std::chrono::milliseconds(20)});
+    SessionStore store(stored(dir.path, std::chrono::milliseconds(20)));
     const auto session = addBar(store);
     id = session->id();
     const std::vector<Handle> handles = resolveHandles(
@@ -231,10 +272,16 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
     CHECK(session->skinning() == skinning);
     CHECK(session->finishWeights(again.generation, skinning));
     store.flush();
-    CHECK(std::filesystem::exists(dir.path / "shapes" / (id + ".weights")));
+    const proto::Json manifest = dir.manifest(id);
+    REQUIRE(manifest.contains("weights"));
+    CHECK(manifest["weights"]["iterations"] == skinning->report.iterations);
+    const std::string name = manifest["weights"]["file"];
+    CHECK(name.rfind("weights-", 0) == 0);
+    weightsFile = dir.of(id) / name;
+    CHECK(std::filesystem::exists(weightsFile));
   }
   {
-    SessionStore store({dir.path});
+    SessionStore store(stored(dir.path));
     const Session::State state = store.get(id)->state();
     REQUIRE(state.skinning);
     CHECK(state.skinning->weights == weights);
@@ -243,22 +290,22 @@ TEST_CASE("The store keeps weights in their own file and reads them back",
     // Clearing the handles removes the weights file.
     store.get(id)->setHandles({});
     store.flush();
-    CHECK_FALSE(std::filesystem::exists(dir.path / "shapes" / (id + ".weights")));
+    CHECK_FALSE(dir.manifest(id).contains("weights"));
+    CHECK_FALSE(std::filesystem::exists(weightsFile));
+    for (const std::string& name : entriesOf(dir.of(id))) CHECK(name.rfind("weights-", 0) != 0);
   }
-  SessionStore store({dir.path});
+  SessionStore store(stored(dir.path));
   CHECK(store.get(id)->state().handles.empty());
 }
 
 TEST_CASE("Stores sharing a data directory serve each other's sessions, and see changes",
           "[store][persistence][shared]") {
   DataDir dir;
-  SessionStore a({dir.path, std::chrono::milliseconds(20)});
-  SessionStore b({dir.path, std::chrono::milliseconds(20)});
+  SessionStore a(stored(dir.path, std::chrono::milliseconds(20)));
+  SessionStore b(stored(dir.path, std::chrono::milliseconds(20)));
   const auto created = addBar(a, "shared");
   const std::string id = created->id();
-  const auto pinsOnDisk = [&] {
-    return decodeSessionFile(readFile(dir.path / "shapes" / (id + ".json"))).pins;
-  };
+  const auto pinsOnDisk = [&] { return dir.manifest(id)["pins"].get<std::vector<int>>(); };
 
   // b started before the session existed: it reads the file on first use.
   CHECK(b.size() == 0);
@@ -351,7 +398,7 @@ TEST_CASE("Over the memory budget the least recently used sessions drop their fa
   CHECK(rebuilt == sessions[1]->deform(targets, {}).vertices);
 }
 
-TEST_CASE("Idle sessions expire, files and all, unless kept or used elsewhere",
+TEST_CASE("Idle sessions expire, directory and all, unless kept or used elsewhere",
           "[store][expiry]") {
   DataDir dir;
   SessionStoreOptions options;
@@ -360,13 +407,14 @@ TEST_CASE("Idle sessions expire, files and all, unless kept or used elsewhere",
   options.idleExpiry = std::chrono::seconds(1);
   SessionStore store(options);
   const auto idle = addBar(store, "idle");
-  const auto kept = addBar(store, "kept");
-  kept->setKeep(true);
+  const auto kept = addBar(store, "kept", true);
+  CHECK(std::filesystem::exists(dir.of(kept->id()) / "keep"));
   const auto busy = addBar(store, "busy");
   const auto elsewhere = addBar(store, "elsewhere");
-  const std::filesystem::path idleFile = dir.path / "shapes" / (idle->id() + ".json");
+  const std::filesystem::path idleDirectory = dir.of(idle->id());
+  REQUIRE(std::filesystem::exists(idleDirectory));
 
-  // Another process serving "elsewhere" refreshes its file's time as it uses it.
+  // Another process serving "elsewhere" marks it used as it uses it.
   SessionStoreOptions otherOptions = options;
   otherOptions.flushInterval = std::chrono::hours(1);
   otherOptions.idleExpiry = std::chrono::seconds(1);
@@ -379,7 +427,7 @@ TEST_CASE("Idle sessions expire, files and all, unless kept or used elsewhere",
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   CHECK(store.find(idle->id()) == nullptr);
-  CHECK_FALSE(std::filesystem::exists(idleFile));
+  CHECK_FALSE(std::filesystem::exists(idleDirectory));
   CHECK(store.expirations() >= 1);
   CHECK(store.find(kept->id()) == kept);
   CHECK(store.find(busy->id()) == busy);

@@ -1,9 +1,11 @@
 // The store under faults: deleted sessions that must stay deleted, stored
-// files that cannot be read, a disk that is full, results that overflow.
+// files that cannot be read, a disk that is full, results that overflow, a
+// data directory of the earlier layout.
 #include <catch2/catch.hpp>
 #include <cerrno>
 #include <fstream>
 #include <random>
+#include <set>
 
 #include "core/base/errors.h"
 #include "core/mesh/shapes.h"
@@ -13,6 +15,8 @@
 #include "server/session_errors.h"
 #include "server/session_file.h"
 #include "server/session_store.h"
+#include "server/skinning.h"
+#include "server/store/blob.h"
 
 using namespace deform;
 using namespace deform::server;
@@ -26,7 +30,23 @@ struct DataDir {
                                ("deform-faults-test-" + std::to_string(std::random_device()()));
   ~DataDir() { std::filesystem::remove_all(path); }
   std::filesystem::path shapes() const { return path / "shapes"; }
+  /// The directory of a stored session (server/store/file_medium.h).
+  std::filesystem::path of(const std::string& id) const { return shapes() / id; }
+  Json manifest(const std::string& id) const {
+    return proto::parseJson(readFile(of(id) / "session.json"));
+  }
+  /// The file of a part, as the manifest names it.
+  std::filesystem::path part(const std::string& id, const Json& name) const {
+    return of(id) / name.get<std::string>();
+  }
 };
+
+/// A store keeping its sessions in `dir`.
+SessionStoreOptions storedIn(const DataDir& dir) {
+  SessionStoreOptions options;
+  options.dataDir = dir.path;
+  return options;
+}
 
 std::shared_ptr<Session> addBar(SessionStore& store, const std::string& name = "bar") {
   Mesh2 mesh = makeBar(3);  // 9×3 vertices
@@ -34,13 +54,32 @@ std::shared_ptr<Session> addBar(SessionStore& store, const std::string& name = "
   return store.create(name, std::move(mesh), std::move(report));
 }
 
-std::string readText(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+void writeText(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
 }
 
-void writeText(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream(path, std::ios::binary) << text;
+/// Flips one bit of a file, keeping its size.
+void flipBit(const std::filesystem::path& path, std::size_t offset) {
+  std::string bytes = readFile(path);
+  REQUIRE(offset < bytes.size());
+  bytes[offset] ^= 1;
+  writeText(path, bytes);
+}
+
+/// The names in a directory.
+std::set<std::string> entriesOf(const std::filesystem::path& directory) {
+  std::set<std::string> names;
+  for (const auto& entry : std::filesystem::directory_iterator(directory))
+    names.insert(entry.path().filename().string());
+  return names;
+}
+
+/// Whether `folder` has an entry whose name begins with `prefix`.
+bool hasEntryStarting(const std::filesystem::path& folder, const std::string& prefix) {
+  if (!std::filesystem::exists(folder)) return false;
+  for (const std::string& name : entriesOf(folder))
+    if (name.rfind(prefix, 0) == 0) return true;
+  return false;
 }
 
 Response call(const App& app, const std::string& method, const std::string& path,
@@ -75,55 +114,56 @@ struct FailingDisk {
 TEST_CASE("A deleted session is never read back nor written again, also after a restart",
           "[store][faults]") {
   DataDir dir;
-  std::string id;
+  std::string id, other;
   {
-    SessionStore store({dir.path});
+    SessionStore store(storedIn(dir));
     const auto session = addBar(store);
     id = session->id();
+    other = addBar(store, "other")->id();
     // A request in flight holds the session while it is deleted.
     const auto held = store.find(id);
     REQUIRE(held);
     REQUIRE(store.remove(id));
-    CHECK(std::filesystem::exists(dir.shapes() / (id + ".deleted")));
-    // Its change is refused, and nothing reaches the disk.
+    // Renamed away and deleted: nothing of it is left.
+    CHECK(entriesOf(dir.shapes()) == std::set<std::string>{other});
+    // Its change is refused, and nothing reaches the disk: the write path
+    // never creates a directory.
     Session::Change change = held->beginChange();
     held->setPins({0, 1});
     CHECK_THROWS_AS(store.commit(change), SessionConflict);
+    held->setPins({0, 2});  // left to the flusher
     store.flush();
-    CHECK_FALSE(std::filesystem::exists(dir.shapes() / (id + ".json")));
+    CHECK(entriesOf(dir.shapes()) == std::set<std::string>{other});
     CHECK_FALSE(store.find(id));
   }
-  // A file written back by a racing write (as a process sharing the
-  // directory might) is not served: the tombstone wins, and it is removed.
   {
-    SessionStore other({dir.path});
-    const auto session = addBar(other);
-    std::filesystem::copy_file(dir.shapes() / (session->id() + ".json"),
-                               dir.shapes() / (id + ".json"));
-  }
-  {
-    SessionStore restarted({dir.path});
+    SessionStore restarted(storedIn(dir));
     CHECK_FALSE(restarted.find(id));
-    CHECK(restarted.size() == 1);
+    const SummaryPage page = restarted.page(10, "");
+    REQUIRE(page.sessions.size() == 1);
+    CHECK(page.sessions[0].id == other);
+    CHECK(restarted.find(other));
   }
-  CHECK_FALSE(std::filesystem::exists(dir.shapes() / (id + ".json")));
+  CHECK(entriesOf(dir.shapes()) == std::set<std::string>{other});
 }
 
-TEST_CASE("Another store's deletion is seen through the tombstone", "[store][faults]") {
+TEST_CASE("Another store's deletion is seen, and its stale copy never brings the session back",
+          "[store][faults]") {
   DataDir dir;
-  SessionStore a({dir.path}), b({dir.path});
+  SessionStore a(storedIn(dir)), b(storedIn(dir));
   const auto session = addBar(a);
   const std::string id = session->id();
   const auto copy = b.find(id);
   REQUIRE(copy);
   REQUIRE(a.remove(id));
-  // b still holds its copy; its next write must not bring the file back.
+  // b still holds its copy; its next write must not bring the session back.
   Session::Change change = copy->beginChange();
   copy->setPins({0});
   CHECK_THROWS_AS(b.commit(change), SessionConflict);
   b.flush();
-  CHECK_FALSE(std::filesystem::exists(dir.shapes() / (id + ".json")));
+  CHECK(entriesOf(dir.shapes()).empty());
   CHECK_FALSE(b.find(id));
+  CHECK(b.size() == 0);
 }
 
 TEST_CASE("A stored pose that cannot be read is replaced by the rest pose; the session stays",
@@ -131,20 +171,25 @@ TEST_CASE("A stored pose that cannot be read is replaced by the rest pose; the s
   DataDir dir;
   std::string id;
   {
-    SessionStore store({dir.path});
+    SessionStore store(storedIn(dir));
     const auto session = addBar(store);
     id = session->id();
     Session::Change change = session->beginChange();
     session->setPins({0, 8});
     store.commit(change);
+    Eigen::MatrixX2d targets(2, 2);
+    targets << 0, 0.5, 8, 0.5;
+    session->deform(targets, {});
+    CHECK_FALSE(session->storePose("bad", session->state().pose));
+    store.persist(*session);
   }
-  // An earlier version wrote a pose of nulls (an overflowing drag).
-  const auto file = dir.shapes() / (id + ".json");
-  Json stored = proto::parseJson(readText(file));
-  for (auto& row : stored["pose"]) row = Json::array({nullptr, nullptr});
-  stored["poses"] = {{"bad", stored["pose"]}};
-  writeText(file, stored.dump());
-  SessionStore restarted({dir.path});
+  // A bit of the pose and of the stored pose flipped on disk: only their
+  // checksums can tell.
+  const Json before = dir.manifest(id);
+  const std::filesystem::path poseFile = dir.part(id, before.at("pose"));
+  flipBit(poseFile, 30);
+  flipBit(dir.part(id, before.at("poses").at("bad")), 30);
+  SessionStore restarted(storedIn(dir));
   const auto session = restarted.find(id);
   REQUIRE(session);
   const Session::State state = session->state();
@@ -153,24 +198,50 @@ TEST_CASE("A stored pose that cannot be read is replaced by the rest pose; the s
   CHECK(session->poseNames().empty());
   // Repaired on disk too.
   restarted.flush();
-  CHECK(proto::parseJson(readText(file))["pose"][0][0].is_number());
+  const Json after = dir.manifest(id);
+  CHECK(after.at("pins").get<std::vector<int>>() == std::vector<int>{0, 8});
+  REQUIRE(after.contains("pose"));
+  CHECK(after.at("pose") != before.at("pose"));
+  CHECK(decodePoseBlob(readFile(dir.part(id, after.at("pose"))), session->mesh().vertexCount()) ==
+        session->mesh().vertices);
+  CHECK_FALSE(std::filesystem::exists(poseFile));
+  CHECK_FALSE(after.at("poses").contains("bad"));  // removed, not damage read again and again
 }
 
 TEST_CASE("A stored session that cannot be read is quarantined, and the others are served",
           "[store][faults]") {
   DataDir dir;
-  std::string good, bad;
+  std::string good, badManifest, badMesh;
   {
-    SessionStore store({dir.path});
+    SessionStore store(storedIn(dir));
     good = addBar(store, "good")->id();
-    bad = addBar(store, "bad")->id();
+    badManifest = addBar(store, "bad manifest")->id();
+    badMesh = addBar(store, "bad mesh")->id();
   }
-  writeText(dir.shapes() / (bad + ".json"), "{\"format\": \"deform-session\", \"truncat");
-  SessionStore restarted({dir.path});
+  writeText(dir.of(badManifest) / "session.json", "{\"format\": \"deform-session\", \"truncat");
+  flipBit(dir.part(badMesh, dir.manifest(badMesh).at("mesh")), 30);
+  // And a session file of the earlier layout, cut short.
+  const std::string badLegacy = "0123456789abcdef0123456789abcdef";
+  writeText(dir.shapes() / (badLegacy + ".json"), "{\"format\": \"deform-session\", \"truncat");
+
+  SessionStore restarted(storedIn(dir));
   CHECK(restarted.find(good));
-  CHECK_FALSE(restarted.find(bad));
-  CHECK_FALSE(std::filesystem::exists(dir.shapes() / (bad + ".json")));
-  CHECK(std::filesystem::exists(dir.path / "quarantine" / (bad + ".json")));
+  const std::filesystem::path quarantine = dir.path / "quarantine";
+  for (const std::string& bad : {badManifest, badMesh}) {
+    INFO(bad);
+    CHECK_FALSE(restarted.find(bad));
+    CHECK_FALSE(std::filesystem::exists(dir.of(bad)));
+    CHECK(hasEntryStarting(quarantine, bad + "-"));
+    CHECK_FALSE(restarted.find(bad));  // and stays away
+  }
+  CHECK_FALSE(restarted.find(badLegacy));
+  CHECK_FALSE(std::filesystem::exists(dir.shapes() / (badLegacy + ".json")));
+  CHECK(std::filesystem::exists(quarantine / (badLegacy + ".json")));
+  // The others are listed and served.
+  const SummaryPage page = restarted.page(10, "");
+  REQUIRE(page.sessions.size() == 1);
+  CHECK(page.sessions[0].id == good);
+  CHECK(entriesOf(dir.shapes()) == std::set<std::string>{good});
 }
 
 TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store][faults][app]") {
@@ -205,6 +276,8 @@ TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store]
   const Response another = call(app, "POST", "/v1/shapes",
                                 proto::dumpJson({{"mesh", proto::meshJson(bar)}, {"name", "x"}}));
   CHECK(another.status == 507);
+  // The shape that could not be stored left nothing behind.
+  CHECK(entriesOf(dir.shapes()) == std::set<std::string>{id});
   disk.error = EIO;
   const Response io = call(app, "PUT", shape + "/pins", R"({"pins": [{"vertex": 2}]})");
   CHECK(io.status == 503);
@@ -226,6 +299,125 @@ TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store]
   disk.error = 0;
   CHECK(call(app, "PUT", shape + "/pins", R"({"pins": [{"vertex": 1}]})").status == 200);
   CHECK(json(call(app, "GET", shape))["pins"].size() == 1);
+}
+
+/// A session as the earlier store wrote it: <id>.json, and <id>.weights
+/// when it has weights.
+struct LegacySession {
+  std::string id, name;
+  Mesh2 mesh = makeBar(3);
+  std::vector<int> pins;
+  Eigen::MatrixX2d pose;
+  bool poseFromDeform = false;
+  std::vector<Handle> handles;
+  std::shared_ptr<const Skinning> skinning;
+  std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses;
+
+  /// The session file's JSON.
+  Json file() const {
+    WeightsRecord weights;
+    if (skinning) weights = {checksumOf(encodeWeightsFile(skinning->weights)), skinning->report};
+    return proto::parseJson(encodeSessionFile(id, name, mesh, pins, pose, poseFromDeform, handles,
+                                              skinning ? &weights : nullptr, nullptr, &poses));
+  }
+  void write(const DataDir& dir, const Json& file) const {
+    std::filesystem::create_directories(dir.shapes());
+    writeText(dir.shapes() / (id + ".json"), proto::dumpJson(file));
+    if (skinning) writeText(dir.shapes() / (id + ".weights"), encodeWeightsFile(skinning->weights));
+  }
+
+  /// Checks that `session` is this one, whole.
+  void check(const Session& session) const {
+    CHECK(session.id() == id);
+    CHECK(session.name() == name);
+    CHECK(session.mesh().vertices == mesh.vertices);
+    CHECK(session.mesh().triangles == mesh.triangles);
+    const Session::State state = session.state();
+    CHECK(state.pins == pins);
+    CHECK(*state.pose == pose);
+    CHECK(state.poseFromDeform == poseFromDeform);
+    REQUIRE(state.handles.size() == handles.size());
+    for (std::size_t h = 0; h < handles.size(); ++h) CHECK(sameHandle(state.handles[h], handles[h]));
+    REQUIRE(state.skinning);
+    CHECK(state.skinning->weights == skinning->weights);  // stored, not recomputed
+    CHECK(state.skinning->report.iterations == skinning->report.iterations);
+    CHECK(state.skinning->report.milliseconds == skinning->report.milliseconds);
+    std::vector<std::string> names;
+    for (const auto& [name, pose] : poses) names.push_back(name);
+    REQUIRE(session.poseNames() == names);
+    for (const auto& [name, pose] : poses) CHECK(*session.pose(name) == *pose);
+  }
+};
+
+TEST_CASE("A data directory of the earlier layout is served after the upgrade, then converted",
+          "[store][faults][legacy]") {
+  DataDir dir;
+  LegacySession old;
+  old.id = "00112233445566778899aabbccddeeff";
+  old.name = "old";
+  old.pins = {0, 26};
+  old.pose = old.mesh.vertices;
+  old.pose(26, 1) += 0.1 + 0.2;  // not representable in few digits
+  old.poseFromDeform = true;
+  Mesh2 validated = old.mesh;
+  old.handles = resolveHandles(old.mesh, validateMesh(validated),
+                               {HandleSpec{HandleType::Point, 0, {}},
+                                HandleSpec{HandleType::Point, 26, {}}});
+  old.skinning = computeSkinning(old.mesh, old.handles, {}, {});
+  old.poses = {{"raised", std::make_shared<const Eigen::MatrixX2d>(old.pose * 1.5)},
+               {"rest", std::make_shared<const Eigen::MatrixX2d>(old.mesh.vertices)}};
+  old.write(dir, old.file());
+
+  // And one whose poses an earlier version wrote as nulls (an overflowing
+  // drag): served with the rest pose and without them.
+  LegacySession nulls = old;
+  nulls.id = "ffeeddccbbaa99887766554433221100";
+  nulls.name = "nulls";
+  Json file = nulls.file();
+  for (auto& row : file["pose"]) row = Json::array({nullptr, nullptr});
+  file["poses"] = {{"bad", file["pose"]}};
+  nulls.write(dir, file);
+  nulls.pose = nulls.mesh.vertices;
+  nulls.poseFromDeform = false;
+  nulls.poses.clear();
+
+  {
+    SessionStore store(storedIn(dir));
+    const auto session = store.find(old.id);
+    REQUIRE(session);
+    old.check(*session);
+    // Listed with it, in id order; listing converts too.
+    const SummaryPage page = store.page(10, "");
+    REQUIRE(page.sessions.size() == 2);
+    CHECK(page.sessions[0].id == old.id);
+    CHECK(page.sessions[0].name == "old");
+    CHECK(page.sessions[0].vertexCount == 27);
+    CHECK(page.sessions[1].id == nulls.id);
+    const auto repaired = store.find(nulls.id);
+    REQUIRE(repaired);
+    nulls.check(*repaired);
+  }
+  // Now in the directory layout, the earlier files gone.
+  CHECK(entriesOf(dir.shapes()) == std::set<std::string>{old.id, nulls.id});
+  const Json manifest = dir.manifest(old.id);
+  CHECK(manifest.at("name") == "old");
+  CHECK(manifest.at("pins").get<std::vector<int>>() == old.pins);
+  CHECK(manifest.at("pose_from_deform") == true);
+  CHECK(manifest.at("handles").size() == 2);
+  CHECK(decodeWeightsBlob(readFile(dir.part(old.id, manifest.at("weights").at("file"))), 27, 2) ==
+        old.skinning->weights);
+  CHECK(decodePoseBlob(readFile(dir.part(old.id, manifest.at("poses").at("raised"))), 27) ==
+        *old.poses.at("raised"));
+  CHECK_FALSE(dir.manifest(nulls.id).at("poses").contains("bad"));
+
+  // Read from the new layout alone after another restart, whole.
+  SessionStore restarted(storedIn(dir));
+  const auto session = restarted.find(old.id);
+  REQUIRE(session);
+  old.check(*session);
+  const auto repaired = restarted.find(nulls.id);
+  REQUIRE(repaired);
+  nulls.check(*repaired);
 }
 
 /// The README's strip, pinned at 0, 4, 3 and 7: its path under /v1/shapes.

@@ -1,5 +1,5 @@
-// The store's parts apart: the flusher, idle expiry and the memory budget,
-// on a store of their own (which also shows what a second Store takes).
+// The store's parts apart: the session table in front of a medium that
+// records every write, the flusher, idle expiry and the memory budget.
 #include <catch2/catch.hpp>
 #include <cerrno>
 #include <map>
@@ -13,6 +13,7 @@
 #include "server/session_errors.h"
 #include "server/session_store.h"
 #include "server/store/expiry.h"
+#include "server/store/flusher.h"
 #include "server/store/memory_budget.h"
 
 using namespace deform;
@@ -20,119 +21,274 @@ using namespace deform::server;
 
 namespace {
 
-/// Sessions in a map; `elsewhere` are the ids another replica used lately.
-class MapStore final : public Store {
+/// A medium in a map that records what every write changed, and can be
+/// told that another replica wrote a session or that it is down.
+class RecordingMedium final : public Medium {
  public:
-  std::shared_ptr<Session> add(const std::string& id) {
-    Mesh2 mesh = makeBar(3);
-    MeshReport report = validateMesh(mesh);
-    auto session = std::make_shared<Session>(id, id, std::move(mesh), std::move(report));
-    sessions_[id] = session;
-    return session;
-  }
-  std::set<std::string> elsewhere;
+  struct Write {
+    std::string id;
+    bool pins = false, pose = false, handles = false, weights = false;
+    std::size_t poses = 0;
+  };
 
-  std::shared_ptr<Session> create(std::string, Mesh2, MeshReport, std::shared_ptr<const ImageRgba8>,
-                                  std::string_view) override {
-    return nullptr;
+  std::mutex mutex;
+  std::map<std::string, StoredSession> sessions;
+  std::vector<Write> writes;
+  std::set<std::string> changedElsewhere;
+  bool down = false;
+
+  std::vector<Write> writesOf(const std::string& id) {
+    std::lock_guard lock(mutex);
+    std::vector<Write> of;
+    for (const Write& w : writes)
+      if (w.id == id) of.push_back(w);
+    return of;
   }
-  std::shared_ptr<Session> find(const std::string& id) override {
-    const auto it = sessions_.find(id);
-    return it == sessions_.end() ? nullptr : it->second;
+
+  void insert(const NewSession& s) override {
+    std::lock_guard lock(mutex);
+    check();
+    StoredSession stored;
+    stored.version = 1;
+    stored.summary = s.summary;
+    stored.mesh = *s.mesh;
+    stored.image = std::string(s.image);
+    stored.keep = s.keep;
+    sessions[s.summary.id] = stored;
   }
-  bool holds(const std::shared_ptr<Session>& session) const override {
-    return sessions_.count(session->id()) > 0;
+  std::optional<StoredSession> read(const std::string& id) override {
+    std::lock_guard lock(mutex);
+    check();
+    changedElsewhere.erase(id);
+    const auto it = sessions.find(id);
+    if (it == sessions.end()) return std::nullopt;
+    return it->second;
   }
-  bool remove(const std::string& id) override { return sessions_.erase(id) > 0; }
-  std::vector<std::shared_ptr<Session>> list() const override {
-    std::vector<std::shared_ptr<Session>> all;
-    for (const auto& entry : sessions_) all.push_back(entry.second);
-    return all;
+  Outcome write(const std::string& id, std::uint64_t version, const SessionDelta& d) override {
+    std::lock_guard lock(mutex);
+    check();
+    const auto it = sessions.find(id);
+    if (it == sessions.end()) return Outcome::Gone;
+    StoredSession& s = it->second;
+    if (s.version != version) return Outcome::Superseded;
+    if (d.pins) s.pins = *d.pins;
+    if (d.pose) s.pose = *d.pose, s.poseFromDeform = d.poseFromDeform;
+    if (d.handles) s.handles = *d.handles;
+    if (d.handles || d.weightsOnly) {
+      s.weights.reset();
+      if (d.weights) s.weights = *d.weights;
+    }
+    for (const auto& [name, pose] : d.poses)
+      if (pose)
+        s.poses[name] = *pose;
+      else
+        s.poses.erase(name);
+    ++s.version;
+    writes.push_back({id, d.pins != nullptr, d.pose != nullptr, d.handles != nullptr,
+                      d.handles || d.weightsOnly, d.poses.size()});
+    return Outcome::Written;
   }
-  std::size_t size() const override { return sessions_.size(); }
-  bool save(Session&) override { return true; }
-  void flush() override {}
-  bool usedElsewhereWithin(const std::string& id, std::chrono::seconds) const override {
-    return elsewhere.count(id) > 0;
+  bool remove(const std::string& id) override {
+    std::lock_guard lock(mutex);
+    check();
+    return sessions.erase(id) > 0;
   }
+  bool changedSince(const std::string& id, std::uint64_t version) override {
+    std::lock_guard lock(mutex);
+    check();
+    const auto it = sessions.find(id);
+    return it == sessions.end() || it->second.version != version || changedElsewhere.count(id);
+  }
+  void touch(const std::string&) override {}
+  std::vector<std::string> expire(std::chrono::seconds) override { return expired; }
+  SummaryPage list(std::size_t, const std::string&) override { return {}; }
+  std::size_t count() override { return sessions.size(); }
+  std::string claim(const std::string&, const std::string& value, const std::string&) override {
+    return value;
+  }
+  bool lease(const std::string&, const std::string&, std::chrono::seconds) override {
+    return true;
+  }
+  void release(const std::string&, const std::string&) override {}
+
+  /// What expire reports, as if the medium had removed them.
+  std::vector<std::string> expired;
 
  private:
-  std::map<std::string, std::shared_ptr<Session>> sessions_;
+  void check() const {
+    if (down) throw StorageError("the test's medium is down", EIO);
+  }
 };
 
-struct DataDir {
-  std::filesystem::path path = std::filesystem::temp_directory_path() /
-                               ("deform-parts-test-" + std::to_string(std::random_device()()));
-  ~DataDir() { std::filesystem::remove_all(path); }
-};
+Mesh2 bar() { return makeBar(3); }
 
 }  // namespace
 
-TEST_CASE("The flusher writes the sessions that changed, and only those", "[store]") {
-  DataDir dir;
-  std::mutex mutex;
-  std::map<std::string, int> writes;  // by file name
-  SessionStoreOptions options{dir.path};
-  options.flushInterval = std::chrono::milliseconds(20);
-  options.writeFile = [&](const std::filesystem::path& path, const std::string& content) {
-    writeFileAtomically(path, content);
-    std::lock_guard lock(mutex);
-    ++writes[path.filename().string()];
-  };
-  SessionStore store(options);
-  Mesh2 mesh = makeBar(3);
+TEST_CASE("Only the parts that changed are written, and only once", "[store]") {
+  auto owned = std::make_unique<RecordingMedium>();
+  RecordingMedium& medium = *owned;
+  Store store(std::move(owned));
+  Mesh2 mesh = bar();
+  const auto session = store.create("s", mesh, validateMesh(mesh));
+  const std::string id = session->id();
+  CHECK(medium.sessions.at(id).version == 1);
+  CHECK(store.save(*session));
+  CHECK(medium.writesOf(id).empty());  // nothing changed since it was created
+
+  session->setPins({0, 26});
+  REQUIRE(store.save(*session));
+  REQUIRE(medium.writesOf(id).size() == 1);
+  CHECK(medium.writesOf(id)[0].pins);
+  CHECK_FALSE(medium.writesOf(id)[0].pose);
+  CHECK_FALSE(medium.writesOf(id)[0].handles);
+
+  Eigen::MatrixX2d targets(2, 2);
+  targets << 0, 0, 5, 2;
+  session->deform(targets, {});
+  session->deform(targets * 1.1, {});
+  REQUIRE(store.save(*session));
+  REQUIRE(store.save(*session));  // twice: written once
+  const auto writes = medium.writesOf(id);
+  REQUIRE(writes.size() == 2);
+  CHECK(writes[1].pose);  // a drag writes the pose alone
+  CHECK_FALSE(writes[1].pins);
+  CHECK_FALSE(writes[1].handles);
+  CHECK(writes[1].poses == 0);
+  CHECK(medium.sessions.at(id).version == 3);
+  CHECK(medium.sessions.at(id).pose == *session->state().pose);
+  CHECK(medium.sessions.at(id).poseFromDeform);
+
+  session->storePose("a", session->state().pose);
+  REQUIRE(store.save(*session));
+  CHECK(medium.writesOf(id).back().poses == 1);
+  CHECK_FALSE(medium.writesOf(id).back().pose);
+  session->removePose("a");
+  REQUIRE(store.save(*session));
+  CHECK(medium.writesOf(id).back().poses == 1);
+  CHECK(medium.sessions.at(id).poses.empty());
+}
+
+TEST_CASE("A copy another replica changed is read again, and a stale one never written",
+          "[store]") {
+  auto owned = std::make_unique<RecordingMedium>();
+  RecordingMedium& medium = *owned;
+  Store store(std::move(owned));
+  Mesh2 mesh = bar();
+  const auto session = store.create("s", mesh, validateMesh(mesh));
+  const std::string id = session->id();
+  session->setPins({0, 26});
+  REQUIRE(store.save(*session));
+  CHECK(store.find(id) == session);  // unchanged: the same copy, factorization and all
+
+  // Another replica stores other pins.
+  medium.sessions.at(id).pins = {1, 25};
+  ++medium.sessions.at(id).version;
+  const auto fresh = store.find(id);
+  REQUIRE(fresh);
+  CHECK(fresh != session);
+  CHECK(fresh->state().pins == std::vector<int>{1, 25});
+  CHECK_FALSE(fresh->hasPrecomputed());  // the stale factorization is gone with its copy
+  CHECK_FALSE(store.holds(session));
+  CHECK_FALSE(store.save(*session));  // the stale copy is never written
+
+  // A race between the lookup and the write: the write is refused.
+  fresh->setPins({2, 24});
+  ++medium.sessions.at(id).version;
+  CHECK_FALSE(store.save(*fresh));
+  CHECK(medium.sessions.at(id).pins == std::vector<int>{1, 25});
+  CHECK_FALSE(store.holds(fresh));
+  const auto third = store.find(id);
+  REQUIRE(third);
+  CHECK(third->state().pins == std::vector<int>{1, 25});
+}
+
+TEST_CASE("A medium that is down fails lookups and writes with a storage error", "[store]") {
+  auto owned = std::make_unique<RecordingMedium>();
+  RecordingMedium& medium = *owned;
+  Store store(std::move(owned));
+  Mesh2 mesh = bar();
+  const auto session = store.create("s", mesh, validateMesh(mesh));
+  session->setPins({0, 26});
+  medium.down = true;
+  CHECK_THROWS_AS(store.find(session->id()), StorageFailure);
+  CHECK_THROWS_AS(store.save(*session), StorageError);
+  try {
+    store.create("t", mesh, validateMesh(mesh));
+    FAIL("created while the medium was down");
+  } catch (const StorageFailure& e) {
+    CHECK(e.kind() == StorageFailure::Kind::Unavailable);
+  }
+  CHECK(store.size() == 1);
+  medium.down = false;  // back: the change is stored by the next save
+  CHECK(store.find(session->id()) == session);
+  CHECK(store.save(*session));
+  CHECK(medium.sessions.at(session->id()).pins == std::vector<int>{0, 26});
+}
+
+TEST_CASE("The flusher stores the sessions that changed, and only those", "[store]") {
+  auto owned = std::make_unique<RecordingMedium>();
+  RecordingMedium& medium = *owned;
+  Store store(std::move(owned));
+  Mesh2 mesh = bar();
   const auto dragged = store.create("dragged", mesh, validateMesh(mesh));
   const auto still = store.create("still", mesh, validateMesh(mesh));
-  const std::string draggedFile = dragged->id() + ".json", stillFile = still->id() + ".json";
-  const auto countOf = [&](const std::string& file) {
-    std::lock_guard lock(mutex);
-    return writes[file];
-  };
-  REQUIRE(countOf(draggedFile) == 1);  // create writes before returning
-  REQUIRE(countOf(stillFile) == 1);
-
   dragged->setPins({0, 26});
-  store.persist(*dragged);
-  REQUIRE(countOf(draggedFile) == 2);
+  Flusher flusher(store, std::chrono::milliseconds(20));
   Eigen::MatrixX2d targets(2, 2);
   targets << 0, 0, 5, 2;
   dragged->deform(targets, {});
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  while (countOf(draggedFile) < 3 && std::chrono::steady_clock::now() < deadline)
+  while (medium.writesOf(dragged->id()).empty() && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  CHECK(countOf(draggedFile) == 3);
   // Many more rounds: nothing changed, nothing is written.
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  CHECK(countOf(draggedFile) == 3);
-  CHECK(countOf(stillFile) == 1);
+  REQUIRE(medium.writesOf(dragged->id()).size() == 1);
+  CHECK(medium.writesOf(dragged->id())[0].pins);
+  CHECK(medium.writesOf(dragged->id())[0].pose);
+  CHECK(medium.writesOf(still->id()).empty());
 }
 
-TEST_CASE("Idle expiry spares kept sessions and those another replica uses", "[store]") {
-  MapStore store;
-  store.add("kept")->setKeep(true);
-  store.add("elsewhere");
-  store.elsewhere.insert("elsewhere");
-  store.add("idle");
+TEST_CASE("Idle expiry removes what the medium expired, and in memory spares kept sessions",
+          "[store]") {
+  {
+    auto owned = std::make_unique<RecordingMedium>();
+    RecordingMedium& medium = *owned;
+    Store store(std::move(owned), std::chrono::seconds(1));
+    Mesh2 mesh = bar();
+    const auto gone = store.create("gone", mesh, validateMesh(mesh));
+    const auto kept = store.create("kept", mesh, validateMesh(mesh), nullptr, {}, true);
+    CHECK(medium.sessions.at(kept->id()).keep);
+    medium.expired = {gone->id()};
+    medium.sessions.erase(gone->id());
+    IdleExpiry expiry(std::chrono::seconds(1));
+    CHECK(expiry.expire(store) == 1);
+    CHECK_FALSE(store.holds(gone));
+    CHECK(store.holds(kept));
+    CHECK(expiry.expirations() == 1);
+  }
+  Store store(nullptr, std::chrono::seconds(1));
+  Mesh2 mesh = bar();
+  const auto kept = store.create("kept", mesh, validateMesh(mesh), nullptr, {}, true);
+  const auto idle = store.create("idle", mesh, validateMesh(mesh));
   IdleExpiry expiry(std::chrono::seconds(1));
   CHECK(expiry.expire(store) == 0);  // all used just now
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));
-  store.add("fresh");  // used within the expiry
+  const auto fresh = store.create("fresh", mesh, validateMesh(mesh));  // used within the expiry
   CHECK(expiry.expire(store) == 1);
-  CHECK_FALSE(store.find("idle"));
-  CHECK(store.find("kept"));
-  CHECK(store.find("elsewhere"));
-  CHECK(store.find("fresh"));
-  CHECK(expiry.expirations() == 1);
+  CHECK_FALSE(store.find(idle->id()));
+  CHECK(store.find(kept->id()));
+  CHECK(store.find(fresh->id()));
   CHECK(IdleExpiry(std::chrono::seconds(0)).expire(store) == 0);  // no expiry: never
 }
 
 TEST_CASE("Over the memory budget, all but the most recently used session lose their "
           "precomputations",
           "[store]") {
-  MapStore store;
+  Store store(nullptr);
   std::vector<std::shared_ptr<Session>> sessions;
-  for (const char* id : {"a", "b", "c"}) {
-    sessions.push_back(store.add(id));
+  for (const char* name : {"a", "b", "c"}) {
+    Mesh2 mesh = bar();
+    sessions.push_back(store.create(name, mesh, validateMesh(mesh)));
     sessions.back()->setPins({0, 26});
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
