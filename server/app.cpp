@@ -80,6 +80,7 @@ Response App::accounted(const Request& request, const Handler& next) const {
 SessionStoreOptions App::storeOptions() const {
   SessionStoreOptions store;
   store.dataDir = options_.dataDir;
+  store.url = options_.storeUrl;
   store.flushInterval = options_.flushInterval;
   store.memoryBudgetBytes = options_.memoryBudgetBytes;
   store.idleExpiry = options_.idleExpiry;

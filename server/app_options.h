@@ -60,6 +60,8 @@ struct ApiLimits {
 struct AppOptions {
   /// Session store root; empty keeps sessions in memory.
   std::filesystem::path dataDir;
+  /// A PostgreSQL connection URI: sessions are kept there instead of dataDir.
+  std::string storeUrl;
   /// Directory served at "/"; a missing one serves nothing.
   std::filesystem::path webDir;
   ApiLimits limits;

@@ -19,7 +19,10 @@ struct Setting {
 const Setting kSettings[] = {
     {"--host", "DEFORM_HOST", "ADDRESS", "address to listen on"},
     {"--port", "DEFORM_PORT", "PORT", "port to listen on (0 picks a free one)"},
-    {"--data-dir", "DEFORM_DATA_DIR", "DIR", "where sessions are stored"},
+    {"--data-dir", "DEFORM_DATA_DIR", "DIR", "where sessions are stored (without --store)"},
+    {"--store", "DEFORM_STORE", "URL",
+     "keep sessions in PostgreSQL instead: postgres://user@host/db (prefer the variable when "
+     "the URL has a password)"},
     {"--threads", "DEFORM_THREADS", "N", "request worker threads"},
     {"--web-dir", "DEFORM_WEB_DIR", "DIR", "directory of the web page served at /"},
     {"--max-body-mb", "DEFORM_MAX_BODY_MB", "MIB", "largest accepted request body, MiB"},
@@ -87,6 +90,11 @@ void apply(ServerConfig& config, const std::string& flag, const std::string& nam
   } else if (flag == "--data-dir") {
     if (value.empty()) throw ConfigError(name + ": the directory is empty");
     config.dataDir = value;
+  } else if (flag == "--store") {
+    if (value.rfind("postgres://", 0) != 0 && value.rfind("postgresql://", 0) != 0)
+      throw ConfigError(name + ": \"" + value.substr(0, value.find(':')) +
+                        "\" is not a store: give a postgres:// or postgresql:// URL");
+    config.storeUrl = value;
   } else if (flag == "--threads") {
     config.threads = static_cast<int>(parseInteger(value, name, 1, 256));
   } else if (flag == "--web-dir") {
@@ -133,6 +141,7 @@ std::string defaultValue(const ServerConfig& defaults, const std::string& flag) 
   if (flag == "--host") return defaults.host;
   if (flag == "--port") return std::to_string(defaults.port);
   if (flag == "--data-dir") return defaults.dataDir.string();
+  if (flag == "--store") return "none: the data directory";
   if (flag == "--threads") return std::to_string(defaults.threads);
   if (flag == "--web-dir") return defaults.webDir.string();
   if (flag == "--max-image-mpx") return std::to_string(defaults.maxImageMegapixels);

@@ -23,6 +23,8 @@ struct ServerConfig {
   std::string host = "127.0.0.1";
   int port = 8080;
   std::filesystem::path dataDir = "./data";
+  /// A PostgreSQL URL; empty: sessions are kept in dataDir.
+  std::string storeUrl;
   int threads = 32;
   /// The web page's directory; by default the source tree's web/ folder.
   std::filesystem::path webDir = defaultWebDir();

@@ -35,6 +35,7 @@ deform::server::AppOptions appOptionsOf(const deform::server::ServerConfig& conf
   using namespace deform::server;
   AppOptions appOptions;
   appOptions.dataDir = config.dataDir;
+  appOptions.storeUrl = config.storeUrl;
   appOptions.webDir = config.webDir;
   appOptions.limits.maxImagePixels = config.maxImageMegapixels * 1'000'000ll;
   appOptions.apiKey = config.apiKey;

@@ -24,6 +24,7 @@ TEST_CASE("The defaults serve on 127.0.0.1:8080 from ./data", "[config]") {
   CHECK(config.host == "127.0.0.1");
   CHECK(config.port == 8080);
   CHECK(config.dataDir == "./data");
+  CHECK(config.storeUrl.empty());
   CHECK(config.threads == 32);
   CHECK(config.maxBodyMb == 256);
   CHECK(config.webDir == ServerConfig::defaultWebDir());
@@ -51,6 +52,21 @@ TEST_CASE("Flags override environment variables, which override defaults", "[con
   CHECK(flags.dataDir == "/srv");
 }
 
+TEST_CASE("A PostgreSQL store is chosen by URL, from the flag or the environment", "[config]") {
+  CHECK(parse({"--store", "postgres://deform@db/deform"}).config.storeUrl ==
+        "postgres://deform@db/deform");
+  CHECK(parse({}, {{"DEFORM_STORE", "postgresql:///deform?host=/run/pg"}}).config.storeUrl ==
+        "postgresql:///deform?host=/run/pg");
+  try {
+    parse({"--store", "mysql://user:secret@db"});
+    FAIL("a store of another scheme was accepted");
+  } catch (const ConfigError& e) {
+    // Named, without echoing what may hold a password.
+    CHECK(std::string(e.what()).find("--store") != std::string::npos);
+    CHECK(std::string(e.what()).find("secret") == std::string::npos);
+  }
+}
+
 TEST_CASE("Bad flags and values are configuration errors", "[config]") {
   CHECK_THROWS_AS(parse({"--prot", "1"}), ConfigError);
   CHECK_THROWS_AS(parse({"--port"}), ConfigError);
@@ -59,6 +75,8 @@ TEST_CASE("Bad flags and values are configuration errors", "[config]") {
   CHECK_THROWS_AS(parse({"--threads", "0"}), ConfigError);
   CHECK_THROWS_AS(parse({"--threads", "2x"}), ConfigError);
   CHECK_THROWS_AS(parse({"--data-dir="}), ConfigError);
+  CHECK_THROWS_AS(parse({"--store", "mysql://db"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--store", "./data"}), ConfigError);
   CHECK_THROWS_AS(parse({}, {{"DEFORM_PORT", "-1"}}), ConfigError);
   // A bad variable does not matter when its flag is given.
   CHECK(parse({"--port", "1"}, {{"DEFORM_PORT", "-1"}}).config.port == 1);
