@@ -1,16 +1,27 @@
-# deform-server on Kubernetes: three replicas sharing one ReadWriteMany
-# volume, behind ingress-nginx routing each session to one replica by
-# consistent hashing on the session id in the path (deploy/nginx.conf does
-# the same with a plain nginx; tests/deploy runs that one).
+# deform-server on Kubernetes: three replicas keeping their sessions in one
+# PostgreSQL database, behind ingress-nginx routing each session to one
+# replica by consistent hashing on the session id in the path
+# (deploy/nginx.conf does the same with a plain nginx; tests/deploy runs that
+# one, on a data directory and on PostgreSQL). docs/scale-out.md says how the
+# replicas share the database.
 #
 #   docker build -t registry.example.com/deform:1 . && docker push registry.example.com/deform:1
 #   kubectl apply -f deploy/kubernetes.yaml
+#
+# after setting the database password in the Secret below (twice: alone, and
+# in the URL).
 #
 # Not tried on a cluster (there is none where the project is tested): it
 # parses, its fields follow the Kubernetes v1 APIs, and its ingress-nginx
 # parts follow that project's documentation and source (balancer/chash.lua,
 # the validation of upstream-hash-by). Things to know:
 #
+# - An external, managed PostgreSQL (RDS, Cloud SQL, Azure Database, a
+#   cluster run by an operator) replaces the StatefulSet and its Service:
+#   leave those two out and put that database's URL in the Secret's "url",
+#   e.g. postgresql://deform:PASSWORD@db.example.internal:5432/deform?sslmode=verify-full
+#   (any libpq connection URI). The database must exist and the user may
+#   create tables in it: the replicas make their tables on first start.
 # - ingress-nginx picks the pod in Lua (balancer/chash.lua) from the value of
 #   the upstream-hash-by annotation, which may name any nginx variable. The
 #   variable $deform_session is defined by a `map` that only the controller's
@@ -34,26 +45,133 @@
 #   the Ingress below (most hash on a header or a cookie, not on a part of
 #   the path).
 ---
+# The database's password, and the URL the replicas connect with, which holds
+# it too. Replace "change-me" in both before the first apply, e.g. by
+# PASSWORD="$(openssl rand -hex 24)" (hex needs no escaping in a URL); or
+# leave this document out and make the Secret outside this file:
+#   kubectl create secret generic deform-postgres \
+#     --from-literal=password="$PASSWORD" \
+#     --from-literal=url="postgresql://deform:$PASSWORD@postgres:5432/deform"
+# The database keeps the password it was first started with: changing it
+# later takes an ALTER ROLE deform PASSWORD '...' as well.
 apiVersion: v1
-kind: PersistentVolumeClaim
+kind: Secret
 metadata:
-  name: deform-data
+  name: deform-postgres
   labels:
     app.kubernetes.io/name: deform
+type: Opaque
+stringData:
+  password: change-me
+  url: postgresql://deform:change-me@postgres:5432/deform
+---
+# One PostgreSQL primary, on a volume of its own that one node mounts
+# (ReadWriteOnce). Every session of every replica is in it: back it up
+# (docs/scale-out.md: pg_dump -Fc).
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: postgres
+  labels:
+    app.kubernetes.io/name: deform-postgres
 spec:
-  # Every replica reads and writes the same session files: a file system
-  # that many nodes mount read-write (NFS, CephFS, EFS, Azure Files, Filestore).
-  # Writes are fsync'd and renamed into place. A replica notices that another
-  # one rewrote a session by a stat() of its file on each request; NFS
-  # clients cache attributes and name lookups for 3 to 60 s by default, so
-  # give the storage class (or the PersistentVolume) the mount options
-  # "actimeo=0" and "lookupcache=none": one metadata round trip per request,
-  # instead of serving a copy up to a minute old after a session moved.
-  accessModes: ["ReadWriteMany"]
-  storageClassName: nfs-client   # a class of your cluster that offers ReadWriteMany
-  resources:
-    requests:
-      storage: 20Gi
+  serviceName: postgres
+  replicas: 1
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: deform-postgres
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: deform-postgres
+    spec:
+      # The image stops on SIGINT (a fast shutdown: open transactions are
+      # rolled back, every committed one is on disk).
+      terminationGracePeriodSeconds: 60
+      securityContext:
+        # The image's user "postgres".
+        runAsUser: 999
+        runAsGroup: 999
+        runAsNonRoot: true
+        fsGroup: 999
+        fsGroupChangePolicy: OnRootMismatch
+      containers:
+        - name: postgres
+          image: postgres:15
+          env:
+            - name: POSTGRES_USER
+              value: deform
+            - name: POSTGRES_DB
+              value: deform
+            - name: POSTGRES_PASSWORD
+              valueFrom:
+                secretKeyRef:
+                  name: deform-postgres
+                  key: password
+            # A folder below the mount point: the volume's root may hold
+            # lost+found, and initdb wants an empty folder.
+            - name: PGDATA
+              value: /var/lib/postgresql/data/pgdata
+          ports:
+            - name: postgres
+              containerPort: 5432
+          readinessProbe:
+            exec:
+              command: ["pg_isready", "-h", "127.0.0.1", "-U", "deform", "-d", "deform"]
+            periodSeconds: 5
+            timeoutSeconds: 3
+          livenessProbe:
+            exec:
+              command: ["pg_isready", "-h", "127.0.0.1", "-U", "deform", "-d", "deform"]
+            initialDelaySeconds: 30
+            periodSeconds: 10
+            timeoutSeconds: 5
+            failureThreshold: 6
+          resources:
+            requests:
+              cpu: "1"
+              memory: 1Gi
+            limits:
+              memory: 2Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: data
+              mountPath: /var/lib/postgresql/data
+            # The server's Unix socket and lock file.
+            - name: run
+              mountPath: /var/run/postgresql
+      volumes:
+        - name: run
+          emptyDir: {}
+  volumeClaimTemplates:
+    - metadata:
+        name: data
+      spec:
+        accessModes: ["ReadWriteOnce"]
+        # storageClassName: a class of your cluster (the default one when unset)
+        resources:
+          requests:
+            storage: 20Gi
+---
+# postgres:5432 for the replicas: headless, so the name resolves to the pod
+# itself (postgres-0.postgres is the same pod by its stable name).
+apiVersion: v1
+kind: Service
+metadata:
+  name: postgres
+  labels:
+    app.kubernetes.io/name: deform-postgres
+spec:
+  clusterIP: None
+  selector:
+    app.kubernetes.io/name: deform-postgres
+  ports:
+    - name: postgres
+      port: 5432
+      targetPort: postgres
 ---
 apiVersion: apps/v1
 kind: Deployment
@@ -78,21 +196,20 @@ spec:
       labels:
         app.kubernetes.io/name: deform
     spec:
-      # All replicas of a new Deployment start together: on an empty volume
-      # each creates its own sample shape (harmless, but there are then
-      # three; start with replicas: 1 once, or accept them).
+      # Replicas starting together on an empty database agree on one sample
+      # shape (its id is claimed in the database). A replica reads a session
+      # when it is first asked for it, not at start-up. One that cannot reach
+      # the database when it starts exits, and is restarted until it can
+      # (the first start of everything, before postgres-0 is ready); later
+      # outages are answered 503 storage_unavailable and need no restart.
       # SIGTERM (the image's STOPSIGNAL) makes the server stop accepting,
       # finish the requests in flight and write the changed sessions.
       terminationGracePeriodSeconds: 30
       securityContext:
-        # The image's user "deform"; fsGroup makes the volume group-writable
-        # for it where the volume supports ownership changes (many NFS
-        # provisioners do not: then the export must be writable by uid 10001).
+        # The image's user "deform".
         runAsUser: 10001
         runAsGroup: 10001
         runAsNonRoot: true
-        fsGroup: 10001
-        fsGroupChangePolicy: OnRootMismatch
       topologySpreadConstraints:
         - maxSkew: 1
           topologyKey: kubernetes.io/hostname
@@ -104,8 +221,15 @@ spec:
         - name: deform
           image: registry.example.com/deform:1   # built from the Dockerfile
           # The image sets DEFORM_HOST=0.0.0.0, DEFORM_PORT=8080,
-          # DEFORM_DATA_DIR=/data and DEFORM_WEB_DIR.
+          # DEFORM_DATA_DIR=/data (not used with a store) and DEFORM_WEB_DIR.
           env:
+            # Sessions are kept in PostgreSQL: the URL, password included,
+            # from the Secret above (or that of an external database).
+            - name: DEFORM_STORE
+              valueFrom:
+                secretKeyRef:
+                  name: deform-postgres
+                  key: url
             - name: DEFORM_LOG_FORMAT
               value: json
             - name: DEFORM_THREADS
@@ -162,14 +286,9 @@ spec:
             capabilities:
               drop: ["ALL"]
           volumeMounts:
-            - name: data
-              mountPath: /data
             - name: tmp
               mountPath: /tmp
       volumes:
-        - name: data
-          persistentVolumeClaim:
-            claimName: deform-data
         - name: tmp
           emptyDir: {}
 ---

@@ -1,5 +1,8 @@
-# Three deform-server replicas on one data directory behind Debian's nginx,
+# Three deform-server replicas sharing one store behind Debian's nginx,
 # configured by deploy/nginx.conf; one is killed with SIGKILL under load.
+# deploy_replicas shares a data directory; deploy_replicas_postgres a
+# PostgreSQL database of the test fixture (tests/postgres), which it also
+# stops and starts under load.
 # Missing tools leave one failing test that says what to install.
 find_program(NODE_EXECUTABLE NAMES node nodejs)
 find_program(NGINX_EXECUTABLE NAMES nginx PATHS /usr/sbin NO_DEFAULT_PATH)
@@ -26,3 +29,27 @@ add_test(NAME deploy_replicas
 set_tests_properties(deploy_replicas PROPERTIES
   LABELS "deploy" TIMEOUT 120
   ENVIRONMENT "DEFORM_SERVER=$<TARGET_FILE:deform-server>;NGINX=${NGINX_EXECUTABLE};DEFORM_NGINX_CONF=${PROJECT_SOURCE_DIR}/deploy/nginx.conf")
+
+# The same on PostgreSQL, in a database of its own that the test creates
+# through the fixture's maintenance URL. deform_needs_postgres adds the
+# fixture and its environment (DEFORM_TEST_POSTGRES, _DATA, _CTL); this
+# file's settings are appended after it.
+if(COMMAND deform_needs_postgres)
+  find_program(PSQL_EXECUTABLE NAMES psql PATHS /usr/lib/postgresql/15/bin)
+  if(NOT PSQL_EXECUTABLE)
+    set(PSQL_EXECUTABLE psql)
+  endif()
+  add_test(NAME deploy_replicas_postgres
+           COMMAND "${NODE_EXECUTABLE}" --test "${CMAKE_CURRENT_SOURCE_DIR}/replicas.test.mjs"
+           WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}")
+  deform_needs_postgres(deploy_replicas_postgres)
+  # It stops the fixture's PostgreSQL for a while: nothing else may use it then.
+  set_tests_properties(deploy_replicas_postgres PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+  set_property(TEST deploy_replicas_postgres APPEND PROPERTY LABELS deploy)
+  set_property(TEST deploy_replicas_postgres APPEND PROPERTY ENVIRONMENT
+    "DEFORM_SERVER=$<TARGET_FILE:deform-server>" "NGINX=${NGINX_EXECUTABLE}"
+    "DEFORM_NGINX_CONF=${PROJECT_SOURCE_DIR}/deploy/nginx.conf"
+    "DEFORM_REPLICA_STORE=postgresql" "PSQL=${PSQL_EXECUTABLE}")
+else()
+  message(STATUS "deploy_replicas_postgres is left out: no deform_needs_postgres (tests/postgres)")
+endif()

@@ -1,23 +1,37 @@
-// Three deform-server replicas on one shared data directory behind Debian's
-// nginx, configured by deploy/nginx.conf (its upstream, listen, user, pid, log
-// and temp-path lines replaced by this test's). Sessions are created and used
-// through nginx; one replica is killed with SIGKILL in the middle of a load of
-// concurrent drags, and no client may see a failed request. Afterwards every
-// session still has its pins and stored pose and deforms; the killed replica
-// is started again, takes its sessions back and serves them as the others
-// left them, and every replica sees later changes made by another. Polls of
-// background jobs reach the replica running them (their ids carry their
-// shape's id; nginx passes a 404 on after the ring changed).
-// And a replica holding an older copy of a session does not write it over
-// the newer file that the session's own replica wrote.
+// Three deform-server replicas sharing one store behind Debian's nginx,
+// configured by deploy/nginx.conf (its upstream, listen, user, pid, log and
+// temp-path lines replaced by this test's). The store is one data directory,
+// or with DEFORM_REPLICA_STORE=postgresql a fresh PostgreSQL database made
+// for the run (CREATE DATABASE through the maintenance URL in
+// DEFORM_TEST_POSTGRES) and passed as --store. Sessions are created and used
+// through nginx; one replica is killed with SIGKILL in the middle of a load
+// of concurrent drags, and no client may see a failed request. Afterwards
+// every session still has its pins, handles, weights and stored pose and
+// deforms; the killed replica is started again, takes its sessions back and
+// serves them as the others left them, and every replica sees later changes
+// made by another. Polls of background jobs reach the replica running them
+// (their ids carry their shape's id; nginx passes a 404 on after the ring
+// changed). A replica holding an older copy of a session does not write it
+// over the newer one that the session's own replica stored, and the listing
+// pages through every stored session whichever replica answers.
+//
+// On PostgreSQL, also: two replicas addressed directly write one session at
+// once (each change answered 2xx is kept, each answered 409 "superseded" is
+// not made), and PostgreSQL is stopped and started again under load
+// (DEFORM_TEST_POSTGRES_CTL pause / resume): meanwhile requests that need it
+// are answered 503 storage_unavailable at once, then the service recovers
+// by itself and nothing answered 2xx before is lost.
 //
 // Which replica served a request is read from nginx's access log (its
 // "upstream=" field lists every replica tried) and checked against the
 // replicas' own request logs.
 //
 // Environment: DEFORM_SERVER (the deform-server binary), NGINX (default
-// /usr/sbin/nginx), DEFORM_NGINX_CONF (default deploy/nginx.conf). On a
-// failure the temporary folder with every log is kept and its path printed.
+// /usr/sbin/nginx), DEFORM_NGINX_CONF (default deploy/nginx.conf),
+// DEFORM_REPLICA_STORE (directory, the default, or postgresql), and for
+// PostgreSQL DEFORM_TEST_POSTGRES, DEFORM_TEST_POSTGRES_CTL and PSQL
+// (default psql). On a failure the temporary folder with every log (and the
+// database) is kept and its path printed.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
@@ -32,6 +46,9 @@ const here = path.dirname(fileURLToPath(import.meta.url));
 const serverBinary = process.env.DEFORM_SERVER || path.resolve(here, '../../build/server/deform-server');
 const nginxBinary = process.env.NGINX || '/usr/sbin/nginx';
 const nginxConf = process.env.DEFORM_NGINX_CONF || path.resolve(here, '../../deploy/nginx.conf');
+const storeKind = process.env.DEFORM_REPLICA_STORE || 'directory';
+const pg = storeKind === 'postgresql';
+const psqlBinary = process.env.PSQL || 'psql';
 
 const REPLICAS = 3;
 const SESSIONS = 30;
@@ -42,6 +59,15 @@ const CLIENTS = 6;           // concurrent dragging clients
 const LOAD_MS = 10_000;      // length of the drag load
 const KILL_AT_MS = 3_000;    // when, into the load, a replica is killed
 const SAME = 1e-9;           // mesh units within which two stored poses count as equal
+const HANDLE_EVERY = 3;      // every third session also has skinning handles and weights
+const RACE_POSES = 24;       // stored poses each of two racing replicas adds to one session
+const RACE_PINS = 30;        // pin sets each of them sets
+const OUTAGE_MS = 3_000;     // how long PostgreSQL is down
+const RECOVER_MS = 15_000;   // by when, after PostgreSQL is back, every session takes changes again
+const HANG_MS = 6_000;       // the longest any request may take while PostgreSQL is down
+const LOAD_PACE_MS = 20;     // pause between two requests of one client in the outage load
+const LOAD_POSES = 30;       // most poses the outage load stores on one session
+const PAGE = 7;              // shapes per page of the listing
 
 const tmp = mkdtempSync(path.join(tmpdir(), 'deform-deploy-'));
 const dataDir = path.join(tmp, 'data');
@@ -54,6 +80,9 @@ const replicas = [];
 const sessions = [];          // { id, pins, held, owner }
 let victim;                   // the replica killed during the load
 let failed = false;
+let race;                     // the session two replicas write at once
+const database = pg ? `deform_replicas_${process.pid}_${Date.now().toString(36)}` : undefined;
+let storeUrl;                 // --store of every replica
 
 // ------------------------------------------------------------ processes
 
@@ -69,6 +98,32 @@ function freePort() {
 }
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+/// Runs a program to its end (without blocking the event loop, so that the
+/// load goes on meanwhile): { code, stdout, stderr }.
+function run(file, args) {
+  return new Promise((resolve) => {
+    const child = spawn(file, args, { stdio: ['ignore', 'pipe', 'pipe'] });
+    let stdout = '', stderr = '';
+    child.stdout.on('data', (d) => { stdout += d; });
+    child.stderr.on('data', (d) => { stderr += d; });
+    child.once('error', (e) => resolve({ code: -1, stdout, stderr: stderr + e.message }));
+    child.once('close', (code) => resolve({ code, stdout, stderr }));
+  });
+}
+
+/// Runs one SQL statement on the database of `url`.
+async function psql(url, sql) {
+  const r = await run(psqlBinary, [url, '-X', '-q', '-v', 'ON_ERROR_STOP=1', '-c', sql]);
+  assert.equal(r.code, 0, `${psqlBinary} ${sql}: ${r.stderr}`);
+}
+
+/// The URL of `database` on the server of the maintenance URL `maintenance`.
+function databaseUrl(maintenance, name) {
+  const url = new URL(maintenance);
+  url.pathname = `/${name}`;
+  return url.toString();
+}
 
 /// An error that ends waitFor at once.
 function fatal(message) {
@@ -93,8 +148,9 @@ async function waitFor(what, ms, check) {
 /// and stderr lines are kept in `replica.lines` and in replica-<index>.log.
 async function startReplica(replica) {
   const child = spawn(serverBinary, [
-    '--host', '127.0.0.1', '--port', String(replica.port), '--data-dir', dataDir,
-    '--threads', '4', '--log-format', 'json',
+    '--host', '127.0.0.1', '--port', String(replica.port),
+    ...(pg ? ['--store', storeUrl] : ['--data-dir', dataDir]),
+    '--threads', '4', '--log-format', 'json', '--list-shapes', 'on',
   ], { stdio: ['ignore', 'pipe', 'pipe'] });
   replica.child = child;
   replica.exited = new Promise((resolve) => {
@@ -171,11 +227,21 @@ process.on('exit', killAll);
 
 // ---------------------------------------------------------------- HTTP
 
-async function call(method, url, body) {
-  const response = await fetch(baseUrl + url, {
+/// A request to nginx; callAt sends it to one replica (its address) instead.
+function call(method, url, body, options) {
+  return request(baseUrl, method, url, body, options);
+}
+
+function callAt(address, method, url, body) {
+  return request(`http://${address}`, method, url, body);
+}
+
+async function request(base, method, url, body, { timeout = 60_000 } = {}) {
+  const response = await fetch(base + url, {
     method,
     headers: body === undefined ? {} : { 'Content-Type': 'application/json' },
     body: body === undefined ? undefined : JSON.stringify(body),
+    signal: AbortSignal.timeout(timeout),
   });
   const text = await response.text();
   let json;
@@ -243,11 +309,23 @@ function maxDistance(a, b) {
   return a.reduce((m, p, i) => Math.max(m, Math.hypot(p[0] - b[i][0], p[1] - b[i][1])), 0);
 }
 
-/// Checks that session `s` answers through nginx with its pins and stored
-/// pose and deforms, and returns the pose of that deform.
+function maxDifference(a, b) {
+  assert.equal(a.length, b.length);
+  return a.reduce((m, row, i) => row.reduce((n, x, j) => Math.max(n, Math.abs(x - b[i][j])), m), 0);
+}
+
+/// Checks that session `s` answers through nginx with its pins, handles,
+/// weights and stored pose and deforms, and returns the pose of that deform.
 async function checkSession(s, angle) {
   const shape = await expect(200, 'GET', `/v1/shapes/${s.id}`);
   assert.deepEqual(shape.pins.map((p) => p.vertex), s.pins, `session ${s.id} keeps its pins`);
+  if (s.handles) {
+    assert.deepEqual(shape.handles, s.handles, `session ${s.id} keeps its handles`);
+    // The report as it was made: the stored weights were read, not computed again.
+    assert.deepEqual(shape.weights, s.weightsReport, `session ${s.id} keeps the report of its weights`);
+    const { weights } = await expect(200, 'GET', `/v1/shapes/${s.id}/weights`);
+    assert.ok(maxDifference(weights, s.weights) < 1e-12, `session ${s.id} keeps its weights`);
+  }
   const held = await expect(200, 'GET', `/v1/shapes/${s.id}/poses/held`);
   assert.ok(maxDistance(held.vertices, s.held) < SAME, `session ${s.id} keeps its stored pose`);
   const deformed = await expect(200, 'POST', `/v1/shapes/${s.id}/deform`,
@@ -268,6 +346,13 @@ before(async () => {
 });
 
 async function setUp() {
+  if (pg) {
+    const maintenance = process.env.DEFORM_TEST_POSTGRES;
+    assert.ok(maintenance, 'DEFORM_TEST_POSTGRES names a PostgreSQL database where CREATE DATABASE may be run');
+    await psql(maintenance, `CREATE DATABASE ${database}`);
+    storeUrl = databaseUrl(maintenance, database);
+    console.log(`store: ${storeUrl}`);
+  }
   mkdirSync(dataDir, { recursive: true });
   mkdirSync(nginxDir, { recursive: true });
   const ports = new Set();
@@ -275,8 +360,8 @@ async function setUp() {
   const [clientPort, ...replicaPorts] = [...ports];
   for (let i = 0; i < REPLICAS; i++)
     replicas.push({ index: i, port: replicaPorts[i], address: `127.0.0.1:${replicaPorts[i]}`, lines: [] });
-  // One after the other: a replica that finds no sample shape in the data
-  // directory creates one, so replicas starting together would make several.
+  // One after the other, each once the previous one answers, so that the
+  // first makes the sample shape and the others find it.
   for (const r of replicas) await startReplica(r);
 
   const conf = path.join(nginxDir, 'nginx.conf');
@@ -299,10 +384,11 @@ after(async () => {
   killAll();
   await Promise.all([nginx?.exited, ...replicas.map((r) => r.exited)]);
   if (failed) {
-    console.log(`kept for inspection: ${tmp}`);
+    console.log(`kept for inspection: ${tmp}${storeUrl ? ` and ${storeUrl}` : ''}`);
     if (existsSync(errorLog)) console.log(readFileSync(errorLog, 'utf8').split('\n').slice(-30).join('\n'));
   } else {
     rmSync(tmp, { recursive: true, force: true });
+    if (storeUrl) await psql(process.env.DEFORM_TEST_POSTGRES, `DROP DATABASE IF EXISTS ${database} WITH (FORCE)`);
   }
 });
 
@@ -361,6 +447,22 @@ step('sessions created through nginx are served by any replica, each by one', as
   // than its owner was read from the shared data directory by the owner.
   const elsewhere = sessions.filter((s, k) => created[k].upstreams[0] !== s.owner.address).length;
   console.log(`sessions created on another replica than their owner: ${elsewhere} of ${SESSIONS}`);
+});
+
+step('handles set on some sessions are stored with their weights', async () => {
+  for (const [k, s] of sessions.entries()) {
+    if (k % HANDLE_EVERY !== 0) continue;
+    // 2 × 40 vertices × 2 handles: computed while the request waits.
+    const set = await expect(200, 'PUT', `/v1/shapes/${s.id}/handles`, {
+      handles: [{ type: 'point', vertex: 0 }, { type: 'point', vertex: BAR_COLUMNS - 1 }],
+    });
+    assert.ok(set.weights, `the weights of ${s.id} are ready`);
+    s.handles = set.handles;
+    s.weightsReport = set.weights;
+    s.weights = (await expect(200, 'GET', `/v1/shapes/${s.id}/weights`)).weights;
+    assert.equal(s.weights.length, 2 * BAR_COLUMNS);
+  }
+  for (const s of sessions) if (s.handles) await checkSession(s, 0.8);
 });
 
 step('background jobs are found through nginx, routed by the shape id they carry', async () => {
@@ -532,4 +634,258 @@ step('a replica holding an older copy does not write it over a newer change', as
   const shape = await expect(200, 'GET', `/v1/shapes/${s.id}`);
   assert.deepEqual(shape.pins.map((p) => p.vertex), s.pins, 'the pins set on the owner are kept');
   await expect(200, 'GET', `/v1/shapes/${s.id}/poses/after`);
+});
+
+// ------------------------------------------------------------ PostgreSQL
+
+const pinsOf = (reply) => reply.json?.pins?.map((p) => p.vertex);
+const superseded = (reply) => reply.status === 409 && reply.json?.error?.code === 'superseded';
+const stored = (reply) => reply.status === 200 || reply.status === 201;
+const samePins = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+
+/// Two replicas, each sent to directly (past nginx's hash), write one session
+/// in a tight loop each. Every write is answered 2xx, or 409 "superseded"
+/// when the replica's copy was older than the stored one (the change is then
+/// not made, and the replica reads the session again).
+if (pg) step('two replicas writing one session at once lose no change they answered 2xx', async () => {
+  const { id } = await expect(201, 'POST', '/v1/shapes', bar(BAR_COLUMNS, 'race'));
+  race = { id };
+  await expect(200, 'PUT', `/v1/shapes/${id}/pins`, { pins: [0, BAR_COLUMNS].map((vertex) => ({ vertex })) });
+  const writers = [replicas[0], replicas[1]];
+  for (const r of writers) assert.equal((await callAt(r.address, 'GET', `/v1/shapes/${id}`)).status, 200);
+  const rest = bar(BAR_COLUMNS).mesh.vertices;
+  const unexpected = (r, what, reply) => `replica ${r.index}, ${what}: ${reply.status} ${reply.text.slice(0, 200)}`;
+
+  // Stored poses, every name once: each one answered 2xx is there at the
+  // end with its vertices, each one answered 409 is not.
+  const poseAnswers = await Promise.all(writers.map(async (r, w) => {
+    const answers = [];
+    for (let k = 0; k < RACE_POSES; k++) {
+      const name = `race-${w}-${k}`;
+      const vertices = rest.map(([x, y]) => [x + w, y + (k + 1) / 16]);
+      const reply = await callAt(r.address, 'POST', `/v1/shapes/${id}/poses`, { name, vertices });
+      assert.ok(stored(reply) || superseded(reply), unexpected(r, `pose ${name}`, reply));
+      answers.push({ name, vertices, ok: stored(reply) });
+    }
+    return answers;
+  }));
+  // Pin sets, each different: the final set is the last one a writer had
+  // answered 2xx, and the later of the two writers' last ones when one was
+  // answered before the other was sent.
+  const pinAnswers = await Promise.all(writers.map(async (r, w) => {
+    const answers = [];
+    for (let k = 0; k < RACE_PINS; k++) {
+      const pins = [0, BAR_COLUMNS, 2 * BAR_COLUMNS - 1, w === 0 ? 1 + k : BAR_COLUMNS + 1 + k];
+      const sent = performance.now();
+      const reply = await callAt(r.address, 'PUT', `/v1/shapes/${id}/pins`, { pins: pins.map((vertex) => ({ vertex })) });
+      const answered = performance.now();
+      assert.ok(stored(reply) || superseded(reply), unexpected(r, `pins ${pins}`, reply));
+      if (stored(reply)) assert.deepEqual(pinsOf(reply), pins, `replica ${r.index} answered with the pins it was sent`);
+      answers.push({ pins, ok: stored(reply), sent, answered });
+    }
+    return answers;
+  }));
+  const counts = (answers) => answers.map((a) => `${a.filter((x) => x.ok).length}/${a.length}`).join(' and ');
+  console.log(`race: stored poses answered 2xx ${counts(poseAnswers)}, pin sets ${counts(pinAnswers)} (the rest 409 superseded)`);
+  for (const [w, r] of writers.entries()) {
+    assert.ok(poseAnswers[w].some((a) => a.ok), `replica ${r.index} stored some of its poses`);
+    assert.ok(pinAnswers[w].some((a) => a.ok), `replica ${r.index} set some of its pins`);
+  }
+
+  const lastPins = pinAnswers.map((answers) => answers.filter((a) => a.ok).at(-1));
+  let allowed = lastPins;
+  if (lastPins[0].answered < lastPins[1].sent) allowed = [lastPins[1]];
+  if (lastPins[1].answered < lastPins[0].sent) allowed = [lastPins[0]];
+  const names = poseAnswers.flat();
+  // Through nginx and from every replica directly, once they have caught up.
+  for (const [where, ask] of [['nginx', (m, u) => call(m, u)],
+                              ...replicas.map((r) => [`replica ${r.index}`, (m, u) => callAt(r.address, m, u)])]) {
+    let shown;
+    try {
+      await waitFor('the final pins', 5_000, async () => {
+        shown = pinsOf(await ask('GET', `/v1/shapes/${id}`));
+        return allowed.some((a) => samePins(a.pins, shown));
+      });
+    } catch {
+      assert.fail(`${where}: the final pins [${shown}] are not the last answered ([${allowed.map((a) => a.pins).join('] or [')}])`);
+    }
+    const list = (await ask('GET', `/v1/shapes/${id}/poses`)).json.poses.map((p) => p.name);
+    for (const a of names)
+      assert.equal(list.includes(a.name), a.ok, `${where}: pose ${a.name}, answered ${a.ok ? '2xx' : '409'}, is ${a.ok ? '' : 'not '}there`);
+  }
+  for (const a of names.filter((x) => x.ok)) {
+    const { vertices } = await expect(200, 'GET', `/v1/shapes/${id}/poses/${a.name}`);
+    assert.ok(maxDistance(vertices, a.vertices) < SAME, `pose ${a.name} has the vertices it was stored with`);
+  }
+});
+
+/// Pauses or resumes the fixture's PostgreSQL: DEFORM_TEST_POSTGRES_CTL is
+/// "tests/postgres/pg-server.sh DIR", which takes `pg-server.sh pause DIR`
+/// (stop the server, keeping its data) and `pg-server.sh resume DIR`.
+async function postgresCtl(command) {
+  const ctl = process.env.DEFORM_TEST_POSTGRES_CTL;
+  assert.ok(ctl, 'DEFORM_TEST_POSTGRES_CTL names the script that pauses and resumes PostgreSQL, and its folder');
+  const [script, ...folder] = ctl.trim().split(/\s+/);
+  const r = await run(script, [command, ...folder]);
+  assert.equal(r.code, 0, `${script} ${command} ${folder.join(' ')}: ${r.stderr}`);
+}
+
+if (pg) step('PostgreSQL stopped under load: 503 storage_unavailable meanwhile, then recovery by itself', async () => {
+  // Four pins on every session, so that a change of pins of uncertain
+  // outcome (answered 503) never changes how many targets a drag has.
+  for (const s of sessions) {
+    s.pins = [0, BAR_COLUMNS, 2 * BAR_COLUMNS - 1, 7];
+    await expect(200, 'PUT', `/v1/shapes/${s.id}/pins`, { pins: s.pins.map((vertex) => ({ vertex })) });
+    s.poses = new Map();      // stored by this load and answered 2xx: name → vertices
+  }
+  const before = (await accessLines()).length;
+  const start = performance.now();
+  const marks = {};
+  const records = [];
+  let loading = true;
+  const kinds = ['deform', 'get', 'pins', 'deform', 'pose'];
+  const client = async (c) => {
+    const mine = sessions.filter((_, i) => i % CLIENTS === c);
+    for (let k = 0; loading; k++) {
+      const s = mine[k % mine.length];
+      let kind = kinds[Math.floor(k / mine.length) % kinds.length];
+      if (kind === 'pose' && s.poses.size >= LOAD_POSES) kind = 'pins';
+      const rec = { s, kind, sent: performance.now() - start };
+      try {
+        let reply;
+        if (kind === 'deform') {
+          const t = rec.sent / 1000;
+          reply = await call('POST', `/v1/shapes/${s.id}/deform`,
+                             { method: 'arap', targets: targets(s.pins, 0.8 * Math.sin(2 * Math.PI * t + c)) }, { timeout: 30_000 });
+        } else if (kind === 'get') {
+          reply = await call('GET', `/v1/shapes/${s.id}`, undefined, { timeout: 30_000 });
+        } else if (kind === 'pins') {
+          rec.pins = [0, BAR_COLUMNS, 2 * BAR_COLUMNS - 1, 5 + (k % 30)];
+          reply = await call('PUT', `/v1/shapes/${s.id}/pins`, { pins: rec.pins.map((vertex) => ({ vertex })) }, { timeout: 30_000 });
+        } else {
+          rec.name = `load-${c}-${k}`;
+          reply = await call('POST', `/v1/shapes/${s.id}/poses`, { name: rec.name }, { timeout: 30_000 });
+          if (stored(reply)) s.poses.set(rec.name, reply.json.vertices);
+        }
+        Object.assign(rec, { status: reply.status, error: reply.json?.error, text: reply.text.slice(0, 200) });
+      } catch (e) {
+        rec.failure = e.cause?.message ?? e.message;
+      }
+      rec.answered = performance.now() - start;
+      records.push(rec);
+      await sleep(LOAD_PACE_MS);
+    }
+  };
+  const changes = () => records.filter((r) => r.kind === 'pins' || r.kind === 'pose');
+  const control = (async () => {
+    try {
+      await sleep(1_500);
+      marks.stopping = performance.now() - start;
+      await postgresCtl('pause');
+      marks.down = performance.now() - start;
+      await sleep(OUTAGE_MS);
+      marks.starting = performance.now() - start;
+      await postgresCtl('resume');
+      marks.up = performance.now() - start;
+      // The load goes on until every session took a change sent after
+      // PostgreSQL was back, or for RECOVER_MS.
+      const recovered = () => sessions.every((s) => changes().some((r) => r.s === s && r.sent >= marks.up && stored(r)));
+      while (!recovered() && performance.now() - start < marks.up + RECOVER_MS) await sleep(100);
+      await sleep(500);
+    } finally {
+      loading = false;
+    }
+  })();
+  await Promise.all([control, ...Array.from({ length: CLIENTS }, (_, c) => client(c))]);
+
+  const t = (ms) => `${(ms / 1000).toFixed(2)} s`;
+  const show = (r) => `${t(r.sent)} ${r.kind} ${r.s.id}: ${r.failure ?? `${r.status} ${r.text}`}`;
+  const refused = records.filter((r) => r.status === 503);
+  const downChanges = changes().filter((r) => r.sent >= marks.down && r.answered <= marks.starting);
+  const firstAfter = sessions.map((s) => changes().find((r) => r.s === s && r.sent >= marks.up && stored(r)));
+  const slowest = records.reduce((m, r) => Math.max(m, r.answered - r.sent), 0);
+  console.log(`outage: ${records.length} requests; PostgreSQL stopped ${t(marks.stopping)}–${t(marks.down)}, ` +
+              `started ${t(marks.starting)}–${t(marks.up)}; ${refused.length} answered 503 ` +
+              `(${t(Math.min(...refused.map((r) => r.sent)))} to ${t(Math.max(...refused.map((r) => r.answered)))}; ` +
+              `${kinds.filter((k, i) => kinds.indexOf(k) === i).map((k) => `${k} ${refused.filter((r) => r.kind === k).length}`).join(', ')}), ` +
+              `${downChanges.length} changes sent while it was down; slowest answer ${t(slowest)}; every session ` +
+              `took a change again ${firstAfter.every(Boolean) ? t(Math.max(...firstAfter.map((r) => r.answered)) - marks.up) : 'never'} after the start`);
+
+  for (const r of replicas)
+    assert.ok(r.child.exitCode === null && r.child.signalCode === null, `replica ${r.index} is still running`);
+  const wrong = records.filter((r) => r.failure || ![200, 201, 503].includes(r.status));
+  assert.deepEqual(wrong.slice(0, 10).map(show), [], `${wrong.length} requests failed otherwise than with a 503`);
+  for (const r of refused) {
+    assert.equal(r.error?.code, 'storage_unavailable', show(r));
+    assert.match(r.error?.message ?? '', /stor|database|postgres/i, `the message names the storage: ${show(r)}`);
+  }
+  assert.ok(slowest <= HANG_MS, `every request was answered within ${HANG_MS} ms (the slowest took ${slowest.toFixed(0)} ms)`);
+  assert.ok(downChanges.length > 0, 'changes were sent while PostgreSQL was down');
+  assert.deepEqual(downChanges.filter(stored).map(show), [], 'no change was answered as stored while PostgreSQL was down');
+  const late = sessions.filter((s, i) => !firstAfter[i] || firstAfter[i].answered > marks.up + RECOVER_MS);
+  assert.deepEqual(late.map((s) => s.id), [], `every session took changes again within ${RECOVER_MS} ms of the start`);
+  // nginx passed nothing on: no replica stopped answering.
+  const lines = (await accessLines()).slice(before);
+  assert.equal(lines.length, records.length, 'nginx logged every request');
+  assert.deepEqual(lines.filter((l) => l.upstreams.length > 1).map((l) => `${l.method} ${l.path} ${l.upstreams}`), [],
+                   'no request was passed on to another replica');
+
+  // Nothing answered as stored is lost: the pins are the last set answered
+  // 2xx, or one sent after it whose answer was a 503 (its outcome unknown to
+  // the client); every pose answered 2xx is there as it was answered.
+  await sleep(1_500);
+  for (const s of sessions) {
+    const mine = records.filter((r) => r.s === s && r.kind === 'pins');
+    const lastOk = mine.map(stored).lastIndexOf(true);
+    const allowed = [lastOk < 0 ? s.pins : mine[lastOk].pins, ...mine.slice(lastOk + 1).map((r) => r.pins)];
+    const shape = await expect(200, 'GET', `/v1/shapes/${s.id}`);
+    const pins = shape.pins.map((p) => p.vertex);
+    assert.ok(allowed.some((a) => samePins(a, pins)), `session ${s.id} has the pins last answered as set (${pins} is not ${allowed.join(' or ')})`);
+    s.pins = pins;
+    const names = (await expect(200, 'GET', `/v1/shapes/${s.id}/poses`)).poses.map((p) => p.name);
+    for (const [name, vertices] of s.poses) {
+      assert.ok(names.includes(name), `session ${s.id} has its pose ${name}`);
+      const pose = await expect(200, 'GET', `/v1/shapes/${s.id}/poses/${name}`);
+      assert.ok(maxDistance(pose.vertices, vertices) < SAME, `session ${s.id} has its pose ${name} as it was stored`);
+    }
+    await checkSession(s, 0.2);
+  }
+
+  // And the replicas hear of each other's changes again.
+  for (const s of sessions) {
+    s.pins = [0, BAR_COLUMNS, 2 * BAR_COLUMNS - 1, 3];
+    await expect(200, 'PUT', `/v1/shapes/${s.id}/pins`, { pins: s.pins.map((vertex) => ({ vertex })) });
+  }
+  for (const r of replicas)
+    for (const s of sessions)
+      await waitFor(`replica ${r.index} did not see the new pins of ${s.id}`, 5_000, async () =>
+        samePins(pinsOf(await callAt(r.address, 'GET', `/v1/shapes/${s.id}`)), s.pins));
+});
+
+step('the listing pages through every stored session, whichever replica answers', async () => {
+  const ids = [...sessions.map((s) => s.id), ...(race ? [race.id] : [])];
+  const pages = async (ask) => {
+    const listed = [];
+    let after = '';
+    for (let n = 0; n < 100; n++) {
+      const reply = await ask(`/v1/shapes?limit=${PAGE}${after ? `&after=${after}` : ''}`);
+      assert.equal(reply.status, 200, reply.text.slice(0, 300));
+      const { shapes, next } = reply.json;
+      assert.ok(shapes.length <= PAGE, `a page has at most ${PAGE} shapes`);
+      listed.push(...shapes.map((x) => x.id));
+      if (next === undefined) return listed;
+      assert.equal(next, shapes.at(-1).id, 'next is the last id of the page');
+      after = next;
+    }
+    assert.fail('the listing ended within 100 pages');
+  };
+  const before = (await accessLines()).length;
+  const listed = await pages((u) => call('GET', u));
+  const answered = new Set((await accessLines()).slice(before).map((l) => last(l.upstreams)));
+  console.log(`listing: ${listed.length} shapes in ${Math.ceil(listed.length / PAGE)} pages, answered by ${answered.size} replicas`);
+  assert.deepEqual(listed, [...listed].sort(), 'in id order');
+  assert.equal(new Set(listed).size, listed.length, 'each shape once');
+  for (const id of ids) assert.ok(listed.includes(id), `shape ${id} is listed`);
+  for (const r of replicas)
+    assert.deepEqual(await pages((u) => callAt(r.address, 'GET', u)), listed, `replica ${r.index} lists the same shapes`);
 });
