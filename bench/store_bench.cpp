@@ -27,6 +27,7 @@
 /// start's times and resident memory on one line.
 
 #include <sys/wait.h>
+
 #include <unistd.h>
 
 #include <Eigen/Core>
@@ -35,6 +36,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -80,6 +82,8 @@ constexpr const char* kUsage =
 constexpr const char* kScript = DEFORM_SOURCE_DIR "/tests/postgres/pg-server.sh";
 /// argv[1] of a start measured in a child process: KIND WHERE ID follow.
 constexpr const char* kChildFlag = "--measure-start";
+/// What precedes the child's figures on its standard output.
+constexpr const char* kFiguresMark = "start figures:";
 constexpr int kPageSize = 100;
 
 struct StoreOptions {
@@ -500,7 +504,9 @@ int measureStartHere(const std::string& kind, const std::string& where, const st
   } else {
     throw std::runtime_error("unknown start " + kind);
   }
-  std::printf("%.6f %.6f %.6f %ld %ld\n", figures.openMs, figures.pageMs, figures.findMs,
+  // After the store's log lines (sessions converted, say), which share the output.
+  std::printf("%s %.6f %.6f %.6f %ld %ld\n", kFiguresMark, figures.openMs, figures.pageMs,
+              figures.findMs,
               rssStart, residentKiB());
   return 0;
 }
@@ -532,7 +538,9 @@ StartFigures measureStartInChild(const std::string& kind, const std::string& whe
   int status = 0;
   ::waitpid(pid, &status, 0);
   StartFigures figures;
-  std::istringstream in(output);
+  const std::size_t mark = output.rfind(kFiguresMark);
+  std::istringstream in(mark == std::string::npos ? std::string()
+                                                  : output.substr(mark + std::strlen(kFiguresMark)));
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 ||
       !(in >> figures.openMs >> figures.pageMs >> figures.findMs >> figures.rssStartKiB >>
         figures.rssEndKiB))
