@@ -75,17 +75,20 @@ StorageFailure storageFailureOf(const StorageError& e) {
 Store::Store(std::unique_ptr<Medium> medium, std::chrono::seconds idleExpiry)
     : medium_(std::move(medium)), idleExpiry_(idleExpiry) {}
 
+void Store::Record::remember(const Session::State& state) {
+  stateVersion = state.version;
+  pins = state.pins;
+  pose = state.pose;
+  poseFromDeform = state.poseFromDeform;
+  handlesGeneration = state.handlesGeneration;
+  weightsVersion = state.weightsVersion;
+  poses = state.poses;
+}
+
 std::shared_ptr<Store::Record> Store::recordOf(const Session& session, std::uint64_t version) {
   auto record = std::make_shared<Record>();
-  const Session::State state = session.state();
   record->version = version;
-  record->stateVersion = state.version;
-  record->pins = state.pins;
-  record->pose = state.pose;
-  record->poseFromDeform = state.poseFromDeform;
-  record->handlesGeneration = state.handlesGeneration;
-  record->weightsVersion = state.weightsVersion;
-  record->poses = state.poses;
+  record->remember(session.state());
   record->touched = std::chrono::steady_clock::now();
   return record;
 }
@@ -335,13 +338,7 @@ bool Store::save(Session& session, Record& record) {
     }
     ++record.version;
   }
-  record.stateVersion = state.version;
-  record.pins = state.pins;
-  record.pose = state.pose;
-  record.poseFromDeform = state.poseFromDeform;
-  record.handlesGeneration = state.handlesGeneration;
-  record.weightsVersion = state.weightsVersion;
-  record.poses = state.poses;
+  record.remember(state);
   return true;
 }
 

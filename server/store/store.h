@@ -159,6 +159,9 @@ class Store {
     std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>> poses;
     /// When this process last marked the session used in the medium.
     std::chrono::steady_clock::time_point touched{};
+
+    /// Takes `state` as what is stored.
+    void remember(const Session::State& state);
   };
   struct Entry {
     std::shared_ptr<Session> session;

@@ -10,8 +10,12 @@
 #include "proto/codec.h"
 #include "server/app.h"
 
+#include "app_test_support.h"
+
 using namespace deform;
 using namespace deform::server;
+using deform::test::call;
+using deform::test::json;
 using proto::Json;
 
 namespace {
@@ -21,18 +25,6 @@ struct DataDir {
                                ("deform-replica-test-" + std::to_string(std::random_device()()));
   ~DataDir() { std::filesystem::remove_all(path); }
 };
-
-Response call(const App& app, const std::string& method, const std::string& path,
-              const std::string& body = "") {
-  Request request;
-  request.method = method;
-  request.path = path;
-  request.body = body;
-  if (!body.empty()) request.headers.emplace("Content-Type", "application/json");
-  return app.router().handle(request);
-}
-
-Json json(const Response& response) { return proto::parseJson(response.body); }
 
 /// Polls `done` every 20 ms for up to two minutes.
 template <typename Done>

@@ -18,8 +18,12 @@
 #include "server/skinning.h"
 #include "server/store/blob.h"
 
+#include "app_test_support.h"
+
 using namespace deform;
 using namespace deform::server;
+using deform::test::call;
+using deform::test::json;
 using proto::Json;
 
 namespace {
@@ -81,18 +85,6 @@ bool hasEntryStarting(const std::filesystem::path& folder, const std::string& pr
     if (name.rfind(prefix, 0) == 0) return true;
   return false;
 }
-
-Response call(const App& app, const std::string& method, const std::string& path,
-              const std::string& body = "") {
-  Request request;
-  request.method = method;
-  request.path = path;
-  request.body = body;
-  if (!body.empty()) request.headers.emplace("Content-Type", "application/json");
-  return app.router().handle(request);
-}
-
-Json json(const Response& response) { return proto::parseJson(response.body); }
 
 std::string errorCode(const Response& response) {
   return json(response)["error"]["code"].get<std::string>();
