@@ -182,6 +182,10 @@ std::shared_ptr<Session> Store::find(const std::string& id) {
       spdlog::info("session {}: another server changed it; reading it again", id);
     }
     if (!isSessionId(id)) return nullptr;
+    {
+      std::lock_guard lock(mutex_);
+      if (removed_.count(id)) return nullptr;
+    }
     return load(id);
   } catch (const StorageError& e) {
     spdlog::warn("session {}: cannot be looked up: {}", id, e.what());
@@ -222,6 +226,7 @@ std::shared_ptr<Session> Store::load(const std::string& id) {
   LoadHook hook;
   {
     std::lock_guard lock(mutex_);
+    if (removed_.count(id)) return nullptr;  // removed while it was read
     Entry& slot = sessions_[id];
     if (slot.session) return slot.session;  // read first by another request
     slot = Entry{session, record};
@@ -263,6 +268,7 @@ bool Store::remove(const std::string& id) {
       held = std::move(it->second);
       sessions_.erase(it);
     }
+    if (medium_ && isSessionId(id)) rememberRemoved(id);
   }
   if (held.record) {
     std::lock_guard lock(held.record->mutex);
@@ -274,7 +280,21 @@ bool Store::remove(const std::string& id) {
     return medium_->remove(id);
   } catch (const StorageError& e) {
     spdlog::error("session {}: cannot be removed: {}", id, e.what());
+    {
+      // Still stored: the next lookup reads it again.
+      std::lock_guard lock(mutex_);
+      removed_.erase(id);
+    }
     throw storageFailureOf(e);
+  }
+}
+
+void Store::rememberRemoved(const std::string& id) {
+  if (!removed_.insert(id).second) return;
+  removedOrder_.push_back(id);
+  if (removedOrder_.size() > kRemembered) {
+    removed_.erase(removedOrder_.front());
+    removedOrder_.pop_front();
   }
 }
 

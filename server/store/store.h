@@ -6,12 +6,14 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <random>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -181,13 +183,22 @@ class Store {
   /// than a quarter of the idle expiry.
   void touch(const std::string& id, Record& record);
   std::string newId();
+  /// Remembers (or, when the removal failed, forgets) a removed id; with
+  /// mutex_ held.
+  void rememberRemoved(const std::string& id);
 
   const std::unique_ptr<Medium> medium_;
   const std::chrono::seconds idleExpiry_;
 
-  mutable std::mutex mutex_;  // guards sessions_, settings_, loadHook_ and random_
+  mutable std::mutex mutex_;  // guards sessions_, settings_, removed_, loadHook_ and random_
   std::map<std::string, Entry> sessions_;
   std::map<std::string, std::string> settings_;
+  /// Ids this process removed lately (the last kRemembered, oldest first),
+  /// so that a lookup that read a session just before its removal does not
+  /// bring it back.
+  std::set<std::string> removed_;
+  std::deque<std::string> removedOrder_;
+  static constexpr std::size_t kRemembered = 10'000;
   LoadHook loadHook_;
   std::random_device random_;
 };

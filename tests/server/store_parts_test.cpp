@@ -2,11 +2,13 @@
 // records every write, the flusher, idle expiry and the memory budget.
 #include <catch2/catch.hpp>
 #include <cerrno>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <random>
 #include <set>
 #include <thread>
+#include <utility>
 
 #include "core/mesh/shapes.h"
 #include "proto/errors.h"
@@ -57,13 +59,18 @@ class RecordingMedium final : public Medium {
     sessions[s.summary.id] = stored;
   }
   std::optional<StoredSession> read(const std::string& id) override {
-    std::lock_guard lock(mutex);
-    check();
-    changedElsewhere.erase(id);
-    const auto it = sessions.find(id);
-    if (it == sessions.end()) return std::nullopt;
-    return it->second;
+    std::optional<StoredSession> stored;
+    {
+      std::lock_guard lock(mutex);
+      check();
+      changedElsewhere.erase(id);
+      if (const auto it = sessions.find(id); it != sessions.end()) stored = it->second;
+    }
+    if (const std::function<void()> hook = std::exchange(afterRead, nullptr)) hook();
+    return stored;
   }
+  /// Runs once, after the next read, before it returns.
+  std::function<void()> afterRead;
   Outcome write(const std::string& id, std::uint64_t version, const SessionDelta& d) override {
     std::lock_guard lock(mutex);
     check();
@@ -200,6 +207,20 @@ TEST_CASE("A copy another replica changed is read again, and a stale one never w
   const auto third = store.find(id);
   REQUIRE(third);
   CHECK(third->state().pins == std::vector<int>{1, 25});
+}
+
+TEST_CASE("A session removed while a lookup read it is not brought back", "[store]") {
+  auto owned = std::make_unique<RecordingMedium>();
+  RecordingMedium& medium = *owned;
+  Store store(std::move(owned));
+  Mesh2 mesh = bar();
+  const std::string id = store.create("s", mesh, validateMesh(mesh))->id();
+  medium.changedElsewhere.insert(id);  // the held copy is stale: the next lookup reads it
+  medium.afterRead = [&] { CHECK(store.remove(id)); };  // between the read and its result
+  CHECK_FALSE(store.find(id));
+  CHECK(store.size() == 0);
+  CHECK_FALSE(medium.sessions.count(id));
+  CHECK_FALSE(store.find(id));
 }
 
 TEST_CASE("A medium that is down fails lookups and writes with a storage error", "[store]") {
