@@ -78,8 +78,10 @@ bool holds(const std::function<bool()>& condition, bool later) {
 
 template <class Matrix>
 bool sameBits(const Matrix& a, const Matrix& b) {
+  // An empty matrix has no data pointer, which memcmp may not be given.
   return a.rows() == b.rows() && a.cols() == b.cols() &&
-         std::memcmp(a.data(), b.data(), sizeof(typename Matrix::Scalar) * a.size()) == 0;
+         (a.size() == 0 ||
+          std::memcmp(a.data(), b.data(), sizeof(typename Matrix::Scalar) * a.size()) == 0);
 }
 
 /// A 4×3 grid whose coordinates need all 53 bits (a lossy store shows).
