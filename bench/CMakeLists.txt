@@ -21,6 +21,7 @@ add_executable(deform_bench
   arap_bench.cpp
   bar_problem.cpp
   http_bench.cpp
+  precompute_table.cpp
   server_process.cpp
   solver_bench.cpp
 )

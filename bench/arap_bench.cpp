@@ -5,8 +5,10 @@
 /// HTTP (JSON and binary) and, when built with CGAL, CGAL's ARAP; and prints
 /// it all as one markdown table with one column per size and the targets.
 ///
+/// A second table breaks the precomputation down by phase.
+///
 ///   deform-bench [--sizes 16,50,158] [--large] [--repeats 5]
-///                [--server PATH] [--no-http]
+///                [--server PATH] [--no-http] [--precompute]
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -24,6 +26,7 @@
 #include "bench/bar_problem.h"
 #include "bench/bench_support.h"
 #include "bench/http_bench.h"
+#include "bench/precompute_table.h"
 #include "bench/solver_bench.h"
 #include "core/methods/arap.h"
 
@@ -46,17 +49,20 @@ constexpr int kEnergyCheckpoints[] = {1, 10, 50, 200};
 
 constexpr const char* kUsage =
     "usage: deform-bench [--sizes 16,50,158] [--large] [--repeats N] [--server PATH] [--no-http]\n"
+    "                    [--precompute]\n"
     "  --sizes LIST    bar rows ny (vertices = ny·(4(ny−1)+1)); default 16,50,158\n"
     "  --large         add ny = 317 (401,005 vertices)\n"
     "  --repeats N     repeats of each timing, medians reported; default 5\n"
     "  --server PATH   deform-server binary; default ../server/deform-server next to this one\n"
-    "  --no-http       skip the HTTP round trips\n";
+    "  --no-http       skip the HTTP round trips\n"
+    "  --precompute    only the precomputation and its breakdown by phase\n";
 
 struct BenchOptions {
   std::vector<int> sizes = kDefaultSizes;
   int repeats = kDefaultRepeats;
   std::filesystem::path server;
   bool http = true;
+  bool precomputeOnly = false;
 };
 
 std::filesystem::path defaultServerPath() {
@@ -75,7 +81,8 @@ BenchOptions parseArguments(int argc, char** argv) {
               switchFlag("--large", large),
               positiveFlag("--repeats", options.repeats),
               {"--server", [&](const std::string& path) { options.server = path; }},
-              {"--no-http", [&] { options.http = false; }}});
+              {"--no-http", [&] { options.http = false; }},
+              switchFlag("--precompute", options.precomputeOnly)});
   if (large &&
       std::find(options.sizes.begin(), options.sizes.end(), kLargeSize) == options.sizes.end())
     options.sizes.push_back(kLargeSize);
@@ -392,7 +399,37 @@ void printNotes(const std::vector<SizeResult>& results, const SolverBenchOptions
   }
 }
 
+void printPrecomputeBreakdown(const std::vector<const SolverMeasurements*>& sizes, int repeats) {
+  std::cout << "\nPrecomputation by phase (ArapDeformer constructor, what setting pins costs); "
+               "medians of "
+            << repeats
+            << " constructions, each phase's median on its own, shares of the median total:\n\n"
+            << precomputeTable(sizes);
+}
+
+/// --precompute: the precomputation table alone.
+int runPrecompute(const BenchOptions& options) {
+  std::vector<SolverMeasurements> results;
+  for (int ny : options.sizes) {
+    const BarProblem problem = makeBarProblem(ny);
+    std::cerr << "bar ny=" << ny << " (" << formatCount(problem.mesh.vertexCount())
+              << " vertices): precompute..." << std::flush;
+    std::unique_ptr<ArapDeformer> deformer;
+    results.push_back(measurePrecompute(problem, options.repeats, deformer));
+    std::cerr << " done\n";
+  }
+  std::cout << "deform-bench --precompute: ARAP's pin precomputation on the bar [0,4]×[0,1], "
+               "both end columns pinned\n"
+            << machineDescription() << "solver: "
+            << (results.empty() ? "–" : results.front().solverName) << "\n";
+  std::vector<const SolverMeasurements*> sizes;
+  for (const SolverMeasurements& r : results) sizes.push_back(&r);
+  printPrecomputeBreakdown(sizes, options.repeats);
+  return EXIT_SUCCESS;
+}
+
 int run(const BenchOptions& options) {
+  if (options.precomputeOnly) return runPrecompute(options);
   std::string serverNote;
   const std::unique_ptr<ServerProcess> server = startServer(options, serverNote);
   std::vector<SizeResult> results;
@@ -402,6 +439,9 @@ int run(const BenchOptions& options) {
   printHeader(results);
   std::cout << "\n" << tableOf(results, o);
   printNotes(results, o, options.repeats);
+  std::vector<const SolverMeasurements*> sizes;
+  for (const SizeResult& r : results) sizes.push_back(&r.solver);
+  printPrecomputeBreakdown(sizes, options.repeats);
   return EXIT_SUCCESS;
 }
 

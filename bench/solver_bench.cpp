@@ -149,18 +149,25 @@ const SchemeMeasurements& SolverMeasurements::ofDefault() const {
   return of(ArapSolveOptions{}.acceleration);
 }
 
-SolverMeasurements measureSolver(const BarProblem& problem, const SolverBenchOptions& options,
-                                 std::unique_ptr<ArapDeformer>& deformer) {
+SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
+                                     std::unique_ptr<ArapDeformer>& deformer) {
   SolverMeasurements out;
   out.vertices = problem.mesh.vertexCount();
 
-  std::vector<double> precompute;
-  for (int r = 0; r < options.repeats; ++r) {
+  std::vector<PrecomputeTimings> runs;
+  for (int r = 0; r < repeats; ++r) {
     deformer.reset();  // free the previous factor before building the next
     deformer = std::make_unique<ArapDeformer>(problem.mesh, problem.pins);
-    precompute.push_back(deformer->precomputeMs());
+    runs.push_back(deformer->precomputeTimings());
   }
-  out.precomputeMs = median(std::move(precompute));
+  const auto medianOf = [&runs](double PrecomputeTimings::*ms) {
+    std::vector<double> samples;
+    for (const PrecomputeTimings& run : runs) samples.push_back(run.*ms);
+    return median(std::move(samples));
+  };
+  for (const PrecomputePhase& phase : kPrecomputePhases)
+    out.precomputePhases.*phase.ms = medianOf(phase.ms);
+  out.precomputePhases.total = out.precomputeMs = medianOf(&PrecomputeTimings::total);
   out.freeVertices = deformer->freeCount();
   out.solverName = deformer->solverName();
 
@@ -168,9 +175,14 @@ SolverMeasurements measureSolver(const BarProblem& problem, const SolverBenchOpt
   if (static_cast<int>(block.vertices.size()) != out.freeVertices)
     throw std::runtime_error("the deformer's free block differs from the benchmark's");
   const Eigen::SparseMatrix<double> Lff = freeLaplacian(problem, block);
-  measureEigenLdlt(Lff, options.repeats, out);
-  measureSpdSolver(Lff, options.repeats, out);
+  measureEigenLdlt(Lff, repeats, out);
+  measureSpdSolver(Lff, repeats, out);
+  return out;
+}
 
+SolverMeasurements measureSolver(const BarProblem& problem, const SolverBenchOptions& options,
+                                 std::unique_ptr<ArapDeformer>& deformer) {
+  SolverMeasurements out = measurePrecompute(problem, options.repeats, deformer);
   for (const Scheme& scheme : kSchemes) out.schemes.emplace_back().scheme = scheme;
   measureIterationTimes(*deformer, problem, options, out.schemes);
   out.referenceEnergy = std::numeric_limits<double>::infinity();

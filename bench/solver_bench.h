@@ -26,6 +26,31 @@ struct SolverBenchOptions {
   double convergedFraction = 0.01;
 };
 
+/// One phase of ArapDeformer's precomputation, as the bench names it.
+struct PrecomputePhase {
+  const char* name;
+  double PrecomputeTimings::*ms;
+  /// True for the phases of the factorization proper (ordering, symbolic, numeric).
+  bool factorization = false;
+};
+
+/// The phases in the order the constructor runs them.
+inline constexpr PrecomputePhase kPrecomputePhases[] = {
+    {"mesh validation (validateMesh)", &PrecomputeTimings::validation},
+    {"pin roles, per-component lists", &PrecomputeTimings::pinRoles},
+    {"per-element cells (cotangents, corners)", &PrecomputeTimings::cells},
+    {"cotangent Laplacian assembly", &PrecomputeTimings::laplacian},
+    {"spokes weights W", &PrecomputeTimings::spokes},
+    {"fixed-row split (L_ff, L_fk)", &PrecomputeTimings::split},
+    {"factor input (lower triangle copy)", &PrecomputeTimings::factorInput},
+    {"ordering (CHOLMOD analysis)", &PrecomputeTimings::ordering, true},
+    {"permutation of L_ff", &PrecomputeTimings::permute},
+    {"symbolic analysis", &PrecomputeTimings::symbolic, true},
+    {"numeric factorization", &PrecomputeTimings::numeric, true},
+    {"factor kept, pivots checked", &PrecomputeTimings::keepFactor},
+    {"pin groups", &PrecomputeTimings::pinGroups},
+};
+
 /// An iteration scheme: how the local/global iteration is accelerated.
 struct Scheme {
   ArapAcceleration acceleration = ArapAcceleration::None;
@@ -70,6 +95,8 @@ struct SolverMeasurements {
   std::string solverName;
   /// Median ArapDeformer construction time (its own precomputeMs), ms.
   double precomputeMs = 0;
+  /// The median of each phase over the same constructions (total: as precomputeMs).
+  PrecomputeTimings precomputePhases;
   /// Eigen's SimplicialLDLT (AMD ordering) on the same free block: median
   /// factorization and median two-column solve, ms.
   double eigenFactorMs = 0;
@@ -87,6 +114,14 @@ struct SolverMeasurements {
   /// The measurements of the default scheme.
   const SchemeMeasurements& ofDefault() const;
 };
+
+/// The precomputation alone: `repeats` constructions of the deformer, Eigen's
+/// factorization of the same free block and both solvers' back-substitutions.
+/// Fills vertices, freeVertices, solverName, the precompute and the Eigen /
+/// SpdSolver figures; leaves the schemes empty.
+/// @param deformer  left holding the last ArapDeformer built
+SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
+                                     std::unique_ptr<ArapDeformer>& deformer);
 
 /// Runs every solver measurement on `problem`. Cost: about
 /// (repeats + 2) factorizations and, per scheme, referenceIterations +

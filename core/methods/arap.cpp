@@ -9,6 +9,7 @@
 #include <string>
 
 #include "core/base/errors.h"
+#include "core/base/stopwatch.h"
 #include "core/mesh/cotangent.h"
 #include "core/mesh/decimate.h"
 #include "core/mesh/locator.h"
@@ -151,6 +152,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// The cells of the solved components' triangles (cotangent weights and
   /// rest edges), and per free vertex the cells' corners that touch it.
   void buildCells(const Mesh2& rest);
+  /// The largest groups of mesh-adjacent pins (pinGroups), from W.
+  void findPinGroups();
 
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
@@ -453,8 +456,10 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest) {
 
 ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
-  const auto start = Clock::now();
+  Stopwatch watch;
+  PrecomputeTimings& time = timings_;
   const MeshReport report = validateMesh(rest_);
+  time.validation = watch.lap();
   // Checks the pins; roles by component: no pin → held at rest; one pin →
   // translated; more → solved.
   auto impl = std::make_unique<Impl>(rest_, report, pins_);
@@ -468,11 +473,14 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
   }
   for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
+  time.pinRoles = watch.lap();
 
   s.buildCells(rest_);
+  time.cells = watch.lap();
 
   // Laplacian, spokes and the global system.
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
+  time.laplacian = watch.lap();
   {
     std::vector<Eigen::Triplet<double>> w;
     for (int col = 0; col < L.outerSize(); ++col)
@@ -480,42 +488,53 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
         if (it.row() != col) w.emplace_back(static_cast<int>(it.row()), col, -it.value());
     s.W.resize(nv, nv);
     s.W.setFromTriplets(w.begin(), w.end());
-    s.system = std::make_unique<FixedRowsSolver>(L, s.freeIndex);
   }
   for (int v = 0; v < nv; ++v)
     if (s.solved(v)) s.spokeVertices.push_back(v);
+  time.spokes = watch.lap();
+  s.system = std::make_unique<FixedRowsSolver>(L, s.freeIndex);
+  const SpdTimings& factor = s.system->factor().timings();
+  time.factorInput = factor.lower;
+  time.ordering = factor.ordering;
+  time.permute = factor.permute;
+  time.symbolic = factor.symbolic;
+  time.numeric = factor.numeric;
+  time.keepFactor = factor.keep;
+  time.split = watch.lap() - (factor.lower + factor.ordering + factor.permute + factor.symbolic +
+                              factor.numeric + factor.keep);
 
+  s.findPinGroups();
+  time.pinGroups = watch.lap();
+  impl_ = std::move(impl);
+  time.total = watch.total();
+}
+
+void ArapDeformer::Impl::findPinGroups() {
   // Groups of pins joined by mesh edges, largest first; isolated pins carry no
   // rotation of their own.
-  {
-    constexpr size_t kMaxGroups = 4;
-    std::vector<char> seen(pins_.size(), 0);
-    for (size_t p = 0; p < pins_.size(); ++p) {
-      if (seen[p] || !s.solved(pins_[p])) continue;
-      std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
-      seen[p] = 1;
-      while (!stack.empty()) {
-        const int q = stack.back();
-        stack.pop_back();
-        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(s.W, pins_[q]); it;
-             ++it) {
-          const int o = s.pinOfVertex[it.col()];
-          if (o >= 0 && !seen[o]) {
-            seen[o] = 1;
-            group.push_back(o);
-            stack.push_back(o);
-          }
+  constexpr size_t kMaxGroups = 4;
+  std::vector<char> seen(pins.size(), 0);
+  for (size_t p = 0; p < pins.size(); ++p) {
+    if (seen[p] || !solved(pins[p])) continue;
+    std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
+    seen[p] = 1;
+    while (!stack.empty()) {
+      const int q = stack.back();
+      stack.pop_back();
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, pins[q]); it; ++it) {
+        const int o = pinOfVertex[it.col()];
+        if (o >= 0 && !seen[o]) {
+          seen[o] = 1;
+          group.push_back(o);
+          stack.push_back(o);
         }
       }
-      if (group.size() >= 2) s.pinGroups.push_back(std::move(group));
     }
-    std::sort(s.pinGroups.begin(), s.pinGroups.end(),
-              [](const auto& a, const auto& b) { return a.size() > b.size(); });
-    if (s.pinGroups.size() > kMaxGroups) s.pinGroups.resize(kMaxGroups);
+    if (group.size() >= 2) pinGroups.push_back(std::move(group));
   }
-
-  impl_ = std::move(impl);
-  precomputeMs_ = msSince(start);
+  std::sort(pinGroups.begin(), pinGroups.end(),
+            [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  if (pinGroups.size() > kMaxGroups) pinGroups.resize(kMaxGroups);
 }
 
 ArapDeformer::~ArapDeformer() = default;

@@ -77,6 +77,38 @@ struct ArapResult {
   ArapTiming timing;
 };
 
+/// Wall time of the phases of ArapDeformer's precomputation (what setting a
+/// pin set costs), ms; the phases add up to `total` but for a few µs.
+struct PrecomputeTimings {
+  /// validateMesh on the rest mesh.
+  double validation = 0;
+  /// Checking the pins, each vertex's role, the pins and free vertices per component.
+  double pinRoles = 0;
+  /// Per-element precomputation: half-cotangents, cells, corner vectors.
+  double cells = 0;
+  /// Assembling the cotangent Laplacian.
+  double laplacian = 0;
+  /// The Laplacian's off-diagonal (spokes energy weights) and the spoke vertices.
+  double spokes = 0;
+  /// Splitting the Laplacian into L_ff and L_fk.
+  double split = 0;
+  /// Copying L_ff into the factorization's column-major lower triangle.
+  double factorInput = 0;
+  /// Fill-reducing ordering (CHOLMOD's analysis, or Eigen's AMD).
+  double ordering = 0;
+  /// Permuting L_ff by the ordering.
+  double permute = 0;
+  /// Symbolic analysis of the permuted L_ff.
+  double symbolic = 0;
+  /// Numeric LDLᵀ factorization.
+  double numeric = 0;
+  /// Keeping the factor and checking its pivots.
+  double keepFactor = 0;
+  /// Groups of mesh-adjacent pins (cold-start candidates).
+  double pinGroups = 0;
+  double total = 0;
+};
+
 class SpdSolver;
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
@@ -127,14 +159,16 @@ class ArapDeformer final : public PinDeformer {
   /// Name of the sparse factorization in use (e.g. "cholmod-ordering+ldlt").
   std::string solverName() const;
   /// Wall time of the constructor's precomputation, ms.
-  double precomputeMs() const { return precomputeMs_; }
+  double precomputeMs() const { return timings_.total; }
+  /// The same, phase by phase.
+  const PrecomputeTimings& precomputeTimings() const { return timings_; }
 
  private:
   struct Impl;
   Mesh2 rest_;
   std::vector<int> pins_;
   std::unique_ptr<const Impl> impl_;
-  double precomputeMs_ = 0;
+  PrecomputeTimings timings_;
 };
 
 }  // namespace deform

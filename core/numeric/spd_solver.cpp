@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "core/base/errors.h"
+#include "core/base/stopwatch.h"
 
 #ifdef DEFORM_HAVE_CHOLMOD
 #include <cholmod.h>
@@ -75,6 +76,7 @@ struct SpdSolver::Impl {
   std::vector<int> Lp, Li;
   std::vector<double> Lx, D;
   std::string ordering;
+  SpdTimings timings;
 
   /// Solves in place for K interleaved right-hand sides stored row-major in y
   /// (y[k*K + c] = column c of pivot k). One sweep over L for all columns.
@@ -107,8 +109,10 @@ SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.n = static_cast<int>(A.rows());
   if (s.n == 0) return;
+  Stopwatch watch;
   SparseMatrix lower = A.triangularView<Eigen::Lower>();
   lower.makeCompressed();
+  s.timings.lower = watch.lap();
 #ifdef DEFORM_HAVE_CHOLMOD
   s.perm = cholmodOrdering(lower, s.ordering);
 #endif
@@ -116,13 +120,19 @@ SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
     s.perm = eigenOrdering(lower);
     s.ordering = "eigen-amd";
   }
+  s.timings.ordering = watch.lap();
   // Eigen's twistedBy(P) maps row i to P.indices()[i], so P.indices()[old] = new.
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(s.n);
   for (int k = 0; k < s.n; ++k) P.indices()[s.perm[k]] = k;
   SparseMatrix permuted(s.n, s.n);
   permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
+  s.timings.permute = watch.lap();
 
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt(permuted);
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt;
+  ldlt.analyzePattern(permuted);
+  s.timings.symbolic = watch.lap();
+  ldlt.factorize(permuted);
+  s.timings.numeric = watch.lap();
   if (ldlt.info() != Eigen::Success) throw NumericalFailure("the sparse LDLᵀ factorization failed");
   const SparseMatrix& L = ldlt.matrixL().nestedExpression();
   s.Lp.assign(L.outerIndexPtr(), L.outerIndexPtr() + s.n + 1);
@@ -136,6 +146,7 @@ SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
     if (!(s.D[k] > tiny))
       throw NumericalFailure("the system matrix is not positive definite (pivot " +
                              std::to_string(k) + ")");
+  s.timings.keep = watch.lap();
 }
 
 SpdSolver::~SpdSolver() = default;
@@ -143,6 +154,7 @@ SpdSolver::~SpdSolver() = default;
 int SpdSolver::size() const { return impl_->n; }
 long SpdSolver::factorNonZeros() const { return static_cast<long>(impl_->Lx.size()); }
 std::string SpdSolver::ordering() const { return impl_->ordering; }
+const SpdTimings& SpdSolver::timings() const { return impl_->timings; }
 
 void SpdSolver::solveInPlace(Eigen::MatrixX2d& B) const {
   const Impl& s = *impl_;

@@ -8,6 +8,22 @@
 
 namespace deform {
 
+/// Wall time of the phases of an SpdSolver's factorization, ms.
+struct SpdTimings {
+  /// Copying out the lower triangle, compressed.
+  double lower = 0;
+  /// The fill-reducing ordering (CHOLMOD's analysis, or Eigen's AMD).
+  double ordering = 0;
+  /// Permuting the matrix symmetrically by that ordering.
+  double permute = 0;
+  /// Symbolic analysis of the permuted matrix: elimination tree and column counts.
+  double symbolic = 0;
+  /// Numeric LDLᵀ factorization.
+  double numeric = 0;
+  /// Keeping the factor (copy into the solver's arrays) and checking its pivots.
+  double keep = 0;
+};
+
 /// LDLᵀ factorization of a sparse SPD matrix with a fill-reducing ordering
 /// (CHOLMOD's choice of AMD or METIS when SuiteSparse is available, Eigen's
 /// AMD otherwise). `solve` is const and thread-safe; it solves all columns of
@@ -31,6 +47,8 @@ class SpdSolver {
   long factorNonZeros() const;
   /// "cholmod-amd", "cholmod-metis", "eigen-amd", ...
   std::string ordering() const;
+  /// Where the constructor's time went.
+  const SpdTimings& timings() const;
 
  private:
   struct Impl;
