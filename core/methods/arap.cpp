@@ -9,6 +9,7 @@
 #include <string>
 
 #include "core/base/errors.h"
+#include "core/base/huge_pages.h"
 #include "core/base/stopwatch.h"
 #include "core/mesh/cotangent.h"
 #include "core/mesh/decimate.h"
@@ -124,6 +125,37 @@ class Anderson {
   Eigen::VectorXd gPrev_, fPrev_;
 };
 
+/// Reserves room for n elements of a still empty vector, advised as huge pages.
+template <class T>
+void reserveHuge(std::vector<T>& v, int n) {
+  v.reserve(static_cast<std::size_t>(n));
+  adviseHugePages(v.data(), sizeof(T) * static_cast<std::size_t>(n));
+}
+
+/// The off-diagonal weights w_ij = −L_ij of a cotangent Laplacian, by row.
+/// L is exactly symmetric, so its columns are W's rows: the arrays are
+/// copied, less the diagonal, not re-sorted. O(nnz).
+Eigen::SparseMatrix<double, Eigen::RowMajor> offDiagonalWeights(
+    const Eigen::SparseMatrix<double>& L) {
+  const Eigen::Index n = L.outerSize();
+  Eigen::SparseMatrix<double, Eigen::RowMajor> W(L.rows(), L.cols());
+  W.resizeNonZeros(L.nonZeros());
+  adviseSparseHugePages(W, L.nonZeros());
+  Eigen::Index nnz = 0;
+  W.outerIndexPtr()[0] = 0;
+  for (Eigen::Index col = 0; col < n; ++col) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it)
+      if (it.row() != col) {
+        W.innerIndexPtr()[nnz] = static_cast<int>(it.row());
+        W.valuePtr()[nnz] = -it.value();
+        ++nnz;
+      }
+    W.outerIndexPtr()[col + 1] = static_cast<int>(nnz);
+  }
+  W.resizeNonZeros(nnz);
+  return W;
+}
+
 }  // namespace
 
 /// The pin roles (free vertices, positions of the others) and what the
@@ -151,7 +183,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
 
   /// The cells of the solved components' triangles (cotangent weights and
   /// rest edges), and per free vertex the cells' corners that touch it.
-  void buildCells(const Mesh2& rest);
+  void buildCells(const Mesh2& rest, const Eigen::MatrixX3d& halfCot);
   /// The largest groups of mesh-adjacent pins (pinGroups), from W.
   void findPinGroups();
 
@@ -404,14 +436,14 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   }
 };
 
-void ArapDeformer::Impl::buildCells(const Mesh2& rest) {
+void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& halfCot) {
   Impl& s = *this;
   const auto& F = rest.triangles;
   const auto& P = rest.vertices;
-  const Eigen::MatrixX3d halfCot = halfCotangents(rest);
   for (int t = 0; t < rest.triangleCount(); ++t)
     if (s.solved(F(t, 0))) s.cellTriangles.push_back(t);
   const int nc = static_cast<int>(s.cellTriangles.size());
+  reserveHuge(s.cells, nc);
   s.cells.resize(nc);
   const int nf = static_cast<int>(s.freeVertex.size());
   s.cornerStart.assign(nf + 1, 0);
@@ -428,6 +460,8 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest) {
     }
   }
   for (int f = 0; f < nf; ++f) s.cornerStart[f + 1] += s.cornerStart[f];
+  reserveHuge(s.cornerCell, s.cornerStart[nf]);
+  reserveHuge(s.cornerVector, s.cornerStart[nf]);
   s.cornerCell.resize(s.cornerStart[nf]);
   s.cornerVector.resize(s.cornerStart[nf]);
   {
@@ -475,20 +509,14 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
   time.pinRoles = watch.lap();
 
-  s.buildCells(rest_);
+  const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
+  s.buildCells(rest_, halfCot);
   time.cells = watch.lap();
 
   // Laplacian, spokes and the global system.
-  const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_);
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_, halfCot);
   time.laplacian = watch.lap();
-  {
-    std::vector<Eigen::Triplet<double>> w;
-    for (int col = 0; col < L.outerSize(); ++col)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(L, col); it; ++it)
-        if (it.row() != col) w.emplace_back(static_cast<int>(it.row()), col, -it.value());
-    s.W.resize(nv, nv);
-    s.W.setFromTriplets(w.begin(), w.end());
-  }
+  s.W = offDiagonalWeights(L);
   for (int v = 0; v < nv; ++v)
     if (s.solved(v)) s.spokeVertices.push_back(v);
   time.spokes = watch.lap();

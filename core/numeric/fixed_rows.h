@@ -28,7 +28,9 @@ struct FixedRowsSplit {
 /// Splits a symmetric n×n `Q` (both triangles stored).
 /// @param freeIndex  n entries: a variable's row among the free ones
 ///                   (0 … nf−1, in increasing order of variable), or −1 when fixed
-/// @throws InvalidInput if freeIndex.size() is not Q's size
+/// O(nnz(Q)), no sort.
+/// @throws InvalidInput if freeIndex.size() is not Q's size, or the free
+///         variables are not numbered 0, 1, … in increasing order of variable
 FixedRowsSplit splitFixedRows(const Eigen::SparseMatrix<double>& Q,
                               const std::vector<int>& freeIndex);
 

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "core/base/errors.h"
+#include "core/base/huge_pages.h"
 #include "core/base/stopwatch.h"
 
 #ifdef DEFORM_HAVE_CHOLMOD
@@ -66,15 +67,33 @@ std::vector<int> eigenOrdering(const SparseMatrix& lower) {
   return perm;
 }
 
+/// Eigen's LDLᵀ of a matrix already in pivot order, given by its upper
+/// triangle: the storage Eigen factors, so that neither analysis nor
+/// factorization copies the matrix again. The diagonal is in view (vectorD()
+/// returns a copy), and the factor's arrays are advised as huge pages before
+/// the numeric factorization first writes them.
+class PreorderedLdlt
+    : public Eigen::SimplicialLDLT<SparseMatrix, Eigen::Upper, Eigen::NaturalOrdering<int>> {
+ public:
+  const Eigen::VectorXd& diagonal() const { return m_diag; }
+  void adviseFactorHugePages() const { adviseSparseHugePages(m_matrix, m_matrix.nonZeros()); }
+};
+
 }  // namespace
 
 struct SpdSolver::Impl {
   int n = 0;
   std::vector<int> perm;  // perm[k] = original index of pivot k
-  // Unit lower-triangular factor of the permuted matrix, strictly lower part,
-  // compressed by columns; and the diagonal D.
-  std::vector<int> Lp, Li;
-  std::vector<double> Lx, D;
+  // The factorization of the permuted matrix, kept as Eigen built it (a copy
+  // of a factor of 10⁶–10⁷ entries costs as much as its symbolic analysis).
+  PreorderedLdlt ldlt;
+  // Its unit lower-triangular factor, strictly lower part, compressed by
+  // columns; and the diagonal D.
+  const int* Lp = nullptr;
+  const int* Li = nullptr;
+  const double* Lx = nullptr;
+  const double* D = nullptr;
+  long nonZeros = 0;
   std::string ordering;
   SpdTimings timings;
 
@@ -124,22 +143,30 @@ SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
   // Eigen's twistedBy(P) maps row i to P.indices()[i], so P.indices()[old] = new.
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(s.n);
   for (int k = 0; k < s.n; ++k) P.indices()[s.perm[k]] = k;
-  SparseMatrix permuted(s.n, s.n);
-  permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
+  // Permuted in the lower triangle, then moved to the upper one: the steps
+  // (and so the order of the entries in each column, which the elimination
+  // follows) of Eigen's SimplicialLDLT with a lower-triangle input.
+  SparseMatrix upper(s.n, s.n);
+  {
+    SparseMatrix permuted(s.n, s.n);
+    permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
+    upper.selfadjointView<Eigen::Upper>() = permuted.selfadjointView<Eigen::Lower>();
+  }
   s.timings.permute = watch.lap();
 
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt;
-  ldlt.analyzePattern(permuted);
+  s.ldlt.analyzePattern(upper);
+  s.ldlt.adviseFactorHugePages();
   s.timings.symbolic = watch.lap();
-  ldlt.factorize(permuted);
+  s.ldlt.factorize(upper);
   s.timings.numeric = watch.lap();
-  if (ldlt.info() != Eigen::Success) throw NumericalFailure("the sparse LDLᵀ factorization failed");
-  const SparseMatrix& L = ldlt.matrixL().nestedExpression();
-  s.Lp.assign(L.outerIndexPtr(), L.outerIndexPtr() + s.n + 1);
-  s.Li.assign(L.innerIndexPtr(), L.innerIndexPtr() + L.nonZeros());
-  s.Lx.assign(L.valuePtr(), L.valuePtr() + L.nonZeros());
-  const Eigen::VectorXd d = ldlt.vectorD();
-  s.D.assign(d.data(), d.data() + s.n);
+  if (s.ldlt.info() != Eigen::Success)
+    throw NumericalFailure("the sparse LDLᵀ factorization failed");
+  const SparseMatrix& L = s.ldlt.matrixL().nestedExpression();
+  s.Lp = L.outerIndexPtr();
+  s.Li = L.innerIndexPtr();
+  s.Lx = L.valuePtr();
+  s.nonZeros = static_cast<long>(L.nonZeros());
+  s.D = s.ldlt.diagonal().data();
   // A pivot at rounding level relative to the matrix means a singular matrix.
   const double tiny = 1e-13 * lower.diagonal().cwiseAbs().maxCoeff();
   for (int k = 0; k < s.n; ++k)
@@ -152,7 +179,7 @@ SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
 SpdSolver::~SpdSolver() = default;
 
 int SpdSolver::size() const { return impl_->n; }
-long SpdSolver::factorNonZeros() const { return static_cast<long>(impl_->Lx.size()); }
+long SpdSolver::factorNonZeros() const { return impl_->nonZeros; }
 std::string SpdSolver::ordering() const { return impl_->ordering; }
 const SpdTimings& SpdSolver::timings() const { return impl_->timings; }
 
