@@ -154,10 +154,13 @@ SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
   SolverMeasurements out;
   out.vertices = problem.mesh.vertexCount();
 
+  // As a session sets pins: on a mesh validated at upload, with its report.
+  Mesh2 mesh = problem.mesh;
+  const MeshReport report = validateMesh(mesh);
   std::vector<PrecomputeTimings> runs;
   for (int r = 0; r < repeats; ++r) {
     deformer.reset();  // free the previous factor before building the next
-    deformer = std::make_unique<ArapDeformer>(problem.mesh, problem.pins);
+    deformer = std::make_unique<ArapDeformer>(mesh, report, problem.pins);
     runs.push_back(deformer->precomputeTimings());
   }
   const auto medianOf = [&runs](double PrecomputeTimings::*ms) {

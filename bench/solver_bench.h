@@ -36,11 +36,10 @@ struct PrecomputePhase {
 
 /// The phases in the order the constructor runs them.
 inline constexpr PrecomputePhase kPrecomputePhases[] = {
-    {"mesh validation (validateMesh)", &PrecomputeTimings::validation},
+    {"mesh validation (none: validated at upload)", &PrecomputeTimings::validation},
     {"pin roles, per-component lists", &PrecomputeTimings::pinRoles},
     {"per-element cells (cotangents, corners)", &PrecomputeTimings::cells},
     {"cotangent Laplacian assembly", &PrecomputeTimings::laplacian},
-    {"spokes weights W", &PrecomputeTimings::spokes},
     {"fixed-row split (L_ff, L_fk)", &PrecomputeTimings::split},
     {"factor input (lower triangle copy)", &PrecomputeTimings::factorInput},
     {"ordering (CHOLMOD analysis)", &PrecomputeTimings::ordering, true},
@@ -115,7 +114,8 @@ struct SolverMeasurements {
   const SchemeMeasurements& ofDefault() const;
 };
 
-/// The precomputation alone: `repeats` constructions of the deformer, Eigen's
+/// The precomputation alone: `repeats` constructions of the deformer as a
+/// session makes them (the mesh validated once, its report passed), Eigen's
 /// factorization of the same free block and both solvers' back-substitutions.
 /// Fills vertices, freeVertices, solverName, the precompute and the Eigen /
 /// SpdSolver figures; leaves the schemes empty.

@@ -90,7 +90,7 @@ Session::State Session::state() const {
 
 std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<int> pins) {
   std::shared_ptr<const ArapDeformer> deformer;
-  if (!pins.empty()) deformer = std::make_shared<const ArapDeformer>(mesh_, pins);
+  if (!pins.empty()) deformer = std::make_shared<const ArapDeformer>(mesh_, report_, pins);
   std::lock_guard lock(mutex_);
   pins_ = std::move(pins);
   deformer_ = deformer;
@@ -107,7 +107,7 @@ std::shared_ptr<const ArapDeformer> Session::rebuildDeformer(std::uint64_t gener
     std::lock_guard lock(mutex_);
     if (pinGeneration_ == generation && deformer_) return deformer_;  // built while we waited
   }
-  auto deformer = std::make_shared<const ArapDeformer>(mesh_, pins);
+  auto deformer = std::make_shared<const ArapDeformer>(mesh_, report_, pins);
   std::lock_guard lock(mutex_);
   if (pinGeneration_ == generation) deformer_ = deformer;
   return deformer;

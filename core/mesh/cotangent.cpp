@@ -25,25 +25,33 @@ Eigen::MatrixX3d halfCotangents(const Mesh2& mesh) {
 
 namespace {
 
-/// Row indices of the cotangent Laplacian by column: column v holds the
+/// The cotangent Laplacian's pattern, written into L: column v holds the
 /// corners of v's triangles (its edge neighbours and itself), ascending.
-/// Fills outer (#V+1) and inner.
-void laplacianPattern(const Mesh2& mesh, std::vector<int>& outer, std::vector<int>& inner) {
+/// Values are allocated, not set.
+void laplacianPattern(const Mesh2& mesh, Eigen::SparseMatrix<double>& L) {
   const auto& F = mesh.triangles;
   const VertexTriangles incident(mesh);
   const int nv = mesh.vertexCount();
-  outer.assign(nv + 1, 0);
-  inner.clear();
-  inner.reserve(incident.triangles.size() + nv);
+  // A column has at most itself and two more per triangle. Room for that
+  // bound is only reserved: pages past the entries written are never touched.
+  const auto bound = static_cast<Eigen::Index>(nv + 2 * incident.triangles.size());
+  L.resize(nv, nv);
+  L.resizeNonZeros(bound);
+  adviseSparseHugePages(L, bound);
+  int* outer = L.outerIndexPtr();
+  int* inner = L.innerIndexPtr();
+  outer[0] = 0;
   std::vector<int> corners;
   for (int v = 0; v < nv; ++v) {
     corners.clear();
     for (int p = incident.start[v]; p < incident.start[v + 1]; ++p)
       for (int k = 0; k < 3; ++k) corners.push_back(F(incident.triangles[p], k));
     std::sort(corners.begin(), corners.end());
-    inner.insert(inner.end(), corners.begin(), std::unique(corners.begin(), corners.end()));
-    outer[v + 1] = static_cast<int>(inner.size());
+    const auto end = std::unique(corners.begin(), corners.end());
+    std::copy(corners.begin(), end, inner + outer[v]);
+    outer[v + 1] = outer[v] + static_cast<int>(end - corners.begin());
   }
+  L.resizeNonZeros(outer[nv]);  // keeps the allocation
 }
 
 }  // namespace
@@ -54,20 +62,17 @@ Eigen::SparseMatrix<double> cotangentLaplacian(const Mesh2& mesh) {
 
 Eigen::SparseMatrix<double> cotangentLaplacian(const Mesh2& mesh, const Eigen::MatrixX3d& C) {
   const auto& F = mesh.triangles;
-  std::vector<int> outer, inner;
-  laplacianPattern(mesh, outer, inner);
+  Eigen::SparseMatrix<double> L;
+  laplacianPattern(mesh, L);
+  const int* outer = L.outerIndexPtr();
+  const int* inner = L.innerIndexPtr();
   // Starting from −0 makes each sum that of its terms alone, −0 + x = x for
   // every x, so that the entries are bit for bit those of summing the terms
   // as triplets in this order (Eigen's setFromTriplets).
-  const int nv = mesh.vertexCount();
-  Eigen::SparseMatrix<double> L(nv, nv);
-  L.resizeNonZeros(static_cast<Eigen::Index>(inner.size()));
-  adviseSparseHugePages(L, L.data().size());
   double* values = L.valuePtr();
-  std::fill(values, values + inner.size(), -0.0);
+  std::fill(values, values + L.nonZeros(), -0.0);
   const auto slot = [&](int row, int col) {
-    return std::lower_bound(inner.begin() + outer[col], inner.begin() + outer[col + 1], row) -
-           inner.begin();
+    return std::lower_bound(inner + outer[col], inner + outer[col + 1], row) - inner;
   };
   for (Eigen::Index t = 0; t < F.rows(); ++t)
     for (int k = 0; k < 3; ++k) {
@@ -78,8 +83,6 @@ Eigen::SparseMatrix<double> cotangentLaplacian(const Mesh2& mesh, const Eigen::M
       values[slot(i, i)] += w;
       values[slot(j, j)] += w;
     }
-  std::copy(outer.begin(), outer.end(), L.outerIndexPtr());
-  std::copy(inner.begin(), inner.end(), L.innerIndexPtr());
   return L;
 }
 

@@ -173,9 +173,29 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   std::vector<int> cornerCell;                // cell triangle index
   std::vector<Eigen::Vector2d> cornerVector;  // A for that corner
 
-  // Spokes energy: the cotangent Laplacian's off-diagonal, by row (symmetric).
-  std::vector<int> spokeVertices;                  // vertices of solved components
-  Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
+  // The cotangent Laplacian, kept for the spokes energy and built at
+  // construction anyway.
+  Eigen::SparseMatrix<double> laplacian;
+  // Spokes energy: the Laplacian's off-diagonal by row (symmetric), and the
+  // vertices of solved components. Built on the first spokes-energy call
+  // (once, thread-safe): the default elements energy needs neither.
+  struct Spokes {
+    std::vector<int> vertices;
+    Eigen::SparseMatrix<double, Eigen::RowMajor> W;  // w_ij ≥ or < 0, zero diagonal
+  };
+  mutable std::once_flag spokesOnce;
+  mutable std::unique_ptr<const Spokes> spokesData;
+  const Spokes& spokes() const {
+    std::call_once(spokesOnce, [this] {
+      auto built = std::make_unique<Spokes>();
+      Eigen::SparseMatrix<double, Eigen::RowMajor> W = offDiagonalWeights(laplacian);
+      built->W.swap(W);  // Eigen's sparse matrices copy on assignment
+      for (int v = 0; v < nv; ++v)
+        if (solved(v)) built->vertices.push_back(v);
+      spokesData = std::move(built);
+    });
+    return *spokesData;
+  }
 
   // Global step.
   // L split by free and pinned vertices, L_ff factored.
@@ -184,7 +204,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// The cells of the solved components' triangles (cotangent weights and
   /// rest edges), and per free vertex the cells' corners that touch it.
   void buildCells(const Mesh2& rest, const Eigen::MatrixX3d& halfCot);
-  /// The largest groups of mesh-adjacent pins (pinGroups), from W.
+  /// The largest groups of mesh-adjacent pins (pinGroups), from the Laplacian's pattern.
   void findPinGroups();
 
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
@@ -225,11 +245,13 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       }
     } else {
       R.assign(nv, Rotation{});
-      const int ns = static_cast<int>(spokeVertices.size());
+      const Spokes& spoke = spokes();
+      const auto& W = spoke.W;
+      const int ns = static_cast<int>(spoke.vertices.size());
       const auto& P = rest->vertices;
 #pragma omp parallel for schedule(static) reduction(+ : energy) if (ns > kParallelThreshold)
       for (int s = 0; s < ns; ++s) {
-        const int i = spokeVertices[s];
+        const int i = spoke.vertices[s];
         double a = 0, b = 0;
         for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
           const int j = static_cast<int>(it.col());
@@ -281,6 +303,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
         rhs(f, 1) = y - bKnown(f, 1);
       }
     } else {
+      const auto& W = spokes().W;
       const auto& P = rest->vertices;
 #pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
       for (int f = 0; f < nf; ++f) {
@@ -491,14 +514,25 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& h
 ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
   Stopwatch watch;
-  PrecomputeTimings& time = timings_;
   const MeshReport report = validateMesh(rest_);
-  time.validation = watch.lap();
+  timings_.validation = watch.lap();
+  precompute(report, watch);
+}
+
+ArapDeformer::ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<int> pins)
+    : rest_(std::move(rest)), pins_(std::move(pins)) {
+  Stopwatch watch;
+  if (report.vertexComponent.size() != rest_.vertexCount() || report.componentCount < 1)
+    throw InvalidInput("the validation report does not match the mesh");
+  precompute(report, watch);
+}
+
+void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
+  PrecomputeTimings& time = timings_;
   // Checks the pins; roles by component: no pin → held at rest; one pin →
   // translated; more → solved.
   auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
-  const int nv = s.nv;
 
   s.componentPins.assign(report.componentCount, {});
   s.componentFree.assign(report.componentCount, {});
@@ -513,14 +547,13 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   s.buildCells(rest_, halfCot);
   time.cells = watch.lap();
 
-  // Laplacian, spokes and the global system.
-  const Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_, halfCot);
+  // Laplacian and the global system.
+  {
+    Eigen::SparseMatrix<double> L = cotangentLaplacian(rest_, halfCot);
+    s.laplacian.swap(L);  // Eigen's sparse matrices copy on assignment
+  }
   time.laplacian = watch.lap();
-  s.W = offDiagonalWeights(L);
-  for (int v = 0; v < nv; ++v)
-    if (s.solved(v)) s.spokeVertices.push_back(v);
-  time.spokes = watch.lap();
-  s.system = std::make_unique<FixedRowsSolver>(L, s.freeIndex);
+  s.system = std::make_unique<FixedRowsSolver>(s.laplacian, s.freeIndex);
   const SpdTimings& factor = s.system->factor().timings();
   time.factorInput = factor.lower;
   time.ordering = factor.ordering;
@@ -549,8 +582,9 @@ void ArapDeformer::Impl::findPinGroups() {
     while (!stack.empty()) {
       const int q = stack.back();
       stack.pop_back();
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, pins[q]); it; ++it) {
-        const int o = pinOfVertex[it.col()];
+      // L's column of a vertex holds its mesh neighbours (and itself, seen).
+      for (Eigen::SparseMatrix<double>::InnerIterator it(laplacian, pins[q]); it; ++it) {
+        const int o = pinOfVertex[it.row()];
         if (o >= 0 && !seen[o]) {
           seen[o] = 1;
           group.push_back(o);

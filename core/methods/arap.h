@@ -80,16 +80,15 @@ struct ArapResult {
 /// Wall time of the phases of ArapDeformer's precomputation (what setting a
 /// pin set costs), ms; the phases add up to `total` but for a few µs.
 struct PrecomputeTimings {
-  /// validateMesh on the rest mesh.
+  /// validateMesh on the rest mesh (0 when given its report).
   double validation = 0;
   /// Checking the pins, each vertex's role, the pins and free vertices per component.
   double pinRoles = 0;
   /// Per-element precomputation: half-cotangents, cells, corner vectors.
   double cells = 0;
-  /// Assembling the cotangent Laplacian.
+  /// Assembling the cotangent Laplacian. (The spokes energy's weights, its
+  /// off-diagonal, are extracted on the first spokes-energy solve.)
   double laplacian = 0;
-  /// The Laplacian's off-diagonal (spokes energy weights) and the spoke vertices.
-  double spokes = 0;
   /// Splitting the Laplacian into L_ff and L_fk.
   double split = 0;
   /// Copying L_ff into the factorization's column-major lower triangle.
@@ -110,6 +109,7 @@ struct PrecomputeTimings {
 };
 
 class SpdSolver;
+class Stopwatch;
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
 /// called from several threads at once. (The coarse levels of a
@@ -118,13 +118,19 @@ class SpdSolver;
 class ArapDeformer final : public PinDeformer {
  public:
   /// Validates the mesh, builds cotangent weights and factors the free block.
-  /// O(factorization); about 10–400 ms for 10k–100k vertices.
+  /// O(factorization); precomputeTimings() tells the phases apart.
   /// @param rest  rest mesh (validated again here; a clockwise one is flipped)
   /// @param pins  #P distinct vertex indices held at their targets
   /// @throws InvalidInput on an invalid mesh ("triangles/t", ...) or pins
   ///         ("i": out of range, repeated)
   /// @throws NumericalFailure if the factorization fails
   ArapDeformer(Mesh2 rest, std::vector<int> pins);
+  /// The same for a mesh validated already (a session's, validated at
+  /// upload), without validating it again: about 4% of the precomputation.
+  /// @param rest    a mesh validateMesh accepted (and oriented)
+  /// @param report  what validateMesh(rest) returned
+  /// @throws InvalidInput on pins as above, or a report of another size
+  ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<int> pins);
   ~ArapDeformer();
   ArapDeformer(const ArapDeformer&) = delete;
   ArapDeformer& operator=(const ArapDeformer&) = delete;
@@ -165,6 +171,9 @@ class ArapDeformer final : public PinDeformer {
 
  private:
   struct Impl;
+  /// The constructors' work after validation; `watch` runs from their start.
+  void precompute(const MeshReport& report, Stopwatch& watch);
+
   Mesh2 rest_;
   std::vector<int> pins_;
   std::unique_ptr<const Impl> impl_;

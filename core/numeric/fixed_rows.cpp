@@ -67,6 +67,9 @@ FixedRowsSplit splitFixedRows(const Eigen::SparseMatrix<double>& Q,
 FixedRowsSolver::FixedRowsSolver(const Eigen::SparseMatrix<double>& Q, std::vector<int> freeIndex)
     : freeIndex_(std::move(freeIndex)),
       split_(splitFixedRows(Q, freeIndex_)),
-      factor_(Eigen::SparseMatrix<double>(split_.freeBlock)) {}
+      factor_(Eigen::Map<const Eigen::SparseMatrix<double>>(
+          split_.freeBlock.rows(), split_.freeBlock.cols(), split_.freeBlock.nonZeros(),
+          split_.freeBlock.outerIndexPtr(), split_.freeBlock.innerIndexPtr(),
+          split_.freeBlock.valuePtr())) {}
 
 }  // namespace deform

@@ -39,6 +39,9 @@ FixedRowsSplit splitFixedRows(const Eigen::SparseMatrix<double>& Q,
 /// and thread-safe.
 class FixedRowsSolver {
  public:
+  /// Q must be symmetric to the last bit (a Laplacian assembled entry by
+  /// entry is): the factorization reads Q_ff's rows, by columns, as its
+  /// lower triangle, without a transposed copy.
   /// @throws NumericalFailure if Q_ff is not positive definite
   FixedRowsSolver(const Eigen::SparseMatrix<double>& Q, std::vector<int> freeIndex);
 

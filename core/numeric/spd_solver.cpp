@@ -79,6 +79,31 @@ class PreorderedLdlt
   void adviseFactorHugePages() const { adviseSparseHugePages(m_matrix, m_matrix.nonZeros()); }
 };
 
+/// A's lower triangle, compressed by columns in A's order (what
+/// triangularView<Lower> copies), its arrays advised as huge pages.
+SparseMatrix lowerTriangle(const Eigen::Ref<const SparseMatrix>& A) {
+  const Eigen::Index n = A.cols();
+  Eigen::Index nnz = 0;
+  for (Eigen::Index col = 0; col < n; ++col)
+    for (Eigen::Ref<const SparseMatrix>::InnerIterator it(A, col); it; ++it)
+      if (it.row() >= col) ++nnz;
+  SparseMatrix lower(A.rows(), n);
+  lower.resizeNonZeros(nnz);
+  adviseSparseHugePages(lower, nnz);
+  int k = 0;
+  for (Eigen::Index col = 0; col < n; ++col) {
+    lower.outerIndexPtr()[col] = k;
+    for (Eigen::Ref<const SparseMatrix>::InnerIterator it(A, col); it; ++it)
+      if (it.row() >= col) {
+        lower.innerIndexPtr()[k] = static_cast<int>(it.row());
+        lower.valuePtr()[k] = it.value();
+        ++k;
+      }
+  }
+  lower.outerIndexPtr()[n] = k;
+  return lower;
+}
+
 }  // namespace
 
 struct SpdSolver::Impl {
@@ -123,14 +148,13 @@ struct SpdSolver::Impl {
   }
 };
 
-SpdSolver::SpdSolver(const SparseMatrix& A) : impl_(std::make_unique<Impl>()) {
+SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A) : impl_(std::make_unique<Impl>()) {
   if (A.rows() != A.cols()) throw InvalidInput("the system matrix is not square");
   Impl& s = *impl_;
   s.n = static_cast<int>(A.rows());
   if (s.n == 0) return;
   Stopwatch watch;
-  SparseMatrix lower = A.triangularView<Eigen::Lower>();
-  lower.makeCompressed();
+  const SparseMatrix lower = lowerTriangle(A);
   s.timings.lower = watch.lap();
 #ifdef DEFORM_HAVE_CHOLMOD
   s.perm = cholmodOrdering(lower, s.ordering);

@@ -32,7 +32,7 @@ class SpdSolver {
  public:
   /// @param A  n×n symmetric positive-definite (only the lower triangle is read)
   /// @throws NumericalFailure if A is not numerically positive definite
-  explicit SpdSolver(const Eigen::SparseMatrix<double>& A);
+  explicit SpdSolver(const Eigen::Ref<const Eigen::SparseMatrix<double>>& A);
   ~SpdSolver();
   SpdSolver(const SpdSolver&) = delete;
   SpdSolver& operator=(const SpdSolver&) = delete;
