@@ -97,6 +97,21 @@ std::string formatCount(long value) {
   return value < 0 ? "-" + digits : digits;
 }
 
+namespace {
+
+/// The transparent-huge-page mode the kernel uses ("always", "madvise",
+/// "never"): the bracketed word of its setting, or "unknown".
+std::string hugePageMode() {
+  std::ifstream setting("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string line;
+  std::getline(setting, line);
+  const auto open = line.find('['), close = line.find(']');
+  if (open == std::string::npos || close == std::string::npos || close < open) return "unknown";
+  return line.substr(open + 1, close - open - 1);
+}
+
+}  // namespace
+
 std::string machineDescription() {
   std::string model = "unknown CPU", vendor;
   std::ifstream cpuinfo("/proc/cpuinfo");
@@ -133,6 +148,8 @@ std::string machineDescription() {
        << ", OPENBLAS_NUM_THREADS=" << environment("OPENBLAS_NUM_THREADS")
        << ", OPENBLAS_CORETYPE=" << environment("OPENBLAS_CORETYPE") << ", OpenBLAS kernel "
        << (corename ? corename : "– (no OpenBLAS in this process)") << "\n";
+  text << "memory: transparent huge pages " << hugePageMode()
+       << ", GLIBC_TUNABLES=" << environment("GLIBC_TUNABLES") << "\n";
   text << "build: " << build << "\n";
   return text.str();
 }

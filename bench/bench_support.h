@@ -53,6 +53,9 @@ std::string formatCount(long value);
 ///            OPENBLAS_NUM_THREADS, OPENBLAS_CORETYPE, and the OpenBLAS
 ///            kernel in use (none when the process loaded another BLAS, or
 ///            none at all, as a client of the server does);
+///   memory:  the kernel's transparent-huge-page mode and GLIBC_TUNABLES
+///            (glibc.malloc.hugetlb=1 has malloc advise huge pages), on
+///            which the cost of first touching new memory depends;
 ///   build:   compiler, build type and flags, sanitizers if any.
 /// Unset variables are printed as "unset".
 std::string machineDescription();
