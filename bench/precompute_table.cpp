@@ -21,7 +21,7 @@ std::string formatShare(double part, double total) {
 double factorizationMs(const PrecomputeTimings& phases) {
   double sum = 0;
   for (const PrecomputePhase& phase : kPrecomputePhases)
-    if (phase.factorization) sum += phases.*phase.ms;
+    if (phase.factorization) sum += phaseMs(phase, phases);
   return sum;
 }
 
@@ -52,7 +52,8 @@ std::string precomputeTable(const std::vector<const SolverMeasurements*>& sizes)
     table.addRow(std::move(cells));
   };
   for (const PrecomputePhase& phase : kPrecomputePhases)
-    addRow(phase.name, [&phase](const SolverMeasurements& m) { return m.precomputePhases.*phase.ms; });
+    addRow(phase.name,
+           [&phase](const SolverMeasurements& m) { return phaseMs(phase, m.precomputePhases); });
   addRow("**total (ArapDeformer constructor)**",
          [](const SolverMeasurements& m) { return m.precomputePhases.total; });
   addRow("factorization alone (ordering + symbolic + numeric)",

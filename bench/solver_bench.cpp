@@ -163,14 +163,15 @@ SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
     deformer = std::make_unique<ArapDeformer>(mesh, report, problem.pins);
     runs.push_back(deformer->precomputeTimings());
   }
-  const auto medianOf = [&runs](double PrecomputeTimings::*ms) {
+  const auto medianOf = [&runs](double& (*ms)(PrecomputeTimings&)) {
     std::vector<double> samples;
-    for (const PrecomputeTimings& run : runs) samples.push_back(run.*ms);
+    for (PrecomputeTimings& run : runs) samples.push_back(ms(run));
     return median(std::move(samples));
   };
   for (const PrecomputePhase& phase : kPrecomputePhases)
-    out.precomputePhases.*phase.ms = medianOf(phase.ms);
-  out.precomputePhases.total = out.precomputeMs = medianOf(&PrecomputeTimings::total);
+    phase.ms(out.precomputePhases) = medianOf(phase.ms);
+  out.precomputePhases.total = out.precomputeMs =
+      medianOf([](PrecomputeTimings& t) -> double& { return t.total; });
   out.freeVertices = deformer->freeCount();
   out.solverName = deformer->solverName();
 

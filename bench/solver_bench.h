@@ -29,25 +29,37 @@ struct SolverBenchOptions {
 /// One phase of ArapDeformer's precomputation, as the bench names it.
 struct PrecomputePhase {
   const char* name;
-  double PrecomputeTimings::*ms;
+  /// The phase's entry in a PrecomputeTimings.
+  double& (*ms)(PrecomputeTimings&);
   /// True for the phases of the factorization proper (ordering, symbolic, numeric).
   bool factorization = false;
 };
 
+/// The phase's figure in `timings`.
+inline double phaseMs(const PrecomputePhase& phase, const PrecomputeTimings& timings) {
+  PrecomputeTimings copy = timings;
+  return phase.ms(copy);
+}
+
 /// The phases in the order the constructor runs them.
 inline constexpr PrecomputePhase kPrecomputePhases[] = {
-    {"mesh validation (none: validated at upload)", &PrecomputeTimings::validation},
-    {"pin roles, per-component lists", &PrecomputeTimings::pinRoles},
-    {"per-element cells (cotangents, corners)", &PrecomputeTimings::cells},
-    {"cotangent Laplacian assembly", &PrecomputeTimings::laplacian},
-    {"fixed-row split (L_ff, L_fk)", &PrecomputeTimings::split},
-    {"factor input (lower triangle copy)", &PrecomputeTimings::factorInput},
-    {"ordering (CHOLMOD analysis)", &PrecomputeTimings::ordering, true},
-    {"permutation of L_ff", &PrecomputeTimings::permute},
-    {"symbolic analysis", &PrecomputeTimings::symbolic, true},
-    {"numeric factorization", &PrecomputeTimings::numeric, true},
-    {"factor kept, pivots checked", &PrecomputeTimings::keepFactor},
-    {"pin groups", &PrecomputeTimings::pinGroups},
+    {"mesh validation (none: validated at upload)",
+     [](PrecomputeTimings& t) -> double& { return t.validation; }},
+    {"pin roles, per-component lists", [](PrecomputeTimings& t) -> double& { return t.pinRoles; }},
+    {"per-element cells (cotangents, corners)",
+     [](PrecomputeTimings& t) -> double& { return t.cells; }},
+    {"cotangent Laplacian assembly", [](PrecomputeTimings& t) -> double& { return t.laplacian; }},
+    {"fixed-row split (L_ff, L_fk)", [](PrecomputeTimings& t) -> double& { return t.split; }},
+    {"factor input (lower triangle copy)",
+     [](PrecomputeTimings& t) -> double& { return t.factor.lower; }},
+    {"ordering (CHOLMOD analysis)", [](PrecomputeTimings& t) -> double& { return t.factor.ordering; },
+     true},
+    {"permutation of L_ff", [](PrecomputeTimings& t) -> double& { return t.factor.permute; }},
+    {"symbolic analysis", [](PrecomputeTimings& t) -> double& { return t.factor.symbolic; }, true},
+    {"numeric factorization", [](PrecomputeTimings& t) -> double& { return t.factor.numeric; },
+     true},
+    {"factor kept, pivots checked", [](PrecomputeTimings& t) -> double& { return t.factor.keep; }},
+    {"pin groups", [](PrecomputeTimings& t) -> double& { return t.pinGroups; }},
 };
 
 /// An iteration scheme: how the local/global iteration is accelerated.

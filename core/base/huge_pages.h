@@ -3,7 +3,7 @@
 ///
 /// A pin set's precomputation fills about 10⁸ bytes of new memory at 10⁵
 /// vertices. In 4 KiB pages that is some 25,000 page faults, and where faults
-/// are costly (virtual machines: measured at about 2.7 ms per MB on the
+/// are costly (virtual machines: measured at about 2.5 ms per MB on the
 /// bench's 2-core KVM guests) they cost more than the factorization itself.
 /// With transparent huge pages in "madvise" mode (a common default), only
 /// memory advised with MADV_HUGEPAGE gets 2 MiB pages: 512 times fewer faults.

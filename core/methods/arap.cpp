@@ -554,15 +554,9 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   }
   time.laplacian = watch.lap();
   s.system = std::make_unique<FixedRowsSolver>(s.laplacian, s.freeIndex);
-  const SpdTimings& factor = s.system->factor().timings();
-  time.factorInput = factor.lower;
-  time.ordering = factor.ordering;
-  time.permute = factor.permute;
-  time.symbolic = factor.symbolic;
-  time.numeric = factor.numeric;
-  time.keepFactor = factor.keep;
-  time.split = watch.lap() - (factor.lower + factor.ordering + factor.permute + factor.symbolic +
-                              factor.numeric + factor.keep);
+  time.factor = s.system->factor().timings();
+  const SpdTimings& f = time.factor;
+  time.split = watch.lap() - (f.lower + f.ordering + f.permute + f.symbolic + f.numeric + f.keep);
 
   s.findPinGroups();
   time.pinGroups = watch.lap();

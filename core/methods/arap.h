@@ -23,6 +23,7 @@
 
 #include "core/mesh/mesh.h"
 #include "core/methods/pin_deformer.h"
+#include "core/numeric/spd_solver.h"
 
 namespace deform {
 
@@ -91,30 +92,20 @@ struct PrecomputeTimings {
   double laplacian = 0;
   /// Splitting the Laplacian into L_ff and L_fk.
   double split = 0;
-  /// Copying L_ff into the factorization's column-major lower triangle.
-  double factorInput = 0;
-  /// Fill-reducing ordering (CHOLMOD's analysis, or Eigen's AMD).
-  double ordering = 0;
-  /// Permuting L_ff by the ordering.
-  double permute = 0;
-  /// Symbolic analysis of the permuted L_ff.
-  double symbolic = 0;
-  /// Numeric LDLᵀ factorization.
-  double numeric = 0;
-  /// Keeping the factor and checking its pivots.
-  double keepFactor = 0;
+  /// Factoring L_ff, phase by phase.
+  SpdTimings factor;
   /// Groups of mesh-adjacent pins (cold-start candidates).
   double pinGroups = 0;
   double total = 0;
 };
 
-class SpdSolver;
 class Stopwatch;
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
 /// called from several threads at once. (The coarse levels of a
 /// multi-resolution cold start are built on the first cold start, once,
-/// behind std::call_once; meshes with fewer than 2,000 free vertices have none.)
+/// behind std::call_once; meshes with fewer than 2,000 free vertices have none.
+/// The spokes energy's weights likewise on its first use.)
 class ArapDeformer final : public PinDeformer {
  public:
   /// Validates the mesh, builds cotangent weights and factors the free block.
