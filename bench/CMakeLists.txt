@@ -31,6 +31,14 @@ target_link_libraries(deform_bench PRIVATE
   deform_bench_support deform_core deform_warnings nlohmann_json::nlohmann_json
   PkgConfig::HTTPLIB Threads::Threads)
 
+# deform-drag-bench: an interactive drag replayed in-process on ArapDeformer:
+# updates per second and how far each answer is from converged.
+add_executable(deform_drag_bench drag_bench.cpp bar_problem.cpp)
+set_target_properties(deform_drag_bench PROPERTIES OUTPUT_NAME deform-drag-bench)
+target_compile_features(deform_drag_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_drag_bench PRIVATE
+  deform_bench_support deform_core deform_warnings)
+
 # deform-load: the bounded load test. Clients drag their own sessions on a
 # deform-server process for a given time; it fails on any failed request or
 # on resident memory growing in the second half of the run. Registered as a

@@ -1,5 +1,6 @@
 #include "proto/binary_reply.h"
 
+#include <cmath>
 #include <cstdio>
 
 #include "proto/codec.h"
@@ -22,6 +23,7 @@ constexpr HeaderEntry kHeaders[] = {
     {ReplyHeader::Iterations, "X-Iterations", true},
     {ReplyHeader::Energy, "X-Energy", true},
     {ReplyHeader::Converged, "X-Converged", true},
+    {ReplyHeader::RelativeChange, "X-Relative-Change", true},
     {ReplyHeader::TimingMs, "X-Timing-Ms", true},
     {ReplyHeader::SolveMs, "X-Solve-Ms", true},
     {ReplyHeader::PrecomputeMs, "X-Precompute-Ms", true},
@@ -84,14 +86,15 @@ const std::string& exposedReplyHeaders() {
 }
 
 BinaryReply arapVerticesReply(const ArapResult& result, Dtype dtype, double totalMs) {
-  return {encodeVertices(result.vertices, dtype),
-          blockHeaders(result.vertices.rows(), dtype)
-              .count(ReplyHeader::Iterations, result.iterations)
-              .add(ReplyHeader::Energy, finalEnergy(result))
-              .add(ReplyHeader::Converged, result.converged ? "true" : "false")
-              .add(ReplyHeader::TimingMs, totalMs)
-              .add(ReplyHeader::SolveMs, result.timing.total)
-              .take()};
+  HeaderList headers = blockHeaders(result.vertices.rows(), dtype);
+  headers.count(ReplyHeader::Iterations, result.iterations)
+      .add(ReplyHeader::Energy, finalEnergy(result))
+      .add(ReplyHeader::Converged, result.converged ? "true" : "false");
+  // Unknown when no iteration ran on a pose that was not already converged.
+  if (std::isfinite(result.relativeChange))
+    headers.add(ReplyHeader::RelativeChange, result.relativeChange);
+  headers.add(ReplyHeader::TimingMs, totalMs).add(ReplyHeader::SolveMs, result.timing.total);
+  return {encodeVertices(result.vertices, dtype), headers.take()};
 }
 
 BinaryReply pinMethodVerticesReply(const Eigen::MatrixX2d& vertices, Dtype dtype, double totalMs,

@@ -25,6 +25,7 @@ enum class ReplyHeader {
   Iterations,    ///< X-Iterations: ARAP iterations run
   Energy,        ///< X-Energy: ARAP energy of the answer
   Converged,     ///< X-Converged: "true" or "false"
+  RelativeChange,  ///< X-Relative-Change: the last iteration's relative energy decrease
   TimingMs,      ///< X-Timing-Ms: the whole request
   SolveMs,       ///< X-Solve-Ms: the solve (or blend) alone
   PrecomputeMs,  ///< X-Precompute-Ms: the method's precomputation (0: cached)

@@ -389,6 +389,8 @@ Json deformResponse(const std::string& method, const ArapResult& result, double 
           {"energy", energy},
           {"iterations", result.iterations},
           {"converged", result.converged},
+          {"relative_change",
+           std::isfinite(result.relativeChange) ? Json(result.relativeChange) : Json(nullptr)},
           {"timing_ms",
            {{"solve", result.timing.total},
             {"local", result.timing.local},

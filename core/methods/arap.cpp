@@ -32,6 +32,10 @@ constexpr int kCoarsening = 8;
 constexpr int kCoarseMinimum = 500;
 constexpr int kCoarseIterations = 100;
 constexpr double kCoarseTolerance = 1e-5;
+/// Iterations on the coarse level of a warm solve: the previous coarse pose
+/// is near, and more were measured to cost more than they gain at 99,382
+/// vertices (docs/benchmarks.md, "Drags").
+constexpr int kCoarseWarmIterations = 10;
 
 /// Best-fit rotation of a cell as (cos, sin).
 struct Rotation {
@@ -61,6 +65,7 @@ bool recordIteration(ArapResult& result, double& E, double next, double toleranc
   E = next;
   result.energy.push_back(E);
   ++result.iterations;
+  result.relativeChange = E + decrease > 0 ? decrease / (E + decrease) : 0;
   result.converged = decrease <= tolerance * (E + decrease);
   return result.converged;
 }
@@ -389,6 +394,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   struct CoarseLevel {
     std::unique_ptr<ArapDeformer> deformer;
     std::vector<MeshLocation> where;  // per free vertex, in the coarse rest mesh
+    std::vector<int> fineVertex;      // per coarse vertex, the fine vertex it is
   };
   /// Built on the first cold start (once, thread-safe), so that setting pins
   /// pays only for the factorization; null when the mesh is too small to gain.
@@ -406,6 +412,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     std::vector<int> coarsePins;
     for (int v : pins) coarsePins.push_back(coarseIndex[v]);
     auto level = std::make_unique<CoarseLevel>();
+    level->fineVertex = c.fineVertex;
     try {
       level->deformer = std::make_unique<ArapDeformer>(std::move(c.mesh), std::move(coarsePins));
     } catch (const std::exception&) {
@@ -441,6 +448,50 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     X = std::move(trial);
     std::swap(R, trialR);
     return true;
+  }
+  /// The fine free vertices interpolated from a coarse pose.
+  Eigen::MatrixX2d prolong(const CoarseLevel& level, const Eigen::MatrixX2d& coarsePose) const {
+    const auto& CF = level.deformer->rest().triangles;
+    Eigen::MatrixX2d xf(freeVertex.size(), 2);
+    for (size_t f = 0; f < freeVertex.size(); ++f) {
+      const MeshLocation& at = level.where[f];
+      xf.row(f) = at.barycentric[0] * coarsePose.row(CF(at.triangle, 0)) +
+                  at.barycentric[1] * coarsePose.row(CF(at.triangle, 1)) +
+                  at.barycentric[2] * coarsePose.row(CF(at.triangle, 2));
+    }
+    return xf;
+  }
+  /// Candidate starts of a warm solve from the coarse level: the coarse level
+  /// is solved from X's coarse vertices, and the fine pose becomes X plus the
+  /// interpolated coarse change, or the interpolated coarse pose, whichever
+  /// has the lower energy, if lower than E.
+  bool coarseCorrection(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
+                        double& E, std::vector<Rotation>& R) const {
+    const CoarseLevel* level = coarseLevel();
+    if (!level) return false;
+    Eigen::MatrixX2d coarseStart(level->fineVertex.size(), 2);
+    for (size_t i = 0; i < level->fineVertex.size(); ++i)
+      coarseStart.row(i) = X.row(level->fineVertex[i]);
+    ArapSolveOptions options;
+    options.energy = type;
+    options.maxIterations = kCoarseWarmIterations;
+    options.tolerance = kCoarseTolerance;
+    const ArapResult coarseResult = level->deformer->solve(targets, options, &coarseStart);
+    const Eigen::MatrixX2d change = prolong(*level, coarseResult.vertices - coarseStart);
+    Eigen::MatrixX2d corrected = X, interpolated = X;
+    scatterFree(gatherFree(X) + change, corrected);
+    scatterFree(prolong(*level, coarseResult.vertices), interpolated);
+    bool improved = false;
+    std::vector<Rotation> trialR;
+    for (Eigen::MatrixX2d* trial : {&corrected, &interpolated}) {
+      const double trialE = local(*trial, type, trialR);
+      if (!(trialE < E)) continue;
+      E = trialE;
+      X = std::move(*trial);
+      std::swap(R, trialR);
+      improved = true;
+    }
+    return improved;
   }
   mutable std::once_flag coarseOnce;
   mutable std::unique_ptr<const CoarseLevel> coarse;
@@ -776,6 +827,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     if (trialE > E) {
       // Rounding at convergence: keep the current pose so the energy stays monotone.
       result.converged = true;
+      result.relativeChange = 0;
       break;
     }
     gradient(type, bKnown, trial, trialR, gNew);
@@ -786,7 +838,10 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     std::swap(R, trialR);
     if (recordIteration(result, E, trialE, options.tolerance)) break;
   }
-  if (E <= 0) result.converged = true;
+  if (E <= 0) {
+    result.converged = true;
+    result.relativeChange = 0;
+  }
 }
 
 Eigen::MatrixX2d ArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
@@ -840,6 +895,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       X = std::move(rigid);
       std::swap(R, rigidR);
     }
+    if (options.coarseWarmStart) s.coarseCorrection(type, targets, X, E, R);
     result.timing.initialGuess = msSince(t0);
   }
   result.initialEnergy = E;
@@ -860,6 +916,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   for (int k = 0; k < options.maxIterations && nf > 0; ++k) {
     if (E <= negligible) {
       result.converged = true;
+      result.relativeChange = 0;
       break;
     }
     t0 = Clock::now();
@@ -894,12 +951,16 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       // Rounding at convergence: keep the previous pose so the energy stays monotone.
       X = previous;
       result.converged = true;
+      result.relativeChange = 0;
       break;
     }
     std::swap(R, trialR);
     if (recordIteration(result, E, trialE, options.tolerance)) break;
   }
-  if (nf == 0) result.converged = true;
+  if (nf == 0) {
+    result.converged = true;
+    result.relativeChange = 0;
+  }
   result.vertices = std::move(X);
   result.timing.total = msSince(start);
   return result;

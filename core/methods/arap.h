@@ -17,6 +17,7 @@
 /// a single pin translates with it, the others are solved.
 
 #include <Eigen/Core>
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -50,6 +51,15 @@ struct ArapSolveOptions {
   ArapAcceleration acceleration = ArapAcceleration::Lbfgs;
   /// Number of previous iterates used by Anderson or L-BFGS.
   int history = 5;
+  /// With a warm start on a mesh that has a coarse level: first converge the
+  /// coarse level from the warm start's coarse vertices, and start the fine
+  /// iterations from the warm start corrected by the coarse change (when that
+  /// lowers the energy), so that a drag's answers stay near converged with
+  /// few fine iterations. Off by default: measured on the bench bar's drag it
+  /// brings each answer much nearer converged for the same fine iterations,
+  /// but costs about three fine iterations more per request at 99,382
+  /// vertices (docs/benchmarks.md, "Drags").
+  bool coarseWarmStart = false;
 };
 
 /// Wall time spent in the parts of a solve, in milliseconds.
@@ -72,6 +82,13 @@ struct ArapResult {
   int iterations = 0;
   /// True when the tolerance was met before maxIterations.
   bool converged = false;
+  /// Relative energy decrease (E_{k-1} − E_k) / E_{k-1} of the last
+  /// iteration: how far from converged the answer still is (the energy above
+  /// the converged one is, for these linearly converging iterations, a small
+  /// multiple of this). 0 when the pose is rigid or the last step could no
+  /// longer lower the energy; NaN when no iteration ran on a pose not known
+  /// to be converged.
+  double relativeChange = NAN;
   /// Accelerated trial points that were rejected (Anderson: for the plain
   /// step; L-BFGS: line-search halvings).
   int rejectedAccelerations = 0;

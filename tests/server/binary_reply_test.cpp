@@ -33,7 +33,8 @@ Eigen::MatrixX2d threeVertices() {
 TEST_CASE("the expose list names Location and the headers a page reads, once each",
           "[binary_reply]") {
   CHECK(exposedReplyHeaders() ==
-        "Location, X-Vertex-Count, X-Dtype, X-Iterations, X-Energy, X-Converged, X-Timing-Ms, "
+        "Location, X-Vertex-Count, X-Dtype, X-Iterations, X-Energy, X-Converged, X-Relative-Change, "
+        "X-Timing-Ms, "
         "X-Solve-Ms, X-Precompute-Ms, X-Frame-Count, X-T, X-Render-Ms, X-Warp-Ms");
   CHECK(std::string(replyHeaderName(ReplyHeader::Dtype)) == "X-Dtype");
   CHECK(std::string(replyHeaderName(ReplyHeader::ImageHeight)) == "X-Image-Height");
@@ -46,18 +47,21 @@ TEST_CASE("an ARAP reply carries the block and its solve's headers", "[binary_re
   result.converged = true;
   result.initialEnergy = 2.5;
   result.energy = {1.5, 0.25};
+  result.relativeChange = 0.125;
   result.timing.total = 3;
   const BinaryReply reply = arapVerticesReply(result, Dtype::Float32, 12.5);
   CHECK(reply.body == encodeVertices(result.vertices, Dtype::Float32));
   CHECK(reply.body.size() == 3 * 2 * 4);
   CHECK(namesOf(reply.headers) ==
         std::vector<std::string>{"X-Vertex-Count", "X-Dtype", "X-Iterations", "X-Energy",
-                                 "X-Converged", "X-Timing-Ms", "X-Solve-Ms"});
+                                 "X-Converged", "X-Relative-Change", "X-Timing-Ms",
+                                 "X-Solve-Ms"});
   CHECK(valueOf(reply.headers, "X-Vertex-Count") == "3");
   CHECK(valueOf(reply.headers, "X-Dtype") == "float32");
   CHECK(valueOf(reply.headers, "X-Iterations") == "7");
   CHECK(valueOf(reply.headers, "X-Energy") == "0.25");
   CHECK(valueOf(reply.headers, "X-Converged") == "true");
+  CHECK(valueOf(reply.headers, "X-Relative-Change") == "0.125");
   CHECK(valueOf(reply.headers, "X-Timing-Ms") == "12.5");
   // 17 significant digits: the double reads back exactly.
   CHECK(std::stod(valueOf(arapVerticesReply(result, Dtype::Float64, 0.1).headers, "X-Timing-Ms")) ==

@@ -134,6 +134,9 @@ TEST_CASE("Binary float64 targets and vertices give the JSON result", "[http][de
   CHECK(reply.header("X-Iterations") == std::to_string(json["iterations"].get<int>()));
   CHECK(reply.header("X-Converged") == (json["converged"].get<bool>() ? "true" : "false"));
   CHECK(std::stod(reply.header("X-Energy")) == Approx(json["energy"].back().get<double>()));
+  CHECK(std::stod(reply.header("X-Relative-Change")) ==
+        Approx(json["relative_change"].get<double>()));
+  CHECK(json["relative_change"].get<double>() >= 0);
   CHECK(std::stod(reply.header("X-Timing-Ms")) >= 0);
   CHECK(std::stod(reply.header("X-Solve-Ms")) <= std::stod(reply.header("X-Timing-Ms")));
   REQUIRE(reply.body.size() == static_cast<std::size_t>(binaryShape.mesh.vertexCount()) * 16);

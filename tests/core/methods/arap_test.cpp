@@ -1,6 +1,7 @@
 #include "core/methods/arap.h"
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdio>
 #include <thread>
 
@@ -246,4 +247,55 @@ TEST_CASE("A warm start whose energy overflows is ignored", "[arap]") {
   const ArapResult warm = deformer.solve(targets, options, &far);
   CHECK(warm.vertices == fresh.vertices);
   CHECK(std::isfinite(warm.initialEnergy));
+}
+
+TEST_CASE("ARAP reports the relative energy change of its last iteration", "[arap]") {
+  const auto problem = barProblem(8);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  ArapSolveOptions o;
+  o.maxIterations = 4;
+  o.tolerance = 0;
+  const ArapResult r = deformer.solve(problem.targets, o);
+  REQUIRE(r.iterations == 4);
+  const double before = r.energy[2], after = r.energy[3];
+  CHECK(r.relativeChange == Approx((before - after) / before).epsilon(1e-12));
+  CHECK(r.relativeChange > 0);
+  // Without an iteration nothing is known about the gap; at rest it is none.
+  o.maxIterations = 0;
+  CHECK(std::isnan(deformer.solve(problem.targets, o, &r.vertices).relativeChange));
+  CHECK(deformer.solve(restOf(problem.mesh, problem.pins), {}).relativeChange == 0);
+}
+
+TEST_CASE("A warm drag on a mesh with a coarse level starts from the coarse correction",
+          "[arap]") {
+  // 25 rows: 2,425 vertices, enough free ones for a coarse level.
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult previous = deformer.solve(problem.targets, {});
+  // The next request of the drag: the swung column turned a further 6°.
+  const Eigen::Vector2d centre(0, 0.5);
+  Eigen::MatrixX2d targets = problem.targets;
+  const size_t left = problem.pins.size() / 2;
+  targets.bottomRows(problem.pins.size() - left) = rigidMotion(
+      targets.bottomRows(problem.pins.size() - left), 6 * M_PI / 180, centre, {0, 0});
+  ArapSolveOptions o;
+  o.maxIterations = 1;
+  o.tolerance = 0;
+  o.coarseWarmStart = false;
+  const ArapResult fineOnly = deformer.solve(targets, o, &previous.vertices);
+  o.coarseWarmStart = true;
+  const ArapResult coarse = deformer.solve(targets, o, &previous.vertices);
+  checkMonotone(coarse);
+  CHECK(coarse.initialEnergy < fineOnly.initialEnergy);
+  CHECK(coarse.energy.back() < fineOnly.energy.back());
+  for (size_t p = 0; p < problem.pins.size(); ++p)
+    CHECK(coarse.vertices.row(problem.pins[p]) == targets.row(p));
+  // Moved rigidly from a rigid pose, the pose stays exactly rigid.
+  const Eigen::MatrixX2d rigidStart =
+      rigidMotion(problem.mesh.vertices, 0.4, centre, {1, 2});
+  const ArapResult rigid = deformer.solve(
+      rigidMotion(restOf(problem.mesh, problem.pins), 1.1, centre, {-1, 0}), o, &rigidStart);
+  CHECK((rigid.vertices - rigidMotion(problem.mesh.vertices, 1.1, centre, {-1, 0}))
+            .cwiseAbs()
+            .maxCoeff() <= kRigidTolerance);
 }
