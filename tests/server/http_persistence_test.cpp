@@ -171,9 +171,12 @@ TEST_CASE("Weights that do not match their checksum are recomputed when the shap
   // The first use of the weights starts their job.
   Reply weights = client.get(shapePath(id, "/weights"));
   if (weights.status == 409) {
+    // Still computing, or done by the time the shape is read again.
     const Json pending = client.get(shapePath(id)).json();
-    REQUIRE(pending.contains("weights_job"));
-    CHECK(waitForJob(client, pending["weights_job"].get<std::string>())["status"] == "done");
+    if (pending.contains("weights_job"))
+      CHECK(waitForJob(client, pending["weights_job"].get<std::string>())["status"] == "done");
+    else
+      REQUIRE(pending.contains("weights"));
     weights = client.get(shapePath(id, "/weights"));
   }
   REQUIRE(weights.status == 200);
