@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <mutex>
 #include <string>
 
@@ -24,18 +25,28 @@ using pinning::Clock;
 using pinning::kParallelThreshold;
 using pinning::msSince;
 
-/// Multi-resolution cold starts: meshes with at least this many free vertices
-/// get a coarse level with about 1/kCoarsening of the vertices (but no fewer
-/// than kCoarseMinimum), solved first and interpolated as the starting pose.
+/// Multi-level solves: meshes with at least this many free vertices get a
+/// coarse level with about 1/kCoarsening of the vertices (but no fewer than
+/// kCoarseMinimum), which gets its own coarse level by the same rule.
 constexpr int kMultiresMinFree = 2000;
 constexpr int kCoarsening = 8;
 constexpr int kCoarseMinimum = 500;
-constexpr int kCoarseIterations = 100;
-constexpr double kCoarseTolerance = 1e-5;
-/// Iterations on the coarse level of a warm solve: the previous coarse pose
-/// is near, and more were measured to cost more than they gain at 99,382
-/// vertices (docs/benchmarks.md, "Drags").
-constexpr int kCoarseWarmIterations = 10;
+
+/// A cold start's coarse level is solved (itself from its own coarse level)
+/// to this many iterations or this relative decrease, then interpolated.
+constexpr int kColdCoarseIterations = 100;
+constexpr double kColdCoarseTolerance = 1e-5;
+
+/// How long the coarse levels of a warm start's multi-level correction
+/// iterate: a level with a coarse level of its own only finishes what that
+/// one did; the coarsest, whose iterations cost little, does the
+/// far-reaching part (docs/benchmarks.md, "Drags").
+struct CoarseSchedule {
+  int iterations = 0;          // on a level with a coarse level of its own
+  int coarsestIterations = 0;  // on the coarsest level
+  double tolerance = 0;        // relative decrease at which a level stops
+};
+constexpr CoarseSchedule kWarmSchedule{3, 30, 1e-5};
 
 /// Best-fit rotation of a cell as (cos, sin).
 struct Rotation {
@@ -60,6 +71,15 @@ struct Cell {
 
 /// Records an accepted iteration that lowered the energy from E to next;
 /// returns true when the relative decrease meets the tolerance (converged).
+/// a·b over n doubles (defined with the other vector kernels below).
+double dot(const double* a, const double* b, Eigen::Index n);
+
+/// Energies below this are a rigid pose to rounding error.
+double negligibleEnergy(const Mesh2& rest) {
+  const double diagonal = boundingDiagonal(rest);
+  return 1e-28 * std::max(1.0, diagonal * diagonal);
+}
+
 bool recordIteration(ArapResult& result, double& E, double next, double tolerance) {
   const double decrease = E - next;
   E = next;
@@ -212,8 +232,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// The largest groups of mesh-adjacent pins (pinGroups), from the Laplacian's pattern.
   void findPinGroups();
 
+  /// L-BFGS iterations from X (energy E, rotations R), in place. With `tau`
+  /// (#free×2) it minimises E(x) − Σ_f τ_f·x_f instead, as a coarse level of
+  /// a multi-level cycle does, and E is that value.
   void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
-             Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result) const;
+             Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result,
+             const Eigen::MatrixX2d* tau = nullptr) const;
   /// ∇E = 2 (L_ff x_f − rhs(R(x))) at free positions x with their rotations,
   /// by the envelope theorem over the rotations.
   void gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
@@ -396,12 +420,9 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     std::vector<MeshLocation> where;  // per free vertex, in the coarse rest mesh
     std::vector<int> fineVertex;      // per coarse vertex, the fine vertex it is
   };
-  /// Built on the first cold start (once, thread-safe), so that setting pins
-  /// pays only for the factorization; null when the mesh is too small to gain.
-  const CoarseLevel* coarseLevel() const {
-    std::call_once(coarseOnce, [this] { coarse = buildCoarseLevel(); });
-    return coarse.get();
-  }
+  /// Built by the constructor, beside the factorization; null when the mesh
+  /// is too small to gain.
+  const CoarseLevel* coarseLevel() const { return coarse.get(); }
   std::unique_ptr<const CoarseLevel> buildCoarseLevel() const {
     if (static_cast<int>(freeVertex.size()) < kMultiresMinFree) return nullptr;
     CoarseMesh c = decimate(*rest, pins, std::max(kCoarseMinimum, nv / kCoarsening));
@@ -430,17 +451,11 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     if (!level) return false;
     ArapSolveOptions options;
     options.energy = type;
-    options.maxIterations = kCoarseIterations;
-    options.tolerance = kCoarseTolerance;
+    options.maxIterations = kColdCoarseIterations;
+    options.tolerance = kColdCoarseTolerance;
     const ArapResult coarseResult = level->deformer->solve(targets, options);
-    const auto& CF = level->deformer->rest().triangles;
     Eigen::MatrixX2d trial = X;
-    for (size_t f = 0; f < freeVertex.size(); ++f) {
-      const MeshLocation& at = level->where[f];
-      trial.row(freeVertex[f]) = at.barycentric[0] * coarseResult.vertices.row(CF(at.triangle, 0)) +
-                                 at.barycentric[1] * coarseResult.vertices.row(CF(at.triangle, 1)) +
-                                 at.barycentric[2] * coarseResult.vertices.row(CF(at.triangle, 2));
-    }
+    scatterFree(prolong(*level, coarseResult.vertices), trial);
     std::vector<Rotation> trialR;
     const double trialE = local(trial, type, trialR);
     if (!(trialE < E)) return false;
@@ -461,40 +476,73 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     }
     return xf;
   }
-  /// Candidate starts of a warm solve from the coarse level: the coarse level
-  /// is solved from X's coarse vertices, and the fine pose becomes X plus the
-  /// interpolated coarse change, or the interpolated coarse pose, whichever
-  /// has the lower energy, if lower than E.
+  /// Pᵀ g: a gradient on the free vertices carried to the coarse level's
+  /// free vertices by the transpose of `prolong` (#coarse free×2).
+  Eigen::MatrixX2d restrictGradient(const CoarseLevel& level, const Eigen::MatrixX2d& g) const {
+    const Impl& c = *level.deformer->impl_;
+    const auto& CF = level.deformer->rest().triangles;
+    Eigen::MatrixX2d out = Eigen::MatrixX2d::Zero(static_cast<Eigen::Index>(c.freeVertex.size()), 2);
+    for (size_t f = 0; f < freeVertex.size(); ++f) {
+      const MeshLocation& at = level.where[f];
+      for (int k = 0; k < 3; ++k) {
+        const int cf = c.freeIndex[CF(at.triangle, k)];
+        if (cf >= 0) out.row(cf) += at.barycentric[k] * g.row(static_cast<Eigen::Index>(f));
+      }
+    }
+    return out;
+  }
+  /// A coarse-grid correction of X towards `targets` (the full
+  /// approximation scheme of nonlinear multigrid). X is a pose with its known
+  /// rows where they were (a drag's previous answer, its pins on their old
+  /// targets); c₀ are its coarse vertices. The coarse level minimises its own
+  /// energy with its pins on the new targets less a linear term,
+  /// E_c(c) − τ·c with τ = ∇E_c(c₀) − Pᵀ∇E(X), so that c₀ is as far from the
+  /// coarse minimum as X is from the fine one: the coarse level's own
+  /// discretisation error does not enter, and what X has not yet converged
+  /// (a snap to another shape, say) the coarse level carries on. The coarse
+  /// level starts from c₀, is corrected the same way by its own coarse level,
+  /// and iterates (longest on the coarsest, whose iterations cost little);
+  /// X's free vertices then move by the interpolated change of c, pins
+  /// included. `tau` is this level's own linear term (null on the finest).
+  /// X's known rows are left as they were. False when there is no coarse level.
   bool coarseCorrection(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
-                        double& E, std::vector<Rotation>& R) const {
+                        const Eigen::MatrixX2d* tau, const CoarseSchedule& schedule) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
-    Eigen::MatrixX2d coarseStart(level->fineVertex.size(), 2);
-    for (size_t i = 0; i < level->fineVertex.size(); ++i)
-      coarseStart.row(i) = X.row(level->fineVertex[i]);
+    const Impl& c = *level->deformer->impl_;
+    const Eigen::Index nf = static_cast<Eigen::Index>(freeVertex.size());
+    const Eigen::Index ncf = static_cast<Eigen::Index>(c.freeVertex.size());
+    std::vector<Rotation> rot;
+    if (!std::isfinite(local(X, type, rot))) return false;  // a pose far from the shape
+    Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2);
+    gradient(type, system->coupling() * X, xf, rot, g);
+    if (tau) g -= *tau;
+
+    Eigen::MatrixX2d start(static_cast<Eigen::Index>(level->fineVertex.size()), 2);
+    for (Eigen::Index i = 0; i < start.rows(); ++i) start.row(i) = X.row(level->fineVertex[i]);
+    c.local(start, type, rot);
+    Eigen::MatrixX2d cTau(ncf, 2);
+    c.gradient(type, c.system->coupling() * start, c.gatherFree(start), rot, cTau);
+    cTau -= restrictGradient(*level, g);
+
+    Eigen::MatrixX2d cX = start;
+    c.coarseCorrection(type, targets, cX, &cTau, schedule);
+    c.placeKnown(targets, cX);
+    const Eigen::MatrixX2d cbKnown = c.system->coupling() * cX;
+    double cE = c.local(cX, type, rot);
+    const Eigen::MatrixX2d cxf = c.gatherFree(cX);
+    cE -= dot(cTau.data(), cxf.data(), 2 * ncf);
     ArapSolveOptions options;
     options.energy = type;
-    options.maxIterations = kCoarseWarmIterations;
-    options.tolerance = kCoarseTolerance;
-    const ArapResult coarseResult = level->deformer->solve(targets, options, &coarseStart);
-    const Eigen::MatrixX2d change = prolong(*level, coarseResult.vertices - coarseStart);
-    Eigen::MatrixX2d corrected = X, interpolated = X;
-    scatterFree(gatherFree(X) + change, corrected);
-    scatterFree(prolong(*level, coarseResult.vertices), interpolated);
-    bool improved = false;
-    std::vector<Rotation> trialR;
-    for (Eigen::MatrixX2d* trial : {&corrected, &interpolated}) {
-      const double trialE = local(*trial, type, trialR);
-      if (!(trialE < E)) continue;
-      E = trialE;
-      X = std::move(*trial);
-      std::swap(R, trialR);
-      improved = true;
-    }
-    return improved;
+    const bool coarsest = c.coarseLevel() == nullptr;
+    options.maxIterations = coarsest ? schedule.coarsestIterations : schedule.iterations;
+    options.tolerance = schedule.tolerance;
+    ArapResult scratch;
+    c.lbfgs(type, options, cbKnown, cX, rot, cE, scratch, &cTau);
+    scatterFree(xf + prolong(*level, cX - start), X);
+    return true;
   }
-  mutable std::once_flag coarseOnce;
-  mutable std::unique_ptr<const CoarseLevel> coarse;
+  std::unique_ptr<const CoarseLevel> coarse;
 
   std::vector<std::vector<int>> pinGroups;      // largest groups of mesh-adjacent pins
   std::vector<std::vector<int>> componentPins;  // pin indices per component
@@ -593,6 +641,12 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   }
   for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
   time.pinRoles = watch.lap();
+  // The coarse levels (decimation, their own factorizations) are built on
+  // another thread while this one factors the fine system: on two cores or
+  // more they add little to the wall time.
+  std::future<std::unique_ptr<const Impl::CoarseLevel>> coarse;
+  if (static_cast<int>(s.freeVertex.size()) >= kMultiresMinFree)
+    coarse = std::async(std::launch::async, [&s] { return s.buildCoarseLevel(); });
 
   const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
   s.buildCells(rest_, halfCot);
@@ -611,6 +665,14 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
 
   s.findPinGroups();
   time.pinGroups = watch.lap();
+  if (coarse.valid()) {
+    try {
+      s.coarse = coarse.get();
+    } catch (const std::exception&) {
+      s.coarse = nullptr;  // a mesh the decimation cannot coarsen: solve without it
+    }
+  }
+  time.coarseWait = watch.lap();
   impl_ = std::move(impl);
   time.total = watch.total();
 }
@@ -781,7 +843,8 @@ void ArapDeformer::Impl::gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnow
 
 void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
-                               std::vector<Rotation>& R, double& E, ArapResult& result) const {
+                               std::vector<Rotation>& R, double& E, ArapResult& result,
+                               const Eigen::MatrixX2d* tau) const {
   const int nf = static_cast<int>(freeVertex.size());
   const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
   constexpr double kArmijo = 1e-4;
@@ -789,12 +852,24 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
   const int m = std::max(1, options.history);
 
   LbfgsHistory history(n, m);
+  // The minimised energy at free positions x: E(x), less τ·x with a linear term.
+  const auto energyAt = [&](const Eigen::MatrixX2d& full, const Eigen::MatrixX2d& x,
+                            std::vector<Rotation>& rot) {
+    const double e = local(full, type, rot);
+    return tau ? e - dot(tau->data(), x.data(), n) : e;
+  };
+  const auto gradientAt = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
+                              Eigen::MatrixX2d& grad) {
+    gradient(type, bKnown, x, rot, grad);
+    if (tau) grad -= *tau;
+  };
 
   Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
-  gradient(type, bKnown, xf, R, g);
+  gradientAt(xf, R, g);
   std::vector<Rotation> trialR;
   Eigen::MatrixX2d trialX = X;
-  for (int k = 0; k < options.maxIterations && E > 0; ++k) {
+  // With a linear term the energy may be ≤ 0 anywhere: only E(x) = 0 means rigid.
+  for (int k = 0; k < options.maxIterations && (tau || E > 0); ++k) {
     auto t0 = Clock::now();
     r = g;
     history.apply(r, *system);
@@ -808,7 +883,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     for (int halving = 0; slope < 0 && halving < kMaxHalvings; ++halving, step *= 0.5) {
       trial = xf - step * r;
       scatterFree(trial, trialX);
-      trialE = local(trialX, type, trialR);
+      trialE = energyAt(trialX, trial, trialR);
       if (trialE <= E + kArmijo * step * slope) {
         accepted = true;
         break;
@@ -817,11 +892,13 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
     }
     if (!accepted) {
       // Fall back to the plain step, which cannot raise the energy, and start
-      // the curvature history afresh.
+      // the curvature history afresh. (With τ it solves L_ff x = rhs + τ/2.)
       history.pairs = 0;
-      trial = global(type, R, bKnown);
+      trial = rightHandSide(type, R, bKnown);
+      if (tau) trial += 0.5 * *tau;
+      system->solveInPlace(trial);
       scatterFree(trial, trialX);
-      trialE = local(trialX, type, trialR);
+      trialE = energyAt(trialX, trial, trialR);
     }
     result.timing.local += msSince(t0);
     if (trialE > E) {
@@ -830,15 +907,25 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       result.relativeChange = 0;
       break;
     }
-    gradient(type, bKnown, trial, trialR, gNew);
+    gradientAt(trial, trialR, gNew);
     history.record(trial, xf, gNew, g);
     std::swap(xf, trial);
     std::swap(g, gNew);
     std::swap(X, trialX);  // both hold the same known rows
     std::swap(R, trialR);
-    if (recordIteration(result, E, trialE, options.tolerance)) break;
+    if (!tau) {
+      if (recordIteration(result, E, trialE, options.tolerance)) break;
+      continue;
+    }
+    // With τ the decrease is measured against E(x) itself: the value with
+    // the linear term may be near 0 or below anywhere.
+    const double decrease = E - trialE;
+    E = trialE;
+    result.energy.push_back(E);
+    ++result.iterations;
+    if (decrease <= options.tolerance * (E + dot(tau->data(), xf.data(), n))) break;
   }
-  if (E <= 0) {
+  if (!tau && E <= 0) {
     result.converged = true;
     result.relativeChange = 0;
   }
@@ -860,31 +947,32 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     throw InvalidInput("the warm start needs one finite position per vertex", "warmStart");
 
   ArapResult result;
+  const int nf = static_cast<int>(s.freeVertex.size());
+  const ArapEnergy type = options.energy;
+  auto t0 = Clock::now();
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
-  if (!warmStart) s.rigidGuess(targets, X);
+  if (!warmStart) {
+    s.rigidGuess(targets, X);
+  } else if (nf > 0 && options.coarseWarmStart) {
+    // The multi-level start: X moved by the coarse levels' answer to the targets.
+    s.coarseCorrection(type, targets, X, nullptr, kWarmSchedule);
+  }
   s.placeKnown(targets, X);
   // Contribution of the known vertices to the free rows: fixed for this solve.
   const Eigen::MatrixX2d bKnown = s.system->coupling() * X;
-  const int nf = static_cast<int>(s.freeVertex.size());
 
-  const ArapEnergy type = options.energy;
   std::vector<Rotation> R, trialR;
-  auto t0 = Clock::now();
   double E = s.local(X, type, R);
-  result.timing.local += msSince(t0);
   // A warm start far from the shape (near the largest double) overflows the
   // energy: it says nothing, so the solve starts as if none were given.
   if (warmStart && !std::isfinite(E)) return solve(targets, options, nullptr);
   if (!warmStart && nf > 0) {
-    t0 = Clock::now();
     if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
-    result.timing.initialGuess = msSince(t0);
   } else if (nf > 0) {
     // A warm start competes with the rest pose moved by the pins' best rigid
     // fit (one local step): when the pins go back to rest, or move rigidly,
     // that pose is the exact answer, which iterating from a far pose would
     // only approach.
-    t0 = Clock::now();
     Eigen::MatrixX2d rigid = rest_.vertices;
     s.rigidGuess(targets, rigid);
     s.placeKnown(targets, rigid);
@@ -895,13 +983,11 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       X = std::move(rigid);
       std::swap(R, rigidR);
     }
-    if (options.coarseWarmStart) s.coarseCorrection(type, targets, X, E, R);
-    result.timing.initialGuess = msSince(t0);
   }
+  result.timing.initialGuess = msSince(t0);
   result.initialEnergy = E;
   // Below this the pose is rigid to rounding error.
-  const double negligible =
-      1e-28 * std::max(1.0, boundingDiagonal(rest_) * boundingDiagonal(rest_));
+  const double negligible = negligibleEnergy(rest_);
 
   if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
     s.lbfgs(type, options, bKnown, X, R, E, result);

@@ -37,8 +37,11 @@ struct ArapSolveOptions {
   /// Maximum number of local/global iterations (global solves), ≥ 0.
   int maxIterations = 10;
   /// Stop when the relative energy decrease (E_{k-1} − E_k) / E_{k-1} of an
-  /// iteration falls below this.
-  double tolerance = 1e-6;
+  /// iteration falls below this. The default suits interactive drags: from
+  /// the multi-level start of a warm solve one iteration usually meets it,
+  /// leaving the energy well under 1% above its converged value
+  /// (docs/benchmarks.md, "Drags").
+  double tolerance = 1e-3;
   /// How the local/global fixed-point iteration is sped up; every variant
   /// keeps the energy monotone:
   /// - None: plain alternation of local and global steps.
@@ -51,15 +54,15 @@ struct ArapSolveOptions {
   ArapAcceleration acceleration = ArapAcceleration::Lbfgs;
   /// Number of previous iterates used by Anderson or L-BFGS.
   int history = 5;
-  /// With a warm start on a mesh that has a coarse level: first converge the
-  /// coarse level from the warm start's coarse vertices, and start the fine
-  /// iterations from the warm start corrected by the coarse change (when that
-  /// lowers the energy), so that a drag's answers stay near converged with
-  /// few fine iterations. Off by default: measured on the bench bar's drag it
-  /// brings each answer much nearer converged for the same fine iterations,
-  /// but costs about three fine iterations more per request at 99,382
-  /// vertices (docs/benchmarks.md, "Drags").
-  bool coarseWarmStart = false;
+  /// With a warm start on a mesh that has coarse levels (2,000 free vertices
+  /// or more), start from the warm start moved by a multi-level coarse-grid
+  /// correction towards the new targets (the full approximation scheme: each
+  /// coarse level minimises its energy less a linear term that makes it agree
+  /// with the finer level at the warm start, so its own discretisation error
+  /// does not enter). One or two fine iterations then bring a drag's answer
+  /// near converged, where plain warm iterations need tens. Off: the fine
+  /// iterations start from the warm start itself.
+  bool coarseWarmStart = true;
 };
 
 /// Wall time spent in the parts of a solve, in milliseconds.
@@ -113,16 +116,20 @@ struct PrecomputeTimings {
   SpdTimings factor;
   /// Groups of mesh-adjacent pins (cold-start candidates).
   double pinGroups = 0;
+  /// Waiting, after the above, for the coarse levels of the multi-level
+  /// solve (a decimated copy and its own deformer), built on another thread
+  /// from the start of the factorization; 0 on meshes without them.
+  double coarseWait = 0;
   double total = 0;
 };
 
 class Stopwatch;
 
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
-/// called from several threads at once. (The coarse levels of a
-/// multi-resolution cold start are built on the first cold start, once,
-/// behind std::call_once; meshes with fewer than 2,000 free vertices have none.
-/// The spokes energy's weights likewise on its first use.)
+/// called from several threads at once. (Meshes with 2,000 free vertices or
+/// more get coarse levels for the multi-level solve, built in the
+/// constructor; the spokes energy's weights are built on their first use,
+/// behind std::call_once.)
 class ArapDeformer final : public PinDeformer {
  public:
   /// Validates the mesh, builds cotangent weights and factors the free block.

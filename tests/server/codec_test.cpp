@@ -123,7 +123,7 @@ TEST_CASE("Deform requests have defaults and checked parameters", "[proto]") {
   CHECK(defaults.method == "arap");
   CHECK(defaults.targets.rows() == 1);
   CHECK(defaults.options.maxIterations == 10);
-  CHECK(defaults.options.tolerance == 1e-6);
+  CHECK(defaults.options.tolerance == 1e-3);
   CHECK(defaults.options.energy == ArapEnergy::Elements);
   CHECK(defaults.options.acceleration == ArapSolveOptions{}.acceleration);
 

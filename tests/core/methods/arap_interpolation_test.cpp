@@ -459,6 +459,7 @@ TEST_CASE("ARAP interpolation reproduces the key poses of the 9,850-vertex bar",
   const ArapDeformer deformer(problem.mesh, problem.pins);
   ArapSolveOptions solveOptions;
   solveOptions.maxIterations = 50;
+  solveOptions.tolerance = 1e-6;  // a converged key pose
   const Eigen::MatrixX2d deformed = deformer.solve(problem.targets, solveOptions).vertices;
   REQUIRE(invertedTriangles(problem.mesh, deformed) == 0);
   const auto start = std::chrono::steady_clock::now();

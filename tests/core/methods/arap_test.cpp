@@ -299,3 +299,74 @@ TEST_CASE("A warm drag on a mesh with a coarse level starts from the coarse corr
             .cwiseAbs()
             .maxCoeff() <= kRigidTolerance);
 }
+
+namespace {
+
+/// The bar's targets with the right column swung `degrees` about (0, ½).
+Eigen::MatrixX2d swung(const test::BarProblem& problem, double degrees) {
+  Eigen::MatrixX2d targets = restOf(problem.mesh, problem.pins);
+  const size_t left = problem.pins.size() / 2;
+  targets.bottomRows(problem.pins.size() - left) =
+      rigidMotion(targets.bottomRows(problem.pins.size() - left), degrees * M_PI / 180,
+                  Eigen::Vector2d(0, 0.5), {0, 0});
+  return targets;
+}
+
+/// The lowest energy the fine iteration reaches from `pose` for `targets`.
+double convergedFrom(const ArapDeformer& deformer, const Eigen::MatrixX2d& targets,
+                     const Eigen::MatrixX2d& pose) {
+  ArapSolveOptions o;
+  o.maxIterations = 400;
+  o.tolerance = 0;
+  o.coarseWarmStart = false;
+  const ArapResult r = deformer.solve(targets, o, &pose);
+  return r.energy.empty() ? r.initialEnergy : r.energy.back();
+}
+
+}  // namespace
+
+TEST_CASE("The multi-level warm start leaves a converged pose converged", "[arap]") {
+  // The coarse levels minimise their energy less the linear term that makes
+  // them agree with the fine level: from a converged pose with its targets
+  // unchanged they have nothing to correct. (Without that term, the coarse
+  // mesh's own answer would pull the pose away by its discretisation error.)
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const Eigen::MatrixX2d targets = swung(problem, 30);
+  ArapSolveOptions tight;
+  tight.maxIterations = 400;
+  tight.tolerance = 0;
+  const ArapResult converged = deformer.solve(targets, tight);
+  const double energy = converged.energy.back();
+  ArapSolveOptions o;
+  o.maxIterations = 0;
+  const ArapResult again = deformer.solve(targets, o, &converged.vertices);
+  CHECK(again.initialEnergy <= energy * (1 + 1e-6));
+  CHECK((again.vertices - converged.vertices).cwiseAbs().maxCoeff() <= 1e-3);
+}
+
+TEST_CASE("A drag answered with the default options stays within 1% of converged", "[arap]") {
+  // Twenty requests along 40° of the bench bar's swing, each from the
+  // previous answer, as a session's drag: every answer is near converged
+  // for its own targets, with few fine iterations.
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  Eigen::MatrixX2d pose = deformer.solve(swung(problem, 2), ArapSolveOptions{}).vertices;
+  int iterations = 0;
+  constexpr int kRequests = 20;
+  for (int i = 2; i <= kRequests; ++i) {
+    const Eigen::MatrixX2d targets = swung(problem, 2.0 * i);
+    const ArapResult r = deformer.solve(targets, ArapSolveOptions{}, &pose);
+    checkMonotone(r);
+    iterations += r.iterations;
+    const double answered = r.energy.empty() ? r.initialEnergy : r.energy.back();
+    INFO("request " << i);
+    CHECK(answered <= 1.01 * convergedFrom(deformer, targets, r.vertices));
+    for (size_t p = 0; p < problem.pins.size(); ++p)
+      CHECK(r.vertices.row(problem.pins[p]) == targets.row(p));
+    pose = r.vertices;
+  }
+  // From the multi-level start one or two iterations meet the default
+  // tolerance (plain warm iterations run all ten).
+  CHECK(iterations <= 2 * (kRequests - 1));
+}
