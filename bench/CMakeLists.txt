@@ -21,6 +21,7 @@ add_executable(deform_bench
   arap_bench.cpp
   bar_problem.cpp
   http_bench.cpp
+  http_client.cpp
   precompute_table.cpp
   server_process.cpp
   solver_bench.cpp
@@ -32,12 +33,15 @@ target_link_libraries(deform_bench PRIVATE
   PkgConfig::HTTPLIB Threads::Threads)
 
 # deform-drag-bench: an interactive drag replayed in-process on ArapDeformer:
-# updates per second and how far each answer is from converged.
-add_executable(deform_drag_bench drag_bench.cpp bar_problem.cpp)
+# updates per second and how far each answer is from converged; and the same
+# drag over binary HTTP against a deform-server process.
+add_executable(deform_drag_bench
+  drag_bench.cpp bar_problem.cpp drag_http.cpp http_client.cpp server_process.cpp)
 set_target_properties(deform_drag_bench PROPERTIES OUTPUT_NAME deform-drag-bench)
 target_compile_features(deform_drag_bench PRIVATE cxx_std_17)
 target_link_libraries(deform_drag_bench PRIVATE
-  deform_bench_support deform_core deform_warnings)
+  deform_bench_support deform_core deform_warnings nlohmann_json::nlohmann_json
+  PkgConfig::HTTPLIB Threads::Threads)
 
 # deform-load: the bounded load test. Clients drag their own sessions on a
 # deform-server process for a given time; it fails on any failed request or
