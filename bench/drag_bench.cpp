@@ -1,23 +1,30 @@
-/// deform-drag-bench: an interactive drag replayed in-process on ArapDeformer.
-/// The bench bar's right column moves along a 90° arc in `--steps` requests;
-/// the first is a cold start, each later one starts from the previous answer
-/// (as a session's deform calls do). Per bar size and solve variant it prints
-/// updates per second, how far each answer's energy is above the converged
-/// energy for its targets (computed separately, by iterating from the
-/// answer), and the first request's time over the median of the others.
+/// deform-drag-bench: an interactive drag replayed in-process on ArapDeformer
+/// and over binary HTTP on a real deform-server. The bench bar's right column
+/// moves along a 90° arc in `--steps` requests; the first is a cold start,
+/// each later one starts from the previous answer (as a session's deform
+/// calls do). Per bar size and solve variant it prints updates per second,
+/// how far each answer's energy is above the converged energy for its targets
+/// (computed separately, by iterating from the answer), and the first
+/// request's time over the median of the others.
 ///
 ///   deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every 1]
-///                     [--reference-iterations 500]
+///                     [--reference-iterations 500] [--variants LIST]
+///                     [--server PATH] [--no-http]
 
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "bench/bar_problem.h"
 #include "bench/bench_support.h"
+#include "bench/drag_http.h"
+#include "bench/server_process.h"
 #include "core/methods/arap.h"
 
 namespace deform::bench {
@@ -25,14 +32,20 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every N]\n"
-    "                         [--reference-iterations N]\n"
+    "                         [--reference-iterations N] [--per-request] [--variants LIST]\n"
+    "                         [--server PATH] [--no-http]\n"
     "  --sizes LIST                bar rows ny; default 50,158 (9,850 and 99,382 vertices)\n"
     "  --steps N                   requests along the 90° arc; default 60\n"
     "  --check-every N             compare every N-th answer with its converged energy;\n"
     "                              default 1 (all)\n"
     "  --reference-iterations N    iterations from the answer that give the converged\n"
     "                              energy; default 500\n"
-    "  --per-request               print each compared request's time and gap\n";
+    "  --per-request               print each compared request's time and gap\n"
+    "  --variants LIST             run only these in-process variants (1-based, in the\n"
+    "                              table's order)\n"
+    "  --server PATH               deform-server for the HTTP run; default\n"
+    "                              ../server/deform-server next to this program\n"
+    "  --no-http                   skip the drag over binary HTTP\n";
 
 struct DragOptions {
   std::vector<int> sizes = {50, 158};
@@ -40,6 +53,9 @@ struct DragOptions {
   int checkEvery = 1;
   int referenceIterations = 500;
   bool perRequest = false;
+  std::vector<int> variants;  // 1-based indices into the variant list; empty: all
+  std::filesystem::path server;
+  bool noHttp = false;
 };
 
 /// A way of answering the drag's requests.
@@ -52,6 +68,8 @@ struct DragRun {
   std::vector<double> ms;           // per request
   std::vector<double> energy;       // answered energy per request
   std::vector<double> change;       // the answer's relative change
+  std::vector<double> startMs, localMs, globalMs;  // ArapResult::timing per request
+  std::vector<int> iterations;
   std::vector<Eigen::MatrixX2d> poses;
 };
 
@@ -67,6 +85,10 @@ DragRun runDrag(const ArapDeformer& deformer, const BarProblem& problem, const V
     run.ms.push_back(msSince(start));
     run.energy.push_back(result.energy.empty() ? result.initialEnergy : result.energy.back());
     run.change.push_back(result.relativeChange);
+    run.startMs.push_back(result.timing.initialGuess);
+    run.localMs.push_back(result.timing.local);
+    run.globalMs.push_back(result.timing.global);
+    run.iterations.push_back(result.iterations);
     previous = std::move(result.vertices);
     run.poses.push_back(previous);
   }
@@ -87,82 +109,152 @@ double convergedEnergy(const ArapDeformer& deformer, const BarProblem& problem, 
   return std::min(run.energy[i], refined.energy.empty() ? INFINITY : refined.energy.back());
 }
 
-void measureSize(int ny, const DragOptions& options, const std::vector<Variant>& variants) {
+/// An HTTP run as a DragRun: the answers' energies computed here.
+DragRun fromHttp(HttpDragRun http, const ArapDeformer& deformer) {
+  DragRun run;
+  run.ms = std::move(http.ms);
+  run.change = std::move(http.relativeChange);
+  run.iterations = std::move(http.iterations);
+  run.poses = std::move(http.poses);
+  for (const Eigen::MatrixX2d& pose : run.poses) run.energy.push_back(deformer.energy(pose));
+  return run;
+}
+
+std::string formatted(const char* format, double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, format, value);
+  return text;
+}
+
+/// The median of values[1 …] (the requests after the first), or "–".
+std::string laterMedian(const std::vector<double>& values) {
+  if (values.size() < 2) return "–";
+  return formatMs(median(std::vector<double>(values.begin() + 1, values.end())));
+}
+
+void measureSize(int ny, const DragOptions& options, const std::vector<Variant>& variants,
+                 const ServerProcess* server) {
   const BarProblem problem = makeBarProblem(ny);
   std::vector<DragRun> runs;
+  std::vector<std::string> names;
   // A deformer per variant, as a session gets on setting its pins, so that
   // each first request pays for what a session's first request does.
   for (const Variant& variant : variants) {
     const ArapDeformer fresh(problem.mesh, problem.pins);
     runs.push_back(runDrag(fresh, problem, variant, options.steps));
+    names.push_back(variant.name);
   }
   const ArapDeformer deformer(problem.mesh, problem.pins);
+  double pinsMs = NAN;
+  if (server) {
+    HttpDragRun http = runHttpDrag(*server, problem, options.steps);
+    pinsMs = http.pinsMs;
+    runs.push_back(fromHttp(std::move(http), deformer));
+    names.push_back("server defaults, binary HTTP");
+  }
 
-  std::vector<std::vector<double>> gaps(variants.size());
+  std::vector<std::vector<double>> gaps(runs.size());
   for (int i = 0; i < options.steps; ++i) {
     if ((i + 1) % options.checkEvery != 0 && i != 0) continue;
-    for (size_t v = 0; v < variants.size(); ++v)
+    for (size_t v = 0; v < runs.size(); ++v)
       gaps[v].push_back(runs[v].energy[i] / convergedEnergy(deformer, problem, runs[v], i,
                                                             options.steps,
                                                             options.referenceIterations) -
                         1);
     if (options.perRequest) {
       std::cout << "request " << i + 1;
-      for (size_t v = 0; v < variants.size(); ++v)
-        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms " << 100 * gaps[v].back() << "%";
+      for (size_t v = 0; v < runs.size(); ++v)
+        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms, " << runs[v].iterations[i]
+                  << " it, gap " << formatted("%+.4f%%", 100 * gaps[v].back());
       std::cout << "\n";
     }
   }
 
   std::cout << "\n### " << formatCount(problem.mesh.vertexCount()) << " vertices (ny = " << ny
             << "), " << options.steps << " requests along " << kSwingDegrees << "°\n\n";
-  Table table({"variant", "updates/s", "median ms", "first / median of rest", "worst gap",
-               "median gap", "median reported change", "updates/s vs " + variants[0].name});
+  Table table({"variant", "updates/s", "median ms", "start / local / global ms",
+               "median iterations", "first / median of rest", "worst gap", "median gap",
+               "answers > 1% above", "median reported change", "updates/s vs " + names[0]});
   double baseRate = 0;
-  for (size_t v = 0; v < variants.size(); ++v) {
+  for (size_t v = 0; v < runs.size(); ++v) {
     const DragRun& run = runs[v];
     double total = 0;
     for (double ms : run.ms) total += ms;
     const double rate = 1000.0 * options.steps / total;
     if (v == 0) baseRate = rate;
     const std::vector<double> rest(run.ms.begin() + 1, run.ms.end());
-    const double worst = *std::max_element(gaps[v].begin(), gaps[v].end());
-    char worstText[32], medianText[32], changeText[32], rateText[32];
-    std::snprintf(worstText, sizeof worstText, "%+.3f%%", 100 * worst);
-    std::snprintf(medianText, sizeof medianText, "%+.3f%%", 100 * median(gaps[v]));
-    std::snprintf(changeText, sizeof changeText, "%.2e", median(run.change));
-    std::snprintf(rateText, sizeof rateText, "%.1f", rate);
-    table.addRow({run.ms.empty() ? "" : variants[v].name, rateText, formatMs(median(rest)),
-                  formatRatio(run.ms[0] / median(rest)), worstText, medianText, changeText,
-                  formatRatio(rate / baseRate)});
+    const std::vector<double> iterations(run.iterations.begin() + 1, run.iterations.end());
+    const long above = std::count_if(gaps[v].begin(), gaps[v].end(), [](double g) { return g > 0.01; });
+    table.addRow({names[v], formatted("%.1f", rate), formatMs(median(rest)),
+                  run.startMs.empty() ? "–"
+                                      : laterMedian(run.startMs) + " / " +
+                                            laterMedian(run.localMs) + " / " +
+                                            laterMedian(run.globalMs),
+                  formatted("%.0f", median(iterations)), formatRatio(run.ms[0] / median(rest)),
+                  formatted("%+.3f%%", 100 * *std::max_element(gaps[v].begin(), gaps[v].end())),
+                  formatted("%+.3f%%", 100 * median(gaps[v])),
+                  std::to_string(above) + " of " + std::to_string(gaps[v].size()),
+                  formatted("%.2e", median(run.change)), formatRatio(rate / baseRate)});
   }
   std::cout << table.toMarkdown();
+  if (server)
+    std::cout << "\nOver HTTP: PUT pins (the precomputation) " << formatMs(pinsMs)
+              << " ms, client side.\n";
+}
+
+std::filesystem::path defaultServer() {
+  std::error_code error;
+  const auto self = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (error) return "deform-server";
+  return (self.parent_path() / ".." / "server" / "deform-server").lexically_normal();
 }
 
 int run(int argc, char** argv) {
   DragOptions options;
+  options.server = defaultServer();
   parseFlags(argc, argv,
              {listFlag("--sizes", options.sizes, 2), positiveFlag("--steps", options.steps),
               positiveFlag("--check-every", options.checkEvery),
               positiveFlag("--reference-iterations", options.referenceIterations),
-              switchFlag("--per-request", options.perRequest)});
+              switchFlag("--per-request", options.perRequest),
+              listFlag("--variants", options.variants, 1),
+              {"--server", [&](const std::string& path) { options.server = path; }},
+              switchFlag("--no-http", options.noHttp)});
   std::cout << machineDescription();
 
   std::vector<Variant> variants;
-  Variant plain{"warm, fine only, 10 it", {}};
-  plain.options.coarseWarmStart = false;
-  variants.push_back(plain);
-  Variant one{"warm, fine only, 1 it", {}};
-  one.options.coarseWarmStart = false;
+  Variant before{"plain warm start, 10 it, tolerance 1e-6", {}};
+  before.options.coarseWarmStart = false;
+  before.options.tolerance = 1e-6;
+  variants.push_back(before);
+  Variant plainOne{"plain warm start, 1 it", {}};
+  plainOne.options.coarseWarmStart = false;
+  plainOne.options.maxIterations = 1;
+  variants.push_back(plainOne);
+  variants.push_back({"defaults: multi-level start, tolerance 1e-3", {}});
+  Variant one{"multi-level start, 1 it", {}};
   one.options.maxIterations = 1;
   variants.push_back(one);
-  for (int iterations : {10, 2, 1}) {
-    Variant coarse{"warm, coarse first, " + std::to_string(iterations) + " it", {}};
-    coarse.options.coarseWarmStart = true;
-    coarse.options.maxIterations = iterations;
-    variants.push_back(coarse);
+  Variant tight{"multi-level start, 10 it, tolerance 1e-6", {}};
+  tight.options.tolerance = 1e-6;
+  variants.push_back(tight);
+  if (!options.variants.empty()) {
+    std::vector<Variant> chosen;
+    for (int v : options.variants) {
+      if (v > static_cast<int>(variants.size()))
+        throw UsageError("--variants: there are " + std::to_string(variants.size()) +
+                         " variants");
+      chosen.push_back(variants[v - 1]);
+    }
+    variants = std::move(chosen);
   }
-  for (int ny : options.sizes) measureSize(ny, options, variants);
+  std::unique_ptr<ServerProcess> server;
+  if (!options.noHttp) {
+    if (!std::filesystem::exists(options.server))
+      throw UsageError("no server at " + options.server.string() + " (--server, or --no-http)");
+    server = std::make_unique<ServerProcess>(options.server);
+  }
+  for (int ny : options.sizes) measureSize(ny, options, variants, server.get());
   return 0;
 }
 

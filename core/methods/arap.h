@@ -67,7 +67,8 @@ struct ArapSolveOptions {
 
 /// Wall time spent in the parts of a solve, in milliseconds.
 struct ArapTiming {
-  /// Choosing the starting pose of a cold start (no warm start given).
+  /// Choosing the starting pose: a cold start's candidates, or a warm
+  /// start's multi-level correction and its rigid competitor.
   double initialGuess = 0;
   double local = 0;
   double global = 0;
