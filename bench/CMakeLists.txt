@@ -43,6 +43,14 @@ target_link_libraries(deform_drag_bench PRIVATE
   deform_bench_support deform_core deform_warnings nlohmann_json::nlohmann_json
   PkgConfig::HTTPLIB Threads::Threads)
 
+# deform-spd-bench: SpdSolver's two-column solve, sequential against the
+# elimination tree's subtrees on OpenMP's threads.
+add_executable(deform_spd_bench spd_bench.cpp solver_bench.cpp bar_problem.cpp)
+set_target_properties(deform_spd_bench PROPERTIES OUTPUT_NAME deform-spd-bench)
+target_compile_features(deform_spd_bench PRIVATE cxx_std_17)
+target_link_libraries(deform_spd_bench PRIVATE
+  deform_bench_support deform_core deform_warnings)
+
 # deform-load: the bounded load test. Clients drag their own sessions on a
 # deform-server process for a given time; it fails on any failed request or
 # on resident memory growing in the second half of the run. Registered as a

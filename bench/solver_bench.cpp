@@ -184,6 +184,41 @@ SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
   return out;
 }
 
+ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats) {
+  ScheduleMeasurements out;
+  out.vertices = problem.mesh.vertexCount();
+  const FreeBlock block = freeBlock(problem);
+  out.freeVertices = static_cast<int>(block.vertices.size());
+  const Eigen::SparseMatrix<double> Lff = freeLaplacian(problem, block);
+  std::unique_ptr<SpdSolver> solver;
+  out.factorMs = medianMs(repeats, [&] {
+    solver.reset();  // free the previous factor before building the next
+    solver = std::make_unique<SpdSolver>(Lff);
+  });
+  out.factorNonZeros = solver->factorNonZeros();
+  out.ordering = solver->ordering();
+  out.automatic = solver->automaticSchedule();
+
+  const Eigen::MatrixX2d B = randomRhs(Lff.rows());
+  Eigen::MatrixX2d sequential = B, subtrees = B;
+  solver->solveInPlace(sequential, SolveSchedule::Sequential);  // first touches, untimed
+  solver->solveInPlace(subtrees, SolveSchedule::Subtrees);
+  out.relativeDifference =
+      (sequential - subtrees).lpNorm<Eigen::Infinity>() / sequential.lpNorm<Eigen::Infinity>();
+  std::vector<double> sequentialSamples, subtreesSamples;
+  for (int r = 0; r < std::max(repeats, kMinSolveSamples); ++r)
+    for (const SolveSchedule schedule : {SolveSchedule::Sequential, SolveSchedule::Subtrees}) {
+      Eigen::MatrixX2d X = B;
+      const auto start = Clock::now();
+      solver->solveInPlace(X, schedule);
+      (schedule == SolveSchedule::Sequential ? sequentialSamples : subtreesSamples)
+          .push_back(msSince(start));
+    }
+  out.sequentialMs = median(std::move(sequentialSamples));
+  out.subtreesMs = median(std::move(subtreesSamples));
+  return out;
+}
+
 SolverMeasurements measureSolver(const BarProblem& problem, const SolverBenchOptions& options,
                                  std::unique_ptr<ArapDeformer>& deformer) {
   SolverMeasurements out = measurePrecompute(problem, options.repeats, deformer);

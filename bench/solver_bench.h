@@ -9,6 +9,7 @@
 
 #include "bench/bar_problem.h"
 #include "core/methods/arap.h"
+#include "core/numeric/spd_solver.h"
 
 namespace deform::bench {
 
@@ -58,7 +59,8 @@ inline constexpr PrecomputePhase kPrecomputePhases[] = {
     {"symbolic analysis", [](PrecomputeTimings& t) -> double& { return t.factor.symbolic; }, true},
     {"numeric factorization", [](PrecomputeTimings& t) -> double& { return t.factor.numeric; },
      true},
-    {"factor kept, pivots checked", [](PrecomputeTimings& t) -> double& { return t.factor.keep; }},
+    {"factor kept, pivots checked, tree split",
+     [](PrecomputeTimings& t) -> double& { return t.factor.keep; }},
     {"pin groups", [](PrecomputeTimings& t) -> double& { return t.pinGroups; }},
 };
 
@@ -125,6 +127,28 @@ struct SolverMeasurements {
   /// The measurements of the default scheme.
   const SchemeMeasurements& ofDefault() const;
 };
+
+/// SpdSolver's two-column solveInPlace on one bar's free block under each
+/// schedule, the schedules alternating within each repeat so that a busy
+/// spell on a shared machine hits both alike.
+struct ScheduleMeasurements {
+  int vertices = 0;
+  int freeVertices = 0;
+  long factorNonZeros = 0;
+  std::string ordering;
+  SolveSchedule automatic = SolveSchedule::Sequential;
+  /// Median SpdSolver construction (the whole factorization), ms.
+  double factorMs = 0;
+  /// Median solveInPlace, ms: SolveSchedule::Sequential and ::Subtrees.
+  double sequentialMs = 0;
+  double subtreesMs = 0;
+  /// Largest relative difference of the two schedules' solutions (max norm).
+  double relativeDifference = 0;
+};
+
+/// Measures the schedules with `repeats` samples of each (at least
+/// kMinSolveSamples) and `repeats` constructions.
+ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats);
 
 /// The precomputation alone: `repeats` constructions of the deformer as a
 /// session makes them (the mesh validated once, its report passed), Eigen's

@@ -4,4 +4,4 @@ add_library(deform_numeric STATIC fixed_rows.cpp spd_solver.cpp)
 deform_core_library(deform_numeric)
 target_link_libraries(deform_numeric
   PUBLIC deform_base Eigen3::Eigen
-  PRIVATE $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
+  PRIVATE $<TARGET_NAME_IF_EXISTS:deform_cholmod> OpenMP::OpenMP_CXX)

@@ -2,6 +2,9 @@
 
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <limits>
+#include <utility>
 #include <vector>
 
 #include "core/base/errors.h"
@@ -76,6 +79,8 @@ class PreorderedLdlt
     : public Eigen::SimplicialLDLT<SparseMatrix, Eigen::Upper, Eigen::NaturalOrdering<int>> {
  public:
   const Eigen::VectorXd& diagonal() const { return m_diag; }
+  /// The elimination tree: parent()[j] = the parent of column j, −1 at a root.
+  const int* parent() const { return m_parent.data(); }
   void adviseFactorHugePages() const { adviseSparseHugePages(m_matrix, m_matrix.nonZeros()); }
 };
 
@@ -104,6 +109,229 @@ SparseMatrix lowerTriangle(const Eigen::Ref<const SparseMatrix>& A) {
   return lower;
 }
 
+/// True when the columns are in a postorder of the elimination tree
+/// `parent`: the descendants of every column j are the columns just before
+/// it, so that each subtree is a contiguous range ending at its root. O(n).
+bool isPostordered(const int* parent, int n) {
+  std::vector<int> size(n, 1), first(n);
+  for (int j = 0; j < n; ++j) first[j] = j;
+  for (int j = 0; j < n; ++j) {
+    if (j - first[j] + 1 != size[j]) return false;
+    if (const int p = parent[j]; p >= 0) {
+      size[p] += size[j];
+      first[p] = std::min(first[p], first[j]);
+    }
+  }
+  return true;
+}
+
+/// Children lists of the forest `parent`, each in ascending order:
+/// head[j] = first child of j, next[c] = c's next sibling, −1 for none.
+void childLists(const int* parent, int n, std::vector<int>& head, std::vector<int>& next) {
+  head.assign(n, -1);
+  next.assign(n, -1);
+  for (int j = n - 1; j >= 0; --j)
+    if (const int p = parent[j]; p >= 0) {
+      next[j] = head[p];
+      head[p] = j;
+    }
+}
+
+/// A postorder of the forest `parent`, children in ascending order:
+/// post[k] = the column placed k-th. Reordering a factor's columns so
+/// leaves its fill unchanged [Liu 1990].
+std::vector<int> postorder(const int* parent, int n) {
+  std::vector<int> head, next, post, stack;
+  childLists(parent, n, head, next);
+  post.reserve(n);
+  for (int root = 0; root < n; ++root) {
+    if (parent[root] >= 0) continue;
+    stack.push_back(root);
+    while (!stack.empty()) {
+      const int j = stack.back();
+      if (const int child = head[j]; child >= 0) {
+        head[j] = next[child];
+        stack.push_back(child);
+      } else {
+        stack.pop_back();
+        post.push_back(j);
+      }
+    }
+  }
+  return post;
+}
+
+/// Parts of a split solve. A fixed number, so that the split, and so the
+/// result, does not depend on how many threads run it; two per core of the
+/// two-core target, so that one core can take over a busy core's share.
+constexpr int kSplitParts = 4;
+/// Pool sizes up to which the split's cost estimate packs the subtrees
+/// into parts exactly as the split will (beyond, it takes a lower bound).
+constexpr std::size_t kExactPackingPool = 64;
+
+/// The factor's columns divided for a solve on several threads: disjoint
+/// subtrees of the elimination tree (contiguous column ranges, the columns
+/// being in postorder) grouped into parts, and the columns of no subtree,
+/// their common ancestors (the "top", solved on one thread).
+struct SubtreeSplit {
+  /// Column ranges [first, end) of the subtrees, part by part: part q's
+  /// are ranges[partStart[q]] … ranges[partStart[q + 1] − 1].
+  std::vector<std::pair<int, int>> ranges;
+  std::vector<int> partStart = {0};
+  /// The top's columns, ascending.
+  std::vector<int> top;
+  /// topSlot[i] = the index of column i in top, −1 for a subtree's column.
+  std::vector<int> topSlot;
+  /// The estimated time of the split solve on two threads over that of
+  /// the sequential one, by the work (factor entries + 1) of each column.
+  double twoThreadShare = 1;
+
+  int parts() const { return static_cast<int>(partStart.size()) - 1; }
+};
+
+/// Longest-processing-time packing of `items` into `bins` bins: sorts
+/// `items` heaviest first (ties: lower index first) and returns the bin of
+/// each, in that order; `loads` receives the bins' work.
+std::vector<int> pack(std::vector<int>& items, const std::vector<long>& work, int bins,
+                      std::vector<long>& loads) {
+  std::sort(items.begin(), items.end(),
+            [&work](int a, int b) { return work[a] != work[b] ? work[a] > work[b] : a < b; });
+  loads.assign(bins, 0);
+  std::vector<int> bin(items.size());
+  for (std::size_t k = 0; k < items.size(); ++k) {
+    bin[k] = static_cast<int>(std::min_element(loads.begin(), loads.end()) - loads.begin());
+    loads[bin[k]] += work[items[k]];
+  }
+  return bin;
+}
+
+/// The time of the subtrees `pool` on two threads taking the kSplitParts
+/// parts, packed as the split packs them, in units of work.
+double twoThreadTime(std::vector<int> pool, const std::vector<long>& work) {
+  std::vector<long> loads, threads;
+  (void)pack(pool, work, kSplitParts, loads);
+  std::vector<int> parts(kSplitParts);
+  for (int q = 0; q < kSplitParts; ++q) parts[q] = q;
+  (void)pack(parts, loads, 2, threads);
+  return static_cast<double>(std::max(threads[0], threads[1]));
+}
+
+/// The columns of the forest `parent` to leave to the top: starting from
+/// the roots, the heaviest subtree is split (its root moved to the top, its
+/// children made subtrees) for as long as that may lower the estimated
+/// two-thread time; the prefix of those splits with the lowest estimate is
+/// kept. `estimate` receives that estimate, in units of work. A heap keeps
+/// the subtrees: each step costs O(log #subtrees), or a packing while they
+/// are few.
+std::vector<char> topColumns(const int* parent, int n, const std::vector<long>& work,
+                             const std::vector<long>& own, double& estimate) {
+  std::vector<int> head, next, pool, splits;
+  childLists(parent, n, head, next);
+  long total = 0;
+  for (int j = 0; j < n; ++j)
+    if (parent[j] < 0) {
+      pool.push_back(j);
+      total += work[j];
+    }
+  const auto lighter = [&work](int a, int b) {
+    return work[a] != work[b] ? work[a] < work[b] : a > b;
+  };
+  std::make_heap(pool.begin(), pool.end(), lighter);
+  long topWork = 0;
+  const auto estimateNow = [&] {
+    if (pool.size() <= kExactPackingPool) return topWork + twoThreadTime(pool, work);
+    return topWork + std::max(static_cast<double>(work[pool.front()]),
+                              0.5 * static_cast<double>(total - topWork));
+  };
+  estimate = estimateNow();
+  std::size_t kept = 0;
+  // The estimate is at least (total + topWork) / 2: past that, no gain.
+  while (!pool.empty() && 0.5 * static_cast<double>(total + topWork) < estimate) {
+    std::pop_heap(pool.begin(), pool.end(), lighter);
+    const int root = pool.back();
+    pool.pop_back();
+    topWork += own[root];
+    splits.push_back(root);
+    for (int child = head[root]; child >= 0; child = next[child]) {
+      pool.push_back(child);
+      std::push_heap(pool.begin(), pool.end(), lighter);
+    }
+    if (const double e = estimateNow(); e < estimate) {
+      estimate = e;
+      kept = splits.size();
+    }
+  }
+  std::vector<char> isTop(n, 0);
+  for (std::size_t k = 0; k < kept; ++k) isTop[splits[k]] = 1;
+  return isTop;
+}
+
+/// The split of a factor whose columns are in a postorder of its
+/// elimination tree `parent`, weighing column j by its entries Lp[j+1] −
+/// Lp[j] plus one. O(n log n).
+SubtreeSplit splitSubtrees(const int* parent, const int* Lp, int n) {
+  std::vector<long> work(n, 0), own(n);
+  std::vector<int> size(n, 1);
+  long total = 0;
+  for (int j = 0; j < n; ++j) {
+    own[j] = Lp[j + 1] - Lp[j] + 1;
+    total += own[j];
+    work[j] += own[j];
+    if (const int p = parent[j]; p >= 0) {
+      work[p] += work[j];
+      size[p] += size[j];
+    }
+  }
+  SubtreeSplit split;
+  double estimate = 0;
+  const std::vector<char> isTop = topColumns(parent, n, work, own, estimate);
+  split.twoThreadShare = total > 0 ? estimate / static_cast<double>(total) : 1;
+  std::vector<int> roots;
+  split.topSlot.assign(n, -1);
+  for (int j = 0; j < n; ++j) {
+    if (isTop[j]) {
+      split.topSlot[j] = static_cast<int>(split.top.size());
+      split.top.push_back(j);
+    } else if (parent[j] < 0 || isTop[parent[j]]) {
+      roots.push_back(j);
+    }
+  }
+  std::vector<long> loads;
+  const std::vector<int> bin = pack(roots, work, kSplitParts, loads);
+  for (int q = 0; q < kSplitParts; ++q) {
+    for (std::size_t k = 0; k < roots.size(); ++k)
+      if (bin[k] == q) split.ranges.emplace_back(roots[k] - size[roots[k]] + 1, roots[k] + 1);
+    std::sort(split.ranges.begin() + split.partStart.back(), split.ranges.end());
+    split.partStart.push_back(static_cast<int>(split.ranges.size()));
+  }
+  return split;
+}
+
+/// The upper triangle of P A Pᵀ from A's lower triangle, for the ordering
+/// perm (perm[k] = original index of pivot k). Permuted in the lower
+/// triangle, then moved to the upper one: the steps (and so the order of
+/// the entries in each column, which the elimination follows) of Eigen's
+/// SimplicialLDLT with a lower-triangle input.
+SparseMatrix permutedUpper(const SparseMatrix& lower, const std::vector<int>& perm) {
+  const auto n = static_cast<int>(perm.size());
+  // Eigen's twistedBy(P) maps row i to P.indices()[i], so P.indices()[old] = new.
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(n);
+  for (int k = 0; k < n; ++k) P.indices()[perm[k]] = k;
+  SparseMatrix upper(n, n);
+  SparseMatrix permuted(n, n);
+  permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
+  upper.selfadjointView<Eigen::Upper>() = permuted.selfadjointView<Eigen::Lower>();
+  return upper;
+}
+
+/// Factors with fewer entries are solved sequentially by default: below
+/// this, the threads' start and the top's buffers cost what they save
+/// (measured with deform-spd-bench).
+constexpr long kSplitMinNonZeros = 100000;
+/// Nor is a split whose estimated two-thread time is above this share of
+/// the sequential time (a tree too thin to split).
+constexpr double kSplitMaxShare = 0.8;
+
 }  // namespace
 
 struct SpdSolver::Impl {
@@ -121,30 +349,129 @@ struct SpdSolver::Impl {
   long nonZeros = 0;
   std::string ordering;
   SpdTimings timings;
+  // The factor's subtrees for solves on several threads (the columns are in
+  // a postorder of the elimination tree).
+  SubtreeSplit split;
+  SolveSchedule automatic = SolveSchedule::Sequential;
 
   /// Solves in place for K interleaved right-hand sides stored row-major in y
   /// (y[k*K + c] = column c of pivot k). One sweep over L for all columns.
   template <int K>
   void solvePermuted(double* y) const {
-    for (int j = 0; j < n; ++j) {
-      const double* yj = y + j * K;
-      for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
-        double* yi = y + Li[p] * K;
-        const double l = Lx[p];
-        for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
-      }
-    }
+    for (int j = 0; j < n; ++j) forwardColumn<K>(j, y);
     for (int j = 0; j < n; ++j)
       for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
-    for (int j = n - 1; j >= 0; --j) {
-      double acc[K] = {};
-      for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
-        const double* yi = y + Li[p] * K;
-        const double l = Lx[p];
-        for (int c = 0; c < K; ++c) acc[c] += l * yi[c];
-      }
-      for (int c = 0; c < K; ++c) y[j * K + c] -= acc[c];
+    for (int j = n - 1; j >= 0; --j) backwardColumn<K>(j, y);
+  }
+
+  /// solvePermuted's sweeps split over `split`, for K right-hand sides
+  /// whose column c is B[c·ld …] in the original order: the parts'
+  /// subtrees forward (their updates of top rows kept in each part's
+  /// buffer), the top, the parts' subtrees backward. The parts run on
+  /// OpenMP's threads; which thread runs a part changes nothing, and the
+  /// buffers are added in part order, so every run gives the same result.
+  /// The subtrees' rows and every backward step are computed as by
+  /// solvePermuted; the top rows' forward sums in another order.
+  template <int K>
+  void solveSplit(double* B, Eigen::Index ld) const {
+    const int parts = split.parts();
+    const std::size_t slots = split.top.size() * K;
+    std::vector<double> y(static_cast<std::size_t>(n) * K);
+    std::vector<double> buffers(slots * parts, 0.0);
+#pragma omp parallel
+    {
+#pragma omp for schedule(dynamic, 1)
+      for (int q = 0; q < parts; ++q)
+        forwardPart<K>(q, B, ld, y.data(), buffers.data() + q * slots);
+#pragma omp single
+      solveTop<K>(B, ld, y.data(), buffers.data());
+#pragma omp for schedule(dynamic, 1)
+      for (int q = 0; q < parts; ++q) backwardPart<K>(q, B, ld, y.data());
     }
+  }
+
+  /// Part q's subtrees: gathered from B, forward, divided by D.
+  template <int K>
+  void forwardPart(int q, const double* B, Eigen::Index ld, double* y, double* buffer) const {
+    for (int r = split.partStart[q]; r < split.partStart[q + 1]; ++r) {
+      const auto [first, end] = split.ranges[r];
+      for (int k = first; k < end; ++k)
+        for (int c = 0; c < K; ++c) y[k * K + c] = B[perm[k] + c * ld];
+      for (int j = first; j < end; ++j) {
+        const double* yj = y + j * K;
+        int p = Lp[j];
+        // Rows ascend: the subtree's own rows, then its ancestors in the top.
+        for (; p < Lp[j + 1] && Li[p] < end; ++p) {
+          double* yi = y + Li[p] * K;
+          const double l = Lx[p];
+          for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
+        }
+        for (; p < Lp[j + 1]; ++p) {
+          double* bi = buffer + split.topSlot[Li[p]] * K;
+          const double l = Lx[p];
+          for (int c = 0; c < K; ++c) bi[c] += l * yj[c];
+        }
+      }
+      for (int j = first; j < end; ++j)
+        for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
+    }
+  }
+
+  /// The top: gathered from B less the parts' buffers, forward, divided by
+  /// D, backward, scattered back to B.
+  template <int K>
+  void solveTop(double* B, Eigen::Index ld, double* y, const double* buffers) const {
+    const int top = static_cast<int>(split.top.size());
+    for (int t = 0; t < top; ++t) {
+      const int k = split.top[t];
+      for (int c = 0; c < K; ++c) {
+        double v = B[perm[k] + c * ld];
+        for (int q = 0; q < split.parts(); ++q) v -= buffers[(q * top + t) * K + c];
+        y[k * K + c] = v;
+      }
+    }
+    for (const int j : split.top) forwardColumn<K>(j, y);
+    for (const int j : split.top)
+      for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
+    for (int t = top - 1; t >= 0; --t) {
+      const int j = split.top[t];
+      backwardColumn<K>(j, y);
+      for (int c = 0; c < K; ++c) B[perm[j] + c * ld] = y[j * K + c];
+    }
+  }
+
+  /// Part q's subtrees: backward (their ancestors are solved), scattered to B.
+  template <int K>
+  void backwardPart(int q, double* B, Eigen::Index ld, double* y) const {
+    for (int r = split.partStart[q]; r < split.partStart[q + 1]; ++r) {
+      const auto [first, end] = split.ranges[r];
+      for (int j = end - 1; j >= first; --j) backwardColumn<K>(j, y);
+      for (int k = first; k < end; ++k)
+        for (int c = 0; c < K; ++c) B[perm[k] + c * ld] = y[k * K + c];
+    }
+  }
+
+  /// y −= L(:, j) y_j: column j's step of the forward sweep.
+  template <int K>
+  void forwardColumn(int j, double* y) const {
+    const double* yj = y + j * K;
+    for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
+      double* yi = y + Li[p] * K;
+      const double l = Lx[p];
+      for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
+    }
+  }
+
+  /// y_j −= L(:, j)ᵀ y: column j's step of the backward sweep.
+  template <int K>
+  void backwardColumn(int j, double* y) const {
+    double acc[K] = {};
+    for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
+      const double* yi = y + Li[p] * K;
+      const double l = Lx[p];
+      for (int c = 0; c < K; ++c) acc[c] += l * yi[c];
+    }
+    for (int c = 0; c < K; ++c) y[j * K + c] -= acc[c];
   }
 };
 
@@ -164,21 +491,20 @@ SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A) : impl_(std::make_
     s.ordering = "eigen-amd";
   }
   s.timings.ordering = watch.lap();
-  // Eigen's twistedBy(P) maps row i to P.indices()[i], so P.indices()[old] = new.
-  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(s.n);
-  for (int k = 0; k < s.n; ++k) P.indices()[s.perm[k]] = k;
-  // Permuted in the lower triangle, then moved to the upper one: the steps
-  // (and so the order of the entries in each column, which the elimination
-  // follows) of Eigen's SimplicialLDLT with a lower-triangle input.
-  SparseMatrix upper(s.n, s.n);
-  {
-    SparseMatrix permuted(s.n, s.n);
-    permuted.selfadjointView<Eigen::Lower>() = lower.selfadjointView<Eigen::Lower>().twistedBy(P);
-    upper.selfadjointView<Eigen::Upper>() = permuted.selfadjointView<Eigen::Lower>();
-  }
+  SparseMatrix upper = permutedUpper(lower, s.perm);
   s.timings.permute = watch.lap();
 
   s.ldlt.analyzePattern(upper);
+  if (!isPostordered(s.ldlt.parent(), s.n)) {
+    // CHOLMOD postorders its orderings; Eigen's AMD may not. A postorder of
+    // the elimination tree keeps the fill and makes the subtrees contiguous.
+    const std::vector<int> post = postorder(s.ldlt.parent(), s.n);
+    std::vector<int> perm(s.n);
+    for (int k = 0; k < s.n; ++k) perm[k] = s.perm[post[k]];
+    s.perm = std::move(perm);
+    upper = permutedUpper(lower, s.perm);
+    s.ldlt.analyzePattern(upper);
+  }
   s.ldlt.adviseFactorHugePages();
   s.timings.symbolic = watch.lap();
   s.ldlt.factorize(upper);
@@ -197,6 +523,9 @@ SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A) : impl_(std::make_
     if (!(s.D[k] > tiny))
       throw NumericalFailure("the system matrix is not positive definite (pivot " +
                              std::to_string(k) + ")");
+  s.split = splitSubtrees(s.ldlt.parent(), s.Lp, s.n);
+  if (s.nonZeros >= kSplitMinNonZeros && s.split.twoThreadShare <= kSplitMaxShare)
+    s.automatic = SolveSchedule::Subtrees;
   s.timings.keep = watch.lap();
 }
 
@@ -207,8 +536,21 @@ long SpdSolver::factorNonZeros() const { return impl_->nonZeros; }
 std::string SpdSolver::ordering() const { return impl_->ordering; }
 const SpdTimings& SpdSolver::timings() const { return impl_->timings; }
 
+SolveSchedule SpdSolver::automaticSchedule() const { return impl_->automatic; }
+
 void SpdSolver::solveInPlace(Eigen::MatrixX2d& B) const {
+  solveInPlace(B, SolveSchedule::Automatic);
+}
+
+void SpdSolver::solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const {
   const Impl& s = *impl_;
+  if (B.rows() != s.n) throw InvalidInput("right-hand side has the wrong number of rows");
+  if (s.n == 0) return;
+  if (schedule == SolveSchedule::Automatic) schedule = s.automatic;
+  if (schedule == SolveSchedule::Subtrees) {
+    s.solveSplit<2>(B.data(), B.rows());
+    return;
+  }
   std::vector<double> y(2 * static_cast<size_t>(s.n));
   for (int k = 0; k < s.n; ++k) {
     y[2 * k] = B(s.perm[k], 0);

@@ -20,8 +20,24 @@ struct SpdTimings {
   double symbolic = 0;
   /// Numeric LDLᵀ factorization.
   double numeric = 0;
-  /// Keeping the factor (copy into the solver's arrays) and checking its pivots.
+  /// Keeping the factor (copy into the solver's arrays), checking its
+  /// pivots, and splitting its elimination tree for solveInPlace.
   double keep = 0;
+};
+
+/// How solveInPlace sweeps the factor. Each schedule gives the same result
+/// on every run, whatever the number of threads; Sequential and Subtrees
+/// differ only by rounding (in the order of some sums).
+enum class SolveSchedule {
+  /// automaticSchedule(): Subtrees for factors large enough to gain from
+  /// it, Sequential for the others.
+  Automatic,
+  /// One forward and one backward sweep over the columns, on the calling thread.
+  Sequential,
+  /// Disjoint subtrees of the elimination tree, in a fixed number of parts
+  /// run on OpenMP's threads, then their common ancestors on one thread
+  /// (forward), and the reverse (backward).
+  Subtrees,
 };
 
 /// LDLᵀ factorization of a sparse SPD matrix with a fill-reducing ordering
@@ -39,8 +55,15 @@ class SpdSolver {
 
   /// Solves A X = B for an n×k B.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
-  /// Solves in place for an n×2 right-hand side (the ARAP hot path).
+  /// Solves in place for an n×2 right-hand side (the ARAP hot path), with
+  /// the automatic schedule.
+  /// @throws InvalidInput if B does not have n rows
   void solveInPlace(Eigen::MatrixX2d& B) const;
+  /// The same with a given schedule.
+  void solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const;
+  /// What SolveSchedule::Automatic means for this factor: a function of its
+  /// size and elimination tree only.
+  SolveSchedule automaticSchedule() const;
 
   int size() const;
   /// Non-zeros of the factor L (fill), a measure of solve cost.

@@ -1,6 +1,9 @@
 #include <catch2/catch.hpp>
 #include <Eigen/SparseCholesky>
+#include <omp.h>
 #include <random>
+#include <thread>
+#include <vector>
 
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
@@ -16,6 +19,65 @@ Eigen::SparseMatrix<double> spdMatrix(int n) {
   for (int i = 0; i < L.rows(); ++i) L.coeffRef(i, i) += 1e-2;
   return L;
 }
+
+Eigen::MatrixX2d randomRhs(Eigen::Index rows, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixX2d B(rows, 2);
+  for (Eigen::Index i = 0; i < B.size(); ++i) B.data()[i] = normal(rng);
+  return B;
+}
+
+Eigen::MatrixX2d solved(const SpdSolver& solver, Eigen::MatrixX2d B, SolveSchedule schedule) {
+  solver.solveInPlace(B, schedule);
+  return B;
+}
+
+/// A block-diagonal matrix of `blocks`: an elimination forest of several trees.
+Eigen::SparseMatrix<double> blockDiagonal(const std::vector<Eigen::SparseMatrix<double>>& blocks) {
+  std::vector<Eigen::Triplet<double>> entries;
+  int offset = 0;
+  for (const Eigen::SparseMatrix<double>& block : blocks) {
+    for (int col = 0; col < block.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(block, col); it; ++it)
+        entries.emplace_back(offset + it.row(), offset + col, it.value());
+    offset += static_cast<int>(block.rows());
+  }
+  Eigen::SparseMatrix<double> A(offset, offset);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+/// The tridiagonal matrix of a path of n vertices, shifted: a chain-shaped tree.
+Eigen::SparseMatrix<double> pathMatrix(int n) {
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int i = 0; i < n; ++i) {
+    entries.emplace_back(i, i, 2.01);
+    if (i + 1 < n) {
+      entries.emplace_back(i, i + 1, -1.0);
+      entries.emplace_back(i + 1, i, -1.0);
+    }
+  }
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+/// Sets OpenMP's thread count for the scope, restoring it after.
+class OmpThreads {
+ public:
+  explicit OmpThreads(int count) : saved_(omp_get_max_threads()) { omp_set_num_threads(count); }
+  ~OmpThreads() { omp_set_num_threads(saved_); }
+  OmpThreads(const OmpThreads&) = delete;
+  OmpThreads& operator=(const OmpThreads&) = delete;
+
+ private:
+  int saved_;
+};
+
+/// The subtree schedule's tolerance against the sequential one: they differ
+/// in the order of some sums only.
+constexpr double kScheduleTolerance = 1e-12;
 }  // namespace
 
 TEST_CASE("The SPD solver solves to rounding error for one and several right-hand sides", "[solver]") {
@@ -45,4 +107,72 @@ TEST_CASE("The SPD solver matches Eigen's SimplicialLDLT", "[solver]") {
 TEST_CASE("A singular matrix is reported as a numerical failure", "[solver]") {
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(makeGrid(5, 5, 0, 0, 1, 1));
   CHECK_THROWS_AS(SpdSolver(L), NumericalFailure);
+}
+
+TEST_CASE("The subtree schedule matches the sequential solve to rounding on any tree shape",
+          "[solver]") {
+  const std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> cases = {
+      {"mesh Laplacian", spdMatrix(70)},
+      {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
+      {"a path (a chain)", pathMatrix(3000)},
+      {"a diagonal (isolated roots)",
+       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
+      {"one unknown", pathMatrix(1)},
+  };
+  for (const auto& [name, A] : cases) {
+    INFO(name);
+    const SpdSolver solver(A);
+    const Eigen::MatrixX2d B = randomRhs(A.rows(), 11);
+    const Eigen::MatrixX2d sequential = solved(solver, B, SolveSchedule::Sequential);
+    const Eigen::MatrixX2d split = solved(solver, B, SolveSchedule::Subtrees);
+    CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
+    CHECK((A * split - B).norm() <= 1e-10 * B.norm());
+  }
+}
+
+TEST_CASE("The subtree schedule gives the same bits on every run and any number of threads",
+          "[solver]") {
+  const Eigen::SparseMatrix<double> A = spdMatrix(90);
+  const SpdSolver solver(A);
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), 12);
+  const Eigen::MatrixX2d first = solved(solver, B, SolveSchedule::Subtrees);
+  for (int run = 0; run < 5; ++run) CHECK(solved(solver, B, SolveSchedule::Subtrees) == first);
+  for (int threads : {1, 2, 3}) {
+    INFO(threads << " threads");
+    const OmpThreads scope(threads);
+    CHECK(solved(solver, B, SolveSchedule::Subtrees) == first);
+  }
+  // Several callers at once, each with its own OpenMP team.
+  std::vector<Eigen::MatrixX2d> results(4);
+  std::vector<std::thread> callers;
+  for (Eigen::MatrixX2d& result : results)
+    callers.emplace_back([&] { result = solved(solver, B, SolveSchedule::Subtrees); });
+  for (std::thread& caller : callers) caller.join();
+  for (const Eigen::MatrixX2d& result : results) CHECK(result == first);
+}
+
+TEST_CASE("Small systems are solved sequentially, large ones by subtrees", "[solver]") {
+  const Eigen::SparseMatrix<double> small = spdMatrix(30);
+  const SpdSolver smallSolver(small);
+  CHECK(smallSolver.automaticSchedule() == SolveSchedule::Sequential);
+  const Eigen::MatrixX2d B = randomRhs(small.rows(), 13);
+  Eigen::MatrixX2d automatic = B;
+  smallSolver.solveInPlace(automatic);
+  CHECK(automatic == solved(smallSolver, B, SolveSchedule::Sequential));
+
+  const Eigen::SparseMatrix<double> large = spdMatrix(200);
+  const SpdSolver largeSolver(large);
+  CHECK(largeSolver.automaticSchedule() == SolveSchedule::Subtrees);
+  const Eigen::MatrixX2d C = randomRhs(large.rows(), 14);
+  automatic = C;
+  largeSolver.solveInPlace(automatic);
+  CHECK(automatic == solved(largeSolver, C, SolveSchedule::Subtrees));
+  CHECK((automatic - solved(largeSolver, C, SolveSchedule::Sequential)).norm() <=
+        kScheduleTolerance * automatic.norm());
+}
+
+TEST_CASE("A right-hand side of the wrong size is refused", "[solver]") {
+  const SpdSolver solver(spdMatrix(10));
+  Eigen::MatrixX2d B = Eigen::MatrixX2d::Zero(solver.size() + 1, 2);
+  CHECK_THROWS_AS(solver.solveInPlace(B), InvalidInput);
 }
