@@ -64,10 +64,9 @@ std::vector<int> eigenOrdering(const SparseMatrix& lower) {
   Eigen::AMDOrdering<int> amd;
   const SparseMatrix full = lower.selfadjointView<Eigen::Lower>();
   amd(full, P);
-  // Eigen's AMD returns the inverse convention: P.indices()[old] = new.
-  std::vector<int> perm(P.size());
-  for (int old = 0; old < P.size(); ++old) perm[P.indices()[old]] = old;
-  return perm;
+  // Eigen's orderings return the inverse permutation (SimplicialLDLT
+  // permutes by its inverse): P.indices()[new] = old, this convention.
+  return std::vector<int>(P.indices().data(), P.indices().data() + P.size());
 }
 
 /// Eigen's LDLᵀ of a matrix already in pivot order, given by its upper
