@@ -323,9 +323,11 @@ SparseMatrix permutedUpper(const SparseMatrix& lower, const std::vector<int>& pe
   return upper;
 }
 
-/// Factors with fewer entries are solved sequentially by default: below
-/// this, the threads' start and the top's buffers cost what they save
-/// (measured with deform-spd-bench).
+/// Factors with fewer entries are solved sequentially by default. On the
+/// bench bars (deform-spd-bench, two cores) the split loses below about
+/// 30,000 entries (0.66× at 11,420) and gains 1.2× at 62,635, 1.45× at
+/// 237,648 and 1.7× at 3,993,754; up to here the gain is under 0.02 ms a
+/// solve, less than a second core busy elsewhere can cost in waiting.
 constexpr long kSplitMinNonZeros = 100000;
 /// Nor is a split whose estimated two-thread time is above this share of
 /// the sequential time (a tree too thin to split).
