@@ -62,6 +62,8 @@ inline constexpr PrecomputePhase kPrecomputePhases[] = {
     {"factor kept, pivots checked, tree split",
      [](PrecomputeTimings& t) -> double& { return t.factor.keep; }},
     {"pin groups", [](PrecomputeTimings& t) -> double& { return t.pinGroups; }},
+    {"waiting for the coarse levels (built beside the factorization)",
+     [](PrecomputeTimings& t) -> double& { return t.coarseWait; }},
 };
 
 /// An iteration scheme: how the local/global iteration is accelerated.
