@@ -75,34 +75,54 @@ class ActiveSetSolver {
     double kkt = 0;
   };
 
+  /// Improves w (a start, clamped to [0, 1]) until the KKT residual is at
+  /// most `tolerance`. With `boundsKnown` the start's bound set (the vertices
+  /// exactly at 0 or 1) is taken as the first pass's prediction.
   Outcome solve(Eigen::VectorXd& w, double tolerance, int maxPasses,
-                const std::function<bool()>& cancelled) {
+                const std::function<bool()>& cancelled, bool boundsKnown) {
     Outcome out;
     const Eigen::Index n = w.size();
     w = w.cwiseMax(0.0).cwiseMin(1.0);
     Eigen::VectorXd g = s_.Qff * w + c_;
     std::vector<char> held(n);
     double best = std::numeric_limits<double>::infinity();
-    int stalled = 0;
+    int stalled = 0, idle = 0;
     for (; out.passes < maxPasses; ++out.passes) {
       if (cancelled && cancelled()) break;
       out.kkt = residual(w, g);
       if (out.kkt <= tolerance) break;
       // Below a tolerance that rounding cannot reach, the steps still lower f
       // by rounding noise: stop once the residual has not fallen for
-      // kStallPasses passes (BbwResult::converged then says so).
+      // kIdlePasses passes whose steps lowered f by no more than that
+      // (BbwResult::converged then says so). The residual also stays level
+      // while a bound set that is too large is given up: Q couples two rings
+      // of neighbours, so only its rim's multipliers show the wrong sign and
+      // it shrinks by about a ring per pass. Those passes lower f by far more
+      // than rounding; kStalledPasses of them without a lower residual end
+      // the solve too.
       if (out.kkt < best) {
         best = out.kkt;
-        stalled = 0;
-      } else if (++stalled >= kStallPasses) {
-        break;
+        stalled = idle = 0;
+      } else {
+        const double scale = std::abs(0.5 * w.dot(g + c_));
+        if (lastDecrease_ <= kRoundingDecrease * scale) ++idle;
+        if (idle >= kIdlePasses || ++stalled >= kStalledPasses) break;
       }
       // The primal-dual prediction of the bound set, moved to its bounds.
       Eigen::VectorXd move = Eigen::VectorXd::Zero(n);
-      for (Eigen::Index i = 0; i < n; ++i) {
-        const double trial = w[i] - g[i] / s_.diagonal[i];
-        held[i] = trial <= 0 || trial >= 1;
-        if (held[i]) move[i] = (trial <= 0 ? 0.0 : 1.0) - w[i];
+      if (boundsKnown && out.passes == 0) {
+        // A coarse solution's bounds: the gradient of its interpolant is
+        // noise at the scale of the fine mesh (Q is a fourth-order operator
+        // and the interpolant has kinks along every coarse edge), so the
+        // prediction from it misses most of the bound set, and the first
+        // Newton step then overshoots the bounds over wide areas.
+        for (Eigen::Index i = 0; i < n; ++i) held[i] = w[i] == 0 || w[i] == 1;
+      } else {
+        for (Eigen::Index i = 0; i < n; ++i) {
+          const double trial = w[i] - g[i] / s_.diagonal[i];
+          held[i] = trial <= 0 || trial >= 1;
+          if (held[i]) move[i] = (trial <= 0 ? 0.0 : 1.0) - w[i];
+        }
       }
       Eigen::VectorXd d = newtonStep(g + s_.Qff * move, held);
       for (Eigen::Index i = 0; i < n; ++i)
@@ -150,6 +170,7 @@ class ActiveSetSolver {
       const Eigen::VectorXd Qs = s_.Qff * s;
       const double change = s.dot(g) + 0.5 * s.dot(Qs);
       if (change < 0) {
+        lastDecrease_ = -change;
         w = trial;
         g = s_.Qff * w + c_;  // afresh, so that rounding does not accumulate
         return true;
@@ -189,14 +210,18 @@ class ActiveSetSolver {
     return d;
   }
 
-  /// Passes without a lower KKT residual after which the solve stops. Late
-  /// passes on large meshes lower it by only a few percent each, but every
-  /// one of them does.
-  static constexpr int kStallPasses = 5;
+  /// Passes without a lower KKT residual after which the solve stops: any
+  /// kStalledPasses, or kIdlePasses whose step lowered f by at most
+  /// kRoundingDecrease × |f|. Late passes on large meshes lower the residual
+  /// by only a few percent each, but every one of them does.
+  static constexpr int kIdlePasses = 5;
+  static constexpr int kStalledPasses = 25;
+  static constexpr double kRoundingDecrease = 1e-12;
 
   const System& s_;
   const Eigen::VectorXd& c_;
   BlockFactor factor_;
+  double lastDecrease_ = 0;  // −(f change) of the last step taken
 };
 
 /// Largest |wᵢ − clamp(wᵢ − gᵢ/Qᵢᵢ, 0, 1)| over the free vertices.
@@ -214,8 +239,12 @@ double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::Vecto
 /// coarser copy (a few times fewer passes on the fine mesh); below it the
 /// unconstrained solve is the start.
 constexpr int kCoarseStartMinimum = 1200;
-/// The coarse copy has this many times fewer vertices.
-constexpr int kCoarsening = 10;
+/// The coarse copy has this many times fewer vertices. A bound set that is
+/// too large shrinks by about a ring of fine vertices per pass, so the
+/// closer the coarse copy, the fewer fine passes: 4 (a chain of levels about
+/// twice as coarse each) took 10–20% fewer fine passes than 10 on the bench
+/// bars with 4 handles, in about the same time.
+constexpr int kCoarsening = 4;
 /// The coarse weights only need to find where the bounds hold: they are
 /// solved to 1.5 times the fine tolerance, within these limits.
 constexpr double kCoarseToleranceMin = 3e-6, kCoarseToleranceMax = 3e-5;
@@ -312,7 +341,7 @@ struct HandleSolves {
 /// Solves each handle's column of W (warm starts in, weights out) with the
 /// active-set method, in parallel over handles.
 HandleSolves solveHandles(const System& s, const Eigen::MatrixXd& C, const BbwOptions& options,
-                          Eigen::MatrixXd& W) {
+                          bool fromCoarse, Eigen::MatrixXd& W) {
   const int nh = static_cast<int>(C.cols());
 #ifdef DEFORM_HAVE_CHOLMOD
   // The handles are solved in parallel, one factorization each: BLAS
@@ -336,7 +365,8 @@ HandleSolves solveHandles(const System& s, const Eigen::MatrixXd& C, const BbwOp
     Eigen::VectorXd w = W.col(j);
     const Eigen::VectorXd c = C.col(j);
     const auto outcome =
-        ActiveSetSolver(s, c).solve(w, options.tolerance, options.maxIterations, options.cancelled);
+        ActiveSetSolver(s, c).solve(w, options.tolerance, options.maxIterations, options.cancelled,
+                                    fromCoarse);
     steps += outcome.passes;
     residuals[j] = kktResidual(s, w, c);
     W.col(j) = w;
@@ -372,11 +402,17 @@ HandleSolves solveHandles(const System& s, const Eigen::MatrixXd& C, const BbwOp
   return {steps.load(), *std::max_element(residuals.begin(), residuals.end())};
 }
 
-}  // namespace
+/// The per-handle QPs solved, before normalisation: #V×#H weights (rows of
+/// handle vertices exact, rows of unhandled components 0), with what the
+/// solves came to and the tolerance they used.
+struct QpSolution {
+  Eigen::MatrixXd weights;
+  HandleSolves solves;
+  double tolerance = 0;
+};
 
-BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
-                                   const BbwOptions& requested) {
-  const auto start = Clock::now();
+QpSolution solveQps(const Mesh2& mesh, const std::vector<Handle>& handles,
+                    const BbwOptions& requested) {
   BbwOptions options = requested;
   const int nv = mesh.vertexCount(), nh = static_cast<int>(handles.size());
   if (nh == 0) throw InvalidInput("at least one handle is needed", "handles");
@@ -385,27 +421,39 @@ BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>&
   const int nf = static_cast<int>(s.freeVertex.size());
   if (!(options.tolerance > 0)) options.tolerance = defaultTolerance(nf);
 
-  BbwResult result;
-  result.tolerance = options.tolerance;
-  result.weights = Eigen::MatrixXd::Zero(nv, nh);
+  QpSolution qp;
+  qp.tolerance = options.tolerance;
+  qp.weights = Eigen::MatrixXd::Zero(nv, nh);
   for (int v = 0; v < nv; ++v)
-    if (owner[v] >= 0) result.weights(v, owner[v]) = 1.0;
-  if (nf > 0) {
-    // c_j = Q_fk w_k for handle j's boundary values; the warm starts are the
-    // weights of a coarser copy, or the unconstrained solutions.
-    Eigen::MatrixXd C(nf, nh);
-    for (int j = 0; j < nh; ++j) C.col(j) = s.Qfk * result.weights.col(j);
-    Eigen::MatrixXd W = coarseWarmStart(mesh, handles, s, options);
-    if (W.size() == 0) W = SpdSolver(Eigen::SparseMatrix<double>(s.Qff)).solve(-C);
-    if (options.progress) options.progress(0.1);
-    const HandleSolves solves = solveHandles(s, C, options, W);
-    result.kktResidual = solves.worstResidual;
-    result.converged = solves.worstResidual <= options.tolerance;
-    result.iterations = solves.passes;
-    for (int f = 0; f < nf; ++f) result.weights.row(s.freeVertex[f]) = W.row(f);
-  }
+    if (owner[v] >= 0) qp.weights(v, owner[v]) = 1.0;
+  if (nf == 0) return qp;
+  // c_j = Q_fk w_k for handle j's boundary values; the warm starts are the
+  // QP solutions of a coarser copy, or the unconstrained solutions.
+  Eigen::MatrixXd C(nf, nh);
+  for (int j = 0; j < nh; ++j) C.col(j) = s.Qfk * qp.weights.col(j);
+  Eigen::MatrixXd W = coarseWarmStart(mesh, handles, s, options);
+  const bool fromCoarse = W.size() != 0;
+  if (!fromCoarse) W = SpdSolver(Eigen::SparseMatrix<double>(s.Qff)).solve(-C);
+  if (options.progress) options.progress(0.1);
+  qp.solves = solveHandles(s, C, options, fromCoarse, W);
+  for (int f = 0; f < nf; ++f) qp.weights.row(s.freeVertex[f]) = W.row(f);
+  return qp;
+}
+
+}  // namespace
+
+BbwResult boundedBiharmonicWeights(const Mesh2& mesh, const std::vector<Handle>& handles,
+                                   const BbwOptions& options) {
+  const auto start = Clock::now();
+  QpSolution qp = solveQps(mesh, handles, options);
+  BbwResult result;
+  result.tolerance = qp.tolerance;
+  result.kktResidual = qp.solves.worstResidual;
+  result.converged = qp.solves.worstResidual <= qp.tolerance;
+  result.iterations = qp.solves.passes;
+  result.weights = std::move(qp.weights);
   // Partition of unity: each handled row is divided by its sum.
-  for (int v = 0; v < nv; ++v) {
+  for (int v = 0; v < result.weights.rows(); ++v) {
     const double sum = result.weights.row(v).sum();
     if (sum > 0) result.weights.row(v) /= sum;
   }
@@ -437,8 +485,10 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
   coarseOptions.maxIterations = options.maxIterations;
   coarseOptions.cancelled = options.cancelled;
   coarseOptions.threads = options.threads;
-  const BbwResult coarseResult =
-      boundedBiharmonicWeights(coarse.mesh, coarseHandles, coarseOptions);
+  // The coarse QP solutions themselves, not the normalised weights: where a
+  // weight is held at 1 the other handles' weights need not be 0, and
+  // dividing by the row sum would move it off the bound.
+  const Eigen::MatrixXd coarseWeights = solveQps(coarse.mesh, coarseHandles, coarseOptions).weights;
   const PointLocator locator(coarse.mesh);
   Eigen::MatrixXd W(nf, static_cast<Eigen::Index>(handles.size()));
   for (int f = 0; f < nf; ++f) {
@@ -448,7 +498,7 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
     b /= b.sum();
     W.row(f).setZero();
     for (int k = 0; k < 3; ++k)
-      W.row(f) += b[k] * coarseResult.weights.row(coarse.mesh.triangles(where.triangle, k));
+      W.row(f) += b[k] * coarseWeights.row(coarse.mesh.triangles(where.triangle, k));
   }
   return W;
 }

@@ -11,8 +11,20 @@
 /// safeguard: a pass predicts which vertices sit at a bound and solves the
 /// others' Newton system exactly, factoring their block of Q (CHOLMOD's
 /// supernodal Cholesky when SuiteSparse is there). Meshes with more than a
-/// few thousand free vertices start from the weights of a decimated copy,
-/// which leaves a handful of passes on the fine mesh.
+/// few thousand free vertices start from the QP solutions of a decimated copy
+/// (itself started from a coarser one), which leaves a handful of passes on
+/// the fine mesh.
+///
+/// Why the start is the coarse QP solutions and not the coarse weights: the
+/// weights are normalised, and where a handle's weight is held at 1 the
+/// others' need not be 0, so the normalised weight lies below the bound. With
+/// handles at uneven gaps (the bench bar with handles at x = 0.05, 1, 2, 3.95)
+/// that moved the start off the bound over wide areas; the first fine pass
+/// then overshot 1 there, held hundreds of vertices too many at 1, and gave
+/// them up about a ring per pass (Q couples two rings of neighbours, so only
+/// the rim of a bound set that is too large shows multipliers of the wrong
+/// sign): 37–63 passes at 9,850 vertices that stopped with KKT residuals 10
+/// to 40 times the tolerance, against 20–44 that meet it now.
 ///
 /// Why each pass factors its own block rather than reusing one factor (the
 /// figures are from the 99,382-vertex bench bar, 4 handles, 2 cores):

@@ -175,6 +175,44 @@ TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP opti
   }
 }
 
+TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP optimum", "[bbw]") {
+  // Handles near the bar's ends with uneven gaps between them, and handles
+  // scattered off the midline (the skinning benchmark's "hard" and "random"
+  // placements). Started from normalised coarse weights, both solves had
+  // stalled with KKT residuals 10 to 20 times their tolerance.
+  struct Placement {
+    int ny;
+    std::vector<HandleSpec> handles;
+  };
+  const std::vector<Placement> placements = {
+      {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}},
+      {34, {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)}}};
+  // Passes summed over the 4 handles; the solves above take 20 to 45.
+  constexpr int kPassBudget = 60;
+  constexpr double kWeightTolerance = 1e-3;
+  for (const Placement& placement : placements) {
+    Mesh2 bar = makeBar(placement.ny);
+    const MeshReport report = validateMesh(bar);
+    const std::vector<Handle> handles = resolveHandles(bar, report, placement.handles);
+    BbwOptions exact;
+    exact.tolerance = 1e-9;
+    exact.maxIterations = 1000;
+    const BbwResult reference = boundedBiharmonicWeights(bar, handles, exact);
+    REQUIRE(reference.converged);
+    const BbwResult result = boundedBiharmonicWeights(bar, handles);
+    const double error = (result.weights - reference.weights).cwiseAbs().maxCoeff();
+    INFO(bar.vertexCount() << " vertices: KKT residual " << result.kktResidual << " after "
+                           << result.iterations << " passes, max weight error " << error);
+    CHECK(result.converged);
+    CHECK(result.kktResidual <= result.tolerance);
+    CHECK(result.iterations <= kPassBudget);
+    CHECK(error <= kWeightTolerance);
+    CHECK(result.weights.minCoeff() >= 0);
+    CHECK(result.weights.maxCoeff() <= 1);
+    CHECK((result.weights.rowwise().sum().array() - 1).abs().maxCoeff() <= kPartitionTolerance);
+  }
+}
+
 TEST_CASE("One thread computes the same weights as two, from the same passes", "[bbw]") {
   // 4,522 vertices: the coarse start runs too, with the same thread count.
   Mesh2 bar = makeBar(34);
