@@ -179,7 +179,7 @@ TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP
   // Handles near the bar's ends with uneven gaps between them, and handles
   // scattered off the midline (the skinning benchmark's "hard" and "random"
   // placements). Started from normalised coarse weights, both solves had
-  // stalled with KKT residuals 10 to 20 times their tolerance.
+  // stopped with KKT residuals 10 and 22 times their tolerance.
   struct Placement {
     int ny;
     std::vector<HandleSpec> handles;
@@ -187,7 +187,7 @@ TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP
   const std::vector<Placement> placements = {
       {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}},
       {34, {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)}}};
-  // Passes summed over the 4 handles; the solves above take 20 to 45.
+  // Passes summed over the 4 handles; the solves above take 19 and 27.
   constexpr int kPassBudget = 60;
   constexpr double kWeightTolerance = 1e-3;
   for (const Placement& placement : placements) {
