@@ -65,7 +65,7 @@ using BlockFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lo
 /// the plain iteration can cycle), the pass falls back to the projected
 /// Newton step of Bertsekas (1982), which holds only the vertices within ε of
 /// a bound whose gradient points outward. Few passes from a good start: the
-/// caller starts from the weights of a coarser mesh.
+/// caller starts from the QP solution of a coarser mesh.
 class ActiveSetSolver {
  public:
   ActiveSetSolver(const System& system, const Eigen::VectorXd& c) : s_(system), c_(c) {}
@@ -235,16 +235,15 @@ double kktResidual(const System& s, const Eigen::VectorXd& w, const Eigen::Vecto
   return worst;
 }
 
-/// Meshes with more free vertices than this start from the weights of a
+/// Meshes with more free vertices than this start from the QP solutions of a
 /// coarser copy (a few times fewer passes on the fine mesh); below it the
 /// unconstrained solve is the start.
 constexpr int kCoarseStartMinimum = 1200;
-/// The coarse copy has this many times fewer vertices. A bound set that is
-/// too large shrinks by about a ring of fine vertices per pass, so the
-/// closer the coarse copy, the fewer fine passes: 4 (a chain of levels about
-/// twice as coarse each) took 10–20% fewer fine passes than 10 on the bench
-/// bars with 4 handles, in about the same time.
-constexpr int kCoarsening = 4;
+/// The coarse copy has this many times fewer vertices. 4 (a chain of levels
+/// about twice as coarse each) took 5–20% fewer fine passes than 10 on the
+/// bench bars with 4 handles, in about the same time, but left weights 1.2e-3
+/// from the QP optimum at 99,382 vertices (midline handles) against 8.3e-4.
+constexpr int kCoarsening = 10;
 /// The coarse weights only need to find where the bounds hold: they are
 /// solved to 1.5 times the fine tolerance, within these limits.
 constexpr double kCoarseToleranceMin = 3e-6, kCoarseToleranceMax = 3e-5;
@@ -257,7 +256,7 @@ double defaultTolerance(int freeVertices) {
   return kDefaultTolerance * std::min(1.0, kToleranceScaleFrom / std::max(1, freeVertices));
 }
 
-/// The weights of a decimated copy of the mesh (handle vertices kept),
+/// The QP solutions of a decimated copy of the mesh (handle vertices kept),
 /// interpolated at the free vertices: #free×#H, or empty when the mesh is
 /// too small to be worth it or the copy is not coarser.
 Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& handles,

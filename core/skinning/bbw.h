@@ -10,10 +10,10 @@
 /// Each QP is solved by a primal-dual active-set iteration with a line-search
 /// safeguard: a pass predicts which vertices sit at a bound and solves the
 /// others' Newton system exactly, factoring their block of Q (CHOLMOD's
-/// supernodal Cholesky when SuiteSparse is there). Meshes with more than a
-/// few thousand free vertices start from the QP solutions of a decimated copy
-/// (itself started from a coarser one), which leaves a handful of passes on
-/// the fine mesh.
+/// supernodal Cholesky when SuiteSparse is there). Meshes with more than
+/// 1,200 free vertices start from the QP solutions of a copy decimated to
+/// a tenth of the vertices (itself started from a coarser one, and so on),
+/// and their first pass holds the vertices that those put exactly at a bound.
 ///
 /// Why the start is the coarse QP solutions and not the coarse weights: the
 /// weights are normalised, and where a handle's weight is held at 1 the
@@ -23,8 +23,9 @@
 /// then overshot 1 there, held hundreds of vertices too many at 1, and gave
 /// them up about a ring per pass (Q couples two rings of neighbours, so only
 /// the rim of a bound set that is too large shows multipliers of the wrong
-/// sign): 37–63 passes at 9,850 vertices that stopped with KKT residuals 10
-/// to 40 times the tolerance, against 20–44 that meet it now.
+/// sign). At 9,850 vertices the hard and random placements took 37 and 63
+/// passes and stopped with KKT residuals 10 and 44 times the tolerance; they
+/// now meet it in 22 and 43 (the even midline placement: 20 before, 19 now).
 ///
 /// Why each pass factors its own block rather than reusing one factor (the
 /// figures are from the 99,382-vertex bench bar, 4 handles, 2 cores):

@@ -187,7 +187,7 @@ TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP
   const std::vector<Placement> placements = {
       {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}},
       {34, {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)}}};
-  // Passes summed over the 4 handles; the solves above take 19 and 27.
+  // Passes summed over the 4 handles; the solves above take 22 and 33.
   constexpr int kPassBudget = 60;
   constexpr double kWeightTolerance = 1e-3;
   for (const Placement& placement : placements) {
