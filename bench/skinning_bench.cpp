@@ -75,7 +75,10 @@ std::vector<Eigen::Vector2d> handlePoints(const std::string& placement, int coun
       return low + (high - low) * (static_cast<double>(random()) / 4294967296.0);
     };
     constexpr double kMinimumSeparation = 0.2;
-    while (static_cast<int>(points.size()) < count) {
+    constexpr int kMaximumDraws = 100000;  // about 60 points fit that far apart
+    for (int draws = 0; static_cast<int>(points.size()) < count; ++draws) {
+      if (draws == kMaximumDraws)
+        throw UsageError("--placement random: too many handles to keep them 0.2 apart");
       const Eigen::Vector2d p(uniform(0.05, 3.95), uniform(0.1, 0.9));
       bool apart = true;
       for (const Eigen::Vector2d& q : points) apart &= (p - q).norm() >= kMinimumSeparation;
