@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -69,6 +70,7 @@ struct DragRun {
   std::vector<double> energy;       // answered energy per request
   std::vector<double> change;       // the answer's relative change
   std::vector<double> startMs, localMs, globalMs;  // ArapResult::timing per request
+  std::vector<double> serverMs;                    // over HTTP: X-Solve-Ms per request
   std::vector<int> iterations;
   std::vector<Eigen::MatrixX2d> poses;
 };
@@ -113,6 +115,7 @@ double convergedEnergy(const ArapDeformer& deformer, const BarProblem& problem, 
 DragRun fromHttp(HttpDragRun http, const ArapDeformer& deformer) {
   DragRun run;
   run.ms = std::move(http.ms);
+  run.serverMs = std::move(http.serverMs);
   run.change = std::move(http.relativeChange);
   run.iterations = std::move(http.iterations);
   run.poses = std::move(http.poses);
@@ -186,7 +189,7 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
     const std::vector<double> iterations(run.iterations.begin() + 1, run.iterations.end());
     const long above = std::count_if(gaps[v].begin(), gaps[v].end(), [](double g) { return g > 0.01; });
     table.addRow({names[v], formatted("%.1f", rate), formatMs(median(rest)),
-                  run.startMs.empty() ? "–"
+                  run.startMs.empty() ? "server's solve " + laterMedian(run.serverMs)
                                       : laterMedian(run.startMs) + " / " +
                                             laterMedian(run.localMs) + " / " +
                                             laterMedian(run.globalMs),
@@ -252,6 +255,10 @@ int run(int argc, char** argv) {
   if (!options.noHttp) {
     if (!std::filesystem::exists(options.server))
       throw UsageError("no server at " + options.server.string() + " (--server, or --no-http)");
+    // The server runs as scripts/deform.sh run and the container image run it
+    // (environment variables already set win).
+    ::setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
+    ::setenv("MALLOC_ARENA_MAX", "2", 0);
     server = std::make_unique<ServerProcess>(options.server);
   }
   for (int ny : options.sizes) measureSize(ny, options, variants, server.get());

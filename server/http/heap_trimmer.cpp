@@ -2,17 +2,31 @@
 
 #include <malloc.h>
 
-#include <chrono>
+#include <algorithm>
+#include <utility>
 
 namespace deform::server::http {
 namespace {
 
-/// Trims run at most this often; requests in between share the next one.
-constexpr std::chrono::milliseconds kTrimPause{200};
+/// Blocks up to this size come from the heap and are kept there when freed
+/// (glibc's dynamic threshold starts at 128 KB and unmaps larger ones).
+constexpr int kMmapThreshold = 32 << 20;
+/// Free memory at the top of a heap kept without a trim.
+constexpr int kTrimThreshold = 256 << 20;
+
+std::function<void()> mallocTrim() {
+  ::mallopt(M_MMAP_THRESHOLD, kMmapThreshold);
+  ::mallopt(M_TRIM_THRESHOLD, kTrimThreshold);
+  return [] { ::malloc_trim(0); };
+}
 
 }  // namespace
 
-HeapTrimmer::HeapTrimmer() : thread_([this] { loop(); }) {}
+HeapTrimmer::HeapTrimmer() : HeapTrimmer(mallocTrim(), kQuiet, kLongest) {}
+
+HeapTrimmer::HeapTrimmer(std::function<void()> trim, Clock::duration quiet,
+                         Clock::duration longest)
+    : trim_(std::move(trim)), quiet_(quiet), longest_(longest), thread_([this] { loop(); }) {}
 
 HeapTrimmer::~HeapTrimmer() {
   {
@@ -26,6 +40,9 @@ HeapTrimmer::~HeapTrimmer() {
 void HeapTrimmer::request() {
   {
     std::lock_guard lock(mutex_);
+    const Clock::time_point now = Clock::now();
+    if (!wanted_) first_ = now;
+    last_ = now;
     wanted_ = true;
   }
   wake_.notify_one();
@@ -36,11 +53,16 @@ void HeapTrimmer::loop() {
   while (true) {
     wake_.wait(lock, [this] { return wanted_ || stop_; });
     if (stop_) return;
+    // Due once requests have paused for `quiet_`, or `longest_` after the first.
+    const Clock::time_point due = std::min(last_ + quiet_, first_ + longest_);
+    if (Clock::now() < due) {
+      wake_.wait_until(lock, due, [this] { return stop_; });
+      continue;  // a request meanwhile may have moved the time due
+    }
     wanted_ = false;
     lock.unlock();
-    ::malloc_trim(0);
+    trim_();
     lock.lock();
-    wake_.wait_for(lock, kTrimPause, [this] { return stop_; });
   }
 }
 

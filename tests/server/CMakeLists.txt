@@ -24,6 +24,7 @@ set(SERVER_UNIT_TEST_FILES
   codec_test.cpp
   config_test.cpp
   file_medium_test.cpp
+  heap_trimmer_test.cpp
   hostile_input_test.cpp
   http_parser_test.cpp
   jobs_test.cpp
