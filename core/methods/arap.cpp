@@ -69,8 +69,26 @@ struct Cell {
   double ex[3], ey[3];
 };
 
-/// Records an accepted iteration that lowered the energy from E to next;
-/// returns true when the relative decrease meets the tolerance (converged).
+/// A cell's energy at positions (x, y) with its best-fit rotation, which goes to r.
+inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rotation& r) {
+  double ux[3], uy[3], a = 0, b = 0;
+  for (int k = 0; k < 3; ++k) {
+    const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
+    ux[k] = x[j] - x[i];
+    uy[k] = y[j] - y[i];
+    a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
+    b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
+  }
+  r = fitRotation(a, b);
+  double e = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double dx = ux[k] - (r.c * cell.ex[k] - r.s * cell.ey[k]);
+    const double dy = uy[k] - (r.s * cell.ex[k] + r.c * cell.ey[k]);
+    e += cell.w[k] * (dx * dx + dy * dy);
+  }
+  return e;
+}
+
 /// a·b over n doubles (defined with the other vector kernels below).
 double dot(const double* a, const double* b, Eigen::Index n);
 
@@ -80,6 +98,8 @@ double negligibleEnergy(const Mesh2& rest) {
   return 1e-28 * std::max(1.0, diagonal * diagonal);
 }
 
+/// Records an accepted iteration that lowered the energy from E to next;
+/// returns true when the relative decrease meets the tolerance (converged).
 bool recordIteration(ArapResult& result, double& E, double next, double tolerance) {
   const double decrease = E - next;
   E = next;
@@ -193,6 +213,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   // corner the vector A with b_i = Σ_corners R_t A.
   std::vector<int> cellTriangles;
   std::vector<Cell> cells;
+  std::vector<int> knownCells;  // cells with a vertex that is not free
   // Vertex → (cell triangle, corner) incidences for free vertices, compressed.
   std::vector<int> cornerStart;               // #free+1
   std::vector<int> cornerCell;                // cell triangle index
@@ -243,6 +264,16 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   void gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
                 const std::vector<Rotation>& rot, Eigen::MatrixX2d& g) const;
 
+  /// The elements energy of a pose whose cells without a known vertex are
+  /// rigid (the rest pose moved rigidly, known rows placed): the sum over
+  /// knownCells only, which is all of it up to rounding.
+  double knownCellsEnergy(const Eigen::MatrixX2d& X) const {
+    double energy = 0;
+    Rotation r;
+    for (int c : knownCells) energy += cellEnergy(cells[c], X.col(0).data(), X.col(1).data(), r);
+    return energy;
+  }
+
   /// Local step: best-fit rotation per cell for pose X; returns the energy.
   double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
     double energy = 0;
@@ -252,26 +283,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       const double* x = X.col(0).data();
       const double* y = X.col(1).data();
 #pragma omp parallel for schedule(static) reduction(+ : energy) if (nc > kParallelThreshold)
-      for (int c = 0; c < nc; ++c) {
-        const Cell& cell = cells[c];
-        double ux[3], uy[3], a = 0, b = 0;
-        for (int k = 0; k < 3; ++k) {
-          const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
-          ux[k] = x[j] - x[i];
-          uy[k] = y[j] - y[i];
-          a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
-          b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
-        }
-        const Rotation r = fitRotation(a, b);
-        R[c] = r;
-        double e = 0;
-        for (int k = 0; k < 3; ++k) {
-          const double dx = ux[k] - (r.c * cell.ex[k] - r.s * cell.ey[k]);
-          const double dy = uy[k] - (r.s * cell.ex[k] + r.c * cell.ey[k]);
-          e += cell.w[k] * (dx * dx + dy * dy);
-        }
-        energy += e;
-      }
+      for (int c = 0; c < nc; ++c) energy += cellEnergy(cells[c], x, y, R[c]);
     } else {
       R.assign(nv, Rotation{});
       const Spokes& spoke = spokes();
@@ -572,6 +584,7 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& h
   for (int c = 0; c < nc; ++c) {
     const int t = s.cellTriangles[c];
     Cell& cell = s.cells[c];
+    bool known = false;
     for (int k = 0; k < 3; ++k) {
       cell.v[k] = F(t, k);
       cell.w[k] = halfCot(t, k);
@@ -579,7 +592,9 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& h
       cell.ey[k] = P(F(t, (k + 2) % 3), 1) - P(F(t, (k + 1) % 3), 1);
       const int f = s.freeIndex[F(t, k)];
       if (f >= 0) ++s.cornerStart[f + 1];
+      known = known || f < 0;
     }
+    if (known) s.knownCells.push_back(c);
   }
   for (int f = 0; f < nf; ++f) s.cornerStart[f + 1] += s.cornerStart[f];
   reserveHuge(s.cornerCell, s.cornerStart[nf]);
@@ -973,15 +988,19 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     // fit (one local step): when the pins go back to rest, or move rigidly,
     // that pose is the exact answer, which iterating from a far pose would
     // only approach.
+    // Its cells without a known vertex are rigid, so with the elements
+    // energy only the others are summed first.
     Eigen::MatrixX2d rigid = rest_.vertices;
     s.rigidGuess(targets, rigid);
     s.placeKnown(targets, rigid);
     std::vector<Rotation> rigidR;
-    const double rigidE = s.local(rigid, type, rigidR);
-    if (rigidE < E) {
-      E = rigidE;
-      X = std::move(rigid);
-      std::swap(R, rigidR);
+    if ((type == ArapEnergy::Elements ? s.knownCellsEnergy(rigid) : 0.0) < E) {
+      const double rigidE = s.local(rigid, type, rigidR);
+      if (rigidE < E) {
+        E = rigidE;
+        X = std::move(rigid);
+        std::swap(R, rigidR);
+      }
     }
   }
   result.timing.initialGuess = msSince(t0);
