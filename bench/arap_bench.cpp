@@ -65,13 +65,6 @@ struct BenchOptions {
   bool precomputeOnly = false;
 };
 
-std::filesystem::path defaultServerPath() {
-  std::error_code error;
-  const auto self = std::filesystem::read_symlink("/proc/self/exe", error);
-  if (error) return "deform-server";
-  return (self.parent_path() / ".." / "server" / "deform-server").lexically_normal();
-}
-
 BenchOptions parseArguments(int argc, char** argv) {
   BenchOptions options;
   options.server = defaultServerPath();

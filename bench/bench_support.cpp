@@ -83,6 +83,12 @@ std::string formatMs(double ms) {
   return printed("%.1f", ms);
 }
 
+std::string formatted(const char* format, double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, format, value);
+  return text;
+}
+
 std::string formatRatio(double ratio) {
   return std::isfinite(ratio) ? printed("%.2f", ratio) : "–";
 }

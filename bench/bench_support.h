@@ -39,6 +39,8 @@ double medianMs(int count, Run&& run) {
 std::string formatMs(double ms);
 /// A ratio with two decimals ("1.23"), or "–" when not finite.
 std::string formatRatio(double ratio);
+/// One number in a printf format, e.g. formatted("%.1e", 3.2e-6).
+std::string formatted(const char* format, double value);
 /// An energy with six significant digits.
 std::string formatEnergy(double energy);
 /// An integer with thousands separators: 99,382.

@@ -123,12 +123,6 @@ DragRun fromHttp(HttpDragRun http, const ArapDeformer& deformer) {
   return run;
 }
 
-std::string formatted(const char* format, double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, format, value);
-  return text;
-}
-
 /// The median of values[1 …] (the requests after the first), or "–".
 std::string laterMedian(const std::vector<double>& values) {
   if (values.size() < 2) return "–";
@@ -205,16 +199,9 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
               << " ms, client side.\n";
 }
 
-std::filesystem::path defaultServer() {
-  std::error_code error;
-  const auto self = std::filesystem::read_symlink("/proc/self/exe", error);
-  if (error) return "deform-server";
-  return (self.parent_path() / ".." / "server" / "deform-server").lexically_normal();
-}
-
 int run(int argc, char** argv) {
   DragOptions options;
-  options.server = defaultServer();
+  options.server = defaultServerPath();
   parseFlags(argc, argv,
              {listFlag("--sizes", options.sizes, 2), positiveFlag("--steps", options.steps),
               positiveFlag("--check-every", options.checkEvery),

@@ -66,6 +66,13 @@ std::string readFile(const std::filesystem::path& path) {
 
 }  // namespace
 
+std::filesystem::path defaultServerPath() {
+  std::error_code error;
+  const auto self = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (error) return "deform-server";
+  return (self.parent_path() / ".." / "server" / "deform-server").lexically_normal();
+}
+
 ServerProcess::ServerProcess(const std::filesystem::path& executable,
                              const std::vector<std::string>& extraArgs) {
   dataDir_ = makeScratchDir();

@@ -9,6 +9,10 @@
 
 namespace deform::bench {
 
+/// ../server/deform-server next to the running benchmark program (its build
+/// tree's server), or "deform-server" when that cannot be told.
+std::filesystem::path defaultServerPath();
+
 /// A deform-server child process on a free loopback port with a scratch data
 /// directory; stopped (SIGTERM, then SIGKILL) and cleaned up on destruction.
 /// Its standard output and error go to a log file in the scratch directory.

@@ -50,13 +50,6 @@ constexpr const char* kUsage =
     "                    difference of the weights from those (slow: a few times the BBW time)\n"
     "  --no-serial       skip the one-thread run of the weights\n";
 
-/// One number in a printf format, e.g. formatted("%.1e", 3.2e-6).
-std::string formatted(const char* format, double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, format, value);
-  return text;
-}
-
 const std::vector<std::string> kPlacements = {"midline", "hard", "random"};
 
 /// `count` handle points of a placement (see the file comment).
