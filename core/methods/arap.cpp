@@ -41,12 +41,9 @@ constexpr double kColdCoarseTolerance = 1e-5;
 /// iterate: a level with a coarse level of its own only finishes what that
 /// one did; the coarsest, whose iterations cost little, does the
 /// far-reaching part (docs/benchmarks.md, "Drags").
-struct CoarseSchedule {
-  int iterations = 0;          // on a level with a coarse level of its own
-  int coarsestIterations = 0;  // on the coarsest level
-  double tolerance = 0;        // relative decrease at which a level stops
-};
-constexpr CoarseSchedule kWarmSchedule{3, 30, 1e-5};
+constexpr int kCoarseWarmIterations = 3;     // on a level with a coarse level of its own
+constexpr int kCoarsestWarmIterations = 30;  // on the coarsest level
+constexpr double kCoarseWarmTolerance = 1e-5;  // relative decrease at which a level stops
 
 /// Best-fit rotation of a cell as (cos, sin).
 struct Rotation {
@@ -506,39 +503,37 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// A coarse-grid correction of X towards `targets` (the full
   /// approximation scheme of nonlinear multigrid). X is a pose with its known
   /// rows where they were (a drag's previous answer, its pins on their old
-  /// targets); c₀ are its coarse vertices. The coarse level minimises its own
-  /// energy with its pins on the new targets less a linear term,
-  /// E_c(c) − τ·c with τ = ∇E_c(c₀) − Pᵀ∇E(X), so that c₀ is as far from the
-  /// coarse minimum as X is from the fine one: the coarse level's own
-  /// discretisation error does not enter, and what X has not yet converged
-  /// (a snap to another shape, say) the coarse level carries on. The coarse
-  /// level starts from c₀, is corrected the same way by its own coarse level,
-  /// and iterates (longest on the coarsest, whose iterations cost little);
-  /// X's free vertices then move by the interpolated change of c, pins
-  /// included. `tau` is this level's own linear term (null on the finest).
-  /// X's known rows are left as they were. False when there is no coarse level.
+  /// targets), g the gradient there of what this level minimises (the energy,
+  /// less its linear term on a coarse level), and c₀ X's coarse vertices. The
+  /// coarse level minimises its own energy with its pins on the new targets
+  /// less a linear term, E_c(c) − τ·c with τ = ∇E_c(c₀) − Pᵀg, so that c₀ is
+  /// as far from the coarse minimum as X is from this level's: the coarse
+  /// level's own discretisation error does not enter, and what X has not yet
+  /// converged (a snap to another shape, say) the coarse level carries on.
+  /// The coarse level starts from c₀, is corrected the same way by its own
+  /// coarse level, and iterates (longest on the coarsest, whose iterations
+  /// cost little); X's free vertices then move by the interpolated change of
+  /// c, pins included, and its known rows stay as they were. False when there
+  /// is no coarse level.
   bool coarseCorrection(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
-                        const Eigen::MatrixX2d* tau, const CoarseSchedule& schedule) const {
+                        const Eigen::MatrixX2d& g) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
     const Impl& c = *level->deformer->impl_;
-    const Eigen::Index nf = static_cast<Eigen::Index>(freeVertex.size());
     const Eigen::Index ncf = static_cast<Eigen::Index>(c.freeVertex.size());
-    std::vector<Rotation> rot;
-    if (!std::isfinite(local(X, type, rot))) return false;  // a pose far from the shape
-    Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2);
-    gradient(type, system->coupling() * X, xf, rot, g);
-    if (tau) g -= *tau;
 
     Eigen::MatrixX2d start(static_cast<Eigen::Index>(level->fineVertex.size()), 2);
     for (Eigen::Index i = 0; i < start.rows(); ++i) start.row(i) = X.row(level->fineVertex[i]);
+    std::vector<Rotation> rot;
     c.local(start, type, rot);
+    // On the coarse level ∇(E_c − τ·c) at c₀ is Pᵀg itself.
+    const Eigen::MatrixX2d cg = restrictGradient(*level, g);
     Eigen::MatrixX2d cTau(ncf, 2);
     c.gradient(type, c.system->coupling() * start, c.gatherFree(start), rot, cTau);
-    cTau -= restrictGradient(*level, g);
+    cTau -= cg;
 
     Eigen::MatrixX2d cX = start;
-    c.coarseCorrection(type, targets, cX, &cTau, schedule);
+    c.coarseCorrection(type, targets, cX, cg);
     c.placeKnown(targets, cX);
     const Eigen::MatrixX2d cbKnown = c.system->coupling() * cX;
     double cE = c.local(cX, type, rot);
@@ -546,12 +541,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     cE -= dot(cTau.data(), cxf.data(), 2 * ncf);
     ArapSolveOptions options;
     options.energy = type;
-    const bool coarsest = c.coarseLevel() == nullptr;
-    options.maxIterations = coarsest ? schedule.coarsestIterations : schedule.iterations;
-    options.tolerance = schedule.tolerance;
+    options.maxIterations =
+        c.coarseLevel() ? kCoarseWarmIterations : kCoarsestWarmIterations;
+    options.tolerance = kCoarseWarmTolerance;
     ArapResult scratch;
     c.lbfgs(type, options, cbKnown, cX, rot, cE, scratch, &cTau);
-    scatterFree(xf + prolong(*level, cX - start), X);
+    scatterFree(gatherFree(X) + prolong(*level, cX - start), X);
     return true;
   }
   std::unique_ptr<const CoarseLevel> coarse;
@@ -968,9 +963,16 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
   if (!warmStart) {
     s.rigidGuess(targets, X);
-  } else if (nf > 0 && options.coarseWarmStart) {
-    // The multi-level start: X moved by the coarse levels' answer to the targets.
-    s.coarseCorrection(type, targets, X, nullptr, kWarmSchedule);
+  } else if (nf > 0 && options.coarseWarmStart && s.coarseLevel()) {
+    // The multi-level start: X moved by the coarse levels' answer to the
+    // targets, from the gradient at X as it was (a pose far from the shape,
+    // whose energy overflows, is left to the check below).
+    std::vector<Rotation> rot;
+    if (std::isfinite(s.local(X, type, rot))) {
+      Eigen::MatrixX2d g(nf, 2);
+      s.gradient(type, s.system->coupling() * X, s.gatherFree(X), rot, g);
+      s.coarseCorrection(type, targets, X, g);
+    }
   }
   s.placeKnown(targets, X);
   // Contribution of the known vertices to the free rows: fixed for this solve.
