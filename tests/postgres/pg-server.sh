@@ -19,7 +19,8 @@
 # `start` reuses a server that is running on DIR, and cleans a DIR left by a
 # run that was killed. As root, the server runs as the user "postgres"
 # (which Debian's package creates; "nobody" without it), otherwise as the
-# current user.
+# current user; when that user cannot reach DIR, DIR is made a link to a
+# folder in /tmp that it can.
 set -euo pipefail
 
 PORT=5432
@@ -175,6 +176,11 @@ stop() {
       as_server_user "$BINDIR/pg_ctl" -D "$DIR/data" stop -m immediate -w -t 30 >/dev/null 2>&1 || true
   fi
   clean
+  # A server kept outside DIR (see LINK above): its folder and the link go too.
+  if [ -n "$LINK" ]; then
+    rm -rf "$DIR"
+    rm -f "$LINK"
+  fi
 }
 
 pause() {
@@ -201,6 +207,23 @@ BINDIR=$(find_bindir)
 RUN_USER=$(run_user)
 RUNUSER=$(PATH=$PATH:/usr/sbin:/sbin command -v runuser || true)
 [ -z "$RUN_USER" ] || [ -n "$RUNUSER" ] || die "runuser (util-linux) is needed to run the server as $RUN_USER"
+
+# The server's user must be able to reach DIR. Under a directory that only
+# root may enter (a build tree in a `mktemp -d` folder, say), DIR becomes a
+# link to a new /tmp/deform-pg-data.XXXXXX, where the server's files live.
+LINK=
+if [ -n "$RUN_USER" ] && ! as_server_user test -x "$(dirname "$DIR")"; then
+  if [ -L "$DIR" ] && [ -d "$(readlink "$DIR")" ]; then
+    LINK=$DIR
+    DIR=$(readlink "$DIR")
+  elif [ "$cmd" = start ]; then
+    rm -rf "$DIR"
+    mkdir -p "$(dirname "$DIR")"
+    LINK=$DIR
+    DIR=$(mktemp -d /tmp/deform-pg-data.XXXXXX)
+    ln -s "$DIR" "$LINK"
+  fi
+fi
 
 case "$cmd" in
   start) start "${3:-}" ;;

@@ -17,6 +17,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <random>
@@ -133,15 +134,22 @@ struct Replicas {
   PgMedium writer, reader;
 };
 
+/// The server's data directory, as a real path: the fixture may keep it
+/// behind a link in a folder the server's user cannot enter
+/// (tests/postgres/pg-server.sh), and pg_ctl runs as that user.
+std::string dataDir() {
+  return std::filesystem::canonical(std::getenv("DEFORM_TEST_POSTGRES_DATA")).string();
+}
+
 /// Runs pg_ctl (as the data directory's owner when run as root).
 void pgCtl(const std::string& arguments) {
-  const char* data = std::getenv("DEFORM_TEST_POSTGRES_DATA");
+  const std::string data = dataDir();
   const char* bin = std::getenv("DEFORM_TEST_POSTGRES_BIN");
   const std::string pgCtl =
       std::string(bin && *bin ? bin : "/usr/lib/postgresql/15/bin") + "/pg_ctl";
   std::string command = pgCtl + " -D '" + data + "' -w " + arguments + " >/dev/null";
   struct stat info {};
-  if (::geteuid() == 0 && ::stat(data, &info) == 0 && info.st_uid != 0)
+  if (::geteuid() == 0 && ::stat(data.c_str(), &info) == 0 && info.st_uid != 0)
     if (const passwd* owner = ::getpwuid(info.st_uid))
       command = std::string("runuser -u ") + owner->pw_name + " -- " + command;
   INFO(command);
@@ -151,7 +159,7 @@ void pgCtl(const std::string& arguments) {
 /// The options the running server was started with (postmaster.opts holds
 /// its command line), to start it again the same way.
 std::string serverArguments() {
-  std::ifstream opts(std::string(std::getenv("DEFORM_TEST_POSTGRES_DATA")) + "/postmaster.opts");
+  std::ifstream opts(dataDir() + "/postmaster.opts");
   std::string line;
   std::getline(opts, line);
   const std::size_t binary = line.find(' ');
@@ -292,8 +300,7 @@ TEST_CASE("a PgMedium recovers by itself when the database restarts", "[postgres
   CHECK(unavailable([&] { writer.write("a", 1, pinsDelta(pins)); }));
   CHECK(unavailable([&] { reader.changedSince("a", 1); }));
 
-  pgCtl("-o \"" + arguments + "\" -l '" + std::getenv("DEFORM_TEST_POSTGRES_DATA") +
-        "/restart.log' start");
+  pgCtl("-o \"" + arguments + "\" -l '" + dataDir() + "/restart.log' start");
   // Written at once, most likely before the reader's listener is back: its
   // notification is then missed.
   {
