@@ -52,6 +52,7 @@
 #include "bench/bench_support.h"
 #include "bench/postgres_scratch.h"
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
 #include "server/session_file.h"
 #include "server/store/file_medium.h"
@@ -234,7 +235,7 @@ struct WriteSession {
   std::string id;
   Mesh2 mesh;
   MeshReport report;
-  std::vector<int> pins[2];
+  std::vector<MeshPin> pins[2];
   std::shared_ptr<const Eigen::MatrixX2d> poses[2];
   std::vector<Handle> handles;
   StoredWeights weights[2];
@@ -251,8 +252,8 @@ WriteSession makeWriteSession(int vertices, const std::string& id) {
   // The vertices of the bottom row.
   const int nx =
       static_cast<int>((s.mesh.vertices.col(1).array() == s.mesh.vertices(0, 1)).count());
-  s.pins[0] = {0, nx - 1, V - nx, V - 1};
-  s.pins[1] = {1, nx - 2, V - nx + 1, V - 2};
+  s.pins[0] = vertexPins({0, nx - 1, V - nx, V - 1});
+  s.pins[1] = vertexPins({1, nx - 2, V - nx + 1, V - 2});
   s.poses[0] = std::make_shared<const Eigen::MatrixX2d>(s.mesh.vertices.array() + 0.01);
   s.poses[1] = std::make_shared<const Eigen::MatrixX2d>(s.mesh.vertices * 1.01);
   const int middle = (V / nx / 2) * nx;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <optional>
 
 #include "core/base/errors.h"
@@ -13,6 +14,34 @@ namespace deform::proto {
 namespace {
 
 using namespace fields;
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// The binary form's `angles` parameter: one entry per target, comma
+/// separated, each degrees or empty (a pin that does not turn).
+std::vector<double> parseAngleList(const std::string& text, Eigen::Index count) {
+  std::vector<double> angles;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = text.find(',', start);
+    const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    double degrees = std::nan("");
+    if (!item.empty()) {
+      char* end = nullptr;
+      degrees = std::strtod(item.c_str(), &end);
+      if (end != item.c_str() + item.size() || !std::isfinite(degrees))
+        throw invalidField("/angles", "entry " + std::to_string(angles.size()) +
+                                          " must be a finite number of degrees, or empty");
+    }
+    angles.push_back(std::isnan(degrees) ? degrees : degrees * kPi / 180);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (static_cast<Eigen::Index>(angles.size()) != count)
+    throw invalidField("/angles", "expected " + std::to_string(count) + " comma-separated angles (one per target), got " +
+                                      std::to_string(angles.size()));
+  return angles;
+}
 
 /// A finite coordinate. Pointers are only built on failure: this runs per vertex.
 double coordinate(const Json& value, const std::string& pointer, std::size_t row, int column) {
@@ -131,6 +160,28 @@ Eigen::MatrixX2d parseVertices(const Json& value, const std::string& pointer) {
   return vertices;
 }
 
+void parseTargets(const Json& value, const std::string& pointer, Eigen::MatrixX2d& targets,
+                  std::vector<double>& angles) {
+  requireArray(value, pointer);
+  targets.resize(static_cast<Eigen::Index>(value.size()), 2);
+  angles.clear();
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    const Json& entry = value[i];
+    const std::string here = at(pointer, i);
+    if (!entry.is_object()) {
+      targets.row(static_cast<Eigen::Index>(i)) = fields::point(entry, here).transpose();
+      continue;
+    }
+    requireKnownMembers(entry, here, "a target", {"position", "angle"});
+    targets.row(static_cast<Eigen::Index>(i)) =
+        fields::point(require(entry, "position", here), member(here, "position")).transpose();
+    if (const Json* angle = find(entry, "angle")) {
+      if (angles.empty()) angles.assign(value.size(), std::nan(""));
+      angles[i] = fields::number(*angle, member(here, "angle")) * kPi / 180;
+    }
+  }
+}
+
 Eigen::MatrixX3i parseTriangles(const Json& value, const std::string& pointer) {
   requireArray(value, pointer);
   Eigen::MatrixX3i triangles(static_cast<Eigen::Index>(value.size()), 3);
@@ -243,7 +294,8 @@ DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMetho
   if (applyDeformParameters(body, methods, request).takesTransforms)
     request.transforms = parseTransforms(require(body, "transforms", ""), "/transforms");
   else
-    request.targets = parseVertices(require(body, "targets", ""), "/targets");
+    parseTargets(require(body, "targets", ""), "/targets", request.targets,
+                 request.options.pinAngles);
   return request;
 }
 
@@ -254,7 +306,7 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   // The targets are the body; the other members are query parameters.
   requireKnownMembers(params, "", "the query parameters",
                       {"method", "dtype", "iterations", "tolerance", "energy_type", "acceleration",
-                       "alpha", "regularization"});
+                       "alpha", "regularization", "angles"});
   if (applyDeformParameters(params, methods, request).takesTransforms)
     throw ApiError(415, "unsupported_media_type",
                    "method \"" + request.method +
@@ -262,6 +314,8 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   std::optional<std::string> dtype;
   if (const auto it = query.find("dtype"); it != query.end()) dtype = it->second;
   request.targets = decodeVertices(body, parseDtype(dtype), "/targets");
+  if (const auto it = query.find("angles"); it != query.end())
+    request.options.pinAngles = parseAngleList(it->second, request.targets.rows());
   return request;
 }
 
@@ -351,14 +405,24 @@ Json shapeListResponse(std::vector<Json> summaries, const std::string& next) {
   return body;
 }
 
-Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins) {
+Json pinsJson(const Mesh2& mesh, const std::vector<MeshPin>& pins) {
   Json array = Json::array();
-  for (int v : pins)
-    array.push_back({{"vertex", v}, {"rest", {mesh.vertices(v, 0), mesh.vertices(v, 1)}}});
+  for (const MeshPin& pin : pins) {
+    const Eigen::Vector2d rest = pin.rest(mesh);
+    if (pin.isVertex()) {
+      array.push_back({{"vertex", pin.vertex}, {"rest", {rest.x(), rest.y()}}});
+    } else {
+      const Eigen::Vector3d& w = pin.barycentric;
+      array.push_back({{"point", {rest.x(), rest.y()}},
+                       {"rest", {rest.x(), rest.y()}},
+                       {"triangle", pin.triangle},
+                       {"barycentric", {w[0], w[1], w[2]}}});
+    }
+  }
   return array;
 }
 
-Json shapeResponse(const ShapeInfo& shape, const std::vector<int>& pins,
+Json shapeResponse(const ShapeInfo& shape, const std::vector<MeshPin>& pins,
                    const Eigen::MatrixX2d& pose) {
   return {{"id", shape.id},
           {"name", shape.name},
@@ -368,7 +432,7 @@ Json shapeResponse(const ShapeInfo& shape, const std::vector<int>& pins,
           {"pose", verticesJson(pose)}};
 }
 
-Json pinsResponse(const Mesh2& mesh, const std::vector<int>& pins, const ArapDeformer* deformer) {
+Json pinsResponse(const Mesh2& mesh, const std::vector<MeshPin>& pins, const ArapDeformer* deformer) {
   Json solver = {{"free_vertices", deformer ? deformer->freeCount() : 0},
                  {"precompute_ms", deformer ? deformer->precomputeMs() : 0.0},
                  {"backend", deformer ? deformer->solverName() : std::string("none")}};

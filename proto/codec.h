@@ -45,6 +45,16 @@ using QueryParams = std::multimap<std::string, std::string>;
 ///         a non-finite number
 Eigen::MatrixX2d parseVertices(const Json& value, const std::string& pointer);
 
+/// Deform targets: each `[x, y]`, or `{"position": [x, y], "angle": degrees}`
+/// for a turning pin (counter-clockwise in a y-up frame, so clockwise on a
+/// picture whose y axis points down).
+/// @param angles  set to none when no target turns, else one per target in
+///                radians, NaN for a target without an angle
+/// @throws ApiError 400 invalid_field "<pointer>/i" (…"/position", …"/angle")
+///         on a wrong shape or type; 422 on a non-finite number
+void parseTargets(const Json& value, const std::string& pointer, Eigen::MatrixX2d& targets,
+                  std::vector<double>& angles);
+
 /// Parses `[[i, j, k], ...]`.
 /// @return #F×3 indices (not range-checked, except that they must fit an int)
 /// @throws ApiError 400 invalid_field naming the element on a non-integer or a
@@ -224,18 +234,18 @@ ShapePageQuery parseShapePageQuery(const std::optional<std::string>& limit,
 Json shapeListResponse(std::vector<Json> summaries, const std::string& next = "");
 
 /// `[{"vertex": i, "rest": [x, y]}, ...]`.
-Json pinsJson(const Mesh2& mesh, const std::vector<int>& pins);
+Json pinsJson(const Mesh2& mesh, const std::vector<MeshPin>& pins);
 
 /// `GET /v1/shapes/{id}`: {"id", "name", "mesh", "components", "pins", "pose"}.
 /// @param pose  #V×2 current pose
-Json shapeResponse(const ShapeInfo& shape, const std::vector<int>& pins,
+Json shapeResponse(const ShapeInfo& shape, const std::vector<MeshPin>& pins,
                    const Eigen::MatrixX2d& pose);
 
 /// `PUT /v1/shapes/{id}/pins`: {"pins": [...], "solver": {"free_vertices",
 /// "precompute_ms", "backend"}}.
 /// @param deformer  the new deformer, or null when the pins were cleared
 ///                  (then free_vertices 0, precompute_ms 0, backend "none")
-Json pinsResponse(const Mesh2& mesh, const std::vector<int>& pins, const ArapDeformer* deformer);
+Json pinsResponse(const Mesh2& mesh, const std::vector<MeshPin>& pins, const ArapDeformer* deformer);
 
 /// Final energy of a solve: the last iteration's, or the starting pose's when
 /// no iteration ran.

@@ -14,31 +14,31 @@ namespace {
 
 /// #P×2 rest positions of the pins, in pin order: the mesh-free methods'
 /// control points.
-Eigen::MatrixX2d restOfPins(const Mesh2& mesh, const std::vector<int>& pins) {
+Eigen::MatrixX2d restOfPins(const Mesh2& mesh, const std::vector<MeshPin>& pins) {
   Eigen::MatrixX2d rest(static_cast<Eigen::Index>(pins.size()), 2);
   for (std::size_t p = 0; p < pins.size(); ++p)
-    rest.row(static_cast<Eigen::Index>(p)) = mesh.vertices.row(pins[p]);
+    rest.row(static_cast<Eigen::Index>(p)) = pins[p].rest(mesh).transpose();
   return rest;
 }
 
-std::shared_ptr<const PinDeformer> makeTwoStep(const Mesh2& mesh, const std::vector<int>& pins,
+std::shared_ptr<const PinDeformer> makeTwoStep(const Mesh2& mesh, const std::vector<MeshPin>& pins,
                                                const MethodParameters&) {
   return std::make_shared<const TwoStepArapDeformer>(mesh, pins);
 }
 
 template <MlsVariant variant>
-std::shared_ptr<const PinDeformer> makeMls(const Mesh2& mesh, const std::vector<int>& pins,
+std::shared_ptr<const PinDeformer> makeMls(const Mesh2& mesh, const std::vector<MeshPin>& pins,
                                            const MethodParameters& parameters) {
   return std::make_shared<const MlsDeformer>(restOfPins(mesh, pins), mesh.vertices,
                                              MlsOptions{variant, parameters.alpha});
 }
 
-std::shared_ptr<const PinDeformer> makeAffine(const Mesh2& mesh, const std::vector<int>& pins,
+std::shared_ptr<const PinDeformer> makeAffine(const Mesh2& mesh, const std::vector<MeshPin>& pins,
                                               const MethodParameters&) {
   return std::make_shared<const AffineInterpolant>(restOfPins(mesh, pins), mesh.vertices);
 }
 
-std::shared_ptr<const PinDeformer> makeTps(const Mesh2& mesh, const std::vector<int>& pins,
+std::shared_ptr<const PinDeformer> makeTps(const Mesh2& mesh, const std::vector<MeshPin>& pins,
                                            const MethodParameters& parameters) {
   return std::make_shared<const ThinPlateSpline>(restOfPins(mesh, pins), mesh.vertices,
                                                  parameters.regularization);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/methods/pin_deformer.h"
 
 namespace deform::proto {
@@ -42,12 +43,12 @@ struct MethodParameters {
 /// methods use the pins' rest positions as control points and move every
 /// vertex, unreferenced ones included.
 /// @param mesh  validated rest mesh
-/// @param pins  #P distinct vertex indices
+/// @param pins  #P distinct pins (vertices or points)
 /// @throws InvalidInput from the core: too few pins or pins on a line for the
 ///         method ("rest"), coincident pin positions ("rest/i"), and the
 ///         deformers' own errors
 using PinDeformerFactory = std::shared_ptr<const PinDeformer> (*)(
-    const Mesh2& mesh, const std::vector<int>& pins, const MethodParameters& parameters);
+    const Mesh2& mesh, const std::vector<MeshPin>& pins, const MethodParameters& parameters);
 
 /// One deform method.
 struct DeformMethod {

@@ -88,7 +88,7 @@ Session::State Session::state() const {
   return state;
 }
 
-std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<int> pins) {
+std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<MeshPin> pins) {
   std::shared_ptr<const ArapDeformer> deformer;
   if (!pins.empty()) deformer = std::make_shared<const ArapDeformer>(mesh_, report_, pins);
   std::lock_guard lock(mutex_);
@@ -101,7 +101,7 @@ std::shared_ptr<const ArapDeformer> Session::setPins(std::vector<int> pins) {
 }
 
 std::shared_ptr<const ArapDeformer> Session::rebuildDeformer(std::uint64_t generation,
-                                                             const std::vector<int>& pins) {
+                                                             const std::vector<MeshPin>& pins) {
   std::lock_guard rebuild(rebuildMutex_);
   {
     std::lock_guard lock(mutex_);
@@ -116,7 +116,7 @@ std::shared_ptr<const ArapDeformer> Session::rebuildDeformer(std::uint64_t gener
 ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options) {
   std::shared_ptr<const ArapDeformer> deformer;
   std::shared_ptr<const Eigen::MatrixX2d> warmStart;
-  std::vector<int> pins;
+  std::vector<MeshPin> pins;
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
@@ -153,10 +153,11 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
 
 Session::MethodResult Session::deformWith(const DeformMethod& method,
                                           const MethodParameters& parameters,
-                                          const Eigen::MatrixX2d& targets) {
+                                          const Eigen::MatrixX2d& targets,
+                                          const std::vector<double>& angles) {
   const std::string key = precomputationKey(method, parameters);
   std::shared_ptr<const PinDeformer> deformer;
-  std::vector<int> pins;
+  std::vector<MeshPin> pins;
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
@@ -176,7 +177,7 @@ Session::MethodResult Session::deformWith(const DeformMethod& method,
     if (pinGeneration_ == generation) methods_.emplace(key, deformer);
   }
   const auto start = std::chrono::steady_clock::now();
-  result.vertices = deformer->solve(targets);
+  result.vertices = angles.empty() ? deformer->solve(targets) : deformer->solveTurning(targets, angles);
   requireFinite(result.vertices, "targets");
   result.solveMs = elapsedMs(start);
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
@@ -356,7 +357,7 @@ void Session::undo(const Change& change) {
   ++version_;
 }
 
-void Session::restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
+void Session::restore(std::vector<MeshPin> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
                       std::vector<Handle> handles, std::shared_ptr<const Skinning> skinning,
                       std::map<std::string, Eigen::MatrixX2d> poses) {
   std::lock_guard lock(mutex_);

@@ -51,7 +51,7 @@ class Session : public std::enable_shared_from_this<Session> {
   /// A consistent snapshot of the mutable parts.
   struct State {
     /// #P pinned vertex indices, in the order the client gave them.
-    std::vector<int> pins;
+    std::vector<MeshPin> pins;
     /// Precomputation for `pins`; null when there are no pins, or when the
     /// pins were restored from disk and no deform has run yet.
     std::shared_ptr<const ArapDeformer> deformer;
@@ -81,10 +81,10 @@ class Session : public std::enable_shared_from_this<Session> {
   /// Replaces the pin set. The new deformer (the factorization, the expensive
   /// part) is built before the lock is taken; pins and deformer are then
   /// swapped together. The pose is kept.
-  /// @param pins  distinct vertex indices (resolved by resolvePins); empty clears
+  /// @param pins  distinct pins (resolved by resolvePins); empty clears
   /// @return the new deformer, null for an empty pin set
   /// @throws InvalidInput ("i": a bad pin) or NumericalFailure from the deformer
-  std::shared_ptr<const ArapDeformer> setPins(std::vector<int> pins);
+  std::shared_ptr<const ArapDeformer> setPins(std::vector<MeshPin> pins);
 
   /// Deforms from the current pose: the pins' deformer and the pose are
   /// snapshotted under the lock, solved outside it, and the result stored as
@@ -109,9 +109,11 @@ class Session : public std::enable_shared_from_this<Session> {
   /// the pins change. The result becomes the pose, but not the warm start of
   /// the next ARAP deform (a baseline's pose may be folded).
   /// @param targets  #P×2, in pin order
+  /// @param angles   none, or #P pin angles (radians, NaN: the pin does not
+  ///                 turn); a method that cannot turn pins refuses any
   /// @throws SessionConflict PinsNotSet; InvalidInput from the method
   MethodResult deformWith(const DeformMethod& method, const MethodParameters& parameters,
-                          const Eigen::MatrixX2d& targets);
+                          const Eigen::MatrixX2d& targets, const std::vector<double>& angles = {});
 
   /// The ARAP interpolator between `from` and `to` (#V×2 each) with the
   /// given options: the one built by an earlier call for the same poses and
@@ -212,7 +214,7 @@ class Session : public std::enable_shared_from_this<Session> {
     explicit Change(Session& session);
     Session* session_;
     std::unique_lock<std::mutex> serial_;
-    std::vector<int> pins_;
+    std::vector<MeshPin> pins_;
     std::shared_ptr<const ArapDeformer> deformer_;
     std::map<std::string, std::shared_ptr<const PinDeformer>> methods_;
     std::vector<Handle> handles_;
@@ -229,7 +231,7 @@ class Session : public std::enable_shared_from_this<Session> {
   /// @param pose       #V×2
   /// @param handles    validated against the mesh
   /// @param skinning   their weights, or null when they must be recomputed
-  void restore(std::vector<int> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
+  void restore(std::vector<MeshPin> pins, Eigen::MatrixX2d pose, bool poseFromDeform,
                std::vector<Handle> handles = {},
                std::shared_ptr<const Skinning> skinning = nullptr,
                std::map<std::string, Eigen::MatrixX2d> poses = {});
@@ -242,7 +244,7 @@ class Session : public std::enable_shared_from_this<Session> {
  private:
   /// The deformer for the pins of `generation`, building it if no one has.
   std::shared_ptr<const ArapDeformer> rebuildDeformer(std::uint64_t generation,
-                                                      const std::vector<int>& pins);
+                                                      const std::vector<MeshPin>& pins);
 
   const std::string id_;
   const std::string name_;
@@ -251,7 +253,7 @@ class Session : public std::enable_shared_from_this<Session> {
   const std::shared_ptr<const ImageRgba8> image_;
 
   mutable std::mutex mutex_;  // guards the members below
-  std::vector<int> pins_;
+  std::vector<MeshPin> pins_;
   std::shared_ptr<const ArapDeformer> deformer_;
   std::shared_ptr<const Eigen::MatrixX2d> pose_;
   bool poseFromDeform_ = false;

@@ -33,7 +33,7 @@ StorageError ioError(const std::string& what, const std::filesystem::path& path,
 }  // namespace
 
 std::string encodeSessionFile(
-    const std::string& id, const std::string& name, const Mesh2& mesh, const std::vector<int>& pins,
+    const std::string& id, const std::string& name, const Mesh2& mesh, const std::vector<MeshPin>& pins,
     const Eigen::MatrixX2d& pose, bool poseFromDeform, const std::vector<Handle>& handles,
     const WeightsRecord* weights, const ImageRecord* image,
     const std::map<std::string, std::shared_ptr<const Eigen::MatrixX2d>>* poses) {
@@ -42,7 +42,7 @@ std::string encodeSessionFile(
                       {"id", id},
                       {"name", name},
                       {"mesh", proto::meshJson(mesh)},
-                      {"pins", pins},
+                      {"pins", pinsText(pins)},
                       {"pose", proto::verticesJson(pose)},
                       {"pose_from_deform", poseFromDeform},
                       {"handles", proto::handlesJson(handles)}};

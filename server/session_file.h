@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/skinning/handles.h"
 #include "proto/skinning_codec.h"
 
@@ -66,7 +67,7 @@ struct SessionRecord {
   std::string id;
   std::string name;
   Mesh2 mesh;
-  std::vector<int> pins;
+  std::vector<MeshPin> pins;
   /// #V×2; empty when the file's pose could not be read (it held a null,
   /// say), for the caller to replace by the rest pose.
   Eigen::MatrixX2d pose;
@@ -88,7 +89,7 @@ struct SessionRecord {
 /// @param weights  the stored weights of `handles`, or null when they are not stored
 /// @param image    the stored image, or null for a shape without one
 std::string encodeSessionFile(const std::string& id, const std::string& name, const Mesh2& mesh,
-                              const std::vector<int>& pins, const Eigen::MatrixX2d& pose,
+                              const std::vector<MeshPin>& pins, const Eigen::MatrixX2d& pose,
                               bool poseFromDeform, const std::vector<Handle>& handles = {},
                               const WeightsRecord* weights = nullptr,
                               const ImageRecord* image = nullptr,

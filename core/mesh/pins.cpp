@@ -1,5 +1,6 @@
 #include "core/mesh/pins.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -8,56 +9,113 @@
 #include "core/mesh/locator.h"
 
 namespace deform {
+namespace {
 
-std::vector<int> resolvePins(const Mesh2& mesh, const MeshReport& report,
-                             const std::vector<PinSpec>& specs) {
-  std::vector<int> pins;
+/// A barycentric weight this close to 1 puts a point on that corner.
+constexpr double kOnVertex = 1e-9;
+
+void checkVertex(const Mesh2& mesh, const MeshReport& report, int v, const std::string& at) {
+  if (v < 0 || v >= mesh.vertexCount())
+    throw InvalidInput("vertex " + std::to_string(v) + " is out of range (the mesh has " +
+                           std::to_string(mesh.vertexCount()) + " vertices)",
+                       at + "/vertex");
+  if (report.vertexComponent[v] < 0)
+    throw InvalidInput("vertex " + std::to_string(v) + " belongs to no triangle", at + "/vertex");
+}
+
+/// Where a point lies inside the shape; throws when it is outside.
+MeshLocation locateInside(const PointLocator& locator, const Eigen::Vector2d& p,
+                          const std::string& at) {
+  if (!p.allFinite()) throw InvalidInput("the point is not finite", at + "/point");
+  MeshLocation where = locator.locate(p);
+  if (!where.inside)
+    throw InvalidInput("the point (" + std::to_string(p.x()) + ", " + std::to_string(p.y()) +
+                           ") lies outside the shape",
+                       at + "/point");
+  // Inside up to the locator's tolerance: clamp to the triangle itself.
+  where.barycentric = where.barycentric.cwiseMax(0.0);
+  where.barycentric /= where.barycentric.sum();
+  return where;
+}
+
+/// The pin of a point inside the shape.
+MeshPin pointPin(const Mesh2& mesh, const MeshLocation& where) {
+  Eigen::Index corner = 0;
+  if (where.barycentric.maxCoeff(&corner) >= 1 - kOnVertex)
+    return MeshPin::atVertex(mesh.triangles(where.triangle, static_cast<int>(corner)));
+  return MeshPin::inTriangle(where.triangle, where.barycentric);
+}
+
+}  // namespace
+
+std::vector<MeshPin> vertexPins(const std::vector<int>& vertices) {
+  std::vector<MeshPin> pins;
+  pins.reserve(vertices.size());
+  for (int v : vertices) pins.push_back(MeshPin::atVertex(v));
+  return pins;
+}
+
+std::vector<MeshPin> resolvePins(const Mesh2& mesh, const MeshReport& report,
+                                 const std::vector<PinSpec>& specs) {
+  std::vector<MeshPin> pins;
   pins.reserve(specs.size());
   std::vector<int> pinOfVertex(mesh.vertexCount(), -1);
   const PointLocator locator(mesh);
+  const double diagonal = std::max(1e-300, boundingDiagonal(mesh));
   for (size_t i = 0; i < specs.size(); ++i) {
     const std::string at = std::to_string(i);
     const PinSpec& spec = specs[i];
     if (spec.vertex.has_value() == spec.point.has_value())
       throw InvalidInput("a pin names exactly one of 'vertex' or 'point'", at);
-    int v = -1;
+    MeshPin pin;
     if (spec.vertex) {
-      v = *spec.vertex;
-      if (v < 0 || v >= mesh.vertexCount())
-        throw InvalidInput("vertex " + std::to_string(v) + " is out of range (the mesh has " +
-                               std::to_string(mesh.vertexCount()) + " vertices)",
-                           at + "/vertex");
-      if (report.vertexComponent[v] < 0)
-        throw InvalidInput("vertex " + std::to_string(v) + " belongs to no triangle", at + "/vertex");
+      checkVertex(mesh, report, *spec.vertex, at);
+      pin = MeshPin::atVertex(*spec.vertex);
     } else {
-      const Eigen::Vector2d p = *spec.point;
-      if (!p.allFinite()) throw InvalidInput("the point is not finite", at + "/point");
-      const MeshLocation where = locator.locate(p);
-      const int t = where.triangle;
-      if (!where.inside)
-        throw InvalidInput("the point (" + std::to_string(p.x()) + ", " + std::to_string(p.y()) +
-                               ") lies outside the shape",
-                           at + "/point");
-      // Snap to the nearest vertex of the component that contains the point.
-      const int component = report.triangleComponent[t];
-      double best = std::numeric_limits<double>::infinity();
-      for (int u = 0; u < mesh.vertexCount(); ++u) {
-        if (report.vertexComponent[u] != component) continue;
-        const double d = (mesh.vertices.row(u).transpose() - p).squaredNorm();
-        if (d < best) {
-          best = d;
-          v = u;
-        }
-      }
+      pin = pointPin(mesh, locateInside(locator, *spec.point, at));
     }
-    if (pinOfVertex[v] >= 0)
-      throw InvalidInput("pins " + std::to_string(pinOfVertex[v]) + " and " + at +
-                             " both hold vertex " + std::to_string(v),
-                         at);
-    pinOfVertex[v] = static_cast<int>(i);
-    pins.push_back(v);
+    if (pin.isVertex()) {
+      const int v = pin.vertex;
+      if (pinOfVertex[v] >= 0)
+        throw InvalidInput("pins " + std::to_string(pinOfVertex[v]) + " and " + at +
+                               " both hold vertex " + std::to_string(v),
+                           at);
+      pinOfVertex[v] = static_cast<int>(i);
+    } else {
+      const Eigen::Vector2d p = pin.rest(mesh);
+      for (size_t j = 0; j < i; ++j)
+        if (!pins[j].isVertex() && (pins[j].rest(mesh) - p).norm() <= 1e-12 * diagonal)
+          throw InvalidInput("pins " + std::to_string(j) + " and " + at + " hold the same point", at);
+    }
+    pins.push_back(pin);
   }
   return pins;
+}
+
+int snapToVertex(const Mesh2& mesh, const MeshReport& report, const PinSpec& spec,
+                 const std::string& at) {
+  if (spec.vertex.has_value() == spec.point.has_value())
+    throw InvalidInput("a pin names exactly one of 'vertex' or 'point'", at);
+  if (spec.vertex) {
+    checkVertex(mesh, report, *spec.vertex, at);
+    return *spec.vertex;
+  }
+  const PointLocator locator(mesh);
+  const Eigen::Vector2d p = *spec.point;
+  const MeshLocation where = locateInside(locator, p, at);
+  // The nearest vertex of the component that contains the point.
+  const int component = report.triangleComponent[where.triangle];
+  double best = std::numeric_limits<double>::infinity();
+  int v = -1;
+  for (int u = 0; u < mesh.vertexCount(); ++u) {
+    if (report.vertexComponent[u] != component) continue;
+    const double d = (mesh.vertices.row(u).transpose() - p).squaredNorm();
+    if (d < best) {
+      best = d;
+      v = u;
+    }
+  }
+  return v;
 }
 
 }  // namespace deform

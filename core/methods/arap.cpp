@@ -16,6 +16,7 @@
 #include "core/mesh/decimate.h"
 #include "core/mesh/locator.h"
 #include "core/methods/pin_roles.h"
+#include "core/methods/point_constraints.h"
 #include "core/numeric/fixed_rows.h"
 
 namespace deform {
@@ -66,17 +67,8 @@ struct Cell {
   double ex[3], ey[3];
 };
 
-/// A cell's energy at positions (x, y) with its best-fit rotation, which goes to r.
-inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rotation& r) {
-  double ux[3], uy[3], a = 0, b = 0;
-  for (int k = 0; k < 3; ++k) {
-    const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
-    ux[k] = x[j] - x[i];
-    uy[k] = y[j] - y[i];
-    a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
-    b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
-  }
-  r = fitRotation(a, b);
+/// The energy of a cell's deformed edges (ux, uy) for rotation r.
+inline double edgesEnergy(const Cell& cell, const double* ux, const double* uy, const Rotation& r) {
   double e = 0;
   for (int k = 0; k < 3; ++k) {
     const double dx = ux[k] - (r.c * cell.ex[k] - r.s * cell.ey[k]);
@@ -85,6 +77,52 @@ inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rot
   }
   return e;
 }
+
+/// A cell's deformed edge vectors at positions (x, y).
+inline void cellEdges(const Cell& cell, const double* x, const double* y, double* ux, double* uy) {
+  for (int k = 0; k < 3; ++k) {
+    const int i = cell.v[(k + 1) % 3], j = cell.v[(k + 2) % 3];
+    ux[k] = x[j] - x[i];
+    uy[k] = y[j] - y[i];
+  }
+}
+
+/// A cell's energy at positions (x, y) for a given rotation.
+inline double cellEnergyWith(const Cell& cell, const double* x, const double* y, const Rotation& r) {
+  double ux[3], uy[3];
+  cellEdges(cell, x, y, ux, uy);
+  return edgesEnergy(cell, ux, uy, r);
+}
+
+/// A cell's energy at positions (x, y) with its best-fit rotation, which goes to r.
+inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rotation& r) {
+  double ux[3], uy[3], a = 0, b = 0;
+  cellEdges(cell, x, y, ux, uy);
+  for (int k = 0; k < 3; ++k) {
+    a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
+    b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
+  }
+  r = fitRotation(a, b);
+  return edgesEnergy(cell, ux, uy, r);
+}
+
+/// What a solve minimises: the energy's kind, and the turning pins' angles
+/// (null, or one per pin in radians, NaN for a pin that does not turn).
+/// Compares equal to its kind.
+struct Energy {
+  ArapEnergy kind;
+  const std::vector<double>* angles = nullptr;
+  Energy(ArapEnergy k, const std::vector<double>* a = nullptr)  // NOLINT: a kind is an energy
+      : kind(k), angles(a && !a->empty() ? a : nullptr) {}
+  bool operator==(ArapEnergy k) const { return kind == k; }
+  bool operator!=(ArapEnergy k) const { return kind != k; }
+  /// The rotation pin p holds, or false when it does not turn.
+  bool turn(int p, Rotation& r) const {
+    if (!angles || std::isnan((*angles)[p])) return false;
+    r = {std::cos((*angles)[p]), std::sin((*angles)[p])};
+    return true;
+  }
+};
 
 /// a·b over n doubles (defined with the other vector kernels below).
 double dot(const double* a, const double* b, Eigen::Index n);
@@ -253,12 +291,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// L-BFGS iterations from X (energy E, rotations R), in place. With `tau`
   /// (#free×2) it minimises E(x) − Σ_f τ_f·x_f instead, as a coarse level of
   /// a multi-level cycle does, and E is that value.
-  void lbfgs(ArapEnergy type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
+  void lbfgs(const Energy& type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result,
              const Eigen::MatrixX2d* tau = nullptr) const;
   /// ∇E = 2 (L_ff x_f − rhs(R(x))) at free positions x with their rotations,
   /// by the envelope theorem over the rotations.
-  void gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
+  void gradient(const Energy& type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
                 const std::vector<Rotation>& rot, Eigen::MatrixX2d& g) const;
 
   /// The elements energy of a pose whose cells without a known vertex are
@@ -272,7 +310,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   }
 
   /// Local step: best-fit rotation per cell for pose X; returns the energy.
-  double local(const Eigen::MatrixX2d& X, ArapEnergy type, std::vector<Rotation>& R) const {
+  double local(const Eigen::MatrixX2d& X, const Energy& type, std::vector<Rotation>& R) const {
     double energy = 0;
     if (type == ArapEnergy::Elements) {
       const int nc = static_cast<int>(cells.size());
@@ -281,6 +319,13 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       const double* y = X.col(1).data();
 #pragma omp parallel for schedule(static) reduction(+ : energy) if (nc > kParallelThreshold)
       for (int c = 0; c < nc; ++c) energy += cellEnergy(cells[c], x, y, R[c]);
+      if (type.angles)
+        for (const auto& [c, p] : turning().cells) {
+          Rotation held;
+          if (!type.turn(p, held)) continue;
+          energy += cellEnergyWith(cells[c], x, y, held) - cellEnergyWith(cells[c], x, y, R[c]);
+          R[c] = held;
+        }
     } else {
       R.assign(nv, Rotation{});
       const Spokes& spoke = spokes();
@@ -297,33 +342,102 @@ struct ArapDeformer::Impl : pinning::PinRoles {
           a += it.value() * v.dot(u);
           b += it.value() * (v.x() * u.y() - v.y() * u.x());
         }
-        const Rotation r = fitRotation(a, b);
-        R[i] = r;
-        double e = 0;
-        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
-          const int j = static_cast<int>(it.col());
-          const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
-          const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()),
-                                  u.y() - (r.s * v.x() + r.c * v.y()));
-          e += it.value() * d.squaredNorm();
-        }
-        energy += e;
+        R[i] = fitRotation(a, b);
+        energy += spokeEnergy(X, i, R[i]);
       }
+      if (type.angles)
+        for (const auto& [i, p] : turning().vertices) {
+          Rotation held;
+          if (!type.turn(p, held)) continue;
+          energy += spokeEnergy(X, i, held) - spokeEnergy(X, i, R[i]);
+          R[i] = held;
+        }
     }
     return energy;
   }
+  /// The spokes energy of vertex i's cell at pose X for rotation r.
+  double spokeEnergy(const Eigen::MatrixX2d& X, int i, const Rotation& r) const {
+    const auto& W = spokes().W;
+    const auto& P = rest->vertices;
+    double e = 0;
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(W, i); it; ++it) {
+      const int j = static_cast<int>(it.col());
+      const Eigen::Vector2d v = P.row(i) - P.row(j), u = X.row(i) - X.row(j);
+      const Eigen::Vector2d d(u.x() - (r.c * v.x() - r.s * v.y()),
+                              u.y() - (r.s * v.x() + r.c * v.y()));
+      e += it.value() * d.squaredNorm();
+    }
+    return e;
+  }
+
+  /// The cells (elements energy) and vertices (spokes) that keep a turning
+  /// pin's rotation, each with that pin (pinning::turnRegions within
+  /// kTurnRadius). Built on the first solve that turns a pin (once,
+  /// thread-safe).
+  struct Turning {
+    std::vector<std::pair<int, int>> cells, vertices;
+  };
+  mutable std::once_flag turningOnce;
+  mutable std::unique_ptr<const Turning> turningData;
+  const Turning& turning() const {
+    std::call_once(turningOnce, [this] { turningData = buildTurning(); });
+    return *turningData;
+  }
+  std::unique_ptr<const Turning> buildTurning() const;
+  /// The Laplacian plus w CᵀC for the point pins (and sets w).
+  Eigen::SparseMatrix<double> systemMatrix();
+
+  // Point pins as constraints beside the factored system (point_constraints.h).
+  std::unique_ptr<pinning::PointConstraints> points;
+  pinning::ConstraintSchur<double> schur;
+  double penaltyWeight = 0;  // w of the system's w CᵀC term
+
+  /// The known vertices' part of the global step's right-hand side, so that
+  /// L_ff x_f = rhs(R) − knownTerm(X) is the global step: L_fk X_known, less
+  /// the w C_fᵀ (C X) that the constraints' term adds to L_ff x_f + L_fk X_k,
+  /// which makes ∇E exact at any pose (see gradient).
+  Eigen::MatrixX2d knownTerm(const Eigen::MatrixX2d& X) const {
+    Eigen::MatrixX2d b = system->coupling() * X;
+    if (points->empty()) return b;
+    const Eigen::MatrixX2d cx = points->points(X);
+    for (int r = 0; r < points->size(); ++r)
+      for (int k = 0; k < 3; ++k) {
+        const int f = freeIndex[points->rows[r].corners[k]];
+        if (f >= 0) b.row(f) -= penaltyWeight * points->rows[r].weights[k] * cx.row(r);
+      }
+    return b;
+  }
+  /// Places the known rows of X for these targets (placeKnown), then moves
+  /// its free rows by the smallest change, in the Laplacian's metric, that
+  /// puts the point pins on their targets.
+  void place(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, const Energy& type) const {
+    placeKnown(targets, X, type.angles ? *type.angles : std::vector<double>{});
+    if (schur.empty()) return;
+    Eigen::MatrixX2d miss = points->points(X);
+    for (int r = 0; r < points->size(); ++r) miss.row(r) -= targets.row(points->rows[r].pin);
+    Eigen::MatrixX2d xf = gatherFree(X);
+    schur.correct(xf, miss);
+    scatterFree(xf, X);
+  }
+  /// L_ff⁻¹ B in place, then held to the constraints as they are at free
+  /// positions `current`.
+  void solveKeeping(Eigen::MatrixX2d& B, const Eigen::MatrixX2d& current) const {
+    system->solveInPlace(B);
+    schur.keepConstraints(B, current);
+  }
 
   /// Global step: free positions minimising the energy for rotations R,
-  /// given bKnown = L_fk X_known. Returns #free×2.
-  Eigen::MatrixX2d global(ArapEnergy type, const std::vector<Rotation>& R,
-                          const Eigen::MatrixX2d& bKnown) const {
+  /// given bKnown = knownTerm(X) and the point pins where they are at free
+  /// positions `current`. Returns #free×2.
+  Eigen::MatrixX2d global(const Energy& type, const std::vector<Rotation>& R,
+                          const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& current) const {
     Eigen::MatrixX2d rhs = rightHandSide(type, R, bKnown);
-    system->solveInPlace(rhs);
+    solveKeeping(rhs, current);
     return rhs;
   }
 
   /// b_f(R) − L_fk X_known: the global step solves L_ff x_f = this.
-  Eigen::MatrixX2d rightHandSide(ArapEnergy type, const std::vector<Rotation>& R,
+  Eigen::MatrixX2d rightHandSide(const Energy& type, const std::vector<Rotation>& R,
                                  const Eigen::MatrixX2d& bKnown) const {
     const int nf = static_cast<int>(freeVertex.size());
     Eigen::MatrixX2d rhs(nf, 2);
@@ -371,14 +485,14 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   PinFit fitPins(const std::vector<int>& pinIndices, const Eigen::MatrixX2d& targets) const {
     PinFit fit{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), {}};
     for (int p : pinIndices) {
-      fit.restMean += rest->vertices.row(pins[p]).transpose();
+      fit.restMean += pins[p].rest(*rest);
       fit.targetMean += targets.row(p).transpose();
     }
     fit.restMean /= static_cast<double>(pinIndices.size());
     fit.targetMean /= static_cast<double>(pinIndices.size());
     double a = 0, b = 0;
     for (int p : pinIndices) {
-      const Eigen::Vector2d v = rest->vertices.row(pins[p]).transpose() - fit.restMean;
+      const Eigen::Vector2d v = pins[p].rest(*rest) - fit.restMean;
       const Eigen::Vector2d u = targets.row(p).transpose() - fit.targetMean;
       a += v.dot(u);
       b += v.x() * u.y() - v.y() * u.x();
@@ -406,14 +520,15 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// every cell turned by that group's best-fit rotation (the pose the shape
   /// would take if it all turned like that part of it). The lowest-energy
   /// candidate wins. Costs one solve and one local step per group.
-  void bestGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, const Eigen::MatrixX2d& bKnown,
+  void bestGuess(const Energy& type, const Eigen::MatrixX2d& targets, const Eigen::MatrixX2d& bKnown,
                  Eigen::MatrixX2d& X, double& E, std::vector<Rotation>& R) const {
     std::vector<Rotation> trialR;
     Eigen::MatrixX2d trial = X;
+    const Eigen::MatrixX2d current = gatherFree(X);
     for (const std::vector<int>& group : pinGroups) {
       const Rotation r = fitPins(group, targets).rotation;
       const std::vector<Rotation> uniform(type == ArapEnergy::Elements ? cells.size() : nv, r);
-      scatterFree(global(type, uniform, bKnown), trial);
+      scatterFree(global(type, uniform, bKnown, current), trial);
       const double trialE = local(trial, type, trialR);
       if (trialE < E) {
         E = trialE;
@@ -434,17 +549,34 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   const CoarseLevel* coarseLevel() const { return coarse.get(); }
   std::unique_ptr<const CoarseLevel> buildCoarseLevel() const {
     if (static_cast<int>(freeVertex.size()) < kMultiresMinFree) return nullptr;
-    CoarseMesh c = decimate(*rest, pins, std::max(kCoarseMinimum, nv / kCoarsening));
+    // The coarse mesh keeps the pinned vertices and the corners of pinned
+    // points; a point pin is the same point on it.
+    std::vector<int> kept;
+    for (const MeshPin& pin : pins)
+      if (pin.isVertex())
+        kept.push_back(pin.vertex);
+      else
+        for (int k = 0; k < 3; ++k) kept.push_back(rest->triangles(pin.triangle, k));
+    std::sort(kept.begin(), kept.end());
+    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+    CoarseMesh c = decimate(*rest, kept, std::max(kCoarseMinimum, nv / kCoarsening));
     if (c.mesh.vertexCount() > nv / 2) return nullptr;
     std::vector<int> coarseIndex(nv, -1);
     for (size_t i = 0; i < c.fineVertex.size(); ++i)
       coarseIndex[c.fineVertex[i]] = static_cast<int>(i);
-    std::vector<int> coarsePins;
-    for (int v : pins) coarsePins.push_back(coarseIndex[v]);
     auto level = std::make_unique<CoarseLevel>();
     level->fineVertex = c.fineVertex;
     try {
-      level->deformer = std::make_unique<ArapDeformer>(std::move(c.mesh), std::move(coarsePins));
+      std::vector<PinSpec> specs(pins.size());
+      for (size_t p = 0; p < pins.size(); ++p)
+        if (pins[p].isVertex())
+          specs[p].vertex = coarseIndex[pins[p].vertex];
+        else
+          specs[p].point = pins[p].rest(*rest);
+      const MeshReport report = validateMesh(c.mesh);
+      std::vector<MeshPin> coarsePins = resolvePins(c.mesh, report, specs);
+      level->deformer =
+          std::make_unique<ArapDeformer>(std::move(c.mesh), report, std::move(coarsePins));
     } catch (const std::exception&) {
       return nullptr;  // a coarse mesh the solver cannot use: solve without it
     }
@@ -454,17 +586,19 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     return level;
   }
   /// Candidate start from the coarse level's solution, interpolated.
-  bool coarseGuess(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, double& E,
+  bool coarseGuess(const Energy& type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, double& E,
                    std::vector<Rotation>& R) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
     ArapSolveOptions options;
-    options.energy = type;
+    options.energy = type.kind;
+    if (type.angles) options.pinAngles = *type.angles;
     options.maxIterations = kColdCoarseIterations;
     options.tolerance = kColdCoarseTolerance;
     const ArapResult coarseResult = level->deformer->solve(targets, options);
     Eigen::MatrixX2d trial = X;
     scatterFree(prolong(*level, coarseResult.vertices), trial);
+    place(targets, trial, type);
     std::vector<Rotation> trialR;
     const double trialE = local(trial, type, trialR);
     if (!(trialE < E)) return false;
@@ -515,7 +649,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// cost little); X's free vertices then move by the interpolated change of
   /// c, pins included, and its known rows stay as they were. False when there
   /// is no coarse level.
-  bool coarseCorrection(ArapEnergy type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
+  bool coarseCorrection(const Energy& type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
                         const Eigen::MatrixX2d& g) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
@@ -529,18 +663,18 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     // On the coarse level ∇(E_c − τ·c) at c₀ is Pᵀg itself.
     const Eigen::MatrixX2d cg = restrictGradient(*level, g);
     Eigen::MatrixX2d cTau(ncf, 2);
-    c.gradient(type, c.system->coupling() * start, c.gatherFree(start), rot, cTau);
+    c.gradient(type, c.knownTerm(start), c.gatherFree(start), rot, cTau);
     cTau -= cg;
 
     Eigen::MatrixX2d cX = start;
     c.coarseCorrection(type, targets, cX, cg);
-    c.placeKnown(targets, cX);
-    const Eigen::MatrixX2d cbKnown = c.system->coupling() * cX;
+    c.place(targets, cX, type);
+    const Eigen::MatrixX2d cbKnown = c.knownTerm(cX);
     double cE = c.local(cX, type, rot);
     const Eigen::MatrixX2d cxf = c.gatherFree(cX);
     cE -= dot(cTau.data(), cxf.data(), 2 * ncf);
     ArapSolveOptions options;
-    options.energy = type;
+    options.energy = type.kind;
     options.maxIterations =
         c.coarseLevel() ? kCoarseWarmIterations : kCoarsestWarmIterations;
     options.tolerance = kCoarseWarmTolerance;
@@ -620,7 +754,7 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& h
   }
 }
 
-ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
+ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<MeshPin> pins)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
   Stopwatch watch;
   const MeshReport report = validateMesh(rest_);
@@ -628,7 +762,7 @@ ArapDeformer::ArapDeformer(Mesh2 rest, std::vector<int> pins)
   precompute(report, watch);
 }
 
-ArapDeformer::ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<int> pins)
+ArapDeformer::ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<MeshPin> pins)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
   Stopwatch watch;
   if (report.vertexComponent.size() != rest_.vertexCount() || report.componentCount < 1)
@@ -646,9 +780,10 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   s.componentPins.assign(report.componentCount, {});
   s.componentFree.assign(report.componentCount, {});
   for (size_t p = 0; p < pins_.size(); ++p) {
-    const int c = report.vertexComponent[pins_[p]];
+    const int c = pins_[p].component(rest_, report);
     if (c >= 0) s.componentPins[c].push_back(static_cast<int>(p));
   }
+  s.points = std::make_unique<pinning::PointConstraints>(s);
   for (int v : s.freeVertex) s.componentFree[report.vertexComponent[v]].push_back(v);
   time.pinRoles = watch.lap();
   // The coarse levels (decimation, their own factorizations) are built on
@@ -668,10 +803,20 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
     s.laplacian.swap(L);  // Eigen's sparse matrices copy on assignment
   }
   time.laplacian = watch.lap();
-  s.system = std::make_unique<FixedRowsSolver>(s.laplacian, s.freeIndex);
+  if (s.points->empty()) {
+    s.system = std::make_unique<FixedRowsSolver>(s.laplacian, s.freeIndex);
+  } else {
+    s.system = std::make_unique<FixedRowsSolver>(s.systemMatrix(), s.freeIndex);
+  }
   time.factor = s.system->factor().timings();
   const SpdTimings& f = time.factor;
   time.split = watch.lap() - (f.lower + f.ordering + f.permute + f.symbolic + f.numeric + f.keep);
+  if (!s.points->empty()) {
+    const int nf = static_cast<int>(s.freeVertex.size());
+    s.schur = pinning::ConstraintSchur<double>(*s.points, s.freeIndex, nf, [&](Eigen::MatrixXd& B) {
+      pinning::solveInPairs(B, [&](Eigen::MatrixX2d& pair) { s.system->solveInPlace(pair); });
+    });
+  }
 
   s.findPinGroups();
   time.pinGroups = watch.lap();
@@ -693,14 +838,14 @@ void ArapDeformer::Impl::findPinGroups() {
   constexpr size_t kMaxGroups = 4;
   std::vector<char> seen(pins.size(), 0);
   for (size_t p = 0; p < pins.size(); ++p) {
-    if (seen[p] || !solved(pins[p])) continue;
+    if (seen[p] || !pins[p].isVertex() || !solved(pins[p].vertex)) continue;
     std::vector<int> group = {static_cast<int>(p)}, stack = {static_cast<int>(p)};
     seen[p] = 1;
     while (!stack.empty()) {
       const int q = stack.back();
       stack.pop_back();
       // L's column of a vertex holds its mesh neighbours (and itself, seen).
-      for (Eigen::SparseMatrix<double>::InnerIterator it(laplacian, pins[q]); it; ++it) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(laplacian, pins[q].vertex); it; ++it) {
         const int o = pinOfVertex[it.row()];
         if (o >= 0 && !seen[o]) {
           seen[o] = 1;
@@ -724,11 +869,38 @@ std::string ArapDeformer::solverName() const {
   return impl_->system->factor().ordering() + "+ldlt";
 }
 
-double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type) const {
+double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type,
+                            const std::vector<double>& pinAngles) const {
   if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
     throw InvalidInput("the pose needs one finite position per vertex", "pose");
+  impl_->checkAngles(pinAngles);
   std::vector<Rotation> R;
-  return impl_->local(pose, type, R);
+  return impl_->local(pose, Energy(type, &pinAngles), R);
+}
+
+Eigen::SparseMatrix<double> ArapDeformer::Impl::systemMatrix() {
+  // w: the mean of the Laplacian's diagonal at the pinned points' corners,
+  // so that w CᵀC is of the Laplacian's own scale.
+  double sum = 0;
+  for (const auto& row : points->rows)
+    for (int v : row.corners) sum += laplacian.coeff(v, v);
+  penaltyWeight = sum / (3.0 * points->size());
+  std::vector<Eigen::Triplet<double>> entries;
+  points->penalty(penaltyWeight, [&](int a, int b, double value) { entries.emplace_back(a, b, value); });
+  Eigen::SparseMatrix<double> P(nv, nv);
+  P.setFromTriplets(entries.begin(), entries.end());
+  return laplacian + P;
+}
+
+std::unique_ptr<const ArapDeformer::Impl::Turning> ArapDeformer::Impl::buildTurning() const {
+  const pinning::TurnRegions regions = pinning::turnRegions(*this, kTurnRadius * boundingDiagonal(*rest));
+  auto turning = std::make_unique<Turning>();
+  for (size_t c = 0; c < cells.size(); ++c)
+    if (regions.trianglePin[cellTriangles[c]] >= 0)
+      turning->cells.push_back({static_cast<int>(c), regions.trianglePin[cellTriangles[c]]});
+  for (int v = 0; v < nv; ++v)
+    if (regions.vertexPin[v] >= 0) turning->vertices.push_back({v, regions.vertexPin[v]});
+  return turning;
 }
 
 namespace {
@@ -779,11 +951,14 @@ struct LbfgsHistory {
 
   int column(int i) const { return (first + i) % m; }
 
-  /// Two-loop recursion, r = H g in place, with H0 = (2 L_ff)⁻¹: with no
-  /// history this is exactly the local/global step. Each update is fused
-  /// with the next product, so the recursion makes one pass over the
-  /// vectors per pair and loop.
-  void apply(Eigen::MatrixX2d& r, const FixedRowsSolver& system) {
+  /// Two-loop recursion, r = H g in place, with H0 = (2 L_ff)⁻¹ held to the
+  /// point pins' constraints (`initial` applies L_ff⁻¹ so): with no history
+  /// this is exactly the local/global step. The pairs' s keep the
+  /// constraints, so every direction does. Each update is fused with the
+  /// next product, so the recursion makes one pass over the vectors per pair
+  /// and loop.
+  template <class Initial>
+  void apply(Eigen::MatrixX2d& r, const Initial& initial) {
     if (pairs > 0)
       alpha[column(pairs - 1)] =
           rho[column(pairs - 1)] * dot(S.col(column(pairs - 1)).data(), r.data(), n);
@@ -798,7 +973,7 @@ struct LbfgsHistory {
       }
     }
     r *= 0.5;
-    system.solveInPlace(r);
+    initial(r);
     double product = pairs > 0 ? dot(Y.col(column(0)).data(), r.data(), n) : 0;
     for (int i = 0; i < pairs; ++i) {
       const int c = column(i);
@@ -833,7 +1008,7 @@ struct LbfgsHistory {
 
 }  // namespace
 
-void ArapDeformer::Impl::gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnown,
+void ArapDeformer::Impl::gradient(const Energy& type, const Eigen::MatrixX2d& bKnown,
                                   const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
                                   Eigen::MatrixX2d& g) const {
   const int nf = static_cast<int>(freeVertex.size());
@@ -851,7 +1026,7 @@ void ArapDeformer::Impl::gradient(ArapEnergy type, const Eigen::MatrixX2d& bKnow
   }
 }
 
-void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
+void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
                                std::vector<Rotation>& R, double& E, ArapResult& result,
                                const Eigen::MatrixX2d* tau) const {
@@ -882,7 +1057,10 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
   for (int k = 0; k < options.maxIterations && (tau || E > 0); ++k) {
     auto t0 = Clock::now();
     r = g;
-    history.apply(r, *system);
+    history.apply(r, [this](Eigen::MatrixX2d& v) {
+      system->solveInPlace(v);
+      schur.project(v);
+    });
     const double slope = -dot(g.data(), r.data(), n);  // along the direction −r
     result.timing.global += msSince(t0);
 
@@ -906,7 +1084,7 @@ void ArapDeformer::Impl::lbfgs(ArapEnergy type, const ArapSolveOptions& options,
       history.pairs = 0;
       trial = rightHandSide(type, R, bKnown);
       if (tau) trial += 0.5 * *tau;
-      system->solveInPlace(trial);
+      solveKeeping(trial, xf);
       scatterFree(trial, trialX);
       trialE = energyAt(trialX, trial, trialR);
     }
@@ -945,11 +1123,19 @@ Eigen::MatrixX2d ArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
   return solve(targets, ArapSolveOptions{}, nullptr).vertices;
 }
 
+Eigen::MatrixX2d ArapDeformer::solveTurning(const Eigen::MatrixX2d& targets,
+                                            const std::vector<double>& angles) const {
+  ArapSolveOptions options;
+  options.pinAngles = angles;
+  return solve(targets, options, nullptr).vertices;
+}
+
 ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d* warmStart) const {
   const auto start = Clock::now();
   const Impl& s = *impl_;
   s.checkTargets(targets);
+  s.checkAngles(options.pinAngles);
   if (options.maxIterations < 0)
     throw InvalidInput("the iteration count must be ≥ 0", "iterations");
   if (!(options.tolerance >= 0)) throw InvalidInput("the tolerance must be ≥ 0", "tolerance");
@@ -958,7 +1144,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
 
   ArapResult result;
   const int nf = static_cast<int>(s.freeVertex.size());
-  const ArapEnergy type = options.energy;
+  const Energy type(options.energy, &options.pinAngles);
   auto t0 = Clock::now();
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
   if (!warmStart) {
@@ -970,13 +1156,13 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     std::vector<Rotation> rot;
     if (std::isfinite(s.local(X, type, rot))) {
       Eigen::MatrixX2d g(nf, 2);
-      s.gradient(type, s.system->coupling() * X, s.gatherFree(X), rot, g);
+      s.gradient(type, s.knownTerm(X), s.gatherFree(X), rot, g);
       s.coarseCorrection(type, targets, X, g);
     }
   }
-  s.placeKnown(targets, X);
+  s.place(targets, X, type);
   // Contribution of the known vertices to the free rows: fixed for this solve.
-  const Eigen::MatrixX2d bKnown = s.system->coupling() * X;
+  const Eigen::MatrixX2d bKnown = s.knownTerm(X);
 
   std::vector<Rotation> R, trialR;
   double E = s.local(X, type, R);
@@ -990,13 +1176,15 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     // fit (one local step): when the pins go back to rest, or move rigidly,
     // that pose is the exact answer, which iterating from a far pose would
     // only approach.
-    // Its cells without a known vertex are rigid, so with the elements
-    // energy only the others are summed first.
     Eigen::MatrixX2d rigid = rest_.vertices;
     s.rigidGuess(targets, rigid);
-    s.placeKnown(targets, rigid);
+    s.place(targets, rigid, type);
     std::vector<Rotation> rigidR;
-    if ((type == ArapEnergy::Elements ? s.knownCellsEnergy(rigid) : 0.0) < E) {
+    // Its cells without a known vertex are rigid, so with the elements
+    // energy only the others are summed first (unless point pins or turns
+    // moved it off its rigid motion).
+    const bool rigidAwayFromKnown = s.schur.empty() && !type.angles;
+    if ((type == ArapEnergy::Elements && rigidAwayFromKnown ? s.knownCellsEnergy(rigid) : 0.0) < E) {
       const double rigidE = s.local(rigid, type, rigidR);
       if (rigidE < E) {
         E = rigidE;
@@ -1027,7 +1215,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       break;
     }
     t0 = Clock::now();
-    const Eigen::MatrixX2d g = s.global(type, R, bKnown);
+    const Eigen::MatrixX2d g = s.global(type, R, bKnown, xf);
     result.timing.global += msSince(t0);
     previous = X;
     double trialE = INFINITY;

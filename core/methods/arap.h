@@ -13,8 +13,16 @@
 /// cotangent Laplacian restricted to the free vertices, factored once in the
 /// constructor, for both coordinates at once.
 ///
+/// Pins hold vertices, or points inside triangles: a point pin is the linear
+/// constraint that its barycentric combination of the triangle's corners
+/// reaches the target, kept exactly next to the prefactored system
+/// (point_constraints.h). A pin may also turn: the cells about it then keep
+/// the pin's rotation instead of their best fit, as a puppet tool's turned
+/// pin does, and the rest bends as rigidly as it can around them.
+///
 /// Components are treated separately: one with no pin stays at rest, one with
-/// a single pin translates with it, the others are solved.
+/// a single pin translates with it (turned about it, if the pin turns), the
+/// others are solved.
 
 #include <Eigen/Core>
 #include <cmath>
@@ -23,6 +31,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/methods/pin_deformer.h"
 #include "core/numeric/spd_solver.h"
 
@@ -63,7 +72,17 @@ struct ArapSolveOptions {
   /// near converged, where plain warm iterations need tens. Off: the fine
   /// iterations start from the warm start itself.
   bool coarseWarmStart = true;
+  /// Turning pins: empty, or one angle per pin in radians (counter-clockwise
+  /// in a y-up frame; NaN for a pin that does not turn). The cells about a
+  /// turning pin (pinning::turnRegions: within kTurnRadius of the rest
+  /// mesh's bounding diagonal, and at most half way to the nearest other
+  /// pin; always the cells that hold it) keep its rotation.
+  std::vector<double> pinAngles;
 };
+
+/// How far about a turning pin the cells keep its rotation at most, as a
+/// fraction of the rest mesh's bounding diagonal.
+constexpr double kTurnRadius = 0.1;
 
 /// Wall time spent in the parts of a solve, in milliseconds.
 struct ArapTiming {
@@ -136,17 +155,22 @@ class ArapDeformer final : public PinDeformer {
   /// Validates the mesh, builds cotangent weights and factors the free block.
   /// O(factorization); precomputeTimings() tells the phases apart.
   /// @param rest  rest mesh (validated again here; a clockwise one is flipped)
-  /// @param pins  #P distinct vertex indices held at their targets
+  /// @param pins  #P distinct pins held at their targets (resolvePins)
   /// @throws InvalidInput on an invalid mesh ("triangles/t", ...) or pins
-  ///         ("i": out of range, repeated)
+  ///         ("i": out of range, repeated, a point the other pins already
+  ///         hold, more than 128 points)
   /// @throws NumericalFailure if the factorization fails
-  ArapDeformer(Mesh2 rest, std::vector<int> pins);
+  ArapDeformer(Mesh2 rest, std::vector<MeshPin> pins);
+  /// Vertex pins: #P distinct vertex indices.
+  ArapDeformer(Mesh2 rest, const std::vector<int>& pins) : ArapDeformer(std::move(rest), vertexPins(pins)) {}
   /// The same for a mesh validated already (a session's, validated at
   /// upload), without validating it again: about 4% of the precomputation.
   /// @param rest    a mesh validateMesh accepted (and oriented)
   /// @param report  what validateMesh(rest) returned
   /// @throws InvalidInput on pins as above, or a report of another size
-  ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<int> pins);
+  ArapDeformer(Mesh2 rest, const MeshReport& report, std::vector<MeshPin> pins);
+  ArapDeformer(Mesh2 rest, const MeshReport& report, const std::vector<int>& pins)
+      : ArapDeformer(std::move(rest), report, vertexPins(pins)) {}
   ~ArapDeformer();
   ArapDeformer(const ArapDeformer&) = delete;
   ArapDeformer& operator=(const ArapDeformer&) = delete;
@@ -163,19 +187,24 @@ class ArapDeformer final : public PinDeformer {
   ///                   the pins, and one global step per large group of
   ///                   adjacent pins with every cell turned like that group
   /// @throws InvalidInput ("targets", "targets/i": wrong size or not finite;
-  ///         "warmStart": wrong size or not finite)
+  ///         "targets/i/angle": not finite; "warmStart": wrong size or not finite)
   ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
                    const Eigen::MatrixX2d* warmStart = nullptr) const;
 
   /// PinDeformer's verb: `solve(targets, {}, nullptr).vertices`, a cold
   /// start with the default options.
   Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
+  /// With turning pins: a cold start with the default options and these angles.
+  Eigen::MatrixX2d solveTurning(const Eigen::MatrixX2d& targets,
+                                const std::vector<double>& angles) const override;
 
-  /// The energy of a pose with its best-fit rotations.
-  double energy(const Eigen::MatrixX2d& pose, ArapEnergy energy = ArapEnergy::Elements) const;
+  /// The energy of a pose with its best-fit rotations (the turning pins'
+  /// cells with theirs, given `pinAngles` as in ArapSolveOptions).
+  double energy(const Eigen::MatrixX2d& pose, ArapEnergy energy = ArapEnergy::Elements,
+                const std::vector<double>& pinAngles = {}) const;
 
   const Mesh2& rest() const { return rest_; }
-  const std::vector<int>& pins() const { return pins_; }
+  const std::vector<MeshPin>& pins() const { return pins_; }
   /// Number of vertices solved for (not pinned, not held by a component rule).
   int freeCount() const;
   /// Name of the sparse factorization in use (e.g. "cholmod-ordering+ldlt").
@@ -191,7 +220,7 @@ class ArapDeformer final : public PinDeformer {
   void precompute(const MeshReport& report, Stopwatch& watch);
 
   Mesh2 rest_;
-  std::vector<int> pins_;
+  std::vector<MeshPin> pins_;
   std::unique_ptr<const Impl> impl_;
   PrecomputeTimings timings_;
 };

@@ -1,5 +1,8 @@
 #include "core/methods/pin_roles.h"
 
+#include <cmath>
+#include <functional>
+#include <queue>
 #include <string>
 #include <utility>
 
@@ -7,15 +10,23 @@
 
 namespace deform::pinning {
 
-PinRoles::PinRoles(const Mesh2& rest, const MeshReport& report, std::vector<int> pins)
+PinRoles::PinRoles(const Mesh2& rest, const MeshReport& report, std::vector<MeshPin> pins)
     : rest(&rest), nv(rest.vertexCount()), pins(std::move(pins)) {
   const int np = static_cast<int>(this->pins.size());
   pinOfVertex.assign(nv, -1);
   for (int p = 0; p < np; ++p) {
-    const int v = this->pins[p];
+    const MeshPin& pin = this->pins[p];
     const std::string at = std::to_string(p);
-    if (v < 0 || v >= nv)
-      throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
+    if (!pin.isVertex()) {
+      if (pin.triangle < 0 || pin.triangle >= rest.triangleCount())
+        throw InvalidInput("pin triangle " + std::to_string(pin.triangle) + " is out of range", at);
+      if (!pin.barycentric.allFinite() || pin.barycentric.minCoeff() < 0 ||
+          std::abs(pin.barycentric.sum() - 1) > 1e-9)
+        throw InvalidInput("a point pin's barycentric weights must be ≥ 0 and sum to 1", at);
+      continue;
+    }
+    const int v = pin.vertex;
+    if (v >= nv) throw InvalidInput("pin vertex " + std::to_string(v) + " is out of range", at);
     if (pinOfVertex[v] >= 0)
       throw InvalidInput("vertex " + std::to_string(v) + " is pinned twice", at);
     pinOfVertex[v] = p;
@@ -26,7 +37,7 @@ PinRoles::PinRoles(const Mesh2& rest, const MeshReport& report, std::vector<int>
   pinsInComponent.assign(report.componentCount, 0);
   firstPin.assign(report.componentCount, -1);
   for (int p = 0; p < np; ++p) {
-    const int c = component[this->pins[p]];
+    const int c = this->pins[p].component(rest, report);
     if (c < 0) continue;
     if (pinsInComponent[c]++ == 0) firstPin[c] = p;
   }
@@ -60,7 +71,25 @@ void PinRoles::checkTargets(const Eigen::MatrixX2d& targets) const {
       throw InvalidInput("target is not finite", "targets/" + std::to_string(p));
 }
 
-void PinRoles::placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+void PinRoles::checkAngles(const std::vector<double>& angles) const {
+  if (angles.empty()) return;
+  if (angles.size() != pins.size())
+    throw InvalidInput("expected " + std::to_string(pins.size()) + " pin angles, got " +
+                           std::to_string(angles.size()),
+                       "targets");
+  for (size_t p = 0; p < angles.size(); ++p)
+    if (std::isinf(angles[p]))
+      throw InvalidInput("the angle is not finite", "targets/" + std::to_string(p) + "/angle");
+}
+
+void PinRoles::placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
+                          const std::vector<double>& angles) const {
+  // A translated component follows its pin: rest + (target − pin's rest),
+  // turned about the pin when it has an angle.
+  std::vector<Eigen::Matrix2d> turn(angles.size(), Eigen::Matrix2d::Identity());
+  for (size_t p = 0; p < angles.size(); ++p)
+    if (!std::isnan(angles[p]))
+      turn[p] << std::cos(angles[p]), -std::sin(angles[p]), std::sin(angles[p]), std::cos(angles[p]);
   for (int v = 0; v < nv; ++v) {
     switch (role[v]) {
       case Role::Pinned:
@@ -71,13 +100,104 @@ void PinRoles::placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) 
         break;
       case Role::Translated: {
         const int p = anchorPin[v];
-        X.row(v) = rest->vertices.row(v) + targets.row(p) - rest->vertices.row(pins[p]);
+        const Eigen::Vector2d d = rest->vertices.row(v).transpose() - pins[p].rest(*rest);
+        X.row(v) = targets.row(p) + (turn.empty() ? d : turn[p] * d).transpose();
         break;
       }
       case Role::Free:
         break;
     }
   }
+}
+
+TurnRegions turnRegions(const PinRoles& roles, double reach) {
+  const Mesh2& mesh = *roles.rest;
+  const auto& P = mesh.vertices;
+  const auto& F = mesh.triangles;
+  const int nv = roles.nv, nt = mesh.triangleCount();
+  // Vertex neighbours through the triangles, compressed (with repeats).
+  std::vector<int> start(nv + 1, 0), next(6 * static_cast<size_t>(nt));
+  for (int t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) start[F(t, k) + 1] += 2;
+  for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const int v = F(t, k);
+        next[fill[v]++] = F(t, (k + 1) % 3);
+        next[fill[v]++] = F(t, (k + 2) % 3);
+      }
+  }
+  TurnRegions regions;
+  std::vector<double> distance(nv, INFINITY);
+  regions.vertexPin.assign(nv, -1);
+  const size_t np = roles.pins.size();
+  std::vector<Eigen::Vector2d> at(np);
+  for (size_t p = 0; p < np; ++p) at[p] = roles.pins[p].rest(mesh);
+  // Each pin's reach: at most half way to the nearest other pin.
+  std::vector<double> reachOf(np, reach);
+  for (size_t p = 0; p < np; ++p)
+    for (size_t q = p + 1; q < np; ++q) {
+      const double half = 0.5 * (at[p] - at[q]).norm();
+      reachOf[p] = std::min(reachOf[p], half);
+      reachOf[q] = std::min(reachOf[q], half);
+    }
+  using Entry = std::pair<double, int>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+  // A pin's own vertices start its region, however far they are.
+  const auto seed = [&](int v, int p) {
+    const double d = (P.row(v).transpose() - at[p]).norm();
+    if (roles.solved(v) && d < distance[v]) {
+      distance[v] = d;
+      regions.vertexPin[v] = p;
+      queue.push({d, v});
+    }
+  };
+  for (size_t p = 0; p < roles.pins.size(); ++p) {
+    const MeshPin& pin = roles.pins[p];
+    if (pin.isVertex())
+      seed(pin.vertex, static_cast<int>(p));
+    else
+      for (int k = 0; k < 3; ++k) seed(F(pin.triangle, k), static_cast<int>(p));
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > distance[v]) continue;
+    const int p = regions.vertexPin[v];
+    for (int q = start[v]; q < start[v + 1]; ++q) {
+      const int u = next[q];
+      const double du = (P.row(u).transpose() - at[p]).norm();
+      if (du <= reachOf[p] && du < distance[u]) {
+        distance[u] = du;
+        regions.vertexPin[u] = p;
+        queue.push({du, u});
+      }
+    }
+  }
+  regions.trianglePin.assign(nt, -1);
+  for (size_t p = 0; p < roles.pins.size(); ++p)
+    if (!roles.pins[p].isVertex()) regions.trianglePin[roles.pins[p].triangle] = static_cast<int>(p);
+  for (int t = 0; t < nt; ++t) {
+    if (regions.trianglePin[t] >= 0 || !roles.solved(F(t, 0))) continue;
+    int best = -1;
+    for (int k = 0; k < 3 && best < 0; ++k)
+      if (roles.pinOfVertex[F(t, k)] >= 0) best = roles.pinOfVertex[F(t, k)];
+    if (best < 0) {
+      double closest = INFINITY;
+      for (int k = 0; k < 3; ++k)
+        if (regions.vertexPin[F(t, k)] >= 0 && distance[F(t, k)] < closest) {
+          closest = distance[F(t, k)];
+          best = regions.vertexPin[F(t, k)];
+        }
+      if (best < 0) continue;
+      const Eigen::Vector2d centroid = (P.row(F(t, 0)) + P.row(F(t, 1)) + P.row(F(t, 2))).transpose() / 3;
+      if ((centroid - at[best]).norm() > reachOf[best]) continue;
+    }
+    regions.trianglePin[t] = best;
+  }
+  return regions;
 }
 
 }  // namespace deform::pinning

@@ -6,13 +6,16 @@
 #include <chrono>
 #include <cmath>
 #include <complex>
+#include <mutex>
 #include <numeric>
 #include <string>
 #include <utility>
 
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
+#include "core/methods/arap.h"
 #include "core/methods/pin_roles.h"
+#include "core/methods/point_constraints.h"
 #include "core/numeric/spd_solver.h"
 
 namespace deform {
@@ -175,10 +178,58 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
 
   // Step 2: L_ff X_f = b_f(R) − L_fp T.
   std::vector<Cell> cells;                           // triangles of solved components
+  std::vector<int> cellTriangle;                     // ... and which triangle each is
   std::vector<int> cornerStart, cornerCell;          // free vertex → its cells, compressed
   std::vector<unsigned char> cornerCorner;           // ... and its corner in each
   Eigen::SparseMatrix<double, Eigen::RowMajor> Lfp;  // #free × #P
   std::unique_ptr<SpdSolver> fitting;
+
+  // Point pins: constraints kept beside both factored systems, whose free
+  // blocks carry w C_fᵀC_f (point_constraints.h; constant on the
+  // constraints' plane, so no minimiser moves).
+  std::unique_ptr<pinning::PointConstraints> points;
+  pinning::ConstraintSchur<Complex> similarityPoints;
+  pinning::ConstraintSchur<double> fittingPoints;
+
+  /// Adds w C_fᵀC_f's lower triangle to a free block's triplets, w the mean
+  /// of the block's diagonal at the points' free corners.
+  template <class T>
+  void addPointPenalty(std::vector<Eigen::Triplet<T>>& ff, const Eigen::SparseMatrix<T>& block) const {
+    double sum = 0;
+    int count = 0;
+    for (const auto& row : points->rows)
+      for (int v : row.corners)
+        if (freeIndex[v] >= 0) {
+          sum += std::abs(block.coeff(freeIndex[v], freeIndex[v]));
+          ++count;
+        }
+    if (count == 0) return;
+    const double w = sum / count;
+    points->penalty(w, [&](int a, int b, double value) {
+      const int fa = freeIndex[a], fb = freeIndex[b];
+      if (fa >= 0 && fb >= 0 && fb <= fa) ff.emplace_back(fa, fb, T(value));
+    });
+  }
+  /// How far the point pins are from their targets in pose X (#points×2).
+  Eigen::MatrixX2d pointMiss(const Eigen::MatrixX2d& targets, const Eigen::MatrixX2d& X) const {
+    Eigen::MatrixX2d miss = points->points(X);
+    for (int r = 0; r < points->size(); ++r) miss.row(r) -= targets.row(points->rows[r].pin);
+    return miss;
+  }
+
+  // Turning pins: per cell, the pin whose rotation it keeps (−1: none);
+  // built on the first solve that turns a pin.
+  mutable std::once_flag turningOnce;
+  mutable std::vector<int> turnPin;
+  const std::vector<int>& turning() const {
+    std::call_once(turningOnce, [this] {
+      const pinning::TurnRegions regions =
+          pinning::turnRegions(*this, kTurnRadius * boundingDiagonal(*rest));
+      turnPin.resize(cells.size());
+      for (size_t c = 0; c < cells.size(); ++c) turnPin[c] = regions.trianglePin[cellTriangle[c]];
+    });
+    return turnPin;
+  }
 
   /// Step 1: the pose minimising E1. O(fill of H_ff's factor).
   Eigen::MatrixX2d similarityPose(const Eigen::MatrixX2d& targets) const {
@@ -188,13 +239,19 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     if (nf == 0) return X;
     Eigen::VectorXcd zp(targets.rows());
     for (Eigen::Index p = 0; p < targets.rows(); ++p) zp[p] = Complex(targets(p, 0), targets(p, 1));
-    const Eigen::VectorXcd zf = similarity.solve(-(Hfp * zp));
+    Eigen::VectorXcd zf = similarity.solve(-(Hfp * zp));
+    for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
+    if (similarityPoints.empty()) return X;
+    const Eigen::MatrixX2d miss = pointMiss(targets, X);
+    similarityPoints.correct(zf, (miss.col(0).cast<Complex>() + Complex(0, 1) * miss.col(1).cast<Complex>()).eval());
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
     return X;
   }
 
-  /// Step 2 from the step-1 pose X (overwritten with the result).
-  void fit(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X) const {
+  /// Step 2 from the step-1 pose X (overwritten with the result); cells
+  /// about a turning pin keep its rotation (`angles`: none, or one per pin).
+  void fit(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
+           const std::vector<double>& angles = {}) const {
     const int nf = static_cast<int>(freeVertex.size());
     if (nf == 0) return;
     // Rotation of each rest triangle fitted to its step-1 triangle.
@@ -211,6 +268,11 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
       }
       R[c] = fitRotation(a, b);
     }
+    if (!angles.empty())
+      for (int c = 0; c < nc; ++c) {
+        const int p = turning()[c];
+        if (p >= 0 && !std::isnan(angles[p])) R[c] = Eigen::Vector2d(std::cos(angles[p]), std::sin(angles[p]));
+      }
     Eigen::MatrixX2d rhs = -(Lfp * targets);
 #pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
     for (int f = 0; f < nf; ++f) {
@@ -228,19 +290,22 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     }
     fitting->solveInPlace(rhs);
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) = rhs.row(f);
+    if (fittingPoints.empty()) return;
+    fittingPoints.correct(rhs, pointMiss(targets, X));
+    for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) = rhs.row(f);
   }
 
   /// A solved component needs pins at two rest positions at least, or its
   /// rotation is left free; the error names the component's second pin.
   void checkPinSpread(const Mesh2& rest, const MeshReport& report,
-                      const std::vector<int>& pins) const;
+                      const std::vector<MeshPin>& pins) const;
   /// Step 1's Hermitian matrix, split by free and pinned columns, factored.
   void buildSimilarityStep(const Mesh2& rest, int np);
   /// Step 2's Laplacian and the cells that feed its right-hand side.
   void buildFittingStep(const Mesh2& rest, int np, const TwoStepArapOptions& options);
 };
 
-TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
+TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<MeshPin> pins,
                                          TwoStepArapOptions options)
     : rest_(std::move(rest)), pins_(std::move(pins)) {
   const auto start = pinning::Clock::now();
@@ -251,6 +316,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
   Impl& s = *impl;
   const int np = static_cast<int>(pins_.size());
   s.checkPinSpread(rest_, report, pins_);
+  s.points = std::make_unique<pinning::PointConstraints>(s);
   s.joints = findJoints(rest_, s.jointVertices);
 
   s.buildSimilarityStep(rest_, np);
@@ -263,7 +329,7 @@ TwoStepArapDeformer::TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins,
 TwoStepArapDeformer::~TwoStepArapDeformer() = default;
 
 void TwoStepArapDeformer::Impl::checkPinSpread(const Mesh2& rest, const MeshReport& report,
-                                               const std::vector<int>& pins) const {
+                                               const std::vector<MeshPin>& pins) const {
   const Impl& s = *this;
   const int np = static_cast<int>(pins.size());
   const auto& P = rest.vertices;
@@ -272,10 +338,10 @@ void TwoStepArapDeformer::Impl::checkPinSpread(const Mesh2& rest, const MeshRepo
   std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions
   const double coincident = kCoincidentPins * boundingDiagonal(rest);
   for (int p = 0; p < np; ++p) {
-    const int c = s.component[pins[p]];
+    const int c = pins[p].component(rest, report);
     if (c < 0 || p == s.firstPin[c]) continue;
     if (secondPin[c] < 0) secondPin[c] = p;
-    if ((P.row(pins[p]) - P.row(pins[s.firstPin[c]])).norm() > coincident) spread[c] = 1;
+    if ((pins[p].rest(rest) - pins[s.firstPin[c]].rest(rest)).norm() > coincident) spread[c] = 1;
   }
   for (int c = 0; c < ncomp; ++c)
     if (s.pinsInComponent[c] >= 2 && !spread[c])
@@ -333,6 +399,10 @@ void TwoStepArapDeformer::Impl::buildSimilarityStep(const Mesh2& rest, int np) {
     }
   Eigen::SparseMatrix<Complex> Hff(nf, nf);
   Hff.setFromTriplets(ff.begin(), ff.end());
+  if (!s.points->empty()) {
+    s.addPointPenalty(ff, Hff);
+    Hff.setFromTriplets(ff.begin(), ff.end());
+  }
   s.Hfp.resize(nf, np);
   s.Hfp.setFromTriplets(fp.begin(), fp.end());
   if (nf > 0) {
@@ -346,6 +416,8 @@ void TwoStepArapDeformer::Impl::buildSimilarityStep(const Mesh2& rest, int np) {
       if (!(D[f].real() > 1e-13 * largest))
         throw NumericalFailure("the step-1 matrix is not positive definite (pivot " +
                                std::to_string(f) + ")");
+    s.similarityPoints = pinning::ConstraintSchur<Complex>(
+        *s.points, s.freeIndex, nf, [&](Eigen::MatrixXcd& B) { B = s.similarity.solve(B).eval(); });
   }
 }
 
@@ -400,6 +472,7 @@ void TwoStepArapDeformer::Impl::buildFittingStep(const Mesh2& rest, int np,
       }
     }
     s.cells.push_back(cell);
+    s.cellTriangle.push_back(t);
   }
   std::partial_sum(s.cornerStart.begin(), s.cornerStart.end(), s.cornerStart.begin());
   s.cornerCell.resize(s.cornerStart[nf]);
@@ -417,15 +490,33 @@ void TwoStepArapDeformer::Impl::buildFittingStep(const Mesh2& rest, int np,
   }
   Eigen::SparseMatrix<double> Lff(nf, nf);
   Lff.setFromTriplets(ff.begin(), ff.end());
+  if (!s.points->empty()) {
+    s.addPointPenalty(ff, Lff);
+    Lff.setFromTriplets(ff.begin(), ff.end());
+  }
   s.Lfp.resize(nf, np);
   s.Lfp.setFromTriplets(fp.begin(), fp.end());
   s.fitting = std::make_unique<SpdSolver>(Lff);
+  if (nf > 0)
+    s.fittingPoints = pinning::ConstraintSchur<double>(*s.points, s.freeIndex, nf, [&](Eigen::MatrixXd& B) {
+      pinning::solveInPairs(B, [&](Eigen::MatrixX2d& pair) { s.fitting->solveInPlace(pair); });
+    });
 }
 
 Eigen::MatrixX2d TwoStepArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
   impl_->checkTargets(targets);
   Eigen::MatrixX2d X = impl_->similarityPose(targets);
   impl_->fit(targets, X);
+  return X;
+}
+
+Eigen::MatrixX2d TwoStepArapDeformer::solveTurning(const Eigen::MatrixX2d& targets,
+                                                   const std::vector<double>& angles) const {
+  impl_->checkTargets(targets);
+  impl_->checkAngles(angles);
+  Eigen::MatrixX2d X = impl_->similarityPose(targets);
+  impl_->placeKnown(targets, X, angles);
+  impl_->fit(targets, X, angles);
   return X;
 }
 

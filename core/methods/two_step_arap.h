@@ -52,6 +52,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/methods/pin_deformer.h"
 
 namespace deform {
@@ -89,13 +90,16 @@ class TwoStepArapDeformer final : public PinDeformer {
   /// of the real Laplacian's) and the real Laplacian's. Measured on the bench
   /// bar, two cores: 40 ms for 9,850 vertices, 1.05 s for 99,382.
   /// @param rest  rest mesh (validated again here; a clockwise component is flipped)
-  /// @param pins  #P distinct vertex indices held at their targets
+  /// @param pins  #P distinct pins held at their targets (resolvePins)
   /// @param options  step 2's edge weights
   /// @throws InvalidInput on an invalid mesh ("triangles/t", "vertices/i", ...)
   ///         or pins ("i": out of range, repeated, or every pin of a
   ///         component at one rest position, which leaves its rotation free)
   /// @throws NumericalFailure if a factorization fails
-  TwoStepArapDeformer(Mesh2 rest, std::vector<int> pins, TwoStepArapOptions options = {});
+  TwoStepArapDeformer(Mesh2 rest, std::vector<MeshPin> pins, TwoStepArapOptions options = {});
+  /// Vertex pins: #P distinct vertex indices.
+  TwoStepArapDeformer(Mesh2 rest, const std::vector<int>& pins, TwoStepArapOptions options = {})
+      : TwoStepArapDeformer(std::move(rest), vertexPins(pins), options) {}
   ~TwoStepArapDeformer();
   TwoStepArapDeformer(const TwoStepArapDeformer&) = delete;
   TwoStepArapDeformer& operator=(const TwoStepArapDeformer&) = delete;
@@ -107,6 +111,10 @@ class TwoStepArapDeformer final : public PinDeformer {
   /// @return #V×2 deformed positions; pins sit exactly on their targets
   /// @throws InvalidInput ("targets": wrong row count; "targets/i": not finite)
   Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
+  /// With turning pins: step 2 keeps a turning pin's rotation in the cells
+  /// about it (as ArapDeformer does, within kTurnRadius).
+  Eigen::MatrixX2d solveTurning(const Eigen::MatrixX2d& targets,
+                                const std::vector<double>& angles) const override;
 
   /// Step 1 alone: the pose minimising E1, in which every triangle is as close
   /// to a similar copy of its rest self as possible (triangles may grow or
@@ -119,7 +127,7 @@ class TwoStepArapDeformer final : public PinDeformer {
   double similarityEnergy(const Eigen::MatrixX2d& pose) const;
 
   const Mesh2& rest() const { return rest_; }
-  const std::vector<int>& pins() const { return pins_; }
+  const std::vector<MeshPin>& pins() const { return pins_; }
   /// Number of vertices solved for (not pinned, not held by a component rule).
   int freeCount() const;
   /// Number of vertices where triangles meet only at a corner (bow-ties),
@@ -134,7 +142,7 @@ class TwoStepArapDeformer final : public PinDeformer {
  private:
   struct Impl;
   Mesh2 rest_;
-  std::vector<int> pins_;
+  std::vector<MeshPin> pins_;
   std::unique_ptr<const Impl> impl_;
   double precomputeMs_ = 0;
 };

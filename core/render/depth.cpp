@@ -4,7 +4,7 @@
 
 namespace deform {
 
-Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<int>& pins,
+Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<MeshPin>& pins,
                                       const Eigen::VectorXd& pinDepth) {
   Eigen::VectorXd depth = Eigen::VectorXd::Zero(mesh.triangleCount());
   if (pins.empty()) return depth;
@@ -15,7 +15,7 @@ Eigen::VectorXd triangleDepthFromPins(const Mesh2& mesh, const std::vector<int>&
         3.0;
     double best = std::numeric_limits<double>::infinity();
     for (std::size_t p = 0; p < pins.size(); ++p) {
-      const double distance = (mesh.vertices.row(pins[p]) - centroid).squaredNorm();
+      const double distance = (pins[p].rest(mesh).transpose() - centroid).squaredNorm();
       if (distance < best) best = distance, depth[t] = pinDepth[static_cast<Eigen::Index>(p)];
     }
   }

@@ -32,9 +32,9 @@ double distanceToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, con
 int resolveOne(const Mesh2& mesh, const MeshReport& report, const PinSpec& spec, const std::string& at,
                bool withMember) {
   try {
-    return resolvePins(mesh, report, {spec})[0];
+    return snapToVertex(mesh, report, spec, "0");
   } catch (const InvalidInput& e) {
-    // resolvePins names "0", "0/vertex" or "0/point": keep the member only.
+    // snapToVertex names "0", "0/vertex" or "0/point": keep the member only.
     const std::string& location = e.location();
     const size_t slash = location.find('/');
     throw InvalidInput(e.what(), slash == std::string::npos || !withMember ? at : at + location.substr(slash));

@@ -23,7 +23,7 @@ Response DeformApi::setPins(const Request& request) const {
   if (specs.size() > static_cast<std::size_t>(context_.limits.maxPins))
     throw proto::ApiError(413, "payload_too_large",
                           "at most " + std::to_string(context_.limits.maxPins) + " pins", "/pins");
-  std::vector<int> pins = proto::locatedUnder(
+  std::vector<MeshPin> pins = proto::locatedUnder(
       "/pins", [&] { return resolvePins(session->mesh(), session->report(), specs); });
   Session::Change change = session->beginChange();
   const auto deformer = proto::locatedUnder("/pins", [&] { return session->setPins(pins); });
@@ -74,7 +74,8 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
                               "; use fewer pins, or arap / arap-two-step",
                           "/targets");
   const Session::MethodResult result = proto::locatedAsPinMethod(input.method, [&] {
-    return session.deformWith(method, {input.alpha, input.regularization}, input.targets);
+    return session.deformWith(method, {input.alpha, input.regularization}, input.targets,
+                              input.options.pinAngles);
   });
   if (result.precomputeMs > 0)
     context_.metrics.observePrecompute(input.method, result.precomputeMs / 1000);

@@ -108,7 +108,7 @@ Response RenderApi::renderPng(Session& session, const proto::RenderRequest& inpu
                                                   " vertices, got " + std::to_string(pose.rows()));
   RenderOptions options = input.options;
   if (input.pins)
-    for (int v : state.pins) options.markers.push_back(pose.row(v).transpose());
+    for (const MeshPin& pin : state.pins) options.markers.push_back(pin.at(mesh, pose));
   if (input.handles) markHandles(mesh, pose, state.handles, options);
   Eigen::VectorXd values;
   if (input.heatmap) {

@@ -45,7 +45,7 @@ void putWeights(Json& manifest, const StoredWeights* weights, Parts& parts) {
 
 /// Puts what `delta` changes into `manifest`, and the parts it names into `parts`.
 void applyDelta(Json& manifest, const SessionDelta& delta, Parts& parts) {
-  if (delta.pins) manifest["pins"] = *delta.pins;
+  if (delta.pins) manifest["pins"] = pinsText(*delta.pins);
   if (delta.pose) {
     manifest["pose"] = addPart(parts, "pose-", encodePoseBlob(*delta.pose), ".bin");
     manifest["pose_from_deform"] = delta.poseFromDeform;

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "core/mesh/mesh.h"
+#include "core/mesh/pins.h"
 #include "core/skinning/handles.h"
 #include "proto/skinning_codec.h"
 
@@ -63,7 +64,7 @@ struct StoredSession {
   /// The picture's bytes as uploaded; empty when none.
   std::string image;
   bool keep = false;
-  std::vector<int> pins;
+  std::vector<MeshPin> pins;
   /// #V×2; empty when none was stored or it could not be read (a checksum
   /// mismatch, named in `damage`): the caller uses the rest pose.
   Eigen::MatrixX2d pose;
@@ -84,7 +85,7 @@ struct StoredSession {
 /// What a write changes. Null members are left as stored; the others replace
 /// what is stored (handles together with their weights).
 struct SessionDelta {
-  const std::vector<int>* pins = nullptr;
+  const std::vector<MeshPin>* pins = nullptr;
   /// With poseFromDeform.
   const Eigen::MatrixX2d* pose = nullptr;
   bool poseFromDeform = false;

@@ -20,12 +20,27 @@ Eigen::Vector2d pointOf(const proto::Json& value) {
   return {xy[0], xy[1]};
 }
 
+std::vector<int> indicesOf(const proto::Json& value) {
+  if (!value.is_array()) throw std::runtime_error("not an array of indices");
+  std::vector<int> indices;
+  indices.reserve(value.size());
+  for (const proto::Json& index : value) indices.push_back(indexOf(index));
+  return indices;
+}
+
+MeshPin pinOf(const proto::Json& value) {
+  if (!value.is_object()) return MeshPin::atVertex(indexOf(value));
+  const auto weights = value.at("barycentric").get<std::vector<double>>();
+  if (weights.size() != 3) throw std::runtime_error("a point pin's weights are not [a, b, c]");
+  return MeshPin::inTriangle(indexOf(value.at("triangle")), {weights[0], weights[1], weights[2]});
+}
+
 Handle handleOf(const proto::Json& value) {
   Handle handle;
   const std::string type = value.at("type").get<std::string>();
   if (type != "point" && type != "bone") throw std::runtime_error("unknown handle type " + type);
   handle.type = type == "point" ? HandleType::Point : HandleType::Bone;
-  handle.vertices = pinsOf(value.at("vertices"));
+  handle.vertices = indicesOf(value.at("vertices"));
   handle.restFrom = pointOf(value.at("rest_from"));
   handle.restTo = pointOf(value.at("rest_to"));
   return handle;
@@ -33,12 +48,23 @@ Handle handleOf(const proto::Json& value) {
 
 }  // namespace
 
-std::vector<int> pinsOf(const proto::Json& value) {
-  if (!value.is_array()) throw std::runtime_error("not an array of indices");
-  std::vector<int> indices;
-  indices.reserve(value.size());
-  for (const proto::Json& index : value) indices.push_back(indexOf(index));
-  return indices;
+std::vector<MeshPin> pinsOf(const proto::Json& value) {
+  if (!value.is_array()) throw std::runtime_error("the pins are not an array");
+  std::vector<MeshPin> pins;
+  pins.reserve(value.size());
+  for (const proto::Json& pin : value) pins.push_back(pinOf(pin));
+  return pins;
+}
+
+proto::Json pinsText(const std::vector<MeshPin>& pins) {
+  proto::Json array = proto::Json::array();
+  for (const MeshPin& pin : pins)
+    if (pin.isVertex())
+      array.push_back(pin.vertex);
+    else
+      array.push_back({{"triangle", pin.triangle},
+                       {"barycentric", {pin.barycentric[0], pin.barycentric[1], pin.barycentric[2]}}});
+  return array;
 }
 
 std::vector<Handle> handlesOf(const proto::Json& value) {
@@ -59,9 +85,9 @@ proto::WeightsReport weightsReportOf(const proto::Json& value) {
   return report;
 }
 
-std::string encodePinsText(const std::vector<int>& pins) { return proto::dumpJson(pins); }
+std::string encodePinsText(const std::vector<MeshPin>& pins) { return proto::dumpJson(pinsText(pins)); }
 
-std::vector<int> decodePinsText(std::string_view text) { return pinsOf(proto::parseJson(text)); }
+std::vector<MeshPin> decodePinsText(std::string_view text) { return pinsOf(proto::parseJson(text)); }
 
 std::string encodeHandlesText(const std::vector<Handle>& handles) {
   return proto::dumpJson(proto::handlesJson(handles));

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "core/image/image.h"
@@ -66,9 +67,22 @@ bool isSessionId(const std::string& text) {
 std::shared_ptr<Session> restoreSession(StoredSession stored) {
   const std::string& id = stored.summary.id;
   MeshReport report = validateMesh(stored.mesh);
-  std::vector<PinSpec> specs(stored.pins.size());
-  for (std::size_t i = 0; i < specs.size(); ++i) specs[i].vertex = stored.pins[i];
-  std::vector<int> pins = resolvePins(stored.mesh, report, specs);
+  // Stored pins are checked against the mesh: vertex pins as resolvePins
+  // checks them, point pins for a triangle and weights of a point in it (the
+  // deformer checks the rest when it is built).
+  std::vector<PinSpec> specs;
+  for (std::size_t i = 0; i < stored.pins.size(); ++i) {
+    const MeshPin& pin = stored.pins[i];
+    if (pin.isVertex()) {
+      specs.emplace_back().vertex = pin.vertex;
+    } else if (pin.triangle < 0 || pin.triangle >= stored.mesh.triangleCount() ||
+               !pin.barycentric.allFinite() || pin.barycentric.minCoeff() < 0 ||
+               std::abs(pin.barycentric.sum() - 1) > 1e-9) {
+      throw std::runtime_error("pin " + std::to_string(i) + " names no point of the mesh");
+    }
+  }
+  resolvePins(stored.mesh, report, specs);
+  std::vector<MeshPin> pins = std::move(stored.pins);
   if (stored.pose.rows() == 0 && stored.mesh.vertices.rows() > 0) {
     // None stored yet, or unreadable: the rest pose keeps the shape usable.
     stored.pose = stored.mesh.vertices;

@@ -154,7 +154,7 @@ class Store {
     /// Session::State::version last stored.
     std::uint64_t stateVersion = 0;
     /// The parts as last stored (poses by identity).
-    std::vector<int> pins;
+    std::vector<MeshPin> pins;
     std::shared_ptr<const Eigen::MatrixX2d> pose;
     bool poseFromDeform = false;
     std::uint64_t handlesGeneration = 0, weightsVersion = 0;

@@ -8,6 +8,7 @@ add_executable(core_tests
   mesh/mesh_io_test.cpp
   mesh/pins_test.cpp
   methods/arap_test.cpp
+  methods/arap_pins_test.cpp
   methods/arap_interpolation_test.cpp
   methods/baselines_test.cpp
   methods/mls_test.cpp

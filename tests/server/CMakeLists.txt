@@ -52,6 +52,7 @@ set(SERVER_HTTP_TEST_FILES
   http_crash_test.cpp
   http_cutout_test.cpp
   http_deform_test.cpp
+  http_pins_test.cpp
   http_delete_race_test.cpp
   http_errors_test.cpp
   http_hostile_test.cpp

@@ -217,7 +217,7 @@ TEST_CASE("Responses are serialized with the contract's field names", "[proto]")
   CHECK(created["flipped_components"] == Json::array());
   CHECK(created["unreferenced_vertices"] == Json::array());
 
-  const Json shape = shapeResponse(info, {5}, mesh.vertices);
+  const Json shape = shapeResponse(info, vertexPins({5}), mesh.vertices);
   CHECK(shape["pins"] == Json::parse(R"([{"vertex": 5, "rest": [2.0, 1.0]}])"));
   CHECK(shape["pose"].size() == 6);
   CHECK(shape["mesh"]["triangles"][0].size() == 3);

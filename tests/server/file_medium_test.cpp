@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "core/mesh/shapes.h"
+#include "pins_test_support.h"
 #include "server/session_file.h"
 #include "server/store/blob.h"
 #include "server/store/part_text.h"
@@ -93,7 +94,8 @@ struct SharedDirectory {
 };
 
 Medium::Outcome writePins(Medium& medium, const std::string& id, std::uint64_t version,
-                          const std::vector<int>& pins) {
+                          const std::vector<int>& vertices) {
+  const std::vector<MeshPin> pins = vertexPins(vertices);
   SessionDelta delta;
   delta.pins = &pins;
   return medium.write(id, version, delta);
@@ -175,7 +177,7 @@ TEST_CASE("pins, handles and the weights' report read back from their text", "[m
   CHECK(handles[0].restFrom == bone.restFrom);
   CHECK(handles[0].restTo == bone.restTo);
 
-  CHECK(decodePinsText(encodePinsText({5, 0, 7})) == std::vector<int>{5, 0, 7});
+  CHECK(decodePinsText(encodePinsText(vertexPins({5, 0, 7}))) == vertexPins({5, 0, 7}));
   CHECK_THROWS(decodePinsText("[1.5]"));
   CHECK_THROWS(decodePinsText("{\"a\": 1}"));
   CHECK_THROWS(decodePinsText("[4294967296]"));
@@ -186,6 +188,26 @@ TEST_CASE("pins, handles and the weights' report read back from their text", "[m
   CHECK(back.iterations == 42);
   CHECK_FALSE(back.converged);
   CHECK(back.milliseconds == 3.25);
+}
+
+TEST_CASE("point pins read back from their text, and vertex pins keep the earlier form",
+          "[medium]") {
+  const MeshPin point = MeshPin::inTriangle(4, {0.2, 0.3, 0.5});
+  const std::vector<MeshPin> pins{point, MeshPin::atVertex(9)};
+  const std::string text = encodePinsText(pins);
+  CHECK(proto::parseJson(text) ==
+        proto::parseJson(R"([{"triangle": 4, "barycentric": [0.2, 0.3, 0.5]}, 9])"));
+  const std::vector<MeshPin> back = decodePinsText(text);
+  CHECK(back == pins);  // the weights exactly, not only to a few digits
+  REQUIRE(back.size() == 2);
+  CHECK_FALSE(back[0].isVertex());
+  CHECK(back[1].isVertex());
+
+  // Pins written before point pins existed: a list of vertex indices.
+  CHECK(decodePinsText("[3, 7]") == vertexPins({3, 7}));
+  CHECK(encodePinsText(vertexPins({3, 7})) == "[3,7]");
+  CHECK_THROWS(decodePinsText(R"([{"triangle": 4, "barycentric": [0.5, 0.5]}])"));
+  CHECK_THROWS(decodePinsText(R"([{"barycentric": [0.2, 0.3, 0.5]}])"));
 }
 
 TEST_CASE("a pose write adds a pose part and the manifest, and leaves the mesh alone", "[medium]") {
@@ -245,7 +267,7 @@ TEST_CASE("a pose write adds a pose part and the manifest, and leaves the mesh a
   REQUIRE(stored);
   CHECK(stored->version == 4);
   CHECK(stored->pose == second);
-  CHECK(stored->pins == pins);
+  CHECK(stored->pins == vertexPins(pins));
   CHECK(stored->mesh.vertices == mesh.vertices);
 }
 
@@ -354,8 +376,8 @@ TEST_CASE("a session FileStore wrote is converted with all of its parts", "[medi
       {"wave", std::make_shared<const Eigen::MatrixX2d>(stored)}};
   const auto writeLegacy = [&](const std::string& id, const std::string& weightsBytes) {
     writeText(dir.shapes() / (id + ".json"),
-              encodeSessionFile(id, "legacy", mesh, {0, 4}, pose, true, {handle}, &weightsRecord,
-                                &imageRecord, &poses));
+              encodeSessionFile(id, "legacy", mesh, vertexPins({0, 4}), pose, true, {handle},
+                                &weightsRecord, &imageRecord, &poses));
     writeText(dir.shapes() / (id + ".weights"), weightsBytes);
     writeText(dir.shapes() / (id + ".image"), image);
   };
@@ -375,7 +397,7 @@ TEST_CASE("a session FileStore wrote is converted with all of its parts", "[medi
   CHECK(session->summary.vertexCount == rows);
   CHECK(session->mesh.vertices == mesh.vertices);
   CHECK(session->mesh.triangles == mesh.triangles);
-  CHECK(session->pins == std::vector<int>{0, 4});
+  CHECK(session->pins == vertexPins({0, 4}));
   CHECK(session->pose == pose);
   CHECK(session->poseFromDeform);
   REQUIRE(session->handles.size() == 1);
@@ -471,7 +493,7 @@ TEST_CASE("a full disk fails the write and changes nothing", "[medium]") {
     CHECK(e.error == ENOSPC);
   }
   const Eigen::MatrixX2d pose = randomPose(mesh.vertices.rows(), 10);
-  const std::vector<int> pins{3};
+  const std::vector<MeshPin> pins = vertexPins({3});
   SessionDelta delta;
   delta.pose = &pose;
   delta.pins = &pins;

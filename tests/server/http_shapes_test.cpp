@@ -176,9 +176,17 @@ TEST_CASE("Pins are set by vertex and by point and read back resolved", "[http]"
   REQUIRE(body["pins"].size() == 2);
   CHECK(body["pins"][0]["vertex"] == 0);
   CHECK(body["pins"][0]["rest"] == Json::array({0.0, 0.0}));
-  CHECK(body["pins"][1]["vertex"] == 4 * 17 + 16);  // nearest vertex: (4, 1)
-  CHECK(body["pins"][1]["rest"] == Json::array({4.0, 1.0}));
-  CHECK(body["solver"]["free_vertices"] == mesh.vertexCount() - 2);
+  // A point is held where it is: by the corners of the triangle that holds it.
+  CHECK_FALSE(body["pins"][1].contains("vertex"));
+  const int t = body["pins"][1]["triangle"].get<int>();
+  Eigen::Vector2d held = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 3; ++k)
+    held += body["pins"][1]["barycentric"][k].get<double>() * mesh.vertices.row(mesh.triangles(t, k)).transpose();
+  CHECK((held - Eigen::Vector2d(3.9, 0.95)).norm() < 1e-12);
+  CHECK(std::abs(body["pins"][1]["rest"][0].get<double>() - 3.9) < 1e-12);
+  CHECK(std::abs(body["pins"][1]["rest"][1].get<double>() - 0.95) < 1e-12);
+  // Only the vertex pin leaves the free vertices.
+  CHECK(body["solver"]["free_vertices"] == mesh.vertexCount() - 1);
   CHECK(body["solver"]["precompute_ms"].get<double>() >= 0);
   CHECK_FALSE(body["solver"]["backend"].get<std::string>().empty());
 

@@ -18,7 +18,9 @@
 #include <thread>
 #include <vector>
 
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
+#include "pins_test_support.h"
 #include "postgres_test_support.h"
 #include "server/store/file_medium.h"
 #include "server/store/medium.h"
@@ -140,7 +142,7 @@ Handle boneHandle() {
 struct Sample {
   Mesh2 mesh = testMesh();
   std::string image = testImage();
-  std::vector<int> pins{0, 5, 11};
+  std::vector<MeshPin> pins = vertexPins({0, 5, 11});
   Eigen::MatrixX2d pose = movedPose(mesh, 0.25);
   std::vector<Handle> handles{pointHandle(mesh, 0), boneHandle()};
   StoredWeights weights{testWeights(mesh, 2, 0.5), {1.25e-9, 17, false, 12.345}};
@@ -328,7 +330,7 @@ MEDIUM_TEST_CASE(eachPartAlone, "each part is written alone and the others stay 
   };
 
   SECTION("pins") {
-    const std::vector<int> pins{3, 4};
+    const std::vector<MeshPin> pins = vertexPins({3, 4});
     SessionDelta delta;
     delta.pins = &pins;
     const StoredSession after = writeAndRead(delta, 2);
@@ -395,7 +397,7 @@ MEDIUM_TEST_CASE(versionCounts, "every write makes the version one more, and tou
   const Sample sample;
   medium->insert(sample.session(sample.summary("counted")));
   for (int pin = 0; pin < 5; ++pin) {
-    const std::vector<int> pins{pin};
+    const std::vector<MeshPin> pins{MeshPin::atVertex(pin)};
     SessionDelta delta;
     delta.pins = &pins;
     REQUIRE(medium->write("counted", 1 + pin, delta) == Outcome::Written);

@@ -23,7 +23,9 @@
 #include <random>
 #include <thread>
 
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
+#include "pins_test_support.h"
 #include "server/session_file.h"
 #include "server/store/pg_connection.h"
 
@@ -116,7 +118,7 @@ struct Shape {
   Mesh2 mesh;
 };
 
-SessionDelta pinsDelta(const std::vector<int>& pins) {
+SessionDelta pinsDelta(const std::vector<MeshPin>& pins) {
   SessionDelta delta;
   delta.pins = &pins;
   return delta;
@@ -180,7 +182,7 @@ TEST_CASE("a PgMedium sees another one's writes through notifications, without a
   for (int i = 0; i < 100; ++i) REQUIRE_FALSE(reader.changedSince("a", 1));
   CHECK(reader.versionQueries() == queries);
 
-  const std::vector<int> pins{0, 1};
+  const std::vector<MeshPin> pins = vertexPins({0, 1});
   REQUIRE(writer.write("a", 1, pinsDelta(pins)) == Medium::Outcome::Written);
   CHECK(eventually([&] { return reader.changedSince("a", 1); }));
   CHECK(reader.versionQueries() == queries);
@@ -203,7 +205,7 @@ TEST_CASE("a PgMedium write from a stale version is superseded and writes nothin
   Replicas replicas;
   PgMedium &one = replicas.writer, &other = replicas.reader;
 
-  const std::vector<int> first{1}, second{2};
+  const std::vector<MeshPin> first = vertexPins({1}), second = vertexPins({2});
   REQUIRE(one.write("a", 1, pinsDelta(first)) == Medium::Outcome::Written);
   SessionDelta stale = pinsDelta(second);
   const Eigen::MatrixX2d pose = replicas.shape.mesh.vertices.array() + 1.0;
@@ -233,7 +235,8 @@ TEST_CASE("a PgMedium write from a stale version is superseded and writes nothin
 TEST_CASE("of concurrent PgMedium writes from one version exactly one is made", "[postgres]") {
   Replicas replicas;
   PgMedium &one = replicas.writer, &other = replicas.reader;
-  std::vector<std::vector<int>> pins{{0}, {1}, {2}, {3}};
+  std::vector<std::vector<MeshPin>> pins{vertexPins({0}), vertexPins({1}), vertexPins({2}),
+                                         vertexPins({3})};
   std::vector<Medium::Outcome> outcomes(pins.size());
   std::vector<std::thread> writers;
   for (std::size_t i = 0; i < pins.size(); ++i)
@@ -296,7 +299,7 @@ TEST_CASE("a PgMedium recovers by itself when the database restarts", "[postgres
   };
   CHECK(unavailable([&] { writer.count(); }));
   CHECK(unavailable([&] { writer.read("a"); }));
-  const std::vector<int> pins{2};
+  const std::vector<MeshPin> pins = vertexPins({2});
   CHECK(unavailable([&] { writer.write("a", 1, pinsDelta(pins)); }));
   CHECK(unavailable([&] { reader.changedSince("a", 1); }));
 

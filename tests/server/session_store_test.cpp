@@ -7,8 +7,10 @@
 #include <set>
 #include <thread>
 
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
 #include "core/skinning/handles.h"
+#include "pins_test_support.h"
 #include "proto/errors.h"
 #include "proto/json_text.h"
 #include "server/session_errors.h"
@@ -86,7 +88,7 @@ TEST_CASE("A deform before pins is refused, and pins can be cleared", "[store]")
   const auto session = addBar(store);
   const Eigen::MatrixX2d targets = Eigen::MatrixX2d::Zero(1, 2);
   CHECK_THROWS_AS(session->deform(targets, {}), SessionConflict);
-  CHECK(session->setPins({0}) != nullptr);
+  CHECK(session->setPins(vertexPins({0})) != nullptr);
   CHECK_NOTHROW(session->deform(targets, {}));
   CHECK(session->state().poseFromDeform);
   CHECK(session->setPins({}) == nullptr);
@@ -97,10 +99,10 @@ TEST_CASE("Deforms racing pin updates always use a whole pin set", "[store][conc
   SessionStore store({});
   const auto session = addBar(store);
   const std::vector<int> a = {0, 8}, b = {0, 8, 26};
-  session->setPins(a);
+  session->setPins(vertexPins(a));
   std::atomic<bool> done{false};
   std::thread pinner([&] {
-    for (int k = 0; k < 200; ++k) session->setPins(k % 2 ? a : b);
+    for (int k = 0; k < 200; ++k) session->setPins(vertexPins(k % 2 ? a : b));
     done = true;
   });
   int solved = 0;
@@ -128,7 +130,7 @@ TEST_CASE("The store writes sessions and reads them back", "[store][persistence]
     const auto session = addBar(store, "kept");
     id = session->id();
     CHECK(dir.manifest(id)["name"] == "kept");
-    session->setPins({0, 26});
+    session->setPins(vertexPins({0, 26}));
     Eigen::MatrixX2d targets(2, 2);
     targets << 0, 0, 4, 2;
     pose = session->deform(targets, {}).vertices;
@@ -161,7 +163,7 @@ TEST_CASE("The store writes sessions and reads them back", "[store][persistence]
   CHECK(store.size() == 1);
   CHECK(session->name() == "kept");
   const Session::State state = session->state();
-  CHECK(state.pins == std::vector<int>{0, 26});
+  CHECK(state.pins == vertexPins({0, 26}));
   CHECK(*state.pose == pose);
   CHECK(state.poseFromDeform);
   CHECK(state.deformer == nullptr);  // rebuilt by the first deform
@@ -184,7 +186,7 @@ TEST_CASE("Removing a session deletes its directory", "[store][persistence]") {
   CHECK(entriesOf(dir.shapes()).empty());
   CHECK_FALSE(store.remove(id));
   // A change after removal is never written back, nor does it make a directory.
-  session->setPins({0});
+  session->setPins(vertexPins({0}));
   CHECK_THROWS_AS(store.persist(*session), SessionConflict);
   store.flush();
   CHECK(entriesOf(dir.shapes()).empty());
@@ -195,13 +197,13 @@ TEST_CASE("Session files round-trip exactly", "[store][persistence]") {
   Mesh2 mesh = makeBar(2);
   Eigen::MatrixX2d pose = mesh.vertices;
   pose(1, 0) = 0.1 + 0.2;  // not representable in few digits
-  const std::string text =
-      encodeSessionFile("0123456789abcdef0123456789abcdef", "n", mesh, {1, 2}, pose, true);
+  const std::string text = encodeSessionFile("0123456789abcdef0123456789abcdef", "n", mesh,
+                                             vertexPins({1, 2}), pose, true);
   const SessionRecord record = decodeSessionFile(text);
   CHECK(record.name == "n");
   CHECK(record.mesh.vertices == mesh.vertices);
   CHECK(record.mesh.triangles == mesh.triangles);
-  CHECK(record.pins == std::vector<int>{1, 2});
+  CHECK(record.pins == vertexPins({1, 2}));
   CHECK(record.pose == pose);
   CHECK(record.poseFromDeform);
   CHECK_THROWS(decodeSessionFile(R"({"format": "other"})"));
@@ -315,15 +317,15 @@ TEST_CASE("Stores sharing a data directory serve each other's sessions, and see 
   CHECK(b.get(id) == seen);  // read once
 
   // b changes it; a's copy is out of date and is replaced by the file's.
-  seen->setPins({0, 26});
+  seen->setPins(vertexPins({0, 26}));
   b.persist(*seen);
   const auto refreshed = a.get(id);
   CHECK(refreshed != created);
-  CHECK(refreshed->state().pins == std::vector<int>{0, 26});
+  CHECK(refreshed->state().pins == vertexPins({0, 26}));
   CHECK_FALSE(a.holds(created));
   // The stale copy is never written over the newer file: a change that must
   // be stored is refused.
-  created->setPins({1});
+  created->setPins(vertexPins({1}));
   CHECK_THROWS_AS(a.persist(*created), SessionConflict);
   a.flush();
   CHECK(pinsOnDisk() == std::vector<int>{0, 26});
@@ -339,11 +341,11 @@ TEST_CASE("Stores sharing a data directory serve each other's sessions, and see 
   // to b's flusher) and a pin change must not overwrite a's version either.
   seen->deform(targets, {});
   b.flush();
-  seen->setPins({5, 20});
+  seen->setPins(vertexPins({5, 20}));
   CHECK_THROWS_AS(b.persist(*seen), SessionConflict);
   CHECK(pinsOnDisk() == std::vector<int>{0, 26});
   CHECK(b.get(id) != seen);  // b reads a's version
-  CHECK(b.get(id)->state().pins == std::vector<int>{0, 26});
+  CHECK(b.get(id)->state().pins == vertexPins({0, 26}));
 
   // Removed by b: a forgets it.
   CHECK(b.remove(id));
@@ -365,7 +367,7 @@ TEST_CASE("Over the memory budget the least recently used sessions drop their fa
   std::vector<std::shared_ptr<Session>> sessions;
   for (int i = 0; i < 4; ++i) {
     sessions.push_back(addBar(store, "s" + std::to_string(i)));
-    sessions.back()->setPins({0, 26});
+    sessions.back()->setPins(vertexPins({0, 26}));
     sessions.back()->deform(targets, {});
   }
   const auto used = [&](int i) {

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "core/base/errors.h"
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
@@ -19,6 +20,7 @@
 #include "server/store/blob.h"
 
 #include "app_test_support.h"
+#include "pins_test_support.h"
 
 using namespace deform;
 using namespace deform::server;
@@ -121,9 +123,9 @@ TEST_CASE("A deleted session is never read back nor written again, also after a 
     // Its change is refused, and nothing reaches the disk: the write path
     // never creates a directory.
     Session::Change change = held->beginChange();
-    held->setPins({0, 1});
+    held->setPins(vertexPins({0, 1}));
     CHECK_THROWS_AS(store.commit(change), SessionConflict);
-    held->setPins({0, 2});  // left to the flusher
+    held->setPins(vertexPins({0, 2}));  // left to the flusher
     store.flush();
     CHECK(entriesOf(dir.shapes()) == std::set<std::string>{other});
     CHECK_FALSE(store.find(id));
@@ -150,7 +152,7 @@ TEST_CASE("Another store's deletion is seen, and its stale copy never brings the
   REQUIRE(a.remove(id));
   // b still holds its copy; its next write must not bring the session back.
   Session::Change change = copy->beginChange();
-  copy->setPins({0});
+  copy->setPins(vertexPins({0}));
   CHECK_THROWS_AS(b.commit(change), SessionConflict);
   b.flush();
   CHECK(entriesOf(dir.shapes()).empty());
@@ -167,7 +169,7 @@ TEST_CASE("A stored pose that cannot be read is replaced by the rest pose; the s
     const auto session = addBar(store);
     id = session->id();
     Session::Change change = session->beginChange();
-    session->setPins({0, 8});
+    session->setPins(vertexPins({0, 8}));
     store.commit(change);
     Eigen::MatrixX2d targets(2, 2);
     targets << 0, 0.5, 8, 0.5;
@@ -185,7 +187,7 @@ TEST_CASE("A stored pose that cannot be read is replaced by the rest pose; the s
   const auto session = restarted.find(id);
   REQUIRE(session);
   const Session::State state = session->state();
-  CHECK(state.pins == std::vector<int>{0, 8});
+  CHECK(state.pins == vertexPins({0, 8}));
   CHECK(*state.pose == session->mesh().vertices);
   CHECK(session->poseNames().empty());
   // Repaired on disk too.
@@ -298,7 +300,7 @@ TEST_CASE("On a full disk a stored change answers 507 and is not made", "[store]
 struct LegacySession {
   std::string id, name;
   Mesh2 mesh = makeBar(3);
-  std::vector<int> pins;
+  std::vector<int> pins;  // vertices
   Eigen::MatrixX2d pose;
   bool poseFromDeform = false;
   std::vector<Handle> handles;
@@ -309,7 +311,8 @@ struct LegacySession {
   Json file() const {
     WeightsRecord weights;
     if (skinning) weights = {checksumOf(encodeWeightsFile(skinning->weights)), skinning->report};
-    return proto::parseJson(encodeSessionFile(id, name, mesh, pins, pose, poseFromDeform, handles,
+    return proto::parseJson(encodeSessionFile(id, name, mesh, vertexPins(pins), pose,
+                                              poseFromDeform, handles,
                                               skinning ? &weights : nullptr, nullptr, &poses));
   }
   void write(const DataDir& dir, const Json& file) const {
@@ -325,7 +328,7 @@ struct LegacySession {
     CHECK(session.mesh().vertices == mesh.vertices);
     CHECK(session.mesh().triangles == mesh.triangles);
     const Session::State state = session.state();
-    CHECK(state.pins == pins);
+    CHECK(state.pins == vertexPins(pins));
     CHECK(*state.pose == pose);
     CHECK(state.poseFromDeform == poseFromDeform);
     REQUIRE(state.handles.size() == handles.size());

@@ -10,7 +10,9 @@
 #include <thread>
 #include <utility>
 
+#include "core/mesh/pins.h"
 #include "core/mesh/shapes.h"
+#include "pins_test_support.h"
 #include "proto/errors.h"
 #include "server/session_errors.h"
 #include "server/session_store.h"
@@ -142,7 +144,7 @@ TEST_CASE("Only the parts that changed are written, and only once", "[store]") {
   CHECK(store.save(*session));
   CHECK(medium.writesOf(id).empty());  // nothing changed since it was created
 
-  session->setPins({0, 26});
+  session->setPins(vertexPins({0, 26}));
   REQUIRE(store.save(*session));
   REQUIRE(medium.writesOf(id).size() == 1);
   CHECK(medium.writesOf(id)[0].pins);
@@ -183,30 +185,30 @@ TEST_CASE("A copy another replica changed is read again, and a stale one never w
   Mesh2 mesh = bar();
   const auto session = store.create("s", mesh, validateMesh(mesh));
   const std::string id = session->id();
-  session->setPins({0, 26});
+  session->setPins(vertexPins({0, 26}));
   REQUIRE(store.save(*session));
   CHECK(store.find(id) == session);  // unchanged: the same copy, factorization and all
 
   // Another replica stores other pins.
-  medium.sessions.at(id).pins = {1, 25};
+  medium.sessions.at(id).pins = vertexPins({1, 25});
   ++medium.sessions.at(id).version;
   const auto fresh = store.find(id);
   REQUIRE(fresh);
   CHECK(fresh != session);
-  CHECK(fresh->state().pins == std::vector<int>{1, 25});
+  CHECK(fresh->state().pins == vertexPins({1, 25}));
   CHECK_FALSE(fresh->hasPrecomputed());  // the stale factorization is gone with its copy
   CHECK_FALSE(store.holds(session));
   CHECK_FALSE(store.save(*session));  // the stale copy is never written
 
   // A race between the lookup and the write: the write is refused.
-  fresh->setPins({2, 24});
+  fresh->setPins(vertexPins({2, 24}));
   ++medium.sessions.at(id).version;
   CHECK_FALSE(store.save(*fresh));
-  CHECK(medium.sessions.at(id).pins == std::vector<int>{1, 25});
+  CHECK(medium.sessions.at(id).pins == vertexPins({1, 25}));
   CHECK_FALSE(store.holds(fresh));
   const auto third = store.find(id);
   REQUIRE(third);
-  CHECK(third->state().pins == std::vector<int>{1, 25});
+  CHECK(third->state().pins == vertexPins({1, 25}));
 }
 
 TEST_CASE("A session removed while a lookup read it is not brought back", "[store]") {
@@ -229,7 +231,7 @@ TEST_CASE("A medium that is down fails lookups and writes with a storage error",
   Store store(std::move(owned));
   Mesh2 mesh = bar();
   const auto session = store.create("s", mesh, validateMesh(mesh));
-  session->setPins({0, 26});
+  session->setPins(vertexPins({0, 26}));
   medium.down = true;
   CHECK_THROWS_AS(store.find(session->id()), StorageFailure);
   CHECK_THROWS_AS(store.save(*session), StorageError);
@@ -243,7 +245,7 @@ TEST_CASE("A medium that is down fails lookups and writes with a storage error",
   medium.down = false;  // back: the change is stored by the next save
   CHECK(store.find(session->id()) == session);
   CHECK(store.save(*session));
-  CHECK(medium.sessions.at(session->id()).pins == std::vector<int>{0, 26});
+  CHECK(medium.sessions.at(session->id()).pins == vertexPins({0, 26}));
 }
 
 TEST_CASE("The flusher stores the sessions that changed, and only those", "[store]") {
@@ -253,7 +255,7 @@ TEST_CASE("The flusher stores the sessions that changed, and only those", "[stor
   Mesh2 mesh = bar();
   const auto dragged = store.create("dragged", mesh, validateMesh(mesh));
   const auto still = store.create("still", mesh, validateMesh(mesh));
-  dragged->setPins({0, 26});
+  dragged->setPins(vertexPins({0, 26}));
   Flusher flusher(store, std::chrono::milliseconds(20));
   Eigen::MatrixX2d targets(2, 2);
   targets << 0, 0, 5, 2;
@@ -310,7 +312,7 @@ TEST_CASE("Over the memory budget, all but the most recently used session lose t
   for (const char* name : {"a", "b", "c"}) {
     Mesh2 mesh = bar();
     sessions.push_back(store.create(name, mesh, validateMesh(mesh)));
-    sessions.back()->setPins({0, 26});
+    sessions.back()->setPins(vertexPins({0, 26}));
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   sessions[0]->touch();  // now the most recently used

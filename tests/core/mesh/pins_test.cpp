@@ -17,13 +17,20 @@ std::string failureLocation(const Mesh2& m, const MeshReport& r, const std::vect
 }
 }  // namespace
 
-TEST_CASE("Pins resolve from vertex indices and from points snapped to the nearest vertex", "[pins]") {
+TEST_CASE("Pins resolve from vertex indices, and points to where they are", "[pins]") {
   Mesh2 m = makeGrid(5, 5, 0, 0, 4, 4);
   const MeshReport r = validateMesh(m);
-  PinSpec byVertex, byPoint;
+  PinSpec byVertex, byPoint, onVertex;
   byVertex.vertex = 3;
-  byPoint.point = Eigen::Vector2d(2.2, 0.9);  // nearest vertex (2, 1) = index 7
-  CHECK(resolvePins(m, r, {byVertex, byPoint}) == std::vector<int>{3, 7});
+  byPoint.point = Eigen::Vector2d(2.2, 0.9);
+  onVertex.point = Eigen::Vector2d(2, 1);  // vertex 7
+  const std::vector<MeshPin> pins = resolvePins(m, r, {byVertex, byPoint, onVertex});
+  CHECK(pins[0] == MeshPin::atVertex(3));
+  REQUIRE_FALSE(pins[1].isVertex());
+  CHECK((pins[1].rest(m) - Eigen::Vector2d(2.2, 0.9)).norm() < 1e-14);
+  CHECK(pins[2] == MeshPin::atVertex(7));
+  // Handles still sit on vertices: the nearest one, (2, 1).
+  CHECK(snapToVertex(m, r, byPoint, "0") == 7);
 }
 
 TEST_CASE("Bad pins are rejected naming the pin", "[pins]") {
@@ -33,7 +40,7 @@ TEST_CASE("Bad pins are rejected naming the pin", "[pins]") {
   outside.point = Eigen::Vector2d(5, 5);
   outOfRange.vertex = 25;
   first.vertex = 6;
-  same.point = Eigen::Vector2d(1.1, 1.1);  // snaps onto vertex 6 again
+  same.point = Eigen::Vector2d(1, 1);  // vertex 6 again
   nan.point = Eigen::Vector2d(std::nan(""), 0);
   CHECK(failureLocation(m, r, {first, outside}) == "1/point");
   CHECK(failureLocation(m, r, {outOfRange}) == "0/vertex");
@@ -42,7 +49,7 @@ TEST_CASE("Bad pins are rejected naming the pin", "[pins]") {
   CHECK(failureLocation(m, r, {PinSpec{}}) == "0");
 }
 
-TEST_CASE("A point pin snaps within its own component, not across a gap", "[pins]") {
+TEST_CASE("A handle's point snaps within its own component, not across a gap", "[pins]") {
   // Two strips whose facing edges are 0.1 apart.
   Mesh2 a = makeGrid(2, 2, 0, 0, 1, 1), b = makeGrid(2, 2, 1.1, 0, 3, 1);
   Mesh2 m;
@@ -53,6 +60,6 @@ TEST_CASE("A point pin snaps within its own component, not across a gap", "[pins
   const MeshReport r = validateMesh(m);
   PinSpec p;
   p.point = Eigen::Vector2d(0.99, 0.5);  // inside the left strip, 0.11 from the right one
-  const int v = resolvePins(m, r, {p})[0];
+  const int v = snapToVertex(m, r, p, "0");
   CHECK(r.vertexComponent[v] == r.vertexComponent[0]);
 }

@@ -16,7 +16,7 @@ TEST_CASE("Each triangle takes the depth of the pin nearest its centroid", "[ren
   REQUIRE(left >= 0);
   REQUIRE(right >= 0);
   const Eigen::VectorXd depth =
-      triangleDepthFromPins(strip, {left, right}, Eigen::Vector2d(-1.0, 2.5));
+      triangleDepthFromPins(strip, vertexPins({left, right}), Eigen::Vector2d(-1.0, 2.5));
   REQUIRE(depth.size() == strip.triangleCount());
   for (int t = 0; t < strip.triangleCount(); ++t) {
     double cx = 0;

@@ -1,0 +1,220 @@
+#pragma once
+/// Point pins as hard linear constraints next to a prefactored system: a
+/// point pin of a solved component asks Σ_k b_k x_{c_k} = target for its
+/// triangle's corners c_k and barycentric weights b_k. The deformers keep
+/// factoring one positive definite matrix for a pin set and solve the
+/// constrained problem exactly by the Schur complement of the constraints:
+///
+///   min ½ xᵀQx − bᵀx  s.t.  C x = d:   y = Q⁻¹b,  x = y − W S⁻¹ (C y − d),
+///   W = Q⁻¹Cᵀ (one back-substitution per point pin, at pin time), S = C W.
+///
+/// Q is the system matrix plus w CᵀC, which is zero on the constraints' plane
+/// and so changes no minimiser, but makes Q positive definite in a component
+/// whose pins are all points (a Laplacian alone leaves its translation free).
+/// Internal to core.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <string>
+#include <vector>
+
+#include "core/base/errors.h"
+#include "core/methods/pin_roles.h"
+
+namespace deform::pinning {
+
+/// Applies an in-place solve of two columns at a time (as the factored
+/// systems solve x and y together) to every column of B.
+template <class Solve2>
+void solveInPairs(Eigen::MatrixXd& B, Solve2&& solve) {
+  Eigen::MatrixX2d pair(B.rows(), 2);
+  for (Eigen::Index j = 0; j < B.cols(); j += 2) {
+    const bool two = j + 1 < B.cols();
+    pair.col(0) = B.col(j);
+    if (two)
+      pair.col(1) = B.col(j + 1);
+    else
+      pair.col(1).setZero();
+    solve(pair);
+    B.col(j) = pair.col(0);
+    if (two) B.col(j + 1) = pair.col(1);
+  }
+}
+
+/// The point pins of solved components, by their corners' roles.
+struct PointConstraints {
+  struct Row {
+    int pin = -1;  // index into PinRoles::pins
+    int corners[3] = {-1, -1, -1};
+    double weights[3] = {0, 0, 0};
+  };
+  std::vector<Row> rows;
+
+  /// Most point pins one pin set may have: each costs a back-substitution at
+  /// pin time and a dense column of #free doubles.
+  static constexpr int kMaxPoints = 128;
+
+  /// @throws InvalidInput ("i": more than kMaxPoints point pins)
+  explicit PointConstraints(const PinRoles& roles) {
+    const Mesh2& mesh = *roles.rest;
+    for (size_t p = 0; p < roles.pins.size(); ++p) {
+      const MeshPin& pin = roles.pins[p];
+      if (pin.isVertex() || !roles.solved(mesh.triangles(pin.triangle, 0))) continue;
+      if (static_cast<int>(rows.size()) == kMaxPoints)
+        throw InvalidInput("at most " + std::to_string(kMaxPoints) +
+                               " pins of a pin set may be points (name vertices for more)",
+                           std::to_string(p));
+      Row row;
+      row.pin = static_cast<int>(p);
+      for (int k = 0; k < 3; ++k) {
+        row.corners[k] = mesh.triangles(pin.triangle, k);
+        row.weights[k] = pin.barycentric[k];
+      }
+      rows.push_back(row);
+    }
+  }
+  bool empty() const { return rows.empty(); }
+  int size() const { return static_cast<int>(rows.size()); }
+
+  /// Calls add(a, b, w·b_a·b_b) for every corner pair (a, b) of every row,
+  /// both orders: the triplets of w CᵀC over vertices. The two entries of a
+  /// pair get the same value, so a symmetric matrix stays symmetric to the bit.
+  template <class Add>
+  void penalty(double w, Add&& add) const {
+    for (const Row& row : rows)
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) add(row.corners[a], row.corners[b], w * (row.weights[a] * row.weights[b]));
+  }
+
+  /// C X over a full pose (#V×k): each row's point.
+  template <class Pose>
+  Eigen::Matrix<typename Pose::Scalar, Eigen::Dynamic, Pose::ColsAtCompileTime> points(
+      const Pose& X) const {
+    Eigen::Matrix<typename Pose::Scalar, Eigen::Dynamic, Pose::ColsAtCompileTime> out(size(), X.cols());
+    out.setZero();
+    for (int r = 0; r < size(); ++r)
+      for (int k = 0; k < 3; ++k) out.row(r) += rows[r].weights[k] * X.row(rows[r].corners[k]);
+    return out;
+  }
+};
+
+/// The Schur complement of the constraints for one factored matrix:
+/// W = Q⁻¹C_fᵀ over the free variables and the Cholesky factor of
+/// S = C_f W, for real or complex (Hermitian) Q.
+template <class Scalar>
+class ConstraintSchur {
+ public:
+  using Dense = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+
+  ConstraintSchur() = default;
+
+  /// @param constraints  the rows
+  /// @param freeIndex    vertex → free variable, −1 when known
+  /// @param solve        solves Q Z = B in place for an nf×k block
+  /// @throws InvalidInput ("i") naming the first point pin that other pins
+  ///         already hold: a point between pinned vertices, say
+  template <class Solve>
+  ConstraintSchur(const PointConstraints& constraints, const std::vector<int>& freeIndex, int nf,
+                  Solve&& solve)
+      : m_(constraints.size()) {
+    if (m_ == 0) return;
+    free_.resize(m_);
+    for (int r = 0; r < m_; ++r)
+      for (int k = 0; k < 3; ++k) {
+        const int f = freeIndex[constraints.rows[r].corners[k]];
+        if (f >= 0 && constraints.rows[r].weights[k] != 0)
+          free_[r].push_back({f, constraints.rows[r].weights[k]});
+      }
+    W_.setZero(nf, m_);
+    for (int r = 0; r < m_; ++r)
+      for (const auto& [f, w] : free_[r]) W_(f, r) = w;
+    solve(W_);
+    Dense S = Dense::Zero(m_, m_);
+    for (int r = 0; r < m_; ++r)
+      for (const auto& [f, w] : free_[r]) S.row(r) += w * W_.row(f);
+    factor(S, constraints);
+  }
+
+  bool empty() const { return m_ == 0; }
+
+  /// C_f x: the free part of each row at free positions x (nf×k).
+  template <class M>
+  Eigen::Matrix<Scalar, Eigen::Dynamic, M::ColsAtCompileTime> freeProduct(const M& x) const {
+    Eigen::Matrix<Scalar, Eigen::Dynamic, M::ColsAtCompileTime> out(m_, x.cols());
+    out.setZero();
+    for (int r = 0; r < m_; ++r)
+      for (const auto& [f, w] : free_[r]) out.row(r) += w * x.row(f);
+    return out;
+  }
+  /// x ← x − W S⁻¹ r: the Q-smallest change of x that lowers C_f x by r (m×k).
+  template <class M, class R>
+  void correct(M& x, const R& r) const {
+    if (m_ == 0) return;
+    Eigen::Matrix<Scalar, Eigen::Dynamic, M::ColsAtCompileTime> lambda = r;
+    solveS(lambda);
+    x.noalias() -= W_ * lambda;
+  }
+  /// y ← the constrained minimiser from the unconstrained one y = Q⁻¹b,
+  /// keeping C_f x as it is at free positions `current` (which satisfy the
+  /// constraints).
+  template <class M>
+  void keepConstraints(M& y, const M& current) const {
+    if (m_ == 0) return;
+    correct(y, (freeProduct(y) - freeProduct(current)).eval());
+  }
+  /// r ← its projection on C_f r = 0 in Q's metric (a step that keeps the constraints).
+  template <class M>
+  void project(M& r) const {
+    if (m_ == 0) return;
+    correct(r, freeProduct(r).eval());
+  }
+
+ private:
+  /// Cholesky of S in place, row by row; a pivot at rounding level means the
+  /// row depends on the rows before it.
+  void factor(Dense S, const PointConstraints& constraints) {
+    L_ = Dense::Zero(m_, m_);
+    for (int i = 0; i < m_; ++i) {
+      for (int j = 0; j <= i; ++j) {
+        Scalar sum = S(i, j);
+        for (int k = 0; k < j; ++k) sum -= L_(i, k) * conj(L_(j, k));
+        if (j < i) {
+          L_(i, j) = sum / L_(j, j);
+        } else {
+          const double pivot = real(sum);
+          if (!(pivot > 1e-10 * std::abs(real(S(i, i)))) || !(real(S(i, i)) > 0))
+            throw InvalidInput(
+                "the point is already held by the other pins (it lies between pinned vertices, "
+                "or other points pinned in its triangles fix it)",
+                std::to_string(constraints.rows[i].pin));
+          L_(i, i) = std::sqrt(pivot);
+        }
+      }
+    }
+  }
+  /// B ← S⁻¹B with S = L Lᴴ.
+  template <class M>
+  void solveS(M& B) const {
+    for (int i = 0; i < m_; ++i) {
+      for (int k = 0; k < i; ++k) B.row(i) -= L_(i, k) * B.row(k);
+      B.row(i) /= L_(i, i);
+    }
+    for (int i = m_ - 1; i >= 0; --i) {
+      for (int k = i + 1; k < m_; ++k) B.row(i) -= conj(L_(k, i)) * B.row(k);
+      B.row(i) /= conj(L_(i, i));
+    }
+  }
+  static double real(double v) { return v; }
+  static double real(const std::complex<double>& v) { return v.real(); }
+  static double conj(double v) { return v; }
+  static std::complex<double> conj(const std::complex<double>& v) { return std::conj(v); }
+
+  int m_ = 0;
+  std::vector<std::vector<std::pair<int, double>>> free_;
+  Dense W_, L_;
+};
+
+}  // namespace deform::pinning
