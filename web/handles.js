@@ -1,11 +1,19 @@
 // The page's handles, the edits made to them and their JSON for the API.
 //
 // Handles are plain data, so that the history can copy them (structuredClone):
-//   {pins:  [{vertex, rest: [x, y], target: [x, y], rotate: degrees}],
+//   {pins:  [{point: [x, y], rest: [x, y], target: [x, y], rotate: degrees,
+//             fresh?, vertex?, triangle?, barycentric?}],
 //    bones: [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]}
-// in mesh units, y down. A pin holds one mesh vertex; under LBS it also turns
-// by `rotate` about its rest point (clockwise on screen). A bone is a segment
-// whose root `from` and tip `to` move from their rest points.
+// in mesh units, y down. A pin holds the point of the rest shape that was
+// clicked (`point`, what the page sends); the server answers with the rest
+// point it holds (`rest`: that point, or the vertex it snapped it to, with
+// `vertex`, or its `triangle` and `barycentric` coordinates), which
+// applyResolutions copies in. Under the methods that turn pins it also turns
+// by `rotate` about its rest point (clockwise on screen, y being down: the
+// same number is counter-clockwise in the shape's y-up frame, the server's
+// convention). A pin is `fresh` from its click until it is first moved or
+// turned. A bone is a segment whose root `from` and tip `to` move from their
+// rest points.
 //
 // A grip is what the pointer or the keyboard takes hold of: a pin,
 // {kind: 'pin', index}, or one end of a bone, {kind: 'bone', index, end:
@@ -46,14 +54,41 @@ function rigidTip(from, toward, length, fallback) {
   return [from[0] + ((toward[0] - from[0]) * length) / d, from[1] + ((toward[1] - from[1]) * length) / d];
 }
 
-/// Pins `vertex`, resting at `rest` and now at `target` (copied), unturned;
-/// a vertex already pinned keeps its pin. Returns {index, added}: the index
-/// of the vertex's pin and whether it is new.
-export function addPin(handles, vertex, rest, target) {
-  const existing = handles.pins.findIndex((pin) => pin.vertex === vertex);
+/// A point as a key: its two coordinates, exactly.
+export const pointKey = (p) => `${p[0]},${p[1]}`;
+
+/// Pins the rest point `point`, now drawn at `target` (both copied),
+/// unturned and fresh; a point already pinned keeps its pin. Returns
+/// {index, added}: the index of the point's pin and whether it is new.
+export function addPin(handles, point, target) {
+  const existing = handles.pins.findIndex((pin) => pointKey(pin.point) === pointKey(point));
   if (existing >= 0) return { index: existing, added: false };
-  handles.pins.push({ vertex, rest: [...rest], target: [...target], rotate: 0 });
+  handles.pins.push({ point: [...point], rest: [...point], target: [...target], rotate: 0, fresh: true });
   return { index: handles.pins.length - 1, added: true };
+}
+
+/// Copies the server's answers for the pins in: `resolutions` maps a
+/// pointKey of a pin's `point` to {rest, vertex?, triangle?, barycentric?,
+/// delta}, where `delta` is how far the held point is drawn from the clicked
+/// one; a fresh pin's target moves by it, so that a click does not move the
+/// shape. Returns whether any pin changed. O(#pins).
+export function applyResolutions({ pins }, resolutions) {
+  let changed = false;
+  for (const pin of pins) {
+    const r = resolutions.get(pointKey(pin.point));
+    if (!r) continue;
+    if (pointKey(pin.rest) !== pointKey(r.rest) || pin.fresh) changed = true;
+    pin.rest = [...r.rest];
+    for (const k of ['vertex', 'triangle', 'barycentric']) {
+      if (r[k] !== undefined) pin[k] = structuredClone(r[k]);
+      else delete pin[k];
+    }
+    if (pin.fresh) {
+      pin.target = [pin.target[0] + r.delta[0], pin.target[1] + r.delta[1]];
+      delete pin.fresh;
+    }
+  }
+  return changed;
 }
 
 /// Adds a bone {restFrom, restTo, from, to}; one that may not stretch has its
@@ -77,6 +112,7 @@ export function removeHandle(handles, grip) {
 export function moveGrip(handles, grip, p, stretch) {
   if (grip.kind === 'pin') {
     handles.pins[grip.index].target = [...p];
+    delete handles.pins[grip.index].fresh;
     return;
   }
   const bone = handles.bones[grip.index];
@@ -97,6 +133,7 @@ export function turnGrip(handles, grip, degrees) {
   if (grip.kind === 'pin') {
     const pin = handles.pins[grip.index];
     pin.rotate = ((((pin.rotate || 0) + degrees + 180) % 360) + 360) % 360 - 180;
+    delete pin.fresh;
     return;
   }
   const bone = handles.bones[grip.index];
@@ -112,6 +149,7 @@ export function resetHandles({ pins, bones }) {
   for (const pin of pins) {
     pin.target = [...pin.rest];
     pin.rotate = 0;
+    delete pin.fresh;
   }
   for (const bone of bones) {
     bone.from = [...bone.restFrom];
@@ -125,25 +163,28 @@ export function keepBoneLengths({ bones }) {
   for (const bone of bones) bone.to = rigidTip(bone.from, bone.to, restLength(bone), bone.to);
 }
 
-/// Names the pin set: which vertices are pinned, in order (not where to).
-export const pinSetKey = ({ pins }) => pins.map((p) => p.vertex).join(',');
+/// Names the pin set: which points are pinned, in order (not where to).
+export const pinSetKey = ({ pins }) => pins.map((p) => pointKey(p.point)).join(';');
 
-/// Names the handle set: the pinned vertices and where the bones rest, in
+/// Names the handle set: the pinned points and where the bones rest, in
 /// order (not where the handles are now).
 export const handleSetKey = ({ pins, bones }) =>
-  JSON.stringify([pins.map((p) => p.vertex), bones.map((b) => [b.restFrom, b.restTo])]);
+  JSON.stringify([pins.map((p) => p.point), bones.map((b) => [b.restFrom, b.restTo])]);
 
 // ---- JSON for the API (proto/openapi.json) -----------------------------------
 
-/// The pins of PUT /pins: [{vertex}].
-export const pinsJson = ({ pins }) => pins.map((p) => ({ vertex: p.vertex }));
+/// The pins of PUT /pins: [{point}], the points clicked.
+export const pinsJson = ({ pins }) => pins.map((p) => ({ point: p.point }));
 
-/// The targets of a pin method's POST /deform: one [x, y] per pin.
-export const targetsJson = ({ pins }) => pins.map((p) => p.target);
+/// The targets of a pin method's POST /deform: one per pin, [x, y]; with
+/// `turns` (a method that turns pins) a turned pin is {position: [x, y],
+/// angle: degrees} instead, so that unturned pins are sent as before.
+export const targetsJson = ({ pins }, { turns = false } = {}) =>
+  pins.map((p) => (turns && p.rotate ? { position: p.target, angle: p.rotate } : p.target));
 
 /// The handles of PUT /handles, at rest: the pins as points, then the bones.
 export const handlesJson = ({ pins, bones }) => [
-  ...pins.map((p) => ({ type: 'point', point: p.rest })),
+  ...pins.map((p) => ({ type: 'point', point: p.point })),
   ...bones.map((b) => ({ type: 'bone', from: b.restFrom, to: b.restTo })),
 ];
 

@@ -7,8 +7,13 @@
 //
 // `setup` names the kind of set-up: methods with the same kind share it, so
 // switching between them sends only the new deform request. The pin methods
-// use the pins alone; LBS also takes the bones (`bones`) and each point
-// handle's rotation (`rotates`).
+// use the pins alone; LBS also takes the bones (`bones`). The methods marked
+// `turnsPins` (ARAP, two-step ARAP and LBS) also take each pin's rotation.
+//
+// `prepare` resolves to null when the page no longer needs its set-up, and
+// else to what the server says of each pin, in pin order: {rest, vertex?,
+// triangle?, barycentric?} (see handles.js applyResolutions), or null for a
+// pin it said nothing of.
 import * as api from './api.js';
 import { handleSetKey, handlesJson, pinSetKey, pinsJson, targetsJson, transformsJson } from './handles.js';
 
@@ -31,25 +36,33 @@ async function waitForJob(jobId, onProgress, isStale) {
   }
 }
 
+/// What the server says of one pin: the resolved pin of PUT /pins.
+const pinResolution = ({ rest, vertex, triangle, barycentric }) => ({ rest, vertex, triangle, barycentric });
+
+/// What the server says of a pin from a resolved point handle of PUT /handles.
+const handleResolution = (h) => (h && h.type === 'point'
+  ? { rest: h.rest_from, vertex: h.vertices.length === 1 ? h.vertices[0] : undefined } : null);
+
 async function setPins(shapeId, handles) {
-  await api.setPins(shapeId, pinsJson(handles));
-  return true;
+  const body = await api.setPins(shapeId, pinsJson(handles));
+  return body.pins.map(pinResolution);
 }
 
 /// A method whose control points are the session's pins (PUT /pins), with
 /// one target per pin. The server checks how many pins it needs and says so
 /// in a 422, which the page shows as it is.
-function pinMethod(id, label, short, options = {}) {
+function pinMethod(id, label, short, { turnsPins = false } = {}) {
   return {
     id,
     label,
     short,
     setup: 'pins',
+    turnsPins,
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
     async deform(shapeId, handles) {
-      const r = await api.deform(shapeId, { method: id, targets: targetsJson(handles), ...options });
+      const r = await api.deform(shapeId, { method: id, targets: targetsJson(handles, { turns: turnsPins }) });
       const pre = r.timing_ms && r.timing_ms.precompute;
       return { vertices: r.vertices, timing: r.timing_ms, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
     },
@@ -62,15 +75,17 @@ export const METHODS = [
     label: 'ARAP (as-rigid-as-possible)',
     short: 'ARAP',
     setup: 'pins',
+    turnsPins: true,
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
     async deform(shapeId, handles) {
-      const r = await api.deform(shapeId, { method: 'arap', targets: targetsJson(handles), iterations: 10 });
+      const r = await api.deform(shapeId, { method: 'arap', targets: targetsJson(handles, { turns: true }),
+                                            iterations: 10 });
       return { vertices: r.vertices, timing: r.timing_ms, detail: `${r.iterations} iterations` };
     },
   },
-  pinMethod('arap-two-step', 'Two-step ARAP (closed form)', 'Two-step ARAP'),
+  pinMethod('arap-two-step', 'Two-step ARAP (closed form)', 'Two-step ARAP', { turnsPins: true }),
   {
     id: 'lbs',
     label: 'LBS (bounded biharmonic weights)',
@@ -78,15 +93,19 @@ export const METHODS = [
     setup: 'handles',
     hasWeights: true,
     bones: true,
-    rotates: true,
+    turnsPins: true,
     // Handles go in the order pins, then bones: the weights' order too.
     setupKey: handleSetKey,
     handleCount: ({ pins, bones }) => pins.length + bones.length,
     async prepare(shapeId, handles, onProgress, isStale) {
       const { status, body } = await api.setHandles(shapeId, handlesJson(handles));
-      if (status !== 202) return true;
-      onProgress(0);
-      return waitForJob(body.job, onProgress, isStale);
+      let resolved = body.handles;
+      if (status === 202) {
+        onProgress(0);
+        if (!(await waitForJob(body.job, onProgress, isStale))) return null;
+        resolved = (await api.getShape(shapeId)).handles || [];
+      }
+      return handles.pins.map((_, i) => handleResolution(resolved[i]));
     },
     async deform(shapeId, handles, { stretch = false } = {}) {
       const r = await api.deform(shapeId, { method: 'lbs', transforms: transformsJson(handles, stretch) });

@@ -2,7 +2,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {
-  addBone, addPin, allGrips, gripPoint, handleSetKey, handlesJson, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
+  addBone, addPin, allGrips, applyResolutions, gripPoint, handleSetKey, handlesJson, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
   pinsJson, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson, turnGrip,
 } from '../../../web/handles.js';
 
@@ -13,11 +13,12 @@ function assertNear(actual, expected, message) {
             `${message}: ${JSON.stringify(actual)} ≠ ${JSON.stringify(expected)}`);
 }
 
-const pin = (vertex, rest, target = rest, rotate = 0) => ({ vertex, rest, target, rotate });
+/// A pin at the rest point `point`, resting there (as before the server's answer).
+const pin = (point, target = point, rotate = 0) => ({ point, rest: point, target, rotate });
 const bone = (restFrom, restTo, from = restFrom, to = restTo) => ({ restFrom, restTo, from, to });
 /// Two pins and a bone of rest length 10 along x, its tip moved.
 const sample = () => ({
-  pins: [pin(4, [0, 0], [1, 2]), pin(9, [20, 0], [20, 5], 30)],
+  pins: [pin([0, 0], [1, 2]), pin([20, 0], [20, 5], 30)],
   bones: [bone([0, 10], [10, 10], [0, 10], [0, 20])],
 });
 const PIN0 = { kind: 'pin', index: 0 };
@@ -56,19 +57,54 @@ test('gripPoint is where a pin or a bone end is now', () => {
   assert.deepEqual(gripPoint(h, TIP), [0, 20]);
 });
 
-test('addPin pins a vertex once, with copies of its points', () => {
+test('addPin pins a point once, fresh, with copies of its points', () => {
   const h = { pins: [], bones: [] };
-  const rest = [3, 4];
+  const point = [3.5, 4.25];
   const target = [5, 6];
-  assert.deepEqual(addPin(h, 7, rest, target), { index: 0, added: true });
-  assert.deepEqual(h.pins, [{ vertex: 7, rest: [3, 4], target: [5, 6], rotate: 0 }]);
-  rest[0] = target[0] = -1; // the shape's arrays, which the pin must not share
-  assert.deepEqual(h.pins[0].rest, [3, 4]);
+  assert.deepEqual(addPin(h, point, target), { index: 0, added: true });
+  assert.deepEqual(h.pins, [{ point: [3.5, 4.25], rest: [3.5, 4.25], target: [5, 6], rotate: 0, fresh: true }]);
+  point[0] = target[0] = -1; // the caller's arrays, which the pin must not share
+  assert.deepEqual(h.pins[0].point, [3.5, 4.25]);
+  assert.deepEqual(h.pins[0].rest, [3.5, 4.25]);
   assert.deepEqual(h.pins[0].target, [5, 6]);
-  assert.deepEqual(addPin(h, 2, [0, 0], [0, 0]), { index: 1, added: true });
-  assert.deepEqual(addPin(h, 7, [9, 9], [9, 9]), { index: 0, added: false }, 'a vertex already pinned');
+  assert.deepEqual(addPin(h, [0, 0], [0, 0]), { index: 1, added: true });
+  assert.deepEqual(addPin(h, [3.5, 4.25], [9, 9]), { index: 0, added: false }, 'a point already pinned');
   assert.equal(h.pins.length, 2);
   assert.deepEqual(h.pins[0].target, [5, 6], 'and its pin is left as it was');
+});
+
+test('the server\'s answers give the pins their rest points, and fresh pins keep the shape still', () => {
+  const h = { pins: [], bones: [] };
+  addPin(h, [1.2, 0.9], [11.2, 0.9]);  // clicked on a shape posed 10 units to the right
+  addPin(h, [5, 5], [15, 5]);
+  moveGrip(h, { kind: 'pin', index: 1 }, [30, 30], false); // dragged before the answer came
+  const snapped = new Map([
+    ['1.2,0.9', { rest: [1, 1], vertex: 3, delta: [-0.2, 0.1] }],
+    ['5,5', { rest: [4, 4], vertex: 8, delta: [-1, -1] }],
+  ]);
+  assert.equal(applyResolutions(h, snapped), true);
+  assert.deepEqual(h.pins[0].rest, [1, 1], 'the rest point the server holds');
+  assert.equal(h.pins[0].vertex, 3);
+  assertNear(h.pins[0].target, [11, 1], 'a fresh pin is moved onto where its held point is drawn');
+  assert.equal(h.pins[0].fresh, undefined, 'and is no longer fresh');
+  assert.deepEqual(h.pins[1].target, [30, 30], 'a dragged pin stays where it was dragged');
+  assert.deepEqual(h.pins[0].point, [1.2, 0.9], 'the clicked point stays: it names the pin');
+  assert.equal(applyResolutions(h, snapped), false, 'answers already applied change nothing');
+
+  const held = new Map([['1.2,0.9', { rest: [1.2, 0.9], triangle: 4, barycentric: [0.2, 0.3, 0.5], delta: [0, 0] }]]);
+  applyResolutions(h, held);
+  assert.deepEqual(h.pins[0].rest, [1.2, 0.9], 'a point held exactly rests where it was clicked');
+  assert.equal(h.pins[0].vertex, undefined, 'with no vertex any more');
+  assert.deepEqual([h.pins[0].triangle, h.pins[0].barycentric], [4, [0.2, 0.3, 0.5]]);
+});
+
+test('moving, turning or resetting a pin makes it no longer fresh', () => {
+  for (const edit of [(h) => moveGrip(h, PIN0, [1, 1], false), (h) => turnGrip(h, PIN0, 5), (h) => resetHandles(h)]) {
+    const h = { pins: [], bones: [] };
+    addPin(h, [0, 0], [0, 0]);
+    edit(h);
+    assert.equal(h.pins[0].fresh, undefined);
+  }
 });
 
 test('addBone keeps a stretchy bone as drawn and brings a rigid one to its rest length', () => {
@@ -84,7 +120,7 @@ test('addBone keeps a stretchy bone as drawn and brings a rigid one to its rest 
 test('removeHandle takes off a pin, or the whole bone of either end', () => {
   const h = sample();
   removeHandle(h, PIN0);
-  assert.deepEqual(h.pins.map((p) => p.vertex), [9]);
+  assert.deepEqual(h.pins.map((p) => p.point), [[20, 0]]);
   removeHandle(h, TIP);
   assert.deepEqual(h.bones, []);
   assert.equal(h.pins.length, 1);
@@ -130,7 +166,7 @@ test('turnGrip turns a pin within [-180, 180) and swings a bone\'s tip clockwise
   assert.equal(h.pins[1].rotate, -180, 'the range holds -180, not 180');
   turnGrip(h, PIN1, -1);
   assert.equal(h.pins[1].rotate, 179);
-  const unturned = { pins: [{ vertex: 0, rest: [0, 0], target: [0, 0] }], bones: [] };
+  const unturned = { pins: [{ point: [0, 0], rest: [0, 0], target: [0, 0] }], bones: [] };
   turnGrip(unturned, PIN0, -5);
   assert.equal(unturned.pins[0].rotate, -5, 'a pin without a rotation starts from 0');
 
@@ -166,7 +202,10 @@ test('the set keys name which handles there are, not where they are now', () => 
   turnGrip(moved, TIP, 40);
   assert.equal(pinSetKey(moved), pinSetKey(a));
   assert.equal(handleSetKey(moved), handleSetKey(a));
-  assert.equal(pinSetKey(a), '4,9');
+  assert.equal(pinSetKey(a), '0,0;20,0', 'the points pinned');
+  const resolved = sample();
+  applyResolutions(resolved, new Map([['0,0', { rest: [0.5, 0], vertex: 2, delta: [0, 0] }]]));
+  assert.equal(pinSetKey(resolved), pinSetKey(a), 'the server\'s answer does not change the set');
 
   const rebound = sample();
   rebound.bones[0].restTo = [10, 11];
@@ -176,14 +215,25 @@ test('the set keys name which handles there are, not where they are now', () => 
   reordered.pins.reverse();
   assert.notEqual(pinSetKey(reordered), pinSetKey(a), 'the order is the order of the handles');
   assert.notEqual(handleSetKey(reordered), handleSetKey(a));
-  assert.notEqual(handleSetKey({ pins: [], bones: [] }), handleSetKey({ pins: [pin(0, [0, 0])], bones: [] }));
+  assert.notEqual(handleSetKey({ pins: [], bones: [] }), handleSetKey({ pins: [pin([0, 0])], bones: [] }));
 });
 
-test('the pin methods get the pinned vertices and one target per pin', () => {
+test('the pin methods get the clicked points and one target per pin', () => {
   const h = sample();
-  assert.deepEqual(pinsJson(h), [{ vertex: 4 }, { vertex: 9 }]);
-  assert.deepEqual(targetsJson(h), [[1, 2], [20, 5]]);
+  applyResolutions(h, new Map([['0,0', { rest: [0.5, 0], vertex: 2, delta: [0, 0] }]]));
+  assert.deepEqual(pinsJson(h), [{ point: [0, 0] }, { point: [20, 0] }], 'the points clicked, not the snapped ones');
+  assert.deepEqual(targetsJson(h), [[1, 2], [20, 5]], 'a method that does not turn pins: positions alone');
   assert.deepEqual(pinsJson({ pins: [], bones: [] }), []);
+});
+
+test('a method that turns pins sends a turned pin as a position and an angle, the others as positions', () => {
+  const h = sample(); // pin 0 unturned, pin 1 turned by 30°
+  assert.deepEqual(targetsJson(h, { turns: true }), [[1, 2], { position: [20, 5], angle: 30 }]);
+  turnGrip(h, PIN1, -30);
+  assert.deepEqual(targetsJson(h, { turns: true }), [[1, 2], [20, 5]], 'turned back to 0: a position again');
+  turnGrip(h, PIN0, -45);
+  const body = JSON.parse(JSON.stringify({ method: 'arap', targets: targetsJson(h, { turns: true }) }));
+  assert.deepEqual(body, { method: 'arap', targets: [{ position: [1, 2], angle: -45 }, [20, 5]] });
 });
 
 test('LBS gets the handles at rest, pins first, then their transforms in the same order', () => {

@@ -106,3 +106,16 @@ test('reset starts again from one state', () => {
   history.reset();
   assert.deepEqual(history.current, EMPTY);
 });
+
+test('amend edits every stored state, the undone ones too', () => {
+  const history = new History(withPin(1));
+  history.push(withPin(1, 5));
+  history.push(withPin(1, 9));
+  history.undo();
+  history.amend((s) => { s.pins[0].rest = [7, 7]; });
+  assert.deepEqual(history.current.pins[0].rest, [7, 7]);
+  assert.deepEqual(history.redo().pins[0].rest, [7, 7], 'the state kept for redo');
+  assert.deepEqual(history.undo().pins[0].rest, [7, 7]);
+  assert.deepEqual(history.undo().pins[0].rest, [7, 7], 'the first state');
+  assert.equal(history.current.pins[0].target[0], 0, 'what amend left alone stays');
+});

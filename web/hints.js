@@ -1,0 +1,35 @@
+// What the page tells the user to do next, in its own words, from the
+// state of the editor. No DOM.
+
+/// The hint for the editor's state:
+///   hasShape     whether a shape is open
+///   method       the method's {short, bones, turnsPins}
+///   pins, bones  how many of each there are (bones count under LBS only)
+///   unheld       how many parts of the shape no handle holds (components.js)
+///   offView      'partly' | 'outside' when the pose is not wholly on the canvas
+export function hintFor({ hasShape, method, pins, bones = 0, unheld = 0, offView = 'inside' }) {
+  if (!hasShape) return 'No shapes yet: drop a PNG cut-out or an OBJ / OFF mesh on the page.';
+  const handles = pins + (method.bones ? bones : 0);
+  if (offView === 'outside') return 'The shape is out of view: press F (or Fit) to bring it back.';
+  if (handles === 0) {
+    return method.bones ? 'Click the shape to pin it, or Shift+drag on it to draw a bone.'
+                        : 'Click the shape to pin it.';
+  }
+  if (unheld > 0) {
+    return unheld === 1 ? 'One part of the shape has no pin and stays behind: click it to pin it too.'
+                        : `${unheld} parts of the shape have no pin and stay behind: click them to pin them too.`;
+  }
+  if (offView === 'partly') return 'Part of the shape is off the view: F fits it again.';
+  const turn = method.turnsPins ? ' Turn the selected pin by its ring or Alt+wheel.' : '';
+  if (handles === 1) return `Drag the pin to move the shape; add a second pin.${turn}`;
+  if (handles === 2 && pins === 2) return `Two pins turn the shape; add a third to bend it.${turn}`;
+  return `Drag a pin to bend the shape; right-click a pin to remove it; ? lists the keys.${turn}`;
+}
+
+/// The message for a click that hit no part of the shape.
+export const OUTSIDE_SHAPE = "That's outside the shape: click on it.";
+
+/// The message while a handle set's weights are computed; `fraction` in
+/// [0, 1], or 0 before the first figure.
+export const computingWeights = (fraction) =>
+  (fraction > 0 ? `Computing weights… ${Math.round(fraction * 100)} %` : 'Computing weights…');
