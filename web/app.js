@@ -12,18 +12,26 @@
 // Handles are pins (point handles; every method uses them) and bones (LBS
 // only); handles.js holds them and their edits, hit.js finds them under the
 // pointer. A "grip" is what the pointer or the keyboard takes hold of: a pin,
-// or one end of a bone. Under LBS a grip can also be turned (wheel,
-// Alt+arrow keys): a pin's transform gains a rotation about its rest point,
+// or one end of a bone. Under the methods that turn pins (methods.js
+// `turnsPins`) a grip can also be turned (the selected pin's ring,
+// Alt+wheel, Alt+arrow keys): a pin gains a rotation about its rest point,
 // and a bone's tip swings about its root.
+//
+// The view is the user's: gestures.js zooms and pans it, F fits it. What to
+// do next is said over the canvas (hints.js); timings go to the details
+// line at the bottom.
 import * as api from './api.js';
 import { History } from './history.js';
 import { Latest } from './latest.js';
 import { METHODS, methodById } from './methods.js';
 import { View } from './view.js';
-import { boundsOf, carryPoint, distance, nearestPoint, segmentInside } from './geometry.js';
-import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, removeHandle, resetHandles,
-         sameGrip, turnGrip } from './handles.js';
-import { gripAt, handleAt } from './hit.js';
+import { ViewGestures, wheelPixels } from './gestures.js';
+import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
+import { addBone, addPin, applyResolutions, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pointKey,
+         removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
+import { gripAt, handleAt, onRing, turnAngle } from './hit.js';
+import { componentsOf, unheldCount } from './components.js';
+import { OUTSIDE_SHAPE, computingWeights, hintFor } from './hints.js';
 import { download, meshToObj, meshToJson } from './export.js';
 import { TexturedMesh } from './texture.js';
 
@@ -38,7 +46,9 @@ const el = {
   canvas: $('canvas'), stage: document.querySelector('.stage'),
   weightsPanel: $('weights-panel'), weightsHandle: $('weights-handle'),
   weightsShow: $('weights-show'), weightsImg: $('weights-img'),
-  progress: $('progress'), status: $('status'), error: $('error'),
+  progress: $('progress'), status: $('status'), error: $('error'), details: $('details'),
+  fit: $('fit'), zoomIn: $('zoom-in'), zoomOut: $('zoom-out'),
+  panel: $('panel'), panelToggle: $('panel-toggle'), help: $('help'), helpButton: $('help-button'),
 };
 
 const KEY_STEP = 4;         // CSS pixels an arrow key moves the selected grip
@@ -46,17 +56,23 @@ const WHEEL_STEP = 5;       // degrees one wheel notch turns a handle
 const KEY_TURN_STEP = 5;    // degrees Alt+arrow turns the selected handle
 const WHEEL_GESTURE_MS = 800; // wheel turns closer than this make one undo step
 const MIN_BONE_PX = 12;     // CSS pixels, the shortest bone one can draw
+const ZOOM_STEP = 1.25;     // the zoom factor of the + and − keys and buttons
 
 const page = {
-  shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null}
+  shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null,
+                    //  parts: componentsOf(rest, triangles)}
   vertices: null,   // the pose on screen, #V×2
   posed: null,      // the pose of the pins (the last deform answer), #V×2
   mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
   poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
-  pins: [],         // [{vertex, rest: [x, y], target: [x, y], rotate: degrees}]
+  pins: [],         // [{point, rest, target: [x, y], rotate: degrees, ...}] (handles.js)
   bones: [],        // [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]
   selected: null,   // the selected grip: null | {kind: 'pin', index} | {kind: 'bone', index, end: 'from' | 'to'}
   dragging: null,   // the grip being dragged, in the same form
+  turning: null,    // the selected pin's ring being dragged: {grip, last: [x, y]} (CSS pixels)
+  resolutions: new Map(), // what the server said of each pinned point (handles.js applyResolutions)
+  heldAt: new Map(),  // pointKey of a rest point → a vertex of the triangle under it (heldVertex)
+  message: '',      // a message for what the user just did, shown over the hint until the next edit
   draft: null,      // a bone being drawn: {from, to, restFrom}
   boneMode: false,  // the "Draw bone" toggle: the next drag draws a bone
   wheel: null,      // the last wheel turn {grip, time}, to fold a run of them into one undo step
@@ -66,6 +82,12 @@ const page = {
 };
 const history = new History();
 const view = new View(el.canvas);
+// Registered before the page's own canvas listeners, which it keeps the view's gestures from.
+const gestures = new ViewGestures(el.canvas, view, {
+  onChange: () => { redraw(); refreshHint(); },
+  onPinch: () => { cancelPointerEdits(); },
+  enabled: () => Boolean(page.shape),
+});
 
 // ---- messages ---------------------------------------------------------------
 
@@ -85,7 +107,53 @@ function clearError(source) {
   el.error.dataset.source = '';
 }
 
-const setStatus = (text) => { el.status.textContent = text; };
+/// Says something about what the user just did, over the canvas, until the next edit.
+function say(text) {
+  page.message = text;
+  el.status.textContent = text;
+}
+
+/// Where the pose lies in the view: 'inside', 'partly' or 'outside'. O(#V).
+function poseInView() {
+  if (!page.vertices) return 'inside';
+  return view.placeOf(boundsOf(page.vertices), ...view.area);
+}
+
+/// A vertex of the rest triangle under the rest point q, or -1 off the
+/// shape: the part of the shape a handle there holds. O(#F) the first time
+/// for each point, then cached.
+function heldVertex(q) {
+  const key = pointKey(q);
+  if (!page.heldAt.has(key)) {
+    const hit = locate(q, page.shape.rest, page.shape.triangles);
+    page.heldAt.set(key, hit ? page.shape.triangles[hit.triangle][0] : -1);
+  }
+  return page.heldAt.get(key);
+}
+
+/// Shows the hint for the editor as it is now, unless a message is up.
+function refreshHint() {
+  if (page.message) return;
+  const { shape, method } = page;
+  let unheld = 0;
+  if (shape && shape.parts.count > 1) {
+    const held = [...page.pins.map((p) => p.rest), ...(method.bones ? page.bones.map((b) => b.restFrom) : [])];
+    unheld = unheldCount(shape.parts, held.map(heldVertex));
+  }
+  const place = shape ? poseInView() : 'inside';
+  el.status.textContent = hintFor({
+    hasShape: Boolean(shape), method, pins: page.pins.length, bones: page.bones.length, unheld,
+    offView: place === 'outside' || !view.userMoved ? place : 'inside', // a view zoomed in on purpose is not nagged
+  });
+}
+
+/// Takes down the message of the last action and shows the hint again.
+function showHint() {
+  page.message = '';
+  refreshHint();
+}
+
+const setDetails = (text) => { el.details.textContent = text; };
 // Times below 0.1 ms (MLS, linear blends) keep a third decimal, so they do not all read 0.00.
 const ms = (x) => (typeof x === 'number' ? `${x.toFixed(x < 0.1 ? 3 : 2)} ms` : '–');
 
@@ -103,7 +171,8 @@ function redraw() {
     bones: page.bones,
     selected: page.selected,
     draft: page.draft,
-    ticks: Boolean(page.method.rotates),   // pins have an orientation under LBS only
+    ticks: Boolean(page.method.turnsPins), // pins have an orientation only where they turn
+    ring: Boolean(page.method.turnsPins) && page.mode === 'drag',
     fadedPins: page.mode === 'blend',      // the handles do not hold an interpolated frame
     fadedBones: !page.method.bones,        // the other methods leave the bones out
     wireframe: el.wireframe.checked,
@@ -115,7 +184,8 @@ function updateButtons() {
   el.undo.disabled = !history.canUndo;
   el.redo.disabled = !history.canRedo;
   const hasShape = Boolean(page.shape);
-  for (const b of [el.reset, el.clear, el.savePng, el.saveObj, el.saveJson, el.storeA, el.storeB]) {
+  for (const b of [el.reset, el.clear, el.savePng, el.saveObj, el.saveJson, el.storeA, el.storeB,
+                   el.fit, el.zoomIn, el.zoomOut]) {
     b.disabled = !hasShape;
   }
   el.drawBone.disabled = !hasShape || !page.method.bones;
@@ -154,13 +224,27 @@ function requestUpdate() {
 
 function onProgress(fraction) {
   el.progress.hidden = false;
-  if (fraction > 0) {
-    el.progress.value = fraction;
-    setStatus(`Computing weights… ${Math.round(fraction * 100)} %`);
-  } else { // no figure yet: an indeterminate bar rather than an empty one
-    el.progress.removeAttribute('value');
-    setStatus('Computing weights…');
-  }
+  if (fraction > 0) el.progress.value = fraction;
+  else el.progress.removeAttribute('value'); // no figure yet: an indeterminate bar rather than an empty one
+  say(computingWeights(fraction));
+}
+
+/// Takes in what the server said of the pins of `handles` (a copy the
+/// request was made from; `said` in pin order, see methods.js): remembers
+/// it, and copies it into that copy, the page's pins and the history.
+function takeResolutions(handles, said) {
+  const { shape } = page;
+  const drawnAt = (q) => carryPoint(q, shape.rest, page.posed, shape.triangles) || q; // O(#F)
+  handles.pins.forEach((pin, i) => {
+    const r = said[i];
+    const key = pointKey(pin.point);
+    if (!r || !r.rest || page.resolutions.has(key)) return;
+    const [a, b] = [drawnAt(r.rest), drawnAt(pin.point)];
+    page.resolutions.set(key, { ...r, delta: [a[0] - b[0], a[1] - b[1]] });
+  });
+  applyResolutions(handles, page.resolutions);
+  history.amend((state) => applyResolutions(state, page.resolutions));
+  if (applyResolutions(snapshot(), page.resolutions)) redraw();
 }
 
 function fillWeightHandles({ pins, bones }) {
@@ -194,8 +278,9 @@ async function deformOnce() {
     page.vertices = page.posed;
     page.updates++;
     redraw();
-    setStatus(unusedBones ? `No pins: the rest shape. ${method.short} does not use bones; pick LBS for them.`
-                          : 'No handles: the rest shape. Click the shape to add a pin.');
+    refreshHint();
+    setDetails(unusedBones ? `No pins: the rest shape. ${method.short} does not use bones; pick LBS for them.`
+                           : 'No handles: the rest shape.');
     return;
   }
   const key = setupKey(shape, method, handles);
@@ -207,10 +292,12 @@ async function deformOnce() {
     // (the server drops it when the next set arrives); this run then ends
     // and the one that the change asked for sends the new set.
     const isStale = () => page.shape !== shape || setupKey(shape, page.method, snapshot()) !== key;
-    const done = await method.prepare(shape.id, handles, onProgress, isStale);
+    const said = await method.prepare(shape.id, handles, onProgress, isStale);
     el.progress.hidden = true;
-    if (!done) return;
+    if (page.message.startsWith(computingWeights(0))) showHint();
+    if (!said || page.shape !== shape) return;
     page.prepared = key;
+    takeResolutions(handles, said);
     if (method.hasWeights) fillWeightHandles(handles);
     setup = ` · set-up ${ms(performance.now() - t0)}`;
   }
@@ -224,19 +311,20 @@ async function deformOnce() {
   page.vertices = page.posed;
   page.updates++;
   redraw();
+  refreshHint();
   const timing = result.timing || {};
   const parts = [result.detail, typeof timing.solve === 'number' ? `solve ${ms(timing.solve)}` : '',
                  `server ${ms(timing.total)}`, `round trip ${ms(roundTrip)}`].filter(Boolean);
   const note = unusedBones ? ` · bones unused (LBS only)` : '';
-  setStatus(`${method.short}: ${parts.join(' · ')}${setup}${note}`);
+  setDetails(`${method.short}: ${parts.join(' · ')}${setup}${note}`);
 }
 
-/// After the server refused the handle set (a 422 naming /handles/i: a bone
-/// leaving the shape, two handles on one vertex, ...): when the newest step
+/// After the server refused the handle set (a 422 naming /handles/i or
+/// /pins/i: a bone leaving the shape, two pins on one vertex, ...): when the newest step
 /// added that handle, takes the step back, so that the page is not left with
 /// a set that fails on every drag. Returns whether it did.
 function takeBackRefusedHandle(err) {
-  if (!/^\/handles\/\d+/.test((err && err.field) || '')) return false;
+  if (!/^\/(handles|pins)\/\d+/.test((err && err.field) || '')) return false;
   const before = history.previous;
   const newest = history.current;
   if (!before || handleSetKey(newest) === handleSetKey(before) ||
@@ -270,7 +358,7 @@ async function storePose(name) {
   if (shape !== page.shape) return;
   page.poses[name] = vertices;
   updatePoseControls();
-  setStatus(`Pose ${name} stored (${vertices.length} vertices).`);
+  say(`Pose ${name} stored (${vertices.length} vertices).`);
   if (page.mode === 'blend') blender.request(); // the frame on screen is out of date
 }
 
@@ -290,8 +378,8 @@ async function blendOnce() {
   redraw();
   const label = el.blendMethod.selectedOptions[0].textContent;
   const timing = r.timing_ms || {};
-  setStatus(`${label[0].toUpperCase()}${label.slice(1)}, t = ${t.toFixed(2)}: per frame ${ms(timing.per_frame)}` +
-            ` · precompute ${ms(timing.precompute)} · server ${ms(timing.total)} · round trip ${ms(roundTrip)}`);
+  setDetails(`${label[0].toUpperCase()}${label.slice(1)}, t = ${t.toFixed(2)}: per frame ${ms(timing.per_frame)}` +
+             ` · precompute ${ms(timing.precompute)} · server ${ms(timing.total)} · round trip ${ms(roundTrip)}`);
 }
 
 const blender = new Latest(blendOnce, (err) => showError(err, 'blend'));
@@ -313,6 +401,44 @@ async function refreshShapes(selectId) {
   return pick ? pick.id : null;
 }
 
+/// Where a resolved pin of the session (GET /shapes/{id}: {vertex, rest} or
+/// {point, rest, triangle, barycentric}) is in the session's pose.
+function posedPin(pin, pose, triangles) {
+  if (Number.isInteger(pin.triangle) && Array.isArray(pin.barycentric)) {
+    const tri = triangles[pin.triangle];
+    return [0, 1].map((k) => tri.reduce((s, v, i) => s + pin.barycentric[i] * pose[v][k], 0));
+  }
+  return Number.isInteger(pin.vertex) ? [...pose[pin.vertex]] : [...pin.rest];
+}
+
+/// The session's pins as the page's, on the session's pose, unturned (the
+/// server keeps no rotations), with what it said of each remembered.
+function sessionPins(body) {
+  const pose = body.pose || body.mesh.vertices;
+  return (body.pins || []).map((p) => {
+    const point = p.point || p.rest;
+    page.resolutions.set(pointKey(point), { rest: p.rest, vertex: p.vertex, triangle: p.triangle,
+                                            barycentric: p.barycentric, delta: [0, 0] });
+    const pin = { point: [...point], rest: [...p.rest], target: posedPin(p, pose, body.mesh.triangles), rotate: 0 };
+    for (const k of ['vertex', 'triangle', 'barycentric']) if (p[k] !== undefined) pin[k] = p[k];
+    return pin;
+  });
+}
+
+/// The box the view fits: the pose on screen and the pins' targets.
+function viewBounds() {
+  return boundsOf([...(page.vertices || []), ...page.pins.map((p) => p.target),
+                   ...page.bones.flatMap((b) => [b.from, b.to])]);
+}
+
+function fitView() {
+  if (!page.shape) return;
+  view.fit(viewBounds());
+  redraw();
+  showHint();
+}
+
+/// Opens a shape as its session has it: its pins and its current pose.
 async function loadShape(id) {
   const body = await api.getShape(id);
   let textured = null;
@@ -322,27 +448,35 @@ async function loadShape(id) {
     textured.setMesh(picture, body.mesh.vertices, body.mesh.triangles);
   }
   api.rememberShape(body.id);
-  page.shape = { id: body.id, name: body.name || body.id, rest: body.mesh.vertices,
-                 triangles: body.mesh.triangles, textured };
-  page.vertices = page.shape.rest;
-  page.posed = page.shape.rest;
+  const rest = body.mesh.vertices;
+  page.shape = { id: body.id, name: body.name || body.id, rest, triangles: body.mesh.triangles, textured,
+                 parts: componentsOf(rest.length, body.mesh.triangles) };
+  const pose = Array.isArray(body.pose) && body.pose.length === rest.length ? body.pose : rest;
+  page.vertices = pose;
+  page.posed = pose;
   page.mode = 'drag';
   page.poses = { A: null, B: null }; // poses belong to a shape
   el.blendT.value = '0';
-  page.pins = [];
+  page.resolutions = new Map();
+  page.heldAt = new Map();
+  page.pins = sessionPins({ ...body, pose });
   page.bones = [];
   page.selected = null;
   page.dragging = null;
+  page.turning = null;
   page.draft = null;
-  page.prepared = null;
+  // The session holds these pins already: no new PUT /pins for them.
+  page.prepared = page.pins.length && page.method.setup === 'pins' ? setupKey(page.shape, page.method, snapshot()) : null;
   history.reset(snapshot());
   el.weightsImg.hidden = true;
   el.weightsHandle.replaceChildren();
-  view.fit(boundsOf(page.shape.rest));
+  view.fit(viewBounds());
   redraw();
   updateButtons();
+  showHint();
   const drawn = textured ? `, picture ${body.image.width}×${body.image.height} (${textured.backend})` : '';
-  setStatus(`${page.shape.name}: ${body.mesh.vertices.length} vertices, ${body.mesh.triangles.length} triangles${drawn}.`);
+  const pinned = page.pins.length ? `, ${page.pins.length} pins from the session` : '';
+  setDetails(`${page.shape.name}: ${rest.length} vertices, ${body.mesh.triangles.length} triangles${drawn}${pinned}.`);
 }
 
 const isPicture = (file) => (file.type && file.type.startsWith('image/')) ||
@@ -352,7 +486,7 @@ async function upload(file) {
   clearError();
   try {
     if (isPicture(file)) {
-      setStatus(`Meshing ${file.name}…`);
+      say(`Meshing ${file.name}…`);
       const name = file.name.replace(/\.[^.]*$/, '') || 'cut-out';
       const created = await api.createShapeFromImage(file, { name, density: el.density.value });
       const id = await refreshShapes(created.id);
@@ -366,6 +500,7 @@ async function upload(file) {
     const id = await refreshShapes(created.id);
     await loadShape(id);
   } catch (err) {
+    showHint();
     showError(err);
   }
 }
@@ -392,14 +527,16 @@ function insideRest(a, b) {
 }
 
 /// Adds a pin at a screen point on the shape as drawn: the point is carried
-/// back to the rest shape and snapped to the nearest rest vertex, which is
-/// what the server pins. A vertex already pinned selects its pin.
+/// back to the rest shape, which is what the page sends; the pin is drawn
+/// where it was clicked. Off the shape it says so and returns false.
 function addPinAt(screen) {
-  const { shape } = page;
-  const rest = restPointOf(view.toWorld(screen));
-  if (!rest) return false;
-  const vertex = nearestPoint(shape.rest, rest); // O(#V) per click
-  const { index, added } = addPin(snapshot(), vertex, shape.rest[vertex], page.vertices[vertex]);
+  const drawn = view.toWorld(screen);
+  const rest = restPointOf(drawn);
+  if (!rest) {
+    say(OUTSIDE_SHAPE);
+    return false;
+  }
+  const { index, added } = addPin(snapshot(), rest, drawn);
   page.selected = { kind: 'pin', index };
   if (added) commit();
   else redraw();
@@ -414,7 +551,7 @@ function startBone(screen) {
   const from = view.toWorld(screen);
   const restFrom = restPointOf(from);
   if (!restFrom) {
-    setStatus('A bone starts inside the shape: press on the shape and drag.');
+    say('A bone starts inside the shape: press on the shape and drag.');
     return false;
   }
   page.draft = { from, to: from, restFrom };
@@ -440,7 +577,7 @@ function finishBone() {
     problem = 'A bone must stay inside the shape: draw it along a part of the shape.';
   }
   if (problem) {
-    setStatus(problem);
+    say(problem);
     redraw();
     return;
   }
@@ -471,6 +608,7 @@ function commit() {
   history.push(snapshot());
   updateButtons();
   redraw();
+  showHint();
   requestUpdate();
 }
 
@@ -480,11 +618,45 @@ function applySnapshot(state) {
   page.bones = state.bones;
   page.selected = null;
   page.dragging = null;
+  page.turning = null;
   page.draft = null;
   page.wheel = null;
   updateButtons();
   redraw();
+  showHint();
   requestUpdate();
+}
+
+/// Turns a grip by `degrees` (clockwise on screen) under a method that turns
+/// pins; a run of turns of one grip within WHEEL_GESTURE_MS is one undo step.
+function turnBy(grip, degrees) {
+  leaveBlend();
+  turnGrip(snapshot(), grip, degrees);
+  page.selected = grip;
+  const now = performance.now();
+  const sameGesture = page.wheel && sameGrip(page.wheel.grip, grip) && now - page.wheel.time < WHEEL_GESTURE_MS;
+  if (sameGesture) {
+    history.replace(snapshot());
+    redraw();
+    requestUpdate();
+  } else {
+    commit();
+  }
+  page.wheel = { grip, time: now };
+}
+
+/// Whether the screen point is on the ring of the selected pin, which a
+/// method that turns pins draws round it.
+function onSelectedRing(screen) {
+  const grip = page.selected;
+  if (!grip || grip.kind !== 'pin' || !page.method.turnsPins || !page.pins[grip.index]) return false;
+  return onRing(view.toScreen(page.pins[grip.index].target), screen);
+}
+
+/// Drops what the pointer was doing to the handles (two fingers took over the view).
+function cancelPointerEdits() {
+  if (page.draft) cancelBone();
+  endDrag();
 }
 
 // ---- events -----------------------------------------------------------------
@@ -496,7 +668,7 @@ el.canvas.addEventListener('pointerdown', (event) => {
   leaveBlend(); // handles are placed on, and dragged from, the handles' pose
   if (event.shiftKey || page.boneMode) {
     if (!page.method.bones) {
-      setStatus(`${page.method.short} has no bones: pick LBS under Method to draw them.`);
+      say(`${page.method.short} has no bones: pick LBS under Method to draw them.`);
       return;
     }
     clearError();
@@ -509,6 +681,11 @@ el.canvas.addEventListener('pointerdown', (event) => {
     page.dragging = grip;
     el.canvas.setPointerCapture(event.pointerId);
     redraw();
+    return;
+  }
+  if (onSelectedRing(screen)) {
+    page.turning = { grip: page.selected, last: screen };
+    el.canvas.setPointerCapture(event.pointerId);
     return;
   }
   const onBone = handleAt(gripped(), screen, toScreen); // the bone's body selects it rather than pinning under it
@@ -530,18 +707,31 @@ el.canvas.addEventListener('pointermove', (event) => {
     redraw();
     return;
   }
+  if (page.turning) {
+    const screen = pointerPosition(event);
+    const centre = view.toScreen(page.pins[page.turning.grip.index].target);
+    turnGrip(snapshot(), page.turning.grip, turnAngle(centre, page.turning.last, screen));
+    page.turning.last = screen;
+    redraw();
+    requestUpdate();
+    return;
+  }
   if (!page.dragging) return;
   moveGripTo(page.dragging, view.toWorld(pointerPosition(event)));
   redraw();
   requestUpdate();
 });
 
+/// Ends a drag of a grip or of the ring: one undo step, unless nothing
+/// moved (a click that selects a pin is no step).
 function endDrag() {
-  if (!page.dragging) return;
+  if (!page.dragging && !page.turning) return;
   page.dragging = null;
+  page.turning = null;
   page.wheel = null;
-  history.push(snapshot());
+  if (JSON.stringify(snapshot()) !== JSON.stringify(history.current)) history.push(snapshot());
   updateButtons();
+  showHint();
 }
 el.canvas.addEventListener('pointerup', () => {
   if (page.draft) finishBone();
@@ -557,26 +747,25 @@ el.canvas.addEventListener('contextmenu', (event) => {
   deleteHandle(handleAt(gripped(), pointerPosition(event), toScreen)); // leaves an interpolated frame if a handle goes
 });
 
-// The wheel over a handle turns it, under LBS; elsewhere, and under the
-// methods whose pins are bare points, it scrolls the page as usual.
+// Alt+wheel (or Shift+wheel) turns the handle under the pointer, or else the
+// selected one, under a method that turns pins; the plain wheel zooms
+// (gestures.js).
 el.canvas.addEventListener('wheel', (event) => {
-  if (!page.shape || !page.method.rotates || event.deltaY === 0 || page.dragging || page.draft) return;
-  const grip = handleAt(gripped(), pointerPosition(event), toScreen);
-  if (!grip) return;
-  event.preventDefault();
-  leaveBlend();
-  turnGrip(snapshot(), grip, Math.sign(event.deltaY) * WHEEL_STEP);
-  page.selected = grip;
-  const now = performance.now();
-  const sameGesture = page.wheel && sameGrip(page.wheel.grip, grip) && now - page.wheel.time < WHEEL_GESTURE_MS;
-  if (sameGesture) {
-    history.replace(snapshot());
-    redraw();
-    requestUpdate();
-  } else {
-    commit();
+  if (!page.shape || !(event.altKey || event.shiftKey)) return;
+  event.preventDefault(); // neither a page scroll nor a sideways one
+  // Shift turns a vertical wheel into a horizontal one in some browsers.
+  const delta = wheelPixels(event) || event.deltaX;
+  if (delta === 0 || page.dragging || page.draft || page.turning) return;
+  const grip = handleAt(gripped(), pointerPosition(event), toScreen) || page.selected;
+  if (!grip) {
+    say('Select a pin first (click it), then Alt+wheel turns it.');
+    return;
   }
-  page.wheel = { grip, time: now };
+  if (!page.method.turnsPins) {
+    say(`${page.method.short} pins are points, with no orientation to turn: pick ARAP or LBS to turn them.`);
+    return;
+  }
+  turnBy(grip, Math.sign(delta) * WHEEL_STEP);
 }, { passive: false });
 
 el.canvas.addEventListener('keydown', (event) => {
@@ -597,12 +786,12 @@ el.canvas.addEventListener('keydown', (event) => {
     el.drawBone.click();
   } else if (moves[event.key] && event.altKey) {
     // Taken even when it does nothing: Alt+Left would otherwise go back a page.
-    if (grip && page.method.rotates) {
+    if (grip && page.method.turnsPins) {
       leaveBlend();
       turnGrip(snapshot(), grip, turns[event.key] * KEY_TURN_STEP);
       commit();
     } else if (grip) {
-      setStatus(`${page.method.short} pins are points, with no orientation to turn: pick LBS to turn handles.`);
+      say(`${page.method.short} pins are points, with no orientation to turn: pick ARAP or LBS to turn them.`);
     }
   } else if (moves[event.key] && grip) {
     const s = view.toScreen(gripPoint(snapshot(), grip));
@@ -614,14 +803,57 @@ el.canvas.addEventListener('keydown', (event) => {
   event.preventDefault();
 });
 
+/// Zooms by `factor` about the canvas's centre (the + and − keys and buttons).
+function zoomCentre(factor) {
+  if (!page.shape) return;
+  view.zoomBy(view.area.map((x) => x / 2), factor);
+  redraw();
+  refreshHint();
+}
+
+function toggleHelp() {
+  if (el.help.open) el.help.close();
+  else el.help.showModal();
+}
+
+const typing = (target) => Boolean(target && target.closest && target.closest('input, select, textarea'));
+
 document.addEventListener('keydown', (event) => {
-  if (!(event.ctrlKey || event.metaKey) || event.altKey) return;
-  const key = event.key.toLowerCase();
-  if (key === 'z' && !event.shiftKey) applySnapshot(history.undo());
-  else if ((key === 'z' && event.shiftKey) || key === 'y') applySnapshot(history.redo());
+  if (event.ctrlKey || event.metaKey) {
+    if (event.altKey) return;
+    const key = event.key.toLowerCase();
+    if (key === 'z' && !event.shiftKey) applySnapshot(history.undo());
+    else if ((key === 'z' && event.shiftKey) || key === 'y') applySnapshot(history.redo());
+    else return;
+    event.preventDefault();
+    return;
+  }
+  if (event.altKey || typing(event.target)) return;
+  if (event.key === '?') toggleHelp();
+  else if (el.help.open) return;
+  else if (event.key === 'f' || event.key === 'F') fitView();
+  else if (event.key === '+' || event.key === '=') zoomCentre(ZOOM_STEP);
+  else if (event.key === '-' || event.key === '_') zoomCentre(1 / ZOOM_STEP);
   else return;
   event.preventDefault();
 });
+
+el.fit.addEventListener('click', fitView);
+el.zoomIn.addEventListener('click', () => zoomCentre(ZOOM_STEP));
+el.zoomOut.addEventListener('click', () => zoomCentre(1 / ZOOM_STEP));
+el.helpButton.addEventListener('click', toggleHelp);
+
+// The side panel: beside the canvas, collapsible; on a phone a drawer over
+// the bottom of the canvas, closed until asked for.
+const narrow = window.matchMedia('(max-width: 700px)');
+function updatePanelToggle() {
+  el.panelToggle.setAttribute('aria-expanded', String(getComputedStyle(el.panel).display !== 'none'));
+}
+el.panelToggle.addEventListener('click', () => {
+  document.body.classList.toggle(narrow.matches ? 'panel-open' : 'panel-closed');
+  updatePanelToggle();
+});
+narrow.addEventListener('change', updatePanelToggle);
 
 el.undo.addEventListener('click', () => applySnapshot(history.undo()));
 el.redo.addEventListener('click', () => applySnapshot(history.redo()));
@@ -641,8 +873,8 @@ el.drawBone.addEventListener('click', () => {
   page.boneMode = !page.boneMode;
   if (!page.boneMode) page.draft = null;
   updateButtons();
-  setStatus(page.boneMode ? 'Drag on the shape to draw a bone, from its root to its tip (Escape cancels).'
-                          : 'Drawing a bone cancelled.');
+  say(page.boneMode ? 'Drag on the shape to draw a bone, from its root to its tip (Escape cancels).'
+                    : 'Drawing a bone cancelled.');
 });
 
 // Stretchy bones take their ends as they are; rigid ones go back to their
@@ -668,6 +900,7 @@ el.method.addEventListener('change', () => {
   }
   updateButtons();
   redraw();
+  showHint();
   requestUpdate(); // the same handles and targets, under the new method
 });
 
@@ -732,6 +965,7 @@ el.saveJson.addEventListener('click', () => {
 new ResizeObserver(() => {
   view.resize();
   redraw();
+  updatePanelToggle();
 }).observe(el.canvas);
 
 // ---- start ------------------------------------------------------------------
@@ -747,13 +981,16 @@ window.deformPage = {
   get mode() { return page.mode; },
   get updates() { return page.updates; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
+  get scale() { return view.scale; },
   toScreen: (p) => view.toScreen(p),
+  toWorld: (s) => view.toWorld(s),
 };
 
 el.method.replaceChildren(...METHODS.map((m) => new Option(m.label, m.id)));
 el.weightsPanel.hidden = !page.method.hasWeights;
 updateButtons();
 view.resize();
+updatePanelToggle();
 refreshShapes(api.addressedShape())
-  .then((id) => (id ? loadShape(id) : setStatus('No shapes yet: upload a PNG cut-out, or an OBJ or OFF mesh.')))
+  .then((id) => (id ? loadShape(id) : showHint()))
   .catch(showError);

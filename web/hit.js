@@ -4,7 +4,7 @@
 // Handles are {pins, bones} and grips as in handles.js. No DOM.
 import { distance, segmentDistance } from './geometry.js';
 import { allGrips, gripPoint } from './handles.js';
-import { BONE_END_RADIUS, BONE_WIDTH, PIN_RADIUS } from './view.js';
+import { BONE_END_RADIUS, BONE_WIDTH, PIN_RADIUS, RING_RADIUS } from './view.js';
 
 /// CSS pixels around a dot or a bone that still hit it.
 export const GRIP_SLACK = 3;
@@ -15,6 +15,20 @@ export const PIN_REACH = PIN_RADIUS + GRIP_SLACK;
 export const BONE_END_REACH = BONE_END_RADIUS + 1 + GRIP_SLACK;
 /// CSS pixels from a bone's segment that hit the bone.
 export const BONE_REACH = BONE_WIDTH / 2 + GRIP_SLACK;
+/// CSS pixels on either side of the turning ring that hit it.
+export const RING_REACH = 6;
+
+/// Whether the screen point is on the turning ring drawn round the screen
+/// point `centre` (within RING_REACH of its circle).
+export const onRing = (centre, screen) => Math.abs(distance(centre, screen) - RING_RADIUS) <= RING_REACH;
+
+/// The signed angle, in degrees within (-180, 180], that turns the direction
+/// centre → a onto centre → b: positive clockwise on screen (y down).
+export function turnAngle(centre, a, b) {
+  const d = (Math.atan2(b[1] - centre[1], b[0] - centre[0]) - Math.atan2(a[1] - centre[1], a[0] - centre[0])) *
+            180 / Math.PI;
+  return d > 180 ? d - 360 : d <= -180 ? d + 360 : d;
+}
 
 /// The grip whose dot is nearest to the screen point `screen`, within its
 /// reach (inclusive); of equally near ones the first in allGrips order

@@ -1,12 +1,14 @@
 // Draws a triangle mesh and its handles (pins and bones) on a 2-D canvas. Mesh coordinates are
-// drawn x to the right and y down (the server's pixel convention); the view
-// fits a square around the rest shape's bounding box, so dragging does not
-// rescale the picture.
+// drawn x to the right and y down (the server's pixel convention). The view
+// is fitted to a shape when it opens and on F; after that it stays where the
+// user zoomed and panned it (a drag never moves it), and a resize keeps its
+// centre. Until the user moves it, a resize fits it again.
 import { Viewport } from './viewport.js';
 
 export const PIN_RADIUS = 7;  // CSS pixels
 export const BONE_WIDTH = 7;  // CSS pixels, the thick segment of a bone
 export const BONE_END_RADIUS = 6; // CSS pixels
+export const RING_RADIUS = 24; // CSS pixels, the turning ring round the selected pin
 const PIN_FADED_ALPHA = 0.3;  // opacity of pins drawn over an interpolated frame
 
 export const COLORS = {
@@ -18,6 +20,7 @@ export const COLORS = {
   bone: '#2a9d8f',
   outline: '#ffffff',
   tick: '#1b1b1b',
+  ring: '#1b1b1b',
 };
 
 /// A Viewport (toScreen, toWorld, scale) that draws on its canvas.
@@ -28,7 +31,12 @@ export class View extends Viewport {
     this.ctx = canvas.getContext('2d');
     this.bounds = null;
     this.ratio = 1;
+    this.size = [0, 0];     // CSS pixels
+    this.userMoved = false; // zoomed or panned since the last fit
   }
+
+  /// The canvas's size in CSS pixels, [width, height].
+  get area() { return [this.canvas.width / this.ratio, this.canvas.height / this.ratio]; }
 
   /// Matches the canvas's pixel size to its CSS size (× devicePixelRatio).
   resize() {
@@ -40,15 +48,32 @@ export class View extends Viewport {
       this.canvas.width = w;
       this.canvas.height = h;
     }
-    this.fit(this.bounds);
+    const before = this.size;
+    this.size = [rect.width, rect.height];
+    if (this.userMoved) this.keepCentre(before, this.size);
+    else this.fit(this.bounds);
   }
 
   /// Fits the box {min: [x, y], max: [x, y]} (mesh units) into the canvas,
-  /// and again after each resize (see Viewport.fitBox).
+  /// and again after each resize until the user zooms or pans (see
+  /// Viewport.fitBox).
   fit(bounds) {
     this.bounds = bounds;
+    this.userMoved = false;
     if (!bounds) return;
-    this.fitBox(bounds, this.canvas.width / this.ratio, this.canvas.height / this.ratio);
+    this.fitBox(bounds, ...this.area);
+  }
+
+  /// Zooms by `factor` about the screen point s (CSS pixels); see Viewport.zoomAt.
+  zoomBy(s, factor) {
+    this.userMoved = true;
+    return this.zoomAt(s, factor);
+  }
+
+  /// Pans by d (CSS pixels).
+  pan(d) {
+    this.userMoved = true;
+    this.panBy(d);
   }
 
   /// Draws the mesh (vertices #V×2, triangles #F×3) and the handles; with a
@@ -59,10 +84,12 @@ export class View extends Viewport {
   ///   bones     [{from, to}], drawn as thick segments with end dots
   ///   selected  null | {kind: 'pin', index} | {kind: 'bone', index, end}
   ///   draft     null | {from, to}: a bone being drawn (dashed)
+  ///   ring      whether the selected pin has its turning ring (a method
+  ///             that turns pins), with a knob at its rotation
   /// `fadedPins` draws the handles see-through, for a pose they do not hold
   /// (an interpolated frame); `fadedBones` draws the bones so, for a method
   /// that does not use them.
-  draw({ vertices, triangles, pins = [], bones = [], selected = null, draft = null, ticks = false,
+  draw({ vertices, triangles, pins = [], bones = [], selected = null, draft = null, ticks = false, ring = false,
          wireframe = false, textured = null, fadedPins = false, fadedBones = false }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
@@ -130,7 +157,33 @@ export class View extends Viewport {
         ctx.stroke();
       }
     });
+    if (ring && selected && selected.kind === 'pin' && pins[selected.index]) this.drawRing(pins[selected.index]);
     ctx.restore();
+  }
+
+  /// The turning ring round a pin: a circle with a knob where the pin's
+  /// tick points (up at rest, clockwise on screen as it turns).
+  drawRing(pin) {
+    const { ctx } = this;
+    const [x, y] = this.toScreen(pin.target);
+    ctx.globalAlpha = 1;
+    ctx.setLineDash([]);
+    ctx.beginPath();
+    ctx.arc(x, y, RING_RADIUS, 0, 2 * Math.PI);
+    ctx.lineWidth = 4;
+    ctx.strokeStyle = COLORS.outline;
+    ctx.stroke();
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = COLORS.ring;
+    ctx.stroke();
+    const a = ((pin.rotate || 0) - 90) * Math.PI / 180;
+    ctx.beginPath();
+    ctx.arc(x + RING_RADIUS * Math.cos(a), y + RING_RADIUS * Math.sin(a), 5, 0, 2 * Math.PI);
+    ctx.fillStyle = COLORS.pinSelected;
+    ctx.fill();
+    ctx.lineWidth = 1.5;
+    ctx.strokeStyle = COLORS.ring;
+    ctx.stroke();
   }
 
   /// One bone: a thick segment from `from` to `to` with a dot at each end

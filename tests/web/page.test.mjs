@@ -136,7 +136,10 @@ const nearestVertex = (rest, p) => rest.reduce((best, q, i) =>
 const nextResponse = (endpoint) => page.waitForResponse((r) =>
   r.request().method() === 'POST' && new URL(r.url()).pathname.endsWith(`/${endpoint}`));
 
+/// The guidance over the canvas: what to do next, or what the last action did.
 const statusText = () => page.textContent('#status');
+/// The details line: the method, the server's timings, the shape's sizes.
+const detailsText = () => page.textContent('#details');
 
 function maxDistance(a, b) {
   assert.equal(a.length, b.length);
@@ -189,15 +192,95 @@ test('the page loads with the sample drawn and no console errors', async () => {
   assert.deepEqual(consoleErrors, []);
 });
 
+/// The canvas's box in the window, and the window's size and scroll size.
+const layout = () => page.evaluate(() => {
+  const r = document.getElementById('canvas').getBoundingClientRect();
+  return { left: r.left, top: r.top, right: r.right, bottom: r.bottom, width: r.width, height: r.height,
+           innerWidth: window.innerWidth, innerHeight: window.innerHeight,
+           scrollWidth: document.documentElement.scrollWidth, scrollHeight: document.documentElement.scrollHeight };
+});
+
+function assertCanvasInWindow(box, label) {
+  assert.ok(box.left >= 0 && box.top >= 0 && box.right <= box.innerWidth && box.bottom <= box.innerHeight,
+            `${label}: the canvas ${JSON.stringify(box)} is wholly inside the window`);
+  assert.ok(box.width >= 0.6 * box.innerWidth, `${label}: the canvas takes most of the width (${box.width} px)`);
+  assert.ok(box.height >= 0.5 * box.innerHeight, `${label}: and most of the height (${box.height} px)`);
+  assert.ok(box.scrollWidth <= box.innerWidth && box.scrollHeight <= box.innerHeight, `${label}: nothing scrolls`);
+}
+
+test('the canvas fills a laptop window and a phone, and keeps its size when the method changes', async () => {
+  for (const [width, height, name] of [[1280, 800, 'laptop'], [390, 844, 'phone']]) {
+    await page.setViewportSize({ width, height });
+    await page.waitForTimeout(150); // the canvas observes its new size and redraws
+    const box = await layout();
+    assertCanvasInWindow(box, name);
+    const painted = (await canvasPixels()).painted;
+    assert.ok(painted > 1000, `${name}: the sample is drawn (${painted} painted pixels)`);
+    await page.evaluate(() => document.activeElement && document.activeElement.blur());
+    await shot(`30-layout-${name}-${width}x${height}`);
+
+    // LBS shows its weights' controls in the side panel, not over the canvas.
+    await page.selectOption('#method', 'lbs');
+    await page.waitForFunction(() => !document.getElementById('weights-panel').hidden);
+    const lbs = await layout();
+    assert.deepEqual([lbs.left, lbs.top, lbs.width, lbs.height], [box.left, box.top, box.width, box.height],
+                     `${name}: the canvas keeps its place and size under LBS`);
+    await page.selectOption('#method', 'arap');
+    await page.waitForFunction(() => window.deformPage.idle);
+  }
+  // On the phone the panel is a drawer, closed until asked for.
+  assert.equal(await page.isVisible('#panel'), false, 'the phone starts with the panel closed');
+  await page.click('#panel-toggle');
+  assert.equal(await page.isVisible('#panel'), true, 'the Panel button opens it');
+  assert.equal(await page.getAttribute('#panel-toggle', 'aria-expanded'), 'true');
+  assertCanvasInWindow(await layout(), 'phone with the panel open');
+  await shot('31-layout-phone-panel-open');
+  await page.click('#panel-toggle');
+  assert.equal(await page.isVisible('#panel'), false);
+  await page.setViewportSize({ width: 1000, height: 900 });
+  await page.waitForTimeout(150);
+  assert.equal(await page.isVisible('#panel'), true, 'beside the canvas on a wider window');
+});
+
+test('? opens the help with every key, and Escape closes it', async () => {
+  await page.focus('#canvas');
+  await page.keyboard.press('?');
+  const help = page.locator('#help');
+  await help.waitFor({ state: 'visible' });
+  const text = await help.textContent();
+  for (const key of ['Alt+wheel', 'Space+drag', 'F, Fit', 'Shift+drag', 'Delete', 'Ctrl+Z', 'N', 'Escape', '?']) {
+    assert.ok(text.includes(key), `the help lists ${key}`);
+  }
+  await shot('32-help');
+  await page.keyboard.press('Escape');
+  await help.waitFor({ state: 'hidden' });
+  await page.click('#help-button');
+  await help.waitFor({ state: 'visible' });
+  await page.click('#help-close');
+  await help.waitFor({ state: 'hidden' });
+});
+
 test('two pins and a drag deform the sample under ARAP', async () => {
   const before = await canvasPixels();
+  assert.match(await statusText(), /^Click the shape to pin it/);
+  // Above the bar: no pin, and the page says why.
+  await page.mouse.click(...(await pagePoint([400, 150])));
+  assert.equal(await statusText(), "That's outside the shape: click on it.");
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 0);
+  await shot('02-outside-the-shape');
   let n = await updates();
+  const put = page.waitForRequest((r) => r.method() === 'PUT' && r.url().endsWith('/pins'));
   await page.mouse.click(...(await pagePoint([210, 300])));
+  const sentPins = (await put).postDataJSON().pins;
+  assert.deepEqual(sentPins.map((p) => Object.keys(p)), [['point']], 'the pin is sent as a point');
+  assert.ok(maxDistance([sentPins[0].point], [[210, 300]]) < 1, `the point clicked (${sentPins[0].point})`);
   await settle(n);
+  assert.match(await statusText(), /^Drag the pin to move the shape; add a second pin/);
   n = await updates();
   await page.mouse.click(...(await pagePoint([590, 300])));
   await settle(n);
   assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 2);
+  assert.match(await statusText(), /^Two pins turn the shape; add a third to bend it/);
   await shot('02-two-pins');
 
   n = await updates();
@@ -214,8 +297,115 @@ test('two pins and a drag deform the sample under ARAP', async () => {
   assert.ok(maxDistance(session.pose, arapVertices) < 1e-9, 'the page shows the server pose');
   const after = await canvasPixels();
   assert.notEqual(after.hash, before.hash, 'the drawn pixels changed');
-  assert.match(await page.textContent('#status'), /server [0-9.]+ ms · round trip [0-9.]+ ms/);
+  assert.match(await detailsText(), /server [0-9.]+ ms · round trip [0-9.]+ ms/);
   await shot('03-arap-drag');
+});
+
+test('a shape opened in another tab shows its session\'s pins and pose', async () => {
+  const session = await (await fetch(`${baseUrl}/v1/shapes/${sampleId}`)).json();
+  assert.equal(session.pins.length, 2);
+  const tab = await context.newPage();
+  try {
+    await tab.setViewportSize({ width: 1000, height: 900 });
+    await tab.goto(`${baseUrl}/?reopen#shape=${sampleId}`);
+    await tab.waitForFunction((id) => window.deformPage && window.deformPage.shapeId === id, sampleId);
+    const shown = await tab.evaluate(() => ({ pins: window.deformPage.pins, vertices: window.deformPage.vertices }));
+    assert.ok(maxDistance(shown.vertices, session.pose) < SAME, 'the session\'s pose, not the rest shape');
+    assert.ok(maxDistance(shown.vertices, restVertices) > MOVED);
+    assert.deepEqual(shown.pins.map((p) => p.vertex), session.pins.map((p) => p.vertex), 'its pins');
+    for (const p of shown.pins) {
+      assert.ok(maxDistance([p.target], [session.pose[p.vertex]]) < SAME, `pin ${p.vertex} is drawn on the pose`);
+    }
+    const mine = await page.evaluate(() => window.deformPage.pins);
+    assert.ok(maxDistance(shown.pins.map((p) => p.target), mine.map((p) => p.target)) < 1e-6,
+              'where this tab has them');
+    await tab.screenshot({ path: path.join(shotDir, '03-reopened.png') });
+  } finally {
+    await tab.close();
+  }
+});
+
+/// The canvas's size in CSS pixels, and the screen box of the pose.
+const poseOnCanvas = () => page.evaluate(() => {
+  const r = document.getElementById('canvas').getBoundingClientRect();
+  const s = window.deformPage.vertices.map((p) => window.deformPage.toScreen(p));
+  return { width: r.width, height: r.height,
+           min: [Math.min(...s.map((p) => p[0])), Math.min(...s.map((p) => p[1]))],
+           max: [Math.max(...s.map((p) => p[0])), Math.max(...s.map((p) => p[1]))] };
+});
+const inside = (b) => b.min[0] >= 0 && b.min[1] >= 0 && b.max[0] <= b.width && b.max[1] <= b.height;
+
+test('the wheel zooms about the pointer, the middle button and Space+drag pan, and Fit brings the shape back', async () => {
+  const toWorld = (s) => page.evaluate((q) => window.deformPage.toWorld(q), s);
+  const toScreen = (w) => page.evaluate((q) => window.deformPage.toScreen(q), w);
+  const box = await page.evaluate(() => document.getElementById('canvas').getBoundingClientRect().toJSON());
+  const pinsBefore = await page.evaluate(() => window.deformPage.pins);
+  const u = await updates();
+
+  // Zoom in about a point that is not the centre: the mesh point under the pointer stays there.
+  const s = [Math.round(box.width * 0.3), Math.round(box.height * 0.6)];
+  const PIXEL = 1; // CSS pixels: the pointer's position reaches the page rounded
+  const under = await toWorld(s);
+  const scale = await page.evaluate(() => window.deformPage.scale);
+  await page.mouse.move(box.left + s[0], box.top + s[1]);
+  await page.mouse.wheel(0, -300);
+  await page.waitForFunction((k) => window.deformPage.scale > k, scale);
+  const zoomed = await page.evaluate(() => window.deformPage.scale);
+  assert.ok(zoomed > 1.5 * scale, `the wheel up zoomed in (${scale.toFixed(3)} → ${zoomed.toFixed(3)})`);
+  const stays = await toScreen(under);
+  assert.ok(Math.hypot(stays[0] - s[0], stays[1] - s[1]) < PIXEL, `the point under the pointer stays (${stays})`);
+  await shot('33-zoomed');
+
+  // The middle button pans; so does Space+drag. Neither touches the pins.
+  await page.mouse.down({ button: 'middle' });
+  await page.mouse.move(box.left + s[0] + 80, box.top + s[1] + 40, { steps: 4 });
+  await page.mouse.up({ button: 'middle' });
+  let moved = await toScreen(under);
+  assert.ok(Math.hypot(moved[0] - s[0] - 80, moved[1] - s[1] - 40) < PIXEL, `the middle button panned (${moved})`);
+  await page.focus('#canvas');
+  await page.keyboard.down('Space');
+  await page.mouse.down();
+  await page.mouse.move(box.left + s[0] + 30, box.top + s[1] + 40, { steps: 4 });
+  await page.mouse.up();
+  await page.keyboard.up('Space');
+  moved = await toScreen(under);
+  assert.ok(Math.hypot(moved[0] - s[0] - 30, moved[1] - s[1] - 40) < PIXEL, `Space+drag panned (${moved})`);
+  assert.deepEqual(await page.evaluate(() => window.deformPage.pins), pinsBefore, 'no pin added or moved');
+  assert.equal(await updates(), u, 'and nothing sent');
+
+  // F fits the view to the shape again.
+  await page.keyboard.press('f');
+  const fit = await page.evaluate(() => window.deformPage.scale);
+  assert.ok(fit < zoomed && Math.abs(fit / scale - 1) < 0.5, `F fits again (scale ${fit.toFixed(3)})`);
+  assert.ok(inside(await poseOnCanvas()), 'the shape is in view');
+
+  // A drag that takes part of the shape off the canvas: the view stays put
+  // (it does not slide under the pointer), the hint says so, Fit brings it back.
+  const end = (await page.evaluate(() => window.deformPage.pins))[1].target;
+  const from = await pagePoint(end);
+  let n = await updates();
+  await page.mouse.move(...from);
+  await page.mouse.down();
+  await page.mouse.move(from[0] - 100, box.top + box.height - 2, { steps: 20 });
+  await page.mouse.up();
+  await settle(n);
+  const off = await poseOnCanvas();
+  assert.ok(!inside(off), `part of the shape is off the canvas (${JSON.stringify(off)})`);
+  assert.match(await statusText(), /off the view: F fits it/);
+  await page.mouse.move(10, 10);
+  await shot('34-dragged-off');
+  await page.click('#fit');
+  const fitted = await poseOnCanvas();
+  assert.ok(inside(fitted), `Fit brought the whole shape into view (${JSON.stringify(fitted)})`);
+  await shot('35-fitted');
+
+  // Undo the drag, and fit the view to the shape as the tests after this one expect.
+  n = await updates();
+  await page.click('#undo');
+  await settle(n);
+  await page.click('#fit');
+  const again = await page.evaluate(() => window.deformPage.scale);
+  assert.ok(Math.abs(again / fit - 1) < 0.01, `the same fit as before the drag (${again.toFixed(3)})`);
 });
 
 test('switching the method to LBS re-runs the drag with a different result', async () => {
@@ -225,7 +415,7 @@ test('switching the method to LBS re-runs the drag with a different result', asy
   const lbs = await vertices();
   assert.ok(maxDistance(lbs, restVertices) > MOVED, 'LBS also deforms');
   assert.ok(maxDistance(lbs, arapVertices) > 1, 'LBS differs from ARAP');
-  assert.match(await page.textContent('#status'), /^LBS/);
+  assert.match(await detailsText(), /^LBS/);
 
   await page.click('#weights-show');
   await page.waitForFunction(() => {
@@ -287,10 +477,10 @@ test('each pin method re-runs the same drag and shows the server\'s solve time',
       assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < 1e-6,
                 `${id} puts pin ${pin.vertex} on its target`);
     }
-    const status = await statusText();
+    const status = await detailsText();
     const shown = status.match(/solve ([0-9.]+) ms/);
     assert.ok(shown && Math.abs(Number(shown[1]) - body.timing_ms.solve) <= 0.005,
-              `the status "${status}" shows the server's solve time ${body.timing_ms.solve} ms`);
+              `the details "${status}" show the server's solve time ${body.timing_ms.solve} ms`);
     assert.match(status, /server [0-9.]+ ms · round trip [0-9.]+ ms/);
     results[id] = drawn;
     await shot(`10-method-${id}`);
@@ -405,15 +595,15 @@ test('the slider blends stored poses A and B, under ARAP and linearly', async ()
       body: JSON.stringify({ from: { pose: 'A' }, to: { pose: 'B' }, t: 0.5, method }),
     })).json();
     assert.ok(maxDistance(halfway[method], expected.frames[0].vertices) < SAME, `${method}: t = 0.5 is drawn`);
-    const status = await statusText();
+    const status = await detailsText();
     const perFrame = status.match(/t = 0\.50: per frame ([0-9.]+) ms/);
     assert.ok(perFrame && Math.abs(Number(perFrame[1]) - last.timing_ms.per_frame) <= 0.005,
-              `the status "${status}" shows the server's time per frame ${last.timing_ms.per_frame} ms`);
+              `the details "${status}" show the server's time per frame ${last.timing_ms.per_frame} ms`);
     assert.match(status, /round trip [0-9.]+ ms/);
     await shot(`14-blend-${method}-half`);
   }
   page.off('response', collect);
-  assert.match(await statusText(), /^Linear blend/);
+  assert.match(await detailsText(), /^Linear blend/);
   const mid = poseA.map((p, i) => [(p[0] + poseB[i][0]) / 2, (p[1] + poseB[i][1]) / 2]);
   assert.ok(maxDistance(halfway.linear, mid) < SAME, 'the linear blend at t = 0.5 is the mean of A and B');
   const d = maxDistance(halfway.arap, halfway.linear);
@@ -434,7 +624,7 @@ test('the slider blends stored poses A and B, under ARAP and linearly', async ()
     assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < SAME,
               `pin ${pin.vertex} holds its target`);
   }
-  assert.match(await statusText(), /^ARAP: /);
+  assert.match(await detailsText(), /^ARAP: /);
   assert.deepEqual(consoleErrors.slice(logged), []);
 });
 
@@ -665,7 +855,7 @@ test('a bone the server refuses is taken off again, with the server\'s message',
   assert.deepEqual(consoleErrors.slice(logged).filter((t) => !/status of 422/.test(t)), []);
 });
 
-test('the wheel over a pin turns it under LBS, and does nothing under ARAP', async () => {
+test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zooms and sends nothing', async () => {
   const pin = (await page.evaluate(() => window.deformPage.pins))[0];
   assert.equal(pin.rotate, 0);
   const before = await vertices();
@@ -674,7 +864,9 @@ test('the wheel over a pin turns it under LBS, and does nothing under ARAP', asy
   page.on('request', collect);
   await page.mouse.move(...(await pagePoint(pin.target)));
   let n = await updates();
+  await page.keyboard.down('Alt');
   for (let k = 0; k < 3; k++) await page.mouse.wheel(0, 100);
+  await page.keyboard.up('Alt');
   await page.waitForFunction(() => window.deformPage.pins[0].rotate === 15);
   await settle(n);
   await page.waitForFunction(() => window.deformPage.idle);
@@ -720,24 +912,56 @@ test('the wheel over a pin turns it under LBS, and does nothing under ARAP', asy
   await settle(n);
   assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 15);
 
-  // Under ARAP a pin is a point, with nothing to turn: no request, no change.
+  // The ring round the selected pin turns it too: its knob dragged a quarter
+  // turn clockwise about the pin.
+  const centre = await pagePoint(pin.target);
+  const ring = 24; // RING_RADIUS in web/view.js
+  const knob = (deg) => [centre[0] + ring * Math.cos((deg - 90) * Math.PI / 180),
+                         centre[1] + ring * Math.sin((deg - 90) * Math.PI / 180)];
+  await page.mouse.click(...centre); // selects the pin, which shows its ring
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 0 });
+  n = await updates();
+  await page.mouse.move(...knob(15));
+  await page.mouse.down();
+  for (let a = 25; a <= 105; a += 10) await page.mouse.move(...knob(a));
+  await page.mouse.up();
+  await settle(n);
+  await page.waitForFunction(() => window.deformPage.idle);
+  const ringTurn = await page.evaluate(() => window.deformPage.pins[0].rotate);
+  assert.ok(Math.abs(ringTurn - 105) < 1, `the ring turned the pin to 105° (${ringTurn})`);
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 2, 'no pin was added');
+  await page.mouse.move(10, 10);
+  await shot('20-pin-turned-by-ring');
+  // Back to no turn at all: the ARAP methods would send a turned pin as a
+  // position and an angle, which this test leaves to the unit tests.
+  for (let k = 0; k < 2; k++) {
+    n = await updates();
+    await page.keyboard.press('Control+z');
+    await settle(n);
+  }
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 0);
+
+  // Under ARAP the plain wheel zooms the view: no request, no change to the pins or the pose.
   n = await updates();
   await page.selectOption('#method', 'arap');
   await settle(n);
   const arap = await vertices();
   const count = sent.length;
   const u = await updates();
+  const scale = await page.evaluate(() => window.deformPage.scale);
   await page.mouse.move(...(await pagePoint(pin.target)));
   await page.mouse.wheel(0, 100);
   await page.waitForTimeout(300);
-  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 15, 'the rotation is left as it was');
+  assert.ok(await page.evaluate(() => window.deformPage.scale) < scale, 'the wheel down zoomed out');
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 0, 'the pin is not turned');
   assert.equal(sent.length, count, 'no deform request');
   assert.equal(await updates(), u);
   assert.ok(maxDistance(await vertices(), arap) < SAME);
   page.off('request', collect);
+  await page.click('#fit');
   await page.mouse.move(10, 10);
   await shot('21-arap-bones-unused');
-  assert.match(await statusText(), /bones unused/);
+  assert.match(await detailsText(), /bones unused/);
 });
 
 test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
@@ -775,7 +999,7 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
   assert.match(await page.textContent('#shape'), /puffin/);
   const backend = await page.evaluate(() => window.deformPage.textured);
   assert.ok(backend === 'webgl' || backend === 'canvas', `the shape is textured (${backend})`);
-  assert.match(await page.textContent('#status'), /picture 182×217/);
+  assert.match(await detailsText(), /picture 182×217/);
   const colours = await pictureColours();
   assert.ok(colours.dark > 5000, `the black back is drawn (${colours.dark} pixels)`);
   assert.ok(colours.orange > 200, `the orange feet are drawn (${colours.orange} pixels)`);
@@ -907,7 +1131,7 @@ test('a handle set too big for one request is computed in a job, with progress s
   const seen = await page.evaluate(() => window.progressSeen);
   assert.ok(seen.length > 0, 'the progress bar was shown');
   assert.equal(await page.isVisible('#progress'), false, 'and taken down when the weights came');
-  assert.match(await statusText(), /^LBS: .* set-up [0-9.]+ ms/);
+  assert.match(await detailsText(), /^LBS: .* set-up [0-9.]+ ms/);
   assert.equal(await page.locator('#weights-handle option').count(), 5);
   assert.ok(maxDistance(await vertices(), rest) < SAME, 'the new pin at rest leaves the rest shape');
 
@@ -967,7 +1191,7 @@ test('a PNG cut-out dropped on the canvas becomes a textured shape', async () =>
   await dropFile('ballerina.png', 'image/png', ballerina);
   await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
   assert.match(await page.textContent('#shape'), /ballerina/);
-  assert.match(await statusText(), /picture 132×272/);
+  assert.match(await detailsText(), /picture 132×272/);
   const backend = await page.evaluate(() => window.deformPage.textured);
   assert.ok(backend === 'webgl' || backend === 'canvas', `the shape is textured (${backend})`);
   const { painted } = await canvasPixels();

@@ -2,8 +2,8 @@
 // canvas, with reaches in CSS pixels whatever the zoom.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { BONE_END_REACH, BONE_REACH, PIN_REACH, boneAt, gripAt, handleAt } from '../../../web/hit.js';
-import { BONE_END_RADIUS, BONE_WIDTH, PIN_RADIUS } from '../../../web/view.js';
+import { BONE_END_REACH, BONE_REACH, PIN_REACH, RING_REACH, boneAt, gripAt, handleAt, onRing, turnAngle } from '../../../web/hit.js';
+import { BONE_END_RADIUS, BONE_WIDTH, PIN_RADIUS, RING_RADIUS } from '../../../web/view.js';
 
 const TINY = 1e-6; // CSS pixels: just past a reach
 
@@ -87,4 +87,20 @@ test('bones left out of the handles are never hit', () => {
   assert.equal(handleAt(pinsOnly, [50, 0], identity), null);
   assert.equal(gripAt(pinsOnly, [20, 0], identity), null);
   assert.deepEqual(handleAt(pinsOnly, [0, 1], identity), { kind: 'pin', index: 0 });
+});
+
+test('the turning ring is hit on its circle, not at its centre or far outside', () => {
+  const c = [100, 100];
+  assert.equal(onRing(c, [100 + RING_RADIUS, 100]), true);
+  assert.equal(onRing(c, [100, 100 - RING_RADIUS - RING_REACH]), true, 'at the edge of its reach');
+  assert.equal(onRing(c, [100, 100]), false, 'the pin itself');
+  assert.equal(onRing(c, [100 + RING_RADIUS + RING_REACH + 1, 100]), false);
+});
+
+test('turnAngle is clockwise on screen and takes the short way round', () => {
+  const c = [0, 0];
+  assert.ok(Math.abs(turnAngle(c, [10, 0], [0, 10]) - 90) < 1e-9, 'right to down: a quarter turn clockwise');
+  assert.ok(Math.abs(turnAngle(c, [0, 10], [10, 0]) + 90) < 1e-9);
+  assert.ok(Math.abs(turnAngle(c, [-10, 1], [-10, -1]) - 11.42) < 0.01, 'across ±180°: the short way');
+  assert.ok(Math.abs(turnAngle(c, [-10, -1], [-10, 1]) + 11.42) < 0.01);
 });
