@@ -60,7 +60,7 @@ const ZOOM_STEP = 1.25;     // the zoom factor of the + and − keys and buttons
 
 const page = {
   shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null,
-                    //  parts: componentsOf(rest, triangles)}
+                    //  parts: componentsOf(rest, triangles), summary: its sizes, for the details line}
   vertices: null,   // the pose on screen, #V×2
   posed: null,      // the pose of the pins (the last deform answer), #V×2
   mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
@@ -142,7 +142,8 @@ function refreshHint() {
   }
   const place = shape ? poseInView() : 'inside';
   el.status.textContent = hintFor({
-    hasShape: Boolean(shape), method, pins: page.pins.length, bones: page.bones.length, unheld,
+    hasShape: Boolean(shape), method, pins: page.pins.length, bones: page.bones.length,
+    parts: shape ? shape.parts.count : 1, unheld,
     offView: place === 'outside' || !view.userMoved ? place : 'inside', // a view zoomed in on purpose is not nagged
   });
 }
@@ -280,7 +281,7 @@ async function deformOnce() {
     redraw();
     refreshHint();
     setDetails(unusedBones ? `No pins: the rest shape. ${method.short} does not use bones; pick LBS for them.`
-                           : 'No handles: the rest shape.');
+                           : shape.summary);
     return;
   }
   const key = setupKey(shape, method, handles);
@@ -475,8 +476,10 @@ async function loadShape(id) {
   updateButtons();
   showHint();
   const drawn = textured ? `, picture ${body.image.width}×${body.image.height} (${textured.backend})` : '';
+  const parts = page.shape.parts.count > 1 ? `, ${page.shape.parts.count} parts` : '';
+  page.shape.summary = `${page.shape.name}: ${rest.length} vertices, ${body.mesh.triangles.length} triangles${parts}${drawn}`;
   const pinned = page.pins.length ? `, ${page.pins.length} pins from the session` : '';
-  setDetails(`${page.shape.name}: ${rest.length} vertices, ${body.mesh.triangles.length} triangles${drawn}${pinned}.`);
+  setDetails(`${page.shape.summary}${pinned}.`);
 }
 
 const isPicture = (file) => (file.type && file.type.startsWith('image/')) ||

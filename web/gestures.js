@@ -48,6 +48,16 @@ export class ViewGestures {
     window.addEventListener('blur', () => { this.space = false; this.cursor(); });
   }
 
+  /// Captures the pointer, so that a drag past the canvas's edge goes on;
+  /// a pointer that has gone meanwhile is left uncaptured.
+  capture(pointerId) {
+    try {
+      this.canvas.setPointerCapture(pointerId);
+    } catch {
+      // NotFoundError: the pointer is no longer active
+    }
+  }
+
   /// Whether the view is being moved (a pan or a pinch under way).
   get busy() { return Boolean(this.pan || this.pinch); }
 
@@ -82,7 +92,7 @@ export class ViewGestures {
       if (this.touches.size === 2) {
         const [a, b] = [...this.touches.values()];
         this.pinch = { distance: Math.max(1, distance(a, b)), mid: [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2] };
-        this.canvas.setPointerCapture(event.pointerId);
+        this.capture(event.pointerId);
         this.onPinch();
         event.stopImmediatePropagation();
         return;
@@ -92,7 +102,7 @@ export class ViewGestures {
       event.preventDefault(); // no autoscroll on the middle button
       event.stopImmediatePropagation();
       this.pan = { pointerId: event.pointerId, last: p };
-      this.canvas.setPointerCapture(event.pointerId);
+      this.capture(event.pointerId);
       this.cursor();
     }
   }

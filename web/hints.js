@@ -5,9 +5,10 @@
 ///   hasShape     whether a shape is open
 ///   method       the method's {short, bones, turnsPins}
 ///   pins, bones  how many of each there are (bones count under LBS only)
-///   unheld       how many parts of the shape no handle holds (components.js)
+///   parts        how many parts (components) the shape has
+///   unheld       how many of them no handle holds (components.js)
 ///   offView      'partly' | 'outside' when the pose is not wholly on the canvas
-export function hintFor({ hasShape, method, pins, bones = 0, unheld = 0, offView = 'inside' }) {
+export function hintFor({ hasShape, method, pins, bones = 0, parts = 1, unheld = 0, offView = 'inside' }) {
   if (!hasShape) return 'No shapes yet: drop a PNG cut-out or an OBJ / OFF mesh on the page.';
   const handles = pins + (method.bones ? bones : 0);
   if (offView === 'outside') return 'The shape is out of view: press F (or Fit) to bring it back.';
@@ -21,6 +22,7 @@ export function hintFor({ hasShape, method, pins, bones = 0, unheld = 0, offView
   }
   if (offView === 'partly') return 'Part of the shape is off the view: F fits it again.';
   const turn = method.turnsPins ? ' Turn the selected pin by its ring or Alt+wheel.' : '';
+  if (parts > 1) return `Every part has a pin: drag one to move its part; more pins in a part turn and bend it.${turn}`;
   if (handles === 1) return `Drag the pin to move the shape; add a second pin.${turn}`;
   if (handles === 2 && pins === 2) return `Two pins turn the shape; add a third to bend it.${turn}`;
   return `Drag a pin to bend the shape; right-click a pin to remove it; ? lists the keys.${turn}`;

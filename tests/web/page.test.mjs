@@ -373,6 +373,30 @@ test('the wheel zooms about the pointer, the middle button and Space+drag pan, a
   assert.deepEqual(await page.evaluate(() => window.deformPage.pins), pinsBefore, 'no pin added or moved');
   assert.equal(await updates(), u, 'and nothing sent');
 
+  // Two fingers: spread apart, they zoom about their midpoint, which moves with them.
+  const finger = (type, pointerId, x, y) => page.evaluate(({ type, pointerId, x, y }) => {
+    document.getElementById('canvas').dispatchEvent(new PointerEvent(type, {
+      pointerId, pointerType: 'touch', isPrimary: pointerId === 1, clientX: x, clientY: y,
+      button: type === 'pointermove' ? -1 : 0, buttons: type === 'pointerup' ? 0 : 1, bubbles: true, cancelable: true,
+    }));
+  }, { type, pointerId, x, y });
+  const [ax, ay] = [box.left + 40, box.top + 60]; // above the bar, on no pin
+  const mid0 = [ax + 50 - box.left, ay - box.top];
+  const pinchedAt = await toWorld(mid0);
+  const beforePinch = await page.evaluate(() => window.deformPage.scale);
+  await finger('pointerdown', 1, ax, ay);
+  await finger('pointerdown', 2, ax + 100, ay);
+  await finger('pointermove', 2, ax + 200, ay + 20); // the fingers twice as far apart, nearly
+  const spread = Math.hypot(200, 20) / 100;
+  await finger('pointerup', 2, ax + 200, ay + 20);
+  await finger('pointerup', 1, ax, ay);
+  const pinched = await page.evaluate(() => window.deformPage.scale);
+  assert.ok(Math.abs(pinched / beforePinch - spread) < 1e-6, `the pinch zoomed by the spread (${pinched / beforePinch})`);
+  const follows = await toScreen(pinchedAt);
+  const mid1 = [ax + 100 - box.left, ay + 10 - box.top];
+  assert.ok(Math.hypot(follows[0] - mid1[0], follows[1] - mid1[1]) < 1e-6, `the point under the fingers followed them`);
+  assert.deepEqual(await page.evaluate(() => window.deformPage.pins), pinsBefore, 'the fingers added no pin');
+
   // F fits the view to the shape again.
   await page.keyboard.press('f');
   const fit = await page.evaluate(() => window.deformPage.scale);
@@ -987,6 +1011,28 @@ test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
   assert.ok(painted > 1000, `the strip is drawn (${painted} painted pixels)`);
   await page.check('#wireframe');
   await shot('05-uploaded-obj');
+});
+
+test('a part of the shape without a pin is pointed out', async () => {
+  // Two squares 100 units apart: two parts, each moved only by its own pins.
+  const squares = ['v 0 0', 'v 100 0', 'v 100 100', 'v 0 100', 'v 200 0', 'v 300 0', 'v 300 100', 'v 200 100',
+                   'f 1 2 3', 'f 1 3 4', 'f 5 6 7', 'f 5 7 8'];
+  const file = path.join(tmp, 'two-squares.obj');
+  writeFileSync(file, squares.join('\n') + '\n');
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await page.setInputFiles('#file', file);
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id, before);
+  assert.match(await detailsText(), /2 parts/);
+  let n = await updates();
+  await page.mouse.click(...(await pagePoint([50, 50])));
+  await settle(n);
+  assert.match(await statusText(), /^One part of the shape has no pin and stays behind/);
+  await page.mouse.move(10, 10);
+  await shot('27-part-without-pin');
+  n = await updates();
+  await page.mouse.click(...(await pagePoint([250, 50])));
+  await settle(n);
+  assert.match(await statusText(), /^Every part has a pin/, 'each part has a pin now');
 });
 
 test('an uploaded PNG cut-out becomes a textured shape that bends', async () => {

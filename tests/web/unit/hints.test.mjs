@@ -28,8 +28,10 @@ test('the methods that turn pins say how', () => {
 });
 
 test('a part left behind and a shape out of view are said first', () => {
-  assert.match(hintFor(state({ pins: 2, unheld: 1 })), /^One part of the shape has no pin and stays behind/);
-  assert.match(hintFor(state({ pins: 2, unheld: 3 })), /^3 parts of the shape have no pin/);
+  assert.match(hintFor(state({ pins: 2, parts: 2, unheld: 1 })), /^One part of the shape has no pin and stays behind/);
+  assert.match(hintFor(state({ pins: 2, parts: 4, unheld: 3 })), /^3 parts of the shape have no pin/);
+  assert.match(hintFor(state({ pins: 2, parts: 2, unheld: 0 })), /^Every part has a pin/,
+               'two pins on two parts do not turn anything');
   assert.match(hintFor(state({ pins: 2, offView: 'outside' })), /press F \(or Fit\)/);
   assert.match(hintFor(state({ pins: 3, offView: 'partly' })), /F fits it/);
   assert.match(hintFor({ hasShape: false, method: MLS, pins: 0 }), /No shapes yet/);
