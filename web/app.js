@@ -27,8 +27,8 @@ import { METHODS, methodById } from './methods.js';
 import { View } from './view.js';
 import { ViewGestures, wheelPixels } from './gestures.js';
 import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
-import { addBone, addPin, applyResolutions, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pointKey,
-         removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
+import { addBone, addPin, applyResolutions, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip,
+         pinsFromSession, pointKey, removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
 import { gripAt, handleAt, onRing, turnAngle } from './hit.js';
 import { componentsOf, unheldCount } from './components.js';
 import { OUTSIDE_SHAPE, computingWeights, hintFor } from './hints.js';
@@ -402,30 +402,6 @@ async function refreshShapes(selectId) {
   return pick ? pick.id : null;
 }
 
-/// Where a resolved pin of the session (GET /shapes/{id}: {vertex, rest} or
-/// {point, rest, triangle, barycentric}) is in the session's pose.
-function posedPin(pin, pose, triangles) {
-  if (Number.isInteger(pin.triangle) && Array.isArray(pin.barycentric)) {
-    const tri = triangles[pin.triangle];
-    return [0, 1].map((k) => tri.reduce((s, v, i) => s + pin.barycentric[i] * pose[v][k], 0));
-  }
-  return Number.isInteger(pin.vertex) ? [...pose[pin.vertex]] : [...pin.rest];
-}
-
-/// The session's pins as the page's, on the session's pose, unturned (the
-/// server keeps no rotations), with what it said of each remembered.
-function sessionPins(body) {
-  const pose = body.pose || body.mesh.vertices;
-  return (body.pins || []).map((p) => {
-    const point = p.point || p.rest;
-    page.resolutions.set(pointKey(point), { rest: p.rest, vertex: p.vertex, triangle: p.triangle,
-                                            barycentric: p.barycentric, delta: [0, 0] });
-    const pin = { point: [...point], rest: [...p.rest], target: posedPin(p, pose, body.mesh.triangles), rotate: 0 };
-    for (const k of ['vertex', 'triangle', 'barycentric']) if (p[k] !== undefined) pin[k] = p[k];
-    return pin;
-  });
-}
-
 /// The box the view fits: the pose on screen and the pins' targets.
 function viewBounds() {
   return boundsOf([...(page.vertices || []), ...page.pins.map((p) => p.target),
@@ -460,7 +436,7 @@ async function loadShape(id) {
   el.blendT.value = '0';
   page.resolutions = new Map();
   page.heldAt = new Map();
-  page.pins = sessionPins({ ...body, pose });
+  page.pins = pinsFromSession(body.pins || [], pose, body.mesh.triangles, page.resolutions);
   page.bones = [];
   page.selected = null;
   page.dragging = null;
@@ -648,6 +624,10 @@ function turnBy(grip, degrees) {
   page.wheel = { grip, time: now };
 }
 
+/// What a turn under a method whose pins do not turn says.
+const cannotTurn = () =>
+  `${page.method.short} pins are points, with no orientation to turn: pick ARAP or LBS to turn them.`;
+
 /// Whether the screen point is on the ring of the selected pin, which a
 /// method that turns pins draws round it.
 function onSelectedRing(screen) {
@@ -765,7 +745,7 @@ el.canvas.addEventListener('wheel', (event) => {
     return;
   }
   if (!page.method.turnsPins) {
-    say(`${page.method.short} pins are points, with no orientation to turn: pick ARAP or LBS to turn them.`);
+    say(cannotTurn());
     return;
   }
   turnBy(grip, Math.sign(delta) * WHEEL_STEP);
@@ -794,7 +774,7 @@ el.canvas.addEventListener('keydown', (event) => {
       turnGrip(snapshot(), grip, turns[event.key] * KEY_TURN_STEP);
       commit();
     } else if (grip) {
-      say(`${page.method.short} pins are points, with no orientation to turn: pick ARAP or LBS to turn them.`);
+      say(cannotTurn());
     }
   } else if (moves[event.key] && grip) {
     const s = view.toScreen(gripPoint(snapshot(), grip));

@@ -91,6 +91,35 @@ export function applyResolutions({ pins }, resolutions) {
   return changed;
 }
 
+/// Where a resolved pin ({vertex, rest} or {point, rest, triangle,
+/// barycentric}, as PUT /pins and GET /shapes/{id} give them) is in the
+/// pose (#V×2) of the mesh (triangles #F×3).
+export function posedPin(pin, pose, triangles) {
+  if (Number.isInteger(pin.triangle) && Array.isArray(pin.barycentric)) {
+    const tri = triangles[pin.triangle];
+    return [0, 1].map((k) => tri.reduce((s, v, i) => s + pin.barycentric[i] * pose[v][k], 0));
+  }
+  return Number.isInteger(pin.vertex) ? [...pose[pin.vertex]] : [...pin.rest];
+}
+
+/// A session's resolved pins (GET /shapes/{id} `pins`) as the page's, on
+/// the session's `pose`, unturned (the server keeps no rotations); what the
+/// server said of each goes into `resolutions` (see applyResolutions).
+export function pinsFromSession(resolved, pose, triangles, resolutions) {
+  return resolved.map((r) => {
+    const point = r.point || r.rest;
+    const said = { rest: r.rest, delta: [0, 0] };
+    const pin = { point: [...point], rest: [...r.rest], target: posedPin(r, pose, triangles), rotate: 0 };
+    for (const k of ['vertex', 'triangle', 'barycentric']) {
+      if (r[k] === undefined) continue;
+      said[k] = r[k];
+      pin[k] = structuredClone(r[k]);
+    }
+    resolutions.set(pointKey(point), said);
+    return pin;
+  });
+}
+
 /// Adds a bone {restFrom, restTo, from, to}; one that may not stretch has its
 /// tip brought to its rest length along from → to. Returns its index.
 export function addBone(handles, { restFrom, restTo, from, to }, stretch) {

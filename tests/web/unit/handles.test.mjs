@@ -3,7 +3,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {
   addBone, addPin, allGrips, applyResolutions, gripPoint, handleSetKey, handlesJson, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
-  pinsJson, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson, turnGrip,
+  pinsFromSession, pinsJson, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson, turnGrip,
 } from '../../../web/handles.js';
 
 const CLOSE = 1e-9; // mesh units within which two points count as equal
@@ -251,4 +251,22 @@ test('LBS gets the handles at rest, pins first, then their transforms in the sam
   ]);
   assert.equal(transformsJson(h, true)[2].stretch, true);
   assert.deepEqual(JSON.parse(JSON.stringify(transformsJson(h, false))), transformsJson(h, false), 'plain JSON');
+});
+
+test('a session\'s pins are put on its pose, on a vertex or inside a triangle', () => {
+  const triangles = [[0, 1, 2]];
+  const pose = [[10, 0], [20, 0], [10, 10]];
+  const resolutions = new Map();
+  const pins = pinsFromSession([
+    { vertex: 1, rest: [1, 0] },
+    { point: [0.25, 0.5], rest: [0.25, 0.5], triangle: 0, barycentric: [0.25, 0.25, 0.5] },
+  ], pose, triangles, resolutions);
+  assert.deepEqual(pins[0], { point: [1, 0], rest: [1, 0], target: [20, 0], rotate: 0, vertex: 1 });
+  assertNear(pins[1].target, [12.5, 5], 'the barycentric point of the posed triangle');
+  assert.deepEqual(pins[1].point, [0.25, 0.5]);
+  assert.deepEqual([...resolutions.keys()], ['1,0', '0.25,0.5'], 'what the server said of each is kept');
+  assert.deepEqual(resolutions.get('1,0').delta, [0, 0]);
+  assert.equal(pinSetKey({ pins }), '1,0;0.25,0.5');
+  pose[1][0] = 99;
+  assert.deepEqual(pins[0].target, [20, 0], 'the target is a copy');
 });
