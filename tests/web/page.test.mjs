@@ -233,7 +233,12 @@ test('the canvas fills a laptop window and a phone, and keeps its size when the 
   await page.click('#panel-toggle');
   assert.equal(await page.isVisible('#panel'), true, 'the Panel button opens it');
   assert.equal(await page.getAttribute('#panel-toggle', 'aria-expanded'), 'true');
-  assertCanvasInWindow(await layout(), 'phone with the panel open');
+  const open = await layout();
+  assert.ok(open.left >= 0 && open.top >= 0 && open.right <= open.innerWidth && open.bottom <= open.innerHeight &&
+            open.height >= 0.35 * open.innerHeight, `the canvas stays whole beside the open panel (${JSON.stringify(open)})`);
+  const panel = await page.evaluate(() => document.getElementById('panel').getBoundingClientRect().toJSON());
+  assert.ok(panel.top >= open.bottom - 0.5, 'the panel is below the canvas, not over it');
+  assert.ok((await canvasPixels()).painted > 1000, 'the shape is drawn in the smaller canvas');
   await shot('31-layout-phone-panel-open');
   await page.click('#panel-toggle');
   assert.equal(await page.isVisible('#panel'), false);
