@@ -83,7 +83,7 @@ const page = {
 const history = new History();
 const view = new View(el.canvas);
 // Registered before the page's own canvas listeners, which it keeps the view's gestures from.
-const gestures = new ViewGestures(el.canvas, view, {
+new ViewGestures(el.canvas, view, {
   onChange: () => { redraw(); refreshHint(); },
   onPinch: () => { cancelPointerEdits(); },
   enabled: () => Boolean(page.shape),

@@ -58,9 +58,6 @@ export class ViewGestures {
     }
   }
 
-  /// Whether the view is being moved (a pan or a pinch under way).
-  get busy() { return Boolean(this.pan || this.pinch); }
-
   position(event) {
     const r = this.canvas.getBoundingClientRect();
     return [event.clientX - r.left, event.clientY - r.top];
