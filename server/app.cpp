@@ -52,6 +52,7 @@ void App::registerRoutes() {
   route("GET", "/v1/shapes/{id}/weights", skinning_, &SkinningApi::getWeights);
   route("GET", "/v1/shapes/{id}/weights/{j}.png", skinning_, &SkinningApi::weightsImage);
   route("GET", "/v1/shapes/{id}/image", shapes_, &ShapesApi::sourceImage);
+  route("POST", "/v1/shapes/{id}/remesh", shapes_, &ShapesApi::remesh);
   route("POST", "/v1/shapes/{id}/poses", poses_, &PosesApi::store);
   route("GET", "/v1/shapes/{id}/poses", poses_, &PosesApi::list);
   route("GET", "/v1/shapes/{id}/poses/{name}", poses_, &PosesApi::get);

@@ -5,6 +5,8 @@
 #include "core/base/errors.h"
 #include "core/cutout/cgal_mesher.h"
 #include "core/cutout/cutout.h"
+#include "core/mesh/locator.h"
+#include "core/mesh/pins.h"
 #include "core/image/image.h"
 #include "proto/codec.h"
 #include "proto/errors.h"
@@ -88,24 +90,114 @@ Response ShapesApi::create(const Request& request) const {
   return created(proto::createShapeResponse(infoOf(*session)), "/v1/shapes/" + session->id());
 }
 
+namespace {
+
+/// A picture's shape traced and meshed with a cut-out request's parameters.
+struct MeshedPicture {
+  Mesh2 mesh;
+  MeshReport report;
+};
+
+MeshedPicture meshPicture(const ImageRgba8& image, const proto::CutoutRequest& input, int maxVertices) {
+  const std::vector<Polygon> polygons = outlinesOf(image, input);
+  MeshingOptions meshing = input.meshing;
+  meshing.maxVertices = std::max(3, maxVertices);
+  MeshedPicture meshed{meshOf(polygons, meshing), {}};
+  meshed.report = proto::locatedUnder("/image", [&] { return validateMesh(meshed.mesh); });
+  return meshed;
+}
+
+/// The pins of `from` carried to `mesh`: each at its rest point, kept when
+/// that point is inside the new shape and no pin kept before holds it.
+/// @param kept     the indices (in `from`) of the pins returned, in order
+/// @param dropped  the others
+std::vector<PinSpec> carriedPins(const Mesh2& from, const std::vector<MeshPin>& pins,
+                                 const Mesh2& mesh, std::vector<int>& kept, std::vector<int>& dropped) {
+  const PointLocator locator(mesh);
+  std::vector<PinSpec> specs;
+  for (std::size_t p = 0; p < pins.size(); ++p) {
+    const Eigen::Vector2d at = pins[p].rest(from);
+    if (locator.locate(at).inside) {
+      specs.emplace_back().point = at;
+      kept.push_back(static_cast<int>(p));
+    } else {
+      dropped.push_back(static_cast<int>(p));
+    }
+  }
+  return specs;
+}
+
+}  // namespace
+
+Response ShapesApi::cutoutCreated(const Session& session, const proto::CutoutRequest& input,
+                                  double meshMs, proto::Json extra) const {
+  proto::Json body = proto::createShapeResponse(infoOf(session));
+  body["image"] = {{"width", session.image()->width}, {"height", session.image()->height}};
+  body["cutout"] = proto::cutoutParametersJson(input);
+  body["cutout"]["milliseconds"] = meshMs;
+  for (auto& [key, value] : extra.items()) body[key] = std::move(value);
+  return created(body, "/v1/shapes/" + session.id());
+}
+
 Response ShapesApi::createCutout(const std::string& bytes, const proto::Json& params) const {
   proto::CutoutRequest input = proto::parseCutoutParameters(params);
   const Clock::time_point start = Clock::now();
   ImageRgba8 image = decodePicture(bytes, context_.limits.maxImagePixels);
-  const std::vector<Polygon> polygons = outlinesOf(image, input);
-  MeshingOptions meshing = input.meshing;
-  meshing.maxVertices = std::max(3, context_.limits.maxVertices);
-  Mesh2 mesh = meshOf(polygons, meshing);
-  MeshReport report = proto::locatedUnder("/image", [&] { return validateMesh(mesh); });
+  MeshedPicture meshed = meshPicture(image, input, context_.limits.maxVertices);
   const double meshMs = millisecondsSince(start);
   const auto picture = std::make_shared<const ImageRgba8>(std::move(image));
-  auto session =
-      context_.store.create(input.name, std::move(mesh), std::move(report), picture, bytes);
-  proto::Json body = proto::createShapeResponse(infoOf(*session));
-  body["image"] = {{"width", picture->width}, {"height", picture->height}};
-  body["cutout"] = proto::cutoutParametersJson(input);
-  body["cutout"]["milliseconds"] = meshMs;
-  return created(body, "/v1/shapes/" + session->id());
+  auto session = context_.store.create(input.name, std::move(meshed.mesh), std::move(meshed.report),
+                                       picture, bytes);
+  return cutoutCreated(*session, input, meshMs);
+}
+
+Response ShapesApi::remesh(const Request& request) const {
+  const auto source = context_.store.get(request.pathParam("id"));
+  const std::shared_ptr<const ImageRgba8> picture = source->image();
+  if (!picture)
+    throw proto::notFound("the shape " + source->id() +
+                          " was made from a mesh and has no picture to mesh again");
+  // The mesher's parameters travel in the query string, as with an upload.
+  proto::Json params = proto::parametersObject(request.query, kCutoutTextKeys);
+  if (!params.contains("name")) params["name"] = source->name();
+  const proto::CutoutRequest input = proto::parseCutoutParameters(params);
+  const Clock::time_point start = Clock::now();
+  MeshedPicture meshed = meshPicture(*picture, input, context_.limits.maxVertices);
+  const double meshMs = millisecondsSince(start);
+
+  // Pins whose points are still inside, resolved on the new mesh; one that
+  // another kept pin already holds is dropped too.
+  const Session::State state = source->state();
+  std::vector<int> kept, dropped;
+  std::vector<PinSpec> specs = carriedPins(source->mesh(), state.pins, meshed.mesh, kept, dropped);
+  const Mesh2 mesh = meshed.mesh;
+  const MeshReport report = meshed.report;
+  const std::vector<std::uint8_t> png = encodePng(*picture, kFastPng);
+  auto session = context_.store.create(
+      input.name, std::move(meshed.mesh), std::move(meshed.report), picture,
+      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  std::shared_ptr<const ArapDeformer> deformer;
+  while (!specs.empty()) {
+    try {
+      std::vector<MeshPin> pins = resolvePins(mesh, report, specs);
+      Session::Change change = session->beginChange();
+      deformer = session->setPins(std::move(pins));
+      context_.store.commit(change);
+      break;
+    } catch (const InvalidInput& e) {
+      const std::size_t at = std::stoul(e.location());  // "i" or "i/point"
+      dropped.push_back(kept[at]);
+      kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(at));
+      specs.erase(specs.begin() + static_cast<std::ptrdiff_t>(at));
+    }
+  }
+  std::sort(dropped.begin(), dropped.end());
+  const Session::State now = session->state();
+  proto::Json extra = {{"source", source->id()},
+                       {"pins", proto::pinsJson(mesh, now.pins)},
+                       {"kept_pins", kept},
+                       {"dropped_pins", dropped}};
+  return cutoutCreated(*session, input, meshMs, std::move(extra));
 }
 
 Response ShapesApi::list(const Request& request) const {

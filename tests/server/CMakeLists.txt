@@ -53,6 +53,7 @@ set(SERVER_HTTP_TEST_FILES
   http_cutout_test.cpp
   http_deform_test.cpp
   http_pins_test.cpp
+  http_remesh_test.cpp
   http_delete_race_test.cpp
   http_errors_test.cpp
   http_hostile_test.cpp

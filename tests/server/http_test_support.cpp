@@ -42,6 +42,7 @@ std::string responseSchema(const std::string& method, const std::string& path, i
   if (method == "GET" && path == "/v1/shapes") return "shape_list";
   if (method == "GET" && path == "/v1/sample") return "shape";
   if (method == "POST" && path == "/v1/shapes") return "create_shape_response";
+  if (shapes && method == "POST" && ends("/remesh")) return "create_shape_response";
   if (shapes && method == "PUT" && ends("/pins")) return "pins_response";
   if (shapes && method == "PUT" && ends("/handles"))
     return status == 202 ? "job_accepted" : "handles_response";
