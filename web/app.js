@@ -27,8 +27,8 @@ import { METHODS, methodById } from './methods.js';
 import { View } from './view.js';
 import { ViewGestures, wheelPixels } from './gestures.js';
 import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
-import { addBone, addPin, applyResolutions, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip,
-         pinsFromSession, pointKey, removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
+import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pinsFromSession,
+         pointKey, posedPin, removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
 import { gripAt, handleAt, onRing, turnAngle } from './hit.js';
 import { componentsOf, unheldCount } from './components.js';
 import { OUTSIDE_SHAPE, computingWeights, hintFor } from './hints.js';
@@ -65,13 +65,14 @@ const page = {
   posed: null,      // the pose of the pins (the last deform answer), #V×2
   mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
   poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
-  pins: [],         // [{point, rest, target: [x, y], rotate: degrees, ...}] (handles.js)
+  pins: [],         // [{point: [x, y], target: [x, y], rotate: degrees}] (handles.js)
   bones: [],        // [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]
   selected: null,   // the selected grip: null | {kind: 'pin', index} | {kind: 'bone', index, end: 'from' | 'to'}
   dragging: null,   // the grip being dragged, in the same form
   turning: null,    // the selected pin's ring being dragged: {grip, last: [x, y]} (CSS pixels)
-  resolutions: new Map(), // what the server said of each pinned point (handles.js applyResolutions)
-  heldAt: new Map(),  // pointKey of a rest point → a vertex of the triangle under it (heldVertex)
+  said: { pins: new Map(), handles: new Map() }, // per kind of set-up, pointKey of a pinned point →
+                    //  what the server said of it (methods.js `prepare`)
+  located: new Map(), // pointKey of a rest point → {triangle, barycentric} under it, or null (locatedAt)
   message: '',      // a message for what the user just did, shown over the hint until the next edit
   draft: null,      // a bone being drawn: {from, to, restFrom}
   boneMode: false,  // the "Draw bone" toggle: the next drag draws a bone
@@ -119,16 +120,31 @@ function poseInView() {
   return view.placeOf(boundsOf(page.vertices), ...view.area);
 }
 
-/// A vertex of the rest triangle under the rest point q, or -1 off the
-/// shape: the part of the shape a handle there holds. O(#F) the first time
-/// for each point, then cached.
-function heldVertex(q) {
+/// The rest triangle under the rest point q and q's barycentric
+/// coordinates in it, {triangle, barycentric}, or null off the shape.
+/// O(#F) the first time for each point, then cached.
+function locatedAt(q) {
   const key = pointKey(q);
-  if (!page.heldAt.has(key)) {
+  if (!page.located.has(key)) {
     const hit = locate(q, page.shape.rest, page.shape.triangles);
-    page.heldAt.set(key, hit ? page.shape.triangles[hit.triangle][0] : -1);
+    page.located.set(key, hit ? { triangle: hit.triangle, barycentric: hit.bary } : null);
   }
-  return page.heldAt.get(key);
+  return page.located.get(key);
+}
+
+/// A vertex of the rest triangle under the rest point q, or -1 off the
+/// shape: the part of the shape a handle there holds.
+function heldVertex(q) {
+  const hit = locatedAt(q);
+  return hit ? page.shape.triangles[hit.triangle][0] : -1;
+}
+
+/// Where a pin's point is in `pose` (#V×2): the barycentric combination of
+/// its triangle's corners (or its vertex) as the server holds it, or as the
+/// page finds it before the server has said. O(1) once known.
+function heldPoint(pin, pose) {
+  const held = page.said.pins.get(pointKey(pin.point)) || locatedAt(pin.point);
+  return held ? posedPin(held, pose, page.shape.triangles) : [...pin.target];
 }
 
 /// Shows the hint for the editor as it is now, unless a message is up.
@@ -137,7 +153,7 @@ function refreshHint() {
   const { shape, method } = page;
   let unheld = 0;
   if (shape && shape.parts.count > 1) {
-    const held = [...page.pins.map((p) => p.rest), ...(method.bones ? page.bones.map((b) => b.restFrom) : [])];
+    const held = [...page.pins.map((p) => p.point), ...(method.bones ? page.bones.map((b) => b.restFrom) : [])];
     unheld = unheldCount(shape.parts, held.map(heldVertex));
   }
   const place = shape ? poseInView() : 'inside';
@@ -168,7 +184,10 @@ function redraw() {
   view.draw({
     vertices: page.vertices,
     triangles: page.shape.triangles,
-    pins: page.pins,
+    // On a frame the handles do not hold (an interpolated one), a pin is
+    // drawn where its point is on that frame.
+    pins: page.mode === 'drag' ? page.pins
+      : page.pins.map((p) => ({ ...p, target: heldPoint(p, page.vertices) })),
     bones: page.bones,
     selected: page.selected,
     draft: page.draft,
@@ -230,23 +249,15 @@ function onProgress(fraction) {
   say(computingWeights(fraction));
 }
 
-/// Takes in what the server said of the pins of `handles` (a copy the
-/// request was made from; `said` in pin order, see methods.js): remembers
-/// it, and copies it into that copy, the page's pins and the history.
-function takeResolutions(handles, said) {
-  const { shape } = page;
-  const drawnAt = (q) => carryPoint(q, shape.rest, page.posed, shape.triangles) || q; // O(#F)
-  handles.pins.forEach((pin, i) => {
-    const r = said[i];
-    const key = pointKey(pin.point);
-    if (!r || !r.rest || page.resolutions.has(key)) return;
-    const [a, b] = [drawnAt(r.rest), drawnAt(pin.point)];
-    page.resolutions.set(key, { ...r, delta: [a[0] - b[0], a[1] - b[1]] });
-  });
-  applyResolutions(handles, page.resolutions);
-  history.amend((state) => applyResolutions(state, page.resolutions));
-  if (applyResolutions(snapshot(), page.resolutions)) redraw();
+/// Keeps what the server said of the pins of `handles` (`said` in pin
+/// order, see methods.js) under the method's kind of set-up.
+function takeResolutions(method, handles, said) {
+  const kept = page.said[method.setup];
+  handles.pins.forEach((pin, i) => { if (said[i]) kept.set(pointKey(pin.point), said[i]); });
 }
+
+/// What the server said of each pin of `handles` under the method's kind of set-up, in pin order.
+const saidOf = (method, handles) => handles.pins.map((p) => page.said[method.setup].get(pointKey(p.point)));
 
 function fillWeightHandles({ pins, bones }) {
   const previous = el.weightsHandle.value;
@@ -298,12 +309,13 @@ async function deformOnce() {
     if (page.message.startsWith(computingWeights(0))) showHint();
     if (!said || page.shape !== shape) return;
     page.prepared = key;
-    takeResolutions(handles, said);
+    takeResolutions(method, handles, said);
     if (method.hasWeights) fillWeightHandles(handles);
     setup = ` · set-up ${ms(performance.now() - t0)}`;
   }
   const t1 = performance.now();
-  const result = await method.deform(shape.id, handles, { stretch: el.boneStretch.checked });
+  const result = await method.deform(shape.id, handles,
+                                     { stretch: el.boneStretch.checked, said: saidOf(method, handles) });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
   page.posed = result.vertices;
@@ -434,9 +446,9 @@ async function loadShape(id) {
   page.mode = 'drag';
   page.poses = { A: null, B: null }; // poses belong to a shape
   el.blendT.value = '0';
-  page.resolutions = new Map();
-  page.heldAt = new Map();
-  page.pins = pinsFromSession(body.pins || [], pose, body.mesh.triangles, page.resolutions);
+  page.said = { pins: new Map(), handles: new Map() };
+  page.located = new Map();
+  page.pins = pinsFromSession(body.pins || [], pose, body.mesh.triangles, page.said.pins);
   page.bones = [];
   page.selected = null;
   page.dragging = null;
@@ -958,6 +970,8 @@ window.deformPage = {
   get shapeId() { return page.shape && page.shape.id; },
   get vertices() { return page.vertices; },
   get pins() { return page.pins; },
+  // Where each pin's point is on the pose on screen (heldPoint).
+  get pinned() { return page.shape ? page.pins.map((p) => heldPoint(p, page.vertices)) : []; },
   get bones() { return page.bones; },
   get selected() { return page.selected; },
   get idle() { return deformer.idle && blender.idle; },

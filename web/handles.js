@@ -1,19 +1,19 @@
 // The page's handles, the edits made to them and their JSON for the API.
 //
 // Handles are plain data, so that the history can copy them (structuredClone):
-//   {pins:  [{point: [x, y], rest: [x, y], target: [x, y], rotate: degrees,
-//             fresh?, vertex?, triangle?, barycentric?}],
+//   {pins:  [{point: [x, y], target: [x, y], rotate: degrees}],
 //    bones: [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]}
 // in mesh units, y down. A pin holds the point of the rest shape that was
-// clicked (`point`, what the page sends); the server answers with the rest
-// point it holds (`rest`: that point, or the vertex it snapped it to, with
-// `vertex`, or its `triangle` and `barycentric` coordinates), which
-// applyResolutions copies in. Under the methods that turn pins it also turns
-// by `rotate` about its rest point (clockwise on screen, y being down: the
-// same number is counter-clockwise in the shape's y-up frame, the server's
-// convention). A pin is `fresh` from its click until it is first moved or
-// turned. A bone is a segment whose root `from` and tip `to` move from their
-// rest points.
+// clicked (`point`, what the page sends), and takes it to `target`. Under
+// the methods that turn pins it also turns by `rotate` about that point
+// (clockwise on screen, y being down: the same number is counter-clockwise
+// in the shape's y-up frame, the server's convention). A bone is a segment
+// whose root `from` and tip `to` move from their rest points.
+//
+// What the server says of a pin is kept apart from it, since it depends on
+// the set-up: the pin methods hold the point itself ({vertex} when it lies
+// on a vertex, else {triangle, barycentric}), LBS snaps it to a vertex
+// ({rest, vertex}, `rest` being that vertex's rest position).
 //
 // A grip is what the pointer or the keyboard takes hold of: a pin,
 // {kind: 'pin', index}, or one end of a bone, {kind: 'bone', index, end:
@@ -58,37 +58,13 @@ function rigidTip(from, toward, length, fallback) {
 export const pointKey = (p) => `${p[0]},${p[1]}`;
 
 /// Pins the rest point `point`, now drawn at `target` (both copied),
-/// unturned and fresh; a point already pinned keeps its pin. Returns
-/// {index, added}: the index of the point's pin and whether it is new.
+/// unturned; a point already pinned keeps its pin. Returns {index, added}:
+/// the index of the point's pin and whether it is new.
 export function addPin(handles, point, target) {
   const existing = handles.pins.findIndex((pin) => pointKey(pin.point) === pointKey(point));
   if (existing >= 0) return { index: existing, added: false };
-  handles.pins.push({ point: [...point], rest: [...point], target: [...target], rotate: 0, fresh: true });
+  handles.pins.push({ point: [...point], target: [...target], rotate: 0 });
   return { index: handles.pins.length - 1, added: true };
-}
-
-/// Copies the server's answers for the pins in: `resolutions` maps a
-/// pointKey of a pin's `point` to {rest, vertex?, triangle?, barycentric?,
-/// delta}, where `delta` is how far the held point is drawn from the clicked
-/// one; a fresh pin's target moves by it, so that a click does not move the
-/// shape. Returns whether any pin changed. O(#pins).
-export function applyResolutions({ pins }, resolutions) {
-  let changed = false;
-  for (const pin of pins) {
-    const r = resolutions.get(pointKey(pin.point));
-    if (!r) continue;
-    if (pointKey(pin.rest) !== pointKey(r.rest) || pin.fresh) changed = true;
-    pin.rest = [...r.rest];
-    for (const k of ['vertex', 'triangle', 'barycentric']) {
-      if (r[k] !== undefined) pin[k] = structuredClone(r[k]);
-      else delete pin[k];
-    }
-    if (pin.fresh) {
-      pin.target = [pin.target[0] + r.delta[0], pin.target[1] + r.delta[1]];
-      delete pin.fresh;
-    }
-  }
-  return changed;
 }
 
 /// Where a resolved pin ({vertex, rest} or {point, rest, triangle,
@@ -102,21 +78,19 @@ export function posedPin(pin, pose, triangles) {
   return Number.isInteger(pin.vertex) ? [...pose[pin.vertex]] : [...pin.rest];
 }
 
+/// What the server says of a pin that it holds exactly, from a resolved
+/// pin of PUT /pins or GET /shapes/{id}: {vertex} or {triangle, barycentric}.
+export const heldOf = (r) => (Number.isInteger(r.triangle) && Array.isArray(r.barycentric)
+  ? { triangle: r.triangle, barycentric: [...r.barycentric] } : { vertex: r.vertex });
+
 /// A session's resolved pins (GET /shapes/{id} `pins`) as the page's, on
 /// the session's `pose`, unturned (the server keeps no rotations); what the
-/// server said of each goes into `resolutions` (see applyResolutions).
-export function pinsFromSession(resolved, pose, triangles, resolutions) {
+/// server said of each goes into `held` (a Map by pointKey of the point).
+export function pinsFromSession(resolved, pose, triangles, held) {
   return resolved.map((r) => {
     const point = r.point || r.rest;
-    const said = { rest: r.rest, delta: [0, 0] };
-    const pin = { point: [...point], rest: [...r.rest], target: posedPin(r, pose, triangles), rotate: 0 };
-    for (const k of ['vertex', 'triangle', 'barycentric']) {
-      if (r[k] === undefined) continue;
-      said[k] = r[k];
-      pin[k] = structuredClone(r[k]);
-    }
-    resolutions.set(pointKey(point), said);
-    return pin;
+    held.set(pointKey(point), heldOf(r));
+    return { point: [...point], target: posedPin(r, pose, triangles), rotate: 0 };
   });
 }
 
@@ -141,7 +115,6 @@ export function removeHandle(handles, grip) {
 export function moveGrip(handles, grip, p, stretch) {
   if (grip.kind === 'pin') {
     handles.pins[grip.index].target = [...p];
-    delete handles.pins[grip.index].fresh;
     return;
   }
   const bone = handles.bones[grip.index];
@@ -162,7 +135,6 @@ export function turnGrip(handles, grip, degrees) {
   if (grip.kind === 'pin') {
     const pin = handles.pins[grip.index];
     pin.rotate = ((((pin.rotate || 0) + degrees + 180) % 360) + 360) % 360 - 180;
-    delete pin.fresh;
     return;
   }
   const bone = handles.bones[grip.index];
@@ -172,13 +144,12 @@ export function turnGrip(handles, grip, degrees) {
              bone.from[1] + Math.sin(a) * d[0] + Math.cos(a) * d[1]];
 }
 
-/// Puts every handle back at rest: pins on their rest points, unturned;
-/// bones on their rest segments.
+/// Puts every handle back at rest: pins on their points, unturned; bones
+/// on their rest segments.
 export function resetHandles({ pins, bones }) {
   for (const pin of pins) {
-    pin.target = [...pin.rest];
+    pin.target = [...pin.point];
     pin.rotate = 0;
-    delete pin.fresh;
   }
   for (const bone of bones) {
     bone.from = [...bone.restFrom];
@@ -217,15 +188,23 @@ export const handlesJson = ({ pins, bones }) => [
   ...bones.map((b) => ({ type: 'bone', from: b.restFrom, to: b.restTo })),
 ];
 
-/// A pin's LBS transform: a translation onto its target, turned by its
-/// rotation about its rest point when it has one.
-function pointTransform(pin) {
-  if (!pin.rotate) return { target: pin.target };
-  return { translate: [pin.target[0] - pin.rest[0], pin.target[1] - pin.rest[1]], rotate: pin.rotate };
+/// A pin's LBS transform. The server turns a point handle about its rest
+/// point `centre` (the vertex it snapped the pin to) and then translates
+/// it; the translation is chosen so that the transform takes the clicked
+/// point itself onto its target: T(x) = R(x − c) + c + t with T(point) =
+/// target, t = target − c − R(point − c).
+function pointTransform(pin, centre = pin.point) {
+  const a = ((pin.rotate || 0) * Math.PI) / 180;
+  const d = [pin.point[0] - centre[0], pin.point[1] - centre[1]];
+  const turned = [Math.cos(a) * d[0] - Math.sin(a) * d[1], Math.sin(a) * d[0] + Math.cos(a) * d[1]];
+  const translate = [pin.target[0] - centre[0] - turned[0], pin.target[1] - centre[1] - turned[1]];
+  return pin.rotate ? { translate, rotate: pin.rotate } : { translate };
 }
 
-/// The transforms of an LBS POST /deform, in the order of handlesJson.
-export const transformsJson = ({ pins, bones }, stretch) => [
-  ...pins.map(pointTransform),
+/// The transforms of an LBS POST /deform, in the order of handlesJson;
+/// `centres[i]` is the rest point the server snapped pin i to (its point
+/// when unknown).
+export const transformsJson = ({ pins, bones }, stretch, centres = []) => [
+  ...pins.map((p, i) => pointTransform(p, centres[i])),
   ...bones.map((b) => ({ from: b.from, to: b.to, stretch })),
 ];

@@ -1,5 +1,5 @@
 // Undo/redo over snapshots of the handles: each snapshot is
-// {pins: [{point, rest, target, rotate, ...}], bones: [{restFrom, restTo, from, to}]}
+// {pins: [{point, target, rotate}], bones: [{restFrom, restTo, from, to}]}
 // (points [x, y], rotations in degrees), stored as deep copies.
 
 const copy = (snapshot) => structuredClone(snapshot);
@@ -26,12 +26,6 @@ export class History {
   replace(snapshot) {
     this.past[this.past.length - 1] = copy(snapshot);
     this.future = [];
-  }
-
-  /// Edits every stored state in place with `edit(snapshot)`, for what the
-  /// server says of the handles after they were stored (where a pin rests).
-  amend(edit) {
-    for (const snapshot of [...this.past, ...this.future]) edit(snapshot);
   }
 
   /// The newest state (a copy).

@@ -11,11 +11,12 @@
 // `turnsPins` (ARAP, two-step ARAP and LBS) also take each pin's rotation.
 //
 // `prepare` resolves to null when the page no longer needs its set-up, and
-// else to what the server says of each pin, in pin order: {rest, vertex?,
-// triangle?, barycentric?} (see handles.js applyResolutions), or null for a
-// pin it said nothing of.
+// else to what the server says of each pin, in pin order (null for a pin it
+// said nothing of): the pin methods hold the point itself, {vertex} or
+// {triangle, barycentric} (handles.js heldOf); LBS snaps it to a vertex,
+// {rest, vertex}. `deform` gets these back as `said`, in pin order.
 import * as api from './api.js';
-import { handleSetKey, handlesJson, pinSetKey, pinsJson, targetsJson, transformsJson } from './handles.js';
+import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsJson, transformsJson } from './handles.js';
 
 const JOB_POLL_MS = 150;
 
@@ -36,16 +37,13 @@ async function waitForJob(jobId, onProgress, isStale) {
   }
 }
 
-/// What the server says of one pin: the resolved pin of PUT /pins.
-const pinResolution = ({ rest, vertex, triangle, barycentric }) => ({ rest, vertex, triangle, barycentric });
-
 /// What the server says of a pin from a resolved point handle of PUT /handles.
 const handleResolution = (h) => (h && h.type === 'point'
   ? { rest: h.rest_from, vertex: h.vertices.length === 1 ? h.vertices[0] : undefined } : null);
 
 async function setPins(shapeId, handles) {
   const body = await api.setPins(shapeId, pinsJson(handles));
-  return body.pins.map(pinResolution);
+  return body.pins.map(heldOf);
 }
 
 /// A method whose control points are the session's pins (PUT /pins), with
@@ -107,8 +105,9 @@ export const METHODS = [
       }
       return handles.pins.map((_, i) => handleResolution(resolved[i]));
     },
-    async deform(shapeId, handles, { stretch = false } = {}) {
-      const r = await api.deform(shapeId, { method: 'lbs', transforms: transformsJson(handles, stretch) });
+    async deform(shapeId, handles, { stretch = false, said = [] } = {}) {
+      const centres = handles.pins.map((p, i) => (said[i] && said[i].rest) || p.point);
+      const r = await api.deform(shapeId, { method: 'lbs', transforms: transformsJson(handles, stretch, centres) });
       return { vertices: r.vertices, timing: r.timing_ms, detail: 'linear blend' };
     },
   },

@@ -141,6 +141,22 @@ const statusText = () => page.textContent('#status');
 /// The details line: the method, the server's timings, the shape's sizes.
 const detailsText = () => page.textContent('#details');
 
+/// Where a pin the server answered ({vertex, rest} or {point, rest,
+/// triangle, barycentric}) is in `pose`: its vertex, or the barycentric
+/// combination of its triangle's corners.
+function heldIn(r, pose, triangles) {
+  if (Number.isInteger(r.triangle)) {
+    return [0, 1].map((k) => triangles[r.triangle].reduce((s, v, i) => s + r.barycentric[i] * pose[v][k], 0));
+  }
+  return pose[r.vertex];
+}
+
+/// Where the session's pins (as the server holds them) are in `pose`.
+async function heldPoints(pose, id = sampleId) {
+  const session = await (await fetch(`${baseUrl}/v1/shapes/${id}`)).json();
+  return session.pins.map((r) => heldIn(r, pose, session.mesh.triangles));
+}
+
 function maxDistance(a, b) {
   assert.equal(a.length, b.length);
   return a.reduce((m, p, i) => Math.max(m, Math.hypot(p[0] - b[i][0], p[1] - b[i][1])), 0);
@@ -317,10 +333,11 @@ test('a shape opened in another tab shows its session\'s pins and pose', async (
     const shown = await tab.evaluate(() => ({ pins: window.deformPage.pins, vertices: window.deformPage.vertices }));
     assert.ok(maxDistance(shown.vertices, session.pose) < SAME, 'the session\'s pose, not the rest shape');
     assert.ok(maxDistance(shown.vertices, restVertices) > MOVED);
-    assert.deepEqual(shown.pins.map((p) => p.vertex), session.pins.map((p) => p.vertex), 'its pins');
-    for (const p of shown.pins) {
-      assert.ok(maxDistance([p.target], [session.pose[p.vertex]]) < SAME, `pin ${p.vertex} is drawn on the pose`);
-    }
+    assert.deepEqual(shown.pins.map((p) => p.point), session.pins.map((p) => p.point || p.rest), 'its pins');
+    shown.pins.forEach((p, i) => {
+      const held = heldIn(session.pins[i], session.pose, session.mesh.triangles);
+      assert.ok(maxDistance([p.target], [held]) < SAME, `pin ${i} is drawn where its point is on the pose`);
+    });
     const mine = await page.evaluate(() => window.deformPage.pins);
     assert.ok(maxDistance(shown.pins.map((p) => p.target), mine.map((p) => p.target)) < 1e-6,
               'where this tab has them');
@@ -485,7 +502,8 @@ test('each pin method re-runs the same drag and shows the server\'s solve time',
   await page.mouse.up();
   await settle(n);
   const pins = await page.evaluate(() => window.deformPage.pins);
-  assert.deepEqual(pins.map((p) => p.vertex).slice(2), [low], 'the third pin is on the vertex clicked');
+  assert.equal(pins.length, 3);
+  assert.ok(maxDistance([pins[2].point], [restVertices[low]]) < 1, 'the third pin is on the point clicked');
   const arap = await vertices();
   const results = {};
   await shot('10-method-arap-three-pins');
@@ -502,10 +520,10 @@ test('each pin method re-runs the same drag and shows the server\'s solve time',
     assert.ok(maxDistance(drawn, restVertices) > MOVED, `${id} deforms`);
     const d = maxDistance(drawn, arap);
     assert.ok(d > DIFFERENT, `${id} differs from ARAP (by ${d.toFixed(2)})`);
-    for (const pin of pins) {
-      assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < 1e-6,
-                `${id} puts pin ${pin.vertex} on its target`);
-    }
+    const held = await heldPoints(drawn);
+    pins.forEach((pin, i) => {
+      assert.ok(maxDistance([held[i]], [pin.target]) < 1e-6, `${id} puts pin ${i}'s point on its target`);
+    });
     const status = await detailsText();
     const shown = status.match(/solve ([0-9.]+) ms/);
     assert.ok(shown && Math.abs(Number(shown[1]) - body.timing_ms.solve) <= 0.005,
@@ -649,10 +667,10 @@ test('the slider blends stored poses A and B, under ARAP and linearly', async ()
   assert.equal(await page.evaluate(() => window.deformPage.mode), 'drag');
   const drawn = await vertices();
   assert.ok(maxDistance(drawn, body.vertices) < 1e-9, 'the page draws the deform answer again');
-  for (const pin of await page.evaluate(() => window.deformPage.pins)) {
-    assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < SAME,
-              `pin ${pin.vertex} holds its target`);
-  }
+  const held = await heldPoints(drawn);
+  (await page.evaluate(() => window.deformPage.pins)).forEach((pin, i) => {
+    assert.ok(maxDistance([held[i]], [pin.target]) < SAME, `pin ${i} holds its target`);
+  });
   assert.match(await detailsText(), /^ARAP: /);
   assert.deepEqual(consoleErrors.slice(logged), []);
 });
@@ -672,7 +690,7 @@ test('Delete removes the selected pin, and undo brings it back', async () => {
   await page.keyboard.press('Delete');
   await settle(n);
   const left = await page.evaluate(() => window.deformPage.pins);
-  assert.deepEqual(left.map((p) => p.vertex), [pins[0].vertex], 'the selected pin went, the other stayed');
+  assert.deepEqual(left.map((p) => p.point), [pins[0].point], 'the selected pin went, the other stayed');
   assert.equal(await page.evaluate(() => window.deformPage.selected), null);
   await shot('15-pin-deleted');
 
@@ -682,11 +700,10 @@ test('Delete removes the selected pin, and undo brings it back', async () => {
   assert.deepEqual(await page.evaluate(() => window.deformPage.pins), pins, 'undo brings the pin back');
   // ARAP starts from the pose on screen, so the pose is not quite the one
   // before the Delete; it holds the pins again, though.
-  const drawn = await vertices();
-  for (const pin of pins) {
-    assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1]) < SAME,
-              `pin ${pin.vertex} holds its target again`);
-  }
+  const held = await heldPoints(await vertices());
+  pins.forEach((pin, i) => {
+    assert.ok(maxDistance([held[i]], [pin.target]) < SAME, `pin ${i} holds its target again`);
+  });
 });
 
 /// The rigid motion that carries a bone's rest segment onto its ends (no stretch).
@@ -902,11 +919,20 @@ test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zo
   const turned = await vertices();
   const d = maxDistance(turned, before);
   assert.ok(d > MOVED, `turning the pin by 15° moved the vertices (by ${d.toFixed(2)})`);
+  // LBS holds the pin by the vertex it snapped the point to and turns it
+  // about that vertex; the translation takes the point itself onto its target.
+  const handle = (await (await fetch(`${baseUrl}/v1/shapes/${sampleId}`)).json()).handles[0];
+  const snap = handle.rest_from;
   const last = sent[sent.length - 1].transforms[0];
-  assert.deepEqual(last, { translate: [pin.target[0] - pin.rest[0], pin.target[1] - pin.rest[1]], rotate: 15 },
-                   'the pin is sent as a rotation about its rest point');
-  assert.ok(Math.hypot(turned[pin.vertex][0] - pin.target[0], turned[pin.vertex][1] - pin.target[1]) < 1e-6,
-            'the pin stays on its target');
+  assert.equal(last.rotate, 15, 'the pin is sent as a rotation about its rest point');
+  const a = (15 * Math.PI) / 180;
+  const r = [pin.point[0] - snap[0], pin.point[1] - snap[1]];
+  const carried = [snap[0] + Math.cos(a) * r[0] - Math.sin(a) * r[1] + last.translate[0],
+                   snap[1] + Math.sin(a) * r[0] + Math.cos(a) * r[1] + last.translate[1]];
+  assert.ok(maxDistance([carried], [pin.target]) < 1e-9, 'the transform takes the point clicked onto its target');
+  const v = handle.vertices[0];
+  const moved = [snap[0] + last.translate[0], snap[1] + last.translate[1]];
+  assert.ok(maxDistance([turned[v]], [moved]) < 1e-6, 'the handle\'s vertex moves by the pin\'s transform');
   await page.mouse.move(10, 10);
   await shot('20-pin-turned');
 
@@ -961,19 +987,14 @@ test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zo
   assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 2, 'no pin was added');
   await page.mouse.move(10, 10);
   await shot('20-pin-turned-by-ring');
-  // Back to no turn at all: the ARAP methods would send a turned pin as a
-  // position and an angle, which this test leaves to the unit tests.
-  for (let k = 0; k < 2; k++) {
-    n = await updates();
-    await page.keyboard.press('Control+z');
-    await settle(n);
-  }
-  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 0);
 
-  // Under ARAP the plain wheel zooms the view: no request, no change to the pins or the pose.
+  // Under ARAP the turned pin is sent as a position and an angle; the plain
+  // wheel zooms the view: no request, no change to the pins or the pose.
   n = await updates();
   await page.selectOption('#method', 'arap');
   await settle(n);
+  assert.deepEqual(sent[sent.length - 1].targets[0], { position: pin.target, angle: ringTurn },
+                   'ARAP gets the turned pin as a position and an angle');
   const arap = await vertices();
   const count = sent.length;
   const u = await updates();
@@ -982,7 +1003,7 @@ test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zo
   await page.mouse.wheel(0, 100);
   await page.waitForTimeout(300);
   assert.ok(await page.evaluate(() => window.deformPage.scale) < scale, 'the wheel down zoomed out');
-  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), 0, 'the pin is not turned');
+  assert.equal(await page.evaluate(() => window.deformPage.pins[0].rotate), ringTurn, 'the pin is not turned');
   assert.equal(sent.length, count, 'no deform request');
   assert.equal(await updates(), u);
   assert.ok(maxDistance(await vertices(), arap) < SAME);
@@ -1196,8 +1217,9 @@ test('a handle set too big for one request is computed in a job, with progress s
   await settle(n);
   const drawn = await vertices();
   assert.ok(maxDistance(drawn, rest) > MOVED, 'the drag deforms the grid');
-  assert.ok(Math.hypot(drawn[pin.vertex][0] - pin.target[0], drawn[pin.vertex][1] - pin.target[1] + 80) < 2,
-            'the dragged pin follows the pointer');
+  const pinned = (await page.evaluate(() => window.deformPage.pinned))[4];
+  assert.ok(Math.hypot(pinned[0] - pin.target[0], pinned[1] - pin.target[1] + 80) < 2,
+            'the dragged pin\'s point follows the pointer');
   assert.equal(statuses.length, 5, 'no new set-up for the drag');
   await page.mouse.move(10, 10);
   await shot('24-grid-dragged');

@@ -2,8 +2,9 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {
-  addBone, addPin, allGrips, applyResolutions, gripPoint, handleSetKey, handlesJson, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
-  pinsFromSession, pinsJson, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson, turnGrip,
+  addBone, addPin, allGrips, gripPoint, handleSetKey, handlesJson, heldOf, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
+  pinsFromSession, pinsJson, posedPin, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson,
+  turnGrip,
 } from '../../../web/handles.js';
 
 const CLOSE = 1e-9; // mesh units within which two points count as equal
@@ -13,8 +14,8 @@ function assertNear(actual, expected, message) {
             `${message}: ${JSON.stringify(actual)} ≠ ${JSON.stringify(expected)}`);
 }
 
-/// A pin at the rest point `point`, resting there (as before the server's answer).
-const pin = (point, target = point, rotate = 0) => ({ point, rest: point, target, rotate });
+/// A pin at the rest point `point`, taken to `target` and turned by `rotate`.
+const pin = (point, target = point, rotate = 0) => ({ point, target, rotate });
 const bone = (restFrom, restTo, from = restFrom, to = restTo) => ({ restFrom, restTo, from, to });
 /// Two pins and a bone of rest length 10 along x, its tip moved.
 const sample = () => ({
@@ -57,15 +58,14 @@ test('gripPoint is where a pin or a bone end is now', () => {
   assert.deepEqual(gripPoint(h, TIP), [0, 20]);
 });
 
-test('addPin pins a point once, fresh, with copies of its points', () => {
+test('addPin pins a point once, unturned, with copies of its points', () => {
   const h = { pins: [], bones: [] };
   const point = [3.5, 4.25];
   const target = [5, 6];
   assert.deepEqual(addPin(h, point, target), { index: 0, added: true });
-  assert.deepEqual(h.pins, [{ point: [3.5, 4.25], rest: [3.5, 4.25], target: [5, 6], rotate: 0, fresh: true }]);
+  assert.deepEqual(h.pins, [{ point: [3.5, 4.25], target: [5, 6], rotate: 0 }]);
   point[0] = target[0] = -1; // the caller's arrays, which the pin must not share
   assert.deepEqual(h.pins[0].point, [3.5, 4.25]);
-  assert.deepEqual(h.pins[0].rest, [3.5, 4.25]);
   assert.deepEqual(h.pins[0].target, [5, 6]);
   assert.deepEqual(addPin(h, [0, 0], [0, 0]), { index: 1, added: true });
   assert.deepEqual(addPin(h, [3.5, 4.25], [9, 9]), { index: 0, added: false }, 'a point already pinned');
@@ -73,38 +73,17 @@ test('addPin pins a point once, fresh, with copies of its points', () => {
   assert.deepEqual(h.pins[0].target, [5, 6], 'and its pin is left as it was');
 });
 
-test('the server\'s answers give the pins their rest points, and fresh pins keep the shape still', () => {
-  const h = { pins: [], bones: [] };
-  addPin(h, [1.2, 0.9], [11.2, 0.9]);  // clicked on a shape posed 10 units to the right
-  addPin(h, [5, 5], [15, 5]);
-  moveGrip(h, { kind: 'pin', index: 1 }, [30, 30], false); // dragged before the answer came
-  const snapped = new Map([
-    ['1.2,0.9', { rest: [1, 1], vertex: 3, delta: [-0.2, 0.1] }],
-    ['5,5', { rest: [4, 4], vertex: 8, delta: [-1, -1] }],
-  ]);
-  assert.equal(applyResolutions(h, snapped), true);
-  assert.deepEqual(h.pins[0].rest, [1, 1], 'the rest point the server holds');
-  assert.equal(h.pins[0].vertex, 3);
-  assertNear(h.pins[0].target, [11, 1], 'a fresh pin is moved onto where its held point is drawn');
-  assert.equal(h.pins[0].fresh, undefined, 'and is no longer fresh');
-  assert.deepEqual(h.pins[1].target, [30, 30], 'a dragged pin stays where it was dragged');
-  assert.deepEqual(h.pins[0].point, [1.2, 0.9], 'the clicked point stays: it names the pin');
-  assert.equal(applyResolutions(h, snapped), false, 'answers already applied change nothing');
-
-  const held = new Map([['1.2,0.9', { rest: [1.2, 0.9], triangle: 4, barycentric: [0.2, 0.3, 0.5], delta: [0, 0] }]]);
-  applyResolutions(h, held);
-  assert.deepEqual(h.pins[0].rest, [1.2, 0.9], 'a point held exactly rests where it was clicked');
-  assert.equal(h.pins[0].vertex, undefined, 'with no vertex any more');
-  assert.deepEqual([h.pins[0].triangle, h.pins[0].barycentric], [4, [0.2, 0.3, 0.5]]);
-});
-
-test('moving, turning or resetting a pin makes it no longer fresh', () => {
-  for (const edit of [(h) => moveGrip(h, PIN0, [1, 1], false), (h) => turnGrip(h, PIN0, 5), (h) => resetHandles(h)]) {
-    const h = { pins: [], bones: [] };
-    addPin(h, [0, 0], [0, 0]);
-    edit(h);
-    assert.equal(h.pins[0].fresh, undefined);
-  }
+test('what the server says of a pin it holds is its vertex, or its triangle and barycentric weights', () => {
+  assert.deepEqual(heldOf({ vertex: 3, rest: [1, 1] }), { vertex: 3 });
+  const r = { point: [1.2, 0.9], rest: [1.2, 0.9], triangle: 4, barycentric: [0.2, 0.3, 0.5] };
+  const held = heldOf(r);
+  assert.deepEqual(held, { triangle: 4, barycentric: [0.2, 0.3, 0.5] });
+  r.barycentric[0] = 9;
+  assert.equal(held.barycentric[0], 0.2, 'a copy');
+  const pose = [[0, 0], [10, 0], [0, 10], [5, 5], [10, 10]];
+  const triangles = [[0, 1, 2], [0, 1, 2], [0, 1, 2], [0, 1, 2], [1, 4, 2]];
+  assertNear(posedPin(held, pose, triangles), [5, 8], 'on the posed triangle (vertices 1, 4, 2)');
+  assert.deepEqual(posedPin({ vertex: 3 }, pose, triangles), [5, 5], 'on the posed vertex');
 });
 
 test('addBone keeps a stretchy bone as drawn and brings a rigid one to its rest length', () => {
@@ -132,7 +111,7 @@ test('moveGrip puts a pin\'s target on the point, as a copy', () => {
   moveGrip(h, PIN1, p, false);
   p[0] = 0;
   assert.deepEqual(h.pins[1].target, [7, 8]);
-  assert.deepEqual(h.pins[1].rest, [20, 0], 'the rest point stays');
+  assert.deepEqual(h.pins[1].point, [20, 0], 'the point stays');
 });
 
 test('moveGrip on a stretchy bone moves the end taken alone', () => {
@@ -185,7 +164,7 @@ test('resetHandles puts every handle back at rest, unturned', () => {
   assert.deepEqual(h.pins.map((p) => [p.target, p.rotate]), [[[0, 0], 0], [[20, 0], 0]]);
   assert.deepEqual(h.bones[0], bone([0, 10], [10, 10]));
   h.pins[0].target[0] = 5;
-  assert.deepEqual(h.pins[0].rest, [0, 0], 'the targets are copies of the rest points');
+  assert.deepEqual(h.pins[0].point, [0, 0], 'the targets are copies of the points');
 });
 
 test('keepBoneLengths brings each tip back to the rest length along its bone', () => {
@@ -203,10 +182,6 @@ test('the set keys name which handles there are, not where they are now', () => 
   assert.equal(pinSetKey(moved), pinSetKey(a));
   assert.equal(handleSetKey(moved), handleSetKey(a));
   assert.equal(pinSetKey(a), '0,0;20,0', 'the points pinned');
-  const resolved = sample();
-  applyResolutions(resolved, new Map([['0,0', { rest: [0.5, 0], vertex: 2, delta: [0, 0] }]]));
-  assert.equal(pinSetKey(resolved), pinSetKey(a), 'the server\'s answer does not change the set');
-
   const rebound = sample();
   rebound.bones[0].restTo = [10, 11];
   assert.equal(pinSetKey(rebound), pinSetKey(a), 'the pin methods leave the bones out');
@@ -220,8 +195,7 @@ test('the set keys name which handles there are, not where they are now', () => 
 
 test('the pin methods get the clicked points and one target per pin', () => {
   const h = sample();
-  applyResolutions(h, new Map([['0,0', { rest: [0.5, 0], vertex: 2, delta: [0, 0] }]]));
-  assert.deepEqual(pinsJson(h), [{ point: [0, 0] }, { point: [20, 0] }], 'the points clicked, not the snapped ones');
+  assert.deepEqual(pinsJson(h), [{ point: [0, 0] }, { point: [20, 0] }], 'the points clicked');
   assert.deepEqual(targetsJson(h), [[1, 2], [20, 5]], 'a method that does not turn pins: positions alone');
   assert.deepEqual(pinsJson({ pins: [], bones: [] }), []);
 });
@@ -245,27 +219,42 @@ test('LBS gets the handles at rest, pins first, then their transforms in the sam
     { type: 'bone', from: [0, 10], to: [10, 10] },
   ]);
   assert.deepEqual(transformsJson(h, false), [
-    { target: [1, 2] },                           // unturned: a target alone
-    { translate: [0, 5], rotate: 30 },            // turned: about its rest point
+    { translate: [1, 2] },                        // unturned: a translation alone
+    { translate: [0, 5], rotate: 30 },            // turned: about its point
     { from: [2, 10], to: [0, 20], stretch: false },
   ]);
   assert.equal(transformsJson(h, true)[2].stretch, true);
   assert.deepEqual(JSON.parse(JSON.stringify(transformsJson(h, false))), transformsJson(h, false), 'plain JSON');
 });
 
+test('a pin LBS snapped to a vertex is turned about that vertex and still takes its point onto its target', () => {
+  const h = sample();
+  h.pins[1].rotate = 90;
+  const centres = [[0.5, 0], [19, 1]]; // the vertices the server snapped the points to
+  const [t0, t1] = transformsJson(h, false, centres);
+  assert.deepEqual(t0, { translate: [1, 2] }, 'unturned: the point\'s own displacement, wherever it snapped');
+  assert.equal(t1.rotate, 90);
+  // T(x) = R(x − c) + c + t, R a quarter turn clockwise on screen (y down).
+  const c = centres[1];
+  const d = [h.pins[1].point[0] - c[0], h.pins[1].point[1] - c[1]];
+  const carried = [c[0] - d[1] + t1.translate[0], c[1] + d[0] + t1.translate[1]];
+  assertNear(carried, h.pins[1].target, 'the point clicked lands on the target');
+});
+
 test('a session\'s pins are put on its pose, on a vertex or inside a triangle', () => {
   const triangles = [[0, 1, 2]];
   const pose = [[10, 0], [20, 0], [10, 10]];
-  const resolutions = new Map();
+  const held = new Map();
   const pins = pinsFromSession([
     { vertex: 1, rest: [1, 0] },
     { point: [0.25, 0.5], rest: [0.25, 0.5], triangle: 0, barycentric: [0.25, 0.25, 0.5] },
-  ], pose, triangles, resolutions);
-  assert.deepEqual(pins[0], { point: [1, 0], rest: [1, 0], target: [20, 0], rotate: 0, vertex: 1 });
+  ], pose, triangles, held);
+  assert.deepEqual(pins[0], { point: [1, 0], target: [20, 0], rotate: 0 });
   assertNear(pins[1].target, [12.5, 5], 'the barycentric point of the posed triangle');
   assert.deepEqual(pins[1].point, [0.25, 0.5]);
-  assert.deepEqual([...resolutions.keys()], ['1,0', '0.25,0.5'], 'what the server said of each is kept');
-  assert.deepEqual(resolutions.get('1,0').delta, [0, 0]);
+  assert.deepEqual([...held.entries()], [['1,0', { vertex: 1 }],
+                                         ['0.25,0.5', { triangle: 0, barycentric: [0.25, 0.25, 0.5] }]],
+                   'what the server said of each is kept');
   assert.equal(pinSetKey({ pins }), '1,0;0.25,0.5');
   pose[1][0] = 99;
   assert.deepEqual(pins[0].target, [20, 0], 'the target is a copy');

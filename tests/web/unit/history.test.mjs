@@ -3,8 +3,8 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { History } from '../../../web/history.js';
 
-/// A snapshot with one pin on `vertex` at target [x, 0].
-const withPin = (vertex, x = 0) => ({ pins: [{ vertex, rest: [0, 0], target: [x, 0], rotate: 0 }], bones: [] });
+/// A snapshot with one pin at [x0, 0], taken to [x, 0].
+const withPin = (x0, x = 0) => ({ pins: [{ point: [x0, 0], target: [x, 0], rotate: 0 }], bones: [] });
 const EMPTY = { pins: [], bones: [] };
 
 test('a new history has its initial state and nothing to undo or redo', () => {
@@ -88,7 +88,7 @@ test('the states are copies: later changes to the page or to an answer do not re
   const redone = history.redo();
   redone.pins[0].target[0] = -1;
   assert.deepEqual(history.current, withPin(1, 5));
-  history.current.pins[0].vertex = 42;
+  history.current.pins[0].point[0] = 42;
   history.previous.pins.length = 0;
   assert.deepEqual(history.current, withPin(1, 5));
   assert.deepEqual(history.previous, EMPTY);
@@ -105,17 +105,4 @@ test('reset starts again from one state', () => {
   assert.equal(history.canRedo, false);
   history.reset();
   assert.deepEqual(history.current, EMPTY);
-});
-
-test('amend edits every stored state, the undone ones too', () => {
-  const history = new History(withPin(1));
-  history.push(withPin(1, 5));
-  history.push(withPin(1, 9));
-  history.undo();
-  history.amend((s) => { s.pins[0].rest = [7, 7]; });
-  assert.deepEqual(history.current.pins[0].rest, [7, 7]);
-  assert.deepEqual(history.redo().pins[0].rest, [7, 7], 'the state kept for redo');
-  assert.deepEqual(history.undo().pins[0].rest, [7, 7]);
-  assert.deepEqual(history.undo().pins[0].rest, [7, 7], 'the first state');
-  assert.equal(history.current.pins[0].target[0], 0, 'what amend left alone stays');
 });
