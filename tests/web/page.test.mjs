@@ -37,6 +37,7 @@ let context;
 let page;
 let sampleId;
 let restVertices;
+let sampleTriangles;
 let arapVertices;
 const consoleErrors = [];
 
@@ -202,6 +203,7 @@ test('the page loads with the sample drawn and no console errors', async () => {
   assert.equal(await page.evaluate(() => window.deformPage.shapeId), sampleId);
   assert.equal(await page.inputValue('#shape'), sampleId);
   restVertices = await vertices();
+  sampleTriangles = (await (await fetch(`${baseUrl}/v1/shapes/${sampleId}`)).json()).mesh.triangles;
   const { painted } = await canvasPixels();
   assert.ok(painted > 1000, `the canvas shows the sample (${painted} painted pixels)`);
   await shot('01-sample');
@@ -1012,6 +1014,114 @@ test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zo
   await page.mouse.move(10, 10);
   await shot('21-arap-bones-unused');
   assert.match(await detailsText(), /bones unused/);
+});
+
+/// Collects the page's answers to `METHOD …/<endpoint>`, in the order they
+/// came, as {request: its JSON body, body: the answer's JSON}; `stop()` ends
+/// the collection and resolves to them.
+function collectAnswers(method, endpoint) {
+  const answers = [];
+  const pending = [];
+  const listener = (r) => {
+    if (r.request().method() !== method || !new URL(r.url()).pathname.endsWith(`/${endpoint}`) || !r.ok()) return;
+    pending.push(r.json().then((body) => answers.push({ request: r.request().postDataJSON(), body })));
+  };
+  page.on('response', listener);
+  return {
+    answers,
+    async stop() {
+      page.off('response', listener);
+      await Promise.all(pending);
+      return answers;
+    },
+  };
+}
+
+const EXACT = 1e-9; // mesh units: a pinned point reaches its target to rounding
+
+let exactPins; // the pins the server answered for the two pins of the next test
+
+test('pins given as points hold those points exactly under ARAP, inside their triangles', async () => {
+  let n = await updates();
+  await page.selectOption('#method', 'arap');
+  await page.click('#clear');
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), restVertices) < SAME, 'no pins: the rest shape');
+  const puts = collectAnswers('PUT', 'pins');
+  const deforms = collectAnswers('POST', 'deform');
+  // Two points between the sample's vertices (every 10 units).
+  for (const p of [[213.7, 296.3], [583.6, 304.4]]) {
+    n = await updates();
+    await page.mouse.click(...(await pagePoint(p)));
+    await settle(n);
+  }
+  const pins = await page.evaluate(() => window.deformPage.pins);
+  assert.equal(pins.length, 2);
+  n = await updates();
+  const from = await pagePoint(pins[1].target);
+  await page.mouse.move(...from);
+  await page.mouse.down();
+  await page.mouse.move(from[0] - 40, from[1] - 120, { steps: 12 });
+  await page.mouse.up();
+  await settle(n);
+  exactPins = (await puts.stop()).at(-1).body.pins;
+  const answered = (await deforms.stop()).at(-1);
+  assert.deepEqual(answered.request.targets.map((t) => Array.isArray(t)), [true, true], 'unturned pins: positions');
+  exactPins.forEach((r, i) => {
+    assert.ok(Number.isInteger(r.triangle) && r.barycentric.length === 3,
+              `pin ${i} is held inside triangle ${r.triangle}, not on a vertex`);
+    assert.ok(maxDistance([r.point], [pins[i].point]) < EXACT, `pin ${i} is held at the point sent`);
+  });
+  const posed = answered.body.vertices;
+  assert.ok(maxDistance(posed, restVertices) > MOVED, 'the drag deformed the bar');
+  exactPins.forEach((r, i) => {
+    const held = heldIn(r, posed, sampleTriangles);
+    const d = maxDistance([held], [answered.request.targets[i]]);
+    assert.ok(d < EXACT, `pin ${i}'s point is on its target (${d.toExponential(1)} units off)`);
+  });
+  const drawn = await page.evaluate(() => ({ pins: window.deformPage.pins, pinned: window.deformPage.pinned }));
+  assert.ok(maxDistance(drawn.pinned, drawn.pins.map((p) => p.target)) < EXACT, 'and drawn there');
+  await page.mouse.move(10, 10);
+  await shot('36-exact-pins');
+});
+
+/// The angle of the edge a–b of `pose`, in degrees (clockwise on screen, y being down).
+const edgeAngle = (pose, [a, b]) => (Math.atan2(pose[b][1] - pose[a][1], pose[b][0] - pose[a][0]) * 180) / Math.PI;
+/// a − b in degrees, in (−180, 180].
+const angleBetween = (a, b) => ((((a - b + 180) % 360) + 360) % 360) - 180;
+
+test('the ring turns a pin under ARAP, and the shape about it turns the way the ring was dragged', async () => {
+  const pin = (await page.evaluate(() => window.deformPage.pins))[1];
+  const centre = await pagePoint(pin.target);
+  const ring = 24; // RING_RADIUS in web/view.js
+  const knob = (deg) => [centre[0] + ring * Math.cos((deg - 90) * Math.PI / 180),
+                         centre[1] + ring * Math.sin((deg - 90) * Math.PI / 180)];
+  await page.mouse.click(...centre); // selects the pin, which shows its ring
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 1 });
+  const before = await vertices();
+  const edge = sampleTriangles[exactPins[1].triangle].slice(0, 2); // an edge of the pin's own triangle
+  const deforms = collectAnswers('POST', 'deform');
+  let n = await updates();
+  await page.mouse.move(...knob(0));
+  await page.mouse.down();
+  for (let a = 10; a <= 60; a += 10) await page.mouse.move(...knob(a)); // clockwise on screen
+  await page.mouse.up();
+  await settle(n);
+  await page.waitForFunction(() => window.deformPage.idle);
+  const answered = (await deforms.stop()).at(-1);
+  const turn = await page.evaluate(() => window.deformPage.pins[1].rotate);
+  assert.ok(Math.abs(turn - 60) < 1, `the ring turned the pin by 60° (${turn})`);
+  assert.ok(Array.isArray(answered.request.targets[0]), 'the unturned pin is a position');
+  assert.deepEqual(answered.request.targets[1], { position: pin.target, angle: turn },
+                   'the turned pin is sent as a position and an angle');
+  const after = answered.body.vertices;
+  const turned = angleBetween(edgeAngle(after, edge), edgeAngle(before, edge));
+  assert.ok(Math.abs(turned - turn) < 10,
+            `the edge at the pin turned by ${turned.toFixed(1)}°, clockwise on screen as the ring was`);
+  const held = heldIn(exactPins[1], after, sampleTriangles);
+  assert.ok(maxDistance([held], [pin.target]) < EXACT, 'and the pin\'s point stays on its target');
+  await page.mouse.move(10, 10);
+  await shot('37-arap-pin-turned-by-ring');
 });
 
 test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
