@@ -126,6 +126,12 @@ export const setHandles = (id, handles) => request('PUT', shapePath(id) + '/hand
 /// Stores `vertices` (#V×2) as the shape's pose `name`; resolves to {name, vertices}.
 export const storePose = async (id, name, vertices) =>
   (await request('POST', shapePath(id) + '/poses', { name, vertices })).body;
+/// The names of the shape's stored poses, sorted; resolves to [name].
+export const listPoses = async (id) => (await request('GET', shapePath(id) + '/poses')).body.poses.map((p) => p.name);
+/// The stored pose `name`; resolves to {name, vertices}.
+export const getPose = async (id, name) => (await request('GET', `${shapePath(id)}/poses/${encodeURIComponent(name)}`)).body;
+/// Deletes the stored pose `name`.
+export const deletePose = (id, name) => request('DELETE', `${shapePath(id)}/poses/${encodeURIComponent(name)}`);
 /// Frames between two poses: `payload` is {from, to, t, method}; resolves to {method, frames, timing_ms}.
 export const interpolate = async (id, payload) => (await request('POST', shapePath(id) + '/interpolate', payload)).body;
 export const getJob = async (jobId) => (await request('GET', `/v1/jobs/${encodeURIComponent(jobId)}`)).body;

@@ -5,9 +5,10 @@
 // slider did meanwhile is folded into the next one, so the newest position
 // always wins and a slow server never builds up a queue.
 //
-// The page shows either the pose of the handles (`mode` 'drag') or a frame
+// The page shows either the pose of the handles (`mode` 'drag'), a frame
 // between the stored poses A and B (`mode` 'blend', while the slider is in
-// use); touching the handles goes back to their pose.
+// use), or a key or a frame of the keyframe animation (`mode` 'frame',
+// timeline.js); touching the handles goes back to their pose.
 //
 // Handles are pins (point handles; every method uses them) and bones (LBS
 // only); handles.js holds them and their edits, hit.js finds them under the
@@ -34,6 +35,7 @@ import { componentsOf, unheldCount } from './components.js';
 import { OUTSIDE_SHAPE, computingWeights, hintFor } from './hints.js';
 import { download, meshToObj, meshToJson } from './export.js';
 import { TexturedMesh } from './texture.js';
+import { Timeline } from './timeline.js';
 
 const $ = (id) => document.getElementById(id);
 const el = {
@@ -63,7 +65,8 @@ const page = {
                     //  parts: componentsOf(rest, triangles), summary: its sizes, for the details line}
   vertices: null,   // the pose on screen, #V×2
   posed: null,      // the pose of the pins (the last deform answer), #V×2
-  mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B
+  mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B;
+                    //  'frame': a key or a frame of the animation
   poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
   pins: [],         // [{point: [x, y], target: [x, y], rotate: degrees}] (handles.js)
   bones: [],        // [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]
@@ -193,7 +196,7 @@ function redraw() {
     draft: page.draft,
     ticks: Boolean(page.method.turnsPins), // pins have an orientation only where they turn
     ring: Boolean(page.method.turnsPins) && page.mode === 'drag',
-    fadedPins: page.mode === 'blend',      // the handles do not hold an interpolated frame
+    fadedPins: page.mode !== 'drag',       // the handles do not hold an interpolated frame
     fadedBones: !page.method.bones,        // the other methods leave the bones out
     wireframe: el.wireframe.checked,
     textured: page.shape.textured,
@@ -227,9 +230,11 @@ function updatePoseControls() {
     : 'Store poses A and B to blend between them.';
 }
 
-/// Shows the handles' pose again after an interpolated frame.
-function leaveBlend() {
-  if (page.mode !== 'blend') return;
+/// Shows the handles' pose again after an interpolated frame or a key, and
+/// stops the animation.
+function leaveFrame() {
+  timeline.stop();
+  if (page.mode === 'drag') return;
   page.mode = 'drag';
   page.vertices = page.posed;
   redraw();
@@ -238,7 +243,7 @@ function leaveBlend() {
 // ---- talking to the server ----------------------------------------------------
 
 function requestUpdate() {
-  leaveBlend();
+  leaveFrame();
   deformer.request();
 }
 
@@ -399,9 +404,33 @@ const blender = new Latest(blendOnce, (err) => showError(err, 'blend'));
 
 function requestBlend() {
   if (!page.poses.A || !page.poses.B) return;
+  timeline.stop();
   page.mode = 'blend';
   blender.request();
 }
+
+// ---- keyframes ----------------------------------------------------------------
+
+/// Puts a key or a frame of the animation on the canvas.
+function showFrame(vertices) {
+  page.mode = 'frame';
+  page.vertices = vertices;
+  page.updates++;
+  redraw();
+}
+
+const timeline = new Timeline({
+  add: $('key-add'), play: $('key-play'), remove: $('key-delete'), zip: $('key-zip'),
+  frames: $('key-frames'), strip: $('key-strip'),
+}, {
+  shape: () => page.shape,
+  pose: () => page.vertices,
+  show: showFrame,
+  leave: leaveFrame,
+  busy: say,
+  details: (text) => setDetails(text),
+  error: (err) => showError(err, 'timeline'),
+});
 
 // ---- shapes -----------------------------------------------------------------
 
@@ -457,6 +486,7 @@ async function loadShape(id) {
   // The session holds these pins already: no new PUT /pins for them.
   page.prepared = page.pins.length && page.method.setup === 'pins' ? setupKey(page.shape, page.method, snapshot()) : null;
   history.reset(snapshot());
+  timeline.reset(page.shape).catch((err) => showError(err, 'timeline'));
   el.weightsImg.hidden = true;
   el.weightsHandle.replaceChildren();
   view.fit(viewBounds());
@@ -621,7 +651,7 @@ function applySnapshot(state) {
 /// Turns a grip by `degrees` (clockwise on screen) under a method that turns
 /// pins; a run of turns of one grip within WHEEL_GESTURE_MS is one undo step.
 function turnBy(grip, degrees) {
-  leaveBlend();
+  leaveFrame();
   turnGrip(snapshot(), grip, degrees);
   page.selected = grip;
   const now = performance.now();
@@ -660,7 +690,7 @@ el.canvas.addEventListener('pointerdown', (event) => {
   if (event.button !== 0 || !page.shape) return;
   const screen = pointerPosition(event);
   el.canvas.focus({ preventScroll: true }); // scrolling would move the shape from under the pointer
-  leaveBlend(); // handles are placed on, and dragged from, the handles' pose
+  leaveFrame(); // handles are placed on, and dragged from, the handles' pose
   if (event.shiftKey || page.boneMode) {
     if (!page.method.bones) {
       say(`${page.method.short} has no bones: pick LBS under Method to draw them.`);
@@ -782,7 +812,7 @@ el.canvas.addEventListener('keydown', (event) => {
   } else if (moves[event.key] && event.altKey) {
     // Taken even when it does nothing: Alt+Left would otherwise go back a page.
     if (grip && page.method.turnsPins) {
-      leaveBlend();
+      leaveFrame();
       turnGrip(snapshot(), grip, turns[event.key] * KEY_TURN_STEP);
       commit();
     } else if (grip) {
@@ -976,6 +1006,8 @@ window.deformPage = {
   get selected() { return page.selected; },
   get idle() { return deformer.idle && blender.idle; },
   get mode() { return page.mode; },
+  get keys() { return timeline.keys.map((k) => k.name); },
+  get playing() { return timeline.playing; },
   get updates() { return page.updates; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   get scale() { return view.scale; },

@@ -18,6 +18,7 @@ import net from 'node:net';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
+import { readZip } from './zip-read.mjs';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const serverBinary = process.env.DEFORM_SERVER || path.resolve(here, '../../build/server/deform-server');
@@ -1122,6 +1123,140 @@ test('the ring turns a pin under ARAP, and the shape about it turns the way the 
   assert.ok(maxDistance([held], [pin.target]) < EXACT, 'and the pin\'s point stays on its target');
   await page.mouse.move(10, 10);
   await shot('37-arap-pin-turned-by-ring');
+});
+
+/// Drags the pin `index` by (dx, dy) CSS pixels and waits for the pose.
+async function dragPin(index, dx, dy) {
+  const target = (await page.evaluate(() => window.deformPage.pins))[index].target;
+  const from = await pagePoint(target);
+  const n = await updates();
+  await page.mouse.move(...from);
+  await page.mouse.down();
+  await page.mouse.move(from[0] + dx, from[1] + dy, { steps: 10 });
+  await page.mouse.up();
+  await settle(n);
+}
+
+/// Stores the pose on screen as the next key and waits for it.
+async function addKey() {
+  const count = await page.evaluate(() => window.deformPage.keys.length);
+  await page.click('#key-add');
+  await page.waitForFunction((k) => window.deformPage.keys.length === k + 1, count);
+}
+
+test('three keys play in order through the middle one, and download as PNG frames in a zip', async () => {
+  assert.equal(await page.isDisabled('#key-play'), true, 'nothing to play before two keys');
+  const keys = [];
+  let n = await updates();
+  await page.click('#reset');
+  await settle(n);
+  keys.push(await vertices());
+  await addKey();
+  await dragPin(1, -60, -110);
+  keys.push(await vertices());
+  await addKey();
+  await dragPin(1, 40, 230);
+  keys.push(await vertices());
+  await addKey();
+  assert.deepEqual(await page.evaluate(() => window.deformPage.keys), ['key-1', 'key-2', 'key-3']);
+  assert.equal(await page.locator('#key-strip .key').count(), 3, 'three keys in the strip');
+  for (const [i, name] of ['key-1', 'key-2', 'key-3'].entries()) {
+    const stored = (await (await fetch(`${baseUrl}/v1/shapes/${sampleId}/poses/${name}`)).json()).vertices;
+    assert.ok(maxDistance(stored, keys[i]) < SAME, `${name} is stored on the server as drawn`);
+  }
+  assert.ok(maxDistance(keys[1], keys[0]) > MOVED && maxDistance(keys[2], keys[1]) > MOVED, 'three different poses');
+
+  // Six frames a segment: 13 frames, key 2 the seventh.
+  await page.fill('#key-frames', '6');
+  await page.dispatchEvent('#key-frames', 'change');
+  const FRAMES = 13;
+  const interpolations = collectAnswers('POST', 'interpolate');
+  // Every pose the canvas shows, sampled faster than the frames come.
+  await page.evaluate(({ middle, frames }) => {
+    const seen = { shown: [], nearest: Infinity };
+    window.playSeen = seen;
+    let last = null;
+    const timer = setInterval(() => {
+      const v = window.deformPage.vertices;
+      if (!window.deformPage.playing || window.deformPage.mode !== 'frame' || v === last) return;
+      last = v;
+      seen.shown.push(v);
+      const d = v.reduce((m, p, i) => Math.max(m, Math.hypot(p[0] - middle[i][0], p[1] - middle[i][1])), 0);
+      seen.nearest = Math.min(seen.nearest, d);
+      if (seen.shown.length > frames) clearInterval(timer);
+    }, 4);
+  }, { middle: keys[1], frames: FRAMES });
+  await page.click('#key-play');
+  assert.equal(await page.getAttribute('#key-play', 'aria-pressed'), 'true');
+  await page.waitForFunction((frames) => window.playSeen.shown.length > frames, FRAMES, { timeout: 20000 });
+  await page.setViewportSize({ width: 1280, height: 800 });
+  await page.waitForTimeout(150);
+  await shot('38-keyframes-playing-1280x800');
+  await page.click('#key-play'); // Stop
+  assert.equal(await page.evaluate(() => window.deformPage.playing), false);
+  assert.equal(await page.evaluate(() => window.deformPage.mode), 'drag', 'Stop goes back to the pins\' pose');
+  const seen = await page.evaluate(() => ({ nearest: window.playSeen.nearest, shown: window.playSeen.shown }));
+  assert.ok(seen.nearest < SAME, `the animation passes through the middle key (${seen.nearest})`);
+  const first = seen.shown.slice(0, FRAMES);
+  assert.ok(maxDistance(first[0], keys[0]) < SAME, 'it starts on the first key');
+  assert.ok(maxDistance(first[6], keys[1]) < SAME, 'the middle key is frame 6');
+  assert.ok(maxDistance(first[12], keys[2]) < SAME, 'and it ends on the last');
+  assert.ok(maxDistance(first[3], keys[0]) > 1 && maxDistance(first[3], keys[1]) > 1, 'frames in between are neither key');
+  assert.ok(maxDistance(seen.shown[FRAMES], keys[0]) < SAME, 'then it plays again from the first key');
+  const asked = await interpolations.stop();
+  assert.deepEqual(asked.map((a) => [a.request.from.pose, a.request.to.pose, a.request.method, a.request.t.length]),
+                   [['key-1', 'key-2', 'arap', 6], ['key-2', 'key-3', 'arap', 7]],
+                   'one ARAP interpolation a segment between neighbouring keys');
+
+  // Selecting a key shows its pose.
+  await page.click('#key-strip li:nth-child(2) .key');
+  assert.equal(await page.evaluate(() => window.deformPage.mode), 'frame');
+  assert.ok(maxDistance(await vertices(), keys[1]) < SAME, 'the second key\'s pose is shown');
+  assert.equal(await page.getAttribute('#key-strip li:nth-child(2) .key', 'aria-pressed'), 'true');
+
+  // The frames, as PNGs in a zip.
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#key-zip')]);
+  assert.equal(download.suggestedFilename(), 'sample-bar-frames.zip');
+  const file = path.join(tmp, 'frames.zip');
+  await download.saveAs(file);
+  const zip = readFileSync(file);
+  assert.deepEqual([...zip.subarray(0, 4)], [0x50, 0x4b, 0x03, 0x04], 'a zip signature');
+  assert.equal(zip.readUInt16LE(zip.length - 22 + 10), FRAMES, 'the end record counts one entry a frame');
+  const entries = readZip(zip);
+  assert.deepEqual(entries.map((e) => e.name), Array.from({ length: FRAMES }, (_, i) => `frame-${String(i).padStart(3, '0')}.png`));
+  const digests = new Set();
+  for (const e of entries) {
+    const png = Buffer.from(e.data);
+    assert.deepEqual([...png.subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a], `${e.name} is a PNG`);
+    assert.deepEqual([png.readUInt32BE(16), png.readUInt32BE(20)], [480, 480], `${e.name} is 480×480`);
+    digests.add(png.toString('base64'));
+  }
+  assert.equal(digests.size, FRAMES, 'every frame is a different picture');
+
+  // On a phone the strip is one row under the canvas.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.waitForTimeout(150);
+  const box = await layout();
+  assertCanvasInWindow(box, 'phone with keys');
+  const strip = await page.evaluate(() => document.getElementById('timeline').getBoundingClientRect().toJSON());
+  assert.ok(strip.top >= box.bottom - 0.5 && strip.bottom <= box.innerHeight && strip.height < 80,
+            `the strip is one row under the canvas (${JSON.stringify(strip)})`);
+  await page.mouse.move(1, 1);
+  await shot('39-keyframes-390x844');
+  await page.setViewportSize({ width: 1000, height: 900 });
+  await page.waitForTimeout(150);
+
+  // Delete takes the selected key off, here and on the server.
+  await page.click('#key-strip li:nth-child(3) .key');
+  await page.click('#key-delete');
+  await page.waitForFunction(() => window.deformPage.keys.length === 2);
+  const names = (await (await fetch(`${baseUrl}/v1/shapes/${sampleId}/poses`)).json()).poses.map((p) => p.name);
+  assert.ok(!names.includes('key-3') && names.includes('key-2'), `key-3 is no longer stored (${names})`);
+  n = await updates();
+  await page.focus('#canvas');
+  await page.keyboard.press('ArrowUp'); // an edit goes back to the pins' pose
+  await settle(n);
+  assert.equal(await page.evaluate(() => window.deformPage.mode), 'drag');
 });
 
 test('an uploaded OBJ becomes a new shape drawn on the canvas', async () => {
