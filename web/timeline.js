@@ -14,7 +14,7 @@
 // canvas; leave() goes back to the handles' pose; busy(text) and
 // details(text) speak on the page; error(err) shows a failure.
 import * as api from './api.js';
-import { animationKey, frameCount, frameNames, keyNames, nextKeyName, segments } from './keyframes.js';
+import { animationKey, frameNames, keyNames, nextKeyName, segments } from './keyframes.js';
 import { boundsOf } from './geometry.js';
 import { View } from './view.js';
 import { download } from './export.js';
@@ -206,7 +206,6 @@ export class Timeline {
     // One frame for all the keys' pictures, so that the strip shows how the shape moves.
     const bounds = boundsOf(this.keys.flatMap((k) => k.vertices));
     el.strip.replaceChildren(...this.keys.map((k, i) => this.keyItem(k, i, shape, bounds)));
-    el.strip.dataset.frames = String(frameCount(this.keys.length, this.perSegment));
   }
 
   /// One key in the strip: a button with the key's pose drawn small (fitted to `bounds`) and its number.

@@ -2,7 +2,9 @@
 // pins and drags it under ARAP, switches to LBS and to the other pin methods
 // (two-step ARAP, MLS, affine, thin-plate spline), blends between two stored
 // poses with the slider, removes a pin with Delete, draws and drags a bone and
-// turns a pin with the wheel under LBS, uploads meshes (file input and drag and
+// turns a pin with the wheel under LBS, checks that pins given as points are
+// held exactly and that the ring turns a pin under ARAP, plays three keyframes
+// and downloads their frames as a zip, uploads meshes (file input and drag and
 // drop), computes weights in a background job with progress shown, checks the
 // three downloads and checks that server errors reach the page.
 //
@@ -904,6 +906,19 @@ test('a bone the server refuses is taken off again, with the server\'s message',
   assert.deepEqual(consoleErrors.slice(logged).filter((t) => !/status of 422/.test(t)), []);
 });
 
+const RING = 24; // RING_RADIUS in web/view.js
+
+/// Clicks pin `index`, which selects it and shows its ring; resolves to
+/// where the ring's knob is (page coordinates) at `deg` degrees clockwise
+/// from the top.
+async function ringOf(index) {
+  const centre = await pagePoint((await page.evaluate(() => window.deformPage.pins))[index].target);
+  await page.mouse.click(...centre);
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index });
+  return (deg) => [centre[0] + RING * Math.cos((deg - 90) * Math.PI / 180),
+                   centre[1] + RING * Math.sin((deg - 90) * Math.PI / 180)];
+}
+
 test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zooms and sends nothing', async () => {
   const pin = (await page.evaluate(() => window.deformPage.pins))[0];
   assert.equal(pin.rotate, 0);
@@ -972,12 +987,7 @@ test('Alt+wheel and the ring turn a pin under LBS; under ARAP the plain wheel zo
 
   // The ring round the selected pin turns it too: its knob dragged a quarter
   // turn clockwise about the pin.
-  const centre = await pagePoint(pin.target);
-  const ring = 24; // RING_RADIUS in web/view.js
-  const knob = (deg) => [centre[0] + ring * Math.cos((deg - 90) * Math.PI / 180),
-                         centre[1] + ring * Math.sin((deg - 90) * Math.PI / 180)];
-  await page.mouse.click(...centre); // selects the pin, which shows its ring
-  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 0 });
+  const knob = await ringOf(0);
   n = await updates();
   await page.mouse.move(...knob(15));
   await page.mouse.down();
@@ -1093,12 +1103,7 @@ const angleBetween = (a, b) => ((((a - b + 180) % 360) + 360) % 360) - 180;
 
 test('the ring turns a pin under ARAP, and the shape about it turns the way the ring was dragged', async () => {
   const pin = (await page.evaluate(() => window.deformPage.pins))[1];
-  const centre = await pagePoint(pin.target);
-  const ring = 24; // RING_RADIUS in web/view.js
-  const knob = (deg) => [centre[0] + ring * Math.cos((deg - 90) * Math.PI / 180),
-                         centre[1] + ring * Math.sin((deg - 90) * Math.PI / 180)];
-  await page.mouse.click(...centre); // selects the pin, which shows its ring
-  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 1 });
+  const knob = await ringOf(1);
   const before = await vertices();
   const edge = sampleTriangles[exactPins[1].triangle].slice(0, 2); // an edge of the pin's own triangle
   const deforms = collectAnswers('POST', 'deform');
