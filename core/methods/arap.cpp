@@ -419,6 +419,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     schur.correct(xf, miss);
     scatterFree(xf, X);
   }
+  /// Every pin's position in pose X (#P×2).
+  Eigen::MatrixX2d pinPositions(const Eigen::MatrixX2d& X) const {
+    Eigen::MatrixX2d at(static_cast<Eigen::Index>(pins.size()), 2);
+    for (size_t p = 0; p < pins.size(); ++p) at.row(static_cast<Eigen::Index>(p)) = pins[p].at(*rest, X);
+    return at;
+  }
   /// L_ff⁻¹ B in place, then held to the constraints as they are at free
   /// positions `current`.
   void solveKeeping(Eigen::MatrixX2d& B, const Eigen::MatrixX2d& current) const {
@@ -660,15 +666,26 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     for (Eigen::Index i = 0; i < start.rows(); ++i) start.row(i) = X.row(level->fineVertex[i]);
     std::vector<Rotation> rot;
     c.local(start, type, rot);
+    // Point pins: the coarse level's pins move by what this level's do, from
+    // where they are at c₀ (the same point on a coarser mesh is elsewhere),
+    // and the point pins' forces leave the gradient (the coarse level's own
+    // constraints carry them), so that a converged pose stays converged.
+    // Vertex pins are the same vertices on both levels: their targets stay.
+    Eigen::MatrixX2d coarseTargets = targets;
+    Eigen::MatrixX2d tangent = g;
+    if (!schur.empty() || !c.schur.empty()) {
+      coarseTargets += c.pinPositions(start) - pinPositions(X);
+      schur.removeNormals(tangent);
+    }
     // On the coarse level ∇(E_c − τ·c) at c₀ is Pᵀg itself.
-    const Eigen::MatrixX2d cg = restrictGradient(*level, g);
+    const Eigen::MatrixX2d cg = restrictGradient(*level, tangent);
     Eigen::MatrixX2d cTau(ncf, 2);
     c.gradient(type, c.knownTerm(start), c.gatherFree(start), rot, cTau);
     cTau -= cg;
 
     Eigen::MatrixX2d cX = start;
-    c.coarseCorrection(type, targets, cX, cg);
-    c.place(targets, cX, type);
+    c.coarseCorrection(type, coarseTargets, cX, cg);
+    c.place(coarseTargets, cX, type);
     const Eigen::MatrixX2d cbKnown = c.knownTerm(cX);
     double cE = c.local(cX, type, rot);
     const Eigen::MatrixX2d cxf = c.gatherFree(cX);

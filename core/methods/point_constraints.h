@@ -13,6 +13,7 @@
 /// whose pins are all points (a Laplacian alone leaves its translation free).
 /// Internal to core.
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <algorithm>
@@ -136,6 +137,13 @@ class ConstraintSchur {
     for (int r = 0; r < m_; ++r)
       for (const auto& [f, w] : free_[r]) S.row(r) += w * W_.row(f);
     factor(S, constraints);
+    Dense G = Dense::Zero(m_, m_);  // C_f C_fᵀ
+    for (int r = 0; r < m_; ++r)
+      for (const auto& [f, w] : free_[r])
+        for (int q = 0; q < m_; ++q)
+          for (const auto& [g, v] : free_[q])
+            if (g == f) G(r, q) += w * v;
+    gram_ = G.ldlt();
   }
 
   bool empty() const { return m_ == 0; }
@@ -164,6 +172,17 @@ class ConstraintSchur {
   void keepConstraints(M& y, const M& current) const {
     if (m_ == 0) return;
     correct(y, (freeProduct(y) - freeProduct(current)).eval());
+  }
+  /// g ← g less its part along the constraints' normals (the Euclidean
+  /// projection on C_f g = 0): a gradient without the constraints' forces,
+  /// zero at a constrained minimum.
+  template <class M>
+  void removeNormals(M& g) const {
+    if (m_ == 0) return;
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, M::ColsAtCompileTime> mu =
+        gram_.solve(freeProduct(g).eval());
+    for (int r = 0; r < m_; ++r)
+      for (const auto& [f, w] : free_[r]) g.row(f) -= w * mu.row(r);
   }
   /// r ← its projection on C_f r = 0 in Q's metric (a step that keeps the constraints).
   template <class M>
@@ -215,6 +234,7 @@ class ConstraintSchur {
   int m_ = 0;
   std::vector<std::vector<std::pair<int, double>>> free_;
   Dense W_, L_;
+  Eigen::LDLT<Dense> gram_;
 };
 
 }  // namespace deform::pinning
