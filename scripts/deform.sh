@@ -120,7 +120,7 @@ sanitizer_env() {
 run_sanitized_tests() {
   sanitizer_env
   log "running the C++ tests under ASan and UBSan"
-  ctest --test-dir "$SANITIZE_DIR" --output-on-failure --timeout 900 -R '^(core|server)' "$@"
+  ctest --test-dir "$SANITIZE_DIR" --output-on-failure --timeout 900 -j"$JOBS" -R '^(core|server)' "$@"
 }
 
 # Runs every fuzzer for `seconds` over its committed corpus (fuzz/corpus/<target>),
@@ -198,7 +198,7 @@ case "$cmd" in
     [ "${DEFORM_QUICK:-0}" = 1 ] || apt_install "${SANITIZER_PACKAGES[@]}"
     build
     log "running the test suite"
-    ctest --test-dir "$BUILD_DIR" --output-on-failure --timeout 600 "$@"
+    ctest --test-dir "$BUILD_DIR" --output-on-failure --timeout 600 -j"$JOBS" "$@"
     run_blas_kernels
     if [ "${DEFORM_QUICK:-0}" != 1 ]; then
       build_sanitized
