@@ -110,6 +110,57 @@ void PinRoles::placeKnown(const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
   }
 }
 
+namespace {
+
+/// Each pin's reach: `reach`, or half the distance to the nearest other pin
+/// when that is less. The pins are bucketed in a grid of about one pin per
+/// cell, and each looks at rings of cells about its own until they are
+/// farther than its reach: O(#P) for pins spread over a shape (many vertex
+/// pins of a fine mesh included).
+std::vector<double> pinReach(const std::vector<Eigen::Vector2d>& at, double reach) {
+  const size_t np = at.size();
+  std::vector<double> reachOf(np, reach);
+  if (np < 2 || !(reach > 0)) return reachOf;
+  Eigen::Vector2d lo = at[0], hi = at[0];
+  for (const Eigen::Vector2d& p : at) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const double extent = std::max((hi - lo).maxCoeff(), 1e-300);
+  const int side = std::max(1, std::min(4096, static_cast<int>(std::sqrt(static_cast<double>(np)))));
+  const double cell = extent / side * (1 + 1e-12);
+  const auto cellOf = [&](double v, double origin) {
+    return std::min(side - 1, static_cast<int>((v - origin) / cell));
+  };
+  std::vector<int> start(static_cast<size_t>(side) * side + 1, 0), order(np);
+  const auto bucket = [&](size_t p) { return cellOf(at[p].y(), lo.y()) * side + cellOf(at[p].x(), lo.x()); };
+  for (size_t p = 0; p < np; ++p) ++start[bucket(p) + 1];
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (size_t p = 0; p < np; ++p) order[fill[bucket(p)]++] = static_cast<int>(p);
+  }
+  // Rings of cells about each pin's own, outwards, until the ring is
+  // farther than twice the reach found so far.
+  for (size_t p = 0; p < np; ++p) {
+    const int cx = cellOf(at[p].x(), lo.x()), cy = cellOf(at[p].y(), lo.y());
+    for (int ring = 0; ring <= side && (ring - 1) * cell <= 2 * reachOf[p]; ++ring)
+      for (int y = cy - ring; y <= cy + ring; ++y) {
+        if (y < 0 || y >= side) continue;
+        const int step = (y == cy - ring || y == cy + ring) ? 1 : 2 * ring;
+        for (int x = cx - ring; x <= cx + ring; x += std::max(1, step)) {
+          if (x < 0 || x >= side) continue;
+          for (int k = start[y * side + x]; k < start[y * side + x + 1]; ++k)
+            if (order[k] != static_cast<int>(p))
+              reachOf[p] = std::min(reachOf[p], 0.5 * (at[p] - at[order[k]]).norm());
+        }
+      }
+  }
+  return reachOf;
+}
+
+}  // namespace
+
 TurnRegions turnRegions(const PinRoles& roles, double reach) {
   const Mesh2& mesh = *roles.rest;
   const auto& P = mesh.vertices;
@@ -135,14 +186,7 @@ TurnRegions turnRegions(const PinRoles& roles, double reach) {
   const size_t np = roles.pins.size();
   std::vector<Eigen::Vector2d> at(np);
   for (size_t p = 0; p < np; ++p) at[p] = roles.pins[p].rest(mesh);
-  // Each pin's reach: at most half way to the nearest other pin.
-  std::vector<double> reachOf(np, reach);
-  for (size_t p = 0; p < np; ++p)
-    for (size_t q = p + 1; q < np; ++q) {
-      const double half = 0.5 * (at[p] - at[q]).norm();
-      reachOf[p] = std::min(reachOf[p], half);
-      reachOf[q] = std::min(reachOf[q], half);
-    }
+  const std::vector<double> reachOf = pinReach(at, reach);
   using Entry = std::pair<double, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
   // A pin's own vertices start its region, however far they are.
