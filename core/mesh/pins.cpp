@@ -81,14 +81,25 @@ std::vector<MeshPin> resolvePins(const Mesh2& mesh, const MeshReport& report,
                                " both hold vertex " + std::to_string(v),
                            at);
       pinOfVertex[v] = static_cast<int>(i);
-    } else {
-      const Eigen::Vector2d p = pin.rest(mesh);
-      for (size_t j = 0; j < i; ++j)
-        if (!pins[j].isVertex() && (pins[j].rest(mesh) - p).norm() <= 1e-12 * diagonal)
-          throw InvalidInput("pins " + std::to_string(j) + " and " + at + " hold the same point", at);
     }
     pins.push_back(pin);
   }
+  // Two point pins on one point (to rounding): sorted by position, such
+  // pins are neighbours. O(#P log #P).
+  std::vector<std::pair<Eigen::Vector2d, int>> points;
+  for (size_t i = 0; i < pins.size(); ++i)
+    if (!pins[i].isVertex()) points.push_back({pins[i].rest(mesh), static_cast<int>(i)});
+  std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) {
+    return a.first.x() < b.first.x() || (a.first.x() == b.first.x() && a.first.y() < b.first.y());
+  });
+  for (size_t k = 1; k < points.size(); ++k)
+    if ((points[k].first - points[k - 1].first).norm() <= 1e-12 * diagonal) {
+      const int first = std::min(points[k].second, points[k - 1].second);
+      const int second = std::max(points[k].second, points[k - 1].second);
+      throw InvalidInput("pins " + std::to_string(first) + " and " + std::to_string(second) +
+                             " hold the same point",
+                         std::to_string(second));
+    }
   return pins;
 }
 
