@@ -44,20 +44,27 @@ function withKey(headers = {}) {
   return key ? { ...headers, Authorization: `Bearer ${key}` } : headers;
 }
 
-/// Sends one request; resolves to {status, body} with the parsed JSON body, rejects with ApiError.
-export async function request(method, path, body) {
-  const init = { method, headers: withKey({ Accept: 'application/json' }) };
-  if (body !== undefined) {
-    init.headers['Content-Type'] = 'application/json';
-    init.body = JSON.stringify(body);
-  }
+/// Fetches `path` with `init` (the key added to its headers); resolves to
+/// the response when it is a success, rejects with ApiError otherwise.
+async function send(path, init = {}) {
   let response;
   try {
-    response = await fetch(path, init);
+    response = await fetch(path, { ...init, headers: withKey(init.headers) });
   } catch (err) {
     throw new ApiError(0, 'network', `The server could not be reached (${err.message}).`);
   }
   if (!response.ok) throw await errorFrom(response);
+  return response;
+}
+
+/// Sends one request; resolves to {status, body} with the parsed JSON body, rejects with ApiError.
+export async function request(method, path, body) {
+  const init = { method, headers: { Accept: 'application/json' } };
+  if (body !== undefined) {
+    init.headers['Content-Type'] = 'application/json';
+    init.body = JSON.stringify(body);
+  }
+  const response = await send(path, init);
   return { status: response.status, body: response.status === 204 ? null : await response.json() };
 }
 
@@ -140,34 +147,74 @@ export const getJob = async (jobId) => (await request('GET', `/v1/jobs/${encodeU
 /// query parameters (density, name, ...).
 export async function createShapeFromImage(file, params) {
   const query = new URLSearchParams(params).toString();
-  let response;
-  try {
-    response = await fetch(`/v1/shapes?${query}`, {
-      method: 'POST',
-      headers: withKey({ 'Content-Type': file.type && file.type.startsWith('image/') ? file.type : 'image/png',
-                         Accept: 'application/json' }),
-      body: file,
-    });
-  } catch (err) {
-    throw new ApiError(0, 'network', `The server could not be reached (${err.message}).`);
-  }
-  if (!response.ok) throw await errorFrom(response);
+  const response = await send(`/v1/shapes?${query}`, {
+    method: 'POST',
+    headers: { 'Content-Type': file.type && file.type.startsWith('image/') ? file.type : 'image/png',
+               Accept: 'application/json' },
+    body: file,
+  });
   const created = await response.json();
   rememberShape(created.id);
   return created;
 }
 
+/// Meshes a cut-out's picture again with the mesher's query parameters
+/// `params` (density, expand, alpha_threshold, ...): a new shape, answered
+/// as an upload plus {source, pins, kept_pins, dropped_pins}.
+export async function remeshShape(id, params) {
+  const query = new URLSearchParams(params).toString();
+  const created = (await request('POST', `${shapePath(id)}/remesh?${query}`)).body;
+  rememberShape(created.id);
+  return created;
+}
+
+/// Deletes a shape and its session.
+export async function deleteShape(id) {
+  await request('DELETE', shapePath(id));
+  forgetShape(id);
+}
+
+/// Renders a shape on the server: `members` as POST /render takes them
+/// (vertices, pin_depth, background, ...); resolves to a Blob (image/png).
+export async function renderPng(id, members) {
+  const response = await send(`${shapePath(id)}/render`, {
+    method: 'POST',
+    headers: { 'Content-Type': 'application/json', Accept: 'image/png' },
+    body: JSON.stringify(members),
+  });
+  return response.blob();
+}
+
+/// A pin method's deform with binary float32 blocks both ways: `targets` a
+/// Float32Array (x0 y0 x1 y1 ...), `params` the other members as query
+/// parameters (method, iterations, angles). Resolves to {vertices:
+/// Float32Array, timing: {solve, precompute, total}, iterations}.
+export async function deformBinary(id, targets, params) {
+  const query = new URLSearchParams({ ...params, dtype: 'float32' }).toString();
+  const response = await send(`${shapePath(id)}/deform?${query}`, {
+    method: 'POST',
+    headers: { 'Content-Type': 'application/octet-stream', Accept: 'application/octet-stream' },
+    body: targets,
+  });
+  const header = (name) => {
+    const value = response.headers.get(name);
+    return value === null ? undefined : Number(value);
+  };
+  return {
+    vertices: new Float32Array(await response.arrayBuffer()),
+    timing: { solve: header('X-Solve-Ms'), precompute: header('X-Precompute-Ms'), total: header('X-Timing-Ms') },
+    iterations: header('X-Iterations'),
+  };
+}
+
 /// The picture a cut-out was made from, decoded; resolves to an ImageBitmap.
 export async function shapeImage(id) {
-  const response = await fetch(`${shapePath(id)}/image`, { headers: withKey() });
-  if (!response.ok) throw await errorFrom(response);
+  const response = await send(`${shapePath(id)}/image`);
   return createImageBitmap(await response.blob(), { premultiplyAlpha: 'none' });
 }
 
 /// Fetches handle j's weight heat map; resolves to a Blob (image/png).
 export async function weightsImage(id, j, width) {
-  const response = await fetch(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`,
-                               { headers: withKey() });
-  if (!response.ok) throw await errorFrom(response);
+  const response = await send(`${shapePath(id)}/weights/${j}.png?y_up=0&width=${width}`);
   return response.blob();
 }

@@ -21,6 +21,13 @@
 // The view is the user's: gestures.js zooms and pans it, F fits it. What to
 // do next is said over the canvas (hints.js); timings go to the details
 // line at the bottom.
+//
+// While a pin is dragged or turned, the canvas is drawn on animation frames
+// (requestFrame): each frame shows the newest pose with the pins where the
+// pointer has put them, however the answers and the pointer events fall.
+// Where a shape overlaps itself, each pin's depth decides which part is on
+// top (depth.js), in the page and in the server's render of the download.
+// A cut-out can be meshed again (remesh): a new shape, which replaces it.
 import * as api from './api.js';
 import { History } from './history.js';
 import { Latest } from './latest.js';
@@ -28,11 +35,12 @@ import { METHODS, methodById } from './methods.js';
 import { View } from './view.js';
 import { ViewGestures, wheelPixels } from './gestures.js';
 import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
-import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pinsFromSession,
+import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pinSetKey, pinsFromSession,
          pointKey, posedPin, removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
 import { gripAt, handleAt, onRing, turnAngle } from './hit.js';
 import { componentsOf, unheldCount } from './components.js';
-import { OUTSIDE_SHAPE, computingWeights, hintFor } from './hints.js';
+import { OUTSIDE_SHAPE, computingWeights, hintFor, remeshMessage } from './hints.js';
+import { drawOrder, restackedDepth, triangleDepths } from './depth.js';
 import { download, meshToObj, meshToJson } from './export.js';
 import { TexturedMesh } from './texture.js';
 import { Timeline } from './timeline.js';
@@ -51,6 +59,9 @@ const el = {
   progress: $('progress'), status: $('status'), error: $('error'), details: $('details'),
   fit: $('fit'), zoomIn: $('zoom-in'), zoomOut: $('zoom-out'),
   panel: $('panel'), panelToggle: $('panel-toggle'), help: $('help'), helpButton: $('help-button'),
+  pinFront: $('pin-front'), pinBack: $('pin-back'),
+  cutoutPanel: $('cutout-panel'), remesh: $('remesh'), remeshDensity: $('remesh-density'),
+  remeshExpand: $('remesh-expand'), remeshAlpha: $('remesh-alpha'),
 };
 
 const KEY_STEP = 4;         // CSS pixels an arrow key moves the selected grip
@@ -59,16 +70,19 @@ const KEY_TURN_STEP = 5;    // degrees Alt+arrow turns the selected handle
 const WHEEL_GESTURE_MS = 800; // wheel turns closer than this make one undo step
 const MIN_BONE_PX = 12;     // CSS pixels, the shortest bone one can draw
 const ZOOM_STEP = 1.25;     // the zoom factor of the + and − keys and buttons
+const ROUND_TRIPS_KEPT = 500; // deform round trips kept for the diagnostics
+const DENSITY_OF_AREA = { 256: 'coarse', 64: 'normal', 16: 'fine' }; // the mesher's max_area of each density
 
 const page = {
   shape: null,      // {id, name, rest: #V×2, triangles: #F×3, textured: TexturedMesh | null,
+                    //  image: {width, height} of a cut-out's picture | null,
                     //  parts: componentsOf(rest, triangles), summary: its sizes, for the details line}
   vertices: null,   // the pose on screen, #V×2
   posed: null,      // the pose of the pins (the last deform answer), #V×2
   mode: 'drag',     // 'drag': `vertices` is `posed`; 'blend': a frame between poses A and B;
                     //  'frame': a key or a frame of the animation
   poses: { A: null, B: null }, // the poses stored for this shape, #V×2 each
-  pins: [],         // [{point: [x, y], target: [x, y], rotate: degrees}] (handles.js)
+  pins: [],         // [{point: [x, y], target: [x, y], rotate: degrees, depth}] (handles.js)
   bones: [],        // [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]
   selected: null,   // the selected grip: null | {kind: 'pin', index} | {kind: 'bone', index, end: 'from' | 'to'}
   dragging: null,   // the grip being dragged, in the same form
@@ -82,7 +96,12 @@ const page = {
   wheel: null,      // the last wheel turn {grip, time}, to fold a run of them into one undo step
   method: METHODS[0],
   prepared: null,   // key of the set-up and pin set the server is prepared for
+  sessionPins: null, // pinSetKey of the pins the session holds (its last PUT /pins), for the render's pin_depth
+  stacking: '',     // key of the pins' points and depths the draw order was made for
+  cutouts: new Map(), // shape id → the mesher's parameters it was made with, when this page made it
   updates: 0,       // poses drawn (deformed or interpolated), for tests and diagnostics
+  frames: 0,        // frames drawn on animation frames (while dragging), for tests and diagnostics
+  roundTrips: [],   // the newest deform round trips, ms
 };
 const history = new History();
 const view = new View(el.canvas);
@@ -179,11 +198,48 @@ const ms = (x) => (typeof x === 'number' ? `${x.toFixed(x < 0.1 ? 3 : 2)} ms` : 
 
 // ---- drawing ----------------------------------------------------------------
 
+/// Gives the textured drawer the triangles' order for the pins' depths,
+/// when they changed. O(#F × #pins + #F log #F) then; nothing while all
+/// pins are at one depth.
+function updateStacking() {
+  const { shape } = page;
+  if (!shape.textured) return;
+  const depths = page.pins.map((p) => p.depth || 0);
+  const flat = depths.every((d) => d === depths[0]);
+  const key = flat ? '' : JSON.stringify(page.pins.map((p) => [p.point, p.depth]));
+  if (key === page.stacking) return;
+  page.stacking = key;
+  shape.textured.setOrder(flat ? null : drawOrder(triangleDepths(shape.rest, shape.triangles,
+                                                                  page.pins.map((p) => p.point), depths)));
+}
+
+let framePending = false;
+
+/// Draws the canvas on the next animation frame (once, however often it is
+/// asked for before then).
+function requestFrame() {
+  if (framePending) return;
+  framePending = true;
+  requestAnimationFrame(() => {
+    if (!framePending) return; // drawn meanwhile
+    redraw();
+    page.frames++;
+  });
+}
+
+/// The selected pin (a grip {kind: 'pin', index}), or null.
+const selectedPin = () => (page.selected && page.selected.kind === 'pin' && page.pins[page.selected.index]
+  ? page.selected : null);
+
 function redraw() {
+  framePending = false;
+  el.pinFront.disabled = !selectedPin();
+  el.pinBack.disabled = !selectedPin();
   if (!page.shape) {
     view.draw({});
     return;
   }
+  updateStacking();
   view.draw({
     vertices: page.vertices,
     triangles: page.shape.triangles,
@@ -211,6 +267,7 @@ function updateButtons() {
                    el.fit, el.zoomIn, el.zoomOut]) {
     b.disabled = !hasShape;
   }
+  el.remesh.disabled = !hasShape || !page.shape.image;
   el.drawBone.disabled = !hasShape || !page.method.bones;
   el.boneStretch.disabled = !page.method.bones;
   if (el.drawBone.disabled) page.boneMode = false;
@@ -314,21 +371,25 @@ async function deformOnce() {
     if (page.message.startsWith(computingWeights(0))) showHint();
     if (!said || page.shape !== shape) return;
     page.prepared = key;
+    if (method.setup === 'pins') page.sessionPins = pinSetKey(handles);
     takeResolutions(method, handles, said);
     if (method.hasWeights) fillWeightHandles(handles);
     setup = ` · set-up ${ms(performance.now() - t0)}`;
   }
   const t1 = performance.now();
-  const result = await method.deform(shape.id, handles,
-                                     { stretch: el.boneStretch.checked, said: saidOf(method, handles) });
+  const result = await method.deform(shape.id, handles, { stretch: el.boneStretch.checked,
+                                     said: saidOf(method, handles), vertexCount: shape.rest.length });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
+  page.roundTrips.push(roundTrip);
+  if (page.roundTrips.length > ROUND_TRIPS_KEPT) page.roundTrips.shift();
   page.posed = result.vertices;
   clearError('deform');
   if (page.mode !== 'drag') return; // the slider took over meanwhile
   page.vertices = page.posed;
   page.updates++;
-  redraw();
+  if (page.dragging || page.turning) requestFrame();
+  else redraw();
   refreshHint();
   const timing = result.timing || {};
   const parts = [result.detail, typeof timing.solve === 'number' ? `solve ${ms(timing.solve)}` : '',
@@ -457,7 +518,9 @@ function fitView() {
 }
 
 /// Opens a shape as its session has it: its pins and its current pose.
-async function loadShape(id) {
+/// `carried` {pins, depths} gives the pins instead (resolved, as PUT /pins
+/// answers them) with their depths, for a shape that was just meshed again.
+async function loadShape(id, carried = null) {
   const body = await api.getShape(id);
   let textured = null;
   if (body.image) {
@@ -468,7 +531,7 @@ async function loadShape(id) {
   api.rememberShape(body.id);
   const rest = body.mesh.vertices;
   page.shape = { id: body.id, name: body.name || body.id, rest, triangles: body.mesh.triangles, textured,
-                 parts: componentsOf(rest.length, body.mesh.triangles) };
+                 image: body.image || null, parts: componentsOf(rest.length, body.mesh.triangles) };
   const pose = Array.isArray(body.pose) && body.pose.length === rest.length ? body.pose : rest;
   page.vertices = pose;
   page.posed = pose;
@@ -477,7 +540,10 @@ async function loadShape(id) {
   el.blendT.value = '0';
   page.said = { pins: new Map(), handles: new Map() };
   page.located = new Map();
-  page.pins = pinsFromSession(body.pins || [], pose, body.mesh.triangles, page.said.pins);
+  page.pins = pinsFromSession(carried ? carried.pins : body.pins || [], pose, body.mesh.triangles, page.said.pins,
+                              carried ? carried.depths : []);
+  page.sessionPins = pinSetKey(snapshot());
+  page.stacking = '';
   page.bones = [];
   page.selected = null;
   page.dragging = null;
@@ -489,6 +555,8 @@ async function loadShape(id) {
   timeline.reset(page.shape).catch((err) => showError(err, 'timeline'));
   el.weightsImg.hidden = true;
   el.weightsHandle.replaceChildren();
+  el.cutoutPanel.hidden = !page.shape.image;
+  showCutoutSettings(page.cutouts.get(body.id));
   view.fit(viewBounds());
   redraw();
   updateButtons();
@@ -510,6 +578,7 @@ async function upload(file) {
       say(`Meshing ${file.name}…`);
       const name = file.name.replace(/\.[^.]*$/, '') || 'cut-out';
       const created = await api.createShapeFromImage(file, { name, density: el.density.value });
+      page.cutouts.set(created.id, created.cutout);
       const id = await refreshShapes(created.id);
       await loadShape(id);
       return;
@@ -524,6 +593,66 @@ async function upload(file) {
     showHint();
     showError(err);
   }
+}
+
+/// Sets the cut-out controls to the mesher's parameters a shape was made
+/// with, when known; else they stay as they are.
+function showCutoutSettings(cutout) {
+  if (!cutout) return;
+  if (DENSITY_OF_AREA[cutout.max_area]) el.remeshDensity.value = DENSITY_OF_AREA[cutout.max_area];
+  el.remeshExpand.value = String(cutout.expand);
+  el.remeshAlpha.value = String(cutout.alpha_threshold);
+}
+
+/// Meshes the cut-out's picture again with the panel's density, expansion
+/// and alpha threshold: the server makes a new shape (a mesh never
+/// changes), which replaces this one in the page and on the server. The
+/// pins it kept come back at rest, with their depths; the history starts
+/// again from them, since the old steps name points of the old mesh.
+async function remesh() {
+  const old = page.shape;
+  if (!old || !old.image) return;
+  clearError();
+  leaveFrame();
+  const oldPins = page.pins;
+  const params = { density: el.remeshDensity.value, expand: el.remeshExpand.value,
+                   alpha_threshold: el.remeshAlpha.value };
+  say('Meshing the picture again…');
+  try {
+    const created = await api.remeshShape(old.id, params);
+    page.cutouts.set(created.id, created.cutout);
+    const depths = created.kept_pins.map((i) => (oldPins[i] && oldPins[i].depth) || 0);
+    await api.deleteShape(old.id).catch(() => {}); // gone already: nothing to tidy
+    page.cutouts.delete(old.id);
+    await loadShape(await refreshShapes(created.id), { pins: created.pins, depths });
+    const outside = created.dropped_pins.filter((i) =>
+      !locate(oldPins[i].point, page.shape.rest, page.shape.triangles)).length;
+    say(remeshMessage({ vertices: page.shape.rest.length, before: old.rest.length, kept: created.kept_pins.length,
+                        outside, shared: created.dropped_pins.length - outside }));
+  } catch (err) {
+    showHint();
+    showError(err);
+  }
+}
+
+/// Brings the selected pin's part to the front (`front`) or sends it to the
+/// back, where the shape overlaps itself: one undo step.
+function restackSelected(front) {
+  const grip = selectedPin();
+  if (!grip) {
+    say('Select a pin first (click it): its part of the shape comes to the front or goes to the back.');
+    return;
+  }
+  const pin = page.pins[grip.index];
+  const depth = restackedDepth(page.pins.map((p) => p.depth || 0), grip.index, front);
+  if (depth !== pin.depth) {
+    pin.depth = depth;
+    history.push(snapshot());
+    updateButtons();
+    redraw();
+  }
+  say(front ? `Pin ${grip.index + 1}'s part is drawn on top where the shape overlaps itself.`
+            : `Pin ${grip.index + 1}'s part is drawn underneath where the shape overlaps itself.`);
 }
 
 // ---- handles ----------------------------------------------------------------
@@ -705,6 +834,7 @@ el.canvas.addEventListener('pointerdown', (event) => {
     page.selected = grip;
     page.dragging = grip;
     el.canvas.setPointerCapture(event.pointerId);
+    updateButtons();
     redraw();
     return;
   }
@@ -737,13 +867,13 @@ el.canvas.addEventListener('pointermove', (event) => {
     const centre = view.toScreen(page.pins[page.turning.grip.index].target);
     turnGrip(snapshot(), page.turning.grip, turnAngle(centre, page.turning.last, screen));
     page.turning.last = screen;
-    redraw();
+    requestFrame();
     requestUpdate();
     return;
   }
   if (!page.dragging) return;
   moveGripTo(page.dragging, view.toWorld(pointerPosition(event)));
-  redraw();
+  requestFrame();
   requestUpdate();
 });
 
@@ -754,6 +884,7 @@ function endDrag() {
   page.dragging = null;
   page.turning = null;
   page.wheel = null;
+  if (framePending) redraw();
   if (JSON.stringify(snapshot()) !== JSON.stringify(history.current)) history.push(snapshot());
   updateButtons();
   showHint();
@@ -806,7 +937,10 @@ el.canvas.addEventListener('keydown', (event) => {
   } else if (event.key === 'n' || event.key === 'N') {
     const next = nextGrip(gripped(), grip);
     if (next) page.selected = next;
+    updateButtons();
     redraw();
+  } else if (event.key === ']' || event.key === '[') {
+    restackSelected(event.key === ']');
   } else if ((event.key === 'b' || event.key === 'B') && !el.drawBone.disabled) {
     el.drawBone.click();
   } else if (moves[event.key] && event.altKey) {
@@ -893,6 +1027,9 @@ el.clear.addEventListener('click', () => {
   commit();
 });
 el.wireframe.addEventListener('change', redraw);
+el.pinFront.addEventListener('click', () => restackSelected(true));
+el.pinBack.addEventListener('click', () => restackSelected(false));
+el.remesh.addEventListener('click', remesh);
 
 el.drawBone.addEventListener('click', () => {
   page.boneMode = !page.boneMode;
@@ -976,8 +1113,33 @@ el.weightsShow.addEventListener('click', async () => {
 });
 
 const baseName = () => (page.shape ? page.shape.name : 'shape');
-el.savePng.addEventListener('click', () => {
-  el.canvas.toBlob((blob) => download(blob, `${baseName()}.png`), 'image/png');
+/// The depth members of a render of the pose on screen: the pins' depths
+/// when the session holds the page's pins, else the triangles' depths made
+/// from them (the same order), nothing without pins.
+function depthMembers() {
+  const { shape } = page;
+  if (!page.pins.length) return {};
+  const depths = page.pins.map((p) => p.depth || 0);
+  if (page.sessionPins === pinSetKey(snapshot())) return { pin_depth: depths };
+  if (depths.every((d) => d === depths[0])) return {};
+  return { triangle_depth: [...triangleDepths(shape.rest, shape.triangles, page.pins.map((p) => p.point), depths)] };
+}
+
+/// The PNG download: a cut-out rendered by the server at the picture's
+/// resolution, with the pins' depths; a mesh as drawn on the canvas.
+el.savePng.addEventListener('click', async () => {
+  if (!page.shape.image) {
+    el.canvas.toBlob((blob) => download(blob, `${baseName()}.png`), 'image/png');
+    return;
+  }
+  clearError();
+  try {
+    const blob = await api.renderPng(page.shape.id, { vertices: page.vertices, background: 'transparent',
+                                                      ...depthMembers() });
+    download(blob, `${baseName()}.png`);
+  } catch (err) {
+    showError(err);
+  }
 });
 el.saveObj.addEventListener('click', () => {
   download(new Blob([meshToObj(page.vertices, page.shape.triangles)], { type: 'text/plain' }), `${baseName()}.obj`);
@@ -1004,11 +1166,15 @@ window.deformPage = {
   get pinned() { return page.shape ? page.pins.map((p) => heldPoint(p, page.vertices)) : []; },
   get bones() { return page.bones; },
   get selected() { return page.selected; },
-  get idle() { return deformer.idle && blender.idle; },
+  get idle() { return deformer.idle && blender.idle && !framePending; },
   get mode() { return page.mode; },
   get keys() { return timeline.keys.map((k) => k.name); },
   get playing() { return timeline.playing; },
   get updates() { return page.updates; },
+  get frames() { return page.frames; },
+  get roundTrips() { return [...page.roundTrips]; },
+  // The order the triangles are drawn in (indices), or null for their own order.
+  get drawOrder() { return page.shape && page.shape.textured ? page.shape.textured.order : null; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   get scale() { return view.scale; },
   toScreen: (p) => view.toScreen(p),

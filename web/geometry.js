@@ -1,6 +1,13 @@
 // Plane geometry on point lists (#V×2, [x, y] each) and triangle lists (#F×3
 // vertex indices), in whatever units the points are in. No DOM.
 
+/// A block of coordinates x0 y0 x1 y1 ... (a typed array) as a #V×2 list of points. O(#V).
+export function pairsOf(block) {
+  const points = new Array(block.length >> 1);
+  for (let i = 0; i < points.length; ++i) points[i] = [block[2 * i], block[2 * i + 1]];
+  return points;
+}
+
 /// Euclidean distance between the points a and b.
 export const distance = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
 

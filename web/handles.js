@@ -1,13 +1,15 @@
 // The page's handles, the edits made to them and their JSON for the API.
 //
 // Handles are plain data, so that the history can copy them (structuredClone):
-//   {pins:  [{point: [x, y], target: [x, y], rotate: degrees}],
+//   {pins:  [{point: [x, y], target: [x, y], rotate: degrees, depth}],
 //    bones: [{restFrom: [x, y], restTo: [x, y], from: [x, y], to: [x, y]}]}
 // in mesh units, y down. A pin holds the point of the rest shape that was
 // clicked (`point`, what the page sends), and takes it to `target`. Under
 // the methods that turn pins it also turns by `rotate` about that point
 // (clockwise on screen, y being down: the same number is counter-clockwise
-// in the shape's y-up frame, the server's convention). A bone is a segment
+// in the shape's y-up frame, the server's convention). Its `depth` says which
+// part is drawn on top where the shape overlaps itself (depth.js: larger on
+// top). A bone is a segment
 // whose root `from` and tip `to` move from their rest points.
 //
 // What the server says of a pin is kept apart from it, since it depends on
@@ -58,12 +60,12 @@ function rigidTip(from, toward, length, fallback) {
 export const pointKey = (p) => `${p[0]},${p[1]}`;
 
 /// Pins the rest point `point`, now drawn at `target` (both copied),
-/// unturned; a point already pinned keeps its pin. Returns {index, added}:
+/// unturned, at depth 0; a point already pinned keeps its pin. Returns {index, added}:
 /// the index of the point's pin and whether it is new.
 export function addPin(handles, point, target) {
   const existing = handles.pins.findIndex((pin) => pointKey(pin.point) === pointKey(point));
   if (existing >= 0) return { index: existing, added: false };
-  handles.pins.push({ point: [...point], target: [...target], rotate: 0 });
+  handles.pins.push({ point: [...point], target: [...target], rotate: 0, depth: 0 });
   return { index: handles.pins.length - 1, added: true };
 }
 
@@ -84,13 +86,14 @@ export const heldOf = (r) => (Number.isInteger(r.triangle) && Array.isArray(r.ba
   ? { triangle: r.triangle, barycentric: [...r.barycentric] } : { vertex: r.vertex });
 
 /// A session's resolved pins (GET /shapes/{id} `pins`) as the page's, on
-/// the session's `pose`, unturned (the server keeps no rotations); what the
-/// server said of each goes into `held` (a Map by pointKey of the point).
-export function pinsFromSession(resolved, pose, triangles, held) {
-  return resolved.map((r) => {
+/// the session's `pose`, unturned (the server keeps no rotations), at
+/// `depths[i]` (0 when not given); what the server said of each goes into
+/// `held` (a Map by pointKey of the point).
+export function pinsFromSession(resolved, pose, triangles, held, depths = []) {
+  return resolved.map((r, i) => {
     const point = r.point || r.rest;
     held.set(pointKey(point), heldOf(r));
-    return { point: [...point], target: posedPin(r, pose, triangles), rotate: 0 };
+    return { point: [...point], target: posedPin(r, pose, triangles), rotate: 0, depth: depths[i] || 0 };
   });
 }
 
@@ -181,6 +184,20 @@ export const pinsJson = ({ pins }) => pins.map((p) => ({ point: p.point }));
 /// angle: degrees} instead, so that unturned pins are sent as before.
 export const targetsJson = ({ pins }, { turns = false } = {}) =>
   pins.map((p) => (turns && p.rotate ? { position: p.target, angle: p.rotate } : p.target));
+
+/// The targets of a pin method's binary POST /deform: {targets:
+/// Float32Array x0 y0 x1 y1 ..., angles: the query's comma-separated
+/// degrees, empty for an unturned pin, or null when none turns (or not
+/// `turns`)}.
+export function targetsBlock({ pins }, { turns = false } = {}) {
+  const targets = new Float32Array(pins.length * 2);
+  pins.forEach((p, i) => {
+    targets[2 * i] = p.target[0];
+    targets[2 * i + 1] = p.target[1];
+  });
+  const turned = turns && pins.some((p) => p.rotate);
+  return { targets, angles: turned ? pins.map((p) => (p.rotate ? String(p.rotate) : '')).join(',') : null };
+}
 
 /// The handles of PUT /handles, at rest: the pins as points, then the bones.
 export const handlesJson = ({ pins, bones }) => [

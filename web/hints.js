@@ -35,3 +35,24 @@ export const OUTSIDE_SHAPE = "That's outside the shape: click on it.";
 /// [0, 1], or 0 before the first figure.
 export const computingWeights = (fraction) =>
   (fraction > 0 ? `Computing weights… ${Math.round(fraction * 100)} %` : 'Computing weights…');
+
+const count = (n, one, many = `${one}s`) => `${n.toLocaleString('en')} ${n === 1 ? one : many}`;
+
+/// What a cut-out meshed again says: its new and old vertex counts, how
+/// many pins it kept, and how many it dropped and why (`outside`: their
+/// points are outside the new outline; `shared`: a kept pin holds their
+/// vertex already).
+export function remeshMessage({ vertices, before, kept, outside = 0, shared = 0 }) {
+  const head = `Meshed again: ${count(vertices, 'vertex', 'vertices')} (was ${before.toLocaleString('en')}); ` +
+    `${count(kept, 'pin')} kept, at rest`;
+  const dropped = outside + shared;
+  if (!dropped) return `${head}.`;
+  let reason;
+  if (dropped === 1) {
+    reason = outside ? 'its point is outside the new outline' : 'its point is on a vertex another pin holds';
+  } else {
+    reason = [outside ? `${outside} outside the new outline` : '',
+              shared ? `${shared} on a vertex another pin holds` : ''].filter(Boolean).join(', ');
+  }
+  return `${head}; ${count(dropped, 'pin')} dropped (${reason}).`;
+}

@@ -15,10 +15,32 @@
 // said nothing of): the pin methods hold the point itself, {vertex} or
 // {triangle, barycentric} (handles.js heldOf); LBS snaps it to a vertex,
 // {rest, vertex}. `deform` gets these back as `said`, in pin order.
+//
+// On shapes of BINARY_MIN_VERTICES vertices or more the pin methods send
+// and receive float32 vertex blocks (README "Binary vertex blocks"): about
+// a fifth of the JSON's bytes, and no parsing. Smaller shapes keep the JSON
+// form and its full float64 precision.
 import * as api from './api.js';
-import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsJson, transformsJson } from './handles.js';
+import { pairsOf } from './geometry.js';
+import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsBlock, targetsJson,
+         transformsJson } from './handles.js';
 
 const JOB_POLL_MS = 150;
+export const BINARY_MIN_VERTICES = 20000;
+
+/// One deform of a pin method: `method` with the pins' targets (turned
+/// ones with their angles under `turns`) and `extra` members (iterations);
+/// binary for a shape of `vertexCount` ≥ BINARY_MIN_VERTICES. Resolves to
+/// {vertices: #V×2, timing: {precompute, solve, total}, iterations}.
+async function pinDeform(shapeId, handles, { method, turns, extra = {}, vertexCount = 0 }) {
+  if (vertexCount >= BINARY_MIN_VERTICES) {
+    const { targets, angles } = targetsBlock(handles, { turns });
+    const r = await api.deformBinary(shapeId, targets, { method, ...extra, ...(angles ? { angles } : {}) });
+    return { vertices: pairsOf(r.vertices), timing: r.timing, iterations: r.iterations };
+  }
+  const r = await api.deform(shapeId, { method, targets: targetsJson(handles, { turns }), ...extra });
+  return { vertices: r.vertices, timing: r.timing_ms, iterations: r.iterations };
+}
 
 /// Polls a weight job until it is done; calls onProgress(0..1) meanwhile.
 /// Resolves to false, without waiting further, once `isStale()` says that the
@@ -59,10 +81,10 @@ function pinMethod(id, label, short, { turnsPins = false } = {}) {
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, handles) {
-      const r = await api.deform(shapeId, { method: id, targets: targetsJson(handles, { turns: turnsPins }) });
-      const pre = r.timing_ms && r.timing_ms.precompute;
-      return { vertices: r.vertices, timing: r.timing_ms, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
+    async deform(shapeId, handles, { vertexCount } = {}) {
+      const r = await pinDeform(shapeId, handles, { method: id, turns: turnsPins, vertexCount });
+      const pre = r.timing && r.timing.precompute;
+      return { vertices: r.vertices, timing: r.timing, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
     },
   };
 }
@@ -77,10 +99,10 @@ export const METHODS = [
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, handles) {
-      const r = await api.deform(shapeId, { method: 'arap', targets: targetsJson(handles, { turns: true }),
-                                            iterations: 10 });
-      return { vertices: r.vertices, timing: r.timing_ms, detail: `${r.iterations} iterations` };
+    async deform(shapeId, handles, { vertexCount } = {}) {
+      const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations: 10 },
+                                                    vertexCount });
+      return { vertices: r.vertices, timing: r.timing, detail: `${r.iterations} iterations` };
     },
   },
   pinMethod('arap-two-step', 'Two-step ARAP (closed form)', 'Two-step ARAP', { turnsPins: true }),

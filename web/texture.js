@@ -3,17 +3,24 @@
 // picture's pixels (y down), as the server defines them.
 //
 // WebGL when the browser has it (one draw call per frame, bilinear sampling,
-// premultiplied alpha); otherwise a 2-D canvas fallback that draws each
-// triangle as a clipped, affinely transformed copy of the picture.
+// premultiplied alpha, the view's transform in the vertex shader, so that a
+// frame costs one upload of the #V×2 pose when it changed and none when only
+// the view moved); otherwise a 2-D canvas fallback that draws each triangle
+// as a clipped, affinely transformed copy of the picture. Both draw the
+// triangles in a given order (depth.js), later ones on top.
+//
+// A transform is {scale, offset: [x, y]}: mesh units → device pixels of the
+// target canvas, p ↦ p·scale + offset.
 
 const VERTEX_SHADER = `
-attribute vec2 position;  // canvas pixels
+attribute vec2 position;  // mesh units
 attribute vec2 texcoord;  // texture coordinates in [0, 1]
-uniform vec2 size;        // canvas size in pixels
+uniform vec2 scale;       // mesh units → clip space, per axis
+uniform vec2 shift;
 varying vec2 uv;
 void main() {
   uv = texcoord;
-  gl_Position = vec4(position.x / size.x * 2.0 - 1.0, 1.0 - position.y / size.y * 2.0, 0.0, 1.0);
+  gl_Position = vec4(position * scale + shift, 0.0, 1.0);
 }`;
 
 const FRAGMENT_SHADER = `
@@ -30,7 +37,22 @@ function compile(gl, type, source) {
   return shader;
 }
 
-/// WebGL drawing into an offscreen canvas that the caller composites.
+/// The triangles' corners as an index buffer's content, in `order` (an
+/// array of triangle indices; null for the triangles' own order).
+function cornerIndices(triangles, order) {
+  const count = order ? order.length : triangles.length;
+  const corners = new Uint32Array(count * 3);
+  for (let i = 0; i < count; ++i) {
+    const t = triangles[order ? order[i] : i];
+    corners[3 * i] = t[0];
+    corners[3 * i + 1] = t[1];
+    corners[3 * i + 2] = t[2];
+  }
+  return corners;
+}
+
+/// WebGL drawing into an offscreen canvas that the caller composites. Needs
+/// 32-bit indices: WebGL 2, or WebGL 1 with OES_element_index_uint.
 class GlMesh {
   constructor(gl, canvas) {
     this.gl = gl;
@@ -43,11 +65,14 @@ class GlMesh {
     this.program = program;
     this.position = gl.getAttribLocation(program, 'position');
     this.texcoord = gl.getAttribLocation(program, 'texcoord');
-    this.size = gl.getUniformLocation(program, 'size');
+    this.scale = gl.getUniformLocation(program, 'scale');
+    this.shift = gl.getUniformLocation(program, 'shift');
     this.positions = gl.createBuffer();
     this.texcoords = gl.createBuffer();
+    this.indices = gl.createBuffer();
     this.texture = gl.createTexture();
-    this.corners = 0;
+    this.count = 0;
+    this.pose = null;  // the pose in `positions`
   }
 
   /// The picture and the triangles with their rest positions (texture pixels).
@@ -61,44 +86,60 @@ class GlMesh {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
-    // Three corners per triangle (no index buffer, so any vertex count works
-    // without the 32-bit index extension).
-    this.triangles = triangles;
-    this.corners = triangles.length * 3;
-    const uv = new Float32Array(this.corners * 2);
-    triangles.forEach((t, i) => {
-      for (let k = 0; k < 3; ++k) {
-        uv[(3 * i + k) * 2] = rest[t[k]][0] / image.width;
-        uv[(3 * i + k) * 2 + 1] = rest[t[k]][1] / image.height;
-      }
+    const uv = new Float32Array(rest.length * 2);
+    rest.forEach(([u, v], i) => {
+      uv[2 * i] = u / image.width;
+      uv[2 * i + 1] = v / image.height;
     });
     gl.bindBuffer(gl.ARRAY_BUFFER, this.texcoords);
     gl.bufferData(gl.ARRAY_BUFFER, uv, gl.STATIC_DRAW);
-    this.screen = new Float32Array(this.corners * 2);
+    this.triangles = triangles;
+    this.xy = new Float32Array(rest.length * 2);
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    gl.bufferData(gl.ARRAY_BUFFER, this.xy.byteLength, gl.DYNAMIC_DRAW);
+    this.pose = null;
+    this.setOrder(null);
   }
 
-  /// Draws the mesh at `vertices` mapped to canvas pixels by `toPixel`.
-  draw(vertices, toPixel, width, height) {
+  /// Draws the triangles in `order` (triangle indices, null for their own order).
+  setOrder(order) {
+    const { gl } = this;
+    const corners = cornerIndices(this.triangles, order);
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indices);
+    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, corners, gl.STATIC_DRAW);
+    this.count = corners.length;
+  }
+
+  /// Uploads the pose (#V×2) unless it is the one uploaded last. O(#V).
+  setPose(vertices) {
+    if (vertices === this.pose) return;
+    const { gl, xy } = this;
+    for (let i = 0; i < vertices.length; ++i) {
+      xy[2 * i] = vertices[i][0];
+      xy[2 * i + 1] = vertices[i][1];
+    }
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    gl.bufferSubData(gl.ARRAY_BUFFER, 0, xy);
+    this.pose = vertices;
+  }
+
+  /// Draws the mesh at `vertices` through `transform` on a width × height canvas.
+  draw(vertices, transform, width, height) {
     const { gl, canvas } = this;
     if (canvas.width !== width || canvas.height !== height) {
       canvas.width = width;
       canvas.height = height;
     }
-    const screen = this.screen;
-    this.triangles.forEach((t, i) => {
-      for (let k = 0; k < 3; ++k) {
-        const p = toPixel(vertices[t[k]]);
-        screen[(3 * i + k) * 2] = p[0];
-        screen[(3 * i + k) * 2 + 1] = p[1];
-      }
-    });
+    this.setPose(vertices);
     gl.viewport(0, 0, width, height);
     gl.clearColor(0, 0, 0, 0);
     gl.clear(gl.COLOR_BUFFER_BIT);
     gl.useProgram(this.program);
-    gl.uniform2f(this.size, width, height);
+    // Device pixels (y down) → clip space (y up).
+    const { scale, offset } = transform;
+    gl.uniform2f(this.scale, (2 * scale) / width, (-2 * scale) / height);
+    gl.uniform2f(this.shift, (2 * offset[0]) / width - 1, 1 - (2 * offset[1]) / height);
     gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
-    gl.bufferData(gl.ARRAY_BUFFER, screen, gl.DYNAMIC_DRAW);
     gl.enableVertexAttribArray(this.position);
     gl.vertexAttribPointer(this.position, 2, gl.FLOAT, false, 0, 0);
     gl.bindBuffer(gl.ARRAY_BUFFER, this.texcoords);
@@ -107,7 +148,8 @@ class GlMesh {
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.ONE, gl.ONE_MINUS_SRC_ALPHA);  // premultiplied "over"
     gl.bindTexture(gl.TEXTURE_2D, this.texture);
-    gl.drawArrays(gl.TRIANGLES, 0, this.corners);
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indices);
+    gl.drawElements(gl.TRIANGLES, this.count, gl.UNSIGNED_INT, 0);
     return canvas;
   }
 }
@@ -120,11 +162,19 @@ class CanvasMesh {
     this.image = image;
     this.rest = rest;
     this.triangles = triangles;
+    this.order = null;
   }
 
-  drawInto(ctx, vertices, toPixel) {
-    const { image, rest } = this;
-    for (const [a, b, c] of this.triangles) {
+  setOrder(order) {
+    this.order = order;
+  }
+
+  drawInto(ctx, vertices, { scale, offset }) {
+    const { image, rest, triangles, order } = this;
+    const toPixel = (q) => [q[0] * scale + offset[0], q[1] * scale + offset[1]];
+    const count = order ? order.length : triangles.length;
+    for (let i = 0; i < count; ++i) {
+      const [a, b, c] = triangles[order ? order[i] : i];
       const p = [toPixel(vertices[a]), toPixel(vertices[b]), toPixel(vertices[c])];
       const u = [rest[a], rest[b], rest[c]];
       // Solve [x y] = M [u v 1] for the 2×3 M from the three corners.
@@ -163,9 +213,15 @@ export class TexturedMesh {
     const canvas = document.createElement('canvas');
     let gl = null;
     const wanted = new URLSearchParams(window.location.search).get('renderer');
+    const attributes = { premultipliedAlpha: true, antialias: true, alpha: true };
     try {
-      if (wanted !== 'canvas')
-        gl = canvas.getContext('webgl', { premultipliedAlpha: true, antialias: true, alpha: true });
+      if (wanted !== 'canvas') {
+        gl = canvas.getContext('webgl2', attributes);
+        if (!gl) {
+          gl = canvas.getContext('webgl', attributes);
+          if (gl && !gl.getExtension('OES_element_index_uint')) gl = null;
+        }
+      }
     } catch {
       gl = null;
     }
@@ -178,6 +234,7 @@ export class TexturedMesh {
       }
     }
     this.backend = this.impl ? 'webgl' : 'canvas';
+    this.order = null; // the triangles' draw order (setOrder)
     if (!this.impl) this.impl = new CanvasMesh();
   }
 
@@ -185,17 +242,26 @@ export class TexturedMesh {
   /// @param rest       #V×2 rest positions = texture pixels
   /// @param triangles  #F×3
   setMesh(image, rest, triangles) {
+    this.order = null;
     this.impl.setMesh(image, rest, triangles);
   }
 
+  /// Draws the triangles in `order` (an array of triangle indices by
+  /// increasing depth, depth.js drawOrder), or in their own order for null.
+  setOrder(order) {
+    this.order = order;
+    this.impl.setOrder(order);
+  }
+
   /// Draws the mesh at `vertices` onto the 2-D context `ctx`, whose transform
-  /// is the identity in device pixels; `toPixel` maps mesh units to them.
-  draw(ctx, vertices, toPixel) {
+  /// is the identity in device pixels; `transform` {scale, offset} maps mesh
+  /// units to them.
+  draw(ctx, vertices, transform) {
     if (this.backend === 'webgl') {
-      const canvas = this.impl.draw(vertices, toPixel, ctx.canvas.width, ctx.canvas.height);
+      const canvas = this.impl.draw(vertices, transform, ctx.canvas.width, ctx.canvas.height);
       ctx.drawImage(canvas, 0, 0);
     } else {
-      this.impl.drawInto(ctx, vertices, toPixel);
+      this.impl.drawInto(ctx, vertices, transform);
     }
   }
 }

@@ -99,22 +99,25 @@ export class View extends Viewport {
     ctx.setTransform(this.ratio, 0, 0, this.ratio, 0, 0);
 
     // One path for all triangles: a single fill avoids the hairline seams
-    // that anti-aliasing leaves between separately filled triangles.
-    const path = new Path2D();
-    for (const [a, b, c] of triangles) {
-      const pa = this.toScreen(vertices[a]);
-      const pb = this.toScreen(vertices[b]);
-      const pc = this.toScreen(vertices[c]);
-      path.moveTo(pa[0], pa[1]);
-      path.lineTo(pb[0], pb[1]);
-      path.lineTo(pc[0], pc[1]);
-      path.closePath();
+    // that anti-aliasing leaves between separately filled triangles. O(#F),
+    // so a textured shape builds it only for the wireframe.
+    let path = null;
+    if (!textured || wireframe) {
+      path = new Path2D();
+      for (const [a, b, c] of triangles) {
+        const pa = this.toScreen(vertices[a]);
+        const pb = this.toScreen(vertices[b]);
+        const pc = this.toScreen(vertices[c]);
+        path.moveTo(pa[0], pa[1]);
+        path.lineTo(pb[0], pb[1]);
+        path.lineTo(pc[0], pc[1]);
+        path.closePath();
+      }
     }
     if (textured) {
       ctx.setTransform(1, 0, 0, 1, 0, 0);
       const r = this.ratio;
-      textured.draw(ctx, vertices, (p) => [(p[0] * this.scale + this.offset[0]) * r,
-                                           (p[1] * this.scale + this.offset[1]) * r]);
+      textured.draw(ctx, vertices, { scale: this.scale * r, offset: [this.offset[0] * r, this.offset[1] * r] });
       ctx.setTransform(r, 0, 0, r, 0, 0);
     } else {
       ctx.fillStyle = COLORS.fill;

@@ -6,7 +6,9 @@
 // held exactly and that the ring turns a pin under ARAP, plays three keyframes
 // and downloads their frames as a zip, uploads meshes (file input and drag and
 // drop), computes weights in a background job with progress shown, checks the
-// three downloads and checks that server errors reach the page.
+// three downloads, meshes a cut-out again (pins kept, one outside the new
+// outline dropped), restacks a folded bar by pin depth, checks that server
+// errors reach the page, and times a drag of a 100,000-vertex cut-out.
 //
 // Environment: DEFORM_SERVER (the deform-server binary), DEFORM_WEB_DIR (the
 // web/ folder), DEFORM_SCREENSHOT_DIR (where screenshots go; a temp folder
@@ -1362,6 +1364,185 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
   assert.ok(maxDistance(await vertices(), rest) > MOVED, 'the cut-out deformed');
   assert.notEqual((await canvasPixels()).hash, before2, 'the drawn picture changed');
   await shot('07-puffin-bent');
+});
+
+/// The colour counts of the canvas of `on` in a square of ±`half` CSS pixels
+/// about the mesh point p: {red, blue, other}.
+async function coloursAround(p, half = 4, on = page) {
+  return on.evaluate(({ q, half }) => {
+    const c = document.getElementById('canvas');
+    const r = window.devicePixelRatio || 1;
+    const [x, y] = window.deformPage.toScreen(q).map((v) => Math.round(v * r));
+    const h = Math.round(half * r);
+    const data = c.getContext('2d').getImageData(x - h, y - h, 2 * h + 1, 2 * h + 1).data;
+    const counts = { red: 0, blue: 0, other: 0 };
+    for (let i = 0; i < data.length; i += 4) {
+      const [R, G, B] = [data[i], data[i + 1], data[i + 2]];
+      if (R > 180 && G < 80 && B < 80) counts.red++;
+      else if (B > 180 && R < 80 && G < 80) counts.blue++;
+      else counts.other++;
+    }
+    return counts;
+  }, { q: p, half });
+}
+
+/// The pixel of the canvas `d` CSS pixels from the mesh point p, [r, g, b].
+const pixelAt = (p, d = [0, 0]) => page.evaluate(({ q, d }) => {
+  const c = document.getElementById('canvas');
+  const r = window.devicePixelRatio || 1;
+  const [x, y] = window.deformPage.toScreen(q).map((v, k) => Math.round((v + d[k]) * r));
+  return [...c.getContext('2d').getImageData(x, y, 1, 1).data.slice(0, 3)];
+}, { q: p, d });
+
+const PIN_RED = [0xd6, 0x28, 0x28]; // COLORS.pin in web/view.js
+const near = (a, b, tolerance) => a.every((v, i) => Math.abs(v - b[i]) <= tolerance);
+
+test('a cut-out meshed again at another density is a new shape with its pins, at rest, and the old one goes', async () => {
+  await page.selectOption('#method', 'arap');
+  await page.waitForFunction(() => window.deformPage.idle);
+  assert.ok(await page.isVisible('#cutout-panel'), 'a cut-out shows its mesh controls');
+  assert.equal((await page.textContent('label:has(#wireframe)')).trim(), 'Show mesh');
+  const old = await page.evaluate(() => ({ id: window.deformPage.shapeId, pins: window.deformPage.pins,
+                                           count: window.deformPage.vertices.length }));
+  assert.equal(old.pins.length, 2);
+  await page.selectOption('#remesh-density', 'fine');
+  await page.click('#remesh');
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id && window.deformPage.idle,
+                             old.id);
+  const now = await page.evaluate(() => ({ id: window.deformPage.shapeId, pins: window.deformPage.pins,
+                                           pinned: window.deformPage.pinned, rest: window.deformPage.vertices }));
+  assert.ok(now.rest.length > 1.5 * old.count, `the fine mesh has more vertices (${now.rest.length} > ${old.count})`);
+  assert.ok(maxDistance(now.pins.map((p) => p.point), old.pins.map((p) => p.point)) < SAME, 'the same points are pinned');
+  for (const pin of now.pins) assert.deepEqual(pin.target, pin.point, 'each pin is back at rest');
+  assert.ok(maxDistance(now.pinned, now.pins.map((p) => p.point)) < 1e-6, 'and held there on the new mesh');
+  for (const pin of now.pins) {
+    const drawn = await pixelAt(pin.target, [-3, 3]); // beside the tick, which points up from the centre
+    assert.ok(near(drawn, PIN_RED, 40), `a pin is drawn at ${pin.target} (${drawn})`);
+  }
+  assert.match(await statusText(), new RegExp(`^Meshed again: ${now.rest.length.toLocaleString('en')} vertices ` +
+                                              `\\(was ${old.count.toLocaleString('en')}\\); 2 pins kept, at rest\\.$`));
+  const session = await (await fetch(`${baseUrl}/v1/shapes/${now.id}`)).json();
+  assert.equal(session.pins.length, 2, 'the new session holds the pins');
+  assert.equal((await fetch(`${baseUrl}/v1/shapes/${old.id}`)).status, 404, 'the old shape is deleted');
+  const options = await page.$$eval('#shape option', (os) => os.map((o) => o.value));
+  assert.ok(options.includes(now.id) && !options.includes(old.id), 'the list has the new shape instead of the old');
+  assert.equal(await page.isDisabled('#undo'), true, 'the history starts again');
+  await page.mouse.move(10, 10);
+  await shot('08-puffin-remeshed-fine');
+});
+
+test('a pin outside the tighter outline of a cut-out meshed again is dropped, and the page says why', async () => {
+  // A point in the 2 px margin the default expansion adds: just inside the
+  // mesh, next to its leftmost vertex, outside the outline without it.
+  const { rest, triangles } = await page.evaluate(async (id) => {
+    const body = await (await fetch(`/v1/shapes/${id}`)).json();
+    return { rest: body.mesh.vertices, triangles: body.mesh.triangles };
+  }, await page.evaluate(() => window.deformPage.shapeId));
+  const left = rest.reduce((best, p, i) => (p[0] < rest[best][0] ? i : best), 0);
+  const tri = triangles.find((t) => t.includes(left));
+  const centroid = [0, 1].map((k) => tri.reduce((sum, v) => sum + rest[v][k], 0) / 3);
+  const toward = [centroid[0] - rest[left][0], centroid[1] - rest[left][1]];
+  const length = Math.hypot(...toward);
+  const margin = [rest[left][0] + toward[0] / length * 0.8, rest[left][1] + toward[1] / length * 0.8];
+  const n = await updates();
+  await page.mouse.click(...(await pagePoint(margin)));
+  await settle(n);
+  const pins = await page.evaluate(() => window.deformPage.pins);
+  assert.equal(pins.length, 3);
+  assert.ok(Math.hypot(pins[2].point[0] - margin[0], pins[2].point[1] - margin[1]) < 0.5, 'pinned in the margin');
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await page.fill('#remesh-expand', '0');
+  await page.click('#remesh');
+  await page.waitForFunction((id) => window.deformPage.shapeId !== id && window.deformPage.idle, before);
+  assert.match(await statusText(), /; 2 pins kept, at rest; 1 pin dropped \(its point is outside the new outline\)\.$/);
+  const kept = await page.evaluate(() => window.deformPage.pins.map((p) => p.point));
+  assert.ok(maxDistance(kept, pins.slice(0, 2).map((p) => p.point)) < SAME, 'the other two stay');
+  await page.mouse.move(10, 10);
+  await shot('09-puffin-remeshed-tight');
+});
+
+/// A bar of `size` pixels, red on its left half and blue on its right, in
+/// a transparent margin of 10 pixels, as a PNG Buffer made by the page.
+async function twoColourBar([w, h]) {
+  const base64 = await page.evaluate(async ([w, h]) => {
+    const c = new OffscreenCanvas(w + 20, h + 20);
+    const ctx = c.getContext('2d');
+    ctx.fillStyle = '#e00000';
+    ctx.fillRect(10, 10, w / 2, h);
+    ctx.fillStyle = '#0000e0';
+    ctx.fillRect(10 + w / 2, 10, w / 2, h);
+    const bytes = new Uint8Array(await (await c.convertToBlob({ type: 'image/png' })).arrayBuffer());
+    return btoa(String.fromCharCode(...bytes));
+  }, [w, h]);
+  return Buffer.from(base64, 'base64');
+}
+
+test('pin depth decides which part is drawn on top where a folded bar overlaps itself, and goes to the download', async () => {
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await page.selectOption('#density', 'normal');
+  await dropFile('bar.png', 'image/png', await twoColourBar([300, 40]));
+  await page.waitForFunction((id) => window.deformPage.shapeId !== id && window.deformPage.idle, before);
+  // Left end, middle, right end (the bar spans x 10–310, y 10–50).
+  for (const p of [[25, 30], [160, 30], [295, 30]]) {
+    const n = await updates();
+    await page.mouse.click(...(await pagePoint(p)));
+    await settle(n);
+  }
+  assert.equal((await page.evaluate(() => window.deformPage.pins)).length, 3);
+  // Fold the right half back over the left: turn its end by 180° and take it to x 70.
+  for (let i = 0; i < 36; ++i) await page.keyboard.press('Alt+ArrowRight');
+  await page.waitForFunction(() => window.deformPage.idle);
+  const end = await pagePoint((await page.evaluate(() => window.deformPage.pins))[2].target);
+  let n = await updates();
+  await page.mouse.move(...end);
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([70, 30])), { steps: 20 });
+  await page.mouse.up();
+  await settle(n);
+  await page.mouse.move(10, 10);
+  await shot('10-bar-folded');
+  const overlap = [100, 22]; // under the folded-back right end, over the left half
+  const stacked = async (key, colour) => {
+    await page.keyboard.press(key);
+    await page.waitForFunction(() => window.deformPage.idle);
+    const c = await coloursAround(overlap);
+    assert.ok(c[colour] > 0.8 * (c.red + c.blue + c.other), `${key}: ${colour} on top at the overlap (${JSON.stringify(c)})`);
+  };
+  assert.deepEqual(await page.evaluate(() => window.deformPage.selected), { kind: 'pin', index: 2 });
+  await stacked(']', 'blue');
+  assert.deepEqual((await page.evaluate(() => window.deformPage.pins)).map((p) => p.depth), [0, 0, 1]);
+  await shot('11-bar-right-on-top');
+  await stacked('[', 'red');
+  assert.deepEqual((await page.evaluate(() => window.deformPage.pins)).map((p) => p.depth), [0, 0, -1]);
+  await shot('12-bar-left-on-top');
+  // The order the page draws in: the right end's triangles (those nearest its pin, at rest x > 227) first now.
+  const first = await page.evaluate(async () => {
+    const body = await (await fetch(`/v1/shapes/${window.deformPage.shapeId}`)).json();
+    const t = body.mesh.triangles[window.deformPage.drawOrder[0]];
+    return t.reduce((sum, v) => sum + body.mesh.vertices[v][0], 0) / 3;
+  });
+  assert.ok(first > 227, `the first triangle drawn is the right end's (centroid x ${first})`);
+  await page.click('#pin-front');
+  let c = await coloursAround(overlap);
+  assert.ok(c.blue > 0.8 * (c.red + c.blue + c.other), `Bring to front: blue on top again (${JSON.stringify(c)})`);
+  await page.keyboard.press('Control+z');
+  await page.waitForFunction(() => window.deformPage.idle);
+  c = await coloursAround(overlap);
+  assert.ok(c.red > 0.8 * (c.red + c.blue + c.other), `undo: red on top again (${JSON.stringify(c)})`);
+
+  // The download is the server's render of the pose, with the pins' depths.
+  const [request, download] = await Promise.all([
+    page.waitForRequest((r) => r.method() === 'POST' && r.url().endsWith('/render')),
+    page.waitForEvent('download'),
+    page.click('#save-png'),
+  ]);
+  const sent = request.postDataJSON();
+  assert.deepEqual(sent.pin_depth, [0, 0, -1]);
+  assert.equal(sent.vertices.length, (await vertices()).length, 'the pose on screen');
+  const file = path.join(tmp, download.suggestedFilename());
+  await download.saveAs(file);
+  assert.equal(download.suggestedFilename(), 'bar.png');
+  assert.deepEqual([...readFileSync(file).subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a], 'a PNG');
 });
 
 /// Drags a file over the stage and drops it there, as a file manager would:

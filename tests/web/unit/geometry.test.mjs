@@ -2,7 +2,7 @@
 // points carried between poses of a mesh.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { boundsOf, carryPoint, distance, locate, nearestPoint, segmentDistance, segmentInside }
+import { boundsOf, carryPoint, distance, locate, nearestPoint, pairsOf, segmentDistance, segmentInside }
   from '../../../web/geometry.js';
 
 const CLOSE = 1e-12; // units within which two computed points count as equal
@@ -92,4 +92,9 @@ test('segmentInside follows the segment through the mesh, not just its ends', ()
   assert.equal(segmentInside([-0.5, 0.5], [0.5, 0.5], vertices, triangles, 1), false, 'its start off the mesh');
   assert.equal(segmentInside([0.5, 1.9], [1.9, 0.5], vertices, triangles, 0), true,
                'no steps between: the ends alone are tested');
+});
+
+test('a block of coordinates becomes a list of points', () => {
+  assert.deepEqual(pairsOf(Float32Array.from([1, 2, 3.5, -4])), [[1, 2], [3.5, -4]]);
+  assert.deepEqual(pairsOf(new Float32Array(0)), []);
 });

@@ -3,7 +3,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {
   addBone, addPin, allGrips, gripPoint, handleSetKey, handlesJson, heldOf, keepBoneLengths, moveGrip, nextGrip, pinSetKey,
-  pinsFromSession, pinsJson, posedPin, removeHandle, resetHandles, restLength, sameGrip, targetsJson, transformsJson,
+  pinsFromSession, pinsJson, posedPin, removeHandle, resetHandles, restLength, sameGrip, targetsBlock, targetsJson, transformsJson,
   turnGrip,
 } from '../../../web/handles.js';
 
@@ -63,7 +63,7 @@ test('addPin pins a point once, unturned, with copies of its points', () => {
   const point = [3.5, 4.25];
   const target = [5, 6];
   assert.deepEqual(addPin(h, point, target), { index: 0, added: true });
-  assert.deepEqual(h.pins, [{ point: [3.5, 4.25], target: [5, 6], rotate: 0 }]);
+  assert.deepEqual(h.pins, [{ point: [3.5, 4.25], target: [5, 6], rotate: 0, depth: 0 }]);
   point[0] = target[0] = -1; // the caller's arrays, which the pin must not share
   assert.deepEqual(h.pins[0].point, [3.5, 4.25]);
   assert.deepEqual(h.pins[0].target, [5, 6]);
@@ -249,7 +249,7 @@ test('a session\'s pins are put on its pose, on a vertex or inside a triangle', 
     { vertex: 1, rest: [1, 0] },
     { point: [0.25, 0.5], rest: [0.25, 0.5], triangle: 0, barycentric: [0.25, 0.25, 0.5] },
   ], pose, triangles, held);
-  assert.deepEqual(pins[0], { point: [1, 0], target: [20, 0], rotate: 0 });
+  assert.deepEqual(pins[0], { point: [1, 0], target: [20, 0], rotate: 0, depth: 0 });
   assertNear(pins[1].target, [12.5, 5], 'the barycentric point of the posed triangle');
   assert.deepEqual(pins[1].point, [0.25, 0.5]);
   assert.deepEqual([...held.entries()], [['1,0', { vertex: 1 }],
@@ -258,4 +258,19 @@ test('a session\'s pins are put on its pose, on a vertex or inside a triangle', 
   assert.equal(pinSetKey({ pins }), '1,0;0.25,0.5');
   pose[1][0] = 99;
   assert.deepEqual(pins[0].target, [20, 0], 'the target is a copy');
+  const stacked = pinsFromSession([{ vertex: 0, rest: [0, 0] }, { vertex: 1, rest: [1, 0] }], pose, triangles,
+                                  new Map(), [3]);
+  assert.deepEqual(stacked.map((p) => p.depth), [3, 0], 'depths carried over, 0 where none is given');
+});
+
+test('binary targets are one float32 pair per pin, with angles only where a pin turns', () => {
+  const handles = { pins: [{ point: [0, 0], target: [1.5, 2], rotate: 0 }, { point: [1, 0], target: [3, 4], rotate: 30 }],
+                    bones: [] };
+  const turned = targetsBlock(handles, { turns: true });
+  assert.ok(turned.targets instanceof Float32Array);
+  assert.deepEqual([...turned.targets], [1.5, 2, 3, 4]);
+  assert.equal(turned.angles, ',30', 'the unturned pin\'s entry is empty');
+  assert.equal(targetsBlock(handles).angles, null, 'a method that does not turn pins sends no angles');
+  handles.pins[1].rotate = 0;
+  assert.equal(targetsBlock(handles, { turns: true }).angles, null, 'nothing turned: no angles');
 });

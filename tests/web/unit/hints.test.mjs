@@ -1,7 +1,7 @@
 // The page's guidance (web/hints.js): the hint for each state of the editor.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { computingWeights, hintFor } from '../../../web/hints.js';
+import { computingWeights, hintFor, remeshMessage } from '../../../web/hints.js';
 
 const ARAP = { short: 'ARAP', bones: false, turnsPins: true };
 const MLS = { short: 'MLS rigid', bones: false, turnsPins: false };
@@ -40,4 +40,16 @@ test('a part left behind and a shape out of view are said first', () => {
 test('the weights progress reads as a percentage once there is a figure', () => {
   assert.equal(computingWeights(0), 'Computing weights…');
   assert.equal(computingWeights(0.426), 'Computing weights… 43 %');
+});
+
+test('a cut-out meshed again says how many pins it kept and why the others went', () => {
+  assert.equal(remeshMessage({ vertices: 1234, before: 300, kept: 2 }),
+               'Meshed again: 1,234 vertices (was 300); 2 pins kept, at rest.');
+  assert.equal(remeshMessage({ vertices: 80, before: 300, kept: 1, outside: 1 }),
+               'Meshed again: 80 vertices (was 300); 1 pin kept, at rest; 1 pin dropped (its point is outside the new outline).');
+  assert.equal(remeshMessage({ vertices: 80, before: 300, kept: 0, outside: 2, shared: 1 }),
+               'Meshed again: 80 vertices (was 300); 0 pins kept, at rest; 3 pins dropped ' +
+               '(2 outside the new outline, 1 on a vertex another pin holds).');
+  assert.match(remeshMessage({ vertices: 80, before: 300, kept: 1, shared: 1 }),
+               /1 pin dropped \(its point is on a vertex another pin holds\)\.$/);
 });
