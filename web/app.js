@@ -31,7 +31,7 @@
 import * as api from './api.js';
 import { History } from './history.js';
 import { Latest } from './latest.js';
-import { METHODS, methodById } from './methods.js';
+import { BINARY_MIN_VERTICES, METHODS, methodById } from './methods.js';
 import { View } from './view.js';
 import { ViewGestures, wheelPixels } from './gestures.js';
 import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
@@ -70,7 +70,7 @@ const KEY_TURN_STEP = 5;    // degrees Alt+arrow turns the selected handle
 const WHEEL_GESTURE_MS = 800; // wheel turns closer than this make one undo step
 const MIN_BONE_PX = 12;     // CSS pixels, the shortest bone one can draw
 const ZOOM_STEP = 1.25;     // the zoom factor of the + and − keys and buttons
-const ROUND_TRIPS_KEPT = 500; // deform round trips kept for the diagnostics
+const ROUND_TRIPS_KEPT = 500; // deform timings kept for the diagnostics
 const DENSITY_OF_AREA = { 256: 'coarse', 64: 'normal', 16: 'fine' }; // the mesher's max_area of each density
 
 const page = {
@@ -101,7 +101,7 @@ const page = {
   cutouts: new Map(), // shape id → the mesher's parameters it was made with, when this page made it
   updates: 0,       // poses drawn (deformed or interpolated), for tests and diagnostics
   frames: 0,        // frames drawn on animation frames (while dragging), for tests and diagnostics
-  roundTrips: [],   // the newest deform round trips, ms
+  roundTrips: [],   // the newest deform requests' {roundTrip, solve} (ms: the page's wait, the server's solve)
 };
 const history = new History();
 const view = new View(el.canvas);
@@ -256,6 +256,7 @@ function redraw() {
     fadedBones: !page.method.bones,        // the other methods leave the bones out
     wireframe: el.wireframe.checked,
     textured: page.shape.textured,
+    coarse: Boolean(page.dragging || page.turning), // the full mesh again once the drag ends
   });
 }
 
@@ -377,11 +378,12 @@ async function deformOnce() {
     setup = ` · set-up ${ms(performance.now() - t0)}`;
   }
   const t1 = performance.now();
+  const dragging = Boolean(page.dragging || page.turning);
   const result = await method.deform(shape.id, handles, { stretch: el.boneStretch.checked,
-                                     said: saidOf(method, handles), vertexCount: shape.rest.length });
+                                     said: saidOf(method, handles), vertexCount: shape.rest.length, dragging });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
-  page.roundTrips.push(roundTrip);
+  page.roundTrips.push({ roundTrip, solve: result.timing && result.timing.solve });
   if (page.roundTrips.length > ROUND_TRIPS_KEPT) page.roundTrips.shift();
   page.posed = result.vertices;
   clearError('deform');
@@ -525,7 +527,7 @@ async function loadShape(id, carried = null) {
   let textured = null;
   if (body.image) {
     const picture = await api.shapeImage(id);
-    textured = new TexturedMesh();
+    textured = new TexturedMesh(body.mesh.triangles.length);
     textured.setMesh(picture, body.mesh.vertices, body.mesh.triangles);
   }
   api.rememberShape(body.id);
@@ -884,8 +886,12 @@ function endDrag() {
   page.dragging = null;
   page.turning = null;
   page.wheel = null;
-  if (framePending) redraw();
-  if (JSON.stringify(snapshot()) !== JSON.stringify(history.current)) history.push(snapshot());
+  redraw(); // the full mesh again, for a shape drawn coarsely while dragged
+  if (JSON.stringify(snapshot()) !== JSON.stringify(history.current)) {
+    history.push(snapshot());
+    // A large shape's ARAP ran short solves during the drag: one full one now.
+    if (page.shape && page.shape.rest.length >= BINARY_MIN_VERTICES) requestUpdate();
+  }
   updateButtons();
   showHint();
 }
@@ -1175,6 +1181,8 @@ window.deformPage = {
   get roundTrips() { return [...page.roundTrips]; },
   // The order the triangles are drawn in (indices), or null for their own order.
   get drawOrder() { return page.shape && page.shape.textured ? page.shape.textured.order : null; },
+  // The triangles drawn, {full, coarse}: the latter while a pin is dragged.
+  get triangleCounts() { return page.shape && page.shape.textured ? page.shape.textured.triangleCounts : null; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   get scale() { return view.scale; },
   toScreen: (p) => view.toScreen(p),
@@ -1182,6 +1190,8 @@ window.deformPage = {
 };
 
 el.method.replaceChildren(...METHODS.map((m) => new Option(m.label, m.id)));
+// The same densities as for an upload.
+el.remeshDensity.replaceChildren(...[...el.density.options].map((o) => new Option(o.text, o.value, false, o.selected)));
 el.weightsPanel.hidden = !page.method.hasWeights;
 updateButtons();
 view.resize();

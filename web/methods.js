@@ -19,7 +19,10 @@
 // On shapes of BINARY_MIN_VERTICES vertices or more the pin methods send
 // and receive float32 vertex blocks (README "Binary vertex blocks"): about
 // a fifth of the JSON's bytes, and no parsing. Smaller shapes keep the JSON
-// form and its full float64 precision.
+// form and its full float64 precision. On such a shape ARAP also runs one
+// iteration per request while a pin is dragged (`dragging`): the server
+// starts each solve from the pose before, so the iterations add up over the
+// drag, and the request sent when it ends runs the full ARAP_ITERATIONS.
 import * as api from './api.js';
 import { pairsOf } from './geometry.js';
 import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsBlock, targetsJson,
@@ -27,6 +30,8 @@ import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsBlock, t
 
 const JOB_POLL_MS = 150;
 export const BINARY_MIN_VERTICES = 20000;
+const ARAP_ITERATIONS = 10;
+const ARAP_DRAG_ITERATIONS = 1; // per request while a large shape is dragged
 
 /// One deform of a pin method: `method` with the pins' targets (turned
 /// ones with their angles under `turns`) and `extra` members (iterations);
@@ -99,9 +104,9 @@ export const METHODS = [
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, handles, { vertexCount } = {}) {
-      const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations: 10 },
-                                                    vertexCount });
+    async deform(shapeId, handles, { vertexCount, dragging = false } = {}) {
+      const iterations = dragging && vertexCount >= BINARY_MIN_VERTICES ? ARAP_DRAG_ITERATIONS : ARAP_ITERATIONS;
+      const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations }, vertexCount });
       return { vertices: r.vertices, timing: r.timing, detail: `${r.iterations} iterations` };
     },
   },

@@ -5,12 +5,17 @@
 // WebGL when the browser has it (one draw call per frame, bilinear sampling,
 // premultiplied alpha, the view's transform in the vertex shader, so that a
 // frame costs one upload of the #V×2 pose when it changed and none when only
-// the view moved); otherwise a 2-D canvas fallback that draws each triangle
+// the view moved). WebGL draws over the background and its pixels are read
+// back and put on the 2-D canvas, under the handles: with a software
+// renderer readPixels + putImageData takes about a third of the time of
+// drawImage of the WebGL canvas. Otherwise a 2-D canvas fallback that draws each triangle
 // as a clipped, affinely transformed copy of the picture. Both draw the
 // triangles in a given order (depth.js), later ones on top.
 //
 // A transform is {scale, offset: [x, y]}: mesh units → device pixels of the
 // target canvas, p ↦ p·scale + offset.
+
+import { cellFor, clusterVertices, clusteredCorners, meshArea } from './lod.js';
 
 const VERTEX_SHADER = `
 attribute vec2 position;  // mesh units
@@ -28,6 +33,12 @@ precision mediump float;
 uniform sampler2D picture;
 varying vec2 uv;
 void main() { gl_FragColor = texture2D(picture, uv); }`;
+
+// Meshes of this many triangles or more are drawn from a display mesh of
+// about COARSE_CLUSTERS vertices while dragged (lod.js).
+const COARSE_MIN_TRIANGLES = 60000;
+const COARSE_CLUSTERS = 6000;
+const DRAFT_RESOLUTION = 0.5; // of the canvas's pixels, for a display mesh while dragged
 
 function compile(gl, type, source) {
   const shader = gl.createShader(type);
@@ -51,8 +62,61 @@ function cornerIndices(triangles, order) {
   return corners;
 }
 
+/// The buffers of one mesh drawn with WebGL: texture coordinates and
+/// positions of the vertices `reps` of the full mesh (all of them for
+/// null), and the triangles' corners as indices into them.
+class GlGeometry {
+  constructor(gl, image, rest, reps) {
+    this.gl = gl;
+    this.reps = reps;
+    const count = reps ? reps.length : rest.length;
+    const uv = new Float32Array(count * 2);
+    for (let i = 0; i < count; ++i) {
+      const [u, v] = rest[reps ? reps[i] : i];
+      uv[2 * i] = u / image.width;
+      uv[2 * i + 1] = v / image.height;
+    }
+    this.texcoords = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.texcoords);
+    gl.bufferData(gl.ARRAY_BUFFER, uv, gl.STATIC_DRAW);
+    this.xy = new Float32Array(count * 2);
+    this.positions = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    gl.bufferData(gl.ARRAY_BUFFER, this.xy.byteLength, gl.DYNAMIC_DRAW);
+    this.indices = gl.createBuffer();
+    this.count = 0;
+    this.pose = null; // the pose in `positions`
+  }
+
+  /// The triangles to draw, as corner indices (Uint32Array), in drawing order.
+  setCorners(corners) {
+    const { gl } = this;
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indices);
+    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, corners, gl.STATIC_DRAW);
+    this.count = corners.length;
+  }
+
+  /// Uploads the pose (#V×2 of the full mesh) unless it is the one uploaded
+  /// last. O(#vertices drawn).
+  setPose(vertices) {
+    if (vertices === this.pose) return;
+    const { gl, xy, reps } = this;
+    const count = xy.length / 2;
+    for (let i = 0; i < count; ++i) {
+      const p = vertices[reps ? reps[i] : i];
+      xy[2 * i] = p[0];
+      xy[2 * i + 1] = p[1];
+    }
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    gl.bufferSubData(gl.ARRAY_BUFFER, 0, xy);
+    this.pose = vertices;
+  }
+}
+
 /// WebGL drawing into an offscreen canvas that the caller composites. Needs
-/// 32-bit indices: WebGL 2, or WebGL 1 with OES_element_index_uint.
+/// 32-bit indices: WebGL 2, or WebGL 1 with OES_element_index_uint. A mesh
+/// of COARSE_MIN_TRIANGLES or more also gets a clustered display mesh
+/// (lod.js) of about COARSE_CLUSTERS vertices, drawn while it is dragged.
 class GlMesh {
   constructor(gl, canvas) {
     this.gl = gl;
@@ -67,12 +131,9 @@ class GlMesh {
     this.texcoord = gl.getAttribLocation(program, 'texcoord');
     this.scale = gl.getUniformLocation(program, 'scale');
     this.shift = gl.getUniformLocation(program, 'shift');
-    this.positions = gl.createBuffer();
-    this.texcoords = gl.createBuffer();
-    this.indices = gl.createBuffer();
     this.texture = gl.createTexture();
-    this.count = 0;
-    this.pose = null;  // the pose in `positions`
+    this.full = null;
+    this.coarse = null;  // the display mesh, for large meshes
   }
 
   /// The picture and the triangles with their rest positions (texture pixels).
@@ -86,71 +147,72 @@ class GlMesh {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
-    const uv = new Float32Array(rest.length * 2);
-    rest.forEach(([u, v], i) => {
-      uv[2 * i] = u / image.width;
-      uv[2 * i + 1] = v / image.height;
-    });
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.texcoords);
-    gl.bufferData(gl.ARRAY_BUFFER, uv, gl.STATIC_DRAW);
     this.triangles = triangles;
-    this.xy = new Float32Array(rest.length * 2);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
-    gl.bufferData(gl.ARRAY_BUFFER, this.xy.byteLength, gl.DYNAMIC_DRAW);
-    this.pose = null;
+    this.full = new GlGeometry(gl, image, rest, null);
+    this.clusters = null;
+    this.coarse = null;
+    if (triangles.length >= COARSE_MIN_TRIANGLES) {
+      this.clusters = clusterVertices(rest, cellFor(meshArea(rest, triangles), COARSE_CLUSTERS));
+      this.coarse = new GlGeometry(gl, image, rest, this.clusters.reps);
+    }
     this.setOrder(null);
   }
 
   /// Draws the triangles in `order` (triangle indices, null for their own order).
   setOrder(order) {
-    const { gl } = this;
-    const corners = cornerIndices(this.triangles, order);
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indices);
-    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, corners, gl.STATIC_DRAW);
-    this.count = corners.length;
+    this.full.setCorners(cornerIndices(this.triangles, order));
+    if (this.coarse) this.coarse.setCorners(clusteredCorners(this.clusters.of, this.triangles, order));
   }
 
-  /// Uploads the pose (#V×2) unless it is the one uploaded last. O(#V).
-  setPose(vertices) {
-    if (vertices === this.pose) return;
-    const { gl, xy } = this;
-    for (let i = 0; i < vertices.length; ++i) {
-      xy[2 * i] = vertices[i][0];
-      xy[2 * i + 1] = vertices[i][1];
-    }
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
-    gl.bufferSubData(gl.ARRAY_BUFFER, 0, xy);
-    this.pose = vertices;
+  /// The number of triangles drawn of the full mesh, and of the display mesh while dragged.
+  get triangleCounts() {
+    return { full: this.full.count / 3, coarse: this.coarse ? this.coarse.count / 3 : this.full.count / 3 };
   }
 
-  /// Draws the mesh at `vertices` through `transform` on a width × height canvas.
-  draw(vertices, transform, width, height) {
+  /// Draws the mesh at `vertices` through `transform` over `background`
+  /// ([r, g, b], 0–255) for a width × height canvas; returns the pixels as
+  /// ImageData, top row first. With `coarse`, a mesh that has a display mesh
+  /// draws that at DRAFT_RESOLUTION of the size (the ImageData is smaller
+  /// then): a software renderer's time goes mostly into filling pixels.
+  draw(vertices, transform, fullWidth, fullHeight, coarse, background) {
     const { gl, canvas } = this;
+    const draft = coarse && this.coarse ? DRAFT_RESOLUTION : 1;
+    const width = Math.ceil(fullWidth * draft);
+    const height = Math.ceil(fullHeight * draft);
     if (canvas.width !== width || canvas.height !== height) {
       canvas.width = width;
       canvas.height = height;
     }
-    this.setPose(vertices);
+    if (!this.pixels || this.pixels.width !== width || this.pixels.height !== height) {
+      this.pixels = new ImageData(width, height);
+      this.bytes = new Uint8Array(this.pixels.data.buffer);
+    }
+    const mesh = draft < 1 ? this.coarse : this.full;
+    mesh.setPose(vertices);
     gl.viewport(0, 0, width, height);
-    gl.clearColor(0, 0, 0, 0);
+    gl.clearColor(background[0] / 255, background[1] / 255, background[2] / 255, 1);
     gl.clear(gl.COLOR_BUFFER_BIT);
     gl.useProgram(this.program);
-    // Device pixels (y down) → clip space (y up).
-    const { scale, offset } = transform;
-    gl.uniform2f(this.scale, (2 * scale) / width, (-2 * scale) / height);
-    gl.uniform2f(this.shift, (2 * offset[0]) / width - 1, 1 - (2 * offset[1]) / height);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    // Device pixels (y down) → clip space with y down too, so that
+    // readPixels, which starts at clip y = −1, gives the top row first.
+    const scale = transform.scale * draft;
+    const offset = [transform.offset[0] * draft, transform.offset[1] * draft];
+    gl.uniform2f(this.scale, (2 * scale) / width, (2 * scale) / height);
+    gl.uniform2f(this.shift, (2 * offset[0]) / width - 1, (2 * offset[1]) / height - 1);
+    gl.bindBuffer(gl.ARRAY_BUFFER, mesh.positions);
     gl.enableVertexAttribArray(this.position);
     gl.vertexAttribPointer(this.position, 2, gl.FLOAT, false, 0, 0);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.texcoords);
+    gl.bindBuffer(gl.ARRAY_BUFFER, mesh.texcoords);
     gl.enableVertexAttribArray(this.texcoord);
     gl.vertexAttribPointer(this.texcoord, 2, gl.FLOAT, false, 0, 0);
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.ONE, gl.ONE_MINUS_SRC_ALPHA);  // premultiplied "over"
     gl.bindTexture(gl.TEXTURE_2D, this.texture);
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indices);
-    gl.drawElements(gl.TRIANGLES, this.count, gl.UNSIGNED_INT, 0);
-    return canvas;
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, mesh.indices);
+    gl.drawElements(gl.TRIANGLES, mesh.count, gl.UNSIGNED_INT, 0);
+    // Opaque over the background, so premultiplied and straight alpha agree.
+    gl.readPixels(0, 0, width, height, gl.RGBA, gl.UNSIGNED_BYTE, this.bytes);
+    return this.pixels;
   }
 }
 
@@ -209,11 +271,15 @@ class CanvasMesh {
 /// A textured mesh drawer: WebGL when available, else the 2-D fallback
 /// (which the page's `?renderer=canvas` also asks for).
 export class TexturedMesh {
-  constructor() {
+  /// `triangleCount` is the size of the mesh to come: a large one is drawn
+  /// without multisampling, which a software renderer pays for per sample
+  /// (the edge of a cut-out is smoothed by its picture's alpha anyway, since
+  /// the mesh reaches `expand` pixels beyond it).
+  constructor(triangleCount = 0) {
     const canvas = document.createElement('canvas');
     let gl = null;
     const wanted = new URLSearchParams(window.location.search).get('renderer');
-    const attributes = { premultipliedAlpha: true, antialias: true, alpha: true };
+    const attributes = { premultipliedAlpha: true, antialias: triangleCount < COARSE_MIN_TRIANGLES, alpha: true };
     try {
       if (wanted !== 'canvas') {
         gl = canvas.getContext('webgl2', attributes);
@@ -253,13 +319,34 @@ export class TexturedMesh {
     this.impl.setOrder(order);
   }
 
+  /// The number of triangles drawn: {full, coarse}, the latter while dragged.
+  get triangleCounts() {
+    if (this.backend === 'webgl') return this.impl.triangleCounts;
+    return { full: this.impl.triangles.length, coarse: this.impl.triangles.length };
+  }
+
   /// Draws the mesh at `vertices` onto the 2-D context `ctx`, whose transform
   /// is the identity in device pixels; `transform` {scale, offset} maps mesh
-  /// units to them.
-  draw(ctx, vertices, transform) {
+  /// units to them. WebGL replaces the canvas's pixels with the mesh over
+  /// `background` ([r, g, b], 0–255), the fallback draws over what is there.
+  /// With `coarse` (while dragging) WebGL draws a large mesh's display mesh.
+  draw(ctx, vertices, transform, { coarse = false, background = [255, 255, 255] } = {}) {
     if (this.backend === 'webgl') {
-      const canvas = this.impl.draw(vertices, transform, ctx.canvas.width, ctx.canvas.height);
-      ctx.drawImage(canvas, 0, 0);
+      const { width, height } = ctx.canvas;
+      const pixels = this.impl.draw(vertices, transform, width, height, coarse, background);
+      if (pixels.width === width && pixels.height === height) {
+        ctx.putImageData(pixels, 0, 0);
+        return;
+      }
+      // A draft: scaled up by the factor it was drawn down by (its size was rounded up).
+      this.scratch = this.scratch || document.createElement('canvas');
+      if (this.scratch.width !== pixels.width || this.scratch.height !== pixels.height) {
+        this.scratch.width = pixels.width;
+        this.scratch.height = pixels.height;
+      }
+      this.scratch.getContext('2d').putImageData(pixels, 0, 0);
+      ctx.imageSmoothingEnabled = true;
+      ctx.drawImage(this.scratch, 0, 0, pixels.width / DRAFT_RESOLUTION, pixels.height / DRAFT_RESOLUTION);
     } else {
       this.impl.drawInto(ctx, vertices, transform);
     }

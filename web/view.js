@@ -23,6 +23,8 @@ export const COLORS = {
   ring: '#1b1b1b',
 };
 
+const BACKGROUND_RGB = [1, 3, 5].map((i) => parseInt(COLORS.background.slice(i, i + 2), 16));
+
 /// A Viewport (toScreen, toWorld, scale) that draws on its canvas.
 export class View extends Viewport {
   constructor(canvas) {
@@ -88,9 +90,10 @@ export class View extends Viewport {
   ///             that turns pins), with a knob at its rotation
   /// `fadedPins` draws the handles see-through, for a pose they do not hold
   /// (an interpolated frame); `fadedBones` draws the bones so, for a method
-  /// that does not use them.
+  /// that does not use them. `coarse` (while dragging) lets the textured
+  /// drawer draw a large mesh's display mesh.
   draw({ vertices, triangles, pins = [], bones = [], selected = null, draft = null, ticks = false, ring = false,
-         wireframe = false, textured = null, fadedPins = false, fadedBones = false }) {
+         wireframe = false, textured = null, fadedPins = false, fadedBones = false, coarse = false }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = COLORS.background;
@@ -117,7 +120,8 @@ export class View extends Viewport {
     if (textured) {
       ctx.setTransform(1, 0, 0, 1, 0, 0);
       const r = this.ratio;
-      textured.draw(ctx, vertices, { scale: this.scale * r, offset: [this.offset[0] * r, this.offset[1] * r] });
+      textured.draw(ctx, vertices, { scale: this.scale * r, offset: [this.offset[0] * r, this.offset[1] * r] },
+                    { coarse, background: BACKGROUND_RGB });
       ctx.setTransform(r, 0, 0, r, 0, 0);
     } else {
       ctx.fillStyle = COLORS.fill;

@@ -1807,3 +1807,105 @@ test('on a server that does not list shapes the page offers the sample and the s
     await exited;
   }
 });
+
+// A cut-out of about 100,000 vertices dragged for DRAG_MS: the canvas must
+// keep up at MIN_FPS or more. Pose updates are bounded by the server's
+// solve (~35–40 ms at this size), so they get only a generous floor.
+const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
+const DRAG_MS = 4000;
+const MOVE_MS = 8;           // between pointer moves, as a 125 Hz mouse
+const MIN_FPS = 30;
+const MIN_UPDATES_PER_S = 5;
+
+test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) => {
+  const created = await (await fetch(`${baseUrl}/v1/shapes?name=puffin-large&max_area=${LARGE_MAX_AREA}`, {
+    method: 'POST', headers: { 'Content-Type': 'image/png' }, body: readFileSync(dataFile('puffin.png')),
+  })).json();
+  assert.ok(created.vertex_count > 80000, `about 100,000 vertices (${created.vertex_count})`);
+  const tab = await context.newPage();
+  try {
+    const sent = [];
+    tab.on('request', (r) => {
+      if (r.method() === 'POST' && r.url().includes('/deform')) sent.push({ url: r.url(), type: r.headers()['content-type'] });
+    });
+    await tab.goto(`${baseUrl}/#shape=${created.id}`);
+    await tab.waitForFunction((id) => window.deformPage && window.deformPage.shapeId === id, created.id,
+                              { timeout: 60000 });
+    const backend = await tab.evaluate(() => window.deformPage.textured);
+    if (backend !== 'webgl') {
+      console.log(`WebGL is not available in this browser: the page draws with the 2-D canvas fallback (${backend}), ` +
+                  'too slow for 100,000 vertices; the frame rate is not measured');
+      t.skip('no WebGL');
+      return;
+    }
+    const at = async (p) => tab.evaluate((q) => {
+      const [x, y] = window.deformPage.toScreen(q);
+      const r = document.getElementById('canvas').getBoundingClientRect();
+      return [r.left + x, r.top + y];
+    }, p);
+    for (const p of [[100, 150], [60, 60]]) {
+      const pins = await tab.evaluate(() => window.deformPage.pins.length);
+      await tab.mouse.click(...(await at(p)));
+      await tab.waitForFunction((n) => window.deformPage.pins.length > n && window.deformPage.idle, pins,
+                                { timeout: 120000 });
+    }
+    const head = await at((await tab.evaluate(() => window.deformPage.pins))[1].target);
+    await tab.mouse.move(...head);
+    await tab.mouse.down();
+    // The moves come from the page itself, every MOVE_MS as a mouse sends
+    // them: moves sent from here wait for each to be handled, which on this
+    // machine limits them to about 25 a second.
+    const measured = await tab.evaluate(async ({ head, ms, every }) => {
+      const canvas = document.getElementById('canvas');
+      const stats = () => ({ frames: window.deformPage.frames, updates: window.deformPage.updates,
+                             trips: window.deformPage.roundTrips.length });
+      const start = stats();
+      const t0 = performance.now();
+      let moves = 0;
+      await new Promise((resolve) => {
+        const timer = setInterval(() => {
+          const a = (moves++ / 120) * 2 * Math.PI;
+          canvas.dispatchEvent(new PointerEvent('pointermove', {
+            clientX: head[0] + 60 * Math.sin(a), clientY: head[1] + 40 * (1 - Math.cos(a)),
+            pointerId: 1, pointerType: 'mouse', buttons: 1, bubbles: true,
+          }));
+          if (performance.now() - t0 >= ms) {
+            clearInterval(timer);
+            resolve();
+          }
+        }, every);
+      });
+      const seconds = (performance.now() - t0) / 1000;
+      const end = stats();
+      const requests = end.trips - start.trips;
+      return { seconds, moves, frames: end.frames - start.frames, updates: end.updates - start.updates,
+               timings: requests > 0 ? window.deformPage.roundTrips.slice(-requests) : [] };
+    }, { head, ms: DRAG_MS, every: MOVE_MS });
+    const counts = await tab.evaluate(() => window.deformPage.triangleCounts);
+    await tab.screenshot({ path: path.join(shotDir, '40-puffin-100k-while-dragged.png') }); // the draft
+    await tab.mouse.up();
+    await tab.waitForFunction(() => window.deformPage.idle, null, { timeout: 60000 });
+    await tab.mouse.move(10, 10);
+    await tab.screenshot({ path: path.join(shotDir, '41-puffin-100k-dragged.png') });
+
+    const { seconds, moves, timings } = measured;
+    const fps = measured.frames / seconds;
+    const perSecond = measured.updates / seconds;
+    const median = (xs) => xs.sort((a, b) => a - b)[Math.floor(xs.length / 2)];
+    const trip = median(timings.map((r) => r.roundTrip));
+    const solve = median(timings.map((r) => r.solve));
+    console.log(`100k drag: ${created.vertex_count.toLocaleString('en')} vertices, ` +
+                `${created.triangle_count.toLocaleString('en')} triangles (${backend}; while dragged drawn from ` +
+                `${counts.coarse.toLocaleString('en')} display triangles at half resolution), ` +
+                `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
+                `${perSecond.toFixed(1)} pose updates/s received (one ARAP iteration each; bounded by the server's ` +
+                `solve, ~35–40 ms at this size on an idle machine, so about 20–28/s; here its median was ` +
+                `${solve.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
+    assert.ok(sent.length > 0 && sent.every((r) => r.type === 'application/octet-stream' && /dtype=float32/.test(r.url)),
+              'the drag sends float32 vertex blocks');
+    assert.ok(fps >= MIN_FPS, `the canvas keeps up: ${fps.toFixed(1)} frames/s ≥ ${MIN_FPS}`);
+    assert.ok(perSecond >= MIN_UPDATES_PER_S, `poses keep coming: ${perSecond.toFixed(1)}/s ≥ ${MIN_UPDATES_PER_S}`);
+  } finally {
+    await tab.close();
+  }
+});
