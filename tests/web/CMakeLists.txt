@@ -35,6 +35,8 @@ endif()
 add_test(NAME web_page
          COMMAND "${NODE_EXECUTABLE}" --test "${CMAKE_CURRENT_SOURCE_DIR}/page.test.mjs"
          WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}")
+# RUN_SERIAL: it measures the large-shape drag's frame rate, which another
+# test running beside it on the same cores would halve.
 set_tests_properties(web_page PROPERTIES
-  LABELS "web" TIMEOUT 180
+  LABELS "web" TIMEOUT 180 RUN_SERIAL TRUE
   ENVIRONMENT "DEFORM_SERVER=$<TARGET_FILE:deform-server>;DEFORM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;DEFORM_SCREENSHOT_DIR=${CMAKE_BINARY_DIR}/web-screenshots;CHROMIUM=${CHROMIUM_EXECUTABLE}")
