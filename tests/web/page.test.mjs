@@ -1810,12 +1810,13 @@ test('on a server that does not list shapes the page offers the sample and the s
 
 // A cut-out of about 100,000 vertices dragged for DRAG_MS: the canvas must
 // keep up at MIN_FPS or more. Pose updates are bounded by the server's
-// solve (~35–40 ms at this size), so they get only a generous floor.
+// solve (~35–40 ms at this size on idle cores, 90–130 ms beside the
+// browser's software WebGL on two), so they get only a generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
 const MOVE_MS = 8;           // between pointer moves, as a 125 Hz mouse
 const MIN_FPS = 30;
-const MIN_UPDATES_PER_S = 5;
+const MIN_UPDATES_PER_S = 2;
 
 test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) => {
   const created = await (await fetch(`${baseUrl}/v1/shapes?name=puffin-large&max_area=${LARGE_MAX_AREA}`, {
