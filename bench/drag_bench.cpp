@@ -9,7 +9,12 @@
 ///
 ///   deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every 1]
 ///                     [--reference-iterations 500] [--variants LIST]
-///                     [--server PATH] [--no-http]
+///                     [--server PATH] [--no-http] [--point-pins]
+///
+/// With --point-pins it instead drags a bar held by four pins (two near
+/// each end), once as vertex pins and once as point pins a little beside
+/// the same vertices, with the default options, and prints what point pins
+/// cost: precomputation, time per request and per iteration.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -26,6 +31,8 @@
 #include "bench/bench_support.h"
 #include "bench/drag_http.h"
 #include "bench/server_process.h"
+#include "core/mesh/pins.h"
+#include "core/mesh/shapes.h"
 #include "core/methods/arap.h"
 
 namespace deform::bench {
@@ -46,7 +53,9 @@ constexpr const char* kUsage =
     "                              table's order)\n"
     "  --server PATH               deform-server for the HTTP run; default\n"
     "                              ../server/deform-server next to this program\n"
-    "  --no-http                   skip the drag over binary HTTP\n";
+    "  --no-http                   skip the drag over binary HTTP\n"
+    "  --point-pins                compare four vertex pins with four point pins beside\n"
+    "                              them instead (in-process, default options)\n";
 
 struct DragOptions {
   std::vector<int> sizes = {50, 158};
@@ -57,6 +66,7 @@ struct DragOptions {
   std::vector<int> variants;  // 1-based indices into the variant list; empty: all
   std::filesystem::path server;
   bool noHttp = false;
+  bool pointPins = false;
 };
 
 /// A way of answering the drag's requests.
@@ -199,6 +209,69 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
               << " ms, client side.\n";
 }
 
+/// Four pins, two near each end of the bar, as vertices or as points beside
+/// them (a tenth of a grid step up and right, inside a triangle).
+std::vector<MeshPin> fourPins(const Mesh2& bar, int ny, bool points) {
+  const int nx = 4 * (ny - 1) + 1;
+  const double step = 1.0 / (ny - 1);
+  std::vector<PinSpec> specs(4);
+  const int rows[2] = {(ny - 1) / 4, 3 * (ny - 1) / 4};
+  for (int k = 0; k < 4; ++k) {
+    const int v = rows[k % 2] * nx + (k < 2 ? 1 : nx - 2);
+    if (points)
+      specs[k].point = bar.vertices.row(v).transpose() + Eigen::Vector2d(0.1 * step, 0.07 * step);
+    else
+      specs[k].vertex = v;
+  }
+  Mesh2 checked = bar;
+  return resolvePins(bar, validateMesh(checked), specs);
+}
+
+/// The same 90° drag as the main table's, with four pins as vertices and
+/// as points.
+void measurePointPins(int ny, int steps) {
+  const Mesh2 bar = makeBar(ny);
+  std::cout << "\n### " << formatCount(bar.vertexCount()) << " vertices (ny = " << ny
+            << "), four pins, " << steps << " requests along " << kSwingDegrees << "°\n\n";
+  Table table({"pins", "precompute ms", "median request ms", "median iterations",
+               "ms per iteration", "per iteration vs vertex pins"});
+  double vertexPerIteration = 0;
+  for (bool points : {false, true}) {
+    const std::vector<MeshPin> pins = fourPins(bar, ny, points);
+    const auto start = Clock::now();
+    const ArapDeformer deformer(bar, pins);
+    const double precompute = msSince(start);
+    Eigen::MatrixX2d rest(4, 2);
+    for (int p = 0; p < 4; ++p) rest.row(p) = pins[p].rest(bar).transpose();
+    std::vector<double> ms, iterations, perIteration;
+    Eigen::MatrixX2d pose;
+    for (int i = 1; i <= steps; ++i) {
+      Eigen::MatrixX2d targets = rest;
+      const double angle = kSwingDegrees * i / steps * M_PI / 180;
+      Eigen::Matrix2d R;
+      R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+      for (int p = 2; p < 4; ++p)
+        targets.row(p) = (R * (rest.row(p).transpose() - Eigen::Vector2d(0, 0.5)) +
+                          Eigen::Vector2d(0, 0.5)).transpose();
+      const auto t0 = Clock::now();
+      ArapResult result = deformer.solve(targets, ArapSolveOptions{}, i == 1 ? nullptr : &pose);
+      if (i > 1) {
+        ms.push_back(msSince(t0));
+        iterations.push_back(result.iterations);
+        if (result.iterations > 0)
+          perIteration.push_back((result.timing.local + result.timing.global) / result.iterations);
+      }
+      pose = std::move(result.vertices);
+    }
+    const double each = median(perIteration);
+    if (!points) vertexPerIteration = each;
+    table.addRow({points ? "4 point pins" : "4 vertex pins", formatMs(precompute), formatMs(median(ms)),
+                  formatted("%.0f", median(iterations)), formatMs(each),
+                  formatRatio(each / vertexPerIteration)});
+  }
+  std::cout << table.toMarkdown();
+}
+
 int run(int argc, char** argv) {
   DragOptions options;
   options.server = defaultServerPath();
@@ -209,8 +282,13 @@ int run(int argc, char** argv) {
               switchFlag("--per-request", options.perRequest),
               listFlag("--variants", options.variants, 1),
               {"--server", [&](const std::string& path) { options.server = path; }},
-              switchFlag("--no-http", options.noHttp)});
+              switchFlag("--no-http", options.noHttp),
+              switchFlag("--point-pins", options.pointPins)});
   std::cout << machineDescription();
+  if (options.pointPins) {
+    for (int ny : options.sizes) measurePointPins(ny, options.steps);
+    return 0;
+  }
 
   std::vector<Variant> variants;
   Variant before{"plain warm start, 10 it, tolerance 1e-6", {}};
