@@ -107,21 +107,23 @@ inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rot
 }
 
 /// What a solve minimises: the energy's kind, and the turning pins' angles
-/// (null, or one per pin in radians, NaN for a pin that does not turn).
-/// Compares equal to its kind.
+/// (null, or one per pin in radians, NaN for a pin that does not turn), with
+/// their rotations worked out once for the solve's local steps. Compares
+/// equal to its kind.
 struct Energy {
   ArapEnergy kind;
   const std::vector<double>* angles = nullptr;
+  std::vector<Rotation> held;  // per pin, when angles: its rotation (unused for NaN)
   Energy(ArapEnergy k, const std::vector<double>* a = nullptr)  // NOLINT: a kind is an energy
-      : kind(k), angles(a && !a->empty() ? a : nullptr) {}
-  bool operator==(ArapEnergy k) const { return kind == k; }
-  bool operator!=(ArapEnergy k) const { return kind != k; }
-  /// The rotation pin p holds, or false when it does not turn.
-  bool turn(int p, Rotation& r) const {
-    if (!angles || std::isnan((*angles)[p])) return false;
-    r = {std::cos((*angles)[p]), std::sin((*angles)[p])};
-    return true;
+      : kind(k), angles(a && !a->empty() ? a : nullptr) {
+    if (!angles) return;
+    held.resize(angles->size());
+    for (size_t p = 0; p < held.size(); ++p)
+      if (!std::isnan((*angles)[p])) held[p] = {std::cos((*angles)[p]), std::sin((*angles)[p])};
   }
+  bool operator==(ArapEnergy k) const { return kind == k; }
+  /// Whether pin p turns (then `held[p]` is its rotation).
+  bool turns(int p) const { return angles && !std::isnan((*angles)[p]); }
 };
 
 /// a·b over n doubles (defined with the other vector kernels below).
@@ -321,8 +323,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       for (int c = 0; c < nc; ++c) energy += cellEnergy(cells[c], x, y, R[c]);
       if (type.angles)
         for (const auto& [c, p] : turning().cells) {
-          Rotation held;
-          if (!type.turn(p, held)) continue;
+          if (!type.turns(p)) continue;
+          const Rotation& held = type.held[p];
           energy += cellEnergyWith(cells[c], x, y, held) - cellEnergyWith(cells[c], x, y, R[c]);
           R[c] = held;
         }
@@ -347,8 +349,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       }
       if (type.angles)
         for (const auto& [i, p] : turning().vertices) {
-          Rotation held;
-          if (!type.turn(p, held)) continue;
+          if (!type.turns(p)) continue;
+          const Rotation& held = type.held[p];
           energy += spokeEnergy(X, i, held) - spokeEnergy(X, i, R[i]);
           R[i] = held;
         }
