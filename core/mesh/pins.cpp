@@ -48,6 +48,14 @@ MeshPin pointPin(const Mesh2& mesh, const MeshLocation& where) {
 
 }  // namespace
 
+void checkPointPin(const Mesh2& mesh, const MeshPin& pin, const std::string& at) {
+  if (pin.triangle < 0 || pin.triangle >= mesh.triangleCount())
+    throw InvalidInput("pin triangle " + std::to_string(pin.triangle) + " is out of range", at);
+  if (!pin.barycentric.allFinite() || pin.barycentric.minCoeff() < 0 ||
+      std::abs(pin.barycentric.sum() - 1) > 1e-9)
+    throw InvalidInput("a point pin's barycentric weights must be ≥ 0 and sum to 1", at);
+}
+
 std::vector<MeshPin> vertexPins(const std::vector<int>& vertices) {
   std::vector<MeshPin> pins;
   pins.reserve(vertices.size());

@@ -59,6 +59,11 @@ struct MeshPin {
   bool operator!=(const MeshPin& o) const { return !(*this == o); }
 };
 
+/// Checks that a point pin names a triangle of `mesh` and weights of a point
+/// in it (≥ 0, summing to 1), as resolvePins makes them.
+/// @throws InvalidInput at `at`
+void checkPointPin(const Mesh2& mesh, const MeshPin& pin, const std::string& at);
+
 /// Vertex pins for distinct vertex indices.
 std::vector<MeshPin> vertexPins(const std::vector<int>& vertices);
 

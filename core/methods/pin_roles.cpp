@@ -18,11 +18,7 @@ PinRoles::PinRoles(const Mesh2& rest, const MeshReport& report, std::vector<Mesh
     const MeshPin& pin = this->pins[p];
     const std::string at = std::to_string(p);
     if (!pin.isVertex()) {
-      if (pin.triangle < 0 || pin.triangle >= rest.triangleCount())
-        throw InvalidInput("pin triangle " + std::to_string(pin.triangle) + " is out of range", at);
-      if (!pin.barycentric.allFinite() || pin.barycentric.minCoeff() < 0 ||
-          std::abs(pin.barycentric.sum() - 1) > 1e-9)
-        throw InvalidInput("a point pin's barycentric weights must be ≥ 0 and sum to 1", at);
+      checkPointPin(rest, pin, at);
       continue;
     }
     const int v = pin.vertex;

@@ -3,7 +3,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <cmath>
 #include <stdexcept>
 
 #include "core/image/image.h"
@@ -73,13 +72,10 @@ std::shared_ptr<Session> restoreSession(StoredSession stored) {
   std::vector<PinSpec> specs;
   for (std::size_t i = 0; i < stored.pins.size(); ++i) {
     const MeshPin& pin = stored.pins[i];
-    if (pin.isVertex()) {
+    if (pin.isVertex())
       specs.emplace_back().vertex = pin.vertex;
-    } else if (pin.triangle < 0 || pin.triangle >= stored.mesh.triangleCount() ||
-               !pin.barycentric.allFinite() || pin.barycentric.minCoeff() < 0 ||
-               std::abs(pin.barycentric.sum() - 1) > 1e-9) {
-      throw std::runtime_error("pin " + std::to_string(i) + " names no point of the mesh");
-    }
+    else
+      checkPointPin(stored.mesh, pin, std::to_string(i));
   }
   resolvePins(stored.mesh, report, specs);
   std::vector<MeshPin> pins = std::move(stored.pins);
