@@ -1,6 +1,7 @@
 #include "server/api/shapes.h"
 
 #include <algorithm>
+#include <cctype>
 
 #include "core/base/errors.h"
 #include "core/cutout/cgal_mesher.h"
@@ -185,7 +186,11 @@ Response ShapesApi::remesh(const Request& request) const {
       context_.store.commit(change);
       break;
     } catch (const InvalidInput& e) {
-      const std::size_t at = std::stoul(e.location());  // "i" or "i/point"
+      // A pin error names the pin first ("i" or "i/point"); anything else is not a pin's.
+      const std::string& location = e.location();
+      if (location.empty() || !std::isdigit(static_cast<unsigned char>(location[0]))) throw;
+      const std::size_t at = std::stoul(location);
+      if (at >= specs.size()) throw;
       dropped.push_back(kept[at]);
       kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(at));
       specs.erase(specs.begin() + static_cast<std::ptrdiff_t>(at));
