@@ -143,7 +143,7 @@ class ConstraintSchur {
         for (int q = 0; q < m_; ++q)
           for (const auto& [g, v] : free_[q])
             if (g == f) G(r, q) += w * v;
-    gram_ = G.ldlt();
+    gramInverse_ = G.ldlt().solve(Dense::Identity(m_, m_));
   }
 
   bool empty() const { return m_ == 0; }
@@ -180,7 +180,7 @@ class ConstraintSchur {
   void removeNormals(M& g) const {
     if (m_ == 0) return;
     const Eigen::Matrix<Scalar, Eigen::Dynamic, M::ColsAtCompileTime> mu =
-        gram_.solve(freeProduct(g).eval());
+        gramInverse_ * freeProduct(g);
     for (int r = 0; r < m_; ++r)
       for (const auto& [f, w] : free_[r]) g.row(f) -= w * mu.row(r);
   }
@@ -234,7 +234,7 @@ class ConstraintSchur {
   int m_ = 0;
   std::vector<std::vector<std::pair<int, double>>> free_;
   Dense W_, L_;
-  Eigen::LDLT<Dense> gram_;
+  Dense gramInverse_;  // (C_f C_fᵀ)⁻¹, m×m
 };
 
 }  // namespace deform::pinning

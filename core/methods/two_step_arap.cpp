@@ -332,7 +332,6 @@ void TwoStepArapDeformer::Impl::checkPinSpread(const Mesh2& rest, const MeshRepo
                                                const std::vector<MeshPin>& pins) const {
   const Impl& s = *this;
   const int np = static_cast<int>(pins.size());
-  const auto& P = rest.vertices;
   const int ncomp = report.componentCount;
   std::vector<int> secondPin(ncomp, -1);
   std::vector<char> spread(ncomp, 0);  // pins at two or more rest positions

@@ -41,7 +41,7 @@ bool nonIncreasing(const ArapResult& r) {
 
 /// The direction of the bar's left end (vertex 0 to the top-left vertex) in
 /// pose X, as an angle from its rest direction (straight up), degrees.
-double leftEndTurn(const Mesh2& bar, int ny, const Eigen::MatrixX2d& X) {
+double leftEndTurn(int ny, const Eigen::MatrixX2d& X) {
   const int nx = 4 * (ny - 1) + 1;
   const Eigen::Vector2d d = X.row((ny - 1) * nx) - X.row(0);
   return std::atan2(-d.x(), d.y()) * 180 / M_PI;
@@ -172,7 +172,7 @@ TEST_CASE("A single turning pin turns its component about the pin", "[arap][turn
   const Eigen::MatrixX2d X = arap.solveTurning(target, {M_PI / 2});
   CHECK((X - expected).cwiseAbs().maxCoeff() < 1e-12);
   // The bar's end now lies across where it stood.
-  CHECK(leftEndTurn(bar, ny, X) == Approx(90).margin(1e-9));
+  CHECK(leftEndTurn(ny, X) == Approx(90).margin(1e-9));
 }
 
 TEST_CASE("A turning pin turns the bar's end, the rest bends, the energy never rises", "[arap][turn]") {
@@ -186,12 +186,12 @@ TEST_CASE("A turning pin turns the bar's end, the rest bends, the energy never r
   options.maxIterations = 200;
   options.tolerance = 1e-10;
   const ArapResult still = deformer.solve(targets, options);
-  CHECK(std::abs(leftEndTurn(bar, ny, still.vertices)) < 1);
+  CHECK(std::abs(leftEndTurn(ny, still.vertices)) < 1);
   options.pinAngles = {M_PI / 2, std::nan("")};
   const ArapResult turned = deformer.solve(targets, options);
   CHECK(nonIncreasing(turned));
   CHECK(pinMiss(bar, pins, turned.vertices, targets) < 1e-9);
-  const double turn = leftEndTurn(bar, ny, turned.vertices);
+  const double turn = leftEndTurn(ny, turned.vertices);
   INFO("left end turned by " << turn << "°");
   CHECK(std::abs(turn - 90) < 10);
   CHECK(deformer.energy(turned.vertices, ArapEnergy::Elements, options.pinAngles) ==
@@ -201,19 +201,19 @@ TEST_CASE("A turning pin turns the bar's end, the rest bends, the energy never r
   spokesOptions.energy = ArapEnergy::Spokes;
   const ArapResult spokes = deformer.solve(targets, spokesOptions);
   CHECK(nonIncreasing(spokes));
-  INFO("spokes: left end turned by " << leftEndTurn(bar, ny, spokes.vertices) << "°");
-  CHECK(std::abs(leftEndTurn(bar, ny, spokes.vertices) - 90) < 15);
+  INFO("spokes: left end turned by " << leftEndTurn(ny, spokes.vertices) << "°");
+  CHECK(std::abs(leftEndTurn(ny, spokes.vertices) - 90) < 15);
   // Two-step ARAP keeps the rotation in its second step only: less, but most of the way.
   const TwoStepArapDeformer twoStep(bar, pins);
-  CHECK(std::abs(leftEndTurn(bar, ny, twoStep.solve(targets))) < 1);
+  CHECK(std::abs(leftEndTurn(ny, twoStep.solve(targets))) < 1);
   const Eigen::MatrixX2d closed = twoStep.solveTurning(targets, options.pinAngles);
   CHECK(pinMiss(bar, pins, closed, targets) < 1e-9);
-  INFO("two-step: left end turned by " << leftEndTurn(bar, ny, closed) << "°");
-  CHECK(leftEndTurn(bar, ny, closed) > 45);
+  INFO("two-step: left end turned by " << leftEndTurn(ny, closed) << "°");
+  CHECK(leftEndTurn(ny, closed) > 45);
   // A half turn bends the bar without folding it.
   options.pinAngles = {M_PI / 4, std::nan("")};
   const ArapResult half = deformer.solve(targets, options);
-  CHECK(std::abs(leftEndTurn(bar, ny, half.vertices) - 45) < 10);
+  CHECK(std::abs(leftEndTurn(ny, half.vertices) - 45) < 10);
   CHECK(test::invertedTriangles(bar, half.vertices) == 0);
 }
 
