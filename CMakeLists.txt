@@ -43,6 +43,18 @@ endif()
 add_library(deform_warnings INTERFACE)
 target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-sign-compare)
 
+# Precompiled third-party headers per target: Eigen, JSON, spdlog's fmt and
+# Catch are most of each file's compile time (parsed again by every file
+# otherwise), so this about halves a clean build.
+option(DEFORM_PRECOMPILE_HEADERS "Precompile the heavy third-party headers of each target" ON)
+set(DEFORM_PCH_EIGEN <Eigen/Core> <Eigen/SparseCore> <Eigen/Dense>
+    <algorithm> <cmath> <cstdint> <memory> <optional> <string> <utility> <vector>)
+function(deform_precompile_headers target)
+  if(DEFORM_PRECOMPILE_HEADERS)
+    target_precompile_headers(${target} PRIVATE ${ARGN})
+  endif()
+endfunction()
+
 # Every target is instrumented, and the first report aborts the process, so
 # that a sanitizer finding fails the test that triggered it.
 if(DEFORM_SANITIZE)

@@ -15,7 +15,9 @@ COPY scripts/deform.sh scripts/deform.sh
 RUN scripts/deform.sh install \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ccache \
  && rm -rf /var/lib/apt/lists/*
-ENV CCACHE_DIR=/root/.cache/ccache CCACHE_BASEDIR=/src
+# The sloppiness lets ccache cache the files built with a precompiled header.
+ENV CCACHE_DIR=/root/.cache/ccache CCACHE_BASEDIR=/src \
+    CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
 COPY . .
 RUN --mount=type=cache,id=deform-ccache,target=/root/.cache/ccache \
     ccache --zero-stats \

@@ -18,17 +18,19 @@ endif()
 # the numerics, which the sanitized tests also run, stay without the
 # comparison hooks.
 # (Relative paths would name files of this folder, hence absolute ones.)
+# Their own flags differ from their target's precompiled header, so they
+# are compiled without it.
 # A source's properties are set in the folder of the target that builds it.
 foreach(fuzzed mesh/mesh.cpp mesh/mesh_io.cpp image/image.cpp)
   get_filename_component(folder "${PROJECT_SOURCE_DIR}/core/${fuzzed}" DIRECTORY)
   set_source_files_properties("${PROJECT_SOURCE_DIR}/core/${fuzzed}"
-    DIRECTORY "${folder}" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+    DIRECTORY "${folder}" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link SKIP_PRECOMPILE_HEADERS ON)
 endforeach()
 get_target_property(DEFORM_PROTO_SOURCES deform_proto SOURCES)
 list(FILTER DEFORM_PROTO_SOURCES INCLUDE REGEX "^[^/]")
 list(TRANSFORM DEFORM_PROTO_SOURCES PREPEND "${PROJECT_SOURCE_DIR}/proto/")
 set_source_files_properties(${DEFORM_PROTO_SOURCES}
-  DIRECTORY "${PROJECT_SOURCE_DIR}/proto" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+  DIRECTORY "${PROJECT_SOURCE_DIR}/proto" PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link SKIP_PRECOMPILE_HEADERS ON)
 
 function(deform_add_fuzzer name)
   add_executable(${name} ${name}.cpp)

@@ -48,3 +48,4 @@ target_compile_features(deform_proto PUBLIC cxx_std_17)
 target_link_libraries(deform_proto
   PUBLIC deform_core nlohmann_json::nlohmann_json
   PRIVATE deform_warnings)
+deform_precompile_headers(deform_proto ${DEFORM_PCH_EIGEN} <nlohmann/json.hpp>)

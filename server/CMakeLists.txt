@@ -69,3 +69,5 @@ target_compile_definitions(deform_server_lib PRIVATE
 
 add_executable(deform-server main.cpp)
 target_link_libraries(deform-server PRIVATE deform_server_lib spdlog::spdlog deform_warnings)
+deform_precompile_headers(deform_server_lib ${DEFORM_PCH_EIGEN} <nlohmann/json.hpp> <spdlog/spdlog.h>
+  <chrono> <functional> <map> <mutex> <string_view>)

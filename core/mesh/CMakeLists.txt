@@ -10,3 +10,4 @@ add_library(deform_mesh STATIC
 )
 deform_core_library(deform_mesh)
 target_link_libraries(deform_mesh PUBLIC deform_base Eigen3::Eigen)
+deform_precompile_headers(deform_mesh ${DEFORM_PCH_EIGEN})

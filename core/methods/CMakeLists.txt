@@ -11,3 +11,4 @@ deform_core_library(deform_methods)
 target_link_libraries(deform_methods
   PUBLIC deform_mesh
   PRIVATE deform_numeric OpenMP::OpenMP_CXX)
+deform_precompile_headers(deform_methods ${DEFORM_PCH_EIGEN})

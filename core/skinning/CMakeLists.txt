@@ -4,3 +4,4 @@ deform_core_library(deform_skinning)
 target_link_libraries(deform_skinning
   PUBLIC deform_mesh
   PRIVATE deform_numeric OpenMP::OpenMP_CXX $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
+deform_precompile_headers(deform_skinning ${DEFORM_PCH_EIGEN})

@@ -112,3 +112,5 @@ add_test(NAME "server: medium_suite_test postgres"
 set_tests_properties("server: medium_suite_test files" "server: medium_suite_test postgres"
   PROPERTIES TIMEOUT 300)
 deform_needs_postgres("server: medium_suite_test postgres" "server: pg_medium_test")
+deform_precompile_headers(server_unit_tests ${DEFORM_PCH_EIGEN} <catch2/catch.hpp> <nlohmann/json.hpp>)
+deform_precompile_headers(server_http_tests ${DEFORM_PCH_EIGEN} <catch2/catch.hpp> <nlohmann/json.hpp>)
