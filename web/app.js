@@ -531,6 +531,7 @@ async function loadShape(id, carried = null) {
     textured.setMesh(picture, body.mesh.vertices, body.mesh.triangles);
   }
   api.rememberShape(body.id);
+  if (page.shape && page.shape.textured) page.shape.textured.dispose();
   const rest = body.mesh.vertices;
   page.shape = { id: body.id, name: body.name || body.id, rest, triangles: body.mesh.triangles, textured,
                  image: body.image || null, parts: componentsOf(rest.length, body.mesh.triangles) };
@@ -1184,6 +1185,8 @@ window.deformPage = {
   // The triangles drawn, {full, coarse}: the latter while a pin is dragged.
   get triangleCounts() { return page.shape && page.shape.textured ? page.shape.textured.triangleCounts : null; },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
+  // The WebGL contexts the page's drawers hold.
+  get contexts() { return TexturedMesh.open; },
   get scale() { return view.scale; },
   toScreen: (p) => view.toScreen(p),
   toWorld: (s) => view.toWorld(s),

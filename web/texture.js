@@ -158,6 +158,14 @@ class GlMesh {
     this.setOrder(null);
   }
 
+  /// Gives the context back to the browser, which keeps only a few (16 in
+  /// Chromium) and drops the oldest beyond that.
+  dispose() {
+    const lose = this.gl.getExtension('WEBGL_lose_context');
+    if (lose) lose.loseContext();
+    this.canvas.width = this.canvas.height = 0;
+  }
+
   /// Draws the triangles in `order` (triangle indices, null for their own order).
   setOrder(order) {
     this.full.setCorners(cornerIndices(this.triangles, order));
@@ -300,7 +308,9 @@ export class TexturedMesh {
       }
     }
     this.backend = this.impl ? 'webgl' : 'canvas';
+    if (this.impl) TexturedMesh.open++;
     this.order = null; // the triangles' draw order (setOrder)
+    this.closed = false; // dispose()
     if (!this.impl) this.impl = new CanvasMesh();
   }
 
@@ -319,6 +329,19 @@ export class TexturedMesh {
     this.impl.setOrder(order);
   }
 
+  /// Frees the drawer's WebGL context; call it when the shape is closed.
+  /// A closed drawer draws nothing.
+  dispose() {
+    if (this.backend === 'webgl' && !this.closed) {
+      this.impl.dispose();
+      TexturedMesh.open--;
+    }
+    this.closed = true;
+  }
+
+  /// The number of WebGL contexts held by drawers not yet disposed.
+  static open = 0;
+
   /// The number of triangles drawn: {full, coarse}, the latter while dragged.
   get triangleCounts() {
     if (this.backend === 'webgl') return this.impl.triangleCounts;
@@ -331,6 +354,7 @@ export class TexturedMesh {
   /// `background` ([r, g, b], 0–255), the fallback draws over what is there.
   /// With `coarse` (while dragging) WebGL draws a large mesh's display mesh.
   draw(ctx, vertices, transform, { coarse = false, background = [255, 255, 255] } = {}) {
+    if (this.closed) return;
     if (this.backend === 'webgl') {
       const { width, height } = ctx.canvas;
       const pixels = this.impl.draw(vertices, transform, width, height, coarse, background);

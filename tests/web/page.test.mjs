@@ -45,6 +45,7 @@ let restVertices;
 let sampleTriangles;
 let arapVertices;
 const consoleErrors = [];
+const consoleWarnings = [];
 
 // The path of data/<name>; a missing or empty file fails the test that needs it.
 function dataFile(name) {
@@ -185,7 +186,10 @@ before(async () => {
     viewport: { width: 1000, height: 900 },
   });
   page = context.pages()[0] || (await context.newPage());
-  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
+  page.on('console', (m) => {
+    if (m.type() === 'error') consoleErrors.push(m.text());
+    if (m.type() === 'warning') consoleWarnings.push(m.text());
+  });
   page.on('pageerror', (e) => consoleErrors.push(String(e)));
   console.log(`screenshots in ${shotDir}`);
 });
@@ -1364,6 +1368,33 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
   assert.ok(maxDistance(await vertices(), rest) > MOVED, 'the cut-out deformed');
   assert.notEqual((await canvasPixels()).hash, before2, 'the drawn picture changed');
   await shot('07-puffin-bent');
+});
+
+test('switching between cut-outs many times keeps drawing them with WebGL', async () => {
+  const first = await page.evaluate(() => window.deformPage.shapeId);
+  assert.equal(await page.evaluate(() => window.deformPage.textured), 'webgl', 'this browser draws with WebGL');
+  await page.selectOption('#density', 'coarse');
+  await page.setInputFiles('#file', dataFile('puffin.png'));
+  await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id && window.deformPage.idle,
+                             first);
+  const second = await page.evaluate(() => window.deformPage.shapeId);
+  const warned = consoleWarnings.length;
+  // Chromium keeps 16 WebGL contexts; each open of a cut-out draws it with
+  // one. The loop ends on the first, which the tests below go on with.
+  await page.selectOption('#shape', first);
+  await page.waitForFunction((want) => window.deformPage.shapeId === want && window.deformPage.idle, first);
+  for (let i = 0; i < 10; ++i) {
+    for (const id of [second, first]) {
+      await page.selectOption('#shape', id);
+      await page.waitForFunction((want) => window.deformPage.shapeId === want && window.deformPage.idle, id);
+    }
+  }
+  assert.equal(await page.evaluate(() => window.deformPage.textured), 'webgl');
+  assert.equal(await page.evaluate(() => window.deformPage.contexts), 1, 'one WebGL context is held, for the shape open');
+  const colours = await pictureColours();
+  assert.ok(colours.dark > 5000 && colours.orange > 200, `the picture is drawn (${JSON.stringify(colours)})`);
+  assert.deepEqual(consoleWarnings.slice(warned).filter((t) => /WebGL/.test(t)), [], 'no context is lost');
+  await page.selectOption('#density', 'normal');
 });
 
 /// The colour counts of the canvas of `on` in a square of ±`half` CSS pixels
