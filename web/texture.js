@@ -134,6 +134,7 @@ class GlMesh {
     this.texture = gl.createTexture();
     this.full = null;
     this.coarse = null;  // the display mesh, for large meshes
+    this.drawn = {};     // what `pixels` holds: {vertices, key}
   }
 
   /// The picture and the triangles with their rest positions (texture pixels).
@@ -168,6 +169,7 @@ class GlMesh {
 
   /// Draws the triangles in `order` (triangle indices, null for their own order).
   setOrder(order) {
+    this.drawn = {};
     this.full.setCorners(cornerIndices(this.triangles, order));
     if (this.coarse) this.coarse.setCorners(clusteredCorners(this.clusters.of, this.triangles, order));
   }
@@ -196,6 +198,12 @@ class GlMesh {
       this.bytes = new Uint8Array(this.pixels.data.buffer);
     }
     const mesh = draft < 1 ? this.coarse : this.full;
+    // The same picture as last time (a frame that moved only the pins, drawn
+    // over it by the caller): no drawing and no read-back, which leave a
+    // software renderer's cores to the server's solve.
+    const key = [transform.scale, ...transform.offset, width, height, draft, ...background].join();
+    if (vertices === this.drawn.vertices && key === this.drawn.key) return this.pixels;
+    this.drawn = { vertices, key };
     mesh.setPose(vertices);
     gl.viewport(0, 0, width, height);
     gl.clearColor(background[0] / 255, background[1] / 255, background[2] / 255, 1);
