@@ -175,7 +175,10 @@ before(async () => {
   baseUrl = `http://127.0.0.1:${port}`;
   server = spawn(serverBinary, ['--host', '127.0.0.1', '--port', String(port),
                                 '--data-dir', path.join(tmp, 'data'), '--web-dir', webDir],
-                 { stdio: ['ignore', 'ignore', 'inherit'] });
+                 // As `scripts/deform.sh run` and the image start it: OpenMP's
+                 // spinning waits would take the cores the browser draws with.
+                 { stdio: ['ignore', 'ignore', 'inherit'],
+                   env: { ...process.env, OMP_WAIT_POLICY: 'PASSIVE', MALLOC_ARENA_MAX: '2' } });
   await waitForServer(baseUrl, 15000);
 
   context = await chromium.launchPersistentContext(path.join(tmp, 'profile'), {
@@ -1841,13 +1844,14 @@ test('on a server that does not list shapes the page offers the sample and the s
 
 // A cut-out of about 100,000 vertices dragged for DRAG_MS: the canvas must
 // keep up at MIN_FPS or more. Pose updates are bounded by the server's
-// solve (~35–40 ms at this size on idle cores, 90–130 ms beside the
-// browser's software WebGL on two), so they get only a generous floor.
+// solve (~35–40 ms at this size on idle cores, 55–65 ms beside the
+// browser's software WebGL on two, about 10 updates a second), so they get
+// only a generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
 const MOVE_MS = 8;           // between pointer moves, as a 125 Hz mouse
 const MIN_FPS = 30;
-const MIN_UPDATES_PER_S = 2;
+const MIN_UPDATES_PER_S = 4;
 
 test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) => {
   const created = await (await fetch(`${baseUrl}/v1/shapes?name=puffin-large&max_area=${LARGE_MAX_AREA}`, {
