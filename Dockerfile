@@ -68,8 +68,11 @@ ENV DEFORM_HOST=0.0.0.0 DEFORM_PORT=8080 DEFORM_DATA_DIR=/data DEFORM_WEB_DIR=/u
 # threads than cores, spinning waits made solves 10-40x slower. Two malloc
 # arenas instead of one per thread: after 16 uploads of 2.4 MB meshes, all
 # deleted, the server kept 403 MiB resident with glibc's default and
-# 233 MiB with two (129 MiB at start).
-ENV OMP_WAIT_POLICY=PASSIVE MALLOC_ARENA_MAX=2
+# 233 MiB with two (129 MiB at start). malloc advises huge pages for what
+# it maps: the pin precomputation at 99,382 vertices took 198 ms instead of
+# 326 (mostly first touches of fresh 4 KiB pages), for 1.3% more resident
+# memory under the load test.
+ENV OMP_WAIT_POLICY=PASSIVE MALLOC_ARENA_MAX=2 GLIBC_TUNABLES=glibc.malloc.hugetlb=1
 VOLUME /data
 EXPOSE 8080
 USER deform

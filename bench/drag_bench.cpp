@@ -324,6 +324,7 @@ int run(int argc, char** argv) {
     // (environment variables already set win).
     ::setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
     ::setenv("MALLOC_ARENA_MAX", "2", 0);
+    ::setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 0);
     server = std::make_unique<ServerProcess>(options.server);
   }
   for (int ny : options.sizes) measureSize(ny, options, variants, server.get());

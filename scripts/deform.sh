@@ -188,8 +188,10 @@ case "$cmd" in
     # OpenMP's waiting threads sleep rather than spin (as in the Dockerfile):
     # with more request threads than cores, spinning made solves far slower.
     # Two malloc arenas give memory back to the system far better than one
-    # per thread (see the Dockerfile).
+    # per thread, and huge pages for malloc's mappings make the pin
+    # precomputation of a large mesh far cheaper (see the Dockerfile).
     OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} MALLOC_ARENA_MAX=${MALLOC_ARENA_MAX:-2} \
+      GLIBC_TUNABLES=${GLIBC_TUNABLES:-glibc.malloc.hugetlb=1} \
       exec "$BUILD_DIR/server/deform-server" "$@"
     ;;
   test)

@@ -96,7 +96,8 @@ test('the image runs unprivileged, with its data volume, port, health check and 
   assert.ok(run.some((l) => /^STOPSIGNAL\s+SIGTERM\b/.test(l)), 'STOPSIGNAL SIGTERM');
   const env = run.filter((l) => /^ENV\s/.test(l)).join(' ');
   for (const setting of ['DEFORM_HOST=0.0.0.0', 'DEFORM_PORT=8080', 'DEFORM_DATA_DIR=/data',
-    'DEFORM_WEB_DIR=/usr/share/deform/web', 'OMP_WAIT_POLICY=PASSIVE', 'MALLOC_ARENA_MAX=2'])
+    'DEFORM_WEB_DIR=/usr/share/deform/web', 'OMP_WAIT_POLICY=PASSIVE', 'MALLOC_ARENA_MAX=2',
+    'GLIBC_TUNABLES=glibc.malloc.hugetlb=1'])
     assert.ok(env.split(/\s+/).includes(setting), `ENV ${setting}`);
   assert.ok(run.some((l) => /^ENTRYPOINT\s+\["deform-server"\]/.test(l)), 'the server is the entry point');
 });

@@ -178,7 +178,8 @@ before(async () => {
                  // As `scripts/deform.sh run` and the image start it: OpenMP's
                  // spinning waits would take the cores the browser draws with.
                  { stdio: ['ignore', 'ignore', 'inherit'],
-                   env: { ...process.env, OMP_WAIT_POLICY: 'PASSIVE', MALLOC_ARENA_MAX: '2' } });
+                   env: { ...process.env, OMP_WAIT_POLICY: 'PASSIVE', MALLOC_ARENA_MAX: '2',
+                          GLIBC_TUNABLES: 'glibc.malloc.hugetlb=1' } });
   await waitForServer(baseUrl, 15000);
 
   context = await chromium.launchPersistentContext(path.join(tmp, 'profile'), {
