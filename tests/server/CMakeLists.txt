@@ -95,6 +95,13 @@ deform_add_test_groups(server_http_tests "server http: " FILES ${SERVER_HTTP_TES
     FIXTURES_SETUP responses
     FIXTURES_REQUIRED dump_clean
     TIMEOUT 300)
+# The longest of these (about their seconds under the sanitizers) start
+# first: ctest runs tests in descending COST until it has timings of its
+# own, so on a fresh clone the -j2 run otherwise ended with the shutdown
+# test, started last, running alone for a minute.
+set_tests_properties("server http: http_shutdown_test" PROPERTIES COST 60)
+set_tests_properties("server: hostile_input_test" PROPERTIES COST 35)
+set_tests_properties("server http: http_delete_race_test" PROPERTIES COST 17)
 
 # The Medium contract on both mediums (medium_suite_test.cpp), as two tests:
 # the files part needs nothing, the PostgreSQL part the server of the
@@ -111,6 +118,7 @@ add_test(NAME "server: medium_suite_test postgres"
          COMMAND server_medium_tests "[medium][postgres]" -w NoTests)
 set_tests_properties("server: medium_suite_test files" "server: medium_suite_test postgres"
   PROPERTIES TIMEOUT 300)
+set_tests_properties("server: medium_suite_test files" PROPERTIES COST 12)
 deform_needs_postgres("server: medium_suite_test postgres" "server: pg_medium_test")
 deform_precompile_headers(server_unit_tests ${DEFORM_PCH_EIGEN} <catch2/catch.hpp> <nlohmann/json.hpp>)
 deform_precompile_headers(server_http_tests ${DEFORM_PCH_EIGEN} <catch2/catch.hpp> <nlohmann/json.hpp>)
