@@ -520,8 +520,10 @@ function fitView() {
 }
 
 /// Opens a shape as its session has it: its pins and its current pose.
-/// `carried` {pins, depths} gives the pins instead (resolved, as PUT /pins
-/// answers them) with their depths, for a shape that was just meshed again.
+/// `carried` {pins, depths, bones} gives the pins instead (resolved, as PUT
+/// /pins answers them) with their depths, and the bones of the page (those
+/// inside the new shape are kept, at rest), for a shape that was just meshed
+/// again.
 async function loadShape(id, carried = null) {
   const body = await api.getShape(id);
   let textured = null;
@@ -547,7 +549,7 @@ async function loadShape(id, carried = null) {
                               carried ? carried.depths : []);
   page.sessionPins = pinSetKey(snapshot());
   page.stacking = '';
-  page.bones = [];
+  page.bones = carried && carried.bones ? bonesInside(carried.bones) : [];
   page.selected = null;
   page.dragging = null;
   page.turning = null;
@@ -610,14 +612,16 @@ function showCutoutSettings(cutout) {
 /// Meshes the cut-out's picture again with the panel's density, expansion
 /// and alpha threshold: the server makes a new shape (a mesh never
 /// changes), which replaces this one in the page and on the server. The
-/// pins it kept come back at rest, with their depths; the history starts
-/// again from them, since the old steps name points of the old mesh.
+/// pins it kept come back at rest, with their depths, and so do the bones
+/// that stay inside the new outline; the history starts again from them,
+/// since the old steps name points of the old mesh.
 async function remesh() {
   const old = page.shape;
   if (!old || !old.image) return;
   clearError();
   leaveFrame();
   const oldPins = page.pins;
+  const oldBones = page.bones;
   const params = { density: el.remeshDensity.value, expand: el.remeshExpand.value,
                    alpha_threshold: el.remeshAlpha.value };
   say('Meshing the picture again…');
@@ -627,11 +631,12 @@ async function remesh() {
     const depths = created.kept_pins.map((i) => (oldPins[i] && oldPins[i].depth) || 0);
     await api.deleteShape(old.id).catch(() => {}); // gone already: nothing to tidy
     page.cutouts.delete(old.id);
-    await loadShape(await refreshShapes(created.id), { pins: created.pins, depths });
+    await loadShape(await refreshShapes(created.id), { pins: created.pins, depths, bones: oldBones });
     const outside = created.dropped_pins.filter((i) =>
       !locate(oldPins[i].point, page.shape.rest, page.shape.triangles)).length;
     say(remeshMessage({ vertices: page.shape.rest.length, before: old.rest.length, kept: created.kept_pins.length,
-                        outside, shared: created.dropped_pins.length - outside }));
+                        outside, shared: created.dropped_pins.length - outside,
+                        bones: { kept: page.bones.length, dropped: oldBones.length - page.bones.length } }));
   } catch (err) {
     showHint();
     showError(err);
@@ -671,6 +676,10 @@ const toScreen = (p) => view.toScreen(p);
 /// A point of the shape as drawn, carried back to the rest shape; null off
 /// the shape. O(#F) per call.
 const restPointOf = (p) => carryPoint(p, page.vertices, page.shape.rest, page.shape.triangles);
+
+/// The bones whose segments stay inside the shape's rest mesh, at rest.
+const bonesInside = (bones) => bones.filter((b) => insideRest(b.restFrom, b.restTo))
+  .map((b) => ({ restFrom: b.restFrom, restTo: b.restTo, from: [...b.restFrom], to: [...b.restTo] }));
 
 /// Whether the segment a–b of the rest shape stays inside it, tested at
 /// points about two screen pixels apart. O(#F) per point.

@@ -41,10 +41,24 @@ const count = (n, one, many = `${one}s`) => `${n.toLocaleString('en')} ${n === 1
 /// What a cut-out meshed again says: its new and old vertex counts, how
 /// many pins it kept, and how many it dropped and why (`outside`: their
 /// points are outside the new outline; `shared`: a kept pin holds their
-/// vertex already).
-export function remeshMessage({ vertices, before, kept, outside = 0, shared = 0 }) {
+/// vertex already); with `bones` {kept, dropped}, the same of the bones.
+export function remeshMessage({ vertices, before, kept, outside = 0, shared = 0, bones = null }) {
   const head = `Meshed again: ${count(vertices, 'vertex', 'vertices')} (was ${before.toLocaleString('en')}); ` +
     `${count(kept, 'pin')} kept, at rest`;
+  return pinsPart(head, outside, shared) + bonesPart(bones);
+}
+
+/// What re-meshing did to the bones {kept, dropped}: nothing for none.
+function bonesPart(bones) {
+  if (!bones || bones.kept + bones.dropped === 0) return '';
+  const kept = ` ${count(bones.kept, 'bone')} kept, at rest`;
+  if (!bones.dropped) return `${kept}.`;
+  return `${kept}; ${count(bones.dropped, 'bone')} dropped (${bones.dropped === 1 ? 'it leaves' : 'they leave'} ` +
+    'the new outline).';
+}
+
+/// The pins' part: `head`, and the pins dropped and why.
+function pinsPart(head, outside, shared) {
   const dropped = outside + shared;
   if (!dropped) return `${head}.`;
   let reason;

@@ -1496,6 +1496,56 @@ test('a pin outside the tighter outline of a cut-out meshed again is dropped, an
   await shot('09-puffin-remeshed-tight');
 });
 
+test('the bones inside a cut-out meshed again come back at rest, and LBS bends the new mesh with them', async () => {
+  let n = await updates();
+  await page.selectOption('#method', 'lbs');
+  await settle(n);
+  // Shift+drag down the puffin's body draws a bone.
+  n = await updates();
+  let handles = nextHandles();
+  await page.keyboard.down('Shift');
+  await page.mouse.move(...(await pagePoint([90, 110])));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([110, 150])), { steps: 10 });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  assert.equal((await handles).status(), 200);
+  await settle(n);
+  const [bone] = await page.evaluate(() => window.deformPage.bones);
+  assert.ok(bone, 'a bone was drawn');
+
+  const before = await page.evaluate(() => window.deformPage.shapeId);
+  await page.selectOption('#remesh-density', 'coarse');
+  await page.click('#remesh');
+  await page.waitForFunction((id) => window.deformPage.shapeId !== id && window.deformPage.idle, before);
+  const bones = await page.evaluate(() => window.deformPage.bones);
+  assert.equal(bones.length, 1, 'the bone is kept');
+  assert.deepEqual([bones[0].restFrom, bones[0].restTo], [bone.restFrom, bone.restTo], 'the same bone');
+  assert.deepEqual([bones[0].from, bones[0].to], [bone.restFrom, bone.restTo], 'back at rest');
+  assert.match(await statusText(), /; 2 pins kept, at rest\. 1 bone kept, at rest\.$/);
+
+  // Dragging its tip sends the handles of the new shape, whose weights the
+  // server computes for the new mesh, and bends it.
+  const rest = await vertices();
+  n = await updates();
+  handles = nextHandles();
+  await page.mouse.move(...(await pagePoint(bones[0].to)));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint([150, 150])), { steps: 8 });
+  await page.mouse.up();
+  const sent = await handles;
+  assert.equal(sent.status(), 200);
+  assert.ok(sent.url().includes(await page.evaluate(() => window.deformPage.shapeId)), 'to the new shape');
+  assert.deepEqual(sent.request().postDataJSON().handles.map((h) => h.type), ['point', 'point', 'bone']);
+  await settle(n);
+  assert.ok(maxDistance(await vertices(), rest) > MOVED, 'the bone bends the new mesh');
+  await page.mouse.move(10, 10);
+  await shot('09b-puffin-remeshed-bone');
+  n = await updates();
+  await page.selectOption('#method', 'arap');
+  await settle(n);
+});
+
 /// A bar of `size` pixels, red on its left half and blue on its right, in
 /// a transparent margin of 10 pixels, as a PNG Buffer made by the page.
 async function twoColourBar([w, h]) {

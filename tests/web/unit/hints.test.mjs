@@ -52,4 +52,11 @@ test('a cut-out meshed again says how many pins it kept and why the others went'
                '(2 outside the new outline, 1 on a vertex another pin holds).');
   assert.match(remeshMessage({ vertices: 80, before: 300, kept: 1, shared: 1 }),
                /1 pin dropped \(its point is on a vertex another pin holds\)\.$/);
+  assert.equal(remeshMessage({ vertices: 80, before: 300, kept: 2, bones: { kept: 0, dropped: 0 } }),
+               'Meshed again: 80 vertices (was 300); 2 pins kept, at rest.');
+  assert.equal(remeshMessage({ vertices: 80, before: 300, kept: 0, bones: { kept: 1, dropped: 0 } }),
+               'Meshed again: 80 vertices (was 300); 0 pins kept, at rest. 1 bone kept, at rest.');
+  assert.equal(remeshMessage({ vertices: 80, before: 300, kept: 1, outside: 1, bones: { kept: 2, dropped: 1 } }),
+               'Meshed again: 80 vertices (was 300); 1 pin kept, at rest; 1 pin dropped (its point is outside ' +
+               'the new outline). 2 bones kept, at rest; 1 bone dropped (it leaves the new outline).');
 });
