@@ -736,6 +736,16 @@ function boneMotion(bone) {
 const nextHandles = () => page.waitForResponse((r) =>
   r.request().method() === 'PUT' && new URL(r.url()).pathname.endsWith('/handles'));
 
+/// Draws a bone from `from` to `to` (mesh units) with Shift+drag, in `steps` moves.
+async function drawBone(from, to, steps = 10) {
+  await page.keyboard.down('Shift');
+  await page.mouse.move(...(await pagePoint(from)));
+  await page.mouse.down();
+  await page.mouse.move(...(await pagePoint(to)), { steps });
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+}
+
 let boneVertices; // the vertices the server ties to the bone
 
 test('a bone drawn with Shift under LBS bends the shape, the mesh following its tip', async () => {
@@ -751,12 +761,7 @@ test('a bone drawn with Shift under LBS bends the shape, the mesh following its 
   // Shift+drag along the middle of the bar draws a bone from root to tip.
   n = await updates();
   const handles = nextHandles();
-  await page.keyboard.down('Shift');
-  await page.mouse.move(...(await pagePoint([330, 300])));
-  await page.mouse.down();
-  await page.mouse.move(...(await pagePoint([470, 300])), { steps: 10 });
-  await page.mouse.up();
-  await page.keyboard.up('Shift');
+  await drawBone([330, 300], [470, 300]);
   const response = await handles;
   await settle(n);
   assert.equal(response.status(), 200);
@@ -892,12 +897,7 @@ test('a bone the server refuses is taken off again, with the server\'s message',
   // From the bar's middle onto the first pin: the server will not let a bone
   // and a pin hold the same vertex.
   const handles = nextHandles();
-  await page.keyboard.down('Shift');
-  await page.mouse.move(...(await pagePoint([260, 300])));
-  await page.mouse.down();
-  await page.mouse.move(...(await pagePoint([205, 300])), { steps: 5 });
-  await page.mouse.up();
-  await page.keyboard.up('Shift');
+  await drawBone([260, 300], [205, 300], 5);
   const response = await handles;
   assert.equal(response.status(), 422);
   const { error } = await response.json();
@@ -1503,12 +1503,7 @@ test('the bones inside a cut-out meshed again come back at rest, and LBS bends t
   // Shift+drag down the puffin's body draws a bone.
   n = await updates();
   let handles = nextHandles();
-  await page.keyboard.down('Shift');
-  await page.mouse.move(...(await pagePoint([90, 110])));
-  await page.mouse.down();
-  await page.mouse.move(...(await pagePoint([110, 150])), { steps: 10 });
-  await page.mouse.up();
-  await page.keyboard.up('Shift');
+  await drawBone([90, 110], [110, 150]);
   assert.equal((await handles).status(), 200);
   await settle(n);
   const [bone] = await page.evaluate(() => window.deformPage.bones);
