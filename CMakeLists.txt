@@ -44,8 +44,8 @@ add_library(deform_warnings INTERFACE)
 target_compile_options(deform_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-sign-compare)
 
 # Precompiled third-party headers per target: Eigen, JSON, spdlog's fmt and
-# Catch are most of each file's compile time (parsed again by every file
-# otherwise), so this about halves a clean build.
+# Catch are parsed again by every file otherwise; a clean build on 2 cores
+# is about 16% faster with them (docs/development.md).
 option(DEFORM_PRECOMPILE_HEADERS "Precompile the heavy third-party headers of each target" ON)
 set(DEFORM_PCH_EIGEN <Eigen/Core> <Eigen/SparseCore> <Eigen/Dense>
     <algorithm> <cmath> <cstdint> <memory> <optional> <string> <utility> <vector>)
