@@ -1374,9 +1374,13 @@ test('an uploaded PNG cut-out becomes a textured shape that bends', async () => 
   await shot('07-puffin-bent');
 });
 
-test('switching between cut-outs many times keeps drawing them with WebGL', async () => {
+test('switching between cut-outs many times keeps drawing them with WebGL', async (t) => {
   const first = await page.evaluate(() => window.deformPage.shapeId);
-  assert.equal(await page.evaluate(() => window.deformPage.textured), 'webgl', 'this browser draws with WebGL');
+  const backend = await page.evaluate(() => window.deformPage.textured);
+  if (backend !== 'webgl') {
+    t.skip(`no WebGL in this browser (${backend}): no contexts to give back`);
+    return;
+  }
   await page.selectOption('#density', 'coarse');
   await page.setInputFiles('#file', dataFile('puffin.png'));
   await page.waitForFunction((id) => window.deformPage.shapeId && window.deformPage.shapeId !== id && window.deformPage.idle,
