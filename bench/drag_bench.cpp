@@ -89,11 +89,12 @@ DragRun runDrag(const ArapDeformer& deformer, const BarProblem& problem, const V
                 int steps) {
   DragRun run;
   Eigen::MatrixX2d previous;
+  std::shared_ptr<const ArapWarmState> state;  // kept with the answer, as a session does
   for (int i = 1; i <= steps; ++i) {
     const Eigen::MatrixX2d targets = swungTargets(problem, kSwingDegrees * i / steps);
     const auto start = Clock::now();
-    ArapResult result =
-        deformer.solve(targets, variant.options, i == 1 ? nullptr : &previous);
+    ArapResult result = deformer.solve(targets, variant.options, i == 1 ? nullptr : &previous,
+                                       state.get());
     run.ms.push_back(msSince(start));
     run.energy.push_back(result.energy.empty() ? result.initialEnergy : result.energy.back());
     run.change.push_back(result.relativeChange);
@@ -102,6 +103,7 @@ DragRun runDrag(const ArapDeformer& deformer, const BarProblem& problem, const V
     run.globalMs.push_back(result.timing.global);
     run.iterations.push_back(result.iterations);
     previous = std::move(result.vertices);
+    state = std::move(result.warmState);
     run.poses.push_back(previous);
   }
   return run;

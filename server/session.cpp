@@ -116,13 +116,17 @@ std::shared_ptr<const ArapDeformer> Session::rebuildDeformer(std::uint64_t gener
 ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options) {
   std::shared_ptr<const ArapDeformer> deformer;
   std::shared_ptr<const Eigen::MatrixX2d> warmStart;
+  std::shared_ptr<const ArapWarmState> warmState;
   std::vector<MeshPin> pins;
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
     if (pins_.empty()) throw pinsNotSet(id_);
     deformer = deformer_;
-    if (poseFromDeform_) warmStart = pose_;
+    if (poseFromDeform_) {
+      warmStart = pose_;
+      warmState = warmState_;
+    }
     if (!deformer) {
       pins = pins_;
       generation = pinGeneration_;
@@ -133,7 +137,7 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   // A current pose far from the shape (an LBS blend with huge transforms
   // leaves one) is no warm start: the core then solves afresh, so no earlier
   // answer can make later drags fail.
-  const ArapResult result = deformer->solve(targets, options, warmStart.get());
+  ArapResult result = deformer->solve(targets, options, warmStart.get(), warmState.get());
   requireFinite(result.vertices, "targets");
   // Finite targets near the largest double also overflow the energy; the
   // solve then cannot take a step, and its pose means nothing.
@@ -146,6 +150,7 @@ ArapResult Session::deform(const Eigen::MatrixX2d& targets, const ArapSolveOptio
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
   std::lock_guard lock(mutex_);
   pose_ = std::move(pose);
+  warmState_ = std::move(result.warmState);
   poseFromDeform_ = true;
   ++version_;
   return result;
@@ -183,6 +188,7 @@ Session::MethodResult Session::deformWith(const DeformMethod& method,
   auto pose = std::make_shared<const Eigen::MatrixX2d>(result.vertices);
   std::lock_guard lock(mutex_);
   pose_ = std::move(pose);
+  warmState_.reset();
   poseFromDeform_ = false;
   ++version_;
   return result;
@@ -323,6 +329,7 @@ void Session::setPose(std::shared_ptr<const Eigen::MatrixX2d> pose) {
   requireFinite(*pose, "transforms");
   std::lock_guard lock(mutex_);
   pose_ = std::move(pose);
+  warmState_.reset();
   poseFromDeform_ = true;
   ++version_;
 }
@@ -368,6 +375,7 @@ void Session::restore(std::vector<MeshPin> pins, Eigen::MatrixX2d pose, bool pos
   for (auto& [name, stored] : poses)
     poses_.emplace(name, std::make_shared<const Eigen::MatrixX2d>(std::move(stored)));
   pose_ = std::make_shared<const Eigen::MatrixX2d>(std::move(pose));
+  warmState_.reset();
   poseFromDeform_ = poseFromDeform;
   handles_ = std::move(handles);
   skinning_ = std::move(skinning);

@@ -256,6 +256,9 @@ class Session : public std::enable_shared_from_this<Session> {
   std::vector<MeshPin> pins_;
   std::shared_ptr<const ArapDeformer> deformer_;
   std::shared_ptr<const Eigen::MatrixX2d> pose_;
+  // What the ARAP answer that is pose_ leaves for the next solve (null when
+  // pose_ came from elsewhere).
+  std::shared_ptr<const ArapWarmState> warmState_;
   bool poseFromDeform_ = false;
   std::vector<Handle> handles_;
   std::shared_ptr<const Skinning> skinning_;

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SparseCore>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <future>
@@ -45,6 +46,11 @@ constexpr double kColdCoarseTolerance = 1e-5;
 constexpr int kCoarseWarmIterations = 3;     // on a level with a coarse level of its own
 constexpr int kCoarsestWarmIterations = 30;  // on the coarsest level
 constexpr double kCoarseWarmTolerance = 1e-5;  // relative decrease at which a level stops
+/// The coarsest level's pose after this many of its iterations competes with
+/// its last one (coarseCorrection): measured on the bench bars' drag, 4–5
+/// kept the requests after a snap-through at 1–2 fine iterations, where 3
+/// left 2 and 10 left 4.
+constexpr int kCoarsestEarlyIterations = 5;
 
 /// Best-fit rotation of a cell as (cos, sin).
 struct Rotation {
@@ -240,10 +246,35 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> offDiagonalWeights(
 
 }  // namespace
 
+struct ArapWarmState {
+  std::uint64_t deformer;  // Impl::serial of the deformer that answered
+  ArapEnergy energy;
+  std::vector<double> pinAngles;
+  Eigen::MatrixX2d gradient;  // #free×2: ∇E at the answer, its pins where they were
+
+  /// Whether a solve of deformer `serial` with these options may use it.
+  bool fits(std::uint64_t serial, const ArapSolveOptions& options) const {
+    if (deformer != serial || energy != options.energy ||
+        pinAngles.size() != options.pinAngles.size())
+      return false;
+    for (size_t p = 0; p < pinAngles.size(); ++p) {
+      const double a = pinAngles[p], b = options.pinAngles[p];
+      if (!(a == b || (std::isnan(a) && std::isnan(b)))) return false;
+    }
+    return true;
+  }
+};
+
 /// The pin roles (free vertices, positions of the others) and what the
 /// solves need besides.
 struct ArapDeformer::Impl : pinning::PinRoles {
   using PinRoles::PinRoles;
+
+  /// Tells this deformer's warm states from any other's.
+  const std::uint64_t serial = [] {
+    static std::atomic<std::uint64_t> next{0};
+    return ++next;
+  }();
 
   // Elements energy: the triangles of solved components, their half-cotangent
   // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
@@ -292,10 +323,12 @@ struct ArapDeformer::Impl : pinning::PinRoles {
 
   /// L-BFGS iterations from X (energy E, rotations R), in place. With `tau`
   /// (#free×2) it minimises E(x) − Σ_f τ_f·x_f instead, as a coarse level of
-  /// a multi-level cycle does, and E is that value.
+  /// a multi-level cycle does, and E is that value. With `early`, the pose
+  /// after kCoarsestEarlyIterations iterations is copied there (left empty
+  /// when the iterations stop sooner).
   void lbfgs(const Energy& type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result,
-             const Eigen::MatrixX2d* tau = nullptr) const;
+             const Eigen::MatrixX2d* tau = nullptr, Eigen::MatrixX2d* early = nullptr) const;
   /// ∇E = 2 (L_ff x_f − rhs(R(x))) at free positions x with their rotations,
   /// by the envelope theorem over the rotations.
   void gradient(const Energy& type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
@@ -545,6 +578,11 @@ struct ArapDeformer::Impl : pinning::PinRoles {
       }
     }
   }
+  /// A pose's energy and its cells' best-fit rotations, as `local` gives them.
+  struct Scored {
+    double energy = NAN;
+    std::vector<Rotation> rotations;
+  };
   /// The coarse level of a multi-resolution cold start: a decimated copy of
   /// the mesh with the same pins, and where each fine vertex lies in it.
   struct CoarseLevel {
@@ -657,8 +695,18 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// cost little); X's free vertices then move by the interpolated change of
   /// c, pins included, and its known rows stay as they were. False when there
   /// is no coarse level.
+  ///
+  /// The coarsest level's answer competes with where it was after
+  /// kCoarsestEarlyIterations: after a snap-through the coarse level, stiffer
+  /// than this one, may have no minimum near the new shape, and iterating
+  /// longer then carries it off towards its own, so that the correction
+  /// overshoots. This level decides by what it minimises itself: its energy
+  /// with its pins on `targets`, less tau·x when it is a coarse level with a
+  /// linear term. Without one, the winner's energy and rotations are left in
+  /// `scored` (when given), and X is then placed on `targets` already.
   bool coarseCorrection(const Energy& type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X,
-                        const Eigen::MatrixX2d& g) const {
+                        const Eigen::MatrixX2d& g, const Eigen::MatrixX2d* tau = nullptr,
+                        Scored* scored = nullptr) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
     const Impl& c = *level->deformer->impl_;
@@ -686,7 +734,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     cTau -= cg;
 
     Eigen::MatrixX2d cX = start;
-    c.coarseCorrection(type, coarseTargets, cX, cg);
+    c.coarseCorrection(type, coarseTargets, cX, cg, &cTau);
     c.place(coarseTargets, cX, type);
     const Eigen::MatrixX2d cbKnown = c.knownTerm(cX);
     double cE = c.local(cX, type, rot);
@@ -698,8 +746,33 @@ struct ArapDeformer::Impl : pinning::PinRoles {
         c.coarseLevel() ? kCoarseWarmIterations : kCoarsestWarmIterations;
     options.tolerance = kCoarseWarmTolerance;
     ArapResult scratch;
-    c.lbfgs(type, options, cbKnown, cX, rot, cE, scratch, &cTau);
-    scatterFree(gatherFree(X) + prolong(*level, cX - start), X);
+    Eigen::MatrixX2d early;
+    c.lbfgs(type, options, cbKnown, cX, rot, cE, scratch, &cTau, c.coarseLevel() ? nullptr : &early);
+    const Eigen::MatrixX2d xf = gatherFree(X);
+    if (early.size() == 0) {
+      scatterFree(xf + prolong(*level, cX - start), X);
+      return true;
+    }
+    // The two candidates, each placed on this level's targets and scored.
+    double best = INFINITY;
+    Eigen::MatrixX2d candidate = X, chosen;
+    std::vector<Rotation> candidateR, chosenR;
+    for (const Eigen::MatrixX2d* coarsePose : {&early, &cX}) {
+      scatterFree(xf + prolong(*level, *coarsePose - start), candidate);
+      place(targets, candidate, type);
+      double value = local(candidate, type, candidateR);
+      if (tau) {
+        const Eigen::MatrixX2d placed = gatherFree(candidate);
+        value -= dot(tau->data(), placed.data(), placed.size());
+      }
+      if (value < best || chosen.size() == 0) {
+        best = value;
+        chosen = candidate;
+        std::swap(chosenR, candidateR);
+      }
+    }
+    X = std::move(chosen);
+    if (scored && !tau) *scored = {best, std::move(chosenR)};
     return true;
   }
   std::unique_ptr<const CoarseLevel> coarse;
@@ -1048,7 +1121,7 @@ void ArapDeformer::Impl::gradient(const Energy& type, const Eigen::MatrixX2d& bK
 void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
                                std::vector<Rotation>& R, double& E, ArapResult& result,
-                               const Eigen::MatrixX2d* tau) const {
+                               const Eigen::MatrixX2d* tau, Eigen::MatrixX2d* early) const {
   const int nf = static_cast<int>(freeVertex.size());
   const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
   constexpr double kArmijo = 1e-4;
@@ -1120,6 +1193,7 @@ void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& optio
     std::swap(g, gNew);
     std::swap(X, trialX);  // both hold the same known rows
     std::swap(R, trialR);
+    if (early && k + 1 == kCoarsestEarlyIterations) *early = X;
     if (!tau) {
       if (recordIteration(result, E, trialE, options.tolerance)) break;
       continue;
@@ -1136,6 +1210,9 @@ void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& optio
     result.converged = true;
     result.relativeChange = 0;
   }
+  if (!tau)
+    result.warmState = std::make_shared<const ArapWarmState>(
+        ArapWarmState{serial, options.energy, options.pinAngles, std::move(g)});
 }
 
 Eigen::MatrixX2d ArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
@@ -1150,7 +1227,8 @@ Eigen::MatrixX2d ArapDeformer::solveTurning(const Eigen::MatrixX2d& targets,
 }
 
 ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
-                               const Eigen::MatrixX2d* warmStart) const {
+                               const Eigen::MatrixX2d* warmStart,
+                               const ArapWarmState* warmState) const {
   const auto start = Clock::now();
   const Impl& s = *impl_;
   s.checkTargets(targets);
@@ -1166,25 +1244,31 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   const Energy type(options.energy, &options.pinAngles);
   auto t0 = Clock::now();
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
+  Impl::Scored scored;
   if (!warmStart) {
     s.rigidGuess(targets, X);
   } else if (nf > 0 && options.coarseWarmStart && s.coarseLevel()) {
     // The multi-level start: X moved by the coarse levels' answer to the
-    // targets, from the gradient at X as it was (a pose far from the shape,
-    // whose energy overflows, is left to the check below).
+    // targets, from the gradient at X as it was (an earlier answer's, when
+    // its warm state comes with it; a pose far from the shape, whose energy
+    // overflows, is left to the check below).
     std::vector<Rotation> rot;
-    if (std::isfinite(s.local(X, type, rot))) {
+    if (warmState && warmState->fits(s.serial, options)) {
+      s.coarseCorrection(type, targets, X, warmState->gradient, nullptr, &scored);
+    } else if (std::isfinite(s.local(X, type, rot))) {
       Eigen::MatrixX2d g(nf, 2);
       s.gradient(type, s.knownTerm(X), s.gatherFree(X), rot, g);
-      s.coarseCorrection(type, targets, X, g);
+      s.coarseCorrection(type, targets, X, g, nullptr, &scored);
     }
   }
-  s.place(targets, X, type);
+  // (A pose the correction scored is placed already, and its energy known.)
+  const bool known = !std::isnan(scored.energy);
+  if (!known) s.place(targets, X, type);
   // Contribution of the known vertices to the free rows: fixed for this solve.
   const Eigen::MatrixX2d bKnown = s.knownTerm(X);
 
-  std::vector<Rotation> R, trialR;
-  double E = s.local(X, type, R);
+  std::vector<Rotation> R = std::move(scored.rotations), trialR;
+  double E = known ? scored.energy : s.local(X, type, R);
   // A warm start far from the shape (near the largest double) overflows the
   // energy: it says nothing, so the solve starts as if none were given.
   if (warmStart && !std::isfinite(E)) return solve(targets, options, nullptr);

@@ -94,6 +94,11 @@ struct ArapTiming {
   double total = 0;
 };
 
+/// What a solve leaves for a later warm start from its answer (opaque): the
+/// energy gradient at the answer for the targets it was solved for, which
+/// the next solve's multi-level start would otherwise compute again.
+struct ArapWarmState;
+
 struct ArapResult {
   /// #V×2 deformed positions; pins sit exactly on their targets.
   Eigen::MatrixX2d vertices;
@@ -116,6 +121,9 @@ struct ArapResult {
   /// step; L-BFGS: line-search halvings).
   int rejectedAccelerations = 0;
   ArapTiming timing;
+  /// For the next solve from `vertices` (see solve's `warmState`); null
+  /// unless the L-BFGS iteration ran.
+  std::shared_ptr<const ArapWarmState> warmState;
 };
 
 /// Wall time of the phases of ArapDeformer's precomputation (what setting a
@@ -186,10 +194,16 @@ class ArapDeformer final : public PinDeformer {
   ///                   the rest pose moved by the rigid motion that best fits
   ///                   the pins, and one global step per large group of
   ///                   adjacent pins with every cell turned like that group
+  /// @param warmState  with a warm start that is an earlier answer of this
+  ///                   deformer, that answer's ArapResult::warmState (or
+  ///                   null): saves recomputing its gradient. Ignored when it
+  ///                   comes from another deformer, or from a solve with
+  ///                   another energy or other pin angles.
   /// @throws InvalidInput ("targets", "targets/i": wrong size or not finite;
   ///         "targets/i/angle": not finite; "warmStart": wrong size or not finite)
   ArapResult solve(const Eigen::MatrixX2d& targets, const ArapSolveOptions& options,
-                   const Eigen::MatrixX2d* warmStart = nullptr) const;
+                   const Eigen::MatrixX2d* warmStart = nullptr,
+                   const ArapWarmState* warmState = nullptr) const;
 
   /// PinDeformer's verb: `solve(targets, {}, nullptr).vertices`, a cold
   /// start with the default options.

@@ -1,5 +1,6 @@
 #include "core/methods/arap.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
@@ -369,4 +370,73 @@ TEST_CASE("A drag answered with the default options stays within 1% of converged
   // From the multi-level start one or two iterations meet the default
   // tolerance (plain warm iterations run all ten).
   CHECK(iterations <= 2 * (kRequests - 1));
+}
+
+TEST_CASE("After the bar snaps through, the multi-level start keeps the drag at few iterations",
+          "[arap][multires]") {
+  // The bench bar's whole 90° swing in 1.5° requests. Near 60° the bent bar
+  // stops being a minimum and snaps to another shape; the coarse level,
+  // stiffer, then has no minimum near the new one, and its longer iterations
+  // would carry the correction off (six or more fine iterations a request
+  // afterwards). Its earlier pose competes, and the fine level takes the
+  // better one: the requests after the snap need one or two iterations.
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  Eigen::MatrixX2d pose = deformer.solve(swung(problem, 1.5), ArapSolveOptions{}).vertices;
+  std::shared_ptr<const ArapWarmState> state;
+  std::vector<int> after;
+  for (int i = 2; i <= 60; ++i) {
+    const Eigen::MatrixX2d targets = swung(problem, 1.5 * i);
+    ArapResult r = deformer.solve(targets, ArapSolveOptions{}, &pose, state.get());
+    INFO("request " << i);
+    checkMonotone(r);
+    for (size_t p = 0; p < problem.pins.size(); ++p)
+      CHECK(r.vertices.row(problem.pins[p]) == targets.row(p));
+    if (i >= 50) {
+      after.push_back(r.iterations);
+      const double answered = r.energy.empty() ? r.initialEnergy : r.energy.back();
+      CHECK(answered <= 1.02 * convergedFrom(deformer, targets, r.vertices));
+    }
+    pose = std::move(r.vertices);
+    state = std::move(r.warmState);
+  }
+  std::sort(after.begin(), after.end());
+  CHECK(after[after.size() / 2] <= 2);
+}
+
+TEST_CASE("An answer's warm state starts the next solve as its pose alone would", "[arap]") {
+  // The warm state carries the answer's gradient, which the multi-level
+  // start would otherwise compute again; given with its own answer it
+  // changes nothing, and a state from another deformer, or from a solve with
+  // other pin angles, is ignored.
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  const ArapResult first = deformer.solve(swung(problem, 20), ArapSolveOptions{});
+  REQUIRE(first.warmState);
+  const Eigen::MatrixX2d next = swung(problem, 24);
+  const ArapResult recomputed = deformer.solve(next, ArapSolveOptions{}, &first.vertices);
+  const ArapResult reused =
+      deformer.solve(next, ArapSolveOptions{}, &first.vertices, first.warmState.get());
+  CHECK(reused.iterations == recomputed.iterations);
+  CHECK((reused.vertices - recomputed.vertices).cwiseAbs().maxCoeff() <= 1e-12);
+
+  // The start does read it: with another pose's state it starts elsewhere.
+  const ArapResult other = deformer.solve(swung(problem, 60), ArapSolveOptions{});
+  const ArapResult misled =
+      deformer.solve(next, ArapSolveOptions{}, &first.vertices, other.warmState.get());
+  CHECK(misled.initialEnergy != recomputed.initialEnergy);
+
+  const ArapDeformer twin(problem.mesh, problem.pins);
+  const ArapResult fromTwin =
+      twin.solve(next, ArapSolveOptions{}, &first.vertices, other.warmState.get());
+  const ArapResult twinAlone = twin.solve(next, ArapSolveOptions{}, &first.vertices);
+  CHECK(fromTwin.vertices == twinAlone.vertices);
+
+  ArapSolveOptions turned;
+  turned.pinAngles.assign(problem.pins.size(), NAN);
+  turned.pinAngles[0] = 0.2;
+  const ArapResult turnedFirst = deformer.solve(swung(problem, 60), turned);
+  const ArapResult unturned =
+      deformer.solve(next, ArapSolveOptions{}, &first.vertices, turnedFirst.warmState.get());
+  CHECK(unturned.vertices == recomputed.vertices);
 }
