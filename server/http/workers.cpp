@@ -22,16 +22,20 @@ WorkerPool::WorkerPool(const Router& router, const HttpServerOptions& options,
 
 void WorkerPool::start() {
   for (int i = 0; i < options_.threads; ++i)
-    workers_.emplace_back([this] { work(queue_, wake_, true); });
-  prober_ = std::thread([this] { work(probes_, probeWake_, false); });
+    workers_.emplace_back([this] { work(queue_, nullptr); });
+  prober_ = std::thread([this] { work(probes_, &probeWake_); });
 }
 
 void WorkerPool::stop() {
   {
     std::lock_guard lock(mutex_);
     stopping_ = true;
+    for (Idle* worker : idle_) {
+      worker->woken = true;
+      worker->wake.notify_one();
+    }
+    idle_.clear();
   }
-  wake_.notify_all();
   probeWake_.notify_all();
   for (std::thread& worker : workers_) worker.join();
   workers_.clear();
@@ -50,9 +54,17 @@ bool WorkerPool::submit(Job job) {
     std::deque<Job>& target = probe ? probes_ : queue_;
     if (target.size() >= options_.maxQueued) return false;
     target.push_back(std::move(job));
-    if (!probe) stats_.queued = queue_.size();
+    if (!probe) {
+      stats_.queued = queue_.size();
+      if (!idle_.empty()) {
+        Idle* worker = idle_.back();
+        idle_.pop_back();
+        worker->woken = true;
+        worker->wake.notify_one();
+      }
+    }
   }
-  (probe ? probeWake_ : wake_).notify_one();
+  if (probe) probeWake_.notify_one();
   return true;
 }
 
@@ -81,12 +93,25 @@ Response WorkerPool::shuttingDown() {
   return response;
 }
 
-void WorkerPool::work(std::deque<Job>& jobs, std::condition_variable& signal, bool isQueue) {
+void WorkerPool::work(std::deque<Job>& jobs, std::condition_variable* signal) {
+  const bool isQueue = signal == nullptr;
+  Idle self;
   while (true) {
     Job job;
     {
       std::unique_lock lock(mutex_);
-      signal.wait(lock, [&] { return stopping_ || !jobs.empty(); });
+      if (isQueue) {
+        // A job queued while this worker was busy is taken at once; else it
+        // waits, last on the idle stack, until a job or the stop wakes it
+        // (a job another worker took first leaves it to wait again).
+        while (!stopping_ && jobs.empty()) {
+          self.woken = false;
+          idle_.push_back(&self);
+          self.wake.wait(lock, [&] { return self.woken; });
+        }
+      } else {
+        signal->wait(lock, [&] { return stopping_ || !jobs.empty(); });
+      }
       if (jobs.empty()) return;
       job = std::move(jobs.front());
       jobs.pop_front();

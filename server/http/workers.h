@@ -75,8 +75,16 @@ class WorkerPool {
   static Response shuttingDown();
 
  private:
-  /// A thread's loop over `jobs` (the queue, or the probes).
-  void work(std::deque<Job>& jobs, std::condition_variable& signal, bool isQueue);
+  /// An idle queue worker's own signal. The worker that went idle last is
+  /// the one woken for the next job, so that a drag's requests, one after
+  /// another, keep landing on one warm thread and its OpenMP team (round
+  /// robin over 32 workers made a 9,850-vertex ARAP solve 15% slower).
+  struct Idle {
+    std::condition_variable wake;
+    bool woken = false;
+  };
+  /// A thread's loop over `jobs`: the queue (signal null), or the probes.
+  void work(std::deque<Job>& jobs, std::condition_variable* signal);
   Done serve(Job job, bool fromQueue);
 
   const Router& router_;
@@ -89,7 +97,8 @@ class WorkerPool {
   std::thread prober_;
   // Shared with the threads, under mutex_.
   mutable std::mutex mutex_;
-  std::condition_variable wake_, probeWake_;
+  std::condition_variable probeWake_;
+  std::vector<Idle*> idle_;  // idle queue workers, the latest last
   std::deque<Job> queue_, probes_;
   bool stopping_ = false;
 };

@@ -4,6 +4,8 @@
 #include <catch2/catch.hpp>
 #include <functional>
 #include <future>
+#include <mutex>
+#include <set>
 #include <thread>
 
 #include "http_test_support.h"
@@ -232,4 +234,26 @@ TEST_CASE("A request that waited too long for a worker gets 503", "[http][concur
         std::string::npos);
   // And the next one is served.
   CHECK(ApiClient(server.port()).get("/v1/shapes").status == 200);
+}
+
+TEST_CASE("Requests one after another are served by the worker that went idle last",
+          "[http][concurrency]") {
+  // A drag's requests then stay on one warm thread (and its OpenMP team)
+  // instead of going round every worker in turn.
+  std::mutex mutex;
+  std::set<std::thread::id> workers;
+  TestServerOptions options;
+  options.threads = 8;
+  options.beforeHandling = [&](const server::Request& request) {
+    if (request.path != "/v1/shapes") return;
+    std::lock_guard lock(mutex);
+    workers.insert(std::this_thread::get_id());
+  };
+  TestServer server(options);
+  ApiClient client(server.port());
+  for (int k = 0; k < 24; ++k) REQUIRE(client.get("/v1/shapes").status == 200);
+  // (Taken in turn, 24 requests would have met all 8; a reply can now and
+  // then reach the client before its worker is idle again.)
+  std::lock_guard lock(mutex);
+  CHECK(workers.size() <= 3);
 }
