@@ -1985,7 +1985,7 @@ test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) =
                 `${counts.coarse.toLocaleString('en')} display triangles at half resolution), ` +
                 `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
                 `${perSecond.toFixed(1)} pose updates/s received (one ARAP iteration each; bounded by the server's ` +
-                `solve, ~35–40 ms at this size on an idle machine, so about 20–28/s; here its median was ` +
+                `solve, 29–30 ms at this size on an idle machine, so about 30/s; here its median was ` +
                 `${solve.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
     assert.ok(sent.length > 0 && sent.every((r) => r.type === 'application/octet-stream' && /dtype=float32/.test(r.url)),
               'the drag sends float32 vertex blocks');
