@@ -95,6 +95,35 @@ TEST_CASE("A deform before pins is refused, and pins can be cleared", "[store]")
   CHECK_THROWS_AS(session->deform(targets, {}), SessionConflict);
 }
 
+TEST_CASE("A drag after another method's pose starts from that pose alone", "[store]") {
+  // The session keeps an ARAP answer's warm state (its gradient) with its
+  // pose, and drops it when the pose comes from elsewhere: the next drag
+  // then starts from that pose as the solver would with no state. (The bar
+  // is large enough for coarse levels, which are what use the state.)
+  SessionStore store({});
+  Mesh2 mesh = makeBar(25);
+  MeshReport report = validateMesh(mesh);
+  const auto session = store.create("bar", mesh, report, nullptr, {}, false);
+  std::vector<int> ends;  // the left and right columns
+  for (int v = 0; v < mesh.vertexCount(); ++v)
+    if (mesh.vertices(v, 0) == 0.0 || mesh.vertices(v, 0) == 4.0) ends.push_back(v);
+  const auto deformer = session->setPins(vertexPins(ends));
+  REQUIRE(deformer);
+  Eigen::MatrixX2d targets = rowsOf(mesh.vertices, ends);
+  for (Eigen::Index p = 0; p < targets.rows(); ++p)
+    if (targets(p, 0) == 4.0) targets(p, 1) += 0.5;
+  session->deform(targets, {});
+
+  const auto other =
+      std::make_shared<const Eigen::MatrixX2d>(mesh.vertices.rowwise() + Eigen::RowVector2d(0.1, 0.2));
+  session->setPose(other);
+  for (Eigen::Index p = 0; p < targets.rows(); ++p)
+    if (targets(p, 0) == 4.0) targets(p, 1) += 0.1;
+  const ArapResult next = session->deform(targets, {});
+  const ArapResult alone = deformer->solve(targets, {}, other.get());
+  CHECK(next.vertices == alone.vertices);
+}
+
 TEST_CASE("Deforms racing pin updates always use a whole pin set", "[store][concurrency]") {
   SessionStore store({});
   const auto session = addBar(store);
