@@ -78,7 +78,7 @@ class WorkerPool {
   /// An idle queue worker's own signal. The worker that went idle last is
   /// the one woken for the next job, so that a drag's requests, one after
   /// another, keep landing on one warm thread and its OpenMP team (round
-  /// robin over 32 workers made a 9,850-vertex ARAP solve 15% slower).
+  /// robin over 32 workers made a 9,850-vertex ARAP solve 17–23% slower).
   struct Idle {
     std::condition_variable wake;
     bool woken = false;
