@@ -184,7 +184,8 @@ SolverMeasurements measurePrecompute(const BarProblem& problem, int repeats,
   return out;
 }
 
-ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats) {
+ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats,
+                                      Factorization factorization) {
   ScheduleMeasurements out;
   out.vertices = problem.mesh.vertexCount();
   const FreeBlock block = freeBlock(problem);
@@ -193,8 +194,9 @@ ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats) {
   std::unique_ptr<SpdSolver> solver;
   out.factorMs = medianMs(repeats, [&] {
     solver.reset();  // free the previous factor before building the next
-    solver = std::make_unique<SpdSolver>(Lff);
+    solver = std::make_unique<SpdSolver>(Lff, factorization);
   });
+  out.factorization = solver->factorization();
   out.factorNonZeros = solver->factorNonZeros();
   out.ordering = solver->ordering();
   out.automatic = solver->automaticSchedule();
@@ -205,6 +207,7 @@ ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats) {
   solver->solveInPlace(subtrees, SolveSchedule::Subtrees);
   out.relativeDifference =
       (sequential - subtrees).lpNorm<Eigen::Infinity>() / sequential.lpNorm<Eigen::Infinity>();
+  out.solution = sequential;
   std::vector<double> sequentialSamples, subtreesSamples;
   for (int r = 0; r < std::max(repeats, kMinSolveSamples); ++r)
     for (const SolveSchedule schedule : {SolveSchedule::Sequential, SolveSchedule::Subtrees}) {

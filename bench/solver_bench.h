@@ -136,6 +136,7 @@ struct SolverMeasurements {
 struct ScheduleMeasurements {
   int vertices = 0;
   int freeVertices = 0;
+  Factorization factorization = Factorization::Simplicial;
   long factorNonZeros = 0;
   std::string ordering;
   SolveSchedule automatic = SolveSchedule::Sequential;
@@ -146,11 +147,16 @@ struct ScheduleMeasurements {
   double subtreesMs = 0;
   /// Largest relative difference of the two schedules' solutions (max norm).
   double relativeDifference = 0;
+  /// The sequential solution of the bench's right-hand side, for comparing
+  /// factorizations.
+  Eigen::MatrixX2d solution;
 };
 
-/// Measures the schedules with `repeats` samples of each (at least
-/// kMinSolveSamples) and `repeats` constructions.
-ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats);
+/// Measures the schedules of one factorization of the bar's free block with
+/// `repeats` samples of each (at least kMinSolveSamples) and `repeats`
+/// constructions.
+ScheduleMeasurements measureSchedules(const BarProblem& problem, int repeats,
+                                      Factorization factorization = Factorization::Automatic);
 
 /// The precomputation alone: `repeats` constructions of the deformer as a
 /// session makes them (the mesh validated once, its report passed), Eigen's

@@ -1,10 +1,11 @@
-/// deform-spd-bench: SpdSolver's two-column back-substitution on the bench
-/// bars' free blocks (the matrix of ARAP's global step), sequential against
-/// the elimination tree's subtrees on OpenMP's threads, both in the same
-/// run. Prints per bar the factor's size, the schedule SpdSolver picks by
-/// itself, the median of each schedule and their ratio.
+/// deform-spd-bench: SpdSolver on the bench bars' free blocks (the matrix of
+/// ARAP's global step). Per bar and factorization (simplicial, supernodal)
+/// it prints the factor's size, the factorization's median time and its
+/// ratio to the simplicial one's, and the two-column back-substitution
+/// sequential against the elimination tree's subtrees on OpenMP's threads,
+/// all in the same run, with the schedule SpdSolver picks by itself.
 ///
-///   deform-spd-bench [--sizes 16,30,50,100,158] [--repeats 41]
+///   deform-spd-bench [--sizes 16,30,50,100,158] [--repeats 41] [--no-supernodal]
 
 #include <algorithm>
 #include <cstdio>
@@ -19,13 +20,15 @@ namespace deform::bench {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: deform-spd-bench [--sizes 16,30,50,100,158] [--repeats N]\n"
-    "  --sizes LIST    bar rows ny (vertices = ny·(4(ny−1)+1)); default 16,30,50,100,158\n"
-    "  --repeats N     samples of each schedule (at least 21), medians reported; default 41\n";
+    "usage: deform-spd-bench [--sizes 16,30,50,100,158] [--repeats N] [--no-supernodal]\n"
+    "  --sizes LIST     bar rows ny (vertices = ny·(4(ny−1)+1)); default 16,30,50,100,158\n"
+    "  --repeats N      samples of each schedule (at least 21), medians reported; default 41\n"
+    "  --no-supernodal  the simplicial factorization only\n";
 
 struct SpdBenchOptions {
   std::vector<int> sizes = {16, 30, 50, 100, 158};
   int repeats = 41;
+  bool noSupernodal = false;
 };
 
 const char* scheduleName(SolveSchedule schedule) {
@@ -36,24 +39,42 @@ const char* scheduleName(SolveSchedule schedule) {
   }
 }
 
+const char* factorizationName(Factorization factorization) {
+  return factorization == Factorization::Supernodal ? "supernodal" : "simplicial";
+}
+
 int run(const SpdBenchOptions& options) {
-  Table table({"vertices", "free", "factor entries", "ordering", "automatic", "factor ms",
-               "sequential ms", "subtrees ms", "sequential / subtrees", "max rel. difference"});
+  Table table({"vertices", "free", "factorization", "factor entries", "ordering", "factor ms",
+               "factor / simplicial", "automatic", "sequential ms", "subtrees ms",
+               "sequential / subtrees", "max rel. difference", "vs simplicial"});
+  std::vector<Factorization> factorizations = {Factorization::Simplicial};
+  if (!options.noSupernodal) factorizations.push_back(Factorization::Supernodal);
   for (int ny : options.sizes) {
     const BarProblem problem = makeBarProblem(ny);
     std::cerr << "bar ny=" << ny << " (" << formatCount(problem.mesh.vertexCount())
               << " vertices)..." << std::flush;
-    const ScheduleMeasurements m = measureSchedules(problem, options.repeats);
+    std::vector<ScheduleMeasurements> measured;
+    for (const Factorization factorization : factorizations)
+      measured.push_back(measureSchedules(problem, options.repeats, factorization));
     std::cerr << " done\n";
-    char difference[32];
-    std::snprintf(difference, sizeof difference, "%.1e", m.relativeDifference);
-    table.addRow({formatCount(m.vertices), formatCount(m.freeVertices),
-                  formatCount(m.factorNonZeros), m.ordering, scheduleName(m.automatic),
-                  formatMs(m.factorMs), formatMs(m.sequentialMs), formatMs(m.subtreesMs),
-                  formatRatio(m.sequentialMs / m.subtreesMs), difference});
+    const ScheduleMeasurements& simplicial = measured.front();
+    for (const ScheduleMeasurements& m : measured) {
+      char difference[32], versus[32];
+      std::snprintf(difference, sizeof difference, "%.1e", m.relativeDifference);
+      std::snprintf(versus, sizeof versus, "%.1e",
+                    (m.solution - simplicial.solution).lpNorm<Eigen::Infinity>() /
+                        simplicial.solution.lpNorm<Eigen::Infinity>());
+      table.addRow({formatCount(m.vertices), formatCount(m.freeVertices),
+                    factorizationName(m.factorization), formatCount(m.factorNonZeros), m.ordering,
+                    formatMs(m.factorMs), formatRatio(m.factorMs / simplicial.factorMs),
+                    scheduleName(m.automatic), formatMs(m.sequentialMs), formatMs(m.subtreesMs),
+                    formatRatio(m.sequentialMs / m.subtreesMs), difference,
+                    &m == &simplicial ? "" : versus});
+    }
   }
-  std::cout << "deform-spd-bench: SpdSolver::solveInPlace (n×2) on the bar's free block, "
-               "medians of "
+  std::cout << "deform-spd-bench: SpdSolver's factorizations and solveInPlace (n×2) on the bar's "
+               "free block, medians of "
+            << options.repeats << " factorizations and "
             << std::max(options.repeats, kMinSolveSamples) << " alternating samples per schedule\n"
             << machineDescription() << "\n"
             << table.toMarkdown();
@@ -68,7 +89,8 @@ int main(int argc, char** argv) {
   return benchMain("deform-spd-bench", kUsage, [&] {
     SpdBenchOptions options;
     parseFlags(argc, argv,
-               {listFlag("--sizes", options.sizes, 2), positiveFlag("--repeats", options.repeats)});
+               {listFlag("--sizes", options.sizes, 2), positiveFlag("--repeats", options.repeats),
+                switchFlag("--no-supernodal", options.noSupernodal)});
     return run(options);
   });
 }

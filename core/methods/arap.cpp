@@ -958,7 +958,7 @@ ArapDeformer::~ArapDeformer() = default;
 int ArapDeformer::freeCount() const { return static_cast<int>(impl_->freeVertex.size()); }
 
 std::string ArapDeformer::solverName() const {
-  return impl_->system->factor().ordering() + "+ldlt";
+  return impl_->system->factor().name();
 }
 
 double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type,

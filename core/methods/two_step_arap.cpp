@@ -541,7 +541,7 @@ int TwoStepArapDeformer::freeCount() const { return static_cast<int>(impl_->free
 int TwoStepArapDeformer::jointCount() const { return impl_->jointVertices; }
 
 std::string TwoStepArapDeformer::solverName() const {
-  return "eigen-amd+ldlt(complex), " + impl_->fitting->ordering() + "+ldlt";
+  return "eigen-amd+ldlt(complex), " + impl_->fitting->name();
 }
 
 }  // namespace deform

@@ -21,13 +21,8 @@ namespace {
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
 #ifdef DEFORM_HAVE_CHOLMOD
-/// Fill-reducing permutation from CHOLMOD's analysis (it tries AMD and, when
-/// the fill is high, METIS, and keeps the better). perm[k] = original index of
-/// the k-th pivot.
-std::vector<int> cholmodOrdering(const SparseMatrix& lower, std::string& name) {
-  cholmod_common common;
-  cholmod_start(&common);
-  common.supernodal = CHOLMOD_SIMPLICIAL;
+/// CHOLMOD's view of a lower triangle, compressed by columns (no copy).
+cholmod_sparse cholmodView(const SparseMatrix& lower) {
   cholmod_sparse A{};
   A.nrow = A.ncol = static_cast<size_t>(lower.rows());
   A.nzmax = static_cast<size_t>(lower.nonZeros());
@@ -40,18 +35,34 @@ std::vector<int> cholmodOrdering(const SparseMatrix& lower, std::string& name) {
   A.dtype = CHOLMOD_DOUBLE;
   A.sorted = 1;
   A.packed = 1;
+  return A;
+}
+
+std::string cholmodOrderingName(int ordering) {
+  switch (ordering) {
+    case CHOLMOD_AMD: return "cholmod-amd";
+    case CHOLMOD_METIS: return "cholmod-metis";
+    case CHOLMOD_NESDIS: return "cholmod-nesdis";
+    default: return "cholmod";
+  }
+}
+
+/// Fill-reducing permutation from CHOLMOD's analysis (it tries AMD and, when
+/// the fill is high, METIS, and keeps the better). perm[k] = original index of
+/// the k-th pivot.
+std::vector<int> cholmodOrdering(const SparseMatrix& lower, std::string& name) {
+  cholmod_common common;
+  cholmod_start(&common);
+  common.print = 0;
+  common.supernodal = CHOLMOD_SIMPLICIAL;
+  cholmod_sparse A = cholmodView(lower);
   cholmod_factor* L = cholmod_analyze(&A, &common);
   if (!L) {
     cholmod_finish(&common);
     return {};
   }
   std::vector<int> perm(static_cast<const int*>(L->Perm), static_cast<const int*>(L->Perm) + L->n);
-  switch (L->ordering) {
-    case CHOLMOD_AMD: name = "cholmod-amd"; break;
-    case CHOLMOD_METIS: name = "cholmod-metis"; break;
-    case CHOLMOD_NESDIS: name = "cholmod-nesdis"; break;
-    default: name = "cholmod"; break;
-  }
+  name = cholmodOrderingName(L->ordering);
   cholmod_free_factor(&L, &common);
   cholmod_finish(&common);
   return perm;
@@ -333,27 +344,58 @@ constexpr long kSplitMinNonZeros = 100000;
 /// the sequential time (a tree too thin to split).
 constexpr double kSplitMaxShare = 0.8;
 
+/// Factorization::Automatic's choice. The supernodal factorization measured
+/// (deform-spd-bench, 2-core AMD EPYC) 1.98× the simplicial one's time at
+/// 10⁸ flops (99,382 rows), 1.03× at 3.9·10⁹ (400,371), 0.88× at 6.8·10⁹
+/// (488,250), 0.72× at 1.2·10¹⁰ (638,000) and 0.62× at 2.4·10¹⁰ (997,500).
+/// Matrices with fewer rows are not analysed for it: none of the bars below
+/// 400,000 rows came near.
+constexpr double kSupernodalMinFlops = 5e9;
+constexpr int kSupernodalMinRows = 300000;
+
 }  // namespace
 
 struct SpdSolver::Impl {
   int n = 0;
   std::vector<int> perm;  // perm[k] = original index of pivot k
-  // The factorization of the permuted matrix, kept as Eigen built it (a copy
-  // of a factor of 10⁶–10⁷ entries costs as much as its symbolic analysis).
+  Factorization method = Factorization::Simplicial;
+  // Simplicial: the factorization of the permuted matrix, kept as Eigen
+  // built it (a copy of a factor of 10⁶–10⁷ entries costs as much as its
+  // symbolic analysis).
   PreorderedLdlt ldlt;
-  // Its unit lower-triangular factor, strictly lower part, compressed by
-  // columns; and the diagonal D.
+  // Supernodal: the factor rewritten from CHOLMOD's, in arrays of its own.
+  std::unique_ptr<int[]> ownLp, ownLi, ownParent;
+  std::unique_ptr<double[]> ownD;
+  // CHOLMOD's own value array, compacted in place (SuiteSparse allocated it).
+  struct SuiteSparseFree {
+    void operator()(double* p) const { SuiteSparse_free(p); }
+  };
+  std::unique_ptr<double, SuiteSparseFree> ownLx;
+  // The unit lower-triangular factor, strictly lower part, compressed by
+  // columns, rows ascending in each; the diagonal D; the elimination tree
+  // (parent[j], −1 at a root).
   const int* Lp = nullptr;
   const int* Li = nullptr;
   const double* Lx = nullptr;
   const double* D = nullptr;
+  const int* parent = nullptr;
   long nonZeros = 0;
   std::string ordering;
   SpdTimings timings;
-  // The factor's subtrees for solves on several threads (the columns are in
-  // a postorder of the elimination tree).
+  // The factor's subtrees for solves on several threads, when the columns
+  // are in a postorder of the elimination tree (splittable).
+  bool splittable = false;
   SubtreeSplit split;
   SolveSchedule automatic = SolveSchedule::Sequential;
+
+  /// Eigen's LDLᵀ, in the ordering `perm` when it is set (else its own).
+  void factorSimplicial(const SparseMatrix& lower, Stopwatch& watch);
+#ifdef DEFORM_HAVE_CHOLMOD
+  /// CHOLMOD's supernodal LLᵀ, kept as LDLᵀ. Unless `always`, it stops
+  /// after the analysis when that counts fewer than kSupernodalMinFlops,
+  /// leaves the ordering in `perm` and returns false.
+  bool factorSupernodal(const SparseMatrix& lower, Stopwatch& watch, bool always);
+#endif
 
   /// Solves in place for K interleaved right-hand sides stored row-major in y
   /// (y[k*K + c] = column c of pivot k). One sweep over L for all columns.
@@ -476,7 +518,185 @@ struct SpdSolver::Impl {
   }
 };
 
-SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A) : impl_(std::make_unique<Impl>()) {
+void SpdSolver::Impl::factorSimplicial(const SparseMatrix& lower, Stopwatch& watch) {
+  if (perm.empty()) {
+#ifdef DEFORM_HAVE_CHOLMOD
+    perm = cholmodOrdering(lower, ordering);
+#endif
+    if (perm.empty()) {
+      perm = eigenOrdering(lower);
+      ordering = "eigen-amd";
+    }
+    timings.ordering = watch.lap();
+  }
+  SparseMatrix upper = permutedUpper(lower, perm);
+  timings.permute = watch.lap();
+
+  ldlt.analyzePattern(upper);
+  if (!isPostordered(ldlt.parent(), n)) {
+    // CHOLMOD postorders its orderings; Eigen's AMD may not. A postorder of
+    // the elimination tree keeps the fill and makes the subtrees contiguous.
+    const std::vector<int> post = postorder(ldlt.parent(), n);
+    std::vector<int> reordered(n);
+    for (int k = 0; k < n; ++k) reordered[k] = perm[post[k]];
+    perm = std::move(reordered);
+    upper = permutedUpper(lower, perm);
+    ldlt.analyzePattern(upper);
+  }
+  ldlt.adviseFactorHugePages();
+  timings.symbolic = watch.lap();
+  ldlt.factorize(upper);
+  timings.numeric = watch.lap();
+  if (ldlt.info() != Eigen::Success) throw NumericalFailure("the sparse LDLᵀ factorization failed");
+  const SparseMatrix& L = ldlt.matrixL().nestedExpression();
+  Lp = L.outerIndexPtr();
+  Li = L.innerIndexPtr();
+  Lx = L.valuePtr();
+  nonZeros = static_cast<long>(L.nonZeros());
+  D = ldlt.diagonal().data();
+  parent = ldlt.parent();
+  splittable = true;
+}
+
+#ifdef DEFORM_HAVE_CHOLMOD
+namespace {
+
+/// A huge-page-advised array of n default-initialised (unwritten) elements.
+template <class T>
+std::unique_ptr<T[]> hugeArray(std::size_t n) {
+  std::unique_ptr<T[]> array(new T[std::max<std::size_t>(n, 1)]);
+  adviseHugePages(array.get(), n * sizeof(T));
+  return array;
+}
+
+/// True when every entry's row in the factor's columns is an ancestor of
+/// its column in the tree `parent`, whose columns are in postorder (so that
+/// i is an ancestor of j < i exactly when i's subtree starts at or before
+/// j). What the subtree split needs of a factor's structure. O(nnz).
+bool rowsAreAncestors(const int* Lp, const int* Li, const int* parent, int n) {
+  std::vector<int> first(n);
+  for (int j = 0; j < n; ++j) first[j] = j;
+  for (int j = 0; j < n; ++j)
+    if (const int p = parent[j]; p >= 0) first[p] = std::min(first[p], first[j]);
+  for (int j = 0; j < n; ++j)
+    for (int q = Lp[j]; q < Lp[j + 1]; ++q)
+      if (Li[q] <= j || first[Li[q]] > j) return false;
+  return true;
+}
+
+}  // namespace
+
+bool SpdSolver::Impl::factorSupernodal(const SparseMatrix& lower, Stopwatch& watch, bool always) {
+  cholmod_common common;
+  cholmod_start(&common);
+  common.print = 0;  // failures are thrown, not printed
+  common.supernodal = CHOLMOD_SUPERNODAL;
+  cholmod_sparse A = cholmodView(lower);
+  cholmod_factor* F = cholmod_analyze(&A, &common);
+  const auto fail = [&](const std::string& what) {
+    if (F) cholmod_free_factor(&F, &common);
+    cholmod_finish(&common);
+    throw NumericalFailure(what);
+  };
+  if (!F) fail("the sparse factorization's analysis failed");
+  timings.ordering = watch.lap();
+  perm.assign(static_cast<const int*>(F->Perm), static_cast<const int*>(F->Perm) + n);
+  ordering = cholmodOrderingName(F->ordering);
+  if (!always && common.fl < kSupernodalMinFlops) {
+    cholmod_free_factor(&F, &common);
+    cholmod_finish(&common);
+    return false;
+  }
+  cholmod_factorize(&A, F, &common);
+  timings.numeric = watch.lap();
+  if (common.status == CHOLMOD_NOT_POSDEF || F->minor < F->n)
+    fail("the system matrix is not positive definite (pivot " + std::to_string(F->minor) + ")");
+  if (common.status < CHOLMOD_OK || !F->is_super) fail("the sparse LLᵀ factorization failed");
+  method = Factorization::Supernodal;
+
+  // Supernode s holds columns super[s] … super[s+1]−1 as one dense block,
+  // column-major, of nsrow = pi[s+1] − pi[s] rows (Ls[pi[s] …], the
+  // supernode's own columns first, ascending), at x[px[s]]. Column j =
+  // super[s] + c of LLᵀ has its diagonal at row c of the block and its
+  // strict lower part below; in LDLᵀ, D_j = l_jj² and L(:, j) = l(:, j) / l_jj.
+  // The explicit zeros (of relaxed supernodes, and of cancellation, frequent
+  // on regular meshes) are left out: they would cost every solve time. The
+  // values are compacted in place, into CHOLMOD's own array: every entry is
+  // written at or before where it was read, so the sweep never overwrites
+  // an entry it has yet to read.
+  const int nsuper = static_cast<int>(F->nsuper);
+  const int* super = static_cast<const int*>(F->super);
+  const int* pi = static_cast<const int*>(F->pi);
+  const int* px = static_cast<const int*>(F->px);
+  const int* Ls = static_cast<const int*>(F->s);
+  double* x = static_cast<double*>(F->x);
+  long count = 0;
+#pragma omp parallel for schedule(dynamic, 256) reduction(+ : count)
+  for (int sn = 0; sn < nsuper; ++sn) {
+    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
+    for (int c = 0; c < ncols; ++c) {
+      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
+      for (int r = c + 1; r < nsrow; ++r) count += column[r] != 0.0;
+    }
+  }
+  nonZeros = count;
+  if (nonZeros > std::numeric_limits<int>::max()) fail("the factor is too large");
+  ownLp = hugeArray<int>(static_cast<std::size_t>(n) + 1);
+  ownLi = hugeArray<int>(nonZeros);
+  ownD = hugeArray<double>(n);
+  ownParent = hugeArray<int>(n);
+  // The tree of the supernodal structure: within a supernode each column's
+  // parent is the next, the last one's is the first row below the block.
+  // Every entry's row is an ancestor of its column in it.
+  long k = 0;
+  for (int sn = 0; sn < nsuper; ++sn) {
+    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
+    const int* rows = Ls + pi[sn];
+    for (int c = 0; c < ncols; ++c) {
+      const int j = super[sn] + c;
+      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
+      const double diagonal = column[c];
+      ownD[j] = diagonal * diagonal;
+      ownLp[j] = static_cast<int>(k);
+      ownParent[j] = c + 1 < nsrow ? rows[c + 1] : -1;
+      for (int r = c + 1; r < nsrow; ++r) {
+        const double value = column[r];
+        if (value == 0.0) continue;
+        ownLi[k] = rows[r];
+        x[k] = value / diagonal;
+        ++k;
+      }
+    }
+  }
+  ownLp[n] = static_cast<int>(nonZeros);
+  // The array kept, its unused tail given back (a shrinking realloc of a
+  // large block remaps it, without a copy).
+  int shrunk = 0;
+  void* kept = SuiteSparse_realloc(static_cast<std::size_t>(std::max<long>(nonZeros, 1)), F->xsize,
+                                   sizeof(double), x, &shrunk);
+  ownLx.reset(static_cast<double*>(kept));  // x itself when it could not shrink
+  F->x = nullptr;
+  cholmod_free_factor(&F, &common);
+  cholmod_finish(&common);
+  Lp = ownLp.get();
+  Li = ownLi.get();
+  Lx = ownLx.get();
+  D = ownD.get();
+  parent = ownParent.get();
+  // Sequential solves need ascending rows only; the split also a postorder.
+  splittable = isPostordered(parent, n) && rowsAreAncestors(Lp, Li, parent, n);
+  if (!splittable) {
+    for (int j = 0; j < n; ++j)
+      for (int q = Lp[j] + 1; q < Lp[j + 1]; ++q)
+        if (Li[q] <= Li[q - 1])
+          throw NumericalFailure("the supernodal factor's rows are not in order");
+  }
+  return true;
+}
+#endif
+
+SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A, Factorization method)
+    : impl_(std::make_unique<Impl>()) {
   if (A.rows() != A.cols()) throw InvalidInput("the system matrix is not square");
   Impl& s = *impl_;
   s.n = static_cast<int>(A.rows());
@@ -485,48 +705,26 @@ SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A) : impl_(std::make_
   const SparseMatrix lower = lowerTriangle(A);
   s.timings.lower = watch.lap();
 #ifdef DEFORM_HAVE_CHOLMOD
-  s.perm = cholmodOrdering(lower, s.ordering);
+  const bool supernodal =
+      method == Factorization::Supernodal ||
+      (method == Factorization::Automatic && s.n >= kSupernodalMinRows);
+  if (!supernodal || !s.factorSupernodal(lower, watch, method == Factorization::Supernodal))
+    s.factorSimplicial(lower, watch);
+#else
+  (void)method;
+  s.factorSimplicial(lower, watch);
 #endif
-  if (s.perm.empty()) {
-    s.perm = eigenOrdering(lower);
-    s.ordering = "eigen-amd";
-  }
-  s.timings.ordering = watch.lap();
-  SparseMatrix upper = permutedUpper(lower, s.perm);
-  s.timings.permute = watch.lap();
-
-  s.ldlt.analyzePattern(upper);
-  if (!isPostordered(s.ldlt.parent(), s.n)) {
-    // CHOLMOD postorders its orderings; Eigen's AMD may not. A postorder of
-    // the elimination tree keeps the fill and makes the subtrees contiguous.
-    const std::vector<int> post = postorder(s.ldlt.parent(), s.n);
-    std::vector<int> perm(s.n);
-    for (int k = 0; k < s.n; ++k) perm[k] = s.perm[post[k]];
-    s.perm = std::move(perm);
-    upper = permutedUpper(lower, s.perm);
-    s.ldlt.analyzePattern(upper);
-  }
-  s.ldlt.adviseFactorHugePages();
-  s.timings.symbolic = watch.lap();
-  s.ldlt.factorize(upper);
-  s.timings.numeric = watch.lap();
-  if (s.ldlt.info() != Eigen::Success)
-    throw NumericalFailure("the sparse LDLᵀ factorization failed");
-  const SparseMatrix& L = s.ldlt.matrixL().nestedExpression();
-  s.Lp = L.outerIndexPtr();
-  s.Li = L.innerIndexPtr();
-  s.Lx = L.valuePtr();
-  s.nonZeros = static_cast<long>(L.nonZeros());
-  s.D = s.ldlt.diagonal().data();
   // A pivot at rounding level relative to the matrix means a singular matrix.
   const double tiny = 1e-13 * lower.diagonal().cwiseAbs().maxCoeff();
   for (int k = 0; k < s.n; ++k)
     if (!(s.D[k] > tiny))
       throw NumericalFailure("the system matrix is not positive definite (pivot " +
                              std::to_string(k) + ")");
-  s.split = splitSubtrees(s.ldlt.parent(), s.Lp, s.n);
-  if (s.nonZeros >= kSplitMinNonZeros && s.split.twoThreadShare <= kSplitMaxShare)
-    s.automatic = SolveSchedule::Subtrees;
+  if (s.splittable) {
+    s.split = splitSubtrees(s.parent, s.Lp, s.n);
+    if (s.nonZeros >= kSplitMinNonZeros && s.split.twoThreadShare <= kSplitMaxShare)
+      s.automatic = SolveSchedule::Subtrees;
+  }
   s.timings.keep = watch.lap();
 }
 
@@ -535,6 +733,11 @@ SpdSolver::~SpdSolver() = default;
 int SpdSolver::size() const { return impl_->n; }
 long SpdSolver::factorNonZeros() const { return impl_->nonZeros; }
 std::string SpdSolver::ordering() const { return impl_->ordering; }
+Factorization SpdSolver::factorization() const { return impl_->method; }
+std::string SpdSolver::name() const {
+  return impl_->ordering +
+         (impl_->method == Factorization::Supernodal ? "+supernodal-ldlt" : "+ldlt");
+}
 const SpdTimings& SpdSolver::timings() const { return impl_->timings; }
 
 SolveSchedule SpdSolver::automaticSchedule() const { return impl_->automatic; }
@@ -548,7 +751,7 @@ void SpdSolver::solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const 
   if (B.rows() != s.n) throw InvalidInput("right-hand side has the wrong number of rows");
   if (s.n == 0) return;
   if (schedule == SolveSchedule::Automatic) schedule = s.automatic;
-  if (schedule == SolveSchedule::Subtrees) {
+  if (schedule == SolveSchedule::Subtrees && s.splittable) {
     s.solveSplit<2>(B.data(), B.rows());
     return;
   }

@@ -16,7 +16,8 @@ struct SpdTimings {
   double ordering = 0;
   /// Permuting the matrix symmetrically by that ordering.
   double permute = 0;
-  /// Symbolic analysis of the permuted matrix: elimination tree and column counts.
+  /// Symbolic analysis of the permuted matrix: elimination tree and column
+  /// counts (supernodal: included in `ordering`, CHOLMOD's analysis does both).
   double symbolic = 0;
   /// Numeric LDLᵀ factorization.
   double numeric = 0;
@@ -40,6 +41,24 @@ enum class SolveSchedule {
   Subtrees,
 };
 
+/// How SpdSolver computes its factor. Either way the solves sweep the same
+/// kind of factor (unit lower-triangular L by columns and diagonal D); the
+/// two differ in speed and, by rounding, in the factor's last bits.
+enum class Factorization {
+  /// Supernodal when CHOLMOD is available and its analysis counts at least
+  /// 5·10⁹ flops for the factorization (about 450,000 rows of a planar
+  /// mesh's Laplacian; below, the simplicial one measured as fast or faster
+  /// on the bench bars), Simplicial otherwise.
+  Automatic,
+  /// Eigen's simplicial LDLᵀ, column by column. The same bits on every
+  /// processor.
+  Simplicial,
+  /// CHOLMOD's supernodal LLᵀ (dense blocks through BLAS), rewritten as LDLᵀ
+  /// without its explicit zeros. Its rounding depends on the BLAS kernel, so
+  /// on the processor. Without CHOLMOD, Simplicial runs instead.
+  Supernodal,
+};
+
 /// LDLᵀ factorization of a sparse SPD matrix with a fill-reducing ordering
 /// (CHOLMOD's choice of AMD or METIS when SuiteSparse is available, Eigen's
 /// AMD otherwise). `solve` is const and thread-safe; it solves all columns of
@@ -48,7 +67,8 @@ class SpdSolver {
  public:
   /// @param A  n×n symmetric positive-definite (only the lower triangle is read)
   /// @throws NumericalFailure if A is not numerically positive definite
-  explicit SpdSolver(const Eigen::Ref<const Eigen::SparseMatrix<double>>& A);
+  explicit SpdSolver(const Eigen::Ref<const Eigen::SparseMatrix<double>>& A,
+                     Factorization method = Factorization::Automatic);
   ~SpdSolver();
   SpdSolver(const SpdSolver&) = delete;
   SpdSolver& operator=(const SpdSolver&) = delete;
@@ -70,6 +90,11 @@ class SpdSolver {
   long factorNonZeros() const;
   /// "cholmod-amd", "cholmod-metis", "eigen-amd", ...
   std::string ordering() const;
+  /// The factorization that ran: Simplicial or Supernodal, never Automatic.
+  Factorization factorization() const;
+  /// The ordering and the factorization: "cholmod-amd+ldlt",
+  /// "cholmod-amd+supernodal-ldlt", ...
+  std::string name() const;
   /// Where the constructor's time went.
   const SpdTimings& timings() const;
 

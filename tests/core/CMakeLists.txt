@@ -19,7 +19,8 @@ add_executable(core_tests
   render/depth_test.cpp
   test_support.cpp
 )
-target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings)
+target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings
+  $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
 catch_discover_tests(core_tests TEST_PREFIX "core: ")
 target_compile_definitions(core_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 

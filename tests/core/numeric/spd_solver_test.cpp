@@ -7,6 +7,7 @@
 
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
+#include "core/mesh/mesh.h"
 #include "core/mesh/shapes.h"
 #include "core/numeric/spd_solver.h"
 
@@ -169,6 +170,76 @@ TEST_CASE("Small systems are solved sequentially, large ones by subtrees", "[sol
   CHECK(automatic == solved(largeSolver, C, SolveSchedule::Subtrees));
   CHECK((automatic - solved(largeSolver, C, SolveSchedule::Sequential)).norm() <=
         kScheduleTolerance * automatic.norm());
+}
+
+#ifdef DEFORM_HAVE_CHOLMOD
+TEST_CASE("The supernodal factorization solves as the simplicial one, on any tree shape",
+          "[solver]") {
+  // A grid whose vertices are jittered has obtuse triangles: positive
+  // off-diagonal weights, and no exact cancellations in the factor.
+  Mesh2 jittered = makeGrid(60, 60, 0, 0, 1, 1);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.004, 0.004);
+  for (Eigen::Index i = 0; i < jittered.vertices.size(); ++i) jittered.vertices.data()[i] += jitter(rng);
+  Eigen::SparseMatrix<double> irregular = cotangentLaplacian(jittered);
+  for (int i = 0; i < irregular.rows(); ++i) irregular.coeffRef(i, i) += 1e-2;
+  const std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> cases = {
+      {"mesh Laplacian", spdMatrix(70)},
+      {"jittered mesh Laplacian", irregular},
+      {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
+      {"a path (a chain)", pathMatrix(3000)},
+      {"a diagonal (isolated roots)",
+       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
+      {"one unknown", pathMatrix(1)},
+  };
+  for (const auto& [name, A] : cases) {
+    INFO(name);
+    const SpdSolver simplicial(A, Factorization::Simplicial);
+    const SpdSolver supernodal(A, Factorization::Supernodal);
+    CHECK(simplicial.factorization() == Factorization::Simplicial);
+    REQUIRE(supernodal.factorization() == Factorization::Supernodal);
+    // Its explicit zeros are left out: at most the simplicial factor's entries.
+    CHECK(supernodal.factorNonZeros() <= simplicial.factorNonZeros());
+    const Eigen::MatrixX2d B = randomRhs(A.rows(), 21);
+    const Eigen::MatrixX2d expected = solved(simplicial, B, SolveSchedule::Sequential);
+    const Eigen::MatrixX2d sequential = solved(supernodal, B, SolveSchedule::Sequential);
+    const Eigen::MatrixX2d split = solved(supernodal, B, SolveSchedule::Subtrees);
+    CHECK((A * sequential - B).norm() <= 1e-10 * B.norm());
+    CHECK((sequential - expected).norm() <= 1e-10 * expected.norm());
+    CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
+    const Eigen::MatrixXd several = supernodal.solve(randomRhs(A.rows(), 22));
+    CHECK((A * several - randomRhs(A.rows(), 22)).norm() <= 1e-10 * several.norm() * A.norm());
+  }
+}
+
+TEST_CASE("The supernodal factor is split for solves on several threads like the simplicial one",
+          "[solver]") {
+  const Eigen::SparseMatrix<double> A = spdMatrix(200);
+  const SpdSolver solver(A, Factorization::Supernodal);
+  REQUIRE(solver.factorization() == Factorization::Supernodal);
+  CHECK(solver.name() == solver.ordering() + "+supernodal-ldlt");
+  CHECK(solver.automaticSchedule() == SolveSchedule::Subtrees);
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), 23);
+  const Eigen::MatrixX2d first = solved(solver, B, SolveSchedule::Subtrees);
+  for (int threads : {1, 2, 3}) {
+    INFO(threads << " threads");
+    const OmpThreads scope(threads);
+    CHECK(solved(solver, B, SolveSchedule::Subtrees) == first);
+  }
+}
+
+TEST_CASE("A singular or indefinite matrix fails the supernodal factorization too", "[solver]") {
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(makeGrid(5, 5, 0, 0, 1, 1));
+  CHECK_THROWS_AS(SpdSolver(L, Factorization::Supernodal), NumericalFailure);
+  Eigen::SparseMatrix<double> indefinite = spdMatrix(20);
+  indefinite.coeffRef(7, 7) = -1.0;
+  CHECK_THROWS_AS(SpdSolver(indefinite, Factorization::Supernodal), NumericalFailure);
+}
+#endif
+
+TEST_CASE("Small systems are factored simplicially by default", "[solver]") {
+  // Factorization::Automatic turns supernodal only at billions of flops.
+  CHECK(SpdSolver(spdMatrix(200)).factorization() == Factorization::Simplicial);
 }
 
 TEST_CASE("A right-hand side of the wrong size is refused", "[solver]") {
