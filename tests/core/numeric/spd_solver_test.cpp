@@ -64,6 +64,31 @@ Eigen::SparseMatrix<double> pathMatrix(int n) {
   return A;
 }
 
+/// A grid whose vertices are jittered has obtuse triangles (positive
+/// off-diagonal weights) and no exact cancellations in its factor; shifted.
+Eigen::SparseMatrix<double> jitteredMatrix(int n) {
+  Mesh2 jittered = makeGrid(n, n, 0, 0, 1, 1);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.2 / n, 0.2 / n);
+  for (Eigen::Index i = 0; i < jittered.vertices.size(); ++i) jittered.vertices.data()[i] += jitter(rng);
+  Eigen::SparseMatrix<double> L = cotangentLaplacian(jittered);
+  for (int i = 0; i < L.rows(); ++i) L.coeffRef(i, i) += 1e-2;
+  return L;
+}
+
+/// Matrices whose elimination trees take every shape the solver meets.
+std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> treeShapes() {
+  return {
+      {"mesh Laplacian", spdMatrix(70)},
+      {"jittered mesh Laplacian", jitteredMatrix(60)},
+      {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
+      {"a path (a chain)", pathMatrix(3000)},
+      {"a diagonal (isolated roots)",
+       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
+      {"one unknown", pathMatrix(1)},
+  };
+}
+
 /// Sets OpenMP's thread count for the scope, restoring it after.
 class OmpThreads {
  public:
@@ -112,15 +137,7 @@ TEST_CASE("A singular matrix is reported as a numerical failure", "[solver]") {
 
 TEST_CASE("The subtree schedule matches the sequential solve to rounding on any tree shape",
           "[solver]") {
-  const std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> cases = {
-      {"mesh Laplacian", spdMatrix(70)},
-      {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
-      {"a path (a chain)", pathMatrix(3000)},
-      {"a diagonal (isolated roots)",
-       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
-      {"one unknown", pathMatrix(1)},
-  };
-  for (const auto& [name, A] : cases) {
+  for (const auto& [name, A] : treeShapes()) {
     INFO(name);
     const SpdSolver solver(A);
     const Eigen::MatrixX2d B = randomRhs(A.rows(), 11);
@@ -175,24 +192,7 @@ TEST_CASE("Small systems are solved sequentially, large ones by subtrees", "[sol
 #ifdef DEFORM_HAVE_CHOLMOD
 TEST_CASE("The supernodal factorization solves as the simplicial one, on any tree shape",
           "[solver]") {
-  // A grid whose vertices are jittered has obtuse triangles: positive
-  // off-diagonal weights, and no exact cancellations in the factor.
-  Mesh2 jittered = makeGrid(60, 60, 0, 0, 1, 1);
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<double> jitter(-0.004, 0.004);
-  for (Eigen::Index i = 0; i < jittered.vertices.size(); ++i) jittered.vertices.data()[i] += jitter(rng);
-  Eigen::SparseMatrix<double> irregular = cotangentLaplacian(jittered);
-  for (int i = 0; i < irregular.rows(); ++i) irregular.coeffRef(i, i) += 1e-2;
-  const std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> cases = {
-      {"mesh Laplacian", spdMatrix(70)},
-      {"jittered mesh Laplacian", irregular},
-      {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
-      {"a path (a chain)", pathMatrix(3000)},
-      {"a diagonal (isolated roots)",
-       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
-      {"one unknown", pathMatrix(1)},
-  };
-  for (const auto& [name, A] : cases) {
+  for (const auto& [name, A] : treeShapes()) {
     INFO(name);
     const SpdSolver simplicial(A, Factorization::Simplicial);
     const SpdSolver supernodal(A, Factorization::Supernodal);
