@@ -2,10 +2,11 @@
 // each other, and a deform never sees half of a pin update.
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <functional>
 #include <future>
 #include <mutex>
-#include <set>
+#include <vector>
 #include <thread>
 
 #include "http_test_support.h"
@@ -241,19 +242,29 @@ TEST_CASE("Requests one after another are served by the worker that went idle la
   // A drag's requests then stay on one warm thread (and its OpenMP team)
   // instead of going round every worker in turn.
   std::mutex mutex;
-  std::set<std::thread::id> workers;
+  std::vector<std::thread::id> served;
   TestServerOptions options;
   options.threads = 8;
   options.beforeHandling = [&](const server::Request& request) {
     if (request.path != "/v1/shapes") return;
     std::lock_guard lock(mutex);
-    workers.insert(std::this_thread::get_id());
+    served.push_back(std::this_thread::get_id());
   };
   TestServer server(options);
   ApiClient client(server.port());
-  for (int k = 0; k < 24; ++k) REQUIRE(client.get("/v1/shapes").status == 200);
-  // (Taken in turn, 24 requests would have met all 8; a reply can now and
-  // then reach the client before its worker is idle again.)
+  for (int k = 0; k < 24; ++k) {
+    REQUIRE(client.get("/v1/shapes").status == 200);
+    // A reply reaches the client before its worker is idle again; the pause
+    // lets it get there first, as a user's next drag event does.
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  // Taken in turn, every request would go to another worker (23 changes).
+  // A worker that is still finishing when the next request comes (on a
+  // loaded machine) hands that one to the worker that went idle before it,
+  // which then keeps the following ones: a change or two each time.
   std::lock_guard lock(mutex);
-  CHECK(workers.size() <= 3);
+  REQUIRE(served.size() == 24);
+  int changes = 0;
+  for (size_t k = 1; k < served.size(); ++k) changes += served[k] != served[k - 1];
+  CHECK(changes <= 6);
 }
