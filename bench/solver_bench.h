@@ -47,8 +47,7 @@ inline constexpr PrecomputePhase kPrecomputePhases[] = {
     {"mesh validation (none: validated at upload)",
      [](PrecomputeTimings& t) -> double& { return t.validation; }},
     {"pin roles, per-component lists", [](PrecomputeTimings& t) -> double& { return t.pinRoles; }},
-    {"per-element cells (cotangents, corners)",
-     [](PrecomputeTimings& t) -> double& { return t.cells; }},
+    {"half-cotangents", [](PrecomputeTimings& t) -> double& { return t.cells; }},
     {"cotangent Laplacian assembly", [](PrecomputeTimings& t) -> double& { return t.laplacian; }},
     {"fixed-row split (L_ff, L_fk)", [](PrecomputeTimings& t) -> double& { return t.split; }},
     {"factor input (lower triangle copy)",
@@ -62,6 +61,8 @@ inline constexpr PrecomputePhase kPrecomputePhases[] = {
     {"factor kept, pivots checked, tree split",
      [](PrecomputeTimings& t) -> double& { return t.factor.keep; }},
     {"pin groups", [](PrecomputeTimings& t) -> double& { return t.pinGroups; }},
+    {"per-element cells and corners (on large meshes: waiting, built beside)",
+     [](PrecomputeTimings& t) -> double& { return t.cellsWait; }},
     {"waiting for the coarse levels (built beside the factorization)",
      [](PrecomputeTimings& t) -> double& { return t.coarseWait; }},
 };

@@ -33,6 +33,12 @@ using pinning::msSince;
 constexpr int kMultiresMinFree = 2000;
 constexpr int kCoarsening = 8;
 constexpr int kCoarseMinimum = 500;
+/// Meshes from which the precomputation builds its cells beside the
+/// factorization (deform-bench --precompute, 2-core AMD EPYC): 70–600 ms
+/// less at 998,500 vertices (about 2M triangles), the same at 99,382
+/// (196,000 triangles), and 9 ms more, half the total, at 9,850, where
+/// a third thread costs more than it saves.
+constexpr int kCellsBesideMinTriangles = 400000;
 
 /// A cold start's coarse level is solved (itself from its own coarse level)
 /// to this many iterations or this relative decrease, then interpolated.
@@ -886,8 +892,15 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
     coarse = std::async(std::launch::async, [&s] { return s.buildCoarseLevel(); });
 
   const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
-  s.buildCells(rest_, halfCot);
   time.cells = watch.lap();
+  // On large meshes the cells are built on a third thread while this one
+  // assembles and factors the global system: neither reads what the other
+  // writes, and the factorization, on one core, is the longest part. On
+  // smaller ones they are built here, after it.
+  std::future<void> cells =
+      std::async(rest_.triangleCount() >= kCellsBesideMinTriangles ? std::launch::async
+                                                                    : std::launch::deferred,
+                 [&] { s.buildCells(rest_, halfCot); });
 
   // Laplacian and the global system.
   {
@@ -912,6 +925,8 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
 
   s.findPinGroups();
   time.pinGroups = watch.lap();
+  cells.get();
+  time.cellsWait = watch.lap();
   if (coarse.valid()) {
     try {
       s.coarse = coarse.get();

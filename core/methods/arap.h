@@ -133,7 +133,9 @@ struct PrecomputeTimings {
   double validation = 0;
   /// Checking the pins, each vertex's role, the pins and free vertices per component.
   double pinRoles = 0;
-  /// Per-element precomputation: half-cotangents, cells, corner vectors.
+  /// The half-cotangents of every triangle. (The per-element cells and
+  /// corner vectors are built after the factorization, or beside it on
+  /// large meshes: cellsWait.)
   double cells = 0;
   /// Assembling the cotangent Laplacian. (The spokes energy's weights, its
   /// off-diagonal, are extracted on the first spokes-energy solve.)
@@ -144,6 +146,10 @@ struct PrecomputeTimings {
   SpdTimings factor;
   /// Groups of mesh-adjacent pins (cold-start candidates).
   double pinGroups = 0;
+  /// Building the per-element cells and corner vectors, or on large meshes
+  /// waiting for them, built on another thread from the Laplacian's
+  /// assembly on.
+  double cellsWait = 0;
   /// Waiting, after the above, for the coarse levels of the multi-level
   /// solve (a decimated copy and its own deformer), built on another thread
   /// from the start of the factorization; 0 on meshes without them.
