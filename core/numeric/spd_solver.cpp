@@ -372,8 +372,8 @@ struct SpdSolver::Impl {
   };
   std::unique_ptr<double, SuiteSparseFree> ownLx;
   // The unit lower-triangular factor, strictly lower part, compressed by
-  // columns, rows ascending in each; the diagonal D; the elimination tree
-  // (parent[j], −1 at a root).
+  // columns (rows ascending in each when splittable); the diagonal D; the
+  // elimination tree (parent[j], −1 at a root).
   const int* Lp = nullptr;
   const int* Li = nullptr;
   const double* Lx = nullptr;
@@ -569,18 +569,19 @@ std::unique_ptr<T[]> hugeArray(std::size_t n) {
   return array;
 }
 
-/// True when every entry's row in the factor's columns is an ancestor of
-/// its column in the tree `parent`, whose columns are in postorder (so that
-/// i is an ancestor of j < i exactly when i's subtree starts at or before
-/// j). What the subtree split needs of a factor's structure. O(nnz).
-bool rowsAreAncestors(const int* Lp, const int* Li, const int* parent, int n) {
+/// True when every column's rows ascend and each is an ancestor of the
+/// column in the tree `parent`, whose columns are in postorder (so that i
+/// is an ancestor of j < i exactly when i's subtree starts at or before j):
+/// what the subtree split needs of a factor's structure (the sequential
+/// sweeps need neither). O(nnz).
+bool rowsAreAscendingAncestors(const int* Lp, const int* Li, const int* parent, int n) {
   std::vector<int> first(n);
   for (int j = 0; j < n; ++j) first[j] = j;
   for (int j = 0; j < n; ++j)
     if (const int p = parent[j]; p >= 0) first[p] = std::min(first[p], first[j]);
   for (int j = 0; j < n; ++j)
     for (int q = Lp[j]; q < Lp[j + 1]; ++q)
-      if (Li[q] <= j || first[Li[q]] > j) return false;
+      if (Li[q] <= (q > Lp[j] ? Li[q - 1] : j) || first[Li[q]] > j) return false;
   return true;
 }
 
@@ -683,14 +684,8 @@ bool SpdSolver::Impl::factorSupernodal(const SparseMatrix& lower, Stopwatch& wat
   Lx = ownLx.get();
   D = ownD.get();
   parent = ownParent.get();
-  // Sequential solves need ascending rows only; the split also a postorder.
-  splittable = isPostordered(parent, n) && rowsAreAncestors(Lp, Li, parent, n);
-  if (!splittable) {
-    for (int j = 0; j < n; ++j)
-      for (int q = Lp[j] + 1; q < Lp[j + 1]; ++q)
-        if (Li[q] <= Li[q - 1])
-          throw NumericalFailure("the supernodal factor's rows are not in order");
-  }
+  // (Otherwise solves are sequential, which any structure allows.)
+  splittable = isPostordered(parent, n) && rowsAreAscendingAncestors(Lp, Li, parent, n);
   return true;
 }
 #endif

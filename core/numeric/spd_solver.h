@@ -37,7 +37,9 @@ enum class SolveSchedule {
   Sequential,
   /// Disjoint subtrees of the elimination tree, in a fixed number of parts
   /// run on OpenMP's threads, then their common ancestors on one thread
-  /// (forward), and the reverse (backward).
+  /// (forward), and the reverse (backward). Sequential instead for a factor
+  /// whose columns are not in a postorder of its tree (none that SpdSolver
+  /// builds has been).
   Subtrees,
 };
 

@@ -64,8 +64,9 @@ Eigen::SparseMatrix<double> pathMatrix(int n) {
   return A;
 }
 
-/// A grid whose vertices are jittered has obtuse triangles (positive
-/// off-diagonal weights) and no exact cancellations in its factor; shifted.
+/// A grid whose vertices are jittered: obtuse triangles (positive
+/// off-diagonal weights), and a factor without the regular grid's pattern
+/// of entries that cancel to zero; shifted.
 Eigen::SparseMatrix<double> jitteredMatrix(int n) {
   Mesh2 jittered = makeGrid(n, n, 0, 0, 1, 1);
   std::mt19937 rng(3);
@@ -240,6 +241,19 @@ TEST_CASE("A singular or indefinite matrix fails the supernodal factorization to
 TEST_CASE("Small systems are factored simplicially by default", "[solver]") {
   // Factorization::Automatic turns supernodal only at billions of flops.
   CHECK(SpdSolver(spdMatrix(200)).factorization() == Factorization::Simplicial);
+}
+
+TEST_CASE("A large system with little fill is analysed supernodally but factored simplicially",
+          "[solver]") {
+  // 400,000 rows are enough to be analysed for the supernodal factorization;
+  // a chain's factor costs a few million flops, far below its threshold,
+  // so the simplicial factorization runs, in the ordering the analysis found.
+  const Eigen::SparseMatrix<double> A = pathMatrix(400000);
+  const SpdSolver solver(A);
+  CHECK(solver.factorization() == Factorization::Simplicial);
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), 24);
+  const Eigen::MatrixX2d X = solved(solver, B, SolveSchedule::Sequential);
+  CHECK((A * X - B).norm() <= 1e-10 * B.norm());
 }
 
 TEST_CASE("A right-hand side of the wrong size is refused", "[solver]") {
