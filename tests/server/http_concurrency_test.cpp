@@ -6,8 +6,8 @@
 #include <functional>
 #include <future>
 #include <mutex>
-#include <vector>
 #include <thread>
+#include <vector>
 
 #include "http_test_support.h"
 
