@@ -2,7 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <queue>
+
+#include "core/base/huge_pages.h"
 
 namespace deform {
 namespace {
@@ -17,6 +18,17 @@ double quality(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::
   const double sum = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
   return sum > 0 ? 2 * std::sqrt(3.0) * cross(b - a, c - a) / sum : 0;
 }
+
+/// A candidate collapse of edge (a, b), keyed by its squared length.
+struct Candidate {
+  double length2;
+  int a, b;
+  bool operator<(const Candidate& other) const {
+    if (length2 != other.length2) return length2 < other.length2;
+    if (a != other.a) return a < other.a;
+    return b < other.b;
+  }
+};
 
 class Decimator {
  public:
@@ -40,25 +52,49 @@ class Decimator {
   }
 
   void run(int targetVertices) {
-    using Candidate = std::pair<double, std::pair<int, int>>;
-    std::priority_queue<Candidate, std::vector<Candidate>, std::greater<>> queue;
-    const auto push = [&](int a, int b) { queue.push({(P_.row(a) - P_.row(b)).squaredNorm(), {a, b}}); };
+    // The edges, shortest first (ties by their vertices: a total order, so
+    // the collapses do not depend on how the queue is kept). The initial
+    // edges are sorted once and read in order; the edges that collapses
+    // create go to a heap; the next candidate is the lesser of the two heads.
+    std::vector<Candidate> initial;
+    initial.reserve(static_cast<std::size_t>(F_.rows()) * 3 / 2 + P_.rows());
+    adviseHugePages(initial.data(), initial.capacity() * sizeof(Candidate));
     for (int t = 0; t < F_.rows(); ++t)
       for (int k = 0; k < 3; ++k) {
         const int a = F_(t, k), b = F_(t, (k + 1) % 3);
-        if (a < b || isBoundaryEdge(a, b)) push(a, b);
+        if (a < b || isBoundaryEdge(a, b)) initial.push_back(candidate(a, b));
       }
-    while (remaining_ > targetVertices && !queue.empty()) {
-      const auto [a, b] = queue.top().second;
-      queue.pop();
+    std::sort(initial.begin(), initial.end());
+    std::size_t next = 0;
+    std::vector<Candidate> created;
+    // About six new edges per collapse.
+    created.reserve(6 * static_cast<std::size_t>(std::max(remaining_ - targetVertices, 0)));
+    adviseHugePages(created.data(), created.capacity() * sizeof(Candidate));
+    const auto later = [](const Candidate& x, const Candidate& y) { return y < x; };
+    while (remaining_ > targetVertices && (next < initial.size() || !created.empty())) {
+      Candidate c;
+      if (created.empty() || (next < initial.size() && initial[next] < created.front())) {
+        c = initial[next++];
+      } else {
+        std::pop_heap(created.begin(), created.end(), later);
+        c = created.back();
+        created.pop_back();
+      }
+      const int a = c.a, b = c.b;
       if (removed_[a] || removed_[b] || !adjacent(a, b)) continue;
       const int kept = tryCollapse(a, b) ? b : tryCollapse(b, a) ? a : -1;
       if (kept < 0) continue;
-      for (int t : incident_[kept])
-        for (int k = 0; k < 3; ++k)
-          if (F_(t, k) != kept) push(kept, F_(t, k));
+      // Each edge at the kept vertex once: a second copy of a candidate
+      // would pop right after the first, with nothing changed between.
+      neighbours(kept, scratch_);
+      for (const int n : scratch_) {
+        created.push_back(candidate(kept, n));
+        std::push_heap(created.begin(), created.end(), later);
+      }
     }
   }
+
+  Candidate candidate(int a, int b) const { return {(P_.row(a) - P_.row(b)).squaredNorm(), a, b}; }
 
   CoarseMesh result() const {
     CoarseMesh out;
@@ -97,14 +133,14 @@ class Decimator {
 
   bool isBoundaryVertex(int v) const { return boundary_[v]; }
 
-  std::vector<int> neighbours(int v) const {
-    std::vector<int> out;
+  /// The neighbours of v, ascending, into `out` (its storage reused).
+  void neighbours(int v, std::vector<int>& out) const {
+    out.clear();
     for (int t : incident_[v])
       for (int k = 0; k < 3; ++k)
         if (F_(t, k) != v) out.push_back(F_(t, k));
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
-    return out;
   }
 
   /// Moves vertex a onto b, removing the triangles on edge ab, if legal.
@@ -115,7 +151,8 @@ class Decimator {
       // Only along the boundary, and only where it is nearly straight at a.
       if (!isBoundaryEdge(a, b)) return false;
       int other = -1;
-      for (int n : neighbours(a))
+      neighbours(a, na_);
+      for (int n : na_)
         if (n != b && isBoundaryEdge(a, n)) other = n;
       if (other < 0) return false;
       const Eigen::Vector2d in = P_.row(a) - P_.row(other), out = P_.row(b) - P_.row(a);
@@ -125,7 +162,8 @@ class Decimator {
     }
     // Link condition: the common neighbours of a and b are exactly the apexes
     // of the triangles on edge ab.
-    std::vector<int> apexes;
+    std::vector<int>& apexes = apexes_;
+    apexes.clear();
     for (int t : incident_[a]) {
       int at = -1;
       for (int k = 0; k < 3; ++k)
@@ -134,11 +172,12 @@ class Decimator {
         for (int k = 0; k < 3; ++k)
           if (F_(t, k) != a && F_(t, k) != b) apexes.push_back(F_(t, k));
     }
-    const std::vector<int> na = neighbours(a), nb = neighbours(b);
-    std::vector<int> common;
-    std::set_intersection(na.begin(), na.end(), nb.begin(), nb.end(), std::back_inserter(common));
+    neighbours(a, na_);
+    neighbours(b, nb_);
+    common_.clear();
+    std::set_intersection(na_.begin(), na_.end(), nb_.begin(), nb_.end(), std::back_inserter(common_));
     std::sort(apexes.begin(), apexes.end());
-    if (common != apexes) return false;
+    if (common_ != apexes) return false;
     // The triangles that keep a, moved to b, must stay counter-clockwise and not too thin.
     for (int t : incident_[a]) {
       bool hasB = false;
@@ -150,7 +189,6 @@ class Decimator {
       if (!hasB && quality(corner[0], corner[1], corner[2]) < kMinQuality) return false;
     }
     // Collapse.
-    std::vector<int> keep;
     for (int t : incident_[a]) {
       bool hasB = false;
       for (int k = 0; k < 3; ++k) hasB |= F_(t, k) == b;
@@ -177,6 +215,8 @@ class Decimator {
   std::vector<char> alive_;
   std::vector<std::vector<int>> incident_;
   std::vector<char> locked_, removed_, boundary_;
+  // Scratch lists, kept to reuse their storage.
+  std::vector<int> scratch_, na_, nb_, apexes_, common_;
   int remaining_ = 0;
 };
 
