@@ -1,6 +1,6 @@
 # The sparse SPD solver (CHOLMOD when found, else Eigen's LDLT) and
 # quadratic problems with fixed variables.
-add_library(deform_numeric STATIC fixed_rows.cpp spd_solver.cpp)
+add_library(deform_numeric STATIC bisection.cpp fixed_rows.cpp spd_solver.cpp)
 deform_core_library(deform_numeric)
 target_link_libraries(deform_numeric
   PUBLIC deform_base Eigen3::Eigen

@@ -1,8 +1,11 @@
 #include "core/numeric/spd_solver.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
+#include <omp.h>
 #include <algorithm>
+#include <exception>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -10,9 +13,14 @@
 #include "core/base/errors.h"
 #include "core/base/huge_pages.h"
 #include "core/base/stopwatch.h"
+#include "core/numeric/bisection.h"
 
 #ifdef DEFORM_HAVE_CHOLMOD
 #include <cholmod.h>
+// OpenBLAS's thread count, when OpenBLAS is the BLAS CHOLMOD runs on (weak
+// references: null with any other BLAS).
+extern "C" void openblas_set_num_threads(int threads) __attribute__((weak));
+extern "C" int openblas_get_num_threads(void) __attribute__((weak));
 #endif
 
 namespace deform {
@@ -344,7 +352,8 @@ constexpr long kSplitMinNonZeros = 100000;
 /// the sequential time (a tree too thin to split).
 constexpr double kSplitMaxShare = 0.8;
 
-/// Factorization::Automatic's choice. The supernodal factorization measured
+/// Factorization::Automatic's choice where the factorization cannot run in
+/// halves (no small separator). The supernodal factorization measured
 /// (deform-spd-bench, 2-core AMD EPYC) 1.98× the simplicial one's time at
 /// 10⁸ flops (99,382 rows), 1.03× at 3.9·10⁹ (400,371), 0.88× at 6.8·10⁹
 /// (488,250), 0.72× at 1.2·10¹⁰ (638,000) and 0.62× at 2.4·10¹⁰ (997,500).
@@ -352,6 +361,25 @@ constexpr double kSplitMaxShare = 0.8;
 /// 400,000 rows came near.
 constexpr double kSupernodalMinFlops = 5e9;
 constexpr int kSupernodalMinRows = 300000;
+
+/// The supernodal factorization of this many rows or more is done in two
+/// halves at once where the matrix's graph has a small separator
+/// (bisectGraph); below, one factorization costs a few milliseconds.
+constexpr int kHalvesMinRows = 20000;
+/// Factorization::Automatic's choice of the factorization in halves, by
+/// the flops the halves' analysis counts (both halves, separator included).
+/// In halves the supernodal factorization measured (deform-spd-bench,
+/// 2-core AMD EPYC) 0.98× the simplicial one's time at 99,382 rows (7·10⁸
+/// flops), 0.62× at 248,750, 0.58× at 400,371, 0.37× at 638,000 and 0.30×
+/// at 997,500; 159,000 rows count 1.5·10⁹.
+constexpr double kHalvesMinFlops = 1e9;
+constexpr int kHalvesAutomaticMinRows = 150000;
+/// The largest separator taken: its block of the factor is dense
+/// (s³/3 flops, 8 s² bytes while it is factored).
+constexpr int kHalvesMaxSeparator = 3000;
+/// Nor one whose dense block would cost more than this share of the
+/// halves' flops: there the halves would gain little.
+constexpr double kHalvesMaxSeparatorShare = 0.1;
 
 }  // namespace
 
@@ -371,12 +399,32 @@ struct SpdSolver::Impl {
     void operator()(double* p) const { SuiteSparse_free(p); }
   };
   std::unique_ptr<double, SuiteSparseFree> ownLx;
+  // A factor built in halves (factorHalves): each half's values, in the
+  // array CHOLMOD allocated for them, and the separator's.
+  std::unique_ptr<double, SuiteSparseFree> ownHalfValues[2];
+  std::unique_ptr<double[]> ownSeparatorValues;
   // The unit lower-triangular factor, strictly lower part, compressed by
-  // columns (rows ascending in each when splittable); the diagonal D; the
-  // elimination tree (parent[j], −1 at a root).
+  // columns (rows ascending in each when splittable; the values by
+  // values(j)); the diagonal D; the elimination tree (parent[j], −1 at a
+  // root).
   const int* Lp = nullptr;
   const int* Li = nullptr;
-  const double* Lx = nullptr;
+  // The values may lie in up to three arrays (a factor built in halves keeps
+  // each half's where CHOLMOD wrote them): columns segmentColumn[s] …
+  // segmentColumn[s+1] − 1 have theirs in segmentValues[s], from its start.
+  // A factor in one array has segmentColumn = {0, n, n}.
+  int segmentColumn[3] = {0, 0, 0};
+  const double* segmentValues[3] = {nullptr, nullptr, nullptr};
+  /// Column j's values, in the order of its rows Li[Lp[j]] ….
+  const double* values(int j) const {
+    const int segment = j >= segmentColumn[2] ? 2 : j >= segmentColumn[1] ? 1 : 0;
+    return segmentValues[segment] + (Lp[j] - Lp[segmentColumn[segment]]);
+  }
+  /// Every column's values in one array, from its start.
+  void oneValueArray(const double* values) {
+    segmentColumn[1] = segmentColumn[2] = n;
+    segmentValues[0] = values;
+  }
   const double* D = nullptr;
   const int* parent = nullptr;
   long nonZeros = 0;
@@ -395,6 +443,15 @@ struct SpdSolver::Impl {
   /// after the analysis when that counts fewer than kSupernodalMinFlops,
   /// leaves the ordering in `perm` and returns false.
   bool factorSupernodal(const SparseMatrix& lower, Stopwatch& watch, bool always);
+  /// The same in halves: the two halves of bisectGraph factored at the same
+  /// time on two threads, each with the separator ordered last, then the
+  /// separator's dense block from both halves' updates; the factor's
+  /// columns in a postorder of its tree, so that the solves split as any
+  /// other factor's. The ordering: CHOLMOD's AMD within each half.
+  /// Returns false, with nothing done, where the graph has no separator
+  /// small enough; unless `always`, false too when the halves' analysis
+  /// counts fewer than kHalvesMinFlops, with their ordering in `perm`.
+  bool factorHalves(const SparseMatrix& lower, Stopwatch& watch, bool always);
 #endif
 
   /// Solves in place for K interleaved right-hand sides stored row-major in y
@@ -442,16 +499,19 @@ struct SpdSolver::Impl {
         for (int c = 0; c < K; ++c) y[k * K + c] = B[perm[k] + c * ld];
       for (int j = first; j < end; ++j) {
         const double* yj = y + j * K;
-        int p = Lp[j];
+        const int* li = Li + Lp[j];
+        const double* lx = values(j);
+        const int count = Lp[j + 1] - Lp[j];
+        int e = 0;
         // Rows ascend: the subtree's own rows, then its ancestors in the top.
-        for (; p < Lp[j + 1] && Li[p] < end; ++p) {
-          double* yi = y + Li[p] * K;
-          const double l = Lx[p];
+        for (; e < count && li[e] < end; ++e) {
+          double* yi = y + li[e] * K;
+          const double l = lx[e];
           for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
         }
-        for (; p < Lp[j + 1]; ++p) {
-          double* bi = buffer + split.topSlot[Li[p]] * K;
-          const double l = Lx[p];
+        for (; e < count; ++e) {
+          double* bi = buffer + split.topSlot[li[e]] * K;
+          const double l = lx[e];
           for (int c = 0; c < K; ++c) bi[c] += l * yj[c];
         }
       }
@@ -498,9 +558,12 @@ struct SpdSolver::Impl {
   template <int K>
   void forwardColumn(int j, double* y) const {
     const double* yj = y + j * K;
-    for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
-      double* yi = y + Li[p] * K;
-      const double l = Lx[p];
+    const int* li = Li + Lp[j];
+    const double* lx = values(j);
+    const int count = Lp[j + 1] - Lp[j];
+    for (int e = 0; e < count; ++e) {
+      double* yi = y + li[e] * K;
+      const double l = lx[e];
       for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
     }
   }
@@ -509,9 +572,12 @@ struct SpdSolver::Impl {
   template <int K>
   void backwardColumn(int j, double* y) const {
     double acc[K] = {};
-    for (int p = Lp[j]; p < Lp[j + 1]; ++p) {
-      const double* yi = y + Li[p] * K;
-      const double l = Lx[p];
+    const int* li = Li + Lp[j];
+    const double* lx = values(j);
+    const int count = Lp[j + 1] - Lp[j];
+    for (int e = 0; e < count; ++e) {
+      const double* yi = y + li[e] * K;
+      const double l = lx[e];
       for (int c = 0; c < K; ++c) acc[c] += l * yi[c];
     }
     for (int c = 0; c < K; ++c) y[j * K + c] -= acc[c];
@@ -551,7 +617,7 @@ void SpdSolver::Impl::factorSimplicial(const SparseMatrix& lower, Stopwatch& wat
   const SparseMatrix& L = ldlt.matrixL().nestedExpression();
   Lp = L.outerIndexPtr();
   Li = L.innerIndexPtr();
-  Lx = L.valuePtr();
+  oneValueArray(L.valuePtr());
   nonZeros = static_cast<long>(L.nonZeros());
   D = ldlt.diagonal().data();
   parent = ldlt.parent();
@@ -681,10 +747,376 @@ bool SpdSolver::Impl::factorSupernodal(const SparseMatrix& lower, Stopwatch& wat
   cholmod_finish(&common);
   Lp = ownLp.get();
   Li = ownLi.get();
-  Lx = ownLx.get();
+  oneValueArray(ownLx.get());
   D = ownD.get();
   parent = ownParent.get();
   // (Otherwise solves are sequential, which any structure allows.)
+  splittable = isPostordered(parent, n) && rowsAreAscendingAncestors(Lp, Li, parent, n);
+  return true;
+}
+#endif
+
+#ifdef DEFORM_HAVE_CHOLMOD
+namespace {
+
+/// One half of a bisected matrix, with the separator: the rows and columns
+/// of `order` (the half's own pivots in CHOLMOD's AMD order, then the
+/// separator's), CHOLMOD's analysis and supernodal factor of that block,
+/// and what the whole factor takes from it.
+struct HalfFactor {
+  std::vector<int> order;
+  /// The half's own pivots: order's first `own`.
+  int own = 0;
+  /// The block's lower triangle in `order`.
+  SparseMatrix lower;
+  cholmod_common common{};
+  cholmod_factor* factor = nullptr;
+  bool started = false;
+  double flops = 0;
+  /// The factor's separator block, dense (lower triangle): G Gᵀ is the
+  /// separator's block less this half's update of it.
+  Eigen::MatrixXd separatorBlock;
+  /// The half's columns: entries below the diagonal that are not zero, and
+  /// the parent in the supernodal tree in the block's numbering (−1 at a root).
+  std::vector<int> count, parent;
+  std::string failure;
+
+  HalfFactor() = default;
+  HalfFactor(const HalfFactor&) = delete;
+  HalfFactor& operator=(const HalfFactor&) = delete;
+  ~HalfFactor() {
+    if (!started) return;
+    if (factor) cholmod_free_factor(&factor, &common);
+    cholmod_finish(&common);
+  }
+};
+
+/// Orders the half `vertices` (ascending) by AMD and builds its block with
+/// the separator, then analyses it supernodally in that order. `position`
+/// holds each vertex's index in its own list (half or separator) and `side`
+/// its list (0, 1: a half; 2: the separator); this half's entries of
+/// `position` are overwritten with the block's numbering.
+void analyzeHalf(const SymmetricRows& rows, const std::vector<int>& vertices,
+                 const std::vector<int>& separator, const std::vector<char>& side, int q,
+                 std::vector<int>& position, HalfFactor& half) {
+  cholmod_start(&half.common);
+  half.started = true;
+  cholmod_common& common = half.common;
+  common.print = 0;
+  const int own = static_cast<int>(vertices.size()), ns = static_cast<int>(separator.size());
+  half.own = own;
+  // The half's own block, in ascending vertex order, for its ordering.
+  {
+    SparseMatrix block(own, own);
+    std::vector<int> starts(static_cast<std::size_t>(own) + 1, 0);
+    for (int c = 0; c < own; ++c) {
+      const int v = vertices[c];
+      starts[c + 1] = starts[c] + 1;
+      for (int p = rows.start[v]; p < rows.start[v + 1]; ++p)
+        if (const int u = rows.column[p]; u > v && side[u] == q) ++starts[c + 1];
+    }
+    block.resizeNonZeros(starts[own]);
+    std::copy(starts.begin(), starts.end(), block.outerIndexPtr());
+    int k = 0;
+    for (int c = 0; c < own; ++c) {
+      const int v = vertices[c];
+      block.innerIndexPtr()[k] = c;
+      block.valuePtr()[k++] = rows.diagonal[v];
+      for (int p = rows.start[v]; p < rows.start[v + 1]; ++p)
+        if (const int u = rows.column[p]; u > v && side[u] == q) {
+          block.innerIndexPtr()[k] = position[u];
+          block.valuePtr()[k++] = rows.value[p];
+        }
+    }
+    common.supernodal = CHOLMOD_SIMPLICIAL;  // the ordering only
+    common.nmethods = 1;
+    common.method[0].ordering = CHOLMOD_AMD;
+    cholmod_sparse A = cholmodView(block);
+    cholmod_factor* F = cholmod_analyze(&A, &common);
+    if (!F) {
+      half.failure = "the sparse factorization's analysis failed";
+      return;
+    }
+    const int* perm = static_cast<const int*>(F->Perm);
+    half.order.resize(static_cast<std::size_t>(own) + ns);
+    for (int k2 = 0; k2 < own; ++k2) half.order[k2] = vertices[perm[k2]];
+    cholmod_free_factor(&F, &common);
+  }
+  std::copy(separator.begin(), separator.end(), half.order.begin() + own);
+  for (int c = 0; c < own; ++c) position[half.order[c]] = c;
+  const auto at = [&](int u) { return side[u] == 2 ? own + position[u] : position[u]; };
+  // The block with the separator, lower triangle in `order`: column c's
+  // entries in rows after c, from the half and the separator.
+  const int nb = own + ns;
+  SparseMatrix& block = half.lower;
+  block.resize(nb, nb);
+  std::vector<int> starts(static_cast<std::size_t>(nb) + 1, 0);
+  for (int c = 0; c < nb; ++c) {
+    const int v = half.order[c];
+    starts[c + 1] = starts[c] + 1;
+    for (int p = rows.start[v]; p < rows.start[v + 1]; ++p)
+      if (const int u = rows.column[p]; (side[u] == q || side[u] == 2) && at(u) > c)
+        ++starts[c + 1];
+  }
+  block.resizeNonZeros(starts[nb]);
+  std::copy(starts.begin(), starts.end(), block.outerIndexPtr());
+  for (int c = 0; c < nb; ++c) {
+    const int v = half.order[c];
+    int* index = block.innerIndexPtr() + starts[c];
+    double* value = block.valuePtr() + starts[c];
+    index[0] = c;
+    value[0] = rows.diagonal[v];
+    int k = 1;
+    for (int p = rows.start[v]; p < rows.start[v + 1]; ++p) {
+      const int u = rows.column[p];
+      if ((side[u] != q && side[u] != 2) || at(u) <= c) continue;
+      // Insertion by row: a column has a handful of entries.
+      int i = k++;
+      for (; i > 1 && index[i - 1] > at(u); --i) {
+        index[i] = index[i - 1];
+        value[i] = value[i - 1];
+      }
+      index[i] = at(u);
+      value[i] = rows.value[p];
+    }
+  }
+  // Supernodal, in this order as it stands (already postordered within
+  // the half; the separator must stay last).
+  common.supernodal = CHOLMOD_SUPERNODAL;
+  common.method[0].ordering = CHOLMOD_NATURAL;
+  common.postorder = 0;
+  cholmod_sparse A = cholmodView(block);
+  half.factor = cholmod_analyze(&A, &common);
+  if (!half.factor) {
+    half.failure = "the sparse factorization's analysis failed";
+    return;
+  }
+  half.flops = common.fl;
+}
+
+/// Factors the analysed half and reads off its columns' counts and tree and
+/// its separator block.
+void factorHalf(HalfFactor& half) {
+  cholmod_common& common = half.common;
+  cholmod_sparse A = cholmodView(half.lower);
+  cholmod_factorize(&A, half.factor, &common);
+  cholmod_factor* F = half.factor;
+  if (common.status == CHOLMOD_NOT_POSDEF || F->minor < F->n) {
+    half.failure = "the system matrix is not positive definite";
+    return;
+  }
+  if (common.status < CHOLMOD_OK || !F->is_super) {
+    half.failure = "the sparse LLᵀ factorization failed";
+    return;
+  }
+  const int own = half.own, ns = static_cast<int>(half.order.size()) - own;
+  half.count.assign(own, 0);
+  half.parent.assign(own, -1);
+  half.separatorBlock = Eigen::MatrixXd::Zero(ns, ns);
+  const int* super = static_cast<const int*>(F->super);
+  const int* pi = static_cast<const int*>(F->pi);
+  const int* px = static_cast<const int*>(F->px);
+  const int* Ls = static_cast<const int*>(F->s);
+  const double* x = static_cast<const double*>(F->x);
+  for (int sn = 0; sn < static_cast<int>(F->nsuper); ++sn) {
+    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
+    const int* rowsOf = Ls + pi[sn];
+    for (int c = 0; c < ncols; ++c) {
+      const int j = super[sn] + c;
+      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
+      if (j < own) {
+        int count = 0;
+        for (int r = c + 1; r < nsrow; ++r) count += column[r] != 0.0;
+        half.count[j] = count;
+        half.parent[j] = c + 1 < nsrow ? rowsOf[c + 1] : -1;
+      } else {
+        for (int r = c; r < nsrow; ++r) half.separatorBlock(rowsOf[r] - own, j - own) = column[r];
+      }
+    }
+  }
+}
+
+}  // namespace
+
+bool SpdSolver::Impl::factorHalves(const SparseMatrix& lower, Stopwatch& watch, bool always) {
+  const SymmetricRows rows = symmetricRows(lower);
+  GraphBisection bisection = bisectGraph(rows);
+  const std::vector<int>& separator = bisection.separator;
+  const int ns = static_cast<int>(separator.size());
+  if (bisection.halves[0].empty() || bisection.halves[1].empty() || ns > kHalvesMaxSeparator)
+    return false;
+  std::vector<char> side(n, 2);
+  std::vector<int> position(n);
+  for (int q = 0; q < 2; ++q)
+    for (std::size_t k = 0; k < bisection.halves[q].size(); ++k) {
+      side[bisection.halves[q][k]] = static_cast<char>(q);
+      position[bisection.halves[q][k]] = static_cast<int>(k);
+    }
+  for (int t = 0; t < ns; ++t) position[separator[t]] = t;
+
+  // Each half on a thread of its own; CHOLMOD's own OpenMP teams, nested
+  // in this region, run serially, and BLAS runs on the calling thread.
+  const int threads = std::min(2, omp_get_max_threads());
+  const int blasThreads = openblas_get_num_threads ? openblas_get_num_threads() : 0;
+  if (openblas_set_num_threads) openblas_set_num_threads(1);
+  struct RestoreBlas {
+    int threads;
+    ~RestoreBlas() {
+      if (openblas_set_num_threads && threads > 0) openblas_set_num_threads(threads);
+    }
+  } restore{blasThreads};
+  HalfFactor halves[2];
+  // (Nothing may leave an OpenMP region by an exception.)
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+  for (int q = 0; q < 2; ++q) try {
+      analyzeHalf(rows, bisection.halves[q], separator, side, q, position, halves[q]);
+    } catch (const std::exception& e) {
+      halves[q].failure = std::string("the sparse factorization's analysis failed: ") + e.what();
+    }
+  for (const HalfFactor& half : halves)
+    if (!half.failure.empty()) throw NumericalFailure(half.failure);
+  const int n0 = halves[0].own, n1 = halves[1].own;
+  // perm as the simplicial factorization would take it.
+  const auto combinedOrder = [&] {
+    perm.assign(halves[0].order.begin(), halves[0].order.begin() + n0);
+    perm.insert(perm.end(), halves[1].order.begin(), halves[1].order.begin() + n1);
+    perm.insert(perm.end(), separator.begin(), separator.end());
+  };
+  const double flops = halves[0].flops + halves[1].flops;
+  const double separatorFlops = static_cast<double>(ns) * ns * ns / 3;
+  if (separatorFlops > kHalvesMaxSeparatorShare * flops) return false;
+  ordering = "bisection+cholmod-amd";
+  timings.ordering = watch.lap();
+  if (!always && flops < kHalvesMinFlops) {
+    combinedOrder();
+    return false;
+  }
+
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+  for (int q = 0; q < 2; ++q) try {
+      factorHalf(halves[q]);
+    } catch (const std::exception& e) {
+      halves[q].failure = std::string("the sparse factorization failed: ") + e.what();
+    }
+  for (const HalfFactor& half : halves)
+    if (!half.failure.empty()) throw NumericalFailure(half.failure);
+  // The separator's block: A_ss less both halves' updates, where each
+  // half's factor left G Gᵀ = A_ss − its update.
+  Eigen::MatrixXd schur = Eigen::MatrixXd::Zero(ns, ns);
+  for (int t = 0; t < ns; ++t) {
+    const int v = separator[t];
+    schur(t, t) = -rows.diagonal[v];
+    for (int p = rows.start[v]; p < rows.start[v + 1]; ++p)
+      if (const int u = rows.column[p]; side[u] == 2 && position[u] > t)
+        schur(position[u], t) = -rows.value[p];
+  }
+  for (const HalfFactor& half : halves)
+    schur.selfadjointView<Eigen::Lower>().rankUpdate(half.separatorBlock);
+  const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> top(schur);
+  if (top.info() != Eigen::Success)
+    throw NumericalFailure("the system matrix is not positive definite");
+  const Eigen::MatrixXd& G = top.matrixLLT();
+  timings.numeric = watch.lap();
+  method = Factorization::Supernodal;
+
+  // The whole factor, numbered half 0, half 1, separator, and its tree:
+  // the halves' supernodal trees with their roots under the separator's
+  // first column, and the separator as a chain (its block is dense). Every
+  // entry's row is then an ancestor of its column, and with each half in a
+  // postorder of its own tree the whole is in a postorder of this one.
+  const int offset[2] = {0, n0};
+  const int top0 = n0 + n1;
+  perm.resize(n);
+  ownLp = hugeArray<int>(static_cast<std::size_t>(n) + 1);
+  ownParent = hugeArray<int>(n);
+  ownD = hugeArray<double>(n);
+  int* parent_ = ownParent.get();
+  int* Lp_ = ownLp.get();
+  long total = 0;
+  for (int q = 0; q < 2; ++q) {
+    const HalfFactor& half = halves[q];
+    for (int j = 0; j < half.own; ++j) {
+      const int k = offset[q] + j, p = half.parent[j];
+      perm[k] = half.order[j];
+      parent_[k] = p >= 0 && p < half.own ? offset[q] + p : ns > 0 ? top0 : -1;
+      Lp_[k] = static_cast<int>(total);
+      total += half.count[j];
+    }
+  }
+  for (int t = 0; t < ns; ++t) {
+    const int k = top0 + t;
+    perm[k] = separator[t];
+    parent_[k] = t + 1 < ns ? k + 1 : -1;
+    Lp_[k] = static_cast<int>(std::min<long>(total, std::numeric_limits<int>::max()));
+    for (int r = t + 1; r < ns; ++r) total += G(r, t) != 0.0;
+  }
+  if (total > std::numeric_limits<int>::max()) throw NumericalFailure("the factor is too large");
+  Lp_[n] = static_cast<int>(total);
+  nonZeros = total;
+  ownLi = hugeArray<int>(total);
+  ownSeparatorValues = hugeArray<double>(total - Lp_[top0]);
+  int* Li_ = ownLi.get();
+  double* D_ = ownD.get();
+  // The separator's columns: LLᵀ's G as LDLᵀ.
+  for (int t = 0; t < ns; ++t) {
+    const int k = top0 + t;
+    const double diagonal = G(t, t);
+    D_[k] = diagonal * diagonal;
+    int p = Lp_[k];
+    for (int r = t + 1; r < ns; ++r)
+      if (const double value = G(r, t); value != 0.0) {
+        Li_[p] = top0 + r;
+        ownSeparatorValues[p - Lp_[top0]] = value / diagonal;
+        ++p;
+      }
+  }
+  // The halves' columns, each half on its own thread, rewritten as
+  // factorSupernodal rewrites one factor: the values compacted in place in
+  // CHOLMOD's array, which is then kept.
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+  for (int q = 0; q < 2; ++q) {
+    HalfFactor& half = halves[q];
+    cholmod_factor* F = half.factor;
+    const int* super = static_cast<const int*>(F->super);
+    const int* pi = static_cast<const int*>(F->pi);
+    const int* px = static_cast<const int*>(F->px);
+    const int* Ls = static_cast<const int*>(F->s);
+    double* x = static_cast<double*>(F->x);
+    const auto global = [&](int row) {
+      return row < half.own ? offset[q] + row : top0 + row - half.own;
+    };
+    long kept = 0;
+    for (int sn = 0; sn < static_cast<int>(F->nsuper) && super[sn] < half.own; ++sn) {
+      const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
+      const int* rowsOf = Ls + pi[sn];
+      for (int c = 0; c < ncols && super[sn] + c < half.own; ++c) {
+        const int k = offset[q] + super[sn] + c;
+        const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
+        const double diagonal = column[c];
+        D_[k] = diagonal * diagonal;
+        int p = Lp_[k];
+        for (int r = c + 1; r < nsrow; ++r)
+          if (const double value = column[r]; value != 0.0) {
+            Li_[p++] = global(rowsOf[r]);
+            x[kept++] = value / diagonal;
+          }
+      }
+    }
+    int shrunk = 0;
+    void* values = SuiteSparse_realloc(static_cast<std::size_t>(std::max<long>(kept, 1)), F->xsize,
+                                       sizeof(double), x, &shrunk);
+    ownHalfValues[q].reset(static_cast<double*>(values));
+    F->x = nullptr;
+  }
+  Lp = Lp_;
+  Li = Li_;
+  D = D_;
+  parent = parent_;
+  segmentColumn[1] = n0;
+  segmentColumn[2] = top0;
+  segmentValues[0] = ownHalfValues[0].get();
+  segmentValues[1] = ownHalfValues[1].get();
+  segmentValues[2] = ownSeparatorValues.get();
   splittable = isPostordered(parent, n) && rowsAreAscendingAncestors(Lp, Li, parent, n);
   return true;
 }
@@ -700,11 +1132,21 @@ SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A, Factorization meth
   const SparseMatrix lower = lowerTriangle(A);
   s.timings.lower = watch.lap();
 #ifdef DEFORM_HAVE_CHOLMOD
-  const bool supernodal =
-      method == Factorization::Supernodal ||
-      (method == Factorization::Automatic && s.n >= kSupernodalMinRows);
-  if (!supernodal || !s.factorSupernodal(lower, watch, method == Factorization::Supernodal))
-    s.factorSimplicial(lower, watch);
+  const bool always = method == Factorization::Supernodal;
+  const bool automatic = method == Factorization::Automatic;
+  bool factored = false;
+  if ((always && s.n >= kHalvesMinRows) || (automatic && s.n >= kHalvesAutomaticMinRows)) {
+    factored = s.factorHalves(lower, watch, always);
+    // Below the flop threshold, the halves' ordering stays in perm.
+    if (!factored && !s.perm.empty()) {
+      s.factorSimplicial(lower, watch);
+      factored = true;
+    }
+  }
+  if (!factored) {
+    const bool supernodal = always || (automatic && s.n >= kSupernodalMinRows);
+    if (!supernodal || !s.factorSupernodal(lower, watch, always)) s.factorSimplicial(lower, watch);
+  }
 #else
   (void)method;
   s.factorSimplicial(lower, watch);

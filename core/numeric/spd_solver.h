@@ -12,7 +12,8 @@ namespace deform {
 struct SpdTimings {
   /// Copying out the lower triangle, compressed.
   double lower = 0;
-  /// The fill-reducing ordering (CHOLMOD's analysis, or Eigen's AMD).
+  /// The fill-reducing ordering (CHOLMOD's analysis, or Eigen's AMD; in
+  /// halves, the bisection and each half's ordering and analysis).
   double ordering = 0;
   /// Permuting the matrix symmetrically by that ordering.
   double permute = 0;
@@ -47,10 +48,12 @@ enum class SolveSchedule {
 /// kind of factor (unit lower-triangular L by columns and diagonal D); the
 /// two differ in speed and, by rounding, in the factor's last bits.
 enum class Factorization {
-  /// Supernodal when CHOLMOD is available and its analysis counts at least
-  /// 5·10⁹ flops for the factorization (about 450,000 rows of a planar
-  /// mesh's Laplacian; below, the simplicial one measured as fast or faster
-  /// on the bench bars), Simplicial otherwise.
+  /// Supernodal when CHOLMOD is available and the analysis counts enough
+  /// flops for it to pay, Simplicial otherwise: in halves (see Supernodal)
+  /// from 150,000 rows and 10⁹ flops (about 150,000 rows of a planar mesh's
+  /// Laplacian), in one piece, where the graph has no small separator, from
+  /// 300,000 rows and 5·10⁹ flops (about 450,000 rows). Below, the simplicial
+  /// factorization measured as fast or faster on the bench bars.
   Automatic,
   /// Eigen's simplicial LDLᵀ, column by column. The same bits on every
   /// processor.
@@ -58,6 +61,14 @@ enum class Factorization {
   /// CHOLMOD's supernodal LLᵀ (dense blocks through BLAS), rewritten as LDLᵀ
   /// without its explicit zeros. Its rounding depends on the BLAS kernel, so
   /// on the processor. Without CHOLMOD, Simplicial runs instead.
+  ///
+  /// From 20,000 rows, where the matrix's graph has a small separator
+  /// (bisectGraph: at most 3,000 vertices, whose dense block costs at most a
+  /// tenth of the rest), it runs in halves: each half is ordered (AMD) and
+  /// factored with the separator last, both at once on two threads (BLAS on
+  /// one thread each meanwhile), then the separator's dense block from both
+  /// halves' updates. The halves are the same whatever the number of
+  /// threads, and so is the factor.
   Supernodal,
 };
 
@@ -90,12 +101,13 @@ class SpdSolver {
   int size() const;
   /// Non-zeros of the factor L (fill), a measure of solve cost.
   long factorNonZeros() const;
-  /// "cholmod-amd", "cholmod-metis", "eigen-amd", ...
+  /// "cholmod-amd", "cholmod-metis", "eigen-amd", "bisection+cholmod-amd"
+  /// (AMD within each half of a bisection, the separator last), ...
   std::string ordering() const;
   /// The factorization that ran: Simplicial or Supernodal, never Automatic.
   Factorization factorization() const;
   /// The ordering and the factorization: "cholmod-amd+ldlt",
-  /// "cholmod-amd+supernodal-ldlt", ...
+  /// "bisection+cholmod-amd+supernodal-ldlt", ...
   std::string name() const;
   /// Where the constructor's time went.
   const SpdTimings& timings() const;

@@ -1,5 +1,6 @@
 # The tests of core/, in folders that mirror its libraries.
 add_executable(core_tests
+  numeric/bisection_test.cpp
   numeric/fixed_rows_test.cpp
   numeric/spd_solver_test.cpp
   mesh/decimate_test.cpp

@@ -9,6 +9,7 @@
 #include "core/mesh/cotangent.h"
 #include "core/mesh/mesh.h"
 #include "core/mesh/shapes.h"
+#include "core/numeric/bisection.h"
 #include "core/numeric/spd_solver.h"
 
 using namespace deform;
@@ -229,6 +230,75 @@ TEST_CASE("The supernodal factor is split for solves on several threads like the
   }
 }
 
+/// Matrices of every tree shape large enough (from 20,000 rows) for the
+/// supernodal factorization to run in halves.
+std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> largeTreeShapes() {
+  return {
+      {"mesh Laplacian", spdMatrix(150)},
+      {"jittered mesh Laplacian", jitteredMatrix(150)},
+      {"two meshes (a forest)", blockDiagonal({spdMatrix(130), spdMatrix(80)})},
+      {"two equal meshes (cut where the second starts)",
+       blockDiagonal({spdMatrix(110), spdMatrix(110)})},
+      {"a path (a chain)", pathMatrix(30000)},
+      {"a diagonal (isolated roots)",
+       blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(25000, pathMatrix(1)))},
+  };
+}
+
+TEST_CASE("The supernodal factorization in halves solves as the simplicial one, on any tree shape",
+          "[solver]") {
+  for (const auto& [name, A] : largeTreeShapes()) {
+    INFO(name);
+    const SpdSolver simplicial(A, Factorization::Simplicial);
+    const SpdSolver halves(A, Factorization::Supernodal);
+    REQUIRE(halves.factorization() == Factorization::Supernodal);
+    CHECK(halves.ordering() == "bisection+cholmod-amd");
+    CHECK(halves.name() == "bisection+cholmod-amd+supernodal-ldlt");
+    const Eigen::MatrixX2d B = randomRhs(A.rows(), 31);
+    const Eigen::MatrixX2d expected = solved(simplicial, B, SolveSchedule::Sequential);
+    const Eigen::MatrixX2d sequential = solved(halves, B, SolveSchedule::Sequential);
+    const Eigen::MatrixX2d split = solved(halves, B, SolveSchedule::Subtrees);
+    CHECK((A * sequential - B).norm() <= 1e-10 * B.norm());
+    CHECK((sequential - expected).norm() <= 1e-10 * expected.norm());
+    CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
+    const Eigen::MatrixXd several = halves.solve(randomRhs(A.rows(), 32));
+    CHECK((A * several - randomRhs(A.rows(), 32)).norm() <= 1e-10 * several.norm() * A.norm());
+  }
+}
+
+TEST_CASE("The factor in halves is the same on one thread or two, and splits for solves",
+          "[solver]") {
+  const Eigen::SparseMatrix<double> A = jitteredMatrix(180);
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), 33);
+  std::vector<Eigen::MatrixX2d> answers;
+  for (int threads : {1, 2}) {
+    INFO(threads << " threads");
+    const OmpThreads scope(threads);
+    const SpdSolver solver(A, Factorization::Supernodal);
+    REQUIRE(solver.ordering() == "bisection+cholmod-amd");
+    // The halves' subtrees go to the parts; the separator is in the top.
+    CHECK(solver.automaticSchedule() == SolveSchedule::Subtrees);
+    answers.push_back(solved(solver, B, SolveSchedule::Subtrees));
+    CHECK(solved(solver, B, SolveSchedule::Sequential) != answers.back());  // another order of sums
+  }
+  CHECK(answers[0] == answers[1]);
+}
+
+TEST_CASE("A singular or indefinite matrix fails the factorization in halves", "[solver]") {
+  const Eigen::SparseMatrix<double> L = cotangentLaplacian(makeGrid(150, 150, 0, 0, 1, 1));
+  CHECK_THROWS_AS(SpdSolver(L, Factorization::Supernodal), NumericalFailure);
+  // A row in each half and one in the separator.
+  const Eigen::SparseMatrix<double> A = spdMatrix(150);
+  const GraphBisection bisection = bisectGraph(symmetricRows(A.triangularView<Eigen::Lower>()));
+  for (const int row : {bisection.halves[0][100], bisection.halves[1][100],
+                        bisection.separator[bisection.separator.size() / 2]}) {
+    INFO("negative pivot at row " << row);
+    Eigen::SparseMatrix<double> indefinite = A;
+    indefinite.coeffRef(row, row) = -1.0;
+    CHECK_THROWS_AS(SpdSolver(indefinite, Factorization::Supernodal), NumericalFailure);
+  }
+}
+
 TEST_CASE("A singular or indefinite matrix fails the supernodal factorization too", "[solver]") {
   const Eigen::SparseMatrix<double> L = cotangentLaplacian(makeGrid(5, 5, 0, 0, 1, 1));
   CHECK_THROWS_AS(SpdSolver(L, Factorization::Supernodal), NumericalFailure);
@@ -251,10 +321,27 @@ TEST_CASE("A large system with little fill is analysed supernodally but factored
   const Eigen::SparseMatrix<double> A = pathMatrix(400000);
   const SpdSolver solver(A);
   CHECK(solver.factorization() == Factorization::Simplicial);
+#ifdef DEFORM_HAVE_CHOLMOD
+  CHECK(solver.ordering() == "bisection+cholmod-amd");  // the halves' ordering
+#endif
   const Eigen::MatrixX2d B = randomRhs(A.rows(), 24);
   const Eigen::MatrixX2d X = solved(solver, B, SolveSchedule::Sequential);
   CHECK((A * X - B).norm() <= 1e-10 * B.norm());
 }
+
+#ifdef DEFORM_HAVE_CHOLMOD
+TEST_CASE("A large mesh system is factored supernodally in halves by default", "[solver]") {
+  // 160,000 rows of a mesh's Laplacian: past both of Automatic's thresholds
+  // for the factorization in halves (rows and flops).
+  const Eigen::SparseMatrix<double> A = spdMatrix(400);
+  const SpdSolver solver(A);
+  CHECK(solver.factorization() == Factorization::Supernodal);
+  CHECK(solver.name() == "bisection+cholmod-amd+supernodal-ldlt");
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), 25);
+  const Eigen::MatrixX2d X = solved(solver, B, SolveSchedule::Automatic);
+  CHECK((A * X - B).norm() <= 1e-10 * B.norm());
+}
+#endif
 
 TEST_CASE("A right-hand side of the wrong size is refused", "[solver]") {
   const SpdSolver solver(spdMatrix(10));
