@@ -16,6 +16,7 @@
 #include <string>
 
 #include "core/base/errors.h"
+#include "core/mesh/reorder.h"
 
 namespace deform {
 
@@ -157,7 +158,9 @@ Mesh2 meshPolygons(const std::vector<Polygon>& polygons, const MeshingOptions& o
   mesh.triangles.resize(Eigen::Index(triangles.size()), 3);
   for (std::size_t t = 0; t < triangles.size(); ++t)
     mesh.triangles.row(Eigen::Index(t)) = triangles[t];
-  return mesh;
+  // Numbered in the refinement's insertion order, a vertex's neighbours are
+  // scattered over the whole mesh.
+  return spatiallyOrdered(mesh);
 }
 
 }  // namespace deform

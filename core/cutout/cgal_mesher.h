@@ -40,7 +40,8 @@ struct MeshingOptions {
 /// @param options   see MeshingOptions
 /// @return #V×2 vertices in pixels (also the texture coordinates) and #F×3
 ///         counter-clockwise triangles of the domain only; several polygons
-///         give several components
+///         give several components. Numbered by spatiallyOrdered (a Hilbert
+///         curve), so that neighbours lie near each other in memory.
 /// @throws InvalidInput if there is no polygon ("polygons"), a ring has fewer
 ///         than 3 vertices or a non-finite one ("polygons/p/outer",
 ///         "polygons/p/holes/h"), or an option is out of range (its name)

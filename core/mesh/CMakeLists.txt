@@ -6,6 +6,7 @@ add_library(deform_mesh STATIC
   mesh.cpp
   mesh_io.cpp
   pins.cpp
+  reorder.cpp
   shapes.cpp
 )
 deform_core_library(deform_mesh)

@@ -8,6 +8,7 @@ add_executable(core_tests
   mesh/mesh_test.cpp
   mesh/mesh_io_test.cpp
   mesh/pins_test.cpp
+  mesh/reorder_test.cpp
   methods/arap_test.cpp
   methods/arap_pins_test.cpp
   methods/arap_interpolation_test.cpp
