@@ -1894,8 +1894,8 @@ test('on a server that does not list shapes the page offers the sample and the s
 
 // A cut-out of about 100,000 vertices dragged for DRAG_MS: the canvas must
 // keep up at MIN_FPS or more. Pose updates are bounded by the server's
-// solve (~35–40 ms at this size on idle cores, 55–65 ms beside the
-// browser's software WebGL on two, about 10 updates a second), so they get
+// solve (about 29 ms at this size on idle cores, 45–55 ms beside the
+// browser's software WebGL on two, about 12 updates a second), so they get
 // only a generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
@@ -1985,7 +1985,7 @@ test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) =
                 `${counts.coarse.toLocaleString('en')} display triangles at half resolution), ` +
                 `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
                 `${perSecond.toFixed(1)} pose updates/s received (one ARAP iteration each; bounded by the server's ` +
-                `solve, 29–30 ms at this size on an idle machine, so about 30/s; here its median was ` +
+                `solve, about 29 ms at this size on an idle machine, so about 35/s; here its median was ` +
                 `${solve.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
     assert.ok(sent.length > 0 && sent.every((r) => r.type === 'application/octet-stream' && /dtype=float32/.test(r.url)),
               'the drag sends float32 vertex blocks');
