@@ -37,4 +37,32 @@ int invertedTriangles(const Mesh2& mesh, const Eigen::MatrixX2d& pose) {
   return count;
 }
 
+Eigen::SparseMatrix<double> blockDiagonal(const std::vector<Eigen::SparseMatrix<double>>& blocks) {
+  std::vector<Eigen::Triplet<double>> entries;
+  int offset = 0;
+  for (const Eigen::SparseMatrix<double>& block : blocks) {
+    for (int col = 0; col < block.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(block, col); it; ++it)
+        entries.emplace_back(offset + it.row(), offset + col, it.value());
+    offset += static_cast<int>(block.rows());
+  }
+  Eigen::SparseMatrix<double> A(offset, offset);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+Eigen::SparseMatrix<double> pathMatrix(int n) {
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int i = 0; i < n; ++i) {
+    entries.emplace_back(i, i, 2.01);
+    if (i + 1 < n) {
+      entries.emplace_back(i, i + 1, -1.0);
+      entries.emplace_back(i + 1, i, -1.0);
+    }
+  }
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
 }  // namespace deform::test

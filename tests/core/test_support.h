@@ -2,6 +2,7 @@
 /// Shared fixtures for the core tests.
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <vector>
 
 #include "core/mesh/mesh.h"
@@ -23,5 +24,13 @@ Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& p, double angle, const Eige
 
 /// Number of triangles of `mesh` whose signed area in `pose` is ≤ 0.
 int invertedTriangles(const Mesh2& mesh, const Eigen::MatrixX2d& pose);
+
+/// The block-diagonal matrix of `blocks`: for a sparse solver, an
+/// elimination forest of several trees.
+Eigen::SparseMatrix<double> blockDiagonal(const std::vector<Eigen::SparseMatrix<double>>& blocks);
+
+/// The tridiagonal matrix of a path of n vertices, shifted to be positive
+/// definite (2.01 on the diagonal, −1 beside it): a chain-shaped tree.
+Eigen::SparseMatrix<double> pathMatrix(int n);
 
 }  // namespace deform::test

@@ -1,52 +1,24 @@
-#include "core/numeric/bisection.h"
-
+#include <catch2/catch.hpp>
 #include <Eigen/SparseCore>
 #include <algorithm>
-#include <catch2/catch.hpp>
 #include <vector>
 
 #include "core/mesh/cotangent.h"
 #include "core/mesh/shapes.h"
+#include "core/numeric/bisection.h"
+#include "tests/core/test_support.h"
 
 using namespace deform;
+using deform::test::blockDiagonal;
+using deform::test::pathMatrix;
 
 namespace {
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
 SparseMatrix lowerOf(const SparseMatrix& A) { return A.triangularView<Eigen::Lower>(); }
 
-/// A block-diagonal matrix of `blocks`.
-SparseMatrix blockDiagonal(const std::vector<SparseMatrix>& blocks) {
-  std::vector<Eigen::Triplet<double>> entries;
-  int offset = 0;
-  for (const SparseMatrix& block : blocks) {
-    for (int col = 0; col < block.outerSize(); ++col)
-      for (SparseMatrix::InnerIterator it(block, col); it; ++it)
-        entries.emplace_back(offset + it.row(), offset + col, it.value());
-    offset += static_cast<int>(block.rows());
-  }
-  SparseMatrix A(offset, offset);
-  A.setFromTriplets(entries.begin(), entries.end());
-  return A;
-}
-
 SparseMatrix gridLaplacian(int nx, int ny) {
   return cotangentLaplacian(makeGrid(nx, ny, 0, 0, nx - 1.0, ny - 1.0));
-}
-
-/// The tridiagonal matrix of a path of n vertices.
-SparseMatrix pathMatrix(int n) {
-  std::vector<Eigen::Triplet<double>> entries;
-  for (int i = 0; i < n; ++i) {
-    entries.emplace_back(i, i, 2.0);
-    if (i + 1 < n) {
-      entries.emplace_back(i, i + 1, -1.0);
-      entries.emplace_back(i + 1, i, -1.0);
-    }
-  }
-  SparseMatrix A(n, n);
-  A.setFromTriplets(entries.begin(), entries.end());
-  return A;
 }
 
 /// Checks that the bisection partitions the vertices and that no edge of

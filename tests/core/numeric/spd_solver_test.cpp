@@ -11,8 +11,11 @@
 #include "core/mesh/shapes.h"
 #include "core/numeric/bisection.h"
 #include "core/numeric/spd_solver.h"
+#include "tests/core/test_support.h"
 
 using namespace deform;
+using deform::test::blockDiagonal;
+using deform::test::pathMatrix;
 
 namespace {
 /// The cotangent Laplacian of a grid with a diagonal shift: SPD.
@@ -33,36 +36,6 @@ Eigen::MatrixX2d randomRhs(Eigen::Index rows, unsigned seed) {
 Eigen::MatrixX2d solved(const SpdSolver& solver, Eigen::MatrixX2d B, SolveSchedule schedule) {
   solver.solveInPlace(B, schedule);
   return B;
-}
-
-/// A block-diagonal matrix of `blocks`: an elimination forest of several trees.
-Eigen::SparseMatrix<double> blockDiagonal(const std::vector<Eigen::SparseMatrix<double>>& blocks) {
-  std::vector<Eigen::Triplet<double>> entries;
-  int offset = 0;
-  for (const Eigen::SparseMatrix<double>& block : blocks) {
-    for (int col = 0; col < block.outerSize(); ++col)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(block, col); it; ++it)
-        entries.emplace_back(offset + it.row(), offset + col, it.value());
-    offset += static_cast<int>(block.rows());
-  }
-  Eigen::SparseMatrix<double> A(offset, offset);
-  A.setFromTriplets(entries.begin(), entries.end());
-  return A;
-}
-
-/// The tridiagonal matrix of a path of n vertices, shifted: a chain-shaped tree.
-Eigen::SparseMatrix<double> pathMatrix(int n) {
-  std::vector<Eigen::Triplet<double>> entries;
-  for (int i = 0; i < n; ++i) {
-    entries.emplace_back(i, i, 2.01);
-    if (i + 1 < n) {
-      entries.emplace_back(i, i + 1, -1.0);
-      entries.emplace_back(i + 1, i, -1.0);
-    }
-  }
-  Eigen::SparseMatrix<double> A(n, n);
-  A.setFromTriplets(entries.begin(), entries.end());
-  return A;
 }
 
 /// A grid whose vertices are jittered: obtuse triangles (positive
@@ -192,6 +165,24 @@ TEST_CASE("Small systems are solved sequentially, large ones by subtrees", "[sol
 }
 
 #ifdef DEFORM_HAVE_CHOLMOD
+namespace {
+/// Checks that `supernodal` solves A X = B as `simplicial` does, to 1e-10,
+/// in both schedules and for several right-hand sides (seeds seed, seed + 1).
+void checkSolvesAsSimplicial(const Eigen::SparseMatrix<double>& A, const SpdSolver& simplicial,
+                             const SpdSolver& supernodal, unsigned seed) {
+  const Eigen::MatrixX2d B = randomRhs(A.rows(), seed);
+  const Eigen::MatrixX2d expected = solved(simplicial, B, SolveSchedule::Sequential);
+  const Eigen::MatrixX2d sequential = solved(supernodal, B, SolveSchedule::Sequential);
+  const Eigen::MatrixX2d split = solved(supernodal, B, SolveSchedule::Subtrees);
+  CHECK((A * sequential - B).norm() <= 1e-10 * B.norm());
+  CHECK((sequential - expected).norm() <= 1e-10 * expected.norm());
+  CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
+  const Eigen::MatrixX2d several = randomRhs(A.rows(), seed + 1);
+  const Eigen::MatrixXd X = supernodal.solve(several);
+  CHECK((A * X - several).norm() <= 1e-10 * X.norm() * A.norm());
+}
+}  // namespace
+
 TEST_CASE("The supernodal factorization solves as the simplicial one, on any tree shape",
           "[solver]") {
   for (const auto& [name, A] : treeShapes()) {
@@ -202,15 +193,7 @@ TEST_CASE("The supernodal factorization solves as the simplicial one, on any tre
     REQUIRE(supernodal.factorization() == Factorization::Supernodal);
     // Its explicit zeros are left out: at most the simplicial factor's entries.
     CHECK(supernodal.factorNonZeros() <= simplicial.factorNonZeros());
-    const Eigen::MatrixX2d B = randomRhs(A.rows(), 21);
-    const Eigen::MatrixX2d expected = solved(simplicial, B, SolveSchedule::Sequential);
-    const Eigen::MatrixX2d sequential = solved(supernodal, B, SolveSchedule::Sequential);
-    const Eigen::MatrixX2d split = solved(supernodal, B, SolveSchedule::Subtrees);
-    CHECK((A * sequential - B).norm() <= 1e-10 * B.norm());
-    CHECK((sequential - expected).norm() <= 1e-10 * expected.norm());
-    CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
-    const Eigen::MatrixXd several = supernodal.solve(randomRhs(A.rows(), 22));
-    CHECK((A * several - randomRhs(A.rows(), 22)).norm() <= 1e-10 * several.norm() * A.norm());
+    checkSolvesAsSimplicial(A, simplicial, supernodal, 21);
   }
 }
 
@@ -254,15 +237,7 @@ TEST_CASE("The supernodal factorization in halves solves as the simplicial one, 
     REQUIRE(halves.factorization() == Factorization::Supernodal);
     CHECK(halves.ordering() == "bisection+cholmod-amd");
     CHECK(halves.name() == "bisection+cholmod-amd+supernodal-ldlt");
-    const Eigen::MatrixX2d B = randomRhs(A.rows(), 31);
-    const Eigen::MatrixX2d expected = solved(simplicial, B, SolveSchedule::Sequential);
-    const Eigen::MatrixX2d sequential = solved(halves, B, SolveSchedule::Sequential);
-    const Eigen::MatrixX2d split = solved(halves, B, SolveSchedule::Subtrees);
-    CHECK((A * sequential - B).norm() <= 1e-10 * B.norm());
-    CHECK((sequential - expected).norm() <= 1e-10 * expected.norm());
-    CHECK((split - sequential).norm() <= kScheduleTolerance * sequential.norm());
-    const Eigen::MatrixXd several = halves.solve(randomRhs(A.rows(), 32));
-    CHECK((A * several - randomRhs(A.rows(), 32)).norm() <= 1e-10 * several.norm() * A.norm());
+    checkSolvesAsSimplicial(A, simplicial, halves, 31);
   }
 }
 
