@@ -29,6 +29,11 @@ namespace {
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
 #ifdef DEFORM_HAVE_CHOLMOD
+/// Frees what SuiteSparse allocated.
+struct SuiteSparseFree {
+  void operator()(double* p) const { SuiteSparse_free(p); }
+};
+
 /// CHOLMOD's view of a lower triangle, compressed by columns (no copy).
 cholmod_sparse cholmodView(const SparseMatrix& lower) {
   cholmod_sparse A{};
@@ -394,15 +399,14 @@ struct SpdSolver::Impl {
   // Supernodal: the factor rewritten from CHOLMOD's, in arrays of its own.
   std::unique_ptr<int[]> ownLp, ownLi, ownParent;
   std::unique_ptr<double[]> ownD;
+#ifdef DEFORM_HAVE_CHOLMOD
   // CHOLMOD's own value array, compacted in place (SuiteSparse allocated it).
-  struct SuiteSparseFree {
-    void operator()(double* p) const { SuiteSparse_free(p); }
-  };
   std::unique_ptr<double, SuiteSparseFree> ownLx;
   // A factor built in halves (factorHalves): each half's values, in the
   // array CHOLMOD allocated for them, and the separator's.
   std::unique_ptr<double, SuiteSparseFree> ownHalfValues[2];
   std::unique_ptr<double[]> ownSeparatorValues;
+#endif
   // The unit lower-triangular factor, strictly lower part, compressed by
   // columns (rows ascending in each when splittable; the values by
   // values(j)); the diagonal D; the elimination tree (parent[j], −1 at a
@@ -651,6 +655,86 @@ bool rowsAreAscendingAncestors(const int* Lp, const int* Li, const int* parent, 
   return true;
 }
 
+/// A CHOLMOD supernodal LLᵀ factor as the LDLᵀ the solves sweep. Supernode
+/// s holds columns super[s] … super[s+1]−1 as one dense block, column-major,
+/// of height(s) rows (rowsOf(s), the supernode's own columns first,
+/// ascending). Column j = super[s] + c of LLᵀ has its diagonal at row c of
+/// the block and its strict lower part below; in LDLᵀ, D_j = l_jj² and
+/// L(:, j) = l(:, j) / l_jj. The explicit zeros (of relaxed supernodes, and
+/// of cancellation, frequent on regular meshes) are left out: they would
+/// cost every solve time. The tree is the supernodal structure's: within a
+/// supernode each column's parent is the next, the last one's is the first
+/// row below the block; every entry's row is an ancestor of its column in it.
+struct Supernodes {
+  explicit Supernodes(const cholmod_factor* F)
+      : count(static_cast<int>(F->nsuper)), super(static_cast<const int*>(F->super)),
+        pi(static_cast<const int*>(F->pi)), px(static_cast<const int*>(F->px)),
+        rows(static_cast<const int*>(F->s)), x(static_cast<double*>(F->x)) {}
+  int columns(int s) const { return super[s + 1] - super[s]; }
+  int height(int s) const { return pi[s + 1] - pi[s]; }
+  const int* rowsOf(int s) const { return rows + pi[s]; }
+  double* column(int s, int c) const { return x + px[s] + static_cast<long>(c) * height(s); }
+
+  /// For the columns j < end: count[j] = its entries below the diagonal that
+  /// are not zero, parent[j] = its parent in the tree (−1 at a root), in the
+  /// factor's own numbering. Parallel over supernodes.
+  void countColumns(int end, int* countOut, int* parent) const {
+#pragma omp parallel for schedule(dynamic, 256)
+    for (int s = 0; s < count; ++s) {
+      const int h = height(s);
+      for (int c = 0; c < columns(s) && super[s] + c < end; ++c) {
+        const double* values = column(s, c);
+        int nonZero = 0;
+        for (int r = c + 1; r < h; ++r) nonZero += values[r] != 0.0;
+        countOut[super[s] + c] = nonZero;
+        parent[super[s] + c] = c + 1 < h ? rowsOf(s)[c + 1] : -1;
+      }
+    }
+  }
+
+  /// Rewrites the columns j < end as LDLᵀ: D[j], and column j's rows (by
+  /// `row`, from the factor's numbering to the solver's) at Li[Lp[j] …];
+  /// the values compacted in place at the front of x (every value is
+  /// written at or before where it was read, so none is overwritten before
+  /// it is read), in column order. Returns the number of values kept.
+  template <class RowMap>
+  long rewriteColumns(int end, const int* Lp, RowMap row, int* Li, double* D) const {
+    long kept = 0;
+    for (int s = 0; s < count && super[s] < end; ++s) {
+      const int h = height(s);
+      const int* rowList = rowsOf(s);
+      for (int c = 0; c < columns(s) && super[s] + c < end; ++c) {
+        const int j = super[s] + c;
+        const double* values = column(s, c);
+        const double diagonal = values[c];
+        D[j] = diagonal * diagonal;
+        int p = Lp[j];
+        for (int r = c + 1; r < h; ++r)
+          if (const double value = values[r]; value != 0.0) {
+            Li[p++] = row(rowList[r]);
+            x[kept++] = value / diagonal;
+          }
+      }
+    }
+    return kept;
+  }
+
+  const int count;
+  const int *super, *pi, *px, *rows;
+  double* x;
+};
+
+/// CHOLMOD's value array of F, which rewriteColumns compacted to its first
+/// `kept` values, taken from F and its unused tail given back (a shrinking
+/// realloc of a large block remaps it, without a copy).
+std::unique_ptr<double, SuiteSparseFree> keepValues(cholmod_factor* F, long kept) {
+  int shrunk = 0;
+  void* values = SuiteSparse_realloc(static_cast<std::size_t>(std::max<long>(kept, 1)), F->xsize,
+                                     sizeof(double), F->x, &shrunk);
+  F->x = nullptr;  // x itself when it could not shrink
+  return std::unique_ptr<double, SuiteSparseFree>(static_cast<double*>(values));
+}
+
 }  // namespace
 
 bool SpdSolver::Impl::factorSupernodal(const SparseMatrix& lower, Stopwatch& watch, bool always) {
@@ -681,68 +765,23 @@ bool SpdSolver::Impl::factorSupernodal(const SparseMatrix& lower, Stopwatch& wat
   if (common.status < CHOLMOD_OK || !F->is_super) fail("the sparse LLᵀ factorization failed");
   method = Factorization::Supernodal;
 
-  // Supernode s holds columns super[s] … super[s+1]−1 as one dense block,
-  // column-major, of nsrow = pi[s+1] − pi[s] rows (Ls[pi[s] …], the
-  // supernode's own columns first, ascending), at x[px[s]]. Column j =
-  // super[s] + c of LLᵀ has its diagonal at row c of the block and its
-  // strict lower part below; in LDLᵀ, D_j = l_jj² and L(:, j) = l(:, j) / l_jj.
-  // The explicit zeros (of relaxed supernodes, and of cancellation, frequent
-  // on regular meshes) are left out: they would cost every solve time. The
-  // values are compacted in place, into CHOLMOD's own array: every entry is
-  // written at or before where it was read, so the sweep never overwrites
-  // an entry it has yet to read.
-  const int nsuper = static_cast<int>(F->nsuper);
-  const int* super = static_cast<const int*>(F->super);
-  const int* pi = static_cast<const int*>(F->pi);
-  const int* px = static_cast<const int*>(F->px);
-  const int* Ls = static_cast<const int*>(F->s);
-  double* x = static_cast<double*>(F->x);
-  long count = 0;
-#pragma omp parallel for schedule(dynamic, 256) reduction(+ : count)
-  for (int sn = 0; sn < nsuper; ++sn) {
-    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
-    for (int c = 0; c < ncols; ++c) {
-      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
-      for (int r = c + 1; r < nsrow; ++r) count += column[r] != 0.0;
-    }
-  }
-  nonZeros = count;
-  if (nonZeros > std::numeric_limits<int>::max()) fail("the factor is too large");
+  const Supernodes supernodes(F);
   ownLp = hugeArray<int>(static_cast<std::size_t>(n) + 1);
+  ownParent = hugeArray<int>(n);
+  supernodes.countColumns(n, ownLp.get() + 1, ownParent.get());
+  long total = 0;
+  ownLp[0] = 0;
+  for (int j = 0; j < n; ++j) {
+    total += ownLp[j + 1];
+    if (total > std::numeric_limits<int>::max()) fail("the factor is too large");
+    ownLp[j + 1] = static_cast<int>(total);
+  }
+  nonZeros = total;
   ownLi = hugeArray<int>(nonZeros);
   ownD = hugeArray<double>(n);
-  ownParent = hugeArray<int>(n);
-  // The tree of the supernodal structure: within a supernode each column's
-  // parent is the next, the last one's is the first row below the block.
-  // Every entry's row is an ancestor of its column in it.
-  long k = 0;
-  for (int sn = 0; sn < nsuper; ++sn) {
-    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
-    const int* rows = Ls + pi[sn];
-    for (int c = 0; c < ncols; ++c) {
-      const int j = super[sn] + c;
-      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
-      const double diagonal = column[c];
-      ownD[j] = diagonal * diagonal;
-      ownLp[j] = static_cast<int>(k);
-      ownParent[j] = c + 1 < nsrow ? rows[c + 1] : -1;
-      for (int r = c + 1; r < nsrow; ++r) {
-        const double value = column[r];
-        if (value == 0.0) continue;
-        ownLi[k] = rows[r];
-        x[k] = value / diagonal;
-        ++k;
-      }
-    }
-  }
-  ownLp[n] = static_cast<int>(nonZeros);
-  // The array kept, its unused tail given back (a shrinking realloc of a
-  // large block remaps it, without a copy).
-  int shrunk = 0;
-  void* kept = SuiteSparse_realloc(static_cast<std::size_t>(std::max<long>(nonZeros, 1)), F->xsize,
-                                   sizeof(double), x, &shrunk);
-  ownLx.reset(static_cast<double*>(kept));  // x itself when it could not shrink
-  F->x = nullptr;
+  const long kept = supernodes.rewriteColumns(n, ownLp.get(), [](int row) { return row; },
+                                              ownLi.get(), ownD.get());
+  ownLx = keepValues(F, kept);
   cholmod_free_factor(&F, &common);
   cholmod_finish(&common);
   Lp = ownLp.get();
@@ -910,37 +949,25 @@ void factorHalf(HalfFactor& half) {
     return;
   }
   const int own = half.own, ns = static_cast<int>(half.order.size()) - own;
+  const Supernodes supernodes(F);
   half.count.assign(own, 0);
   half.parent.assign(own, -1);
+  supernodes.countColumns(own, half.count.data(), half.parent.data());
   half.separatorBlock = Eigen::MatrixXd::Zero(ns, ns);
-  const int* super = static_cast<const int*>(F->super);
-  const int* pi = static_cast<const int*>(F->pi);
-  const int* px = static_cast<const int*>(F->px);
-  const int* Ls = static_cast<const int*>(F->s);
-  const double* x = static_cast<const double*>(F->x);
-  for (int sn = 0; sn < static_cast<int>(F->nsuper); ++sn) {
-    const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
-    const int* rowsOf = Ls + pi[sn];
-    for (int c = 0; c < ncols; ++c) {
-      const int j = super[sn] + c;
-      const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
-      if (j < own) {
-        int count = 0;
-        for (int r = c + 1; r < nsrow; ++r) count += column[r] != 0.0;
-        half.count[j] = count;
-        half.parent[j] = c + 1 < nsrow ? rowsOf[c + 1] : -1;
-      } else {
-        for (int r = c; r < nsrow; ++r) half.separatorBlock(rowsOf[r] - own, j - own) = column[r];
+  for (int s = 0; s < supernodes.count; ++s)
+    for (int c = 0; c < supernodes.columns(s); ++c)
+      if (const int j = supernodes.super[s] + c; j >= own) {
+        const double* values = supernodes.column(s, c);
+        for (int r = c; r < supernodes.height(s); ++r)
+          half.separatorBlock(supernodes.rowsOf(s)[r] - own, j - own) = values[r];
       }
-    }
-  }
 }
 
 }  // namespace
 
 bool SpdSolver::Impl::factorHalves(const SparseMatrix& lower, Stopwatch& watch, bool always) {
   const SymmetricRows rows = symmetricRows(lower);
-  GraphBisection bisection = bisectGraph(rows);
+  const GraphBisection bisection = bisectGraph(rows);
   const std::vector<int>& separator = bisection.separator;
   const int ns = static_cast<int>(separator.size());
   if (bisection.halves[0].empty() || bisection.halves[1].empty() || ns > kHalvesMaxSeparator)
@@ -976,19 +1003,16 @@ bool SpdSolver::Impl::factorHalves(const SparseMatrix& lower, Stopwatch& watch, 
   for (const HalfFactor& half : halves)
     if (!half.failure.empty()) throw NumericalFailure(half.failure);
   const int n0 = halves[0].own, n1 = halves[1].own;
-  // perm as the simplicial factorization would take it.
-  const auto combinedOrder = [&] {
-    perm.assign(halves[0].order.begin(), halves[0].order.begin() + n0);
-    perm.insert(perm.end(), halves[1].order.begin(), halves[1].order.begin() + n1);
-    perm.insert(perm.end(), separator.begin(), separator.end());
-  };
   const double flops = halves[0].flops + halves[1].flops;
   const double separatorFlops = static_cast<double>(ns) * ns * ns / 3;
   if (separatorFlops > kHalvesMaxSeparatorShare * flops) return false;
   ordering = "bisection+cholmod-amd";
   timings.ordering = watch.lap();
   if (!always && flops < kHalvesMinFlops) {
-    combinedOrder();
+    // The ordering, as the simplicial factorization takes it.
+    perm.assign(halves[0].order.begin(), halves[0].order.begin() + n0);
+    perm.insert(perm.end(), halves[1].order.begin(), halves[1].order.begin() + n1);
+    perm.insert(perm.end(), separator.begin(), separator.end());
     return false;
   }
 
@@ -1071,42 +1095,17 @@ bool SpdSolver::Impl::factorHalves(const SparseMatrix& lower, Stopwatch& watch, 
       }
   }
   // The halves' columns, each half on its own thread, rewritten as
-  // factorSupernodal rewrites one factor: the values compacted in place in
-  // CHOLMOD's array, which is then kept.
+  // factorSupernodal rewrites one factor (their values staying in CHOLMOD's
+  // arrays).
 #pragma omp parallel for num_threads(threads) schedule(static, 1)
   for (int q = 0; q < 2; ++q) {
     HalfFactor& half = halves[q];
-    cholmod_factor* F = half.factor;
-    const int* super = static_cast<const int*>(F->super);
-    const int* pi = static_cast<const int*>(F->pi);
-    const int* px = static_cast<const int*>(F->px);
-    const int* Ls = static_cast<const int*>(F->s);
-    double* x = static_cast<double*>(F->x);
     const auto global = [&](int row) {
       return row < half.own ? offset[q] + row : top0 + row - half.own;
     };
-    long kept = 0;
-    for (int sn = 0; sn < static_cast<int>(F->nsuper) && super[sn] < half.own; ++sn) {
-      const int ncols = super[sn + 1] - super[sn], nsrow = pi[sn + 1] - pi[sn];
-      const int* rowsOf = Ls + pi[sn];
-      for (int c = 0; c < ncols && super[sn] + c < half.own; ++c) {
-        const int k = offset[q] + super[sn] + c;
-        const double* column = x + px[sn] + static_cast<long>(c) * nsrow;
-        const double diagonal = column[c];
-        D_[k] = diagonal * diagonal;
-        int p = Lp_[k];
-        for (int r = c + 1; r < nsrow; ++r)
-          if (const double value = column[r]; value != 0.0) {
-            Li_[p++] = global(rowsOf[r]);
-            x[kept++] = value / diagonal;
-          }
-      }
-    }
-    int shrunk = 0;
-    void* values = SuiteSparse_realloc(static_cast<std::size_t>(std::max<long>(kept, 1)), F->xsize,
-                                       sizeof(double), x, &shrunk);
-    ownHalfValues[q].reset(static_cast<double*>(values));
-    F->x = nullptr;
+    const long kept = Supernodes(half.factor).rewriteColumns(half.own, Lp_ + offset[q], global,
+                                                             Li_, D_ + offset[q]);
+    ownHalfValues[q] = keepValues(half.factor, kept);
   }
   Lp = Lp_;
   Li = Li_;
