@@ -25,6 +25,8 @@
 // While a pin is dragged or turned, the canvas is drawn on animation frames
 // (requestFrame): each frame shows the newest pose with the pins where the
 // pointer has put them, however the answers and the pointer events fall.
+// A large cut-out's frames between two answers show the newest one carried
+// along by the pins' moves since its request (draft.js).
 // Where a shape overlaps itself, each pin's depth decides which part is on
 // top (depth.js), in the page and in the server's render of the download.
 // A cut-out can be meshed again (remesh): a new shape, which replaces it.
@@ -35,6 +37,7 @@ import { BINARY_MIN_VERTICES, METHODS, methodById } from './methods.js';
 import { View } from './view.js';
 import { ViewGestures, wheelPixels } from './gestures.js';
 import { boundsOf, carryPoint, distance, locate, segmentInside } from './geometry.js';
+import { draftWarp } from './draft.js';
 import { addBone, addPin, gripPoint, handleSetKey, keepBoneLengths, moveGrip, nextGrip, pinSetKey, pinsFromSession,
          pointKey, posedPin, removeHandle, resetHandles, sameGrip, turnGrip } from './handles.js';
 import { gripAt, handleAt, onRing, turnAngle } from './hit.js';
@@ -99,9 +102,12 @@ const page = {
   sessionPins: null, // pinSetKey of the pins the session holds (its last PUT /pins), for the render's pin_depth
   stacking: '',     // key of the pins' points and depths the draw order was made for
   cutouts: new Map(), // shape id → the mesher's parameters it was made with, when this page made it
+  answered: null,   // the newest deform answer and the pins' targets it was asked for: {vertices, targets}
   updates: 0,       // poses drawn (deformed or interpolated), for tests and diagnostics
   frames: 0,        // frames drawn on animation frames (while dragging), for tests and diagnostics
-  roundTrips: [],   // the newest deform requests' {roundTrip, solve} (ms: the page's wait, the server's solve)
+  shapeFrames: 0,   // those of them that showed the shape otherwise than the frame before (a new answer or draft)
+  roundTrips: [],   // the newest deform requests' {roundTrip, solve, server} (ms: the page's wait, the server's
+                    //  solve and its whole handling of the request)
 };
 const history = new History();
 const view = new View(el.canvas);
@@ -136,10 +142,14 @@ function say(text) {
   el.status.textContent = text;
 }
 
-/// Where the pose lies in the view: 'inside', 'partly' or 'outside'. O(#V).
+const poseBounds = new WeakMap(); // pose → boundsOf(pose)
+
+/// Where the pose lies in the view: 'inside', 'partly' or 'outside'. O(#V)
+/// the first time for each pose.
 function poseInView() {
   if (!page.vertices) return 'inside';
-  return view.placeOf(boundsOf(page.vertices), ...view.area);
+  if (!poseBounds.has(page.vertices)) poseBounds.set(page.vertices, boundsOf(page.vertices));
+  return view.placeOf(poseBounds.get(page.vertices), ...view.area);
 }
 
 /// The rest triangle under the rest point q and q's barycentric
@@ -214,6 +224,7 @@ function updateStacking() {
 }
 
 let framePending = false;
+let shown = null;  // what the last frame's picture of the shape was drawn from (View.draw)
 
 /// Draws the canvas on the next animation frame (once, however often it is
 /// asked for before then).
@@ -222,25 +233,47 @@ function requestFrame() {
   framePending = true;
   requestAnimationFrame(() => {
     if (!framePending) return; // drawn meanwhile
-    redraw();
+    const drawn = redraw();
     page.frames++;
+    if (drawn !== shown) page.shapeFrames++;
+    shown = drawn;
+    // A draft's picture still being read back: shown on a later frame.
+    if (page.shape && page.shape.textured && page.shape.textured.busy) requestFrame();
   });
+}
+
+let drafted = { answered: null, key: '', warp: null }; // the newest draft warp, the answer and the targets it is for
+
+/// While a large textured shape is dragged, between the server's answers:
+/// the warp that carries the newest answer along by the pins' moves since
+/// the request it answered (draft.js), so that the shape follows the
+/// pointer on every frame; null otherwise (the answer is drawn as it is).
+/// Only the display mesh is drawn through it, and not with the wireframe,
+/// which shows the answer's own triangles.
+function draftWarpNow() {
+  const answered = page.answered;
+  if (!(page.dragging || page.turning) || page.mode !== 'drag' || !page.shape.textured || el.wireframe.checked ||
+      !answered || answered.vertices !== page.vertices || answered.targets.length !== page.pins.length) return null;
+  const key = page.pins.map((p) => p.target.join(',')).join(';');
+  if (drafted.answered !== answered || drafted.key !== key) {
+    drafted = { answered, key, warp: draftWarp(answered.targets, page.pins.map((p) => p.target)) };
+  }
+  return drafted.warp;
 }
 
 /// The selected pin (a grip {kind: 'pin', index}), or null.
 const selectedPin = () => (page.selected && page.selected.kind === 'pin' && page.pins[page.selected.index]
   ? page.selected : null);
 
+/// Draws the canvas now; returns what the shape's picture was drawn from
+/// (View.draw).
 function redraw() {
   framePending = false;
   el.pinFront.disabled = !selectedPin();
   el.pinBack.disabled = !selectedPin();
-  if (!page.shape) {
-    view.draw({});
-    return;
-  }
+  if (!page.shape) return view.draw({});
   updateStacking();
-  view.draw({
+  return view.draw({
     vertices: page.vertices,
     triangles: page.shape.triangles,
     // On a frame the handles do not hold (an interpolated one), a pin is
@@ -257,6 +290,7 @@ function redraw() {
     wireframe: el.wireframe.checked,
     textured: page.shape.textured,
     coarse: Boolean(page.dragging || page.turning), // the full mesh again once the drag ends
+    warp: draftWarpNow(),
   });
 }
 
@@ -383,12 +417,13 @@ async function deformOnce() {
                                      said: saidOf(method, handles), vertexCount: shape.rest.length, dragging });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
-  page.roundTrips.push({ roundTrip, solve: result.timing && result.timing.solve });
+  page.roundTrips.push({ roundTrip, solve: result.timing && result.timing.solve, server: result.timing && result.timing.total });
   if (page.roundTrips.length > ROUND_TRIPS_KEPT) page.roundTrips.shift();
   page.posed = result.vertices;
   clearError('deform');
   if (page.mode !== 'drag') return; // the slider took over meanwhile
   page.vertices = page.posed;
+  page.answered = { vertices: page.vertices, targets: handles.pins.map((p) => p.target) };
   page.updates++;
   if (page.dragging || page.turning) requestFrame();
   else redraw();
@@ -1188,6 +1223,7 @@ window.deformPage = {
   get playing() { return timeline.playing; },
   get updates() { return page.updates; },
   get frames() { return page.frames; },
+  get shapeFrames() { return page.shapeFrames; },
   get roundTrips() { return [...page.roundTrips]; },
   // The order the triangles are drawn in (indices), or null for their own order.
   get drawOrder() { return page.shape && page.shape.textured ? page.shape.textured.order : null; },

@@ -8,7 +8,11 @@
 // the view moved). WebGL draws over the background and its pixels are read
 // back and put on the 2-D canvas, under the handles: with a software
 // renderer readPixels + putImageData takes about a third of the time of
-// drawImage of the WebGL canvas. Otherwise a 2-D canvas fallback that draws each triangle
+// drawImage of the WebGL canvas. A draft while dragging is read back into
+// a pixel buffer (WebGL 2) and shown on a later frame, once the renderer
+// has finished it: the page's thread goes on meanwhile (a readPixels that
+// waits took 9.6 ms of every frame beside the server's solve, the median
+// on this project's 2-core test machines). Otherwise a 2-D canvas fallback that draws each triangle
 // as a clipped, affinely transformed copy of the picture. Both draw the
 // triangles in a given order (depth.js), later ones on top.
 //
@@ -35,9 +39,13 @@ varying vec2 uv;
 void main() { gl_FragColor = texture2D(picture, uv); }`;
 
 // Meshes of this many triangles or more are drawn from a display mesh of
-// about COARSE_CLUSTERS vertices while dragged (lod.js).
+// about COARSE_CLUSTERS vertices while dragged (lod.js). A software
+// renderer's time for a draft goes mostly to the triangles, not the pixels:
+// beside the server's solve on two cores, 3,000 clusters (about 6,000
+// triangles) gave 44 frames a second with the shape moved, 6,000 gave 34–36,
+// and 6,000 at a third fewer pixels 36–37.
 const COARSE_MIN_TRIANGLES = 60000;
-const COARSE_CLUSTERS = 6000;
+const COARSE_CLUSTERS = 3000;
 const DRAFT_RESOLUTION = 0.5; // of the canvas's pixels, for a display mesh while dragged
 
 function compile(gl, type, source) {
@@ -96,20 +104,24 @@ class GlGeometry {
     this.count = corners.length;
   }
 
-  /// Uploads the pose (#V×2 of the full mesh) unless it is the one uploaded
+  /// Uploads the pose (#V×2 of the full mesh), each vertex through `warp`
+  /// ([x, y] → [x', y'], or null; draft.js), unless it is the one uploaded
   /// last. O(#vertices drawn).
-  setPose(vertices) {
-    if (vertices === this.pose) return;
+  setPose(vertices, warp = null) {
+    if (vertices === this.pose && warp === this.warp) return;
     const { gl, xy, reps } = this;
     const count = xy.length / 2;
+    const moved = [0, 0];
     for (let i = 0; i < count; ++i) {
-      const p = vertices[reps ? reps[i] : i];
+      let p = vertices[reps ? reps[i] : i];
+      if (warp) p = warp(p, moved);
       xy[2 * i] = p[0];
       xy[2 * i + 1] = p[1];
     }
     gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
     gl.bufferSubData(gl.ARRAY_BUFFER, 0, xy);
     this.pose = vertices;
+    this.warp = warp;
   }
 }
 
@@ -134,7 +146,13 @@ class GlMesh {
     this.texture = gl.createTexture();
     this.full = null;
     this.coarse = null;  // the display mesh, for large meshes
-    this.drawn = {};     // what `pixels` holds: {vertices, key}
+    this.drawn = {};     // what `pixels` holds: {vertices, warp, key}
+    // WebGL 2: a buffer that drafts are read back into asynchronously, and
+    // the read-back on its way, {drawn, sync} (draw).
+    this.pack = typeof WebGL2RenderingContext !== 'undefined' && gl instanceof WebGL2RenderingContext
+      ? gl.createBuffer() : null;
+    this.packBytes = 0;
+    this.pending = null;
   }
 
   /// The picture and the triangles with their rest positions (texture pixels).
@@ -184,7 +202,9 @@ class GlMesh {
   /// ImageData, top row first. With `coarse`, a mesh that has a display mesh
   /// draws that at DRAFT_RESOLUTION of the size (the ImageData is smaller
   /// then): a software renderer's time goes mostly into filling pixels.
-  draw(vertices, transform, fullWidth, fullHeight, coarse, background) {
+  /// The display mesh is drawn through `warp` (draft.js; null for none),
+  /// which costs O(#display vertices) a frame; the full mesh ignores it.
+  draw(vertices, transform, fullWidth, fullHeight, coarse, background, warp = null) {
     const { gl, canvas } = this;
     const draft = coarse && this.coarse ? DRAFT_RESOLUTION : 1;
     const width = Math.ceil(fullWidth * draft);
@@ -194,17 +214,28 @@ class GlMesh {
       canvas.height = height;
     }
     if (!this.pixels || this.pixels.width !== width || this.pixels.height !== height) {
+      this.drop();
       this.pixels = new ImageData(width, height);
       this.bytes = new Uint8Array(this.pixels.data.buffer);
+      this.drawn = {};
     }
     const mesh = draft < 1 ? this.coarse : this.full;
+    if (draft === 1) warp = null;
+    this.collect();
     // The same picture as last time (a frame that moved only the pins, drawn
     // over it by the caller): no drawing and no read-back, which leave a
     // software renderer's cores to the server's solve.
     const key = [transform.scale, ...transform.offset, width, height, draft, ...background].join();
-    if (vertices === this.drawn.vertices && key === this.drawn.key) return this.pixels;
-    this.drawn = { vertices, key };
-    mesh.setPose(vertices);
+    const wanted = { vertices, warp, key };
+    const same = (d) => d && d.vertices === vertices && d.warp === warp && d.key === key;
+    if (same(this.drawn)) return this.pixels;
+    // A draft over one of the same size is read back asynchronously (WebGL
+    // 2): the frame shows the last picture that arrived, and the caller asks
+    // again while `busy`. One read-back at a time.
+    const later = draft < 1 && this.pack && this.drawn.key === key;
+    if (later && this.pending) return this.pixels;
+    this.drop();
+    mesh.setPose(vertices, warp);
     gl.viewport(0, 0, width, height);
     gl.clearColor(background[0] / 255, background[1] / 255, background[2] / 255, 1);
     gl.clear(gl.COLOR_BUFFER_BIT);
@@ -227,8 +258,45 @@ class GlMesh {
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, mesh.indices);
     gl.drawElements(gl.TRIANGLES, mesh.count, gl.UNSIGNED_INT, 0);
     // Opaque over the background, so premultiplied and straight alpha agree.
+    if (later) {
+      gl.bindBuffer(gl.PIXEL_PACK_BUFFER, this.pack);
+      if (this.packBytes !== this.bytes.length) {
+        gl.bufferData(gl.PIXEL_PACK_BUFFER, this.bytes.length, gl.STREAM_READ);
+        this.packBytes = this.bytes.length;
+      }
+      gl.readPixels(0, 0, width, height, gl.RGBA, gl.UNSIGNED_BYTE, 0);
+      gl.bindBuffer(gl.PIXEL_PACK_BUFFER, null);
+      this.pending = { drawn: wanted, sync: gl.fenceSync(gl.SYNC_GPU_COMMANDS_COMPLETE, 0) };
+      gl.flush();
+      return this.pixels;
+    }
     gl.readPixels(0, 0, width, height, gl.RGBA, gl.UNSIGNED_BYTE, this.bytes);
+    this.drawn = wanted;
     return this.pixels;
+  }
+
+  /// Whether an asynchronous read-back is still to arrive (draw again to show it).
+  get busy() { return Boolean(this.pending); }
+
+  /// Takes the pending read-back into `pixels` once the renderer has finished it.
+  collect() {
+    const { gl, pending } = this;
+    if (!pending) return;
+    const status = gl.clientWaitSync(pending.sync, 0, 0);
+    if (status !== gl.ALREADY_SIGNALED && status !== gl.CONDITION_SATISFIED) return;
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, this.pack);
+    gl.getBufferSubData(gl.PIXEL_PACK_BUFFER, 0, this.bytes);
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, null);
+    gl.deleteSync(pending.sync);
+    this.drawn = pending.drawn;
+    this.pending = null;
+  }
+
+  /// Forgets a pending read-back (a picture of another size, or one drawn now instead).
+  drop() {
+    if (!this.pending) return;
+    this.gl.deleteSync(this.pending.sync);
+    this.pending = null;
   }
 }
 
@@ -360,27 +428,37 @@ export class TexturedMesh {
   /// is the identity in device pixels; `transform` {scale, offset} maps mesh
   /// units to them. WebGL replaces the canvas's pixels with the mesh over
   /// `background` ([r, g, b], 0–255), the fallback draws over what is there.
-  /// With `coarse` (while dragging) WebGL draws a large mesh's display mesh.
-  draw(ctx, vertices, transform, { coarse = false, background = [255, 255, 255] } = {}) {
-    if (this.closed) return;
+  /// With `coarse` (while dragging) WebGL draws a large mesh's display mesh,
+  /// through `warp` (draft.js) when one is given; such a draft may show the
+  /// picture drawn on an earlier call while the new one is read back
+  /// (`busy`). Returns what the picture shown was drawn from (an object
+  /// that changes whenever the picture does).
+  draw(ctx, vertices, transform, { coarse = false, background = [255, 255, 255], warp = null } = {}) {
+    if (this.closed) return null;
     if (this.backend === 'webgl') {
       const { width, height } = ctx.canvas;
-      const pixels = this.impl.draw(vertices, transform, width, height, coarse, background);
+      const pixels = this.impl.draw(vertices, transform, width, height, coarse, background, warp);
       if (pixels.width === width && pixels.height === height) {
         ctx.putImageData(pixels, 0, 0);
-        return;
+        return this.impl.drawn;
       }
       // A draft: scaled up by the factor it was drawn down by (its size was rounded up).
       this.scratch = this.scratch || document.createElement('canvas');
       if (this.scratch.width !== pixels.width || this.scratch.height !== pixels.height) {
         this.scratch.width = pixels.width;
         this.scratch.height = pixels.height;
+        this.scratchHolds = null;
       }
-      this.scratch.getContext('2d').putImageData(pixels, 0, 0);
+      if (this.scratchHolds !== this.impl.drawn) this.scratch.getContext('2d').putImageData(pixels, 0, 0);
+      this.scratchHolds = this.impl.drawn;
       ctx.imageSmoothingEnabled = true;
       ctx.drawImage(this.scratch, 0, 0, pixels.width / DRAFT_RESOLUTION, pixels.height / DRAFT_RESOLUTION);
-    } else {
-      this.impl.drawInto(ctx, vertices, transform);
+      return this.impl.drawn;
     }
+    this.impl.drawInto(ctx, vertices, transform);
+    return { vertices };
   }
+
+  /// Whether the picture of the last draw is still on its way (draw again to show it).
+  get busy() { return this.backend === 'webgl' && !this.closed && this.impl.busy; }
 }

@@ -91,15 +91,19 @@ export class View extends Viewport {
   /// `fadedPins` draws the handles see-through, for a pose they do not hold
   /// (an interpolated frame); `fadedBones` draws the bones so, for a method
   /// that does not use them. `coarse` (while dragging) lets the textured
-  /// drawer draw a large mesh's display mesh.
+  /// drawer draw a large mesh's display mesh, through `warp` (draft.js)
+  /// when one is given. Returns what the shape's picture was drawn from, an
+  /// object that changes whenever the picture does (null with no shape).
   draw({ vertices, triangles, pins = [], bones = [], selected = null, draft = null, ticks = false, ring = false,
-         wireframe = false, textured = null, fadedPins = false, fadedBones = false, coarse = false }) {
+         wireframe = false, textured = null, fadedPins = false, fadedBones = false, coarse = false,
+         warp = null }) {
     const { ctx } = this;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = COLORS.background;
     ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
-    if (!vertices || !triangles) return;
+    if (!vertices || !triangles) return null;
     ctx.setTransform(this.ratio, 0, 0, this.ratio, 0, 0);
+    let shown = vertices; // what the shape's picture was drawn from
 
     // One path for all triangles: a single fill avoids the hairline seams
     // that anti-aliasing leaves between separately filled triangles. O(#F),
@@ -120,8 +124,8 @@ export class View extends Viewport {
     if (textured) {
       ctx.setTransform(1, 0, 0, 1, 0, 0);
       const r = this.ratio;
-      textured.draw(ctx, vertices, { scale: this.scale * r, offset: [this.offset[0] * r, this.offset[1] * r] },
-                    { coarse, background: BACKGROUND_RGB });
+      shown = textured.draw(ctx, vertices, { scale: this.scale * r, offset: [this.offset[0] * r, this.offset[1] * r] },
+                            { coarse, background: BACKGROUND_RGB, warp });
       ctx.setTransform(r, 0, 0, r, 0, 0);
     } else {
       ctx.fillStyle = COLORS.fill;
@@ -166,6 +170,7 @@ export class View extends Viewport {
     });
     if (ring && selected && selected.kind === 'pin' && pins[selected.index]) this.drawRing(pins[selected.index]);
     ctx.restore();
+    return shown;
   }
 
   /// The turning ring round a pin: a circle with a knob where the pin's

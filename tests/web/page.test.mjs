@@ -1892,18 +1892,21 @@ test('on a server that does not list shapes the page offers the sample and the s
   }
 });
 
-// A cut-out of about 100,000 vertices dragged for DRAG_MS: the canvas must
-// keep up at MIN_FPS or more. Pose updates are bounded by the server's
-// solve (about 29 ms at this size on idle cores, 45–55 ms beside the
-// browser's software WebGL on two, about 12 updates a second), so they get
-// only a generous floor.
+// A cut-out of about 100,000 vertices dragged for DRAG_MS: the shape on the
+// canvas must follow the pointer at MIN_FPS frames a second or more, each
+// frame showing it otherwise than the one before. Between the server's
+// answers the page draws the newest one carried along by the pins' moves
+// (web/draft.js). The answers themselves are bounded by the server's solve
+// (about 29 ms at this size on idle cores, 45–55 ms beside the browser's
+// software WebGL on two, about 12 answers a second), so they get only a
+// generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
 const MOVE_MS = 8;           // between pointer moves, as a 125 Hz mouse
 const MIN_FPS = 30;
 const MIN_UPDATES_PER_S = 4;
 
-test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) => {
+test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more', async (t) => {
   const created = await (await fetch(`${baseUrl}/v1/shapes?name=puffin-large&max_area=${LARGE_MAX_AREA}`, {
     method: 'POST', headers: { 'Content-Type': 'image/png' }, body: readFileSync(dataFile('puffin.png')),
   })).json();
@@ -1943,7 +1946,8 @@ test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) =
     // machine limits them to about 25 a second.
     const measured = await tab.evaluate(async ({ head, ms, every }) => {
       const canvas = document.getElementById('canvas');
-      const stats = () => ({ frames: window.deformPage.frames, updates: window.deformPage.updates,
+      const stats = () => ({ frames: window.deformPage.frames, shapes: window.deformPage.shapeFrames,
+                             updates: window.deformPage.updates,
                              trips: window.deformPage.roundTrips.length });
       const start = stats();
       const t0 = performance.now();
@@ -1964,7 +1968,8 @@ test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) =
       const seconds = (performance.now() - t0) / 1000;
       const end = stats();
       const requests = end.trips - start.trips;
-      return { seconds, moves, frames: end.frames - start.frames, updates: end.updates - start.updates,
+      return { seconds, moves, frames: end.frames - start.frames, shapes: end.shapes - start.shapes,
+               updates: end.updates - start.updates,
                timings: requests > 0 ? window.deformPage.roundTrips.slice(-requests) : [] };
     }, { head, ms: DRAG_MS, every: MOVE_MS });
     const counts = await tab.evaluate(() => window.deformPage.triangleCounts);
@@ -1976,20 +1981,23 @@ test('a 100,000-vertex cut-out drags at 30 frames a second or more', async (t) =
 
     const { seconds, moves, timings } = measured;
     const fps = measured.frames / seconds;
+    const shapeFps = measured.shapes / seconds;
     const perSecond = measured.updates / seconds;
     const median = (xs) => xs.sort((a, b) => a - b)[Math.floor(xs.length / 2)];
     const trip = median(timings.map((r) => r.roundTrip));
     const solve = median(timings.map((r) => r.solve));
+    const server = median(timings.map((r) => r.server));
     console.log(`100k drag: ${created.vertex_count.toLocaleString('en')} vertices, ` +
                 `${created.triangle_count.toLocaleString('en')} triangles (${backend}; while dragged drawn from ` +
                 `${counts.coarse.toLocaleString('en')} display triangles at half resolution), ` +
                 `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
-                `${perSecond.toFixed(1)} pose updates/s received (one ARAP iteration each; bounded by the server's ` +
+                `${shapeFps.toFixed(1)} of them a second with the shape moved (the answers and the drafts between), ` +
+                `${perSecond.toFixed(1)} answers/s received (one ARAP iteration each; bounded by the server's ` +
                 `solve, about 29 ms at this size on an idle machine, so about 35/s; here its median was ` +
-                `${solve.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
+                `${solve.toFixed(1)} ms, its whole request ${server.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
     assert.ok(sent.length > 0 && sent.every((r) => r.type === 'application/octet-stream' && /dtype=float32/.test(r.url)),
               'the drag sends float32 vertex blocks');
-    assert.ok(fps >= MIN_FPS, `the canvas keeps up: ${fps.toFixed(1)} frames/s ≥ ${MIN_FPS}`);
+    assert.ok(shapeFps >= MIN_FPS, `the shape keeps up: ${shapeFps.toFixed(1)} frames/s with it moved ≥ ${MIN_FPS}`);
     assert.ok(perSecond >= MIN_UPDATES_PER_S, `poses keep coming: ${perSecond.toFixed(1)}/s ≥ ${MIN_UPDATES_PER_S}`);
   } finally {
     await tab.close();
