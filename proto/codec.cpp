@@ -1,8 +1,10 @@
 #include "proto/codec.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <optional>
 
 #include "core/base/errors.h"
@@ -41,6 +43,43 @@ std::vector<double> parseAngleList(const std::string& text, Eigen::Index count) 
     throw invalidField("/angles", "expected " + std::to_string(count) + " comma-separated angles (one per target), got " +
                                       std::to_string(angles.size()));
   return angles;
+}
+
+/// `return_vertices` of the binary form: comma-separated vertex indices, "3,0,17".
+std::vector<int> parseVertexIndexList(const std::string& text) {
+  std::vector<int> indices;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = text.find(',', start);
+    const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    char* end = nullptr;
+    errno = 0;
+    const long index = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || end != item.c_str() + item.size() || errno == ERANGE || index < 0 ||
+        index > std::numeric_limits<int>::max())
+      throw invalidField(at("/return_vertices", indices.size()),
+                         "must be a vertex index, an integer >= 0");
+    indices.push_back(static_cast<int>(index));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return indices;
+}
+
+/// `return_vertices` of the JSON form: a non-empty array of vertex indices.
+std::vector<int> parseVertexIndices(const Json& value) {
+  const Json& array = requireArray(value, "/return_vertices");
+  if (array.empty())
+    throw invalidField("/return_vertices",
+                       "must name at least one vertex (leave it out for all of them)");
+  std::vector<int> indices(array.size());
+  for (std::size_t i = 0; i < array.size(); ++i) {
+    const std::optional<int> index = array[i].is_number_integer() ? asInt(array[i]) : std::nullopt;
+    if (!index || *index < 0)
+      throw invalidField(at("/return_vertices", i), "must be a vertex index, an integer >= 0");
+    indices[i] = *index;
+  }
+  return indices;
 }
 
 /// A finite coordinate. Pointers are only built on failure: this runs per vertex.
@@ -289,8 +328,10 @@ DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMetho
   requireObject(body, "", "the body");
   requireKnownMembers(body, "", "the body",
                       {"method", "targets", "transforms", "iterations", "tolerance", "energy_type",
-                       "acceleration", "alpha", "regularization"});
+                       "acceleration", "alpha", "regularization", "return_vertices"});
   DeformRequest request;
+  if (const Json* subset = find(body, "return_vertices"))
+    request.returnVertices = parseVertexIndices(*subset);
   if (applyDeformParameters(body, methods, request).takesTransforms)
     request.transforms = parseTransforms(require(body, "transforms", ""), "/transforms");
   else
@@ -306,7 +347,7 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   // The targets are the body; the other members are query parameters.
   requireKnownMembers(params, "", "the query parameters",
                       {"method", "dtype", "iterations", "tolerance", "energy_type", "acceleration",
-                       "alpha", "regularization", "angles"});
+                       "alpha", "regularization", "angles", "return_vertices"});
   if (applyDeformParameters(params, methods, request).takesTransforms)
     throw ApiError(415, "unsupported_media_type",
                    "method \"" + request.method +
@@ -316,7 +357,24 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   request.targets = decodeVertices(body, parseDtype(dtype), "/targets");
   if (const auto it = query.find("angles"); it != query.end())
     request.options.pinAngles = parseAngleList(it->second, request.targets.rows());
+  if (const auto it = query.find("return_vertices"); it != query.end())
+    request.returnVertices = parseVertexIndexList(it->second);
   return request;
+}
+
+Eigen::MatrixX2d returnedVertices(const Eigen::MatrixX2d& pose, const std::vector<int>& indices) {
+  if (indices.empty()) return pose;
+  Eigen::MatrixX2d rows(static_cast<Eigen::Index>(indices.size()), 2);
+  for (std::size_t i = 0; i < indices.size(); ++i) rows.row(static_cast<Eigen::Index>(i)) = pose.row(indices[i]);
+  return rows;
+}
+
+void checkReturnVertices(const std::vector<int>& indices, int vertexCount) {
+  for (std::size_t i = 0; i < indices.size(); ++i)
+    if (indices[i] >= vertexCount)
+      throw invalidGeometry(at("/return_vertices", i),
+                            "vertex index " + std::to_string(indices[i]) + " out of range (the shape has " +
+                                std::to_string(vertexCount) + " vertices)");
 }
 
 // ---------------------------------------------------------- serializing

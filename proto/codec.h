@@ -130,6 +130,10 @@ struct DeformRequest {
   double regularization = 0;
   /// Methods driven by transforms ("lbs"): #H handle transforms, in handle order.
   std::vector<TransformSpec> transforms;
+  /// The vertices the answer carries, in this order (repeats allowed); empty
+  /// for all of them in vertex order. The session's pose is the whole shape
+  /// either way.
+  std::vector<int> returnVertices;
 };
 
 /// Largest accepted `iterations`.
@@ -145,7 +149,9 @@ inline constexpr double kMaxAlpha = 8;
 /// iterations, tolerance 1e-6, energy "elements" and the core's default
 /// acceleration (ArapSolveOptions). Accelerations: "lbfgs", "anderson", "none".
 /// "alpha" (MLS, a number in (0, 8], default 1) and "regularization" (tps,
-/// a finite number ≥ 0, default 0) are read for every method.
+/// a finite number ≥ 0, default 0) are read for every method, and so is
+/// "return_vertices" (a non-empty array of integers ≥ 0; the binary form's
+/// query parameter is a comma-separated list).
 /// @param methods  the methods offered (server::deformMethodSyntax), in the
 ///                 order the unknown-method error lists them
 /// @throws ApiError 400 invalid_field ("/method": missing or not one of
@@ -153,7 +159,8 @@ inline constexpr double kMaxAlpha = 8;
 ///         "/transforms" and below (parseTransforms);
 ///         "/iterations": not an integer in [0, kMaxIterations];
 ///         "/tolerance": not a finite number ≥ 0; "/energy_type",
-///         "/acceleration": not one of the names)
+///         "/acceleration": not one of the names; "/return_vertices",
+///         "/return_vertices/i": not an array, empty, or not an index)
 DeformRequest parseDeformRequest(const Json& body, const std::vector<DeformMethodSyntax>& methods);
 
 /// Runs `f` (a pin method's precomputation or solve), putting the core's
@@ -173,6 +180,14 @@ decltype(auto) locatedAsPinMethod(const std::string& method, F&& f) {
                           method + ": " + e.what() + " (the pins are its control points)");
   }
 }
+
+/// The rows of `pose` a deform answers with: `indices` in order, or all of
+/// them when it is empty (DeformRequest::returnVertices). O(#indices).
+Eigen::MatrixX2d returnedVertices(const Eigen::MatrixX2d& pose, const std::vector<int>& indices);
+
+/// @throws ApiError 422 invalid_geometry ("/return_vertices/i") for an index
+///         ≥ vertexCount
+void checkReturnVertices(const std::vector<int>& indices, int vertexCount);
 
 /// Parses the binary form: targets as a vertex block (dtype from the `dtype`
 /// parameter), the other parameters from the query string under the same

@@ -39,10 +39,12 @@ Response DeformApi::deform(const Request& request) const {
       isOctetStream(request)
           ? proto::parseBinaryDeformRequest(request.body, request.query, deformMethodSyntax())
           : proto::parseDeformRequest(jsonBody(request), deformMethodSyntax());
+  // Before the solve, so that a bad list leaves the pose as it was.
+  proto::checkReturnVertices(input.returnVertices, session->mesh().vertexCount());
   const DeformMethod& method = deformMethod(input.method);
   switch (method.driver) {
     case MethodDriver::Handles:
-      return deformLbs(request, *session, method, input.transforms, start);
+      return deformLbs(request, *session, method, input, start);
     case MethodDriver::Pins:
       return deformPinMethod(request, *session, method, input, start);
     case MethodDriver::SessionArap:
@@ -54,7 +56,8 @@ Response DeformApi::deform(const Request& request) const {
 Response DeformApi::deformArap(const Request& request, Session& session,
                                const proto::DeformRequest& input, Clock::time_point start) const {
   const proto::Dtype dtype = dtypeOf(request);
-  const ArapResult result = session.deform(input.targets, input.options);
+  ArapResult result = session.deform(input.targets, input.options);
+  result.vertices = proto::returnedVertices(result.vertices, input.returnVertices);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request)) return binary(proto::arapVerticesReply(result, dtype, totalMs));
   return json(200, proto::deformResponse(input.method, result, totalMs));
@@ -73,10 +76,11 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
                               std::to_string(context_.limits.maxDenseEntries) +
                               "; use fewer pins, or arap / arap-two-step",
                           "/targets");
-  const Session::MethodResult result = proto::locatedAsPinMethod(input.method, [&] {
+  Session::MethodResult result = proto::locatedAsPinMethod(input.method, [&] {
     return session.deformWith(method, {input.alpha, input.regularization}, input.targets,
                               input.options.pinAngles);
   });
+  result.vertices = proto::returnedVertices(result.vertices, input.returnVertices);
   if (result.precomputeMs > 0)
     context_.metrics.observePrecompute(input.method, result.precomputeMs / 1000);
   const double totalMs = millisecondsSince(start);
@@ -88,20 +92,20 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
 }
 
 Response DeformApi::deformLbs(const Request& request, Session& session, const DeformMethod& method,
-                              const std::vector<proto::TransformSpec>& transforms,
-                              Clock::time_point start) const {
+                              const proto::DeformRequest& input, Clock::time_point start) const {
   const proto::Dtype dtype = dtypeOf(request);
   const auto skinning = context_.weights.weightsOf(session);
-  const std::vector<Affine2> affine = proto::handleTransforms(transforms, skinning->handles);
+  const std::vector<Affine2> affine = proto::handleTransforms(input.transforms, skinning->handles);
   const Clock::time_point blendStart = Clock::now();
   const auto pose = std::make_shared<const Eigen::MatrixX2d>(
       proto::locatedUnder("", [&] { return skinning->blend.deform(affine); }));
   const double blendMs = millisecondsSince(blendStart);
   session.setPose(pose);
+  const Eigen::MatrixX2d answer = proto::returnedVertices(*pose, input.returnVertices);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request))
-    return binary(proto::blendVerticesReply(*pose, dtype, totalMs, blendMs));
-  return json(200, proto::lbsDeformResponse(method.name, *pose, blendMs, totalMs));
+    return binary(proto::blendVerticesReply(answer, dtype, totalMs, blendMs));
+  return json(200, proto::lbsDeformResponse(method.name, answer, blendMs, totalMs));
 }
 
 }  // namespace deform::server

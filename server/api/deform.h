@@ -30,8 +30,7 @@ class DeformApi {
   /// Linear blend skinning by the handles' transforms; the pose becomes the
   /// session's current one.
   Response deformLbs(const Request& request, Session& session, const DeformMethod& method,
-                     const std::vector<proto::TransformSpec>& transforms,
-                     Clock::time_point start) const;
+                     const proto::DeformRequest& input, Clock::time_point start) const;
 
   const ApiContext& context_;
 };

@@ -186,3 +186,90 @@ TEST_CASE("Either direction can be binary on its own", "[http][deform][binary]")
     CHECK(maxDifference(vertices, expected) <= kRigidTolerance);
   }
 }
+
+TEST_CASE("return_vertices answers with those vertices alone; the pose stays whole",
+          "[http][deform][binary]") {
+  TestServer server;
+  ApiClient client(server.port());
+  const PinnedBar shape(client);
+  const Eigen::MatrixX2d targets = barSwingTargets();
+  const int last = shape.mesh.vertexCount() - 1;
+  const std::vector<int> subset = {last, 3, 0, 3};  // any order, repeats kept
+  const auto poseNow = [&] {
+    return matrixOf(client.get(shapePath(shape.id)).json()["pose"]);
+  };
+
+  SECTION("JSON both ways") {
+    Json body = deformBody(targets, 50, 1e-6);
+    body["return_vertices"] = subset;
+    const Reply reply = client.post(shapePath(shape.id, "/deform"), body);
+    REQUIRE(reply.status == 200);
+    const Eigen::MatrixX2d answer = matrixOf(reply.json()["vertices"]);
+    REQUIRE(answer.rows() == 4);
+    const Eigen::MatrixX2d pose = poseNow();
+    REQUIRE(pose.rows() == shape.mesh.vertexCount());
+    CHECK(maxDifference(answer, rowsOf(pose, subset)) == 0);
+    CHECK(maxDifference(pose, shape.mesh.vertices) > 0.1);  // the whole shape moved
+  }
+  SECTION("JSON request, float32 block answer") {
+    Json body = deformBody(targets, 50, 1e-6);
+    body["return_vertices"] = subset;
+    const Reply reply = client.post(shapePath(shape.id, "/deform?dtype=float32"), body, kAcceptBinary);
+    REQUIRE(reply.status == 200);
+    CHECK(reply.header("X-Vertex-Count") == "4");
+    REQUIRE(reply.body.size() == 4 * 8);
+    const Eigen::MatrixX2d answer = proto::decodeVertices(reply.body, proto::Dtype::Float32, "");
+    CHECK(maxDifference(answer, rowsOf(poseNow(), subset)) <= kFloat32Tolerance);
+  }
+  SECTION("binary request, the list as a query parameter") {
+    const Reply reply =
+        deformBinary(client, shape.id, targets, proto::Dtype::Float64, true,
+                     "&return_vertices=" + std::to_string(last) + ",3,0,3");
+    REQUIRE(reply.status == 200);
+    REQUIRE(reply.body.size() == 4 * 16);
+    const Eigen::MatrixX2d answer = proto::decodeVertices(reply.body, proto::Dtype::Float64, "");
+    CHECK(maxDifference(answer, rowsOf(poseNow(), subset)) == 0);
+  }
+  SECTION("another pin method") {
+    Json body = {{"method", "mls-rigid"}, {"targets", Json::array()}, {"return_vertices", {0, last}}};
+    for (Eigen::Index i = 0; i < targets.rows(); ++i)
+      body["targets"].push_back({targets(i, 0), targets(i, 1)});
+    const Reply reply = client.post(shapePath(shape.id, "/deform"), body);
+    REQUIRE(reply.status == 200);
+    const Eigen::MatrixX2d answer = matrixOf(reply.json()["vertices"]);
+    REQUIRE(answer.rows() == 2);
+    CHECK(maxDifference(answer, rowsOf(poseNow(), {0, last})) == 0);
+  }
+}
+
+TEST_CASE("A bad return_vertices is refused by name and leaves the pose", "[http][deform]") {
+  TestServer server;
+  ApiClient client(server.port());
+  const PinnedBar shape(client);
+  const Eigen::MatrixX2d targets = barSwingTargets();
+  const Json before = client.get(shapePath(shape.id)).json()["pose"];
+  const int count = shape.mesh.vertexCount();
+
+  // Sent raw: the recorded traffic must match the schemas, and these do not.
+  const auto sent = [&](const Json& subset) {
+    Json body = deformBody(targets);
+    body["return_vertices"] = subset;
+    return client.sendRaw("POST", shapePath(shape.id, "/deform"), body.dump(), "application/json");
+  };
+  expectError(sent({0, count}), 422, "invalid_geometry", "/return_vertices/1");
+  expectError(sent({0, -1}), 400, "invalid_field", "/return_vertices/1");
+  expectError(sent({0.5}), 400, "invalid_field", "/return_vertices/0");
+  expectError(sent(Json::array()), 400, "invalid_field", "/return_vertices");
+  expectError(sent("0,1"), 400, "invalid_field", "/return_vertices");
+  for (const char* query : {"&return_vertices=0,x", "&return_vertices=", "&return_vertices=1,,2",
+                            "&return_vertices=-3", "&return_vertices=99999999999"}) {
+    INFO(query);
+    const Reply reply = deformBinary(client, shape.id, targets, proto::Dtype::Float64, true, query);
+    CHECK(reply.status == 400);
+    CHECK(reply.errorField().rfind("/return_vertices", 0) == 0);
+  }
+  expectError(deformBinary(client, shape.id, targets, proto::Dtype::Float64, true,
+                           "&return_vertices=" + std::to_string(count)),
+              422, "invalid_geometry", "/return_vertices/0");
+  CHECK(client.get(shapePath(shape.id)).json()["pose"] == before);
+}
