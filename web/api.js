@@ -185,6 +185,20 @@ export async function renderPng(id, members) {
   return response.blob();
 }
 
+/// A deform's float32 vertex block answer: {vertices: Float32Array, timing:
+/// {solve, precompute, total}, iterations}, from its body and X- headers.
+async function blockAnswer(response) {
+  const header = (name) => {
+    const value = response.headers.get(name);
+    return value === null ? undefined : Number(value);
+  };
+  return {
+    vertices: new Float32Array(await response.arrayBuffer()),
+    timing: { solve: header('X-Solve-Ms'), precompute: header('X-Precompute-Ms'), total: header('X-Timing-Ms') },
+    iterations: header('X-Iterations'),
+  };
+}
+
 /// A pin method's deform with binary float32 blocks both ways: `targets` a
 /// Float32Array (x0 y0 x1 y1 ...), `params` the other members as query
 /// parameters (method, iterations, angles). Resolves to {vertices:
@@ -196,15 +210,22 @@ export async function deformBinary(id, targets, params) {
     headers: { 'Content-Type': 'application/octet-stream', Accept: 'application/octet-stream' },
     body: targets,
   });
-  const header = (name) => {
-    const value = response.headers.get(name);
-    return value === null ? undefined : Number(value);
-  };
-  return {
-    vertices: new Float32Array(await response.arrayBuffer()),
-    timing: { solve: header('X-Solve-Ms'), precompute: header('X-Precompute-Ms'), total: header('X-Timing-Ms') },
-    iterations: header('X-Iterations'),
-  };
+  return blockAnswer(response);
+}
+
+/// A deform whose answer holds only some vertices: `members` as the JSON
+/// body takes them (method, targets, iterations, ...), `subset` the JSON
+/// text of the vertex indices (`return_vertices`, sent as it is, so that a
+/// drag builds it once). Resolves as deformBinary does, `vertices` holding
+/// the subset's positions in its order.
+export async function deformSubset(id, members, subset) {
+  const body = JSON.stringify(members);
+  const response = await send(`${shapePath(id)}/deform?dtype=float32`, {
+    method: 'POST',
+    headers: { 'Content-Type': 'application/json', Accept: 'application/octet-stream' },
+    body: `${body.slice(0, -1)},"return_vertices":${subset}}`,
+  });
+  return blockAnswer(response);
 }
 
 /// The picture a cut-out was made from, decoded; resolves to an ImageBitmap.

@@ -375,6 +375,12 @@ const gripped = () => ({ pins: page.pins, bones: page.method.bones ? page.bones 
 /// the handles' rest positions.
 const setupKey = (shape, method, handles) => `${shape.id}|${method.setup}|${method.setupKey(handles)}`;
 
+/// While a pin of a shape drawn from its display mesh is dragged, the
+/// vertices the answers need to carry (texture.js displayVertices), or null
+/// for all of them: the wireframe draws every triangle.
+const displaySubset = (shape) => (shape.textured && !el.wireframe.checked && page.mode === 'drag'
+  ? shape.textured.displayVertices : null);
+
 /// One deform request (and the set-up it needs) for the handles as they are now.
 async function deformOnce() {
   const { shape, method } = page;
@@ -414,7 +420,8 @@ async function deformOnce() {
   const t1 = performance.now();
   const dragging = Boolean(page.dragging || page.turning);
   const result = await method.deform(shape.id, handles, { stretch: el.boneStretch.checked,
-                                     said: saidOf(method, handles), vertexCount: shape.rest.length, dragging });
+                                     said: saidOf(method, handles), vertexCount: shape.rest.length, dragging,
+                                     subset: dragging ? displaySubset(shape) : null, pose: page.posed });
   const roundTrip = performance.now() - t1;
   if (shape !== page.shape) return; // the user switched shapes meanwhile
   page.roundTrips.push({ roundTrip, solve: result.timing && result.timing.solve, server: result.timing && result.timing.total });
@@ -1229,6 +1236,11 @@ window.deformPage = {
   get drawOrder() { return page.shape && page.shape.textured ? page.shape.textured.order : null; },
   // The triangles drawn, {full, coarse}: the latter while a pin is dragged.
   get triangleCounts() { return page.shape && page.shape.textured ? page.shape.textured.triangleCounts : null; },
+  // The number of vertices the display mesh is drawn from while dragged (0 for none).
+  get displayVertexCount() {
+    const reps = page.shape && page.shape.textured && page.shape.textured.displayVertices;
+    return reps ? reps.length : 0;
+  },
   get textured() { return page.shape && page.shape.textured ? page.shape.textured.backend : null; },
   // The WebGL contexts the page's drawers hold.
   get contexts() { return TexturedMesh.open; },

@@ -19,10 +19,15 @@
 // On shapes of BINARY_MIN_VERTICES vertices or more the pin methods send
 // and receive float32 vertex blocks (README "Binary vertex blocks"): about
 // a fifth of the JSON's bytes, and no parsing. Smaller shapes keep the JSON
-// form and its full float64 precision. On such a shape ARAP also runs one
-// iteration per request while a pin is dragged (`dragging`): the server
-// starts each solve from the pose before, so the iterations add up over the
-// drag, and the request sent when it ends runs the full ARAP_ITERATIONS.
+// form and its full float64 precision. On such a shape ARAP also runs no
+// fine iteration while a pin is dragged (`dragging`), only its multi-level
+// start: the server starts each solve from the pose before, moved by its
+// coarse levels' answer, which on the bench bar leaves the answers 0.3–0.4%
+// above converged in about half the time of one more iteration; the request
+// sent when the drag ends runs the full ARAP_ITERATIONS. While a large
+// shape is drawn from its display mesh (`subset`: texture.js), the answers
+// carry only the display mesh's vertices (`return_vertices`), the others
+// kept from the pose before (`pose`) until the full answer when the drag ends.
 import * as api from './api.js';
 import { pairsOf } from './geometry.js';
 import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsBlock, targetsJson,
@@ -31,13 +36,25 @@ import { handleSetKey, handlesJson, heldOf, pinSetKey, pinsJson, targetsBlock, t
 const JOB_POLL_MS = 150;
 export const BINARY_MIN_VERTICES = 20000;
 const ARAP_ITERATIONS = 10;
-const ARAP_DRAG_ITERATIONS = 1; // per request while a large shape is dragged
+const ARAP_DRAG_ITERATIONS = 0; // fine iterations per request while a large shape is dragged
+
+const subsetText = new WeakMap(); // subset (Int32Array) → its JSON text
 
 /// One deform of a pin method: `method` with the pins' targets (turned
 /// ones with their angles under `turns`) and `extra` members (iterations);
-/// binary for a shape of `vertexCount` ≥ BINARY_MIN_VERTICES. Resolves to
-/// {vertices: #V×2, timing: {precompute, solve, total}, iterations}.
-async function pinDeform(shapeId, handles, { method, turns, extra = {}, vertexCount = 0 }) {
+/// binary for a shape of `vertexCount` ≥ BINARY_MIN_VERTICES. With `subset`
+/// (vertex indices) and `pose` (#V×2, the pose before), only the subset's
+/// vertices come back, the others are the pose's. Resolves to {vertices:
+/// #V×2, timing: {precompute, solve, total}, iterations}.
+async function pinDeform(shapeId, handles, { method, turns, extra = {}, vertexCount = 0, subset = null, pose = null }) {
+  if (subset && pose && pose.length === vertexCount && vertexCount >= BINARY_MIN_VERTICES) {
+    if (!subsetText.has(subset)) subsetText.set(subset, JSON.stringify(Array.from(subset)));
+    const r = await api.deformSubset(shapeId, { method, targets: targetsJson(handles, { turns }), ...extra },
+                                     subsetText.get(subset));
+    const vertices = pose.slice();
+    for (let i = 0; i < subset.length; ++i) vertices[subset[i]] = [r.vertices[2 * i], r.vertices[2 * i + 1]];
+    return { vertices, timing: r.timing, iterations: r.iterations };
+  }
   if (vertexCount >= BINARY_MIN_VERTICES) {
     const { targets, angles } = targetsBlock(handles, { turns });
     const r = await api.deformBinary(shapeId, targets, { method, ...extra, ...(angles ? { angles } : {}) });
@@ -86,8 +103,8 @@ function pinMethod(id, label, short, { turnsPins = false } = {}) {
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, handles, { vertexCount } = {}) {
-      const r = await pinDeform(shapeId, handles, { method: id, turns: turnsPins, vertexCount });
+    async deform(shapeId, handles, { vertexCount, subset, pose } = {}) {
+      const r = await pinDeform(shapeId, handles, { method: id, turns: turnsPins, vertexCount, subset, pose });
       const pre = r.timing && r.timing.precompute;
       return { vertices: r.vertices, timing: r.timing, detail: pre > 0 ? `precompute ${pre.toFixed(2)} ms` : '' };
     },
@@ -104,10 +121,12 @@ export const METHODS = [
     setupKey: pinSetKey,
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
-    async deform(shapeId, handles, { vertexCount, dragging = false } = {}) {
+    async deform(shapeId, handles, { vertexCount, dragging = false, subset, pose } = {}) {
       const iterations = dragging && vertexCount >= BINARY_MIN_VERTICES ? ARAP_DRAG_ITERATIONS : ARAP_ITERATIONS;
-      const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations }, vertexCount });
-      return { vertices: r.vertices, timing: r.timing, detail: `${r.iterations} iterations` };
+      const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations }, vertexCount,
+                                                    subset, pose });
+      const detail = r.iterations === 0 ? 'coarse levels only, while dragged' : `${r.iterations} iterations`;
+      return { vertices: r.vertices, timing: r.timing, detail };
     },
   },
   pinMethod('arap-two-step', 'Two-step ARAP (closed form)', 'Two-step ARAP', { turnsPins: true }),

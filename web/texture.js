@@ -461,4 +461,11 @@ export class TexturedMesh {
 
   /// Whether the picture of the last draw is still on its way (draw again to show it).
   get busy() { return this.backend === 'webgl' && !this.closed && this.impl.busy; }
+
+  /// The vertices the display mesh is drawn from (Int32Array, indices into
+  /// the full mesh), or null when there is none: a draw with `coarse` reads
+  /// only these.
+  get displayVertices() {
+    return this.backend === 'webgl' && !this.closed && this.impl.coarse ? this.impl.clusters.reps : null;
+  }
 }

@@ -1896,15 +1896,16 @@ test('on a server that does not list shapes the page offers the sample and the s
 // canvas must follow the pointer at MIN_FPS frames a second or more, each
 // frame showing it otherwise than the one before. Between the server's
 // answers the page draws the newest one carried along by the pins' moves
-// (web/draft.js). The answers themselves are bounded by the server's solve
-// (about 29 ms at this size on idle cores, 45–55 ms beside the browser's
-// software WebGL on two, about 12 answers a second), so they get only a
+// (web/draft.js). The answers themselves, the multi-level start alone for
+// the display mesh's vertices alone, are bounded by the server's solve
+// (about 20 ms at this size on idle cores, 28 ms beside the browser's
+// software WebGL on two, about 23 answers a second), so they get only a
 // generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
 const MOVE_MS = 8;           // between pointer moves, as a 125 Hz mouse
 const MIN_FPS = 30;
-const MIN_UPDATES_PER_S = 4;
+const MIN_UPDATES_PER_S = 10;
 
 test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more', async (t) => {
   const created = await (await fetch(`${baseUrl}/v1/shapes?name=puffin-large&max_area=${LARGE_MAX_AREA}`, {
@@ -1915,7 +1916,9 @@ test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more
   try {
     const sent = [];
     tab.on('request', (r) => {
-      if (r.method() === 'POST' && r.url().includes('/deform')) sent.push({ url: r.url(), type: r.headers()['content-type'] });
+      if (r.method() === 'POST' && r.url().includes('/deform')) {
+        sent.push({ url: r.url(), type: r.headers()['content-type'], accept: r.headers().accept, body: r.postData() });
+      }
     });
     await tab.goto(`${baseUrl}/#shape=${created.id}`);
     await tab.waitForFunction((id) => window.deformPage && window.deformPage.shapeId === id, created.id,
@@ -1940,6 +1943,7 @@ test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more
     }
     const head = await at((await tab.evaluate(() => window.deformPage.pins))[1].target);
     await tab.mouse.move(...head);
+    const before = sent.length; // the requests of the pins' clicks
     await tab.mouse.down();
     // The moves come from the page itself, every MOVE_MS as a mouse sends
     // them: moves sent from here wait for each to be handled, which on this
@@ -1992,11 +1996,24 @@ test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more
                 `${counts.coarse.toLocaleString('en')} display triangles at half resolution), ` +
                 `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
                 `${shapeFps.toFixed(1)} of them a second with the shape moved (the answers and the drafts between), ` +
-                `${perSecond.toFixed(1)} answers/s received (one ARAP iteration each; bounded by the server's ` +
-                `solve, about 29 ms at this size on an idle machine, so about 35/s; here its median was ` +
+                `${perSecond.toFixed(1)} answers/s received (ARAP's multi-level start alone; bounded by the server's ` +
+                `solve, about 20 ms at this size on an idle machine; here its median was ` +
                 `${solve.toFixed(1)} ms, its whole request ${server.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
-    assert.ok(sent.length > 0 && sent.every((r) => r.type === 'application/octet-stream' && /dtype=float32/.test(r.url)),
-              'the drag sends float32 vertex blocks');
+    // While dragged, the answers are float32 blocks of the display mesh's
+    // vertices alone; the one after the drag has them all.
+    assert.ok(sent.length > 1 && sent.every((r) => r.accept === 'application/octet-stream' && /dtype=float32/.test(r.url)),
+              'the answers are float32 vertex blocks');
+    const subsets = sent.slice(before)
+      .map((r) => (r.type === 'application/json' ? JSON.parse(r.body).return_vertices : undefined));
+    const display = await tab.evaluate(() => window.deformPage.displayVertexCount);
+    assert.ok(display > 1000 && display < created.vertex_count / 10, `a display mesh of ${display} vertices`);
+    assert.ok(subsets.length > 1 && subsets.slice(0, -1).every((v) => v && v.length === display),
+              'the drag asks for the display mesh\'s vertices alone');
+    assert.equal(subsets[subsets.length - 1], undefined, 'the request after the drag asks for every vertex');
+    const session = await (await fetch(`${baseUrl}/v1/shapes/${created.id}`)).json();
+    const shown = await tab.evaluate(() => window.deformPage.vertices);
+    assert.equal(shown.length, created.vertex_count);
+    assert.ok(maxDistance(shown, session.pose) < 1e-3, 'after the drag the page shows the whole of the session\'s pose');
     assert.ok(shapeFps >= MIN_FPS, `the shape keeps up: ${shapeFps.toFixed(1)} frames/s with it moved ≥ ${MIN_FPS}`);
     assert.ok(perSecond >= MIN_UPDATES_PER_S, `poses keep coming: ${perSecond.toFixed(1)}/s ≥ ${MIN_UPDATES_PER_S}`);
   } finally {
