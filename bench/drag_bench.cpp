@@ -308,6 +308,10 @@ int run(int argc, char** argv) {
   Variant tight{"multi-level start, 10 it, tolerance 1e-6", {}};
   tight.options.tolerance = 1e-6;
   variants.push_back(tight);
+  // What the page asks for while a large shape is dragged (web/methods.js).
+  Variant start{"multi-level start alone, 0 it", {}};
+  start.options.maxIterations = 0;
+  variants.push_back(start);
   if (!options.variants.empty()) {
     std::vector<Variant> chosen;
     for (int v : options.variants) {
