@@ -276,6 +276,10 @@ struct ArapWarmState {
 struct ArapDeformer::Impl : pinning::PinRoles {
   using PinRoles::PinRoles;
 
+  /// Below this energy a pose is rigid to rounding error (negligibleEnergy
+  /// of the rest mesh, worked out once: an O(#V) pass per solve otherwise).
+  double negligible = 0;
+
   /// Tells this deformer's warm states from any other's.
   const std::uint64_t serial = [] {
     static std::atomic<std::uint64_t> next{0};
@@ -874,6 +878,7 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   // translated; more → solved.
   auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
+  s.negligible = negligibleEnergy(rest_);
 
   s.componentPins.assign(report.componentCount, {});
   s.componentFree.assign(report.componentCount, {});
@@ -1313,8 +1318,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   }
   result.timing.initialGuess = msSince(t0);
   result.initialEnergy = E;
-  // Below this the pose is rigid to rounding error.
-  const double negligible = negligibleEnergy(rest_);
+  const double negligible = s.negligible;
 
   if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
     s.lbfgs(type, options, bKnown, X, R, E, result);
