@@ -279,6 +279,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// Below this energy a pose is rigid to rounding error (negligibleEnergy
   /// of the rest mesh, worked out once: an O(#V) pass per solve otherwise).
   double negligible = 0;
+  /// The rest mesh's bounding diagonal.
+  double diagonal = 0;
 
   /// Tells this deformer's warm states from any other's.
   const std::uint64_t serial = [] {
@@ -565,6 +567,30 @@ struct ArapDeformer::Impl : pinning::PinRoles {
         X(v, 1) = fit.targetMean.y() + r.s * d.x() + r.c * d.y();
       }
     }
+  }
+  /// Whether the targets move every solved component's pins rigidly (to a
+  /// billionth of the rest diagonal), each turning pin turned as its
+  /// component: then the rest pose moved by rigidGuess is the exact answer.
+  /// O(#pins).
+  bool pinsMovedRigidly(const Eigen::MatrixX2d& targets, const Energy& type) const {
+    const double tolerance = 1e-9 * std::max(1.0, diagonal);
+    for (const std::vector<int>& group : componentPins) {
+      if (group.size() < 2) continue;
+      const PinFit fit = fitPins(group, targets);
+      const Rotation& r = fit.rotation;
+      for (int p : group) {
+        const Eigen::Vector2d d = pins[p].rest(*rest) - fit.restMean;
+        const Eigen::Vector2d moved(fit.targetMean.x() + r.c * d.x() - r.s * d.y(),
+                                    fit.targetMean.y() + r.s * d.x() + r.c * d.y());
+        if ((moved - targets.row(p).transpose()).norm() > tolerance) return false;
+        if (!type.turns(p)) continue;
+        const Rotation& held = type.held[p];
+        const double sinDifference = held.s * r.c - held.c * r.s;
+        const double cosDifference = held.c * r.c + held.s * r.s;
+        if (std::abs(sinDifference) > 1e-9 || cosDifference < 0) return false;
+      }
+    }
+    return true;
   }
   /// Candidate starting poses for a cold start, besides the rigid fit: for
   /// each of the largest groups of mesh-adjacent pins, the global step with
@@ -879,6 +905,7 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   auto impl = std::make_unique<Impl>(rest_, report, pins_);
   Impl& s = *impl;
   s.negligible = negligibleEnergy(rest_);
+  s.diagonal = boundingDiagonal(rest_);
 
   s.componentPins.assign(report.componentCount, {});
   s.componentFree.assign(report.componentCount, {});
@@ -1264,6 +1291,8 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   const Energy type(options.energy, &options.pinAngles);
   auto t0 = Clock::now();
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
+  // The warm start is an earlier answer of this deformer, its warm state given.
+  const bool ownAnswer = warmStart && warmState && warmState->fits(s.serial, options);
   Impl::Scored scored;
   if (!warmStart) {
     s.rigidGuess(targets, X);
@@ -1273,7 +1302,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     // its warm state comes with it; a pose far from the shape, whose energy
     // overflows, is left to the check below).
     std::vector<Rotation> rot;
-    if (warmState && warmState->fits(s.serial, options)) {
+    if (ownAnswer) {
       s.coarseCorrection(type, targets, X, warmState->gradient, nullptr, &scored);
     } else if (std::isfinite(s.local(X, type, rot))) {
       Eigen::MatrixX2d g(nf, 2);
@@ -1294,11 +1323,13 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   if (warmStart && !std::isfinite(E)) return solve(targets, options, nullptr);
   if (!warmStart && nf > 0) {
     if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
-  } else if (nf > 0) {
+  } else if (nf > 0 && ((s.schur.empty() && !type.angles) || !ownAnswer || s.pinsMovedRigidly(targets, type))) {
     // A warm start competes with the rest pose moved by the pins' best rigid
     // fit (one local step): when the pins go back to rest, or move rigidly,
     // that pose is the exact answer, which iterating from a far pose would
-    // only approach.
+    // only approach. With point pins or turns that pose costs a whole local
+    // step; after an answer of this deformer's own (a drag's previous pose)
+    // it is tried only when it is the exact answer.
     Eigen::MatrixX2d rigid = rest_.vertices;
     s.rigidGuess(targets, rigid);
     s.place(targets, rigid, type);

@@ -195,7 +195,9 @@ class ArapDeformer final : public PinDeformer {
   /// @param warmStart  #V×2 starting pose (e.g. the previous result), unless
   ///                   the rest pose moved by the pins' best rigid fit has a
   ///                   lower energy (so pins sent back to rest, or moved
-  ///                   rigidly, give that pose exactly); ignored when its
+  ///                   rigidly, give that pose exactly; with point or turning
+  ///                   pins and a fitting `warmState`, that pose is tried
+  ///                   only when the pins moved rigidly); ignored when its
   ///                   energy overflows; when null, the lowest-energy of a few cheap candidates:
   ///                   the rest pose moved by the rigid motion that best fits
   ///                   the pins, and one global step per large group of

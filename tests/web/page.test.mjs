@@ -1898,8 +1898,8 @@ test('on a server that does not list shapes the page offers the sample and the s
 // answers the page draws the newest one carried along by the pins' moves
 // (web/draft.js). The answers themselves, the multi-level start alone for
 // the display mesh's vertices alone, are bounded by the server's solve
-// (about 20 ms at this size on idle cores, 28 ms beside the browser's
-// software WebGL on two, about 23 answers a second), so they get only a
+// (about 16 ms at this size on idle cores, 22–24 ms beside the browser's
+// software WebGL on two, about 27 answers a second), so they get only a
 // generous floor.
 const LARGE_MAX_AREA = 0.12; // px², the mesher's largest triangle: ~100,000 vertices of data/puffin.png
 const DRAG_MS = 4000;
@@ -1997,7 +1997,7 @@ test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more
                 `${seconds.toFixed(1)} s, ${moves} pointer moves: ${fps.toFixed(1)} frames/s drawn, ` +
                 `${shapeFps.toFixed(1)} of them a second with the shape moved (the answers and the drafts between), ` +
                 `${perSecond.toFixed(1)} answers/s received (ARAP's multi-level start alone; bounded by the server's ` +
-                `solve, about 20 ms at this size on an idle machine; here its median was ` +
+                `solve, about 16 ms at this size on an idle machine; here its median was ` +
                 `${solve.toFixed(1)} ms, its whole request ${server.toFixed(1)} ms), median round trip ${trip.toFixed(1)} ms over ${timings.length} requests`);
     // While dragged, the answers are float32 blocks of the display mesh's
     // vertices alone; the one after the drag has them all.

@@ -113,6 +113,40 @@ TEST_CASE("Point pins moved rigidly move the shape rigidly", "[arap][pins]") {
   CHECK((twoStep.solve(targets) - expected).cwiseAbs().maxCoeff() < 1e-9);
 }
 
+TEST_CASE("From a drag's own answer, point and turning pins moved rigidly give the rigid pose exactly",
+          "[arap][pins]") {
+  const Mesh2 bar = makeBar(6);
+  const std::vector<MeshPin> pins = pointPins(bar, {{0.07, 0.13}, {0.11, 0.81}, {3.93, 0.17}, {3.87, 0.88}});
+  Eigen::MatrixX2d rest(4, 2);
+  for (int p = 0; p < 4; ++p) rest.row(p) = pins[p].rest(bar).transpose();
+  Eigen::MatrixX2d bentTargets = rest;
+  bentTargets.bottomRows(2) = test::rigidMotion(rest.bottomRows(2), M_PI / 2, {2, 0.5}, {-1, 1});
+  const ArapDeformer deformer(bar, pins);
+  const double angle = 0.7;
+  for (const bool turning : {false, true}) {
+    INFO((turning ? "the first and last pins turn with the rigid motion" : "no pin turns"));
+    ArapSolveOptions options;
+    options.maxIterations = 30;
+    if (turning) options.pinAngles = {angle, NAN, NAN, angle};
+    const ArapResult bent = deformer.solve(bentTargets, options);
+    REQUIRE(bent.warmState);
+    // Back to rest: with turning pins, only when they turn back too.
+    if (!turning) {
+      const ArapResult back = deformer.solve(rest, options, &bent.vertices, bent.warmState.get());
+      CHECK((back.vertices - bar.vertices).cwiseAbs().maxCoeff() < 1e-9);
+    }
+    const Eigen::MatrixX2d moved = test::rigidMotion(rest, angle, {1, 0}, {3, -2});
+    const ArapResult rigid = deformer.solve(moved, options, &bent.vertices, bent.warmState.get());
+    CHECK((rigid.vertices - test::rigidMotion(bar.vertices, angle, {1, 0}, {3, -2})).cwiseAbs().maxCoeff() < 1e-9);
+    // Moved otherwise (the rigid pose is then no competitor): still exact and monotone.
+    Eigen::MatrixX2d next = bentTargets;
+    next.row(3) += Eigen::RowVector2d(0.3, -0.2);
+    const ArapResult warm = deformer.solve(next, options, &bent.vertices, bent.warmState.get());
+    CHECK(pinMiss(bar, pins, warm.vertices, next) < 1e-9);
+    CHECK(nonIncreasing(warm));
+  }
+}
+
 TEST_CASE("Two-step ARAP holds point pins exactly", "[two-step][pins]") {
   const Mesh2 bar = makeBar(6);
   const std::vector<MeshPin> pins = pointPins(bar, {{0.07, 0.13}, {0.11, 0.81}, {3.93, 0.5}});
