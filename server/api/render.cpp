@@ -89,7 +89,9 @@ ImageRgba8 warped(const ImageRgba8& image, const proto::WarpRequest& input) {
 
 Response RenderApi::render(const Request& request) const {
   const auto session = context_.store.get(request.pathParam("id"));
-  return renderPng(*session, proto::parseRenderRequest(jsonBody(request)));
+  // The body is optional (OpenAPI): none asks for every default, as {} does.
+  const proto::Json body = request.body.empty() ? proto::Json::object() : jsonBody(request);
+  return renderPng(*session, proto::parseRenderRequest(body));
 }
 
 Response RenderApi::renderCurrent(const Request& request) const {

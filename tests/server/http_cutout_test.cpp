@@ -281,6 +281,16 @@ TEST_CASE("A shape made from a mesh renders flat-shaded", "[cutout]") {
   CHECK(source.status == 422);
   CHECK(source.errorField() == "/viewport");
   CHECK(client.get(shapePath(id, "/image")).status == 404);
+  // The POST's body is optional: none is every default, as {} is.
+  const Reply defaults = client.post(shapePath(id, "/render"), Json::object());
+  REQUIRE(defaults.status == 200);
+  for (const char* type : {"", "application/json"}) {
+    INFO("Content-Type \"" << type << "\"");
+    const Reply bare = client.sendRaw("POST", shapePath(id, "/render"), "", type);
+    REQUIRE(bare.status == 200);
+    CHECK(bare.header("Content-Type") == "image/png");
+    CHECK(bare.body == defaults.body);
+  }
 }
 
 TEST_CASE("Bad render requests are refused naming the member", "[cutout]") {
