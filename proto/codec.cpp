@@ -493,7 +493,8 @@ Json shapeResponse(const ShapeInfo& shape, const std::vector<MeshPin>& pins,
 Json pinsResponse(const Mesh2& mesh, const std::vector<MeshPin>& pins, const ArapDeformer* deformer) {
   Json solver = {{"free_vertices", deformer ? deformer->freeCount() : 0},
                  {"precompute_ms", deformer ? deformer->precomputeMs() : 0.0},
-                 {"backend", deformer ? deformer->solverName() : std::string("none")}};
+                 {"backend", deformer ? deformer->solverName() : std::string("none")},
+                 {"coarse_levels", deformer ? deformer->coarseLevels() : 0}};
   return {{"pins", pinsJson(mesh, pins)}, {"solver", std::move(solver)}};
 }
 

@@ -24,7 +24,8 @@
 // start: the server starts each solve from the pose before, moved by its
 // coarse levels' answer, which on the bench bar leaves the answers 0.3–0.4%
 // above converged in about half the time of one more iteration; the request
-// sent when the drag ends runs the full ARAP_ITERATIONS. While a large
+// sent when the drag ends runs the full ARAP_ITERATIONS. (A shape whose pins'
+// set-up has no coarse levels runs one iteration instead.) While a large
 // shape is drawn from its display mesh (`subset`: texture.js), the answers
 // carry only the display mesh's vertices (`return_vertices`), the others
 // kept from the pose before (`pose`) until the full answer when the drag ends.
@@ -85,8 +86,11 @@ async function waitForJob(jobId, onProgress, isStale) {
 const handleResolution = (h) => (h && h.type === 'point'
   ? { rest: h.rest_from, vertex: h.vertices.length === 1 ? h.vertices[0] : undefined } : null);
 
+const multiLevel = new Map(); // shape id → whether its pins' set-up has coarse levels (its last PUT /pins)
+
 async function setPins(shapeId, handles) {
   const body = await api.setPins(shapeId, pinsJson(handles));
+  multiLevel.set(shapeId, (body.solver && body.solver.coarse_levels) > 0);
   return body.pins.map(heldOf);
 }
 
@@ -122,7 +126,9 @@ export const METHODS = [
     handleCount: ({ pins }) => pins.length,
     prepare: setPins,
     async deform(shapeId, handles, { vertexCount, dragging = false, subset, pose } = {}) {
-      const iterations = dragging && vertexCount >= BINARY_MIN_VERTICES ? ARAP_DRAG_ITERATIONS : ARAP_ITERATIONS;
+      // Without coarse levels no iteration would leave the shape behind its pins.
+      const iterations = dragging && vertexCount >= BINARY_MIN_VERTICES
+        ? (multiLevel.get(shapeId) ? ARAP_DRAG_ITERATIONS : 1) : ARAP_ITERATIONS;
       const r = await pinDeform(shapeId, handles, { method: 'arap', turns: true, extra: { iterations }, vertexCount,
                                                     subset, pose });
       const detail = r.iterations === 0 ? 'coarse levels only, while dragged' : `${r.iterations} iterations`;

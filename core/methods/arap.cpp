@@ -1262,6 +1262,11 @@ void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& optio
         ArapWarmState{serial, options.energy, options.pinAngles, std::move(g)});
 }
 
+int ArapDeformer::coarseLevels() const {
+  const Impl::CoarseLevel* level = impl_->coarseLevel();
+  return level ? 1 + level->deformer->coarseLevels() : 0;
+}
+
 Eigen::MatrixX2d ArapDeformer::solve(const Eigen::MatrixX2d& targets) const {
   return solve(targets, ArapSolveOptions{}, nullptr).vertices;
 }

@@ -231,6 +231,11 @@ class ArapDeformer final : public PinDeformer {
   int freeCount() const;
   /// Name of the sparse factorization in use (e.g. "cholmod-ordering+ldlt").
   std::string solverName() const;
+  /// Number of coarse levels under this mesh for the multi-level start
+  /// (ArapSolveOptions::coarseWarmStart): 0 when it has none, as below
+  /// 2,000 free vertices. Without one a warm solve of 0 iterations leaves
+  /// the free vertices where the warm start had them.
+  int coarseLevels() const;
   /// Wall time of the constructor's precomputation, ms.
   double precomputeMs() const { return timings_.total; }
   /// The same, phase by phase.

@@ -273,3 +273,32 @@ TEST_CASE("A bad return_vertices is refused by name and leaves the pose", "[http
               422, "invalid_geometry", "/return_vertices/0");
   CHECK(client.get(shapePath(shape.id)).json()["pose"] == before);
 }
+
+TEST_CASE("The pins answer says how many coarse levels there are; with some, 0 iterations still bend",
+          "[http][deform]") {
+  TestServer server;
+  ApiClient client(server.port());
+  const int ny = 25;  // 2,425 vertices, 2,375 of them free: enough for a coarse level
+  const Mesh2 mesh = bar(ny);
+  const std::vector<int> pins = barEndPins(ny);
+  const std::string id = createShape(client, mesh);
+  const Reply set = client.put(shapePath(id, "/pins"), pinsBody(pins));
+  REQUIRE(set.status == 200);
+  const int levels = set.json()["solver"]["coarse_levels"].get<int>();
+  CHECK(levels >= 1);
+
+  // The right end up by a tenth of the bar's length: the multi-level start
+  // alone carries the middle along (up, towards where converged ARAP puts it).
+  Eigen::MatrixX2d moved = rowsOf(mesh.vertices, pins);
+  for (int j = ny; j < 2 * ny; ++j) moved(j, 1) += 0.4;
+  const int middle = (ny / 2) * (4 * (ny - 1) + 1) + 2 * (ny - 1);
+  const Reply quick = client.post(shapePath(id, "/deform"), deformBody(moved, 0));
+  REQUIRE(quick.status == 200);
+  CHECK(quick.json()["iterations"] == 0);
+  const double startRise = matrixOf(quick.json()["vertices"])(middle, 1) - mesh.vertices(middle, 1);
+  const Reply converged = client.post(shapePath(id, "/deform"), deformBody(moved, 200, 1e-9));
+  const double convergedRise = matrixOf(converged.json()["vertices"])(middle, 1) - mesh.vertices(middle, 1);
+  INFO("the middle rises " << startRise << " after the start alone, " << convergedRise << " converged");
+  CHECK(convergedRise > 0.1);
+  CHECK(startRise > 0.5 * convergedRise);
+}

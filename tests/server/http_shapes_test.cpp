@@ -189,6 +189,7 @@ TEST_CASE("Pins are set by vertex and by point and read back resolved", "[http]"
   CHECK(body["solver"]["free_vertices"] == mesh.vertexCount() - 1);
   CHECK(body["solver"]["precompute_ms"].get<double>() >= 0);
   CHECK_FALSE(body["solver"]["backend"].get<std::string>().empty());
+  CHECK(body["solver"]["coarse_levels"] == 0);  // too few vertices for a multi-level start
 
   const Json shape = client.get(shapePath(id)).json();
   CHECK(shape["pins"] == body["pins"]);

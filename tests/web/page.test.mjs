@@ -2003,8 +2003,10 @@ test('a 100,000-vertex cut-out follows the pointer at 30 frames a second or more
     // vertices alone; the one after the drag has them all.
     assert.ok(sent.length > 1 && sent.every((r) => r.accept === 'application/octet-stream' && /dtype=float32/.test(r.url)),
               'the answers are float32 vertex blocks');
-    const subsets = sent.slice(before)
-      .map((r) => (r.type === 'application/json' ? JSON.parse(r.body).return_vertices : undefined));
+    const bodies = sent.slice(before).map((r) => (r.type === 'application/json' ? JSON.parse(r.body) : {}));
+    const subsets = bodies.map((b) => b.return_vertices);
+    assert.ok(bodies.slice(0, -1).every((b) => b.iterations === 0),
+              'while dragged, the multi-level start alone (the pins\' set-up has coarse levels)');
     const display = await tab.evaluate(() => window.deformPage.displayVertexCount);
     assert.ok(display > 1000 && display < created.vertex_count / 10, `a display mesh of ${display} vertices`);
     assert.ok(subsets.length > 1 && subsets.slice(0, -1).every((v) => v && v.length === display),

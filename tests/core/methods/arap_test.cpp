@@ -272,6 +272,8 @@ TEST_CASE("A warm drag on a mesh with a coarse level starts from the coarse corr
   // 25 rows: 2,425 vertices, enough free ones for a coarse level.
   const auto problem = barProblem(25);
   const ArapDeformer deformer(problem.mesh, problem.pins);
+  CHECK(deformer.coarseLevels() == 1);
+  CHECK(ArapDeformer(barProblem(8).mesh, barProblem(8).pins).coarseLevels() == 0);
   const ArapResult previous = deformer.solve(problem.targets, {});
   // The next request of the drag: the swung column turned a further 6°.
   const Eigen::Vector2d centre(0, 0.5);
