@@ -362,11 +362,14 @@ DeformRequest parseBinaryDeformRequest(std::string_view body, const QueryParams&
   return request;
 }
 
-Eigen::MatrixX2d returnedVertices(const Eigen::MatrixX2d& pose, const std::vector<int>& indices) {
-  if (indices.empty()) return pose;
+Eigen::MatrixX2d verticesAt(const Eigen::MatrixX2d& vertices, const std::vector<int>& indices) {
   Eigen::MatrixX2d rows(static_cast<Eigen::Index>(indices.size()), 2);
-  for (std::size_t i = 0; i < indices.size(); ++i) rows.row(static_cast<Eigen::Index>(i)) = pose.row(indices[i]);
+  for (std::size_t i = 0; i < indices.size(); ++i) rows.row(static_cast<Eigen::Index>(i)) = vertices.row(indices[i]);
   return rows;
+}
+
+void keepReturnedVertices(Eigen::MatrixX2d& vertices, const std::vector<int>& indices) {
+  if (!indices.empty()) vertices = verticesAt(vertices, indices);
 }
 
 void checkReturnVertices(const std::vector<int>& indices, int vertexCount) {

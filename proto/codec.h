@@ -181,9 +181,12 @@ decltype(auto) locatedAsPinMethod(const std::string& method, F&& f) {
   }
 }
 
-/// The rows of `pose` a deform answers with: `indices` in order, or all of
-/// them when it is empty (DeformRequest::returnVertices). O(#indices).
-Eigen::MatrixX2d returnedVertices(const Eigen::MatrixX2d& pose, const std::vector<int>& indices);
+/// Keeps the rows of `vertices` a deform answers with: `indices` in order
+/// (DeformRequest::returnVertices, checked by checkReturnVertices), or all of
+/// them, untouched, when it is empty. O(#indices).
+void keepReturnedVertices(Eigen::MatrixX2d& vertices, const std::vector<int>& indices);
+/// The rows `indices` of `vertices`, in that order (in range). O(#indices).
+Eigen::MatrixX2d verticesAt(const Eigen::MatrixX2d& vertices, const std::vector<int>& indices);
 
 /// @throws ApiError 422 invalid_geometry ("/return_vertices/i") for an index
 ///         ≥ vertexCount

@@ -57,7 +57,7 @@ Response DeformApi::deformArap(const Request& request, Session& session,
                                const proto::DeformRequest& input, Clock::time_point start) const {
   const proto::Dtype dtype = dtypeOf(request);
   ArapResult result = session.deform(input.targets, input.options);
-  result.vertices = proto::returnedVertices(result.vertices, input.returnVertices);
+  proto::keepReturnedVertices(result.vertices, input.returnVertices);
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request)) return binary(proto::arapVerticesReply(result, dtype, totalMs));
   return json(200, proto::deformResponse(input.method, result, totalMs));
@@ -80,7 +80,7 @@ Response DeformApi::deformPinMethod(const Request& request, Session& session,
     return session.deformWith(method, {input.alpha, input.regularization}, input.targets,
                               input.options.pinAngles);
   });
-  result.vertices = proto::returnedVertices(result.vertices, input.returnVertices);
+  proto::keepReturnedVertices(result.vertices, input.returnVertices);
   if (result.precomputeMs > 0)
     context_.metrics.observePrecompute(input.method, result.precomputeMs / 1000);
   const double totalMs = millisecondsSince(start);
@@ -101,7 +101,11 @@ Response DeformApi::deformLbs(const Request& request, Session& session, const De
       proto::locatedUnder("", [&] { return skinning->blend.deform(affine); }));
   const double blendMs = millisecondsSince(blendStart);
   session.setPose(pose);
-  const Eigen::MatrixX2d answer = proto::returnedVertices(*pose, input.returnVertices);
+  // The session's pose is shared: only a subset is copied out of it.
+  const Eigen::MatrixX2d subset = input.returnVertices.empty()
+                                      ? Eigen::MatrixX2d()
+                                      : proto::verticesAt(*pose, input.returnVertices);
+  const Eigen::MatrixX2d& answer = input.returnVertices.empty() ? *pose : subset;
   const double totalMs = millisecondsSince(start);
   if (acceptsOctetStream(request))
     return binary(proto::blendVerticesReply(answer, dtype, totalMs, blendMs));

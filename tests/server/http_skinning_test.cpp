@@ -208,6 +208,15 @@ TEST_CASE("A point target moves its vertex there, and a dragged bone carries its
   const Eigen::MatrixX2d V = matrixOf(moved["vertices"]);
   CHECK((V.row(kLeftMiddle) - Eigen::RowVector2d(0, 0.5)).norm() <= kRigidTolerance);
   CHECK((V.row(kRightMiddle) - Eigen::RowVector2d(3.5, 2.0)).norm() <= kRigidTolerance);
+  // return_vertices: the same blend, those rows alone; the pose stays whole.
+  Json subsetBody = lbsBody({{{"target", {0, 0.5}}}, {{"target", {3.5, 2.0}}}});
+  subsetBody["return_vertices"] = {kRightMiddle, 0};
+  const Eigen::MatrixX2d rows =
+      matrixOf(client.post(shapePath(points.id, "/deform"), subsetBody).json()["vertices"]);
+  REQUIRE(rows.rows() == 2);
+  CHECK(rows.row(0) == V.row(kRightMiddle));
+  CHECK(rows.row(1) == V.row(0));
+  CHECK(matrixOf(client.get(shapePath(points.id)).json()["pose"]) == V);
 
   // The right bone swung 90° about its own `from` end: its vertices (weight 1
   // on it) move by exactly that rotation.
