@@ -227,8 +227,7 @@ class GlMesh {
     // software renderer's cores to the server's solve.
     const key = [transform.scale, ...transform.offset, width, height, draft, ...background].join();
     const wanted = { vertices, warp, key };
-    const same = (d) => d && d.vertices === vertices && d.warp === warp && d.key === key;
-    if (same(this.drawn)) return this.pixels;
+    if (this.drawn.vertices === vertices && this.drawn.warp === warp && this.drawn.key === key) return this.pixels;
     // A draft over one of the same size is read back asynchronously (WebGL
     // 2): the frame shows the last picture that arrived, and the caller asks
     // again while `busy`. One read-back at a time.
