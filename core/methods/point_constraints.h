@@ -147,6 +147,11 @@ class ConstraintSchur {
   }
 
   bool empty() const { return m_ == 0; }
+  int size() const { return m_; }
+  /// W = Q⁻¹C_fᵀ, nf×m: column r is the response of the free variables to row r.
+  const Dense& responses() const { return W_; }
+  /// Row r's free part: (free variable, weight) pairs.
+  const std::vector<std::pair<int, double>>& freeRow(int r) const { return free_[r]; }
 
   /// C_f x: the free part of each row at free positions x (nf×k).
   template <class M>

@@ -217,22 +217,76 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     return miss;
   }
 
-  // Turning pins: per cell, the pin whose rotation it keeps (−1: none);
-  // built on the first solve that turns a pin.
+  // Turning pins: per cell and per vertex, the pin whose rotation it keeps
+  // (−1: none); built on the first solve that turns a pin.
   mutable std::once_flag turningOnce;
-  mutable std::vector<int> turnPin;
+  mutable std::vector<int> turnPin, turnVertexPin;
   const std::vector<int>& turning() const {
     std::call_once(turningOnce, [this] {
-      const pinning::TurnRegions regions =
-          pinning::turnRegions(*this, kTurnRadius * boundingDiagonal(*rest));
+      pinning::TurnRegions regions = pinning::turnRegions(*this, kTurnRadius * boundingDiagonal(*rest));
       turnPin.resize(cells.size());
       for (size_t c = 0; c < cells.size(); ++c) turnPin[c] = regions.trianglePin[cellTriangle[c]];
+      turnVertexPin = std::move(regions.vertexPin);
     });
     return turnPin;
   }
 
-  /// Step 1: the pose minimising E1. O(fill of H_ff's factor).
-  Eigen::MatrixX2d similarityPose(const Eigen::MatrixX2d& targets) const {
+  /// A turning pin in step 1: the best-fit similarity of the vertices about
+  /// it, s = Σ c_k z_k with c_k = conj(p_k − p̄) / Σ|p_k − p̄|² over its turn
+  /// region (p̄ the region's rest centroid), is held to ρ e^{iθ}: the region
+  /// turned by the pin's angle θ, at the scale ρ = |s| that step 1 gives it
+  /// without the turn. One complex linear constraint per turning pin, solved
+  /// with the point pins' by their joint Schur complement, so the factored
+  /// matrix stays the pin set's.
+  struct TurnRow {
+    std::vector<std::pair<int, Complex>> terms;  // (vertex, c_k) over the region
+    std::vector<std::pair<int, Complex>> free;   // (free index, c_k) of its free vertices
+    Eigen::VectorXcd response;                   // Q⁻¹ c_fᴴ, #free
+  };
+  mutable std::mutex turnRowsMutex;
+  mutable std::vector<std::unique_ptr<const TurnRow>> turnRows;  // per pin, built on its first turn
+
+  /// Pin p's turn row, built on first use (one back-substitution), or
+  /// nullptr when its region has no free vertex.
+  const TurnRow* turnRow(int p) const {
+    turning();
+    std::lock_guard<std::mutex> lock(turnRowsMutex);
+    if (turnRows.empty()) turnRows.resize(pins.size());
+    if (!turnRows[p]) {
+      auto row = std::make_unique<TurnRow>();
+      const auto& P = rest->vertices;
+      Complex centroid = 0;
+      int count = 0;
+      for (int v = 0; v < nv; ++v)
+        if (turnVertexPin[v] == p) {
+          centroid += Complex(P(v, 0), P(v, 1));
+          ++count;
+        }
+      if (count > 0) centroid /= static_cast<double>(count);
+      double N = 0;
+      for (int v = 0; v < nv; ++v)
+        if (turnVertexPin[v] == p) N += std::norm(Complex(P(v, 0), P(v, 1)) - centroid);
+      if (N > 0)
+        for (int v = 0; v < nv; ++v)
+          if (turnVertexPin[v] == p) {
+            const Complex c = std::conj(Complex(P(v, 0), P(v, 1)) - centroid) / N;
+            row->terms.emplace_back(v, c);
+            if (freeIndex[v] >= 0) row->free.emplace_back(freeIndex[v], c);
+          }
+      if (!row->free.empty()) {
+        Eigen::VectorXcd b = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(freeVertex.size()));
+        for (const auto& [f, c] : row->free) b[f] = std::conj(c);
+        row->response = similarity.solve(b);
+      }
+      turnRows[p] = std::move(row);
+    }
+    return turnRows[p]->free.empty() ? nullptr : turnRows[p].get();
+  }
+
+  /// Step 1: the pose minimising E1, with the turning pins' regions turned
+  /// (`angles`: none, or one per pin). O(fill of H_ff's factor).
+  Eigen::MatrixX2d similarityPose(const Eigen::MatrixX2d& targets,
+                                  const std::vector<double>& angles = {}) const {
     Eigen::MatrixX2d X(nv, 2);
     placeKnown(targets, X);
     const int nf = static_cast<int>(freeVertex.size());
@@ -241,11 +295,90 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     for (Eigen::Index p = 0; p < targets.rows(); ++p) zp[p] = Complex(targets(p, 0), targets(p, 1));
     Eigen::VectorXcd zf = similarity.solve(-(Hfp * zp));
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
-    if (similarityPoints.empty()) return X;
-    const Eigen::MatrixX2d miss = pointMiss(targets, X);
-    similarityPoints.correct(zf, (miss.col(0).cast<Complex>() + Complex(0, 1) * miss.col(1).cast<Complex>()).eval());
+    std::vector<std::pair<const TurnRow*, double>> turns;
+    for (size_t p = 0; p < angles.size(); ++p)
+      if (!std::isnan(angles[p]))
+        if (const TurnRow* row = turnRow(static_cast<int>(p))) turns.emplace_back(row, angles[p]);
+    if (!similarityPoints.empty()) {
+      const Eigen::MatrixX2d miss = pointMiss(targets, X);
+      similarityPoints.correct(zf, (miss.col(0).cast<Complex>() + Complex(0, 1) * miss.col(1).cast<Complex>()).eval());
+      for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
+    }
+    if (turns.empty()) return X;
+    turn(targets, turns, zf, X);
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
     return X;
+  }
+
+  /// Moves step 1's minimiser with the point pins on their targets (zf; X:
+  /// the same pose in full) to the one that also turns each turning pin's
+  /// region by its angle, at the scale it has in X. z ← z − W S⁻¹(C z − d)
+  /// over the point rows and the turn rows together (W = Q⁻¹Cᴴ, S = C W),
+  /// which is the constrained minimiser from any z that differs from the
+  /// unconstrained one by a combination of W's columns; a turn row that the
+  /// other rows already decide (its pivot at rounding level) is left out.
+  void turn(const Eigen::MatrixX2d& targets, const std::vector<std::pair<const TurnRow*, double>>& turns,
+            Eigen::VectorXcd& zf, const Eigen::MatrixX2d& X) const {
+    const int m = similarityPoints.size(), k = static_cast<int>(turns.size()), K = m + k;
+    Eigen::VectorXcd r(K);
+    if (m > 0) {
+      const Eigen::MatrixX2d miss = pointMiss(targets, X);
+      for (int a = 0; a < m; ++a) r[a] = Complex(miss(a, 0), miss(a, 1));
+    }
+    for (int j = 0; j < k; ++j) {
+      Complex s = 0;
+      for (const auto& [v, c] : turns[j].first->terms) s += c * Complex(X(v, 0), X(v, 1));
+      const double scale = std::abs(s) > 1e-12 ? std::abs(s) : 1.0;
+      r[m + j] = s - std::polar(scale, turns[j].second);
+    }
+    const auto response = [&](int b, int f) -> Complex {
+      return b < m ? similarityPoints.responses()(f, b) : turns[b - m].first->response[f];
+    };
+    Eigen::MatrixXcd S(K, K);
+    for (int a = 0; a < K; ++a)
+      for (int b = 0; b < K; ++b) {
+        Complex sum = 0;
+        if (a < m)
+          for (const auto& [f, w] : similarityPoints.freeRow(a)) sum += w * response(b, f);
+        else
+          for (const auto& [f, c] : turns[a - m].first->free) sum += c * response(b, f);
+        S(a, b) = sum;
+      }
+    // Cholesky S = L Lᴴ row by row; a row with a pivot at rounding level is
+    // dropped (its multiplier is zero).
+    Eigen::MatrixXcd L = Eigen::MatrixXcd::Zero(K, K);
+    for (int i = 0; i < K; ++i) {
+      for (int j = 0; j < i; ++j) {
+        if (L(j, j) == Complex(0)) continue;
+        Complex sum = S(i, j);
+        for (int q = 0; q < j; ++q) sum -= L(i, q) * std::conj(L(j, q));
+        L(i, j) = sum / L(j, j);
+      }
+      double pivot = S(i, i).real();
+      for (int q = 0; q < i; ++q) pivot -= std::norm(L(i, q));
+      if (pivot > 1e-10 * std::abs(S(i, i).real()) && S(i, i).real() > 0) {
+        L(i, i) = std::sqrt(pivot);
+      } else {
+        L.row(i).setZero();
+        r[i] = 0;
+      }
+    }
+    Eigen::VectorXcd lambda = r;
+    for (int i = 0; i < K; ++i) {
+      if (L(i, i) == Complex(0)) continue;
+      for (int q = 0; q < i; ++q) lambda[i] -= L(i, q) * lambda[q];
+      lambda[i] /= L(i, i);
+    }
+    for (int i = K - 1; i >= 0; --i) {
+      if (L(i, i) == Complex(0)) {
+        lambda[i] = 0;
+        continue;
+      }
+      for (int q = i + 1; q < K; ++q) lambda[i] -= std::conj(L(q, i)) * lambda[q];
+      lambda[i] /= std::conj(L(i, i));
+    }
+    if (m > 0) zf.noalias() -= similarityPoints.responses() * lambda.head(m);
+    for (int j = 0; j < k; ++j) zf -= lambda[m + j] * turns[j].first->response;
   }
 
   /// Step 2 from the step-1 pose X (overwritten with the result); cells
@@ -513,7 +646,7 @@ Eigen::MatrixX2d TwoStepArapDeformer::solveTurning(const Eigen::MatrixX2d& targe
                                                    const std::vector<double>& angles) const {
   impl_->checkTargets(targets);
   impl_->checkAngles(angles);
-  Eigen::MatrixX2d X = impl_->similarityPose(targets);
+  Eigen::MatrixX2d X = impl_->similarityPose(targets, angles);
   impl_->placeKnown(targets, X, angles);
   impl_->fit(targets, X, angles);
   return X;

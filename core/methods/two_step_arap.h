@@ -111,8 +111,15 @@ class TwoStepArapDeformer final : public PinDeformer {
   /// @return #V×2 deformed positions; pins sit exactly on their targets
   /// @throws InvalidInput ("targets": wrong row count; "targets/i": not finite)
   Eigen::MatrixX2d solve(const Eigen::MatrixX2d& targets) const override;
-  /// With turning pins: step 2 keeps a turning pin's rotation in the cells
-  /// about it (as ArapDeformer does, within kTurnRadius).
+  /// With turning pins (`angles`: one per pin, radians, NaN for a pin that
+  /// does not turn). Both steps turn the cells about a turning pin (its
+  /// region as ArapDeformer's, within kTurnRadius): step 1 holds the
+  /// best-fit similarity of the region's vertices to a rotation by the angle
+  /// (at the scale step 1 gives the region without it), a complex linear
+  /// constraint solved with the point pins' by their Schur complement, so the
+  /// factored matrix stays the pin set's; step 2 keeps the angle as those
+  /// cells' rotation. A pin's first turn costs one more back-substitution of
+  /// step 1 (kept for its later turns).
   Eigen::MatrixX2d solveTurning(const Eigen::MatrixX2d& targets,
                                 const std::vector<double>& angles) const override;
 

@@ -133,9 +133,13 @@ TEST_CASE("A turning pin's angle travels in JSON and in binary alike", "[http][p
   REQUIRE(binary.status == 200);
   CHECK(maxDifference(matrixOf(binary.json()["vertices"]), X) < 1e-6);
 
-  // Two-step ARAP turns it too; the mesh-free methods refuse the angle.
+  // Two-step ARAP turns it as far; the mesh-free methods refuse the angle.
   body = {{"method", "arap-two-step"}, {"targets", targets}};
-  CHECK(client.post(shapePath(id, "/deform"), body).status == 200);
+  const Reply closed = client.post(shapePath(id, "/deform"), body);
+  REQUIRE(closed.status == 200);
+  const Eigen::MatrixX2d C = matrixOf(closed.json()["vertices"]);
+  const Eigen::Vector2d closedEnd = C.row((ny - 1) * nx) - C.row(0);
+  CHECK(std::abs(std::atan2(-closedEnd.x(), closedEnd.y()) * 180 / M_PI - 90) < 20);
   body["method"] = "mls-rigid";
   expectError(client.post(shapePath(id, "/deform"), body), 422, "invalid_geometry", "/targets/0/angle");
 }

@@ -237,18 +237,68 @@ TEST_CASE("A turning pin turns the bar's end, the rest bends, the energy never r
   CHECK(nonIncreasing(spokes));
   INFO("spokes: left end turned by " << leftEndTurn(ny, spokes.vertices) << "°");
   CHECK(std::abs(leftEndTurn(ny, spokes.vertices) - 90) < 15);
-  // Two-step ARAP keeps the rotation in its second step only: less, but most of the way.
+  // Two-step ARAP turns the pin's region in both steps, as far as ARAP does.
   const TwoStepArapDeformer twoStep(bar, pins);
   CHECK(std::abs(leftEndTurn(ny, twoStep.solve(targets))) < 1);
   const Eigen::MatrixX2d closed = twoStep.solveTurning(targets, options.pinAngles);
   CHECK(pinMiss(bar, pins, closed, targets) < 1e-9);
   INFO("two-step: left end turned by " << leftEndTurn(ny, closed) << "°");
-  CHECK(leftEndTurn(ny, closed) > 45);
+  CHECK(std::abs(leftEndTurn(ny, closed) - 90) < 10);
+  CHECK(test::invertedTriangles(bar, closed) == 0);
   // A half turn bends the bar without folding it.
   options.pinAngles = {M_PI / 4, std::nan("")};
   const ArapResult half = deformer.solve(targets, options);
   CHECK(std::abs(leftEndTurn(ny, half.vertices) - 45) < 10);
   CHECK(test::invertedTriangles(bar, half.vertices) == 0);
+}
+
+TEST_CASE("Two-step ARAP turns vertex and point pins by their angles in both steps", "[two-step][turn]") {
+  const int ny = 11;
+  const Mesh2 bar = makeBar(ny);
+  const int nx = 4 * (ny - 1) + 1;
+  // The left end's middle vertex and a point near the right end.
+  std::vector<PinSpec> specs(2);
+  specs[0].vertex = (ny / 2) * nx;
+  specs[1].point = Eigen::Vector2d(3.95, 0.5);
+  Mesh2 checked = bar;
+  const std::vector<MeshPin> pins = resolvePins(bar, validateMesh(checked), specs);
+  REQUIRE(pins[0].isVertex());
+  REQUIRE_FALSE(pins[1].isVertex());
+  Eigen::MatrixX2d rest(2, 2);
+  for (int p = 0; p < 2; ++p) rest.row(p) = pins[p].rest(bar).transpose();
+  const TwoStepArapDeformer twoStep(bar, pins);
+
+  SECTION("a rigid motion of the pins with their own turn is reproduced exactly") {
+    const double angle = 0.7;
+    const Eigen::Vector2d centre(2, 0.5), shift(0.3, -1.1);
+    const Eigen::MatrixX2d targets = test::rigidMotion(rest, angle, centre, shift);
+    const Eigen::MatrixX2d X = twoStep.solveTurning(targets, {angle, angle});
+    CHECK((X - test::rigidMotion(bar.vertices, angle, centre, shift)).cwiseAbs().maxCoeff() < 1e-9);
+    // Turning one pin only, by its share of the motion, changes nothing either.
+    const Eigen::MatrixX2d one = twoStep.solveTurning(targets, {angle, std::nan("")});
+    CHECK((one - X).cwiseAbs().maxCoeff() < 1e-9);
+  }
+  SECTION("each end turns by its own angle, and the pins stay on their targets") {
+    for (double degrees : {45.0, 90.0, 135.0}) {
+      const double a = degrees * M_PI / 180;
+      const Eigen::MatrixX2d X = twoStep.solveTurning(rest, {a, -a});
+      INFO(degrees << "°: left end " << leftEndTurn(ny, X) << "°");
+      CHECK(std::abs(leftEndTurn(ny, X) - degrees) < 0.12 * degrees);
+      // The right end's direction, from its bottom to its top vertex.
+      const Eigen::Vector2d d = X.row(ny * nx - 1) - X.row(nx - 1);
+      const double right = std::atan2(-d.x(), d.y()) * 180 / M_PI;
+      INFO("right end " << right << "°");
+      CHECK(std::abs(right + degrees) < 0.12 * degrees);
+      CHECK(pinMiss(bar, pins, X, rest) < 1e-9);
+      // Like its plain bends, the closed form may fold a few triangles
+      // inside a sharp S-bend (1 of 800 at 90°, 6 at 135°), none at 45°.
+      CHECK(test::invertedTriangles(bar, X) <= (degrees < 60 ? 0 : 8));
+    }
+  }
+  SECTION("a pin without an angle is not turned") {
+    const Eigen::MatrixX2d X = twoStep.solveTurning(rest, {std::nan(""), std::nan("")});
+    CHECK((X - twoStep.solve(rest)).cwiseAbs().maxCoeff() < 1e-12);
+  }
 }
 
 TEST_CASE("Methods whose pins are points refuse an angle", "[pins][turn]") {

@@ -346,6 +346,17 @@ TEST_CASE("Two-step ARAP solves concurrently from several threads with identical
   for (auto& r : results) threads.emplace_back([&] { r = deformer.solve(problem.targets); });
   for (auto& t : threads) t.join();
   for (const auto& r : results) CHECK(r == reference);
+  // Turning pins build their step-1 rows on first use, once, whichever thread asks.
+  const TwoStepArapDeformer turning(problem.mesh, problem.pins);
+  std::vector<double> angles(problem.pins.size(), std::nan(""));
+  angles.front() = 0.5;
+  angles.back() = -0.5;
+  threads.clear();
+  for (auto& r : results) threads.emplace_back([&] { r = turning.solveTurning(problem.targets, angles); });
+  for (auto& t : threads) t.join();
+  const Eigen::MatrixX2d turned = turning.solveTurning(problem.targets, angles);
+  CHECK((turned - reference).cwiseAbs().maxCoeff() > 1e-3);
+  for (const auto& r : results) CHECK(r == turned);
 }
 
 TEST_CASE("Two-step ARAP rejects bad meshes, pins and targets, naming them", "[two-step]") {
