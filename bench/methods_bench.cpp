@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -219,6 +220,10 @@ struct BarMeasurements {
   double tenIterationsMs = 0;   // a cold-started 10-iteration solve
   double interpolatorPrecomputeMs = 0, interpolatorFrameMs = 0, linearBlendMs = 0;
   double twoStepPrecomputeMs = 0, twoStepSolveMs = 0;
+  // Two-step ARAP held by the middle vertex of each end column, the left one
+  // turned 90°: a plain solve, a pin's first turn (which builds its step-1
+  // row), and later turns.
+  double endPinsSolveMs = 0, firstTurnMs = 0, turnMs = 0;
   double affinePrecomputeMs = 0, affineFrameMs = 0;
   double tpsPrecomputeMs = 0, tpsFrameMs = 0;
   double otherShare = NAN;  // CpuWatch over the whole bar
@@ -276,6 +281,21 @@ BarMeasurements measureBar(int ny, int repeats) {
   out.twoStepSolveMs = medianPerCallMs(
       repeats, [&] { checkFinite(twoStep->solve(problem.targets), "TwoStepArapDeformer::solve"); });
   twoStep.reset();
+  {
+    const int nx = 4 * (ny - 1) + 1;
+    const std::vector<int> ends = {(ny / 2) * nx, (ny / 2) * nx + nx - 1};
+    const Eigen::MatrixX2d endTargets = gathered(mesh.vertices, ends);
+    const std::vector<double> angles = {M_PI / 2, NAN};
+    TwoStepArapDeformer turning(mesh, ends);
+    out.endPinsSolveMs = medianPerCallMs(
+        repeats, [&] { checkFinite(turning.solve(endTargets), "TwoStepArapDeformer::solve"); });
+    const auto start = std::chrono::steady_clock::now();
+    checkFinite(turning.solveTurning(endTargets, angles), "TwoStepArapDeformer::solveTurning");
+    out.firstTurnMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    out.turnMs = medianPerCallMs(repeats, [&] {
+      checkFinite(turning.solveTurning(endTargets, angles), "TwoStepArapDeformer::solveTurning");
+    });
+  }
 
   std::fprintf(stderr, " baselines...");
   const Eigen::MatrixX2d pinRest = gathered(mesh.vertices, problem.pins);
@@ -313,19 +333,23 @@ void interpolationTable(const std::vector<BarMeasurements>& bars) {
 void twoStepTable(const std::vector<BarMeasurements>& bars) {
   Table table({"vertices", "pins", "precompute ms", "solve ms", "1 ARAP iteration ms",
                "solve / 1 iteration", "ARAP 10 iterations ms", "ARAP precompute ms",
-               "others' CPU"});
+               "2 pins: solve ms", "first turn ms", "turn ms", "turn / solve", "others' CPU"});
   for (const BarMeasurements& m : bars)
     table.addRow({formatCount(m.vertices), formatCount(m.pins), formatMs(m.twoStepPrecomputeMs),
                   formatMs(m.twoStepSolveMs), formatMs(m.oneIterationMs),
                   formatRatio(m.twoStepSolveMs / m.oneIterationMs), formatMs(m.tenIterationsMs),
-                  formatMs(m.arapPrecomputeMs), shareCell(m.otherShare)});
+                  formatMs(m.arapPrecomputeMs), formatMs(m.endPinsSolveMs), formatMs(m.firstTurnMs),
+                  formatMs(m.turnMs), formatRatio(m.turnMs / m.endPinsSolveMs), shareCell(m.otherShare)});
   std::cout << "2. Two-step ARAP (TwoStepArapDeformer) on the bar problem, times in ms:\n\n"
             << table.toMarkdown()
             << "\nprecompute: the constructor (both factorizations); solve: one solve(targets); "
                "1 ARAP iteration: ArapDeformer::solve with maxIterations 1, tolerance 0, no "
                "acceleration, warm-started at rest (one local step, one global solve); ARAP 10 "
                "iterations: the default solver (L-BFGS) cold-started, tolerance 0; ARAP "
-               "precompute: ArapDeformer's constructor, one run.\n\n";
+               "precompute: ArapDeformer's constructor, one run. 2 pins: the same mesh held by the "
+               "middle vertex of each end column instead, at rest: solve(targets); first turn: the "
+               "first solveTurning with the left pin at 90° (one run; it builds the pin's step-1 "
+               "constraint, a back-substitution); turn: later ones.\n\n";
 }
 
 void baselineTable(const std::vector<BarMeasurements>& bars) {
