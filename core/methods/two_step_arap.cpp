@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cmath>
 #include <complex>
+#include <cstdint>
+#include <memory>
 #include <mutex>
 #include <numeric>
 #include <string>
@@ -243,44 +245,64 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     std::vector<std::pair<int, Complex>> free;   // (free index, c_k) of its free vertices
     Eigen::VectorXcd response;                   // Q⁻¹ c_fᴴ, #free
   };
+  /// Turn rows kept at once (the most recently used): each holds #free
+  /// complex numbers, 16 MB at a million vertices.
+  static constexpr int kKeptTurnRows = kMaxTurningPins;
   mutable std::mutex turnRowsMutex;
-  mutable std::vector<std::unique_ptr<const TurnRow>> turnRows;  // per pin, built on its first turn
+  mutable std::vector<std::shared_ptr<const TurnRow>> turnRows;  // per pin, null until its turn
+  mutable std::vector<std::uint64_t> turnRowUse;                 // per pin, when last used
+  mutable std::uint64_t turnRowUses = 0;
 
-  /// Pin p's turn row, built on first use (one back-substitution), or
+  /// Pin p's turn row (one back-substitution when it is not kept), or
   /// nullptr when its region has no free vertex.
-  const TurnRow* turnRow(int p) const {
+  std::shared_ptr<const TurnRow> turnRow(int p) const {
     turning();
     std::lock_guard<std::mutex> lock(turnRowsMutex);
-    if (turnRows.empty()) turnRows.resize(pins.size());
+    if (turnRows.empty()) {
+      turnRows.resize(pins.size());
+      turnRowUse.assign(pins.size(), 0);
+    }
+    turnRowUse[p] = ++turnRowUses;
     if (!turnRows[p]) {
-      auto row = std::make_unique<TurnRow>();
-      const auto& P = rest->vertices;
-      Complex centroid = 0;
-      int count = 0;
+      turnRows[p] = buildTurnRow(p);
+      int kept = 0, oldest = -1;
+      for (size_t q = 0; q < turnRows.size(); ++q)
+        if (turnRows[q]) {
+          ++kept;
+          if (oldest < 0 || turnRowUse[q] < turnRowUse[oldest]) oldest = static_cast<int>(q);
+        }
+      // A solve holding the dropped row keeps it until it is done.
+      if (kept > kKeptTurnRows) turnRows[oldest].reset();
+    }
+    return turnRows[p]->free.empty() ? nullptr : turnRows[p];
+  }
+  std::shared_ptr<const TurnRow> buildTurnRow(int p) const {
+    auto row = std::make_shared<TurnRow>();
+    const auto& P = rest->vertices;
+    Complex centroid = 0;
+    int count = 0;
+    for (int v = 0; v < nv; ++v)
+      if (turnVertexPin[v] == p) {
+        centroid += Complex(P(v, 0), P(v, 1));
+        ++count;
+      }
+    if (count > 0) centroid /= static_cast<double>(count);
+    double N = 0;
+    for (int v = 0; v < nv; ++v)
+      if (turnVertexPin[v] == p) N += std::norm(Complex(P(v, 0), P(v, 1)) - centroid);
+    if (N > 0)
       for (int v = 0; v < nv; ++v)
         if (turnVertexPin[v] == p) {
-          centroid += Complex(P(v, 0), P(v, 1));
-          ++count;
+          const Complex c = std::conj(Complex(P(v, 0), P(v, 1)) - centroid) / N;
+          row->terms.emplace_back(v, c);
+          if (freeIndex[v] >= 0) row->free.emplace_back(freeIndex[v], c);
         }
-      if (count > 0) centroid /= static_cast<double>(count);
-      double N = 0;
-      for (int v = 0; v < nv; ++v)
-        if (turnVertexPin[v] == p) N += std::norm(Complex(P(v, 0), P(v, 1)) - centroid);
-      if (N > 0)
-        for (int v = 0; v < nv; ++v)
-          if (turnVertexPin[v] == p) {
-            const Complex c = std::conj(Complex(P(v, 0), P(v, 1)) - centroid) / N;
-            row->terms.emplace_back(v, c);
-            if (freeIndex[v] >= 0) row->free.emplace_back(freeIndex[v], c);
-          }
-      if (!row->free.empty()) {
-        Eigen::VectorXcd b = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(freeVertex.size()));
-        for (const auto& [f, c] : row->free) b[f] = std::conj(c);
-        row->response = similarity.solve(b);
-      }
-      turnRows[p] = std::move(row);
+    if (!row->free.empty()) {
+      Eigen::VectorXcd b = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(freeVertex.size()));
+      for (const auto& [f, c] : row->free) b[f] = std::conj(c);
+      row->response = similarity.solve(b);
     }
-    return turnRows[p]->free.empty() ? nullptr : turnRows[p].get();
+    return row;
   }
 
   /// Step 1: the pose minimising E1, with the turning pins' regions turned
@@ -295,10 +317,10 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
     for (Eigen::Index p = 0; p < targets.rows(); ++p) zp[p] = Complex(targets(p, 0), targets(p, 1));
     Eigen::VectorXcd zf = similarity.solve(-(Hfp * zp));
     for (int f = 0; f < nf; ++f) X.row(freeVertex[f]) << zf[f].real(), zf[f].imag();
-    std::vector<std::pair<const TurnRow*, double>> turns;
+    std::vector<std::pair<std::shared_ptr<const TurnRow>, double>> turns;
     for (size_t p = 0; p < angles.size(); ++p)
       if (!std::isnan(angles[p]))
-        if (const TurnRow* row = turnRow(static_cast<int>(p))) turns.emplace_back(row, angles[p]);
+        if (auto row = turnRow(static_cast<int>(p))) turns.emplace_back(std::move(row), angles[p]);
     if (!similarityPoints.empty()) {
       const Eigen::MatrixX2d miss = pointMiss(targets, X);
       similarityPoints.correct(zf, (miss.col(0).cast<Complex>() + Complex(0, 1) * miss.col(1).cast<Complex>()).eval());
@@ -317,7 +339,8 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
   /// which is the constrained minimiser from any z that differs from the
   /// unconstrained one by a combination of W's columns; a turn row that the
   /// other rows already decide (its pivot at rounding level) is left out.
-  void turn(const Eigen::MatrixX2d& targets, const std::vector<std::pair<const TurnRow*, double>>& turns,
+  void turn(const Eigen::MatrixX2d& targets,
+            const std::vector<std::pair<std::shared_ptr<const TurnRow>, double>>& turns,
             Eigen::VectorXcd& zf, const Eigen::MatrixX2d& X) const {
     const int m = similarityPoints.size(), k = static_cast<int>(turns.size()), K = m + k;
     Eigen::VectorXcd r(K);
@@ -646,6 +669,12 @@ Eigen::MatrixX2d TwoStepArapDeformer::solveTurning(const Eigen::MatrixX2d& targe
                                                    const std::vector<double>& angles) const {
   impl_->checkTargets(targets);
   impl_->checkAngles(angles);
+  int turning = 0;
+  for (size_t p = 0; p < angles.size(); ++p)
+    if (!std::isnan(angles[p]) && ++turning > kMaxTurningPins)
+      throw InvalidInput("at most " + std::to_string(kMaxTurningPins) +
+                             " pins may turn at once under two-step ARAP",
+                         "targets/" + std::to_string(p) + "/angle");
   Eigen::MatrixX2d X = impl_->similarityPose(targets, angles);
   impl_->placeKnown(targets, X, angles);
   impl_->fit(targets, X, angles);

@@ -81,6 +81,10 @@ struct TwoStepArapOptions {
   TwoStepWeights fittingWeights = TwoStepWeights::Cotangent;
 };
 
+/// Most pins that may turn in one two-step solve: each turning pin's step-1
+/// constraint holds #free complex numbers (16 MB at a million vertices).
+constexpr int kMaxTurningPins = 32;
+
 /// Precomputation for one mesh and one pin set; immutable, so `solve` may be
 /// called from several threads at once.
 class TwoStepArapDeformer final : public PinDeformer {
@@ -119,7 +123,10 @@ class TwoStepArapDeformer final : public PinDeformer {
   /// constraint solved with the point pins' by their Schur complement, so the
   /// factored matrix stays the pin set's; step 2 keeps the angle as those
   /// cells' rotation. A pin's first turn costs one more back-substitution of
-  /// step 1 (kept for its later turns).
+  /// step 1 (kept for its later turns, for the kMaxTurningPins pins that
+  /// turned last).
+  /// @throws InvalidInput as `solve`, and ("targets/i/angle") for an infinite
+  ///         angle or more than kMaxTurningPins turning pins
   Eigen::MatrixX2d solveTurning(const Eigen::MatrixX2d& targets,
                                 const std::vector<double>& angles) const override;
 

@@ -174,4 +174,18 @@ TEST_CASE("Bad point pins and angles are refused naming the field", "[http][pins
   }
   // The session still answers.
   CHECK(deform({ok, ok, ok, ok}).status == 200);
+
+  // Two-step ARAP turns at most 32 pins in one request: the bar's two
+  // bottom rows pinned (34 vertices), all turned.
+  Json many = Json::array(), turned = Json::array();
+  for (int v = 0; v < 34; ++v) {
+    many.push_back({{"vertex", v}});
+    turned.push_back({{"position", {mesh.vertices(v, 0), mesh.vertices(v, 1)}}, {"angle", 10}});
+  }
+  REQUIRE(client.put(shapePath(id, "/pins"), Json{{"pins", many}}).status == 200);
+  const Json twoStep = {{"method", "arap-two-step"}, {"targets", turned}};
+  expectError(client.post(shapePath(id, "/deform"), twoStep), 422, "invalid_geometry", "/targets/32/angle");
+  turned[32] = Json::array({mesh.vertices(32, 0), mesh.vertices(32, 1)});
+  turned[33] = Json::array({mesh.vertices(33, 0), mesh.vertices(33, 1)});
+  CHECK(client.post(shapePath(id, "/deform"), Json{{"method", "arap-two-step"}, {"targets", turned}}).status == 200);
 }

@@ -301,6 +301,39 @@ TEST_CASE("Two-step ARAP turns vertex and point pins by their angles in both ste
   }
 }
 
+TEST_CASE("Two-step ARAP turns at most kMaxTurningPins pins at once, and any of them later",
+          "[two-step][turn]") {
+  // 41 pins along the middle row of a 21-row bar, every other column.
+  const int ny = 21, nx = 4 * (ny - 1) + 1;
+  const Mesh2 bar = makeBar(ny);
+  std::vector<int> pins;
+  for (int i = 0; i < nx; i += 2) pins.push_back((ny / 2) * nx + i);
+  const int np = static_cast<int>(pins.size());
+  REQUIRE(np > kMaxTurningPins + 8);
+  const Eigen::MatrixX2d targets = bar.vertices(pins, Eigen::all);
+  const TwoStepArapDeformer twoStep(bar, pins);
+  const auto turningFrom = [&](int first) {
+    std::vector<double> angles(np, std::nan(""));
+    for (int p = first; p < first + kMaxTurningPins; ++p) angles[p] = 0.01 * (p + 1);
+    return angles;
+  };
+  const Eigen::MatrixX2d early = twoStep.solveTurning(targets, turningFrom(0));
+  CHECK((early - twoStep.solve(targets)).cwiseAbs().maxCoeff() > 1e-4);
+  // Other pins' turns push the first ones' constraints out; they come back the same.
+  const Eigen::MatrixX2d late = twoStep.solveTurning(targets, turningFrom(np - kMaxTurningPins));
+  CHECK((late - early).cwiseAbs().maxCoeff() > 1e-4);
+  CHECK((twoStep.solveTurning(targets, turningFrom(0)) - early).cwiseAbs().maxCoeff() < 1e-12);
+  // One pin more is refused, naming the first one past the limit.
+  std::vector<double> tooMany = turningFrom(0);
+  tooMany[kMaxTurningPins] = 0.5;
+  try {
+    twoStep.solveTurning(targets, tooMany);
+    FAIL("more than kMaxTurningPins turning pins were accepted");
+  } catch (const InvalidInput& e) {
+    CHECK(e.location() == "targets/" + std::to_string(kMaxTurningPins) + "/angle");
+  }
+}
+
 TEST_CASE("Methods whose pins are points refuse an angle", "[pins][turn]") {
   Eigen::MatrixX2d rest(3, 2);
   rest << 0, 0, 1, 0, 0, 1;
