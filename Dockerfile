@@ -13,15 +13,18 @@ RUN find / -xdev -type f -name '*.so*' -exec sha256sum {} + | sort >/base-libs.s
 # compiles only what the edit changed.
 COPY scripts/deform.sh scripts/deform.sh
 RUN scripts/deform.sh install \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ccache \
  && rm -rf /var/lib/apt/lists/*
-# The sloppiness lets ccache cache the files built with a precompiled header.
-ENV CCACHE_DIR=/root/.cache/ccache CCACHE_BASEDIR=/src \
+# The script builds through ccache (installed with the rest); the
+# sloppiness lets it cache the files built with a precompiled header.
+# CCACHE_DIR may name another cache, bound in for the build:
+# scripts/container-test.sh lends the host's, which its own build filled.
+ARG CCACHE_DIR=/root/.cache/ccache
+ENV CCACHE_DIR=$CCACHE_DIR CCACHE_BASEDIR=/src \
     CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
 COPY . .
 RUN --mount=type=cache,id=deform-ccache,target=/root/.cache/ccache \
     ccache --zero-stats \
- && BUILD_DIR=/src/build CMAKE_ARGS="-DDEFORM_BUILD_TESTS=OFF -DDEFORM_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER_LAUNCHER=ccache" \
+ && BUILD_DIR=/src/build CMAKE_ARGS="-DDEFORM_BUILD_TESTS=OFF -DDEFORM_BUILD_BENCH=OFF" \
       scripts/deform.sh build deform-server \
  && ccache --show-stats
 # The run stage's files, gathered under /stage: the server and curl (for the

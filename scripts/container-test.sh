@@ -158,8 +158,17 @@ fi
 
 step "build $IMAGE from $ROOT/Dockerfile"
 previous=$(pod image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)
+# The host's ccache is lent to the compile, which then takes the objects that
+# scripts/deform.sh build made of the same sources (same Debian compiler,
+# paths hashed relative to the checkout) instead of compiling them again.
+build_args=()
+host_cache=$(command -v ccache >/dev/null && ccache -k cache_dir 2>/dev/null || true)
+if [ -n "$host_cache" ] && [ -d "$host_cache" ]; then
+  echo "  lending the host's ccache ($host_cache)"
+  build_args=(-v "$host_cache:/ccache-host" --build-arg CCACHE_DIR=/ccache-host)
+fi
 if ! timeout --foreground "$BUILD_TIMEOUT" podman --runtime runc build --pull=never --network host --format docker \
-  -t "$IMAGE" -f "$ROOT/Dockerfile" "$ROOT" >"$work/build.log" 2>&1; then
+  "${build_args[@]}" -t "$IMAGE" -f "$ROOT/Dockerfile" "$ROOT" >"$work/build.log" 2>&1; then
   tail -n 60 "$work/build.log"
   fail "podman build failed (or took over $BUILD_TIMEOUT s)"
 fi

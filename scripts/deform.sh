@@ -25,7 +25,7 @@ SANITIZE_DIR=${SANITIZE_DIR:-$BUILD_DIR-sanitize}
 
 # Build and run-time packages.
 PACKAGES=(
-  cmake g++ make pkg-config ca-certificates curl
+  cmake g++ make pkg-config ca-certificates curl ccache
   libeigen3-dev libcpp-httplib-dev nlohmann-json3-dev libspdlog-dev catch2
   libsuitesparse-dev libopenblas0-pthread libopenimageio-dev libcgal-dev zlib1g-dev
   prometheus-cpp-dev libpq-dev
@@ -83,11 +83,21 @@ install_test() {
   npm_install tests/docker
 }
 
-# Configures and builds the given targets (all when none are given).
+# Configures and builds the given targets (all when none are given), through
+# ccache: a rebuild compiles only what changed, and the container image's
+# build (scripts/container-test.sh) takes the objects this build made. Paths
+# are hashed relative to the checkout, and files built with the precompiled
+# headers are cached too (the sloppiness ccache asks for them).
 build() {
   log "building ($BUILD_TYPE) in $BUILD_DIR"
+  local launcher=()
+  if command -v ccache >/dev/null; then
+    launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+    export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$ROOT}
+    export CCACHE_SLOPPINESS=${CCACHE_SLOPPINESS:-pch_defines,time_macros,include_file_mtime,include_file_ctime}
+  fi
   # shellcheck disable=SC2086  # CMAKE_ARGS is a list of arguments
-  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" ${CMAKE_ARGS:-} >/dev/null
+  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" "${launcher[@]}" ${CMAKE_ARGS:-} >/dev/null
   local targets=()
   for t in "$@"; do targets+=(--target "$t"); done
   cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"

@@ -63,9 +63,12 @@ target_link_libraries(deform_server_lib
   PUBLIC deform_core deform_proto Threads::Threads
   PRIVATE deform_image deform_cutout spdlog::spdlog prometheus-cpp::core PkgConfig::LIBPQ
     deform_warnings)
-target_compile_definitions(deform_server_lib PRIVATE
-  DEFORM_VERSION="${PROJECT_VERSION}"
-  DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
+target_compile_definitions(deform_server_lib PRIVATE DEFORM_VERSION="${PROJECT_VERSION}")
+# The checkout's path reaches one file only, so that the other objects are the
+# same in every checkout and a compiler cache serves them to another
+# (scripts/container-test.sh lends the host's ccache to the image build).
+set_source_files_properties(config.cpp PROPERTIES
+  COMPILE_DEFINITIONS DEFORM_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
 
 add_executable(deform-server main.cpp)
 target_link_libraries(deform-server PRIVATE deform_server_lib spdlog::spdlog deform_warnings)

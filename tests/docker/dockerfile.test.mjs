@@ -56,14 +56,19 @@ test('the packages are installed before the sources are copied, so a source edit
   assert.ok(install < copyAll, 'scripts/deform.sh install runs before COPY . .');
   const copies = build.slice(0, install).filter((l) => /^COPY\s/.test(l));
   assert.deepEqual(copies, ['COPY scripts/deform.sh scripts/deform.sh'], 'only the install script before it');
-  // The compile goes through ccache, whose directory is a build cache mount
-  // (kept between builds, never part of a layer).
+  // The compile goes through ccache (scripts/deform.sh build makes it the
+  // compiler launcher and installs it), whose directory is by default a
+  // build cache mount (kept between builds, never part of a layer); a build
+  // may name another, as scripts/container-test.sh does with the host's.
   const compile = build.find((l) => /scripts\/deform\.sh build deform-server\b/.test(l));
   const mount = compile.match(/--mount=type=cache,(?:[^\s]*,)?target=(\S+?)(?:,|\s)/);
   assert.ok(mount, 'a cache mount on the compile step');
-  assert.match(compile, /-DCMAKE_CXX_COMPILER_LAUNCHER=ccache/);
-  const ccacheDir = build.join('\n').match(/CCACHE_DIR=(\S+)/);
-  assert.ok(ccacheDir && ccacheDir[1] === mount[1], 'CCACHE_DIR is the mounted directory');
+  const script = readFileSync(path.join(root, 'scripts', 'deform.sh'), 'utf8');
+  assert.match(script, /-DCMAKE_CXX_COMPILER_LAUNCHER=ccache/);
+  assert.match(script, /^PACKAGES=\([^)]*\bccache\b/m, 'the install step installs ccache');
+  const arg = build.join('\n').match(/^ARG CCACHE_DIR=(\S+)$/m);
+  assert.ok(arg && arg[1] === mount[1], 'CCACHE_DIR is by default the mounted directory');
+  assert.match(build.join('\n'), /^ENV CCACHE_DIR=\$CCACHE_DIR\s/m);
 });
 
 test('the run stage holds the server and the shared objects it loads, no packages or build tools', () => {
