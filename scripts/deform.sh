@@ -100,7 +100,13 @@ build() {
   cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" "${launcher[@]}" ${CMAKE_ARGS:-} >/dev/null
   local targets=()
   for t in "$@"; do targets+=(--target "$t"); done
-  cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"
+  # ccache hashes the locale variables (the compiler's messages follow them):
+  # the same ones in every build, the image's included.
+  (
+    unset LC_ALL LC_CTYPE LC_MESSAGES
+    export LANG=C.UTF-8
+    cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"
+  )
 }
 
 # One clang tree for the sanitizer suite and the fuzzers: every target with
