@@ -1138,6 +1138,21 @@ test('the ring turns a pin under ARAP, and the shape about it turns the way the 
   assert.ok(maxDistance([held], [pin.target]) < EXACT, 'and the pin\'s point stays on its target');
   await page.mouse.move(10, 10);
   await shot('37-arap-pin-turned-by-ring');
+
+  // Two-step ARAP turns the same pin as far, and ARAP comes back after it.
+  for (const method of ['arap-two-step', 'arap']) {
+    n = await updates();
+    const answer = nextResponse('deform');
+    await page.selectOption('#method', method);
+    const body = await (await answer).json();
+    await settle(n);
+    assert.equal(body.method, method);
+    const edgeTurn = angleBetween(edgeAngle(body.vertices, edge), edgeAngle(before, edge));
+    assert.ok(Math.abs(edgeTurn - turn) < 10, `${method}: the edge at the pin turned by ${edgeTurn.toFixed(1)}°`);
+    assert.ok(maxDistance([heldIn(exactPins[1], body.vertices, sampleTriangles)], [pin.target]) < EXACT,
+              `${method}: the pin's point stays on its target`);
+    if (method === 'arap-two-step') await shot('38-two-step-pin-turned');
+  }
 });
 
 /// Drags the pin `index` by (dx, dy) CSS pixels and waits for the pose.
