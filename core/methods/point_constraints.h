@@ -45,6 +45,66 @@ void solveInPairs(Eigen::MatrixXd& B, Solve2&& solve) {
   }
 }
 
+namespace detail {
+inline double realPart(double v) { return v; }
+inline double realPart(const std::complex<double>& v) { return v.real(); }
+inline double conjugate(double v) { return v; }
+inline std::complex<double> conjugate(const std::complex<double>& v) { return std::conj(v); }
+}  // namespace detail
+
+/// Cholesky S = L Lᴴ of a Hermitian positive semidefinite matrix (real or
+/// complex), row by row. A row whose pivot is at rounding level (at most
+/// 1e-10 of its diagonal entry, or a diagonal entry ≤ 0) depends on the rows
+/// before it: it is left out, its row of L zero, so that solveCholesky gives
+/// it a zero multiplier. O(n³).
+/// @return the rows left out, ascending
+template <class Dense>
+std::vector<int> choleskyLeavingOut(const Dense& S, Dense& L) {
+  using Scalar = typename Dense::Scalar;
+  const Eigen::Index n = S.rows();
+  L = Dense::Zero(n, n);
+  std::vector<int> left;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index j = 0; j < i; ++j) {
+      if (L(j, j) == Scalar(0)) continue;
+      Scalar sum = S(i, j);
+      for (Eigen::Index k = 0; k < j; ++k) sum -= L(i, k) * detail::conjugate(L(j, k));
+      L(i, j) = sum / L(j, j);
+    }
+    const double diagonal = detail::realPart(S(i, i));
+    double pivot = diagonal;
+    for (Eigen::Index k = 0; k < i; ++k) pivot -= std::norm(L(i, k));
+    if (diagonal > 0 && pivot > 1e-10 * diagonal) {
+      L(i, i) = std::sqrt(pivot);
+    } else {
+      L.row(i).setZero();
+      left.push_back(static_cast<int>(i));
+    }
+  }
+  return left;
+}
+
+/// B ← S⁻¹B over the rows choleskyLeavingOut kept (L its factor), and 0 on
+/// the rows it left out.
+template <class Dense, class M>
+void solveCholesky(const Dense& L, M& B) {
+  using Scalar = typename Dense::Scalar;
+  const Eigen::Index n = L.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (L(i, i) == Scalar(0)) {
+      B.row(i).setZero();
+      continue;
+    }
+    for (Eigen::Index k = 0; k < i; ++k) B.row(i) -= L(i, k) * B.row(k);
+    B.row(i) /= L(i, i);
+  }
+  for (Eigen::Index i = n - 1; i >= 0; --i) {
+    if (L(i, i) == Scalar(0)) continue;
+    for (Eigen::Index k = i + 1; k < n; ++k) B.row(i) -= detail::conjugate(L(k, i)) * B.row(k);
+    B.row(i) /= detail::conjugate(L(i, i));
+  }
+}
+
 /// The point pins of solved components, by their corners' roles.
 struct PointConstraints {
   struct Row {
@@ -197,44 +257,21 @@ class ConstraintSchur {
   }
 
  private:
-  /// Cholesky of S in place, row by row; a pivot at rounding level means the
-  /// row depends on the rows before it.
-  void factor(Dense S, const PointConstraints& constraints) {
-    L_ = Dense::Zero(m_, m_);
-    for (int i = 0; i < m_; ++i) {
-      for (int j = 0; j <= i; ++j) {
-        Scalar sum = S(i, j);
-        for (int k = 0; k < j; ++k) sum -= L_(i, k) * conj(L_(j, k));
-        if (j < i) {
-          L_(i, j) = sum / L_(j, j);
-        } else {
-          const double pivot = real(sum);
-          if (!(pivot > 1e-10 * std::abs(real(S(i, i)))) || !(real(S(i, i)) > 0))
-            throw InvalidInput(
-                "the point is already held by the other pins (it lies between pinned vertices, "
-                "or other points pinned in its triangles fix it)",
-                std::to_string(constraints.rows[i].pin));
-          L_(i, i) = std::sqrt(pivot);
-        }
-      }
-    }
+  /// The Cholesky factor of S; a row at rounding level depends on the rows
+  /// before it, which leaves that point pin held by the others.
+  void factor(const Dense& S, const PointConstraints& constraints) {
+    const std::vector<int> left = choleskyLeavingOut(S, L_);
+    if (!left.empty())
+      throw InvalidInput(
+          "the point is already held by the other pins (it lies between pinned vertices, "
+          "or other points pinned in its triangles fix it)",
+          std::to_string(constraints.rows[left.front()].pin));
   }
   /// B ← S⁻¹B with S = L Lᴴ.
   template <class M>
   void solveS(M& B) const {
-    for (int i = 0; i < m_; ++i) {
-      for (int k = 0; k < i; ++k) B.row(i) -= L_(i, k) * B.row(k);
-      B.row(i) /= L_(i, i);
-    }
-    for (int i = m_ - 1; i >= 0; --i) {
-      for (int k = i + 1; k < m_; ++k) B.row(i) -= conj(L_(k, i)) * B.row(k);
-      B.row(i) /= conj(L_(i, i));
-    }
+    solveCholesky(L_, B);
   }
-  static double real(double v) { return v; }
-  static double real(const std::complex<double>& v) { return v.real(); }
-  static double conj(double v) { return v; }
-  static std::complex<double> conj(const std::complex<double>& v) { return std::conj(v); }
 
   int m_ = 0;
   std::vector<std::vector<std::pair<int, double>>> free_;

@@ -278,25 +278,21 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
   }
   std::shared_ptr<const TurnRow> buildTurnRow(int p) const {
     auto row = std::make_shared<TurnRow>();
-    const auto& P = rest->vertices;
+    const auto at = [&](int v) { return Complex(rest->vertices(v, 0), rest->vertices(v, 1)); };
+    std::vector<int> region;
+    for (int v = 0; v < nv; ++v)
+      if (turnVertexPin[v] == p) region.push_back(v);
     Complex centroid = 0;
-    int count = 0;
-    for (int v = 0; v < nv; ++v)
-      if (turnVertexPin[v] == p) {
-        centroid += Complex(P(v, 0), P(v, 1));
-        ++count;
-      }
-    if (count > 0) centroid /= static_cast<double>(count);
+    for (int v : region) centroid += at(v);
+    if (!region.empty()) centroid /= static_cast<double>(region.size());
     double N = 0;
-    for (int v = 0; v < nv; ++v)
-      if (turnVertexPin[v] == p) N += std::norm(Complex(P(v, 0), P(v, 1)) - centroid);
+    for (int v : region) N += std::norm(at(v) - centroid);
     if (N > 0)
-      for (int v = 0; v < nv; ++v)
-        if (turnVertexPin[v] == p) {
-          const Complex c = std::conj(Complex(P(v, 0), P(v, 1)) - centroid) / N;
-          row->terms.emplace_back(v, c);
-          if (freeIndex[v] >= 0) row->free.emplace_back(freeIndex[v], c);
-        }
+      for (int v : region) {
+        const Complex c = std::conj(at(v) - centroid) / N;
+        row->terms.emplace_back(v, c);
+        if (freeIndex[v] >= 0) row->free.emplace_back(freeIndex[v], c);
+      }
     if (!row->free.empty()) {
       Eigen::VectorXcd b = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(freeVertex.size()));
       for (const auto& [f, c] : row->free) b[f] = std::conj(c);
@@ -338,7 +334,7 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
   /// over the point rows and the turn rows together (W = Q⁻¹Cᴴ, S = C W),
   /// which is the constrained minimiser from any z that differs from the
   /// unconstrained one by a combination of W's columns; a turn row that the
-  /// other rows already decide (its pivot at rounding level) is left out.
+  /// other rows already decide is left out (pinning::choleskyLeavingOut).
   void turn(const Eigen::MatrixX2d& targets,
             const std::vector<std::pair<std::shared_ptr<const TurnRow>, double>>& turns,
             Eigen::VectorXcd& zf, const Eigen::MatrixX2d& X) const {
@@ -367,39 +363,10 @@ struct TwoStepArapDeformer::Impl : pinning::PinRoles {
           for (const auto& [f, c] : turns[a - m].first->free) sum += c * response(b, f);
         S(a, b) = sum;
       }
-    // Cholesky S = L Lᴴ row by row; a row with a pivot at rounding level is
-    // dropped (its multiplier is zero).
-    Eigen::MatrixXcd L = Eigen::MatrixXcd::Zero(K, K);
-    for (int i = 0; i < K; ++i) {
-      for (int j = 0; j < i; ++j) {
-        if (L(j, j) == Complex(0)) continue;
-        Complex sum = S(i, j);
-        for (int q = 0; q < j; ++q) sum -= L(i, q) * std::conj(L(j, q));
-        L(i, j) = sum / L(j, j);
-      }
-      double pivot = S(i, i).real();
-      for (int q = 0; q < i; ++q) pivot -= std::norm(L(i, q));
-      if (pivot > 1e-10 * std::abs(S(i, i).real()) && S(i, i).real() > 0) {
-        L(i, i) = std::sqrt(pivot);
-      } else {
-        L.row(i).setZero();
-        r[i] = 0;
-      }
-    }
+    Eigen::MatrixXcd L;
+    pinning::choleskyLeavingOut(S, L);
     Eigen::VectorXcd lambda = r;
-    for (int i = 0; i < K; ++i) {
-      if (L(i, i) == Complex(0)) continue;
-      for (int q = 0; q < i; ++q) lambda[i] -= L(i, q) * lambda[q];
-      lambda[i] /= L(i, i);
-    }
-    for (int i = K - 1; i >= 0; --i) {
-      if (L(i, i) == Complex(0)) {
-        lambda[i] = 0;
-        continue;
-      }
-      for (int q = i + 1; q < K; ++q) lambda[i] -= std::conj(L(q, i)) * lambda[q];
-      lambda[i] /= std::conj(L(i, i));
-    }
+    pinning::solveCholesky(L, lambda);
     if (m > 0) zf.noalias() -= similarityPoints.responses() * lambda.head(m);
     for (int j = 0; j < k; ++j) zf -= lambda[m + j] * turns[j].first->response;
   }
