@@ -143,6 +143,18 @@ const nearestVertex = (rest, p) => rest.reduce((best, q, i) =>
 const nextResponse = (endpoint) => page.waitForResponse((r) =>
   r.request().method() === 'POST' && new URL(r.url()).pathname.endsWith(`/${endpoint}`));
 
+/// Picks `method` in the menu and resolves to the deform answer the page then
+/// asks for (the same pins re-run), once the page has drawn it.
+async function selectMethod(method) {
+  const n = await updates();
+  const answer = nextResponse('deform');
+  await page.selectOption('#method', method);
+  const body = await (await answer).json();
+  await settle(n);
+  assert.equal(body.method, method);
+  return body;
+}
+
 /// The guidance over the canvas: what to do next, or what the last action did.
 const statusText = () => page.textContent('#status');
 /// The details line: the method, the server's timings, the shape's sizes.
@@ -524,12 +536,7 @@ test('each pin method re-runs the same drag and shows the server\'s solve time',
   await shot('10-method-arap-three-pins');
 
   for (const id of ['arap-two-step', 'mls-rigid', 'mls-similarity', 'mls-affine', 'affine', 'tps']) {
-    n = await updates();
-    const answer = nextResponse('deform');
-    await page.selectOption('#method', id);
-    const body = await (await answer).json();
-    await settle(n);
-    assert.equal(body.method, id);
+    const body = await selectMethod(id);
     const drawn = await vertices();
     assert.ok(maxDistance(drawn, body.vertices) < 1e-9, `${id}: the page draws the server's answer`);
     assert.ok(maxDistance(drawn, restVertices) > MOVED, `${id} deforms`);
@@ -1141,12 +1148,7 @@ test('the ring turns a pin under ARAP, and the shape about it turns the way the 
 
   // Two-step ARAP turns the same pin as far, and ARAP comes back after it.
   for (const method of ['arap-two-step', 'arap']) {
-    n = await updates();
-    const answer = nextResponse('deform');
-    await page.selectOption('#method', method);
-    const body = await (await answer).json();
-    await settle(n);
-    assert.equal(body.method, method);
+    const body = await selectMethod(method);
     const edgeTurn = angleBetween(edgeAngle(body.vertices, edge), edgeAngle(before, edge));
     assert.ok(Math.abs(edgeTurn - turn) < 10, `${method}: the edge at the pin turned by ${edgeTurn.toFixed(1)}°`);
     assert.ok(maxDistance([heldIn(exactPins[1], body.vertices, sampleTriangles)], [pin.target]) < EXACT,
