@@ -8,6 +8,7 @@
 #include <cmath>
 #include <future>
 #include <mutex>
+#include <optional>
 #include <string>
 
 #include "core/base/errors.h"
@@ -250,6 +251,50 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> offDiagonalWeights(
   return W;
 }
 
+/// The arrays of a solve, kept by the deformer between solves: L-BFGS's
+/// curvature pairs (s, y), 2·#free × history each; the iterates, their trial
+/// points and gradients, the gradient's right-hand side and the known
+/// vertices' term, #free×2; the trial pose and a competing start (the coarse
+/// guess of a cold start, the rigid fit of a warm one), #V×2; the rotations of the pose and of the trial. Allocated afresh, they
+/// were most of a session's first solve's page faults (3,100 of 3,900 at
+/// 99,382 vertices), which at several µs each on virtual machines made that
+/// solve twice as slow as the next; and a server that hands freed memory
+/// back between drags would fault them in again. Made and written with the
+/// precomputation (the large ones advised as huge pages), they stay mapped.
+/// A solve swaps buffers with its caller's pose and rotations, so what it
+/// gives back is written memory of the same sizes. (The answer and its warm
+/// state's gradient leave with the result.)
+struct SolveWorkspace {
+  Eigen::MatrixXd S, Y;
+  Eigen::MatrixX2d xf, g, gNew, r, trial, rhs, bKnown;
+  Eigen::MatrixX2d trialX, guess;
+  std::vector<Rotation> R, trialR;
+
+  SolveWorkspace(Eigen::Index free, Eigen::Index vertices, std::size_t cells, int history)
+      : S(2 * free, history), Y(2 * free, history) {
+    for (Eigen::MatrixXd* m : {&S, &Y}) {
+      adviseHugePages(m->data(), sizeof(double) * static_cast<std::size_t>(m->size()));
+      m->setZero();
+    }
+    for (Eigen::MatrixX2d* m : {&xf, &g, &gNew, &r, &trial, &rhs, &bKnown}) written(*m, free);
+    for (Eigen::MatrixX2d* m : {&trialX, &guess}) written(*m, vertices);
+    for (std::vector<Rotation>* v : {&R, &trialR}) {
+      reserveHuge(*v, static_cast<int>(cells));
+      v->resize(cells);
+    }
+  }
+  bool fits(Eigen::Index free, int history) const {
+    return S.rows() == 2 * free && S.cols() == history;
+  }
+
+ private:
+  static void written(Eigen::MatrixX2d& m, Eigen::Index rows) {
+    m.resize(rows, 2);
+    adviseHugePages(m.data(), sizeof(double) * static_cast<std::size_t>(m.size()));
+    m.setZero();
+  }
+};
+
 }  // namespace
 
 struct ArapWarmState {
@@ -287,6 +332,46 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     static std::atomic<std::uint64_t> next{0};
     return ++next;
   }();
+
+  /// Idle solve workspaces: a solve takes one (or makes one when
+  /// concurrent solves hold them all) and gives it back; the first is made
+  /// by the precomputation.
+  mutable std::mutex workspaceMutex;
+  mutable std::vector<std::unique_ptr<SolveWorkspace>> idleWorkspaces;
+  /// At most this many idle workspaces are kept (more concurrent solves
+  /// free theirs).
+  static constexpr size_t kIdleWorkspaces = 2;
+  /// An idle workspace for `history` pairs, or a new one.
+  std::unique_ptr<SolveWorkspace> takeWorkspace(int history) const {
+    const auto nf = static_cast<Eigen::Index>(freeVertex.size());
+    {
+      std::lock_guard lock(workspaceMutex);
+      for (auto it = idleWorkspaces.begin(); it != idleWorkspaces.end(); ++it)
+        if ((*it)->fits(nf, history)) {
+          std::unique_ptr<SolveWorkspace> w = std::move(*it);
+          idleWorkspaces.erase(it);
+          return w;
+        }
+    }
+    return std::make_unique<SolveWorkspace>(nf, nv, cells.size(), history);
+  }
+  void giveBack(std::unique_ptr<SolveWorkspace> w) const {
+    std::lock_guard lock(workspaceMutex);
+    if (idleWorkspaces.size() < kIdleWorkspaces) idleWorkspaces.push_back(std::move(w));
+  }
+  /// A workspace taken for one solve, given back when the lease goes.
+  struct WorkspaceLease {
+    const Impl* owner;
+    std::unique_ptr<SolveWorkspace> workspace;
+    WorkspaceLease(const Impl* impl, int history)
+        : owner(impl), workspace(impl->takeWorkspace(history)) {}
+    WorkspaceLease(const WorkspaceLease&) = delete;
+    WorkspaceLease& operator=(const WorkspaceLease&) = delete;
+    ~WorkspaceLease() { owner->giveBack(std::move(workspace)); }
+    SolveWorkspace* operator->() const { return workspace.get(); }
+    SolveWorkspace& operator*() const { return *workspace; }
+  };
+  WorkspaceLease lease(int history) const { return WorkspaceLease(this, history); }
 
   // Elements energy: the triangles of solved components, their half-cotangent
   // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
@@ -338,13 +423,17 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// a multi-level cycle does, and E is that value. With `early`, the pose
   /// after kCoarsestEarlyIterations iterations is copied there (left empty
   /// when the iterations stop sooner).
+  /// `workspace`: the solve's, for options.history pairs; null takes one.
   void lbfgs(const Energy& type, const ArapSolveOptions& options, const Eigen::MatrixX2d& bKnown,
              Eigen::MatrixX2d& X, std::vector<Rotation>& R, double& E, ArapResult& result,
-             const Eigen::MatrixX2d* tau = nullptr, Eigen::MatrixX2d* early = nullptr) const;
+             const Eigen::MatrixX2d* tau = nullptr, Eigen::MatrixX2d* early = nullptr,
+             SolveWorkspace* workspace = nullptr) const;
   /// ∇E = 2 (L_ff x_f − rhs(R(x))) at free positions x with their rotations,
   /// by the envelope theorem over the rotations.
+  /// `rhs`, when given, is the #free×2 buffer it computes rhs(R) in.
   void gradient(const Energy& type, const Eigen::MatrixX2d& bKnown, const Eigen::MatrixX2d& x,
-                const std::vector<Rotation>& rot, Eigen::MatrixX2d& g) const;
+                const std::vector<Rotation>& rot, Eigen::MatrixX2d& g,
+                Eigen::MatrixX2d* rhs = nullptr) const;
 
   /// The elements energy of a pose whose cells without a known vertex are
   /// rigid (the rest pose moved rigidly, known rows placed): the sum over
@@ -444,15 +533,21 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// the w C_fᵀ (C X) that the constraints' term adds to L_ff x_f + L_fk X_k,
   /// which makes ∇E exact at any pose (see gradient).
   Eigen::MatrixX2d knownTerm(const Eigen::MatrixX2d& X) const {
-    Eigen::MatrixX2d b = system->coupling() * X;
-    if (points->empty()) return b;
+    Eigen::MatrixX2d b;
+    knownTerm(X, b);
+    return b;
+  }
+  /// The same into `b` (resized to #free×2 if it is not).
+  void knownTerm(const Eigen::MatrixX2d& X, Eigen::MatrixX2d& b) const {
+    b.resize(system->coupling().rows(), 2);
+    b.noalias() = system->coupling() * X;
+    if (points->empty()) return;
     const Eigen::MatrixX2d cx = points->points(X);
     for (int r = 0; r < points->size(); ++r)
       for (int k = 0; k < 3; ++k) {
         const int f = freeIndex[points->rows[r].corners[k]];
         if (f >= 0) b.row(f) -= penaltyWeight * points->rows[r].weights[k] * cx.row(r);
       }
-    return b;
   }
   /// Places the known rows of X for these targets (placeKnown), then moves
   /// its free rows by the smallest change, in the Laplacian's metric, that
@@ -492,8 +587,15 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// b_f(R) − L_fk X_known: the global step solves L_ff x_f = this.
   Eigen::MatrixX2d rightHandSide(const Energy& type, const std::vector<Rotation>& R,
                                  const Eigen::MatrixX2d& bKnown) const {
+    Eigen::MatrixX2d rhs;
+    rightHandSide(type, R, bKnown, rhs);
+    return rhs;
+  }
+  /// The same into `rhs` (resized to #free×2 if it is not).
+  void rightHandSide(const Energy& type, const std::vector<Rotation>& R,
+                     const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& rhs) const {
     const int nf = static_cast<int>(freeVertex.size());
-    Eigen::MatrixX2d rhs(nf, 2);
+    rhs.resize(nf, 2);
     if (type == ArapEnergy::Elements) {
 #pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
       for (int f = 0; f < nf; ++f) {
@@ -526,7 +628,6 @@ struct ArapDeformer::Impl : pinning::PinRoles {
         rhs(f, 1) = y - bKnown(f, 1);
       }
     }
-    return rhs;
   }
 
   /// The rigid motion that best fits a set of pins to their targets
@@ -669,7 +770,7 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   }
   /// Candidate start from the coarse level's solution, interpolated.
   bool coarseGuess(const Energy& type, const Eigen::MatrixX2d& targets, Eigen::MatrixX2d& X, double& E,
-                   std::vector<Rotation>& R) const {
+                   std::vector<Rotation>& R, SolveWorkspace& workspace) const {
     const CoarseLevel* level = coarseLevel();
     if (!level) return false;
     ArapSolveOptions options;
@@ -678,28 +779,42 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     options.maxIterations = kColdCoarseIterations;
     options.tolerance = kColdCoarseTolerance;
     const ArapResult coarseResult = level->deformer->solve(targets, options);
-    Eigen::MatrixX2d trial = X;
-    scatterFree(prolong(*level, coarseResult.vertices), trial);
+    Eigen::MatrixX2d& trial = workspace.guess;
+    trial = X;
+    prolong(*level, coarseResult.vertices, workspace.xf);
+    scatterFree(workspace.xf, trial);
     place(targets, trial, type);
-    std::vector<Rotation> trialR;
+    std::vector<Rotation>& trialR = workspace.trialR;
     const double trialE = local(trial, type, trialR);
     if (!(trialE < E)) return false;
     E = trialE;
-    X = std::move(trial);
+    std::swap(X, trial);
     std::swap(R, trialR);
     return true;
   }
-  /// The fine free vertices interpolated from a coarse pose.
-  Eigen::MatrixX2d prolong(const CoarseLevel& level, const Eigen::MatrixX2d& coarsePose) const {
+  /// The fine free vertices interpolated from a coarse pose, into `xf`
+  /// (resized to #free×2 if it is not).
+  void prolong(const CoarseLevel& level, const Eigen::MatrixX2d& coarsePose, Eigen::MatrixX2d& xf) const {
     const auto& CF = level.deformer->rest().triangles;
-    Eigen::MatrixX2d xf(freeVertex.size(), 2);
+    xf.resize(static_cast<Eigen::Index>(freeVertex.size()), 2);
     for (size_t f = 0; f < freeVertex.size(); ++f) {
       const MeshLocation& at = level.where[f];
       xf.row(f) = at.barycentric[0] * coarsePose.row(CF(at.triangle, 0)) +
                   at.barycentric[1] * coarsePose.row(CF(at.triangle, 1)) +
                   at.barycentric[2] * coarsePose.row(CF(at.triangle, 2));
     }
-    return xf;
+  }
+  /// Adds to X's free rows a coarse change (#coarse V×2) interpolated, as
+  /// `prolong` does, without a temporary of the fine level's size.
+  void addProlonged(const CoarseLevel& level, const Eigen::MatrixX2d& coarseDelta,
+                    Eigen::MatrixX2d& X) const {
+    const auto& CF = level.deformer->rest().triangles;
+    for (size_t f = 0; f < freeVertex.size(); ++f) {
+      const MeshLocation& at = level.where[f];
+      X.row(freeVertex[f]) += at.barycentric[0] * coarseDelta.row(CF(at.triangle, 0)) +
+                              at.barycentric[1] * coarseDelta.row(CF(at.triangle, 1)) +
+                              at.barycentric[2] * coarseDelta.row(CF(at.triangle, 2));
+    }
   }
   /// Pᵀ g: a gradient on the free vertices carried to the coarse level's
   /// free vertices by the transpose of `prolong` (#coarse free×2).
@@ -784,17 +899,17 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     ArapResult scratch;
     Eigen::MatrixX2d early;
     c.lbfgs(type, options, cbKnown, cX, rot, cE, scratch, &cTau, c.coarseLevel() ? nullptr : &early);
-    const Eigen::MatrixX2d xf = gatherFree(X);
     if (early.size() == 0) {
-      scatterFree(xf + prolong(*level, cX - start), X);
+      addProlonged(*level, cX - start, X);
       return true;
     }
     // The two candidates, each placed on this level's targets and scored.
     double best = INFINITY;
-    Eigen::MatrixX2d candidate = X, chosen;
+    Eigen::MatrixX2d candidate, chosen;
     std::vector<Rotation> candidateR, chosenR;
     for (const Eigen::MatrixX2d* coarsePose : {&early, &cX}) {
-      scatterFree(xf + prolong(*level, *coarsePose - start), candidate);
+      candidate = X;
+      addProlonged(*level, *coarsePose - start, candidate);
       place(targets, candidate, type);
       double value = local(candidate, type, candidateR);
       if (tau) {
@@ -821,9 +936,14 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     for (size_t f = 0; f < freeVertex.size(); ++f) X.row(freeVertex[f]) = xf.row(f);
   }
   Eigen::MatrixX2d gatherFree(const Eigen::MatrixX2d& X) const {
-    Eigen::MatrixX2d xf(freeVertex.size(), 2);
-    for (size_t f = 0; f < freeVertex.size(); ++f) xf.row(f) = X.row(freeVertex[f]);
+    Eigen::MatrixX2d xf;
+    gatherFree(X, xf);
     return xf;
+  }
+  /// The same into `xf` (resized to #free×2 if it is not).
+  void gatherFree(const Eigen::MatrixX2d& X, Eigen::MatrixX2d& xf) const {
+    xf.resize(static_cast<Eigen::Index>(freeVertex.size()), 2);
+    for (size_t f = 0; f < freeVertex.size(); ++f) xf.row(f) = X.row(freeVertex[f]);
   }
 };
 
@@ -932,7 +1052,14 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   std::future<void> cells =
       std::async(rest_.triangleCount() >= kCellsBesideMinTriangles ? std::launch::async
                                                                     : std::launch::deferred,
-                 [&] { s.buildCells(rest_, halfCot); });
+                 [&] {
+                   s.buildCells(rest_, halfCot);
+                   // The first solve's workspace, written here rather than by that solve.
+                   if (!s.freeVertex.empty())
+                     s.idleWorkspaces.push_back(std::make_unique<SolveWorkspace>(
+                         static_cast<Eigen::Index>(s.freeVertex.size()), s.nv, s.cells.size(),
+                         ArapSolveOptions{}.history));
+                 });
 
   // Laplacian and the global system.
   {
@@ -1076,17 +1203,12 @@ double axpyDot(double* y, double alpha, const double* x, const double* z, Eigen:
 struct LbfgsHistory {
   Eigen::Index n;
   int m;
-  Eigen::MatrixXd S, Y;
+  Eigen::MatrixXd &S, &Y;  // n × m, a workspace's
   std::vector<double> rho, alpha;
   int pairs = 0, first = 0;
 
-  LbfgsHistory(Eigen::Index size, int capacity)
-      : n(size),
-        m(capacity),
-        S(size, capacity),
-        Y(size, capacity),
-        rho(capacity),
-        alpha(capacity) {}
+  explicit LbfgsHistory(SolveWorkspace& w)
+      : n(w.S.rows()), m(static_cast<int>(w.S.cols())), S(w.S), Y(w.Y), rho(m), alpha(m) {}
 
   int column(int i) const { return (first + i) % m; }
 
@@ -1149,9 +1271,11 @@ struct LbfgsHistory {
 
 void ArapDeformer::Impl::gradient(const Energy& type, const Eigen::MatrixX2d& bKnown,
                                   const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
-                                  Eigen::MatrixX2d& g) const {
+                                  Eigen::MatrixX2d& g, Eigen::MatrixX2d* rhsBuffer) const {
   const int nf = static_cast<int>(freeVertex.size());
-  const Eigen::MatrixX2d rhs = rightHandSide(type, rot, bKnown);
+  Eigen::MatrixX2d own;
+  Eigen::MatrixX2d& rhs = rhsBuffer ? *rhsBuffer : own;
+  rightHandSide(type, rot, bKnown, rhs);
 #pragma omp parallel for schedule(static) if (nf > kParallelThreshold)
   for (int f = 0; f < nf; ++f) {
     double gx = -rhs(f, 0), gy = -rhs(f, 1);
@@ -1168,14 +1292,18 @@ void ArapDeformer::Impl::gradient(const Energy& type, const Eigen::MatrixX2d& bK
 void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& options,
                                const Eigen::MatrixX2d& bKnown, Eigen::MatrixX2d& X,
                                std::vector<Rotation>& R, double& E, ArapResult& result,
-                               const Eigen::MatrixX2d* tau, Eigen::MatrixX2d* early) const {
+                               const Eigen::MatrixX2d* tau, Eigen::MatrixX2d* early,
+                               SolveWorkspace* given) const {
   const int nf = static_cast<int>(freeVertex.size());
   const Eigen::Index n = 2 * static_cast<Eigen::Index>(nf);
   constexpr double kArmijo = 1e-4;
   constexpr int kMaxHalvings = 8;
   const int m = std::max(1, options.history);
 
-  LbfgsHistory history(n, m);
+  std::optional<WorkspaceLease> own;
+  if (!given) own.emplace(this, m);
+  SolveWorkspace* const workspace = given ? given : own->workspace.get();
+  LbfgsHistory history(*workspace);
   // The minimised energy at free positions x: E(x), less τ·x with a linear term.
   const auto energyAt = [&](const Eigen::MatrixX2d& full, const Eigen::MatrixX2d& x,
                             std::vector<Rotation>& rot) {
@@ -1184,14 +1312,17 @@ void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& optio
   };
   const auto gradientAt = [&](const Eigen::MatrixX2d& x, const std::vector<Rotation>& rot,
                               Eigen::MatrixX2d& grad) {
-    gradient(type, bKnown, x, rot, grad);
+    gradient(type, bKnown, x, rot, grad, &workspace->rhs);
     if (tau) grad -= *tau;
   };
 
-  Eigen::MatrixX2d xf = gatherFree(X), g(nf, 2), gNew(nf, 2), r(nf, 2), trial(nf, 2);
+  Eigen::MatrixX2d &xf = workspace->xf, &g = workspace->g, &gNew = workspace->gNew,
+                   &r = workspace->r, &trial = workspace->trial, &trialX = workspace->trialX;
+  std::vector<Rotation>& trialR = workspace->trialR;
+  gatherFree(X, xf);
+  g.resize(nf, 2);  // given away with the last warm state
   gradientAt(xf, R, g);
-  std::vector<Rotation> trialR;
-  Eigen::MatrixX2d trialX = X;
+  trialX = X;
   // With a linear term the energy may be ≤ 0 anywhere: only E(x) = 0 means rigid.
   for (int k = 0; k < options.maxIterations && (tau || E > 0); ++k) {
     auto t0 = Clock::now();
@@ -1294,6 +1425,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   ArapResult result;
   const int nf = static_cast<int>(s.freeVertex.size());
   const Energy type(options.energy, &options.pinAngles);
+  const Impl::WorkspaceLease workspace = s.lease(std::max(1, options.history));
   auto t0 = Clock::now();
   Eigen::MatrixX2d X = warmStart ? *warmStart : rest_.vertices;
   // The warm start is an earlier answer of this deformer, its warm state given.
@@ -1319,15 +1451,18 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   const bool known = !std::isnan(scored.energy);
   if (!known) s.place(targets, X, type);
   // Contribution of the known vertices to the free rows: fixed for this solve.
-  const Eigen::MatrixX2d bKnown = s.knownTerm(X);
+  Eigen::MatrixX2d& bKnown = workspace->bKnown;
+  s.knownTerm(X, bKnown);
 
-  std::vector<Rotation> R = std::move(scored.rotations), trialR;
+  std::vector<Rotation>& R = workspace->R;
+  if (known) std::swap(R, scored.rotations);
+  std::vector<Rotation> trialR;
   double E = known ? scored.energy : s.local(X, type, R);
   // A warm start far from the shape (near the largest double) overflows the
   // energy: it says nothing, so the solve starts as if none were given.
   if (warmStart && !std::isfinite(E)) return solve(targets, options, nullptr);
   if (!warmStart && nf > 0) {
-    if (!s.coarseGuess(type, targets, X, E, R)) s.bestGuess(type, targets, bKnown, X, E, R);
+    if (!s.coarseGuess(type, targets, X, E, R, *workspace)) s.bestGuess(type, targets, bKnown, X, E, R);
   } else if (nf > 0 && ((s.schur.empty() && !type.angles) || !ownAnswer || s.pinsMovedRigidly(targets, type))) {
     // A warm start competes with the rest pose moved by the pins' best rigid
     // fit (one local step): when the pins go back to rest, or move rigidly,
@@ -1335,10 +1470,11 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
     // only approach. With point pins or turns that pose costs a whole local
     // step; after an answer of this deformer's own (a drag's previous pose)
     // it is tried only when it is the exact answer.
-    Eigen::MatrixX2d rigid = rest_.vertices;
+    Eigen::MatrixX2d& rigid = workspace->guess;
+    rigid = rest_.vertices;
     s.rigidGuess(targets, rigid);
     s.place(targets, rigid, type);
-    std::vector<Rotation> rigidR;
+    std::vector<Rotation>& rigidR = workspace->trialR;
     // Its cells without a known vertex are rigid, so with the elements
     // energy only the others are summed first (unless point pins or turns
     // moved it off its rigid motion).
@@ -1347,7 +1483,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
       const double rigidE = s.local(rigid, type, rigidR);
       if (rigidE < E) {
         E = rigidE;
-        X = std::move(rigid);
+        std::swap(X, rigid);
         std::swap(R, rigidR);
       }
     }
@@ -1357,7 +1493,7 @@ ArapResult ArapDeformer::solve(const Eigen::MatrixX2d& targets, const ArapSolveO
   const double negligible = s.negligible;
 
   if (options.acceleration == ArapAcceleration::Lbfgs && nf > 0) {
-    s.lbfgs(type, options, bKnown, X, R, E, result);
+    s.lbfgs(type, options, bKnown, X, R, E, result, nullptr, nullptr, &*workspace);
     result.vertices = std::move(X);
     result.timing.total = msSince(start);
     return result;

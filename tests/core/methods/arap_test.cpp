@@ -167,6 +167,46 @@ TEST_CASE("ARAP solves concurrently from several threads with identical results"
   for (const auto& r : results) CHECK(r.vertices == reference.vertices);
 }
 
+TEST_CASE("A deformer's reused working memory gives the answers fresh memory gives, concurrently too",
+          "[arap]") {
+  // 25 rows: a coarse level, so a cold start takes the coarse guess and a
+  // warm one the multi-level correction, both in the kept workspaces.
+  const auto problem = barProblem(25);
+  const ArapDeformer deformer(problem.mesh, problem.pins);
+  REQUIRE(deformer.coarseLevels() == 1);
+  Eigen::MatrixX2d further = problem.targets, furthest = problem.targets;
+  for (Eigen::Index p = further.rows() / 2; p < further.rows(); ++p) {
+    further(p, 1) += 0.05;
+    furthest(p, 1) += 0.1;
+  }
+  ArapSolveOptions shortHistory;
+  shortHistory.history = 2;
+  shortHistory.tolerance = 1e-6;
+  // A cold start, the drag's next request from its answer, and a solve with
+  // another history length (a workspace of another shape).
+  const auto chain = [&] {
+    std::vector<ArapResult> out;
+    out.push_back(deformer.solve(problem.targets, {}));
+    out.push_back(deformer.solve(further, {}, &out[0].vertices, out[0].warmState.get()));
+    out.push_back(deformer.solve(furthest, shortHistory, &out[1].vertices));
+    return out;
+  };
+  const std::vector<ArapResult> first = chain();
+  // Each of these is a different answer, so a stale workspace would show.
+  CHECK(first[0].vertices != first[1].vertices);
+  CHECK(first[1].vertices != first[2].vertices);
+  CHECK(chain()[1].vertices == first[1].vertices);
+  std::vector<std::vector<ArapResult>> results(4);
+  std::vector<std::thread> threads;
+  for (auto& r : results) threads.emplace_back([&] { r = chain(); });
+  for (auto& t : threads) t.join();
+  for (const auto& r : results)
+    for (size_t k = 0; k < first.size(); ++k) {
+      CHECK(r[k].vertices == first[k].vertices);
+      CHECK(r[k].iterations == first[k].iterations);
+    }
+}
+
 TEST_CASE(
     "On the 9,850-vertex bar, 200 iterations reach libigl's elements energy and 1,000 leave no "
     "triangle inverted",
