@@ -1039,9 +1039,25 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   // The coarse levels (decimation, their own factorizations) are built on
   // another thread while this one factors the fine system: on two cores or
   // more they add little to the wall time.
+  // The first solve's workspace is made and written beside the factorization
+  // too: on the coarse levels' thread, which has time to spare, or with the
+  // cells on meshes without coarse levels.
+  const auto makeWorkspace = [&s, this] {
+    if (s.freeVertex.empty()) return;
+    const auto& F = rest_.triangles;
+    std::size_t cellCount = 0;  // as buildCells counts them
+    for (int t = 0; t < rest_.triangleCount(); ++t) cellCount += s.solved(F(t, 0)) ? 1 : 0;
+    s.idleWorkspaces.push_back(std::make_unique<SolveWorkspace>(
+        static_cast<Eigen::Index>(s.freeVertex.size()), s.nv, cellCount,
+        ArapSolveOptions{}.history));
+  };
+  const bool multilevel = static_cast<int>(s.freeVertex.size()) >= kMultiresMinFree;
   std::future<std::unique_ptr<const Impl::CoarseLevel>> coarse;
-  if (static_cast<int>(s.freeVertex.size()) >= kMultiresMinFree)
-    coarse = std::async(std::launch::async, [&s] { return s.buildCoarseLevel(); });
+  if (multilevel)
+    coarse = std::async(std::launch::async, [&s, &makeWorkspace] {
+      makeWorkspace();
+      return s.buildCoarseLevel();
+    });
 
   const Eigen::MatrixX3d halfCot = halfCotangents(rest_);
   time.cells = watch.lap();
@@ -1054,11 +1070,7 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
                                                                     : std::launch::deferred,
                  [&] {
                    s.buildCells(rest_, halfCot);
-                   // The first solve's workspace, written here rather than by that solve.
-                   if (!s.freeVertex.empty())
-                     s.idleWorkspaces.push_back(std::make_unique<SolveWorkspace>(
-                         static_cast<Eigen::Index>(s.freeVertex.size()), s.nv, s.cells.size(),
-                         ArapSolveOptions{}.history));
+                   if (!multilevel) makeWorkspace();
                  });
 
   // Laplacian and the global system.
