@@ -480,17 +480,19 @@ struct SpdSolver::Impl {
   void solveSplit(double* B, Eigen::Index ld) const {
     const int parts = split.parts();
     const std::size_t slots = split.top.size() * K;
-    std::vector<double> y(static_cast<std::size_t>(n) * K);
+    // Every row of y is gathered from B before it is read: not zeroed
+    // (16 MB a solve at a million rows).
+    const std::unique_ptr<double[]> y(new double[static_cast<std::size_t>(n) * K]);
     std::vector<double> buffers(slots * parts, 0.0);
 #pragma omp parallel
     {
 #pragma omp for schedule(dynamic, 1)
       for (int q = 0; q < parts; ++q)
-        forwardPart<K>(q, B, ld, y.data(), buffers.data() + q * slots);
+        forwardPart<K>(q, B, ld, y.get(), buffers.data() + q * slots);
 #pragma omp single
-      solveTop<K>(B, ld, y.data(), buffers.data());
+      solveTop<K>(B, ld, y.get(), buffers.data());
 #pragma omp for schedule(dynamic, 1)
-      for (int q = 0; q < parts; ++q) backwardPart<K>(q, B, ld, y.data());
+      for (int q = 0; q < parts; ++q) backwardPart<K>(q, B, ld, y.get());
     }
   }
 
@@ -1191,12 +1193,13 @@ void SpdSolver::solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const 
     s.solveSplit<2>(B.data(), B.rows());
     return;
   }
-  std::vector<double> y(2 * static_cast<size_t>(s.n));
+  // Every row of y is gathered from B first: not zeroed.
+  const std::unique_ptr<double[]> y(new double[2 * static_cast<size_t>(s.n)]);
   for (int k = 0; k < s.n; ++k) {
     y[2 * k] = B(s.perm[k], 0);
     y[2 * k + 1] = B(s.perm[k], 1);
   }
-  s.solvePermuted<2>(y.data());
+  s.solvePermuted<2>(y.get());
   for (int k = 0; k < s.n; ++k) {
     B(s.perm[k], 0) = y[2 * k];
     B(s.perm[k], 1) = y[2 * k + 1];
