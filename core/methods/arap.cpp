@@ -415,6 +415,8 @@ struct ArapDeformer::Impl : pinning::PinRoles {
   /// The cells of the solved components' triangles (cotangent weights and
   /// rest edges), and per free vertex the cells' corners that touch it.
   void buildCells(const Mesh2& rest, const Eigen::MatrixX3d& halfCot);
+  /// Whether triangle t is a cell: it belongs to a solved component.
+  bool isCell(const Mesh2& rest, int t) const { return solved(rest.triangles(t, 0)); }
   /// The largest groups of mesh-adjacent pins (pinGroups), from the Laplacian's pattern.
   void findPinGroups();
 
@@ -952,7 +954,7 @@ void ArapDeformer::Impl::buildCells(const Mesh2& rest, const Eigen::MatrixX3d& h
   const auto& F = rest.triangles;
   const auto& P = rest.vertices;
   for (int t = 0; t < rest.triangleCount(); ++t)
-    if (s.solved(F(t, 0))) s.cellTriangles.push_back(t);
+    if (s.isCell(rest, t)) s.cellTriangles.push_back(t);
   const int nc = static_cast<int>(s.cellTriangles.size());
   reserveHuge(s.cells, nc);
   s.cells.resize(nc);
@@ -1044,9 +1046,8 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
   // cells on meshes without coarse levels.
   const auto makeWorkspace = [&s, this] {
     if (s.freeVertex.empty()) return;
-    const auto& F = rest_.triangles;
-    std::size_t cellCount = 0;  // as buildCells counts them
-    for (int t = 0; t < rest_.triangleCount(); ++t) cellCount += s.solved(F(t, 0)) ? 1 : 0;
+    std::size_t cellCount = 0;  // the cells are built on another thread meanwhile
+    for (int t = 0; t < rest_.triangleCount(); ++t) cellCount += s.isCell(rest_, t) ? 1 : 0;
     s.idleWorkspaces.push_back(std::make_unique<SolveWorkspace>(
         static_cast<Eigen::Index>(s.freeVertex.size()), s.nv, cellCount,
         ArapSolveOptions{}.history));
