@@ -413,6 +413,14 @@ struct SpdSolver::Impl {
   // root).
   const int* Lp = nullptr;
   const int* Li = nullptr;
+  // Where the sweeps read column j's rows: Li + rowStart[j]. A column whose
+  // rows are those of the column before it less its first (the row of this
+  // column itself) reads them there, so that the columns of a supernode
+  // share one list and the sweeps stream only their values
+  // (shareRowLists).
+  std::unique_ptr<int[]> rowStart;
+  // sharesRows[j]: column j reads its rows in column j − 1's list.
+  std::unique_ptr<char[]> sharesRows;
   // The values may lie in up to three arrays (a factor built in halves keeps
   // each half's where CHOLMOD wrote them): columns segmentColumn[s] …
   // segmentColumn[s+1] − 1 have theirs in segmentValues[s], from its start.
@@ -440,6 +448,25 @@ struct SpdSolver::Impl {
   SubtreeSplit split;
   SolveSchedule automatic = SolveSchedule::Sequential;
 
+  /// Sets rowStart: each column's rows where the column before it lists
+  /// them, when they are the same, else where its own are. O(nnz).
+  void shareRowLists() {
+    rowStart.reset(new int[std::max(n, 1)]);
+    sharesRows.reset(new char[std::max(n, 1)]);
+    for (int j = 0; j < n; ++j) {
+      rowStart[j] = Lp[j];
+      sharesRows[j] = 0;
+      if (j == 0) continue;
+      const int previous = rowStart[j - 1];
+      const int count = Lp[j + 1] - Lp[j];
+      if (Lp[j] - Lp[j - 1] != count + 1 || Li[previous] != j) continue;
+      if (std::equal(Li + Lp[j], Li + Lp[j + 1], Li + previous + 1)) {
+        rowStart[j] = previous + 1;
+        sharesRows[j] = 1;
+      }
+    }
+  }
+
   /// Eigen's LDLᵀ, in the ordering `perm` when it is set (else its own).
   void factorSimplicial(const SparseMatrix& lower, Stopwatch& watch);
 #ifdef DEFORM_HAVE_CHOLMOD
@@ -462,10 +489,10 @@ struct SpdSolver::Impl {
   /// (y[k*K + c] = column c of pivot k). One sweep over L for all columns.
   template <int K>
   void solvePermuted(double* y) const {
-    for (int j = 0; j < n; ++j) forwardColumn<K>(j, y);
+    forwardRange<K>(0, n, y, n, nullptr);
     for (int j = 0; j < n; ++j)
       for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
-    for (int j = n - 1; j >= 0; --j) backwardColumn<K>(j, y);
+    backwardRange<K>(0, n, y);
   }
 
   /// solvePermuted's sweeps split over `split`, for K right-hand sides
@@ -474,8 +501,9 @@ struct SpdSolver::Impl {
   /// buffer), the top, the parts' subtrees backward. The parts run on
   /// OpenMP's threads; which thread runs a part changes nothing, and the
   /// buffers are added in part order, so every run gives the same result.
-  /// The subtrees' rows and every backward step are computed as by
-  /// solvePermuted; the top rows' forward sums in another order.
+  /// The subtrees' forward rows are computed as by solvePermuted; the top
+  /// rows' forward sums in another order, and the backward sums of blocks
+  /// that a subtree's bounds cut in another grouping.
   template <int K>
   void solveSplit(double* B, Eigen::Index ld) const {
     const int parts = split.parts();
@@ -503,24 +531,8 @@ struct SpdSolver::Impl {
       const auto [first, end] = split.ranges[r];
       for (int k = first; k < end; ++k)
         for (int c = 0; c < K; ++c) y[k * K + c] = B[perm[k] + c * ld];
-      for (int j = first; j < end; ++j) {
-        const double* yj = y + j * K;
-        const int* li = Li + Lp[j];
-        const double* lx = values(j);
-        const int count = Lp[j + 1] - Lp[j];
-        int e = 0;
-        // Rows ascend: the subtree's own rows, then its ancestors in the top.
-        for (; e < count && li[e] < end; ++e) {
-          double* yi = y + li[e] * K;
-          const double l = lx[e];
-          for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
-        }
-        for (; e < count; ++e) {
-          double* bi = buffer + split.topSlot[li[e]] * K;
-          const double l = lx[e];
-          for (int c = 0; c < K; ++c) bi[c] += l * yj[c];
-        }
-      }
+      // Rows ascend: the subtree's own rows, then its ancestors in the top.
+      forwardRange<K>(first, end, y, end, buffer);
       for (int j = first; j < end; ++j)
         for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
     }
@@ -539,14 +551,25 @@ struct SpdSolver::Impl {
         y[k * K + c] = v;
       }
     }
-    for (const int j : split.top) forwardColumn<K>(j, y);
+    // The top's columns ascend; a block is a run of consecutive ones.
+    for (int t = 0; t < top;) {
+      const int j = split.top[t];
+      int w = 1;
+      while (w < kBlock && t + w < top && split.top[t + w] == j + w && sharesRows[j + w]) ++w;
+      forwardBlock<K>(j, w, y, n, nullptr);
+      t += w;
+    }
     for (const int j : split.top)
       for (int c = 0; c < K; ++c) y[j * K + c] /= D[j];
-    for (int t = top - 1; t >= 0; --t) {
+    for (int t = top - 1; t >= 0;) {
       const int j = split.top[t];
-      backwardColumn<K>(j, y);
-      for (int c = 0; c < K; ++c) B[perm[j] + c * ld] = y[j * K + c];
+      int w = 1;
+      while (w < kBlock && t - w >= 0 && split.top[t - w] == j - w && sharesRows[j - w + 1]) ++w;
+      backwardBlock<K>(j - w + 1, w, y);
+      t -= w;
     }
+    for (const int k : split.top)
+      for (int c = 0; c < K; ++c) B[perm[k] + c * ld] = y[k * K + c];
   }
 
   /// Part q's subtrees: backward (their ancestors are solved), scattered to B.
@@ -554,39 +577,134 @@ struct SpdSolver::Impl {
   void backwardPart(int q, double* B, Eigen::Index ld, double* y) const {
     for (int r = split.partStart[q]; r < split.partStart[q + 1]; ++r) {
       const auto [first, end] = split.ranges[r];
-      for (int j = end - 1; j >= first; --j) backwardColumn<K>(j, y);
+      backwardRange<K>(first, end, y);
       for (int k = first; k < end; ++k)
         for (int c = 0; c < K; ++c) B[perm[k] + c * ld] = y[k * K + c];
     }
   }
 
-  /// y −= L(:, j) y_j: column j's step of the forward sweep.
+  /// The most columns the sweeps take at once: a block is a run of up to
+  /// kBlock consecutive columns, each after the first sharing the rows of
+  /// the one before it (sharesRows), so that the block's rows below it are
+  /// one list and each of their entries of y is read and written once for
+  /// the whole block rather than once per column.
+  static constexpr int kBlock = 8;
+
+  /// The forward sweep over columns first … end − 1, block by block. Rows
+  /// from `limit` on are not in y: their updates are added to `buffer`, at
+  /// their top slot.
   template <int K>
-  void forwardColumn(int j, double* y) const {
-    const double* yj = y + j * K;
-    const int* li = Li + Lp[j];
-    const double* lx = values(j);
-    const int count = Lp[j + 1] - Lp[j];
-    for (int e = 0; e < count; ++e) {
-      double* yi = y + li[e] * K;
-      const double l = lx[e];
-      for (int c = 0; c < K; ++c) yi[c] -= l * yj[c];
+  void forwardRange(int first, int end, double* y, int limit, double* buffer) const {
+    for (int j = first; j < end;) {
+      int w = 1;
+      while (w < kBlock && j + w < end && sharesRows[j + w]) ++w;
+      forwardBlock<K>(j, w, y, limit, buffer);
+      j += w;
     }
   }
 
-  /// y_j −= L(:, j)ᵀ y: column j's step of the backward sweep.
+  /// The backward sweep over columns end − 1 … first, block by block.
   template <int K>
-  void backwardColumn(int j, double* y) const {
-    double acc[K] = {};
-    const int* li = Li + Lp[j];
-    const double* lx = values(j);
-    const int count = Lp[j + 1] - Lp[j];
-    for (int e = 0; e < count; ++e) {
-      const double* yi = y + li[e] * K;
-      const double l = lx[e];
-      for (int c = 0; c < K; ++c) acc[c] += l * yi[c];
+  void backwardRange(int first, int end, double* y) const {
+    for (int j = end - 1; j >= first;) {
+      int w = 1;
+      while (w < kBlock && j - w >= first && sharesRows[j - w + 1]) ++w;
+      backwardBlock<K>(j - w + 1, w, y);
+      j -= w;
     }
-    for (int c = 0; c < K; ++c) y[j * K + c] -= acc[c];
+  }
+
+  /// forwardBlockOf for a block of w ≤ kBlock columns.
+  template <int K>
+  void forwardBlock(int a, int w, double* y, int limit, double* buffer) const {
+    static_assert(kBlock == 8, "one case per block width");
+    switch (w) {
+      case 1: return forwardBlockOf<K, 1>(a, y, limit, buffer);
+      case 2: return forwardBlockOf<K, 2>(a, y, limit, buffer);
+      case 3: return forwardBlockOf<K, 3>(a, y, limit, buffer);
+      case 4: return forwardBlockOf<K, 4>(a, y, limit, buffer);
+      case 5: return forwardBlockOf<K, 5>(a, y, limit, buffer);
+      case 6: return forwardBlockOf<K, 6>(a, y, limit, buffer);
+      case 7: return forwardBlockOf<K, 7>(a, y, limit, buffer);
+      default: return forwardBlockOf<K, 8>(a, y, limit, buffer);
+    }
+  }
+
+  /// backwardBlockOf for a block of w ≤ kBlock columns.
+  template <int K>
+  void backwardBlock(int a, int w, double* y) const {
+    switch (w) {
+      case 1: return backwardBlockOf<K, 1>(a, y);
+      case 2: return backwardBlockOf<K, 2>(a, y);
+      case 3: return backwardBlockOf<K, 3>(a, y);
+      case 4: return backwardBlockOf<K, 4>(a, y);
+      case 5: return backwardBlockOf<K, 5>(a, y);
+      case 6: return backwardBlockOf<K, 6>(a, y);
+      case 7: return backwardBlockOf<K, 7>(a, y);
+      default: return backwardBlockOf<K, 8>(a, y);
+    }
+  }
+
+  /// y −= L(:, j) y_j for the block's columns j = a … a + W − 1 in turn.
+  /// Column a + c's first W − 1 − c rows are a + c + 1 … a + W − 1 (the
+  /// block's own), its others the block's shared rows below it; each entry
+  /// of y gets its columns' updates in column order, as column by column.
+  template <int K, int W>
+  void forwardBlockOf(int a, double* y, int limit, double* buffer) const {
+    static_assert(W >= 1 && W <= kBlock);
+    const double* v[W];
+    for (int c = 0; c < W; ++c) v[c] = values(a + c);
+    for (int c = 0; c + 1 < W; ++c)
+      for (int e = 0; c + 1 + e < W; ++e)
+        for (int k = 0; k < K; ++k) y[(a + c + 1 + e) * K + k] -= v[c][e] * y[(a + c) * K + k];
+    double ya[W][K];
+    for (int c = 0; c < W; ++c) {
+      v[c] += W - 1 - c;
+      for (int k = 0; k < K; ++k) ya[c][k] = y[(a + c) * K + k];
+    }
+    const int* rows = Li + rowStart[a] + (W - 1);
+    const int m = Lp[a + 1] - Lp[a] - (W - 1);
+    int e = 0;
+    for (; e < m && rows[e] < limit; ++e) {
+      double* yi = y + rows[e] * K;
+      for (int k = 0; k < K; ++k) {
+        double t = yi[k];
+        for (int c = 0; c < W; ++c) t -= v[c][e] * ya[c][k];
+        yi[k] = t;
+      }
+    }
+    for (; e < m; ++e) {
+      double* bi = buffer + split.topSlot[rows[e]] * K;
+      for (int k = 0; k < K; ++k) {
+        double t = bi[k];
+        for (int c = 0; c < W; ++c) t += v[c][e] * ya[c][k];
+        bi[k] = t;
+      }
+    }
+  }
+
+  /// y_j −= L(:, j)ᵀ y for the block's columns j = a + W − 1 … a in turn:
+  /// each column's sum over the block's shared rows below it first (one
+  /// pass over them for all W columns), then over the block's own rows.
+  template <int K, int W>
+  void backwardBlockOf(int a, double* y) const {
+    static_assert(W >= 1 && W <= kBlock);
+    const double* v[W];
+    for (int c = 0; c < W; ++c) v[c] = values(a + c) + (W - 1 - c);
+    const int* rows = Li + rowStart[a] + (W - 1);
+    const int m = Lp[a + 1] - Lp[a] - (W - 1);
+    double acc[W][K] = {};
+    for (int e = 0; e < m; ++e) {
+      const double* yi = y + rows[e] * K;
+      for (int c = 0; c < W; ++c)
+        for (int k = 0; k < K; ++k) acc[c][k] += v[c][e] * yi[k];
+    }
+    for (int c = W - 1; c >= 0; --c) {
+      const double* lx = values(a + c);
+      for (int e = 0; c + 1 + e < W; ++e)
+        for (int k = 0; k < K; ++k) acc[c][k] += lx[e] * y[(a + c + 1 + e) * K + k];
+      for (int k = 0; k < K; ++k) y[(a + c) * K + k] -= acc[c][k];
+    }
   }
 };
 
@@ -1158,6 +1276,7 @@ SpdSolver::SpdSolver(const Eigen::Ref<const SparseMatrix>& A, Factorization meth
     if (!(s.D[k] > tiny))
       throw NumericalFailure("the system matrix is not positive definite (pivot " +
                              std::to_string(k) + ")");
+  s.shareRowLists();
   if (s.splittable) {
     s.split = splitSubtrees(s.parent, s.Lp, s.n);
     if (s.nonZeros >= kSplitMinNonZeros && s.split.twoThreadShare <= kSplitMaxShare)

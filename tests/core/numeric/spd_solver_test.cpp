@@ -51,6 +51,18 @@ Eigen::SparseMatrix<double> jitteredMatrix(int n) {
   return L;
 }
 
+/// A dense SPD matrix, stored sparse: its factor is one chain of columns,
+/// each sharing the rows of the one before it, which the sweeps take in
+/// blocks (n not a multiple of the block width).
+Eigen::SparseMatrix<double> denseMatrix(int n) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd M(n, n);
+  for (Eigen::Index i = 0; i < M.size(); ++i) M.data()[i] = normal(rng);
+  const Eigen::MatrixXd A = M * M.transpose() + n * Eigen::MatrixXd::Identity(n, n);
+  return A.sparseView();
+}
+
 /// Matrices whose elimination trees take every shape the solver meets.
 std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> treeShapes() {
   return {
@@ -58,6 +70,8 @@ std::vector<std::pair<const char*, Eigen::SparseMatrix<double>>> treeShapes() {
       {"jittered mesh Laplacian", jitteredMatrix(60)},
       {"two meshes (a forest)", blockDiagonal({spdMatrix(40), spdMatrix(25)})},
       {"a path (a chain)", pathMatrix(3000)},
+      {"a dense matrix (one supernode)", denseMatrix(37)},
+      {"a mesh beside a dense block", blockDiagonal({spdMatrix(30), denseMatrix(21)})},
       {"a diagonal (isolated roots)",
        blockDiagonal(std::vector<Eigen::SparseMatrix<double>>(500, pathMatrix(1)))},
       {"one unknown", pathMatrix(1)},
