@@ -23,7 +23,8 @@ struct SpdTimings {
   /// Numeric LDLᵀ factorization.
   double numeric = 0;
   /// Keeping the factor (copy into the solver's arrays), checking its
-  /// pivots, and splitting its elimination tree for solveInPlace.
+  /// pivots, finding the columns that share their rows, and splitting its
+  /// elimination tree for solveInPlace.
   double keep = 0;
 };
 
