@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <exception>
 #include <limits>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -614,35 +615,32 @@ struct SpdSolver::Impl {
     }
   }
 
+  /// Calls f(std::integral_constant<int, w>{}) for a block width 1 ≤ w ≤ kBlock.
+  template <class F>
+  static void withWidth(int w, F&& f) {
+    static_assert(kBlock == 8, "one case per block width");
+    switch (w) {
+      case 1: return f(std::integral_constant<int, 1>{});
+      case 2: return f(std::integral_constant<int, 2>{});
+      case 3: return f(std::integral_constant<int, 3>{});
+      case 4: return f(std::integral_constant<int, 4>{});
+      case 5: return f(std::integral_constant<int, 5>{});
+      case 6: return f(std::integral_constant<int, 6>{});
+      case 7: return f(std::integral_constant<int, 7>{});
+      default: return f(std::integral_constant<int, 8>{});
+    }
+  }
+
   /// forwardBlockOf for a block of w ≤ kBlock columns.
   template <int K>
   void forwardBlock(int a, int w, double* y, int limit, double* buffer) const {
-    static_assert(kBlock == 8, "one case per block width");
-    switch (w) {
-      case 1: return forwardBlockOf<K, 1>(a, y, limit, buffer);
-      case 2: return forwardBlockOf<K, 2>(a, y, limit, buffer);
-      case 3: return forwardBlockOf<K, 3>(a, y, limit, buffer);
-      case 4: return forwardBlockOf<K, 4>(a, y, limit, buffer);
-      case 5: return forwardBlockOf<K, 5>(a, y, limit, buffer);
-      case 6: return forwardBlockOf<K, 6>(a, y, limit, buffer);
-      case 7: return forwardBlockOf<K, 7>(a, y, limit, buffer);
-      default: return forwardBlockOf<K, 8>(a, y, limit, buffer);
-    }
+    withWidth(w, [&](auto W) { forwardBlockOf<K, W()>(a, y, limit, buffer); });
   }
 
   /// backwardBlockOf for a block of w ≤ kBlock columns.
   template <int K>
   void backwardBlock(int a, int w, double* y) const {
-    switch (w) {
-      case 1: return backwardBlockOf<K, 1>(a, y);
-      case 2: return backwardBlockOf<K, 2>(a, y);
-      case 3: return backwardBlockOf<K, 3>(a, y);
-      case 4: return backwardBlockOf<K, 4>(a, y);
-      case 5: return backwardBlockOf<K, 5>(a, y);
-      case 6: return backwardBlockOf<K, 6>(a, y);
-      case 7: return backwardBlockOf<K, 7>(a, y);
-      default: return backwardBlockOf<K, 8>(a, y);
-    }
+    withWidth(w, [&](auto W) { backwardBlockOf<K, W()>(a, y); });
   }
 
   /// y −= L(:, j) y_j for the block's columns j = a … a + W − 1 in turn.
