@@ -1,10 +1,12 @@
 #include "core/methods/arap.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SparseCore>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <cmath>
 #include <future>
 #include <mutex>
@@ -1155,6 +1157,144 @@ double ArapDeformer::energy(const Eigen::MatrixX2d& pose, ArapEnergy type,
   impl_->checkAngles(pinAngles);
   std::vector<Rotation> R;
   return impl_->local(pose, Energy(type, &pinAngles), R);
+}
+
+namespace {
+
+/// A cell's part of the elements energy's Hessian at a pose. With its
+/// best-fit rotation the cell's energy is Σ w(‖u‖² + ‖v‖²) − 2‖c‖, c =
+/// (Σ w v·u, Σ w v×u) linear in the positions; −2‖c‖ contributes
+/// −(2/‖c‖)·φφᵀ, where φ·δ = Σ_k w_k (R v_k) × δu_k is the first-order turn
+/// of the cell's best rotation under the change δ (one 2-vector per corner).
+struct CurvatureCell {
+  double gx[3] = {0, 0, 0}, gy[3] = {0, 0, 0};
+  double scale = 0;  // 2/‖c‖; 0 for a cell whose rotation is held, or a collapsed one
+};
+
+}  // namespace
+
+ArapCurvature ArapDeformer::lowestCurvature(const Eigen::MatrixX2d& pose, int steps,
+                                            const std::vector<double>& pinAngles) const {
+  const Impl& s = *impl_;
+  if (pose.rows() != rest_.vertexCount() || !pose.allFinite())
+    throw InvalidInput("the pose needs one finite position per vertex", "pose");
+  if (steps < 1) throw InvalidInput("the Lanczos steps must be ≥ 1", "steps");
+  s.checkAngles(pinAngles);
+  const Energy type(ArapEnergy::Elements, &pinAngles);
+  ArapCurvature out;
+  out.direction = Eigen::MatrixX2d::Zero(s.nv, 2);
+  const int nf = static_cast<int>(s.freeVertex.size());
+  if (nf == 0) return out;
+
+  std::vector<CurvatureCell> terms(s.cells.size());
+  std::vector<char> held(s.cells.size(), 0);
+  if (type.angles)
+    for (const auto& [c, p] : s.turning().cells)
+      if (type.turns(p)) held[c] = 1;
+  const double* x = pose.col(0).data();
+  const double* y = pose.col(1).data();
+  for (size_t c = 0; c < s.cells.size(); ++c) {
+    if (held[c]) continue;
+    const Cell& cell = s.cells[c];
+    double ux[3], uy[3], a = 0, b = 0;
+    cellEdges(cell, x, y, ux, uy);
+    for (int k = 0; k < 3; ++k) {
+      a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
+      b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
+    }
+    const double norm = std::hypot(a, b);
+    if (!(norm > 0)) continue;
+    const Rotation r{a / norm, b / norm};
+    CurvatureCell& term = terms[c];
+    term.scale = 2 / norm;
+    for (int k = 0; k < 3; ++k) {
+      // perp(R v_k) = (−(R v)_y, (R v)_x), added at the edge's head, taken at its tail.
+      const double px = -cell.w[k] * (r.s * cell.ex[k] + r.c * cell.ey[k]);
+      const double py = cell.w[k] * (r.c * cell.ex[k] - r.s * cell.ey[k]);
+      term.gx[(k + 2) % 3] += px;
+      term.gy[(k + 2) % 3] += py;
+      term.gx[(k + 1) % 3] -= px;
+      term.gy[(k + 1) % 3] -= py;
+    }
+  }
+  const auto& L = s.system->freeBlock();
+  const auto metric = [&](const Eigen::MatrixX2d& v) { return Eigen::MatrixX2d(2 * (L * v)); };
+  const auto hessian = [&](const Eigen::MatrixX2d& v) {
+    Eigen::MatrixX2d h = metric(v);
+    for (size_t c = 0; c < s.cells.size(); ++c) {
+      const CurvatureCell& term = terms[c];
+      if (term.scale == 0) continue;
+      int f[3];
+      double phi = 0;
+      for (int k = 0; k < 3; ++k) {
+        f[k] = s.freeIndex[s.cells[c].v[k]];
+        if (f[k] >= 0) phi += term.gx[k] * v(f[k], 0) + term.gy[k] * v(f[k], 1);
+      }
+      const double weight = term.scale * phi;
+      for (int k = 0; k < 3; ++k)
+        if (f[k] >= 0) {
+          h(f[k], 0) -= weight * term.gx[k];
+          h(f[k], 1) -= weight * term.gy[k];
+        }
+    }
+    return h;
+  };
+  // (2L)⁻¹ on the positions that keep the pins, as L-BFGS's initial Hessian.
+  const auto inverse = [&](Eigen::MatrixX2d& v) {
+    v *= 0.5;
+    s.system->solveInPlace(v);
+    s.schur.project(v);
+  };
+  const auto inner = [](const Eigen::MatrixX2d& u, const Eigen::MatrixX2d& v) {
+    return (u.array() * v.array()).sum();
+  };
+
+  // Lanczos on K = (2L)⁻¹H, self-adjoint in the metric 2L, with full
+  // reorthogonalisation; the start is a fixed pseudo-random vector made
+  // smooth and admissible by (2L)⁻¹.
+  std::vector<Eigen::MatrixX2d> Q;
+  std::vector<double> alpha, beta;
+  Eigen::MatrixX2d q(nf, 2);
+  std::uint64_t state = 0x9e3779b97f4a7c15ull;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    q.data()[i] = static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5;
+  }
+  inverse(q);
+  double norm = std::sqrt(inner(q, metric(q)));
+  if (!(norm > 0)) return out;
+  q /= norm;
+  for (int j = 0; j < steps; ++j) {
+    Q.push_back(q);
+    Eigen::MatrixX2d w = hessian(q);
+    alpha.push_back(inner(q, w));
+    inverse(w);
+    for (int pass = 0; pass < 2; ++pass) {
+      const Eigen::MatrixX2d Mw = metric(w);
+      for (const Eigen::MatrixX2d& qk : Q) w -= inner(qk, Mw) * qk;
+    }
+    const double b = std::sqrt(std::max(0.0, inner(w, metric(w))));
+    beta.push_back(b);
+    if (!(b > 1e-14)) break;
+    q = w / b;
+  }
+  const int m = static_cast<int>(alpha.size());
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(m, m);
+  for (int j = 0; j < m; ++j) {
+    T(j, j) = alpha[j];
+    if (j + 1 < m) T(j, j + 1) = T(j + 1, j) = beta[j];
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(T);
+  const Eigen::VectorXd ritz = eigen.eigenvectors().col(0);
+  Eigen::MatrixX2d d = Eigen::MatrixX2d::Zero(nf, 2);
+  for (int j = 0; j < m; ++j) d += ritz[j] * Q[j];
+  out.lowest = eigen.eigenvalues()[0];
+  out.residual = std::abs(beta[m - 1] * ritz[m - 1]);
+  out.steps = m;
+  const double largest = d.rowwise().norm().maxCoeff();
+  if (largest > 0) d /= largest;
+  s.scatterFree(d, out.direction);
+  return out;
 }
 
 Eigen::SparseMatrix<double> ArapDeformer::Impl::systemMatrix() {

@@ -126,6 +126,26 @@ struct ArapResult {
   std::shared_ptr<const ArapWarmState> warmState;
 };
 
+/// The lowest curvature of the elements energy at a pose, relative to the
+/// global step's metric: the smallest λ with H d = λ·2L d over the free
+/// positions that keep the pins (H the Hessian of E(x) = min_R E(x, R), L
+/// the prefactored Laplacian). 2L is H with the rotations held, so λ ≤ 1;
+/// λ > 0 where the pose is a strict local minimum of the energy, once it is
+/// converged, and λ < 0 where some small change of it lowers the energy at
+/// second order: a shape that is about to snap to another one.
+struct ArapCurvature {
+  /// The smallest Ritz value found (an upper bound of the true smallest λ,
+  /// close to it once `residual` is small); NaN with no free vertex.
+  double lowest = NAN;
+  /// #V×2 direction of that curvature, zero on the known rows, scaled to a
+  /// largest row norm of 1 (its sign is arbitrary).
+  Eigen::MatrixX2d direction;
+  /// ‖K d − λ d‖ in the metric, for K = (2L)⁻¹H and d of unit metric norm.
+  double residual = NAN;
+  /// Lanczos steps taken.
+  int steps = 0;
+};
+
 /// Wall time of the phases of ArapDeformer's precomputation (what setting a
 /// pin set costs), ms; the phases add up to `total` but for a few µs.
 struct PrecomputeTimings {
@@ -225,6 +245,15 @@ class ArapDeformer final : public PinDeformer {
   double energy(const Eigen::MatrixX2d& pose, ArapEnergy energy = ArapEnergy::Elements,
                 const std::vector<double>& pinAngles = {}) const;
 
+  /// The lowest curvature of the elements energy at `pose` (ArapCurvature),
+  /// by `steps` Lanczos steps on (2L)⁻¹H with the prefactored solver and
+  /// exact Hessian products (the turning pins' cells, which keep their
+  /// rotation, add only their 2L part). Costs `steps` back-substitutions and
+  /// keeps `steps` vectors of #free×2: an analysis of an answer (is it
+  /// stable?), not part of a solve.
+  /// @throws InvalidInput ("pose": wrong size or not finite; "steps": < 1)
+  ArapCurvature lowestCurvature(const Eigen::MatrixX2d& pose, int steps = 40,
+                                const std::vector<double>& pinAngles = {}) const;
   const Mesh2& rest() const { return rest_; }
   const std::vector<MeshPin>& pins() const { return pins_; }
   /// Number of vertices solved for (not pinned, not held by a component rule).

@@ -11,6 +11,7 @@ add_executable(core_tests
   mesh/reorder_test.cpp
   methods/arap_test.cpp
   methods/arap_pins_test.cpp
+  methods/arap_curvature_test.cpp
   methods/arap_interpolation_test.cpp
   methods/baselines_test.cpp
   methods/mls_test.cpp
