@@ -40,8 +40,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every N]\n"
-    "                         [--reference-iterations N] [--per-request] [--variants LIST]\n"
-    "                         [--server PATH] [--no-http]\n"
+    "                         [--reference-iterations N] [--per-request] [--curvature]\n"
+    "                         [--variants LIST] [--server PATH] [--no-http]\n"
     "  --sizes LIST                bar rows ny; default 50,158 (9,850 and 99,382 vertices)\n"
     "  --steps N                   requests along the 90° arc; default 60\n"
     "  --check-every N             compare every N-th answer with its converged energy;\n"
@@ -49,6 +49,9 @@ constexpr const char* kUsage =
     "  --reference-iterations N    iterations from the answer that give the converged\n"
     "                              energy; default 500\n"
     "  --per-request               print each compared request's time and gap\n"
+    "  --curvature                 the same, with the lowest curvature of the energy at\n"
+    "                              each compared answer (ArapDeformer::lowestCurvature:\n"
+    "                              < 0 where the answer is no minimum)\n"
     "  --variants LIST             run only these in-process variants (1-based, in the\n"
     "                              table's order)\n"
     "  --server PATH               deform-server for the HTTP run; default\n"
@@ -63,6 +66,7 @@ struct DragOptions {
   int checkEvery = 1;
   int referenceIterations = 500;
   bool perRequest = false;
+  bool curvature = false;
   std::vector<int> variants;  // 1-based indices into the variant list; empty: all
   std::filesystem::path server;
   bool noHttp = false;
@@ -170,11 +174,15 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
                                                             options.steps,
                                                             options.referenceIterations) -
                         1);
-    if (options.perRequest) {
+    if (options.perRequest || options.curvature) {
       std::cout << "request " << i + 1;
-      for (size_t v = 0; v < runs.size(); ++v)
+      for (size_t v = 0; v < runs.size(); ++v) {
         std::cout << " | " << formatMs(runs[v].ms[i]) << " ms, " << runs[v].iterations[i]
                   << " it, gap " << formatted("%+.4f%%", 100 * gaps[v].back());
+        if (options.curvature)
+          std::cout << ", curvature "
+                    << formatted("%.3g", deformer.lowestCurvature(runs[v].poses[i]).lowest);
+      }
       std::cout << "\n";
     }
   }
@@ -282,6 +290,7 @@ int run(int argc, char** argv) {
               positiveFlag("--check-every", options.checkEvery),
               positiveFlag("--reference-iterations", options.referenceIterations),
               switchFlag("--per-request", options.perRequest),
+              switchFlag("--curvature", options.curvature),
               listFlag("--variants", options.variants, 1),
               {"--server", [&](const std::string& path) { options.server = path; }},
               switchFlag("--no-http", options.noHttp),
