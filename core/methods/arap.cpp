@@ -877,13 +877,14 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     // constraints carry them), so that a converged pose stays converged.
     // Vertex pins are the same vertices on both levels: their targets stay.
     Eigen::MatrixX2d coarseTargets = targets;
-    Eigen::MatrixX2d tangent = g;
+    Eigen::MatrixX2d tangent;  // g less the point pins' forces, when there are any
     if (!schur.empty() || !c.schur.empty()) {
       coarseTargets += c.pinPositions(start) - pinPositions(X);
+      tangent = g;
       schur.removeNormals(tangent);
     }
     // On the coarse level ∇(E_c − τ·c) at c₀ is Pᵀg itself.
-    const Eigen::MatrixX2d cg = restrictGradient(*level, tangent);
+    const Eigen::MatrixX2d cg = restrictGradient(*level, tangent.size() ? tangent : g);
     Eigen::MatrixX2d cTau(ncf, 2);
     c.gradient(type, c.knownTerm(start), c.gatherFree(start), rot, cTau);
     cTau -= cg;

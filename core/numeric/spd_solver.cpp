@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <exception>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -392,6 +394,48 @@ constexpr double kHalvesMaxSeparatorShare = 0.1;
 struct SpdSolver::Impl {
   int n = 0;
   std::vector<int> perm;  // perm[k] = original index of pivot k
+
+  /// solveInPlace's work arrays: y (n×2, the permuted right-hand sides) and
+  /// the split's buffers of top-row updates. Kept between solves, one per
+  /// solve running at the time, so that a solve allocates nothing: memory
+  /// allocated afresh per solve (16 MB of y at a million rows) is faulted in
+  /// again whenever the allocator has handed it back to the system.
+  struct Scratch {
+    std::unique_ptr<double[]> y;
+    std::vector<double> buffers;
+  };
+  mutable std::mutex scratchMutex;
+  mutable std::vector<std::unique_ptr<Scratch>> scratchPool;
+  /// A Scratch for the caller's solve, given back when the lease ends.
+  class ScratchLease {
+   public:
+    explicit ScratchLease(const Impl& s) : s_(s) {
+      {
+        std::lock_guard lock(s.scratchMutex);
+        if (!s.scratchPool.empty()) {
+          scratch_ = std::move(s.scratchPool.back());
+          s.scratchPool.pop_back();
+        }
+      }
+      if (scratch_) return;
+      scratch_ = std::make_unique<Scratch>();
+      const std::size_t size = 2 * static_cast<std::size_t>(s.n);
+      scratch_->y.reset(new double[size]);
+      adviseHugePages(scratch_->y.get(), size * sizeof(double));
+    }
+    ~ScratchLease() {
+      std::lock_guard lock(s_.scratchMutex);
+      s_.scratchPool.push_back(std::move(scratch_));
+    }
+    ScratchLease(const ScratchLease&) = delete;
+    ScratchLease& operator=(const ScratchLease&) = delete;
+    Scratch& operator*() const { return *scratch_; }
+    Scratch* operator->() const { return scratch_.get(); }
+
+   private:
+    const Impl& s_;
+    std::unique_ptr<Scratch> scratch_;
+  };
   Factorization method = Factorization::Simplicial;
   // Simplicial: the factorization of the permuted matrix, kept as Eigen
   // built it (a copy of a factor of 10⁶–10⁷ entries costs as much as its
@@ -506,22 +550,24 @@ struct SpdSolver::Impl {
   /// rows' forward sums in another order, and the backward sums of blocks
   /// that a subtree's bounds cut in another grouping.
   template <int K>
-  void solveSplit(double* B, Eigen::Index ld) const {
+  void solveSplit(double* B, Eigen::Index ld, Scratch& scratch) const {
+    static_assert(K <= 2, "the scratch's y holds two right-hand sides");
     const int parts = split.parts();
     const std::size_t slots = split.top.size() * K;
     // Every row of y is gathered from B before it is read: not zeroed
-    // (16 MB a solve at a million rows).
-    const std::unique_ptr<double[]> y(new double[static_cast<std::size_t>(n) * K]);
-    std::vector<double> buffers(slots * parts, 0.0);
+    // (16 MB a solve at a million rows). The buffers are summed into: zeroed.
+    double* const y = scratch.y.get();
+    std::vector<double>& buffers = scratch.buffers;
+    buffers.assign(slots * parts, 0.0);
 #pragma omp parallel
     {
 #pragma omp for schedule(dynamic, 1)
       for (int q = 0; q < parts; ++q)
-        forwardPart<K>(q, B, ld, y.get(), buffers.data() + q * slots);
+        forwardPart<K>(q, B, ld, y, buffers.data() + q * slots);
 #pragma omp single
-      solveTop<K>(B, ld, y.get(), buffers.data());
+      solveTop<K>(B, ld, y, buffers.data());
 #pragma omp for schedule(dynamic, 1)
-      for (int q = 0; q < parts; ++q) backwardPart<K>(q, B, ld, y.get());
+      for (int q = 0; q < parts; ++q) backwardPart<K>(q, B, ld, y);
     }
   }
 
@@ -1306,17 +1352,18 @@ void SpdSolver::solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const 
   if (B.rows() != s.n) throw InvalidInput("right-hand side has the wrong number of rows");
   if (s.n == 0) return;
   if (schedule == SolveSchedule::Automatic) schedule = s.automatic;
+  const Impl::ScratchLease scratch(s);
   if (schedule == SolveSchedule::Subtrees && s.splittable) {
-    s.solveSplit<2>(B.data(), B.rows());
+    s.solveSplit<2>(B.data(), B.rows(), *scratch);
     return;
   }
   // Every row of y is gathered from B first: not zeroed.
-  const std::unique_ptr<double[]> y(new double[2 * static_cast<size_t>(s.n)]);
+  double* const y = scratch->y.get();
   for (int k = 0; k < s.n; ++k) {
     y[2 * k] = B(s.perm[k], 0);
     y[2 * k + 1] = B(s.perm[k], 1);
   }
-  s.solvePermuted<2>(y.get());
+  s.solvePermuted<2>(y);
   for (int k = 0; k < s.n; ++k) {
     B(s.perm[k], 0) = y[2 * k];
     B(s.perm[k], 1) = y[2 * k + 1];

@@ -158,6 +158,33 @@ TEST_CASE("The subtree schedule gives the same bits on every run and any number 
   for (const Eigen::MatrixX2d& result : results) CHECK(result == first);
 }
 
+TEST_CASE("Solves that reuse the solver's work arrays give what a fresh solver gives",
+          "[solver]") {
+  // The work arrays are kept between solves and shared out to callers at
+  // once: no solve may see another's right-hand side or buffers.
+  const Eigen::SparseMatrix<double> A = spdMatrix(90);
+  std::vector<Eigen::MatrixX2d> rhs, expected;
+  for (int k = 0; k < 4; ++k) {
+    rhs.push_back(randomRhs(A.rows(), 20 + k));
+    for (SolveSchedule schedule : {SolveSchedule::Subtrees, SolveSchedule::Sequential})
+      expected.push_back(solved(SpdSolver(A), rhs.back(), schedule));
+  }
+  const SpdSolver solver(A);
+  std::vector<std::thread> callers;
+  std::vector<int> mismatches(4, 0);
+  for (int k = 0; k < 4; ++k)
+    callers.emplace_back([&, k] {
+      for (int round = 0; round < 20; ++round)
+        for (int which = 0; which < 2; ++which) {
+          const int c = (k + round) % 4;
+          const SolveSchedule schedule = which ? SolveSchedule::Sequential : SolveSchedule::Subtrees;
+          if (solved(solver, rhs[c], schedule) != expected[2 * c + which]) ++mismatches[k];
+        }
+    });
+  for (std::thread& caller : callers) caller.join();
+  for (int k = 0; k < 4; ++k) CHECK(mismatches[k] == 0);
+}
+
 TEST_CASE("Small systems are solved sequentially, large ones by subtrees", "[solver]") {
   const Eigen::SparseMatrix<double> small = spdMatrix(30);
   const SpdSolver smallSolver(small);
