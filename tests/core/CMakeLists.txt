@@ -24,7 +24,12 @@ add_executable(core_tests
 )
 target_link_libraries(core_tests PRIVATE deform_core Catch2::Catch2WithMain deform_warnings
   $<TARGET_NAME_IF_EXISTS:deform_cholmod>)
-catch_discover_tests(core_tests TEST_PREFIX "core: ")
+# Each test case is one ctest test, run by its name. A name holding [, ] or ;
+# breaks the CMake list of discovered names and joins its neighbours into one
+# entry whose name matches no test case: -w NoTests makes that fail rather
+# than pass having run nothing.
+set(DEFORM_CATCH_ARGS -w NoTests)
+catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS ${DEFORM_CATCH_ARGS})
 target_compile_definitions(core_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
 # Tests that need pictures link OpenImageIO; they are few, in their own binary.
@@ -36,12 +41,12 @@ add_executable(core_image_tests
   image/image_test.cpp
 )
 target_link_libraries(core_image_tests PRIVATE deform_render deform_image Catch2::Catch2WithMain deform_warnings)
-catch_discover_tests(core_image_tests TEST_PREFIX "core image: ")
+catch_discover_tests(core_image_tests TEST_PREFIX "core image: " EXTRA_ARGS ${DEFORM_CATCH_ARGS})
 target_compile_definitions(core_image_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 
 # Cut-out tracing and meshing (CGAL), decoding the pictures of data/.
 add_executable(core_cutout_tests cutout/cutout_test.cpp)
 target_link_libraries(core_cutout_tests PRIVATE deform_cutout deform_render deform_image Catch2::Catch2WithMain deform_warnings)
-catch_discover_tests(core_cutout_tests TEST_PREFIX "core cutout: ")
+catch_discover_tests(core_cutout_tests TEST_PREFIX "core cutout: " EXTRA_ARGS ${DEFORM_CATCH_ARGS})
 target_compile_definitions(core_cutout_tests PRIVATE DEFORM_REPO_DATA="${PROJECT_SOURCE_DIR}/data")
 deform_precompile_headers(core_tests ${DEFORM_PCH_EIGEN} <catch2/catch.hpp>)

@@ -320,7 +320,7 @@ std::string tiff(unsigned width, unsigned height, unsigned samples, const std::s
 
 }  // namespace
 
-TEST_CASE("A small TIFF decodes; a TIFF declaring many samples per pixel is refused before decoding",
+TEST_CASE("A small TIFF decodes, and a TIFF declaring many samples per pixel is refused before decoding",
           "[image][tiff]") {
   std::string pixels;
   for (int p = 0; p < 4 * 3; ++p) pixels += std::string{char(10 * p), char(20), char(30), char(255)};

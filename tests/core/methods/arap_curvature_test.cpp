@@ -45,7 +45,7 @@ Eigen::MatrixX2d randomDirection(const Mesh2& mesh, const std::vector<int>& pins
 
 }  // namespace
 
-TEST_CASE("ARAP curvature: at rest it lies in (0, 1]", "[arap][curvature]") {
+TEST_CASE("ARAP curvature: at rest it lies above 0 and at most 1", "[arap][curvature]") {
   const BarProblem problem = barProblem(9);
   const ArapDeformer deformer(problem.mesh, problem.pins);
   const ArapCurvature curvature = deformer.lowestCurvature(problem.mesh.vertices);

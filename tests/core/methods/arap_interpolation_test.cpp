@@ -193,7 +193,7 @@ TEST_CASE("ARAP interpolation frames minimise the documented energy, also when e
 }
 
 TEST_CASE(
-    "ARAP interpolation keeps the two-link arm's links their length; a linear blend shrinks the "
+    "ARAP interpolation keeps the two-link arm's links their length, where a linear blend shrinks the "
     "forearm to 22%",
     "[interpolation]") {
   // A strip 2 long and 0.1 wide: upper arm x ∈ [0, 1], forearm x ∈ [1, 2],

@@ -29,7 +29,7 @@ std::string failureLocation(const Mesh2& m, const MeshReport& r, const std::vect
 }
 }  // namespace
 
-TEST_CASE("Point handles snap to a vertex; bones hold the vertices along their segment", "[handles]") {
+TEST_CASE("Point handles snap to a vertex, and bones hold the vertices along their segment", "[handles]") {
   Mesh2 m = makeGrid(11, 3, 0, 0, 10, 2);
   const MeshReport r = validateMesh(m);
   HandleSpec byVertex;
