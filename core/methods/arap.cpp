@@ -15,6 +15,7 @@
 
 #include "core/base/errors.h"
 #include "core/base/huge_pages.h"
+#include "core/base/idle_pool.h"
 #include "core/base/stopwatch.h"
 #include "core/mesh/cotangent.h"
 #include "core/mesh/decimate.h"
@@ -335,45 +336,16 @@ struct ArapDeformer::Impl : pinning::PinRoles {
     return ++next;
   }();
 
-  /// Idle solve workspaces: a solve takes one (or makes one when
-  /// concurrent solves hold them all) and gives it back; the first is made
-  /// by the precomputation.
-  mutable std::mutex workspaceMutex;
-  mutable std::vector<std::unique_ptr<SolveWorkspace>> idleWorkspaces;
-  /// At most this many idle workspaces are kept (more concurrent solves
-  /// free theirs).
-  static constexpr size_t kIdleWorkspaces = 2;
-  /// An idle workspace for `history` pairs, or a new one.
-  std::unique_ptr<SolveWorkspace> takeWorkspace(int history) const {
+  /// Idle solve workspaces (at most two; more concurrent solves free
+  /// theirs): the first is made by the precomputation.
+  mutable IdlePool<SolveWorkspace> workspaces{2};
+  using WorkspaceLease = IdlePool<SolveWorkspace>::Lease;
+  /// A workspace for `history` pairs, for one solve.
+  WorkspaceLease lease(int history) const {
     const auto nf = static_cast<Eigen::Index>(freeVertex.size());
-    {
-      std::lock_guard lock(workspaceMutex);
-      for (auto it = idleWorkspaces.begin(); it != idleWorkspaces.end(); ++it)
-        if ((*it)->fits(nf, history)) {
-          std::unique_ptr<SolveWorkspace> w = std::move(*it);
-          idleWorkspaces.erase(it);
-          return w;
-        }
-    }
-    return std::make_unique<SolveWorkspace>(nf, nv, cells.size(), history);
+    return workspaces.lease([&](const SolveWorkspace& w) { return w.fits(nf, history); },
+                            [&] { return std::make_unique<SolveWorkspace>(nf, nv, cells.size(), history); });
   }
-  void giveBack(std::unique_ptr<SolveWorkspace> w) const {
-    std::lock_guard lock(workspaceMutex);
-    if (idleWorkspaces.size() < kIdleWorkspaces) idleWorkspaces.push_back(std::move(w));
-  }
-  /// A workspace taken for one solve, given back when the lease goes.
-  struct WorkspaceLease {
-    const Impl* owner;
-    std::unique_ptr<SolveWorkspace> workspace;
-    WorkspaceLease(const Impl* impl, int history)
-        : owner(impl), workspace(impl->takeWorkspace(history)) {}
-    WorkspaceLease(const WorkspaceLease&) = delete;
-    WorkspaceLease& operator=(const WorkspaceLease&) = delete;
-    ~WorkspaceLease() { owner->giveBack(std::move(workspace)); }
-    SolveWorkspace* operator->() const { return workspace.get(); }
-    SolveWorkspace& operator*() const { return *workspace; }
-  };
-  WorkspaceLease lease(int history) const { return WorkspaceLease(this, history); }
 
   // Elements energy: the triangles of solved components, their half-cotangent
   // edge weights, rest edge vectors (edge k runs corner k+1 → k+2), and per
@@ -1051,7 +1023,7 @@ void ArapDeformer::precompute(const MeshReport& report, Stopwatch& watch) {
     if (s.freeVertex.empty()) return;
     std::size_t cellCount = 0;  // the cells are built on another thread meanwhile
     for (int t = 0; t < rest_.triangleCount(); ++t) cellCount += s.isCell(rest_, t) ? 1 : 0;
-    s.idleWorkspaces.push_back(std::make_unique<SolveWorkspace>(
+    s.workspaces.giveBack(std::make_unique<SolveWorkspace>(
         static_cast<Eigen::Index>(s.freeVertex.size()), s.nv, cellCount,
         ArapSolveOptions{}.history));
   };
@@ -1455,8 +1427,8 @@ void ArapDeformer::Impl::lbfgs(const Energy& type, const ArapSolveOptions& optio
   const int m = std::max(1, options.history);
 
   std::optional<WorkspaceLease> own;
-  if (!given) own.emplace(this, m);
-  SolveWorkspace* const workspace = given ? given : own->workspace.get();
+  if (!given) own.emplace(lease(m));
+  SolveWorkspace* const workspace = given ? given : &**own;
   LbfgsHistory history(*workspace);
   // The minimised energy at free positions x: E(x), less τ·x with a linear term.
   const auto energyAt = [&](const Eigen::MatrixX2d& full, const Eigen::MatrixX2d& x,

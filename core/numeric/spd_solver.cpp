@@ -8,13 +8,13 @@
 #include <exception>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "core/base/errors.h"
 #include "core/base/huge_pages.h"
+#include "core/base/idle_pool.h"
 #include "core/base/stopwatch.h"
 #include "core/numeric/bisection.h"
 
@@ -396,46 +396,22 @@ struct SpdSolver::Impl {
   std::vector<int> perm;  // perm[k] = original index of pivot k
 
   /// solveInPlace's work arrays: y (n×2, the permuted right-hand sides) and
-  /// the split's buffers of top-row updates. Kept between solves, one per
-  /// solve running at the time, so that a solve allocates nothing: memory
-  /// allocated afresh per solve (16 MB of y at a million rows) is faulted in
-  /// again whenever the allocator has handed it back to the system.
+  /// the split's buffers of top-row updates, kept between solves (one set
+  /// per solve running at the time) so that a solve allocates nothing.
   struct Scratch {
     std::unique_ptr<double[]> y;
     std::vector<double> buffers;
   };
-  mutable std::mutex scratchMutex;
-  mutable std::vector<std::unique_ptr<Scratch>> scratchPool;
-  /// A Scratch for the caller's solve, given back when the lease ends.
-  class ScratchLease {
-   public:
-    explicit ScratchLease(const Impl& s) : s_(s) {
-      {
-        std::lock_guard lock(s.scratchMutex);
-        if (!s.scratchPool.empty()) {
-          scratch_ = std::move(s.scratchPool.back());
-          s.scratchPool.pop_back();
-        }
-      }
-      if (scratch_) return;
-      scratch_ = std::make_unique<Scratch>();
-      const std::size_t size = 2 * static_cast<std::size_t>(s.n);
-      scratch_->y.reset(new double[size]);
-      adviseHugePages(scratch_->y.get(), size * sizeof(double));
-    }
-    ~ScratchLease() {
-      std::lock_guard lock(s_.scratchMutex);
-      s_.scratchPool.push_back(std::move(scratch_));
-    }
-    ScratchLease(const ScratchLease&) = delete;
-    ScratchLease& operator=(const ScratchLease&) = delete;
-    Scratch& operator*() const { return *scratch_; }
-    Scratch* operator->() const { return scratch_.get(); }
-
-   private:
-    const Impl& s_;
-    std::unique_ptr<Scratch> scratch_;
-  };
+  mutable IdlePool<Scratch> scratch{2};
+  IdlePool<Scratch>::Lease leaseScratch() const {
+    return scratch.lease([](const Scratch&) { return true; }, [this] {
+      auto made = std::make_unique<Scratch>();
+      const std::size_t size = 2 * static_cast<std::size_t>(n);
+      made->y.reset(new double[size]);
+      adviseHugePages(made->y.get(), size * sizeof(double));
+      return made;
+    });
+  }
   Factorization method = Factorization::Simplicial;
   // Simplicial: the factorization of the permuted matrix, kept as Eigen
   // built it (a copy of a factor of 10⁶–10⁷ entries costs as much as its
@@ -1352,7 +1328,7 @@ void SpdSolver::solveInPlace(Eigen::MatrixX2d& B, SolveSchedule schedule) const 
   if (B.rows() != s.n) throw InvalidInput("right-hand side has the wrong number of rows");
   if (s.n == 0) return;
   if (schedule == SolveSchedule::Automatic) schedule = s.automatic;
-  const Impl::ScratchLease scratch(s);
+  const auto scratch = s.leaseScratch();
   if (schedule == SolveSchedule::Subtrees && s.splittable) {
     s.solveSplit<2>(B.data(), B.rows(), *scratch);
     return;
