@@ -110,14 +110,21 @@ inline double cellEnergyWith(const Cell& cell, const double* x, const double* y,
   return edgesEnergy(cell, ux, uy, r);
 }
 
-/// A cell's energy at positions (x, y) with its best-fit rotation, which goes to r.
-inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rotation& r) {
-  double ux[3], uy[3], a = 0, b = 0;
-  cellEdges(cell, x, y, ux, uy);
+/// a = Σ w v·u and b = Σ w v×u over a cell's rest edges v and deformed edges
+/// u: its best-fit rotation is (a, b)/‖(a, b)‖ (fitRotation).
+inline void fitTerms(const Cell& cell, const double* ux, const double* uy, double& a, double& b) {
+  a = b = 0;
   for (int k = 0; k < 3; ++k) {
     a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
     b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
   }
+}
+
+/// A cell's energy at positions (x, y) with its best-fit rotation, which goes to r.
+inline double cellEnergy(const Cell& cell, const double* x, const double* y, Rotation& r) {
+  double ux[3], uy[3], a, b;
+  cellEdges(cell, x, y, ux, uy);
+  fitTerms(cell, ux, uy, a, b);
   r = fitRotation(a, b);
   return edgesEnergy(cell, ux, uy, r);
 }
@@ -1169,12 +1176,9 @@ ArapCurvature ArapDeformer::lowestCurvature(const Eigen::MatrixX2d& pose, int st
   for (size_t c = 0; c < s.cells.size(); ++c) {
     if (held[c]) continue;
     const Cell& cell = s.cells[c];
-    double ux[3], uy[3], a = 0, b = 0;
+    double ux[3], uy[3], a, b;
     cellEdges(cell, x, y, ux, uy);
-    for (int k = 0; k < 3; ++k) {
-      a += cell.w[k] * (cell.ex[k] * ux[k] + cell.ey[k] * uy[k]);
-      b += cell.w[k] * (cell.ex[k] * uy[k] - cell.ey[k] * ux[k]);
-    }
+    fitTerms(cell, ux, uy, a, b);
     const double norm = std::hypot(a, b);
     if (!(norm > 0)) continue;
     const Rotation r{a / norm, b / norm};
