@@ -48,12 +48,19 @@ void HeapTrimmer::request() {
   wake_.notify_one();
 }
 
+void HeapTrimmer::postpone() {
+  std::lock_guard lock(mutex_);
+  if (wanted_) last_ = Clock::now();
+}
+
 void HeapTrimmer::loop() {
   std::unique_lock lock(mutex_);
   while (true) {
     wake_.wait(lock, [this] { return wanted_ || stop_; });
     if (stop_) return;
-    // Due once requests have paused for `quiet_`, or `longest_` after the first.
+    // Due once requests have paused for `quiet_`, or `longest_` after the
+    // first. (postpone() only moves last_ later: the wait below wakes at the
+    // time due before it, and waits again.)
     const Clock::time_point due = std::min(last_ + quiet_, first_ + longest_);
     if (Clock::now() < due) {
       wake_.wait_until(lock, due, [this] { return stop_; });

@@ -20,20 +20,24 @@ constexpr std::size_t kTrimAfterBytes = std::size_t{1} << 20;
 /// takes 10–90 ms on a heap of a few hundred MB, which neither the reactor
 /// nor a worker should spend.
 ///
-/// A trim waits until no trim has been asked for during `quiet`, or at most
-/// `longest` after the first request of its kind: a drag of a large shape
-/// answers a megabyte-sized body every few tens of milliseconds, and trimming
-/// between its requests handed back the very pages the next solve needed, so
-/// that each one faulted its working memory in afresh (a 99,382-vertex drag
-/// took 60 ms a request instead of 29). Set up by the default constructor,
-/// glibc's malloc also keeps freed blocks of up to 32 MB in the process
-/// rather than unmapping them, for the same reason; the trim returns them
-/// once the server is quiet.
+/// A trim waits until the server has been quiet for `quiet`: no trim asked
+/// for and no request begun (postpone) in that time; or at most `longest`
+/// after the first request for it. A drag of a large shape answers a
+/// megabyte-sized body every few tens of milliseconds, and a trim between
+/// its requests hands back the very pages the next solve needs: each solve
+/// after one faulted its working memory in afresh, or waited for the
+/// arena's lock while the trim held it (a 99,382-vertex drag took 60 ms a
+/// request instead of 29 with trims between its requests, and 40–85 ms
+/// instead of 24–35 with a trim in each pause of 0.25–0.4 s). Set up by the
+/// default constructor, glibc's malloc also keeps freed blocks of up to
+/// 32 MB in the process rather than unmapping them, for the same reason;
+/// the trim returns them once the server is quiet.
 class HeapTrimmer {
  public:
   using Clock = std::chrono::steady_clock;
-  static constexpr Clock::duration kQuiet = std::chrono::milliseconds(300);
-  static constexpr Clock::duration kLongest = std::chrono::seconds(5);
+  /// Longer than a pause in a drag.
+  static constexpr Clock::duration kQuiet = std::chrono::seconds(1);
+  static constexpr Clock::duration kLongest = std::chrono::seconds(30);
 
   /// Trims with malloc_trim, with the defaults above, and sets malloc's
   /// thresholds (M_MMAP_THRESHOLD 32 MB, M_TRIM_THRESHOLD 256 MB).
@@ -48,6 +52,9 @@ class HeapTrimmer {
 
   /// Asks for a trim soon; from any thread.
   void request();
+  /// A request has begun: a trim asked for waits until `quiet` after this
+  /// too (but not past `longest`). From any thread; O(1).
+  void postpone();
 
  private:
   void loop();
@@ -57,7 +64,9 @@ class HeapTrimmer {
   std::mutex mutex_;
   std::condition_variable wake_;
   bool wanted_ = false, stop_ = false;
-  Clock::time_point first_, last_;  // of the requests since the last trim
+  // Of the requests for a trim since the last one; last_ also moves on with
+  // postpone() while a trim is wanted.
+  Clock::time_point first_, last_;
   std::thread thread_;
 };
 

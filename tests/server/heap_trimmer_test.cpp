@@ -42,6 +42,33 @@ TEST_CASE("The heap is trimmed once requests for it pause, not between them", "[
   CHECK(trims.load() == 1);
 }
 
+TEST_CASE("Requests that begin put off a trim asked for before them, until they pause",
+          "[trimmer]") {
+  std::atomic<int> trims{0};
+  HeapTrimmer trimmer([&] { ++trims; }, 250ms, 60s);
+  // A large upload asks for a trim; small drag requests follow every 20 ms
+  // (their answers too small to ask for one).
+  trimmer.request();
+  const auto end = std::chrono::steady_clock::now() + 700ms;
+  while (std::chrono::steady_clock::now() < end) {
+    trimmer.postpone();
+    std::this_thread::sleep_for(20ms);
+  }
+  CHECK(trims.load() == 0);
+  CHECK(reaches(trims, 1, 5000ms));
+}
+
+TEST_CASE("Requests alone never trim the heap", "[trimmer]") {
+  std::atomic<int> trims{0};
+  HeapTrimmer trimmer([&] { ++trims; }, 50ms, 100ms);
+  for (int i = 0; i < 10; ++i) {
+    trimmer.postpone();
+    std::this_thread::sleep_for(20ms);
+  }
+  std::this_thread::sleep_for(300ms);
+  CHECK(trims.load() == 0);
+}
+
 TEST_CASE("A stream of trim requests that never pauses still trims now and then", "[trimmer]") {
   std::atomic<int> trims{0};
   HeapTrimmer trimmer([&] { ++trims; }, 250ms, 300ms);
