@@ -48,7 +48,8 @@ constexpr const char* kUsage =
     "                              default 1 (all)\n"
     "  --reference-iterations N    iterations from the answer that give the converged\n"
     "                              energy; default 500\n"
-    "  --per-request               print each compared request's time and gap\n"
+    "  --per-request               print each compared request's time and gap (over HTTP\n"
+    "                              also the server's own solve, X-Solve-Ms)\n"
     "  --curvature                 the same, with the lowest curvature of the energy at\n"
     "                              each compared answer (ArapDeformer::lowestCurvature:\n"
     "                              < 0 where the answer is no minimum)\n"
@@ -177,7 +178,9 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
     if (options.perRequest || options.curvature) {
       std::cout << "request " << i + 1;
       for (size_t v = 0; v < runs.size(); ++v) {
-        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms, " << runs[v].iterations[i]
+        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms"
+                  << (runs[v].serverMs.empty() ? std::string() : " (server " + formatMs(runs[v].serverMs[i]) + ")")
+                  << ", " << runs[v].iterations[i]
                   << " it, gap " << formatted("%+.4f%%", 100 * gaps[v].back());
         if (options.curvature)
           std::cout << ", curvature "
