@@ -88,62 +88,40 @@ install_test() {
 # build (scripts/container-test.sh) takes the objects this build made. Paths
 # are hashed relative to the checkout, and files built with the precompiled
 # headers are cached too (the sloppiness ccache asks for them).
-# Sets `launcher` to the CMake arguments that compile through ccache, when
-# there is one (with the settings under which it caches the files that use
-# precompiled headers).
-ccache_launcher() {
-  launcher=()
+build() {
+  log "building ($BUILD_TYPE) in $BUILD_DIR"
+  local launcher=()
   if command -v ccache >/dev/null; then
     launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
     export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$ROOT}
     export CCACHE_SLOPPINESS=${CCACHE_SLOPPINESS:-pch_defines,time_macros,include_file_mtime,include_file_ctime}
   fi
-}
-
-# Builds the configured tree `dir` (the targets given, or all). ccache hashes
-# the locale variables (the compiler's messages follow them): the same ones
-# in every build, the image's included.
-compile_tree() {
-  local dir=$1 targets=()
-  shift
+  # shellcheck disable=SC2086  # CMAKE_ARGS is a list of arguments
+  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" "${launcher[@]}" ${CMAKE_ARGS:-} >/dev/null
+  local targets=()
   for t in "$@"; do targets+=(--target "$t"); done
+  # ccache hashes the locale variables (the compiler's messages follow them):
+  # the same ones in every build, the image's included.
   (
     unset LC_ALL LC_CTYPE LC_MESSAGES
     export LANG=C.UTF-8
-    cmake --build "$dir" -j"$JOBS" "${targets[@]}"
+    cmake --build "$BUILD_DIR" -j"$JOBS" "${targets[@]}"
   )
-}
-
-build() {
-  log "building ($BUILD_TYPE) in $BUILD_DIR"
-  local launcher
-  ccache_launcher
-  # shellcheck disable=SC2086  # CMAKE_ARGS is a list of arguments
-  cmake -S "$ROOT" -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" "${launcher[@]}" ${CMAKE_ARGS:-} >/dev/null
-  compile_tree "$BUILD_DIR" "$@"
 }
 
 # One clang tree for the sanitizer suite and the fuzzers: every target with
 # AddressSanitizer and UndefinedBehaviorSanitizer (the first report aborts),
 # assertions on, the libraries at -O1 (the numerics stay fast enough) and the
-# test sources at -O0 (half the build). No benchmarks. Through ccache too,
-# which needs two settings here: clang writes the time into a precompiled
-# header unless told not to, and ccache hashes the build directory into
-# every file compiled with debug information (the line tables the sanitizers'
-# reports use) unless told not to, so that no other clone would share them.
-# (A clone elsewhere still misses the files that use a precompiled header,
-# which holds the clone's paths: about a fifth of the files hit.)
+# test sources at -O0 (half the build). No benchmarks.
 build_sanitized() {
   log "building with ASan and UBSan (clang) in $SANITIZE_DIR"
-  local launcher
-  ccache_launcher
-  export CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
-  cmake -S "$ROOT" -B "$SANITIZE_DIR" -DCMAKE_CXX_COMPILER=clang++-14 "${launcher[@]}" \
-    -DCMAKE_CXX_FLAGS="-Xclang -fno-pch-timestamp" \
+  cmake -S "$ROOT" -B "$SANITIZE_DIR" -DCMAKE_CXX_COMPILER=clang++-14 \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
     -DDEFORM_SANITIZE=address,undefined -DDEFORM_BUILD_FUZZERS=ON -DDEFORM_BUILD_BENCH=OFF \
     -DDEFORM_TEST_COMPILE_OPTIONS=-O0 >/dev/null
-  compile_tree "$SANITIZE_DIR" "$@"
+  local targets=()
+  for t in "$@"; do targets+=(--target "$t"); done
+  cmake --build "$SANITIZE_DIR" -j"$JOBS" "${targets[@]}"
 }
 
 # Run-time options of the sanitizers, for the tests and the servers they start.
