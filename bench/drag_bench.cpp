@@ -9,7 +9,7 @@
 ///
 ///   deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every 1]
 ///                     [--reference-iterations 500] [--variants LIST]
-///                     [--server PATH] [--no-http] [--point-pins]
+///                     [--server PATH] [--no-http] [--pause-ms N] [--point-pins]
 ///
 /// With --point-pins it instead drags a bar held by four pins (two near
 /// each end), once as vertex pins and once as point pins a little beside
@@ -41,7 +41,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: deform-drag-bench [--sizes 50,158] [--steps 60] [--check-every N]\n"
     "                         [--reference-iterations N] [--per-request] [--curvature]\n"
-    "                         [--variants LIST] [--server PATH] [--no-http]\n"
+    "                         [--variants LIST] [--server PATH] [--no-http] [--pause-ms N]\n"
     "  --sizes LIST                bar rows ny; default 50,158 (9,850 and 99,382 vertices)\n"
     "  --steps N                   requests along the 90° arc; default 60\n"
     "  --check-every N             compare every N-th answer with its converged energy;\n"
@@ -58,6 +58,8 @@ constexpr const char* kUsage =
     "  --server PATH               deform-server for the HTTP run; default\n"
     "                              ../server/deform-server next to this program\n"
     "  --no-http                   skip the drag over binary HTTP\n"
+    "  --pause-ms N                over HTTP, wait N ms before each request, as a user\n"
+    "                              who pauses (not counted in the times); default 0\n"
     "  --point-pins                compare four vertex pins with four point pins beside\n"
     "                              them instead (in-process, default options)\n";
 
@@ -71,6 +73,7 @@ struct DragOptions {
   std::vector<int> variants;  // 1-based indices into the variant list; empty: all
   std::filesystem::path server;
   bool noHttp = false;
+  int pauseMs = 0;  // before each HTTP request
   bool pointPins = false;
 };
 
@@ -161,7 +164,7 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
   const ArapDeformer deformer(problem.mesh, problem.pins);
   double pinsMs = NAN;
   if (server) {
-    HttpDragRun http = runHttpDrag(*server, problem, options.steps);
+    HttpDragRun http = runHttpDrag(*server, problem, options.steps, options.pauseMs);
     pinsMs = http.pinsMs;
     runs.push_back(fromHttp(std::move(http), deformer));
     names.push_back("server defaults, binary HTTP");
@@ -297,6 +300,7 @@ int run(int argc, char** argv) {
               listFlag("--variants", options.variants, 1),
               {"--server", [&](const std::string& path) { options.server = path; }},
               switchFlag("--no-http", options.noHttp),
+              positiveFlag("--pause-ms", options.pauseMs),
               switchFlag("--point-pins", options.pointPins)});
   std::cout << machineDescription();
   if (options.pointPins) {

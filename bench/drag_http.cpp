@@ -1,8 +1,10 @@
 #include "bench/drag_http.h"
 
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "bench/bench_support.h"
 #include "bench/http_client.h"
@@ -29,7 +31,8 @@ double headerValue(const httplib::Response& response, const char* name, bool req
 
 }  // namespace
 
-HttpDragRun runHttpDrag(const ServerProcess& server, const BarProblem& problem, int steps) {
+HttpDragRun runHttpDrag(const ServerProcess& server, const BarProblem& problem, int steps,
+                        int pauseMs) {
   if (steps < 1) throw std::runtime_error("a drag needs at least one step");
   httplib::Client client = makeClient(server.port());
   const std::string id = createShape(client, problem.mesh);
@@ -44,6 +47,7 @@ HttpDragRun runHttpDrag(const ServerProcess& server, const BarProblem& problem, 
   const Eigen::Index nv = problem.mesh.vertices.rows();
   for (int i = 1; i <= steps; ++i) {
     const std::string body = encodeTargets(swungTargets(problem, kSwingDegrees * i / steps));
+    if (pauseMs > 0) std::this_thread::sleep_for(std::chrono::milliseconds(pauseMs));
     const auto start = Clock::now();
     const auto result = client.Post(path + "?method=arap", headers, body, kOctetStream);
     const double ms = msSince(start);

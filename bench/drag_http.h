@@ -33,9 +33,10 @@ struct HttpDragRun {
 /// float64 body with only method=arap in the query, so the server's default
 /// iterations, tolerance and options apply, and asks for a binary answer. All
 /// go over one keep-alive connection, each sent once the previous answer has
-/// arrived, so the session's pose (the warm start) follows the drag. The shape
-/// is deleted afterwards.
+/// arrived (and `pauseMs` later, not counted in `ms`), so the session's pose
+/// (the warm start) follows the drag. The shape is deleted afterwards.
 /// @throws std::runtime_error on any unexpected status or payload (with the body's error text)
-HttpDragRun runHttpDrag(const ServerProcess& server, const BarProblem& problem, int steps);
+HttpDragRun runHttpDrag(const ServerProcess& server, const BarProblem& problem, int steps,
+                        int pauseMs = 0);
 
 }  // namespace deform::bench
