@@ -27,8 +27,9 @@ constexpr std::size_t kTrimAfterBytes = std::size_t{1} << 20;
 /// its requests hands back the very pages the next solve needs: each solve
 /// after one faulted its working memory in afresh, or waited for the
 /// arena's lock while the trim held it (a 99,382-vertex drag took 60 ms a
-/// request instead of 29 with trims between its requests, and 40–85 ms
-/// instead of 24–35 with a trim in each pause of 0.25–0.4 s). Set up by the
+/// request instead of 29 with trims between its requests; with a pause of
+/// 0.25–0.4 s before each request, its median solve took 47–59 ms while the
+/// pauses trimmed and takes 30–33 now: docs/benchmarks.md). Set up by the
 /// default constructor, glibc's malloc also keeps freed blocks of up to
 /// 32 MB in the process rather than unmapping them, for the same reason;
 /// the trim returns them once the server is quiet.
