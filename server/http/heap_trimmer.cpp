@@ -48,9 +48,24 @@ void HeapTrimmer::request() {
   wake_.notify_one();
 }
 
-void HeapTrimmer::postpone() {
+void HeapTrimmer::begin() {
   std::lock_guard lock(mutex_);
+  ++busy_;
   if (wanted_) last_ = Clock::now();
+}
+
+void HeapTrimmer::end() {
+  bool wake = false;
+  {
+    std::lock_guard lock(mutex_);
+    --busy_;
+    ++ended_;
+    if (wanted_) {
+      last_ = Clock::now();
+      wake = busy_ == 0;  // the loop waits for `longest` while requests run
+    }
+  }
+  if (wake) wake_.notify_one();
 }
 
 void HeapTrimmer::loop() {
@@ -58,13 +73,16 @@ void HeapTrimmer::loop() {
   while (true) {
     wake_.wait(lock, [this] { return wanted_ || stop_; });
     if (stop_) return;
-    // Due once requests have paused for `quiet_`, or `longest_` after the
-    // first. (postpone() only moves last_ later: the wait below wakes at the
-    // time due before it, and waits again.)
-    const Clock::time_point due = std::min(last_ + quiet_, first_ + longest_);
+    // Due once no request runs and they have paused for `quiet_`, or
+    // `longest_` after the first request for it. (Requests only move the
+    // time due later, but the end of the last one running moves it earlier:
+    // the wait below wakes then, or at the time due, and looks again.)
+    const Clock::time_point latest = first_ + longest_;
+    const Clock::time_point due = busy_ > 0 ? latest : std::min(last_ + quiet_, latest);
     if (Clock::now() < due) {
-      wake_.wait_until(lock, due, [this] { return stop_; });
-      continue;  // a request meanwhile may have moved the time due
+      const std::uint64_t ended = ended_;
+      wake_.wait_until(lock, due, [&] { return stop_ || (busy_ == 0 && ended_ != ended); });
+      continue;
     }
     wanted_ = false;
     lock.unlock();

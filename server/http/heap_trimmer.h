@@ -4,6 +4,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <mutex>
 #include <thread>
@@ -20,9 +21,9 @@ constexpr std::size_t kTrimAfterBytes = std::size_t{1} << 20;
 /// takes 10–90 ms on a heap of a few hundred MB, which neither the reactor
 /// nor a worker should spend.
 ///
-/// A trim waits until the server has been quiet for `quiet`: no trim asked
-/// for and no request begun (postpone) in that time; or at most `longest`
-/// after the first request for it. A drag of a large shape answers a
+/// A trim waits until the server has been quiet for `quiet`: no request in
+/// progress (Busy), and none begun or ended and no trim asked for in that
+/// time; or at most `longest` after the first request for it. A drag of a large shape answers a
 /// megabyte-sized body every few tens of milliseconds, and a trim between
 /// its requests hands back the very pages the next solve needs: each solve
 /// after one faulted its working memory in afresh, or waited for the
@@ -53,21 +54,36 @@ class HeapTrimmer {
 
   /// Asks for a trim soon; from any thread.
   void request();
-  /// A request has begun: a trim asked for waits until `quiet` after this
-  /// too (but not past `longest`). From any thread; O(1).
-  void postpone();
+
+  /// A request in progress, from its construction to its destruction: no
+  /// trim starts meanwhile (but past `longest`), and one asked for waits
+  /// until `quiet` after its end. From any thread; O(1).
+  class Busy {
+   public:
+    explicit Busy(HeapTrimmer& trimmer) : trimmer_(trimmer) { trimmer_.begin(); }
+    ~Busy() { trimmer_.end(); }
+    Busy(const Busy&) = delete;
+    Busy& operator=(const Busy&) = delete;
+
+   private:
+    HeapTrimmer& trimmer_;
+  };
 
  private:
   void loop();
+  void begin();
+  void end();
 
   const std::function<void()> trim_;
   const Clock::duration quiet_, longest_;
   std::mutex mutex_;
   std::condition_variable wake_;
   bool wanted_ = false, stop_ = false;
-  // Of the requests for a trim since the last one; last_ also moves on with
-  // postpone() while a trim is wanted.
+  // Of the requests for a trim since the last one; last_ also moves on as
+  // requests begin and end while a trim is wanted.
   Clock::time_point first_, last_;
+  int busy_ = 0;            // requests in progress
+  std::uint64_t ended_ = 0;  // requests ended, to wake the loop
   std::thread thread_;
 };
 

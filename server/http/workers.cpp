@@ -117,9 +117,12 @@ void WorkerPool::work(std::deque<Job>& jobs, std::condition_variable* signal) {
       jobs.pop_front();
       if (isQueue) stats_.queued = jobs.size();
     }
-    trimmer_.postpone();
     const bool largeRequest = job.request.body.size() >= kTrimAfterBytes;
-    Done done = serve(std::move(job), isQueue);
+    Done done;
+    {
+      const HeapTrimmer::Busy busy(trimmer_);
+      done = serve(std::move(job), isQueue);
+    }
     if (largeRequest) trimmer_.request();
     deliver_(std::move(done));
   }

@@ -42,27 +42,44 @@ TEST_CASE("The heap is trimmed once requests for it pause, not between them", "[
   CHECK(trims.load() == 1);
 }
 
-TEST_CASE("Requests that begin put off a trim asked for before them, until they pause",
+TEST_CASE("Requests that come put off a trim asked for before them, until they pause",
           "[trimmer]") {
   std::atomic<int> trims{0};
   HeapTrimmer trimmer([&] { ++trims; }, 250ms, 60s);
-  // A large upload asks for a trim; small drag requests follow every 20 ms
-  // (their answers too small to ask for one).
+  // A large upload asks for a trim; small drag requests follow, 5 ms each
+  // with 20 ms between them (their answers too small to ask for one).
   trimmer.request();
   const auto end = std::chrono::steady_clock::now() + 700ms;
   while (std::chrono::steady_clock::now() < end) {
-    trimmer.postpone();
+    {
+      const HeapTrimmer::Busy busy(trimmer);
+      std::this_thread::sleep_for(5ms);
+    }
     std::this_thread::sleep_for(20ms);
   }
   CHECK(trims.load() == 0);
   CHECK(reaches(trims, 1, 5000ms));
 }
 
+TEST_CASE("No trim starts while a request runs, however long it takes", "[trimmer]") {
+  std::atomic<int> trims{0};
+  HeapTrimmer trimmer([&] { ++trims; }, 100ms, 60s);
+  trimmer.request();
+  {
+    // The pins of a large shape, after its upload asked for a trim.
+    const HeapTrimmer::Busy busy(trimmer);
+    std::this_thread::sleep_for(600ms);
+    CHECK(trims.load() == 0);
+  }
+  // Trimmed `quiet` after the request ended.
+  CHECK(reaches(trims, 1, 2000ms));
+}
+
 TEST_CASE("Requests alone never trim the heap", "[trimmer]") {
   std::atomic<int> trims{0};
   HeapTrimmer trimmer([&] { ++trims; }, 50ms, 100ms);
   for (int i = 0; i < 10; ++i) {
-    trimmer.postpone();
+    const HeapTrimmer::Busy busy(trimmer);
     std::this_thread::sleep_for(20ms);
   }
   std::this_thread::sleep_for(300ms);
