@@ -181,9 +181,10 @@ void measureSize(int ny, const DragOptions& options, const std::vector<Variant>&
     if (options.perRequest || options.curvature) {
       std::cout << "request " << i + 1;
       for (size_t v = 0; v < runs.size(); ++v) {
-        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms"
-                  << (runs[v].serverMs.empty() ? std::string() : " (server " + formatMs(runs[v].serverMs[i]) + ")")
-                  << ", " << runs[v].iterations[i]
+        const std::string serverSolve =
+            runs[v].serverMs.empty() ? "" : " (server " + formatMs(runs[v].serverMs[i]) + ")";
+        std::cout << " | " << formatMs(runs[v].ms[i]) << " ms" << serverSolve << ", "
+                  << runs[v].iterations[i]
                   << " it, gap " << formatted("%+.4f%%", 100 * gaps[v].back());
         if (options.curvature)
           std::cout << ", curvature "
