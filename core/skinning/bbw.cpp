@@ -66,9 +66,23 @@ using BlockFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lo
 /// Newton step of Bertsekas (1982), which holds only the vertices within ε of
 /// a bound whose gradient points outward. Few passes from a good start: the
 /// caller starts from the QP solution of a coarser mesh.
+///
+/// The prediction alone moves a bound set's rim by about a ring per pass:
+/// Q couples two rings of neighbours, so deep inside a held region the
+/// multipliers are zero and only the rim's show the wrong sign. So after the
+/// first pass each prediction is corrected on a band around the rims (the
+/// vertices within a few Q-neighbourhoods of a held vertex next to a free
+/// one): the QP restricted to the band, with every value outside it fixed
+/// at the current iterate, is solved by the same method (its blocks are a
+/// fraction of the free block's size, so its passes are cheap), and the
+/// bound set it ends with replaces the prediction there. The rims then move
+/// by up to the band's width per pass of the whole mesh.
 class ActiveSetSolver {
  public:
-  ActiveSetSolver(const System& system, const Eigen::VectorXd& c) : s_(system), c_(c) {}
+  /// @param bands  correct each prediction on a band around the rims (off
+  ///               for the band's own solve)
+  ActiveSetSolver(const System& system, const Eigen::VectorXd& c, bool bands = true)
+      : s_(system), c_(c), bands_(bands) {}
 
   struct Outcome {
     int passes = 0;
@@ -123,6 +137,7 @@ class ActiveSetSolver {
           held[i] = trial <= 0 || trial >= 1;
           if (held[i]) move[i] = (trial <= 0 ? 0.0 : 1.0) - w[i];
         }
+        if (bands_) correctOnRimBand(w, g, tolerance, cancelled, held, move);
       }
       Eigen::VectorXd d = newtonStep(g + s_.Qff * move, held);
       for (Eigen::Index i = 0; i < n; ++i)
@@ -144,6 +159,82 @@ class ActiveSetSolver {
   }
 
  private:
+  /// Replaces the prediction (held, move) on the band around the rims of
+  /// the held set by the bound set of the band's own QP, solved to half the
+  /// tolerance with the values outside the band fixed at w. No change when
+  /// the band would be more than kBandShare of the free vertices at its
+  /// narrowest width (then a pass of the whole mesh costs about the same).
+  void correctOnRimBand(const Eigen::VectorXd& w, const Eigen::VectorXd& g, double tolerance,
+                        const std::function<bool()>& cancelled, std::vector<char>& held,
+                        Eigen::VectorXd& move) const {
+    const Eigen::Index n = w.size();
+    const std::vector<int> band = rimBand(held);
+    const int m = static_cast<int>(band.size());
+    if (m == 0) return;
+    std::vector<int> local(n, -1);
+    for (int a = 0; a < m; ++a) local[band[a]] = a;
+    System sub;
+    std::vector<Eigen::Triplet<double>> entries;
+    for (int a = 0; a < m; ++a)
+      for (RowMatrix::InnerIterator it(s_.Qff, band[a]); it; ++it)
+        if (local[it.col()] >= 0) entries.emplace_back(a, local[it.col()], it.value());
+    sub.Qff.resize(m, m);
+    sub.Qff.setFromTriplets(entries.begin(), entries.end());
+    sub.diagonal = sub.Qff.diagonal();
+    sub.QffLower = Eigen::SparseMatrix<double>(sub.Qff).triangularView<Eigen::Lower>();
+    Eigen::VectorXd wb(m), gb(m);
+    for (int a = 0; a < m; ++a) {
+      wb[a] = w[band[a]];
+      gb[a] = g[band[a]];
+    }
+    // The band's linear term holds the fixed values outside it: g − Q_bb w_b.
+    const Eigen::VectorXd cb = gb - sub.Qff * wb;
+    ActiveSetSolver(sub, cb, false).solve(wb, 0.5 * tolerance, kBandPasses, cancelled, false);
+    for (int a = 0; a < m; ++a) {
+      const int i = band[a];
+      held[i] = wb[a] == 0 || wb[a] == 1;
+      move[i] = held[i] ? wb[a] - w[i] : 0.0;
+    }
+  }
+
+  /// The indices of Q_ff within √#free / kBandHopsPer neighbourhoods (in
+  /// Q's graph) of a held vertex that has a free neighbour, widened a
+  /// neighbourhood at a time while it stays within kBandShare of the free
+  /// vertices; empty when even the rims alone are more than that.
+  std::vector<int> rimBand(const std::vector<char>& held) const {
+    const Eigen::Index n = static_cast<Eigen::Index>(held.size());
+    const long limit = static_cast<long>(kBandShare * static_cast<double>(n));
+    std::vector<char> in(n, 0);
+    std::vector<int> band, frontier;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (!held[i]) continue;
+      for (RowMatrix::InnerIterator it(s_.Qff, i); it; ++it)
+        if (!held[it.col()]) {
+          in[i] = 1;
+          frontier.push_back(static_cast<int>(i));
+          break;
+        }
+    }
+    if (static_cast<long>(frontier.size()) > limit) return {};
+    band = frontier;
+    const int hops = std::max(
+        1, static_cast<int>(std::lround(std::sqrt(static_cast<double>(n)) / kBandHopsPer)));
+    for (int h = 0; h < hops; ++h) {
+      std::vector<int> next;
+      for (int i : frontier)
+        for (RowMatrix::InnerIterator it(s_.Qff, i); it; ++it)
+          if (!in[it.col()]) {
+            in[it.col()] = 1;
+            next.push_back(static_cast<int>(it.col()));
+          }
+      if (static_cast<long>(band.size() + next.size()) > limit) break;
+      band.insert(band.end(), next.begin(), next.end());
+      frontier.swap(next);
+    }
+    std::sort(band.begin(), band.end());
+    return band;
+  }
+
   double residual(const Eigen::VectorXd& w, const Eigen::VectorXd& g) const {
     double worst = 0;
     for (Eigen::Index i = 0; i < w.size(); ++i)
@@ -217,9 +308,21 @@ class ActiveSetSolver {
   static constexpr int kIdlePasses = 5;
   static constexpr int kStalledPasses = 25;
   static constexpr double kRoundingDecrease = 1e-12;
+  /// The rim band's width in neighbourhoods of Q (two rings each) is
+  /// √#free / kBandHopsPer, at least one: 2 at 9,850 vertices, 8 at 99,382.
+  /// On the bench bar with 4 handles, 99,382 vertices, widths of 2, 3, 4, 6
+  /// and 8 took 24–34, 20–29, 17–24, 14–21 and 13–17 passes.
+  static constexpr double kBandHopsPer = 40;
+  /// The band may cover at most this share of the free vertices. With 16
+  /// handles the rims cover much of the mesh, and a fifth made the solve of
+  /// 99,382 vertices faster (47 s against 53 s) but that of 4 handles slower.
+  static constexpr double kBandShare = 1.0 / 3;
+  /// Most passes of a band's own solve.
+  static constexpr int kBandPasses = 50;
 
   const System& s_;
   const Eigen::VectorXd& c_;
+  const bool bands_;
   BlockFactor factor_;
   double lastDecrease_ = 0;  // −(f change) of the last step taken
 };

@@ -175,20 +175,25 @@ TEST_CASE("Weights at the default tolerance are within 1e-3 of the exact QP opti
   }
 }
 
-TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP optimum", "[bbw]") {
+TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP optimum",
+          "[bbw]") {
   // Handles near the bar's ends with uneven gaps between them, and handles
   // scattered off the midline (the skinning benchmark's "hard" and "random"
   // placements). Started from normalised coarse weights, both solves had
   // stopped with KKT residuals 10 and 22 times their tolerance.
+  // Passes are summed over the 4 handles. The solves take 10 and 18; with
+  // the prediction alone, without the correction on the rims' band, they
+  // took 22 and 36 (a bound set's rim then moves about a ring per pass).
   struct Placement {
     int ny;
     std::vector<HandleSpec> handles;
+    int passBudget;
   };
   const std::vector<Placement> placements = {
-      {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}},
-      {34, {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)}}};
-  // Passes summed over the 4 handles; the solves above take 22 and 33.
-  constexpr int kPassBudget = 60;
+      {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}, 16},
+      {34,
+       {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)},
+       26}};
   constexpr double kWeightTolerance = 1e-3;
   for (const Placement& placement : placements) {
     Mesh2 bar = makeBar(placement.ny);
@@ -205,7 +210,7 @@ TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP
                            << result.iterations << " passes, max weight error " << error);
     CHECK(result.converged);
     CHECK(result.kktResidual <= result.tolerance);
-    CHECK(result.iterations <= kPassBudget);
+    CHECK(result.iterations <= placement.passBudget);
     CHECK(error <= kWeightTolerance);
     CHECK(result.weights.minCoeff() >= 0);
     CHECK(result.weights.maxCoeff() <= 1);
