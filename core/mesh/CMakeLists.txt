@@ -2,6 +2,7 @@
 add_library(deform_mesh STATIC
   cotangent.cpp
   decimate.cpp
+  delaunay.cpp
   locator.cpp
   mesh.cpp
   mesh_io.cpp

@@ -4,6 +4,7 @@ add_executable(core_tests
   numeric/fixed_rows_test.cpp
   numeric/spd_solver_test.cpp
   mesh/decimate_test.cpp
+  mesh/delaunay_test.cpp
   mesh/locator_test.cpp
   mesh/mesh_test.cpp
   mesh/mesh_io_test.cpp
