@@ -20,6 +20,7 @@
 #include "core/base/errors.h"
 #include "core/mesh/cotangent.h"
 #include "core/mesh/decimate.h"
+#include "core/mesh/delaunay.h"
 #include "core/mesh/locator.h"
 #include "core/numeric/fixed_rows.h"
 #include "core/numeric/spd_solver.h"
@@ -571,8 +572,14 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
   if (nf < kCoarseStartMinimum) return {};
   std::vector<int> locked;
   for (const Handle& h : handles) locked.insert(locked.end(), h.vertices.begin(), h.vertices.end());
-  const CoarseMesh coarse = decimate(mesh, locked, mesh.vertexCount() / kCoarsening);
+  CoarseMesh coarse = decimate(mesh, locked, mesh.vertexCount() / kCoarsening);
   if (coarse.mesh.vertexCount() * 2 > mesh.vertexCount()) return {};
+  // Edge collapses leave obtuse angles, and where the two opposite an edge
+  // sum to more than π its cotangent weight is negative: the coarse QPs
+  // then put many small islands of vertices at 0 that the fine mesh does
+  // not have, and the fine passes are spent removing them. The Delaunay
+  // triangulation of the same vertices has no such interior edge.
+  flipToDelaunay(coarse.mesh);
   std::vector<int> coarseOf(mesh.vertexCount(), -1);
   for (int c = 0; c < coarse.mesh.vertexCount(); ++c) coarseOf[coarse.fineVertex[c]] = c;
   std::vector<Handle> coarseHandles = handles;

@@ -14,6 +14,14 @@
 /// 1,200 free vertices start from the QP solutions of a copy decimated to
 /// a tenth of the vertices (itself started from a coarser one, and so on),
 /// and their first pass holds the vertices that those put exactly at a bound.
+/// The copy's edges are flipped to its Delaunay triangulation first: edge
+/// collapses leave edges whose opposite angles sum to more than π, their
+/// cotangent weights are negative, and the coarse QPs then held small
+/// islands of vertices at 0 that the fine solution does not have (16 handles
+/// on the 99,382-vertex bench bar: up to 18 separate zero sets per handle on
+/// its 9,922-vertex copy, at most 6 after the flips, 1–4 on the fine mesh).
+/// The flips halved the fine passes there: 4 handles 17–23 → 11–12, 16
+/// handles 127–180 → 55–74.
 ///
 /// After the first pass, each pass corrects its prediction on a band around
 /// the rims of the bound set (the free vertices within a few neighbourhoods

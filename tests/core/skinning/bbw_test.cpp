@@ -181,19 +181,20 @@ TEST_CASE("Unevenly placed handles converge within a pass budget to the exact QP
   // scattered off the midline (the skinning benchmark's "hard" and "random"
   // placements). Started from normalised coarse weights, both solves had
   // stopped with KKT residuals 10 and 22 times their tolerance.
-  // Passes are summed over the 4 handles. The solves take 10 and 18; with
+  // Passes are summed over the 4 handles. The solves take 8 and 12. With
   // the prediction alone, without the correction on the rims' band, they
-  // took 22 and 36 (a bound set's rim then moves about a ring per pass).
+  // took 20 and 29 (a bound set's rim then moves about a ring per pass);
+  // from a coarse copy that is not made Delaunay, 10 and 18.
   struct Placement {
     int ny;
     std::vector<HandleSpec> handles;
     int passBudget;
   };
   const std::vector<Placement> placements = {
-      {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}, 16},
+      {50, {point(0.05, 0.5), point(1, 0.5), point(2, 0.5), point(3.95, 0.5)}, 12},
       {34,
        {point(1.9710, 0.5793), point(0.8246, 0.2787), point(3.8919, 0.2059), point(3.0735, 0.8706)},
-       26}};
+       16}};
   constexpr double kWeightTolerance = 1e-3;
   for (const Placement& placement : placements) {
     Mesh2 bar = makeBar(placement.ny);
