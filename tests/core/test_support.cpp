@@ -26,6 +26,12 @@ Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& p, double angle, const Eige
   return out;
 }
 
+double totalArea(const Mesh2& mesh) {
+  double area = 0;
+  for (int t = 0; t < mesh.triangleCount(); ++t) area += signedArea(mesh, t);
+  return area;
+}
+
 int invertedTriangles(const Mesh2& mesh, const Eigen::MatrixX2d& pose) {
   int count = 0;
   for (int t = 0; t < mesh.triangleCount(); ++t) {

@@ -22,6 +22,9 @@ BarProblem barProblem(int ny);
 Eigen::MatrixX2d rigidMotion(const Eigen::MatrixX2d& p, double angle, const Eigen::Vector2d& centre,
                              const Eigen::Vector2d& shift);
 
+/// The sum of the triangles' signed areas at rest.
+double totalArea(const Mesh2& mesh);
+
 /// Number of triangles of `mesh` whose signed area in `pose` is ≤ 0.
 int invertedTriangles(const Mesh2& mesh, const Eigen::MatrixX2d& pose);
 

@@ -3,17 +3,11 @@
 #include "core/mesh/decimate.h"
 #include "core/mesh/mesh_io.h"
 #include "core/mesh/shapes.h"
+#include "tests/core/test_support.h"
 #include "tests/data_files.h"
 
 using namespace deform;
-
-namespace {
-double area(const Mesh2& m) {
-  double a = 0;
-  for (int t = 0; t < m.triangleCount(); ++t) a += signedArea(m, t);
-  return a;
-}
-}  // namespace
+using deform::test::totalArea;
 
 TEST_CASE("Decimation keeps a valid mesh, its locked vertices and its outline", "[decimate]") {
   Mesh2 bar = makeBar(16);
@@ -28,7 +22,7 @@ TEST_CASE("Decimation keeps a valid mesh, its locked vertices and its outline", 
   for (size_t i = 0; i < c.fineVertex.size(); ++i)
     CHECK(c.mesh.vertices.row(i) == bar.vertices.row(c.fineVertex[i]));
   // A rectangle's straight sides allow boundary collapses but not its corners.
-  CHECK(area(c.mesh) == Approx(area(bar)).epsilon(1e-12));
+  CHECK(totalArea(c.mesh) == Approx(totalArea(bar)).epsilon(1e-12));
 }
 
 TEST_CASE("Decimation of the disk keeps its area within a percent", "[decimate][data]") {
@@ -41,5 +35,5 @@ TEST_CASE("Decimation of the disk keeps its area within a percent", "[decimate][
   CoarseMesh c = decimate(disk, {}, disk.vertexCount() / 8);
   CHECK(c.mesh.vertexCount() <= disk.vertexCount() / 4);
   CHECK_NOTHROW(validateMesh(c.mesh));
-  CHECK(area(c.mesh) == Approx(area(disk)).epsilon(0.01));
+  CHECK(totalArea(c.mesh) == Approx(totalArea(disk)).epsilon(0.01));
 }

@@ -9,9 +9,12 @@
 #include "core/mesh/decimate.h"
 #include "core/mesh/mesh_io.h"
 #include "core/mesh/shapes.h"
+#include "tests/core/test_support.h"
 #include "tests/data_files.h"
 
 using namespace deform;
+using deform::test::invertedTriangles;
+using deform::test::totalArea;
 
 namespace {
 
@@ -49,12 +52,6 @@ std::set<Edge> boundaryEdges(const Mesh2& m) {
   return boundary;
 }
 
-double area(const Mesh2& m) {
-  double a = 0;
-  for (int t = 0; t < m.triangleCount(); ++t) a += signedArea(m, t);
-  return a;
-}
-
 }  // namespace
 
 TEST_CASE("A rhombus split along its long diagonal is flipped to the short one", "[delaunay]") {
@@ -67,12 +64,12 @@ TEST_CASE("A rhombus split along its long diagonal is flipped to the short one",
   REQUIRE(negativeInteriorWeights(m) == 1);
   CHECK(flipToDelaunay(m) == 1);
   CHECK_NOTHROW(validateMesh(m));
-  for (int t = 0; t < 2; ++t) CHECK(signedArea(m, t) > 0);
+  CHECK(invertedTriangles(m, m.vertices) == 0);
   const auto weights = edgeWeights(m);
   CHECK(weights.count(edge(2, 3)) == 1);
   CHECK(weights.count(edge(0, 1)) == 0);
   CHECK(negativeInteriorWeights(m) == 0);
-  CHECK(area(m) == Approx(2.0).epsilon(1e-15));
+  CHECK(totalArea(m) == Approx(2.0).epsilon(1e-15));
   CHECK(flipToDelaunay(m) == 0);
 }
 
@@ -95,18 +92,16 @@ TEST_CASE("Decimated meshes become Delaunay and keep their vertices, outline and
     // Edge collapses leave edges whose opposite angles sum to more than π.
     REQUIRE(negativeInteriorWeights(m) > 0);
     const std::set<Edge> outline = boundaryEdges(m);
-    const double before = area(m);
+    const double before = totalArea(m);
     const int flips = flipToDelaunay(m);
     INFO(m.vertexCount() << " vertices, " << flips << " flips");
     CHECK(flips > 0);
     CHECK_NOTHROW(validateMesh(m));
     CHECK(m.vertices == coarse.mesh.vertices);
     CHECK(m.triangleCount() == coarse.mesh.triangleCount());
-    int inverted = 0;
-    for (int t = 0; t < m.triangleCount(); ++t) inverted += signedArea(m, t) <= 0;
-    CHECK(inverted == 0);
+    CHECK(invertedTriangles(m, m.vertices) == 0);
     CHECK(boundaryEdges(m) == outline);
-    CHECK(area(m) == Approx(before).epsilon(1e-12));
+    CHECK(totalArea(m) == Approx(before).epsilon(1e-12));
     CHECK(negativeInteriorWeights(m) == 0);
     CHECK(flipToDelaunay(m) == 0);
   }
