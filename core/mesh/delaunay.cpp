@@ -1,8 +1,10 @@
 #include "core/mesh/delaunay.h"
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace deform {
@@ -67,9 +69,9 @@ int flipToDelaunay(Mesh2& mesh) {
     int d = -1;
     for (int k = 0; k < 3; ++k)
       if (F(t2, k) != a && F(t2, k) != b) d = F(t2, k);
-    const double cots = cotAt(P(c), P(a), P(b)) + cotAt(P(d), P(a), P(b));
-    const double scale = std::abs(cotAt(P(c), P(a), P(b))) + std::abs(cotAt(P(d), P(a), P(b)));
-    if (cots >= -kSlack * scale) continue;
+    const double cotC = cotAt(P(c), P(a), P(b)), cotD = cotAt(P(d), P(a), P(b));
+    // Delaunay, cocircular, or not finite: left alone.
+    if (!(cotC + cotD < -kSlack * (std::abs(cotC) + std::abs(cotD)))) continue;
     // Not locally Delaunay, so the quadrilateral a, d, b, c is convex; the
     // test below only guards against rounding.
     if (cross(P(d) - P(a), P(c) - P(a)) <= 0 || cross(P(b) - P(d), P(c) - P(d)) <= 0) continue;
