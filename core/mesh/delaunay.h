@@ -11,8 +11,9 @@ namespace deform {
 /// the triangles cover stay as they are; only the interior edges change.
 /// Every interior cotangent weight of the result, ½(cot α + cot β), is then
 /// non-negative, so its cotangent Laplacian has no positive off-diagonal
-/// entry off the boundary. Flips that would give an edge the mesh already
-/// has are skipped (possible only where a vertex has a link of three).
+/// entry off the boundary. A flip that would repeat an edge the mesh already
+/// has is skipped (a guard: in a planar triangulation the test never asks
+/// for one).
 /// O(#F) flips in practice, each O(1) on average.
 /// @return the number of flips made
 int flipToDelaunay(Mesh2& mesh);

@@ -577,8 +577,8 @@ Eigen::MatrixXd coarseWarmStart(const Mesh2& mesh, const std::vector<Handle>& ha
   // Edge collapses leave obtuse angles, and where the two opposite an edge
   // sum to more than π its cotangent weight is negative: the coarse QPs
   // then put many small islands of vertices at 0 that the fine mesh does
-  // not have, and the fine passes are spent removing them. The Delaunay
-  // triangulation of the same vertices has no such interior edge.
+  // not have, and the fine passes are spent removing them. After the
+  // flips no interior edge is left with a negative weight.
   flipToDelaunay(coarse.mesh);
   std::vector<int> coarseOf(mesh.vertexCount(), -1);
   for (int c = 0; c < coarse.mesh.vertexCount(); ++c) coarseOf[coarse.fineVertex[c]] = c;
